@@ -1,0 +1,17 @@
+//! Golden model of the photon-mapping accelerator of the seed chapter (ray caster, controller,
+//! photon gatherer; section 7.3, Tables 7.2-7.6).
+//!
+//! The crate mirrors the hardware: one module per unit with its packets beside it, the number
+//! formats every packet field uses ([`num`]), the single source of every architectural parameter
+//! ([`params`]), and RTL-style cycle models of the SystemVerilog blocks ([`rtl`]).
+
+pub mod gatherer;
+pub mod catalog;
+pub mod controller;
+pub mod num;
+pub mod packet;
+pub mod params;
+pub mod ray_caster;
+pub mod rtl;
+pub mod sim;
+pub mod svgen;

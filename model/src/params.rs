@@ -1,0 +1,69 @@
+//! The architecture's parameters, defined once (seed section 7.3: tiles of P pixels, the photon
+//! gatherer's 17 hashed queues of 128 slots, S_B and C_J of Tables 7.4 and 7.6).
+//!
+//! Everything else is derived from here: packet layouts take a [`Params`], and the generated
+//! SystemVerilog package (`rtl/pm_pkg.sv`) writes these values as `localparam`s.
+
+use serde::{Deserialize, Serialize};
+
+/// Tile width in pixels; the pixel offset `xo` is 4 bits (Table 7.4: 2 x 4 bits).
+pub const TILE_W: usize = 16;
+/// Tile height in pixels (`yo`, 4 bits).
+pub const TILE_H: usize = 16;
+/// Pixels per tile, the chapter's P.
+pub const TILE_PIXELS: usize = TILE_W * TILE_H;
+/// Bits of one pixel-offset coordinate.
+pub const OFFSET_BITS: u32 = 4;
+/// Number of hashed final-gather queues in the photon gatherer (section 7.3.4).
+pub const FG_QUEUES: usize = 17;
+/// Slots per photon-gatherer queue (section 7.3.4).
+pub const QUEUE_SLOTS: usize = 128;
+/// Size in bytes of the partially evaluated BRDF `f_p` (the chapter's S_B): a surface normal
+/// (2 x 16 bits) and the Lambertian BRDF value rho/pi (RGB, 3 x 16 bits). See docs/packets.md.
+pub const S_B: usize = 10;
+
+/// Run-time parameters that change packet layouts. The hardware build uses
+/// [`Params::HARDWARE`]; a sweep may instantiate others (the RTL is regenerated for them).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Params {
+    /// Energy-table cells in theta (C_J = c_j_theta * c_j_phi).
+    pub c_j_theta: usize,
+    /// Energy-table cells in phi.
+    pub c_j_phi: usize,
+}
+
+impl Params {
+    /// The configuration the RTL is generated for: Jensen's 4 x 8 energy table.
+    pub const HARDWARE: Params = Params {
+        c_j_theta: 4,
+        c_j_phi: 8,
+    };
+
+    /// The chapter's C_J: cells of the importance-sampling energy table (16 bits each).
+    pub const fn c_j(&self) -> usize {
+        self.c_j_theta * self.c_j_phi
+    }
+}
+
+impl Default for Params {
+    fn default() -> Self {
+        Self::HARDWARE
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn offsets_cover_the_tile() {
+        assert_eq!(1usize << OFFSET_BITS, TILE_W);
+        assert_eq!(1usize << OFFSET_BITS, TILE_H);
+        assert_eq!(TILE_PIXELS, 256);
+    }
+
+    #[test]
+    fn hardware_energy_table_is_jensens() {
+        assert_eq!(Params::HARDWARE.c_j(), 32);
+    }
+}

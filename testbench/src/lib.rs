@@ -1,0 +1,9 @@
+//! Lockstep co-simulation of the RTL (Verilated by `build.rs`) against the golden model's cycle
+//! models, and the pieces of the `pmsim` command-line tool.
+
+pub mod fp16vec;
+pub mod lockstep;
+pub mod report;
+pub mod rtl;
+pub mod selftest;
+pub mod vcdout;

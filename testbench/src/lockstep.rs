@@ -1,0 +1,342 @@
+//! The generic lockstep runner: each cycle the same inputs go to the Verilated RTL and to the
+//! Rust cycle model, and every output port is compared bit for bit. At the first difference
+//! (or the first SVA failure) the run stops with a [`Mismatch`] report.
+
+use crate::report::{self, Mismatch};
+use crate::rtl::{Rtl, TopFns};
+use crate::vcdout::ModelVcd;
+use pm_model::sim::CycleModel;
+use std::collections::VecDeque;
+use std::path::{Path, PathBuf};
+
+/// Drives a design's inputs. Deterministic: the same seed gives the same inputs, given the same
+/// outputs (a stimulus may react to them, e.g. to hold a word while `ready` is low).
+pub trait Stimulus {
+    /// Fill `inp` for `cycle`; `prev_out` holds the outputs sampled in the previous cycle.
+    fn drive(&mut self, cycle: u64, prev_out: &[u32], inp: &mut [u32]);
+}
+
+/// Waveform recording.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum VcdMode {
+    /// No waveforms.
+    Off,
+    /// Every cycle, into `DIR/rtl.vcd` and `DIR/model.vcd`.
+    Full(PathBuf),
+    /// Only the last `cycles` before a mismatch (nothing is written if the run passes): the
+    /// model's from a ring buffer, the RTL's by replaying the run with tracing switched on
+    /// for the window alone.
+    Window(PathBuf, u64),
+}
+
+/// Fault injection into the model's outputs, to prove the checker.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Injection {
+    pub cycle: u64,
+    pub port: String,
+    pub bit: usize,
+}
+
+/// Options of one lockstep run.
+#[derive(Clone, Debug)]
+pub struct Options {
+    pub cycles: u64,
+    /// Transactions shown in a mismatch report.
+    pub history: usize,
+    pub vcd: VcdMode,
+    pub inject: Option<Injection>,
+    /// The command line that reproduces this run, for the report.
+    pub repro: String,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Options {
+            cycles: 100_000,
+            history: 16,
+            vcd: VcdMode::Off,
+            inject: None,
+            repro: String::new(),
+        }
+    }
+}
+
+/// What a run ended with.
+#[derive(Debug)]
+pub struct Outcome {
+    pub cycles: u64,
+    pub mismatch: Option<Box<Mismatch>>,
+    /// Files written (waveforms).
+    pub files: Vec<PathBuf>,
+}
+
+impl Outcome {
+    pub fn passed(&self) -> bool {
+        self.mismatch.is_none()
+    }
+}
+
+/// One recorded cycle.
+#[derive(Clone, Debug)]
+pub struct Record {
+    pub cycle: u64,
+    pub inp: Vec<u32>,
+    pub model: Vec<u32>,
+    pub rtl: Vec<u32>,
+    /// Model outputs just after the clock edge (same inputs), for the waveform.
+    pub model_post: Vec<u32>,
+    pub trace_post: Vec<u64>,
+}
+
+impl Record {
+    fn empty() -> Self {
+        Record {
+            cycle: 0,
+            inp: Vec::new(),
+            model: Vec::new(),
+            rtl: Vec::new(),
+            model_post: Vec::new(),
+            trace_post: Vec::new(),
+        }
+    }
+
+    fn fill(
+        &mut self,
+        cycle: u64,
+        inp: &[u32],
+        model: &[u32],
+        rtl: &[u32],
+        post: Option<(&Vec<u32>, &Vec<u64>)>,
+    ) {
+        fn set<T: Copy>(dst: &mut Vec<T>, src: &[T]) {
+            dst.clear();
+            dst.extend_from_slice(src);
+        }
+        self.cycle = cycle;
+        set(&mut self.inp, inp);
+        set(&mut self.model, model);
+        set(&mut self.rtl, rtl);
+        match post {
+            Some((p, t)) => {
+                set(&mut self.model_post, p);
+                set(&mut self.trace_post, t);
+            }
+            None => {
+                self.model_post.clear();
+                self.trace_post.clear();
+            }
+        }
+    }
+}
+
+/// Cycles kept for reports when no VCD window asks for more.
+const REPORT_RING: u64 = 4096;
+
+/// Run `model` against `fns` for `opts.cycles` cycles. `make_stim` must build the same stimulus
+/// each time it is called (the RTL's window waveform replays the run).
+pub fn run(
+    model: &mut dyn CycleModel,
+    fns: &'static TopFns,
+    make_stim: &dyn Fn() -> Box<dyn Stimulus>,
+    opts: &Options,
+) -> anyhow::Result<Outcome> {
+    Rtl::check_ports(fns, model.ports())?;
+    let full = matches!(opts.vcd, VcdMode::Full(_));
+    let mut rtl = Rtl::new(fns, full);
+    let mut model_vcd = None;
+    let mut files = Vec::new();
+    if let VcdMode::Full(dir) = &opts.vcd {
+        std::fs::create_dir_all(dir)?;
+        let r = dir.join("rtl.vcd");
+        rtl.vcd_open(&r)?;
+        let m = dir.join("model.vcd");
+        model_vcd = Some(ModelVcd::create(&m, model)?);
+        files.extend([r, m]);
+    }
+    let ring_len = match &opts.vcd {
+        VcdMode::Window(_, n) => (*n).max(REPORT_RING),
+        _ => REPORT_RING,
+    };
+    let record_post = !matches!(opts.vcd, VcdMode::Off);
+
+    let pm = model.ports().clone();
+    let (iw, ow) = (pm.in_words(), pm.out_words());
+    let mut stim = make_stim();
+    let mut inp = vec![0u32; iw];
+    let mut out_m = vec![0u32; ow];
+    let mut out_r = vec![0u32; ow];
+    let mut prev = vec![0u32; ow];
+    let mut post = vec![0u32; ow];
+    let mut trace = Vec::new();
+    let mut ring: VecDeque<Record> = VecDeque::with_capacity(ring_len.min(1 << 16) as usize);
+    let inject = opts
+        .inject
+        .as_ref()
+        .map(|i| {
+            pm.index(&i.port)
+                .map(|idx| (i.cycle, pm.range(idx).start, i.bit))
+                .ok_or_else(|| anyhow::anyhow!("--inject: the design has no port `{}`", i.port))
+        })
+        .transpose()?;
+
+    for cycle in 0..opts.cycles {
+        stim.drive(cycle, &prev, &mut inp);
+        model.eval(&inp, &mut out_m);
+        if let Some((c, word, bit)) = inject {
+            if c == cycle {
+                out_m[word + bit / 32] ^= 1 << (bit % 32);
+            }
+        }
+        rtl.cycle(&inp, &mut out_r);
+        model.tick(&inp);
+        if record_post {
+            model.eval(&inp, &mut post);
+            model.trace_values(&mut trace);
+            if let Some(v) = &mut model_vcd {
+                v.cycle(cycle, &inp, &out_m, &post, &trace)?;
+            }
+        }
+        // Reuse the oldest record's buffers: no allocation per cycle once the ring is full.
+        let mut rec = if ring.len() as u64 == ring_len {
+            ring.pop_front().unwrap_or_else(Record::empty)
+        } else {
+            Record::empty()
+        };
+        rec.fill(cycle, &inp, &out_m, &out_r, record_post.then_some((&post, &trace)));
+        ring.push_back(rec);
+        let sva = rtl.got_error();
+        if out_m != out_r || sva {
+            rtl.vcd_close();
+            if let Some(v) = model_vcd.take() {
+                v.finish()?;
+            }
+            if let VcdMode::Window(dir, n) = &opts.vcd {
+                files.extend(write_window(model, fns, make_stim, &ring, cycle, *n, dir)?);
+            }
+            let m = report::build(model, &ring, cycle, sva, opts);
+            return Ok(Outcome {
+                cycles: cycle + 1,
+                mismatch: Some(Box::new(m)),
+                files,
+            });
+        }
+        std::mem::swap(&mut prev, &mut out_m);
+    }
+    rtl.vcd_close();
+    if let Some(v) = model_vcd.take() {
+        v.finish()?;
+    }
+    Ok(Outcome {
+        cycles: opts.cycles,
+        mismatch: None,
+        files,
+    })
+}
+
+/// Write the window's waveforms: the model's from the ring buffer, the RTL's by replaying the
+/// whole run on a traceable instance and dumping only the window's cycles.
+fn write_window(
+    model: &dyn CycleModel,
+    fns: &'static TopFns,
+    make_stim: &dyn Fn() -> Box<dyn Stimulus>,
+    ring: &VecDeque<Record>,
+    fail: u64,
+    window: u64,
+    dir: &Path,
+) -> anyhow::Result<Vec<PathBuf>> {
+    std::fs::create_dir_all(dir)?;
+    let first = fail.saturating_sub(window.saturating_sub(1));
+    let m = dir.join("model.vcd");
+    let mut v = ModelVcd::create(&m, model)?;
+    for r in ring.iter().filter(|r| r.cycle >= first) {
+        v.cycle(r.cycle, &r.inp, &r.model, &r.model_post, &r.trace_post)?;
+    }
+    v.finish()?;
+
+    let r = dir.join("rtl.vcd");
+    let mut rtl = Rtl::new(fns, true);
+    let mut stim = make_stim();
+    let pm = model.ports();
+    let mut inp = vec![0u32; pm.in_words()];
+    let mut out = vec![0u32; pm.out_words()];
+    let mut prev = vec![0u32; pm.out_words()];
+    for cycle in 0..=fail {
+        if cycle == first {
+            rtl.vcd_open(&r)?;
+        }
+        stim.drive(cycle, &prev, &mut inp);
+        rtl.cycle(&inp, &mut out);
+        // The stimulus saw the model's outputs in the real run; they equal the RTL's up to
+        // the failing cycle, so the replay drives the same inputs.
+        if let Some(rec) = ring.iter().find(|x| x.cycle == cycle) {
+            prev.copy_from_slice(&rec.model);
+        } else {
+            prev.copy_from_slice(&out);
+        }
+    }
+    rtl.vcd_close();
+    Ok(vec![r, m])
+}
+
+/// Cycles per second of the RTL alone, the model alone and both in lockstep, each over
+/// `cycles` cycles of the same stimulus.
+#[derive(Clone, Copy, Debug)]
+pub struct Speeds {
+    pub rtl: f64,
+    pub model: f64,
+    pub lockstep: f64,
+}
+
+/// Measure [`Speeds`] (a benchmark, not a test: it asserts nothing about time).
+pub fn measure(
+    make_model: &dyn Fn() -> Box<dyn CycleModel>,
+    fns: &'static TopFns,
+    make_stim: &dyn Fn() -> Box<dyn Stimulus>,
+    cycles: u64,
+) -> anyhow::Result<Speeds> {
+    use std::time::Instant;
+    let mut model = make_model();
+    Rtl::check_ports(fns, model.ports())?;
+    let pm = model.ports().clone();
+    let (iw, ow) = (pm.in_words(), pm.out_words());
+    let mut inp = vec![0u32; iw];
+    let mut out = vec![0u32; ow];
+    let mut out2 = vec![0u32; ow];
+
+    let mut rtl = Rtl::new(fns, false);
+    let mut stim = make_stim();
+    let t = Instant::now();
+    for c in 0..cycles {
+        stim.drive(c, &out2, &mut inp);
+        rtl.cycle(&inp, &mut out);
+        std::mem::swap(&mut out, &mut out2);
+    }
+    let rtl_s = cycles as f64 / t.elapsed().as_secs_f64();
+
+    let mut stim = make_stim();
+    let t = Instant::now();
+    for c in 0..cycles {
+        stim.drive(c, &out2, &mut inp);
+        model.eval(&inp, &mut out);
+        model.tick(&inp);
+        std::mem::swap(&mut out, &mut out2);
+    }
+    let model_s = cycles as f64 / t.elapsed().as_secs_f64();
+
+    let opts = Options {
+        cycles,
+        ..Options::default()
+    };
+    let mut model = make_model();
+    let t = Instant::now();
+    let o = run(model.as_mut(), fns, make_stim, &opts)?;
+    let lock_s = o.cycles as f64 / t.elapsed().as_secs_f64();
+    if let Some(m) = o.mismatch {
+        anyhow::bail!("lockstep mismatch during the benchmark:\n{m}");
+    }
+    Ok(Speeds {
+        rtl: rtl_s,
+        model: model_s,
+        lockstep: lock_s,
+    })
+}

@@ -1,0 +1,337 @@
+//! `pmsim`: the one command-line tool of the photon-mapping accelerator model.
+
+use anyhow::{bail, Context, Result};
+use clap::{Parser, Subcommand};
+use pm_model::catalog;
+use pm_model::params::Params;
+use pm_model::rtl::selftest_top::SelftestTop;
+use pm_model::sim::CycleModel;
+use pm_testbench::fp16vec::{self, Op};
+use pm_testbench::lockstep::{self, Injection, Options, Stimulus, VcdMode};
+use pm_testbench::rtl::{SELFTEST_TOP, VERILATOR_VERSION};
+use pm_testbench::selftest::SelftestStim;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(
+    name = "pmsim",
+    version,
+    about = "Bit- and cycle-accurate model of the photon-mapping accelerator, co-simulated with its RTL"
+)]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// Print every packet's fields with bit offsets and widths (Tables 7.2-7.6).
+    Packets {
+        /// Print JSON: a list of packets with name, bits, bytes and fields (name, offset, width).
+        #[arg(long)]
+        json: bool,
+    },
+    /// Run the FIFO, fp16 units and packet loopback RTL in lockstep with their models.
+    Selftest {
+        /// Cycles to run.
+        #[arg(long, default_value_t = 200_000)]
+        cycles: u64,
+        /// Seed of the random traffic.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Write DIR/rtl.vcd and DIR/model.vcd.
+        #[arg(long, value_name = "DIR")]
+        vcd: Option<PathBuf>,
+        /// With --vcd: record only the last N cycles before a mismatch (nothing if none).
+        #[arg(long, value_name = "N", requires = "vcd")]
+        vcd_window: Option<u64>,
+        /// Flip one bit of a model output to prove the checker: CYCLE:PORT:BIT.
+        #[arg(long, value_name = "CYCLE:PORT:BIT")]
+        inject_flip: Option<String>,
+        /// Transactions listed in a mismatch report.
+        #[arg(long, default_value_t = 16)]
+        history: usize,
+    },
+    /// Run fp16 vectors through the RTL unit and the model.
+    Fp16 {
+        /// The unit: add or mul.
+        #[arg(value_enum)]
+        op: Op,
+        /// A file in Berkeley TestFloat's testfloat_gen format (`a b result flags`, hex).
+        file: Option<PathBuf>,
+        /// Check all 2^32 operand pairs against SoftFloat instead of a file.
+        #[arg(long, conflicts_with = "file")]
+        exhaustive: bool,
+        /// Threads for --exhaustive.
+        #[arg(long, default_value_t = 2)]
+        threads: u32,
+        /// Print N vectors in testfloat_gen's format (SoftFloat as oracle) instead of checking.
+        #[arg(long, value_name = "N", conflicts_with_all = ["file", "exhaustive"])]
+        generate: Option<u64>,
+        /// Seed for --generate.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+    },
+    /// Measure lockstep speed (cycles/s of RTL alone, model alone, lockstep) on the selftest.
+    Bench {
+        #[arg(long, default_value_t = 2_000_000)]
+        cycles: u64,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+    },
+    /// Regenerate the SystemVerilog generated from the Rust definitions (rtl/pm_pkg.sv,
+    /// rtl/pm_packet_loopback.sv).
+    GenRtl {
+        /// Repository root (default: the one this binary was built from).
+        #[arg(long)]
+        root: Option<PathBuf>,
+        /// Only check that the committed files are fresh.
+        #[arg(long)]
+        check: bool,
+    },
+}
+
+fn main() -> ExitCode {
+    match run(Cli::parse()) {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("pmsim: error: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn run(cli: Cli) -> Result<ExitCode> {
+    match cli.cmd {
+        Cmd::Packets { json } => packets(json),
+        Cmd::Selftest {
+            cycles,
+            seed,
+            vcd,
+            vcd_window,
+            inject_flip,
+            history,
+        } => selftest(cycles, seed, vcd, vcd_window, inject_flip, history),
+        Cmd::Fp16 {
+            op,
+            file,
+            exhaustive,
+            threads,
+            generate,
+            seed,
+        } => fp16(op, file, exhaustive, threads, generate, seed),
+        Cmd::Bench { cycles, seed } => bench(cycles, seed),
+        Cmd::GenRtl { root, check } => gen_rtl(root, check),
+    }
+}
+
+fn packets(json: bool) -> Result<ExitCode> {
+    let p = Params::HARDWARE;
+    let all = catalog::packets(&p);
+    if json {
+        println!("{}", serde_json::to_string_pretty(&all)?);
+        return Ok(ExitCode::SUCCESS);
+    }
+    for l in &all {
+        let stated = l
+            .stated_bytes
+            .map(|b| format!(", chapter states {b} bytes"))
+            .unwrap_or_default();
+        println!(
+            "{} (Table {}): {} bits, {} bytes{stated}\n  {}",
+            l.name, l.table, l.bits, l.bytes, l.title
+        );
+        println!("  {:<20} {:>6} {:>6}", "field", "offset", "width");
+        fn show(f: &pm_model::packet::FieldLayout, depth: usize) {
+            let name = format!("{}{}", "  ".repeat(depth), f.name);
+            let value = f.value.map(|v| format!("  = {v}")).unwrap_or_default();
+            println!("  {name:<20} {:>6} {:>6}{value}", f.offset, f.width);
+            for c in &f.fields {
+                if !c.name.starts_with('[') || c.offset == f.offset {
+                    show(c, depth + 1);
+                }
+            }
+        }
+        for f in &l.fields {
+            show(f, 0);
+        }
+        println!();
+    }
+    for b in catalog::buses(&p) {
+        let v: Vec<String> = b
+            .variants
+            .iter()
+            .map(|(c, _, n)| format!("{c} = {n}"))
+            .collect();
+        println!(
+            "bus {}: {} bits, type at [{}:{}]: {}",
+            b.name,
+            b.bits,
+            b.type_offset + b.type_width as usize - 1,
+            b.type_offset,
+            v.join(", ")
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn parse_injection(s: &str) -> Result<Injection> {
+    let parts: Vec<&str> = s.split(':').collect();
+    if parts.len() != 3 {
+        bail!("--inject-flip takes CYCLE:PORT:BIT, got `{s}`");
+    }
+    Ok(Injection {
+        cycle: parts[0].parse().context("--inject-flip: CYCLE")?,
+        port: parts[1].to_string(),
+        bit: parts[2].parse().context("--inject-flip: BIT")?,
+    })
+}
+
+fn selftest(
+    cycles: u64,
+    seed: u64,
+    vcd: Option<PathBuf>,
+    vcd_window: Option<u64>,
+    inject_flip: Option<String>,
+    history: usize,
+) -> Result<ExitCode> {
+    let params = Params::HARDWARE;
+    let mut model = SelftestTop::new(&params);
+    let inject = inject_flip.as_deref().map(parse_injection).transpose()?;
+    if let Some(i) = &inject {
+        let Some(idx) = model.ports().index(&i.port) else {
+            bail!("--inject-flip: pm_selftest_top has no port `{}`", i.port);
+        };
+        let w = model.ports().ports()[idx].width;
+        if i.bit >= w {
+            bail!("--inject-flip: port {} has {w} bits, bit {} does not exist", i.port, i.bit);
+        }
+    }
+    let vcd_mode = match (vcd, vcd_window) {
+        (None, _) => VcdMode::Off,
+        (Some(d), None) => VcdMode::Full(d),
+        (Some(d), Some(n)) => VcdMode::Window(d, n.max(1)),
+    };
+    let mut repro = format!("pmsim selftest --cycles {cycles} --seed {seed}");
+    if let Some(s) = &inject_flip {
+        repro.push_str(&format!(" --inject-flip {s}"));
+    }
+    let ports = model.ports().clone();
+    let make = move || Box::new(SelftestStim::new(&ports, &params, seed)) as Box<dyn Stimulus>;
+    let opts = Options {
+        cycles,
+        history,
+        vcd: vcd_mode,
+        inject,
+        repro: repro.clone(),
+    };
+    println!(
+        "selftest: pm_selftest_top (FIFO {} slots -> fp16 add/mul, loopback of {} packets), {cycles} cycles, seed {seed}, {VERILATOR_VERSION}",
+        pm_model::params::QUEUE_SLOTS,
+        catalog::packets(&params).len()
+    );
+    let t = std::time::Instant::now();
+    let o = lockstep::run(&mut model, &SELFTEST_TOP, &make, &opts)?;
+    let secs = t.elapsed().as_secs_f64();
+    for f in &o.files {
+        println!("wrote {}", f.display());
+    }
+    for (port, n) in &o.transactions {
+        println!("  {port}: {n} transactions");
+    }
+    match &o.mismatch {
+        None => {
+            println!(
+                "selftest passed: {} cycles in lockstep, 0 mismatches ({:.2} M cycles/s)",
+                o.cycles,
+                o.cycles as f64 / secs / 1e6
+            );
+            Ok(ExitCode::SUCCESS)
+        }
+        Some(m) => {
+            println!("{m}");
+            println!("selftest FAILED at cycle {} (1 mismatch; the run stops at the first)", m.cycle);
+            if matches!(opts.vcd, VcdMode::Off) {
+                println!("  waveforms: {repro} --vcd out/selftest-vcd --vcd-window 200");
+            }
+            Ok(ExitCode::from(1))
+        }
+    }
+}
+
+fn fp16(
+    op: Op,
+    file: Option<PathBuf>,
+    exhaustive: bool,
+    threads: u32,
+    generate: Option<u64>,
+    seed: u64,
+) -> Result<ExitCode> {
+    if let Some(n) = generate {
+        print!("{}", fp16vec::generate(op, n, seed));
+        return Ok(ExitCode::SUCCESS);
+    }
+    let tally = if exhaustive {
+        eprintln!("fp16 {op:?}: all 2^32 operand pairs on {threads} threads (RTL, model, SoftFloat)...");
+        fp16vec::exhaustive(op, threads)
+    } else {
+        let Some(f) = file else {
+            bail!("give a vector FILE (testfloat_gen format), --exhaustive or --generate N");
+        };
+        fp16vec::check_file(op, &f)?
+    };
+    for f in &tally.failures {
+        let line = if f.line > 0 {
+            format!("line {}: ", f.line)
+        } else {
+            String::new()
+        };
+        let show = |x: u16| pm_model::num::Fp16::from_bits(x).describe();
+        println!(
+            "{line}{} {op:?} {}: expected {}, RTL {}, model {}",
+            show(f.a),
+            show(f.b),
+            show(f.expected),
+            show(f.rtl),
+            show(f.model)
+        );
+    }
+    println!("{} passed, {} failed", tally.passed, tally.failed);
+    println!("(any NaN matches any NaN, but the units' NaN must be 0x7e00; exception flags are not checked: the units have no flag outputs)");
+    Ok(if tally.failed == 0 {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
+}
+
+fn bench(cycles: u64, seed: u64) -> Result<ExitCode> {
+    let params = Params::HARDWARE;
+    let ports = SelftestTop::new(&params).ports().clone();
+    let make_stim = move || Box::new(SelftestStim::new(&ports, &params, seed)) as Box<dyn Stimulus>;
+    let make_model = move || Box::new(SelftestTop::new(&params)) as Box<dyn CycleModel>;
+    println!("bench: pm_selftest_top, {cycles} cycles per configuration, seed {seed}");
+    let s = lockstep::measure(&make_model, &SELFTEST_TOP, &make_stim, cycles)?;
+    println!("  RTL alone (Verilated, one FFI call per cycle): {:>8.2} M cycles/s", s.rtl / 1e6);
+    println!("  model alone:                                  {:>8.2} M cycles/s", s.model / 1e6);
+    println!("  lockstep (RTL + model + compare):             {:>8.2} M cycles/s", s.lockstep / 1e6);
+    println!("  ratios: lockstep/RTL {:.2}, model/RTL {:.2}", s.lockstep / s.rtl, s.model / s.rtl);
+    Ok(ExitCode::SUCCESS)
+}
+
+fn gen_rtl(root: Option<PathBuf>, check: bool) -> Result<ExitCode> {
+    let root = root.unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(".."));
+    let states = pm_model::svgen::write_generated(&root, &Params::HARDWARE, check)
+        .map_err(|e| anyhow::anyhow!("generating SystemVerilog: {e}"))?;
+    let mut stale = 0;
+    for (rel, state) in states {
+        println!("{rel}: {state:?}");
+        stale += (state == pm_model::svgen::FileState::Stale) as usize;
+    }
+    Ok(if stale == 0 {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
+}

@@ -1,0 +1,235 @@
+//! Safe wrapper around the Verilated tops built by `build.rs` (see `csrc/shim.cpp`).
+
+use pm_model::sim::{PortDir, PortMap};
+use std::ffi::{c_char, c_int, c_void, CString};
+use std::path::Path;
+
+/// A port of a Verilated top, as its generated header declares it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct RtlPort {
+    pub name: &'static str,
+    pub width: usize,
+    pub input: bool,
+}
+
+/// Port tables generated from the Verilated headers (`SELFTEST_TOP`-style constants).
+pub mod ports {
+    use super::RtlPort;
+    include!(concat!(env!("OUT_DIR"), "/rtl_ports.rs"));
+}
+
+/// The Verilator version the RTL was built with.
+pub const VERILATOR_VERSION: &str = env!("PMSIM_VERILATOR_VERSION");
+
+type NewFn = unsafe extern "C" fn(c_int) -> *mut c_void;
+type FreeFn = unsafe extern "C" fn(*mut c_void);
+type IoFn = unsafe extern "C" fn(*mut c_void, *const u32, *mut u32);
+type OpenFn = unsafe extern "C" fn(*mut c_void, *const c_char) -> c_int;
+type IntFn = unsafe extern "C" fn(*mut c_void) -> c_int;
+
+/// The entry points of one Verilated top.
+pub struct TopFns {
+    pub name: &'static str,
+    pub ports: &'static [RtlPort],
+    new: NewFn,
+    free: FreeFn,
+    eval: IoFn,
+    cycle: Option<IoFn>,
+    vcd_open: OpenFn,
+    vcd_close: FreeFn,
+    got_error: IntFn,
+}
+
+macro_rules! top_fns {
+    ($konst:ident, $name:literal, $ports:ident, $new:ident, $free:ident, $eval:ident,
+     $cycle:expr, $open:ident, $close:ident, $err:ident) => {
+        extern "C" {
+            fn $new(traceable: c_int) -> *mut c_void;
+            fn $free(p: *mut c_void);
+            fn $eval(p: *mut c_void, inp: *const u32, out: *mut u32);
+            fn $open(p: *mut c_void, path: *const c_char) -> c_int;
+            fn $close(p: *mut c_void);
+            fn $err(p: *mut c_void) -> c_int;
+        }
+        pub static $konst: TopFns = TopFns {
+            name: $name,
+            ports: ports::$ports,
+            new: $new,
+            free: $free,
+            eval: $eval,
+            cycle: $cycle,
+            vcd_open: $open,
+            vcd_close: $close,
+            got_error: $err,
+        };
+    };
+}
+
+extern "C" {
+    fn pm_selftest_top_cycle(p: *mut c_void, inp: *const u32, out: *mut u32);
+}
+
+top_fns!(
+    SELFTEST_TOP,
+    "pm_selftest_top",
+    PM_SELFTEST_TOP,
+    pm_selftest_top_new,
+    pm_selftest_top_free,
+    pm_selftest_top_eval,
+    Some(pm_selftest_top_cycle),
+    pm_selftest_top_vcd_open,
+    pm_selftest_top_vcd_close,
+    pm_selftest_top_got_error
+);
+
+top_fns!(
+    FP16_LANES,
+    "pm_fp16_lanes",
+    PM_FP16_LANES,
+    pm_fp16_lanes_new,
+    pm_fp16_lanes_free,
+    pm_fp16_lanes_eval,
+    None,
+    pm_fp16_lanes_vcd_open,
+    pm_fp16_lanes_vcd_close,
+    pm_fp16_lanes_got_error
+);
+
+/// Errors from driving the RTL.
+#[derive(Debug, thiserror::Error)]
+pub enum RtlError {
+    #[error("the port lists of the model and the RTL `{top}` differ: {detail}")]
+    Ports { top: &'static str, detail: String },
+    #[error("cannot open VCD file {path}: {reason}")]
+    Vcd { path: String, reason: String },
+}
+
+/// One instance of a Verilated top. Not `Send`: a Verilated model stays on its thread.
+pub struct Rtl {
+    fns: &'static TopFns,
+    h: *mut c_void,
+    in_words: usize,
+    out_words: usize,
+}
+
+impl Rtl {
+    /// A new instance; `traceable` must be set for [`Rtl::vcd_open`] to work.
+    pub fn new(fns: &'static TopFns, traceable: bool) -> Self {
+        // SAFETY: the shim allocates and owns the model; the handle lives until Drop.
+        let h = unsafe { (fns.new)(traceable as c_int) };
+        let words = |input: bool| {
+            fns.ports
+                .iter()
+                .filter(|p| p.input == input && p.name != "clk_i")
+                .map(|p| p.width.div_ceil(32))
+                .sum()
+        };
+        Rtl {
+            fns,
+            h,
+            in_words: words(true),
+            out_words: words(false),
+        }
+    }
+
+    pub fn name(&self) -> &'static str {
+        self.fns.name
+    }
+
+    /// Check that `model` declares the same ports as the RTL (names, widths, directions, order,
+    /// the clock excepted), so both read the same buffer layout.
+    pub fn check_ports(fns: &'static TopFns, model: &PortMap) -> Result<(), RtlError> {
+        let rtl: Vec<_> = fns.ports.iter().filter(|p| p.name != "clk_i").collect();
+        let m = model.ports();
+        let mut diffs = Vec::new();
+        for i in 0..rtl.len().max(m.len()) {
+            match (rtl.get(i), m.get(i)) {
+                (Some(r), Some(p))
+                    if r.name == p.name
+                        && r.width == p.width
+                        && r.input == (p.dir == PortDir::In) => {}
+                (r, p) => diffs.push(format!(
+                    "#{i}: RTL {} / model {}",
+                    r.map(|r| format!(
+                        "{} {} [{}]",
+                        if r.input { "input" } else { "output" },
+                        r.name,
+                        r.width
+                    ))
+                    .unwrap_or_else(|| "-".into()),
+                    p.map(|p| format!("{:?} {} [{}]", p.dir, p.name, p.width))
+                        .unwrap_or_else(|| "-".into())
+                )),
+            }
+        }
+        if diffs.is_empty() {
+            Ok(())
+        } else {
+            Err(RtlError::Ports {
+                top: fns.name,
+                detail: diffs.join("; "),
+            })
+        }
+    }
+
+    pub fn in_words(&self) -> usize {
+        self.in_words
+    }
+    pub fn out_words(&self) -> usize {
+        self.out_words
+    }
+
+    /// Evaluate combinationally (no clock edge).
+    #[inline]
+    pub fn eval(&mut self, inp: &[u32], out: &mut [u32]) {
+        assert!(inp.len() >= self.in_words && out.len() >= self.out_words);
+        // SAFETY: the buffers hold at least the words the generated copy code touches.
+        unsafe { (self.fns.eval)(self.h, inp.as_ptr(), out.as_mut_ptr()) }
+    }
+
+    /// One clock cycle: inputs with the clock low, outputs sampled, then the rising edge.
+    #[inline]
+    pub fn cycle(&mut self, inp: &[u32], out: &mut [u32]) {
+        assert!(inp.len() >= self.in_words && out.len() >= self.out_words);
+        let f = self
+            .fns
+            .cycle
+            .unwrap_or_else(|| panic!("{} has no clock", self.fns.name));
+        // SAFETY: as in `eval`.
+        unsafe { f(self.h, inp.as_ptr(), out.as_mut_ptr()) }
+    }
+
+    /// Start writing a VCD of every following cycle.
+    pub fn vcd_open(&mut self, path: &Path) -> Result<(), RtlError> {
+        let err = |reason: &str| RtlError::Vcd {
+            path: path.display().to_string(),
+            reason: reason.to_string(),
+        };
+        let c = CString::new(path.to_string_lossy().as_bytes()).map_err(|_| err("NUL in path"))?;
+        // SAFETY: `c` outlives the call; the shim copies the name.
+        match unsafe { (self.fns.vcd_open)(self.h, c.as_ptr()) } {
+            0 => Ok(()),
+            -1 => Err(err("the model was not created traceable")),
+            _ => Err(err("Verilator could not open the file")),
+        }
+    }
+
+    /// Close the VCD, if one is open.
+    pub fn vcd_close(&mut self) {
+        // SAFETY: valid handle.
+        unsafe { (self.fns.vcd_close)(self.h) }
+    }
+
+    /// An SVA assertion or `$error` has fired.
+    pub fn got_error(&self) -> bool {
+        // SAFETY: valid handle.
+        unsafe { (self.fns.got_error)(self.h) != 0 }
+    }
+}
+
+impl Drop for Rtl {
+    fn drop(&mut self) {
+        // SAFETY: the handle came from `new` and is freed once.
+        unsafe { (self.fns.free)(self.h) }
+    }
+}
