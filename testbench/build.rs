@@ -65,7 +65,10 @@ fn main() {
 
         let header = fs::read_to_string(mdir.join(format!("V{top}.h")))
             .unwrap_or_else(|e| fail(&format!("Verilator wrote no header for {top}: {e}")));
-        let ports = parse_ports(&header);
+        let mut ports = parse_ports(&header);
+        // The buffer layout rule shared with pm_model::sim::PortMap (storage class, then
+        // declaration order); a stable sort keeps the header's order within a class.
+        ports.sort_by_key(|p| storage_class(p.width));
         if ports.is_empty() {
             fail(&format!("no ports found in the Verilated header of {top}"));
         }
@@ -143,6 +146,16 @@ fn run_text(cmd: &mut Command) -> String {
         ));
     }
     String::from_utf8_lossy(&o.stdout).to_string()
+}
+
+/// Copy of `pm_model::sim::storage_class` (a build script cannot use the crate it builds for).
+fn storage_class(width: usize) -> u8 {
+    match width {
+        0..=8 => 0,
+        9..=16 => 1,
+        17..=32 => 2,
+        _ => 3,
+    }
 }
 
 struct VPort {

@@ -5,7 +5,7 @@
 use crate::report::{self, Mismatch};
 use crate::rtl::{Rtl, TopFns};
 use crate::vcdout::ModelVcd;
-use pm_model::sim::CycleModel;
+use pm_model::sim::{CycleModel, PortDir, PortHandle, PortMap};
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
 
@@ -68,6 +68,8 @@ pub struct Outcome {
     pub mismatch: Option<Box<Mismatch>>,
     /// Files written (waveforms).
     pub files: Vec<PathBuf>,
+    /// Completed handshakes per qualified port group (`valid && ready`), for summaries.
+    pub transactions: Vec<(String, u64)>,
 }
 
 impl Outcome {
@@ -179,6 +181,7 @@ pub fn run(
         })
         .transpose()?;
 
+    let mut hs = Handshakes::new(&pm);
     for cycle in 0..opts.cycles {
         stim.drive(cycle, &prev, &mut inp);
         model.eval(&inp, &mut out_m);
@@ -218,8 +221,10 @@ pub fn run(
                 cycles: cycle + 1,
                 mismatch: Some(Box::new(m)),
                 files,
+                transactions: hs.totals(),
             });
         }
+        hs.count(&inp, &out_m);
         std::mem::swap(&mut prev, &mut out_m);
     }
     rtl.vcd_close();
@@ -230,7 +235,54 @@ pub fn run(
         cycles: opts.cycles,
         mismatch: None,
         files,
+        transactions: hs.totals(),
     })
+}
+
+/// Counts `valid && ready` per distinct handshake of a design.
+struct Handshakes {
+    /// (label, valid (is input, handle), ready (is input, handle)), count
+    groups: Vec<(String, (bool, PortHandle), Option<(bool, PortHandle)>, u64)>,
+}
+
+impl Handshakes {
+    fn new(pm: &PortMap) -> Self {
+        let at = |name: &str| {
+            pm.index(name)
+                .map(|i| (pm.ports()[i].dir == PortDir::In, pm.handle(name)))
+        };
+        let mut groups: Vec<(String, (bool, PortHandle), Option<(bool, PortHandle)>, u64)> =
+            Vec::new();
+        for p in pm.ports() {
+            let Some(v) = &p.valid else { continue };
+            let label = match &p.ready {
+                Some(r) => format!("{v}/{r}"),
+                None => v.clone(),
+            };
+            if groups.iter().any(|g| g.0 == label) {
+                continue;
+            }
+            if let Some(vh) = at(v) {
+                let rh = p.ready.as_deref().and_then(at);
+                groups.push((label, vh, rh, 0));
+            }
+        }
+        Handshakes { groups }
+    }
+
+    #[inline]
+    fn count(&mut self, inp: &[u32], out: &[u32]) {
+        for g in &mut self.groups {
+            let get = |(is_in, h): (bool, PortHandle)| h.get(if is_in { inp } else { out }) != 0;
+            if get(g.1) && g.2.map_or(true, get) {
+                g.3 += 1;
+            }
+        }
+    }
+
+    fn totals(&self) -> Vec<(String, u64)> {
+        self.groups.iter().map(|g| (g.0.clone(), g.3)).collect()
+    }
 }
 
 /// Write the window's waveforms: the model's from the ring buffer, the RTL's by replaying the

@@ -93,6 +93,11 @@ enum Cmd {
 }
 
 fn main() -> ExitCode {
+    // Behave like a Unix filter when piped into `head`: die quietly on a closed pipe.
+    // SAFETY: restoring the default disposition of SIGPIPE before any thread starts.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     match run(Cli::parse()) {
         Ok(code) => code,
         Err(e) => {

@@ -136,30 +136,38 @@ impl Rtl {
         self.fns.name
     }
 
-    /// Check that `model` declares the same ports as the RTL (names, widths, directions, order,
-    /// the clock excepted), so both read the same buffer layout.
+    /// Check that `model` declares the same ports as the RTL (names, widths, directions, the
+    /// clock excepted) and lays them out at the same buffer offsets as the shim (header order).
     pub fn check_ports(fns: &'static TopFns, model: &PortMap) -> Result<(), RtlError> {
-        let rtl: Vec<_> = fns.ports.iter().filter(|p| p.name != "clk_i").collect();
-        let m = model.ports();
         let mut diffs = Vec::new();
-        for i in 0..rtl.len().max(m.len()) {
-            match (rtl.get(i), m.get(i)) {
-                (Some(r), Some(p))
-                    if r.name == p.name
-                        && r.width == p.width
-                        && r.input == (p.dir == PortDir::In) => {}
-                (r, p) => diffs.push(format!(
-                    "#{i}: RTL {} / model {}",
-                    r.map(|r| format!(
-                        "{} {} [{}]",
-                        if r.input { "input" } else { "output" },
-                        r.name,
-                        r.width
-                    ))
-                    .unwrap_or_else(|| "-".into()),
-                    p.map(|p| format!("{:?} {} [{}]", p.dir, p.name, p.width))
-                        .unwrap_or_else(|| "-".into())
-                )),
+        let (mut wi, mut wo) = (0usize, 0usize);
+        for r in fns.ports.iter().filter(|p| p.name != "clk_i") {
+            let cur = if r.input { &mut wi } else { &mut wo };
+            let off = *cur;
+            *cur += r.width.div_ceil(32);
+            let dir = if r.input { "input" } else { "output" };
+            match model.index(r.name) {
+                None => diffs.push(format!("RTL {dir} {} [{}] is not in the model", r.name, r.width)),
+                Some(i) => {
+                    let p = &model.ports()[i];
+                    if p.width != r.width || (p.dir == PortDir::In) != r.input {
+                        diffs.push(format!(
+                            "{}: RTL {dir} [{}], model {:?} [{}]",
+                            r.name, r.width, p.dir, p.width
+                        ));
+                    } else if model.range(i).start != off {
+                        diffs.push(format!(
+                            "{}: RTL buffer offset {off}, model {}",
+                            r.name,
+                            model.range(i).start
+                        ));
+                    }
+                }
+            }
+        }
+        for p in model.ports() {
+            if !fns.ports.iter().any(|r| r.name == p.name) {
+                diffs.push(format!("model port {} [{}] is not in the RTL", p.name, p.width));
             }
         }
         if diffs.is_empty() {
