@@ -195,6 +195,36 @@ impl PortHandle {
     }
 }
 
+/// Read `width` (at most 64) bits at bit `offset` of a word buffer. Hand-written rather than
+/// `bitvec` because it runs for every field of every cycle in the cycle models.
+#[inline]
+pub fn get_bits(words: &[u32], offset: usize, width: usize) -> u64 {
+    let mut v = 0u64;
+    let mut got = 0;
+    while got < width {
+        let bit = offset + got;
+        let take = (32 - bit % 32).min(width - got);
+        let w = (words[bit / 32] >> (bit % 32)) as u64 & ((1u64 << take) - 1);
+        v |= w << got;
+        got += take;
+    }
+    v
+}
+
+/// Write `width` (at most 64) bits at bit `offset` of a word buffer.
+#[inline]
+pub fn set_bits(words: &mut [u32], offset: usize, width: usize, value: u64) {
+    let mut put = 0;
+    while put < width {
+        let bit = offset + put;
+        let take = (32 - bit % 32).min(width - put);
+        let mask = (((1u64 << take) - 1) as u32) << (bit % 32);
+        let w = &mut words[bit / 32];
+        *w = (*w & !mask) | (((value >> put) as u32) << (bit % 32) & mask);
+        put += take;
+    }
+}
+
 /// An internal signal a model exposes for its waveform, named by its RTL hierarchy path below
 /// the top module (e.g. `u_fifo.count_q`).
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -247,5 +277,21 @@ mod tests {
         let h = m.handle("c_o");
         h.set(&mut buf, u64::MAX);
         assert_eq!(h.get(&buf), (1u64 << 33) - 1);
+    }
+
+    #[test]
+    fn bit_fields_agree_with_bitvec() {
+        use bitvec::prelude::*;
+        let mut words = vec![0u32; 4];
+        let mut x: u64 = 0x243f_6a88_85a3_08d3;
+        for off in 0..64 {
+            for w in 1..=64 {
+                x = x.rotate_left(7) ^ 0x9e37;
+                let v = if w == 64 { x } else { x & ((1 << w) - 1) };
+                set_bits(&mut words, off, w, v);
+                assert_eq!(get_bits(&words, off, w), v);
+                assert_eq!(words.view_bits::<Lsb0>()[off..off + w].load_le::<u64>(), v);
+            }
+        }
     }
 }

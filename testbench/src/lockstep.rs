@@ -210,6 +210,8 @@ pub fn run(
         let sva = rtl.got_error();
         if out_m != out_r || sva {
             rtl.vcd_close();
+            // One Verilated instance at a time (the window replay makes another).
+            drop(rtl);
             if let Some(v) = model_vcd.take() {
                 v.finish()?;
             }
@@ -364,6 +366,7 @@ pub fn measure(
         std::mem::swap(&mut out, &mut out2);
     }
     let rtl_s = cycles as f64 / t.elapsed().as_secs_f64();
+    drop(rtl);
 
     let mut stim = make_stim();
     let t = Instant::now();

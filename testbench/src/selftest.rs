@@ -93,7 +93,6 @@ impl SelftestStim {
         let words = h.words_mut(inp);
         words.fill(0);
         let shaped = self.rng.random_bool(0.5);
-        let bits = bitvec::slice::BitSlice::<u32, bitvec::order::Lsb0>::from_slice_mut(words);
         for (leaf, fixed) in leaves.iter().zip(fixed) {
             let mut v: u64 = self.rng.random();
             if leaf.width < 64 {
@@ -111,8 +110,7 @@ impl SelftestStim {
                     }
                 }
             }
-            use bitvec::field::BitField;
-            bits[leaf.offset..leaf.offset + leaf.width].store_le::<u64>(v);
+            pm_model::sim::set_bits(words, leaf.offset, leaf.width, v);
         }
     }
 }
@@ -161,8 +159,12 @@ impl Stimulus for SelftestStim {
         };
         self.out_ready.set(inp, ready as u64);
 
+        // Each packet port takes a new packet now and then (and every port in the first
+        // cycles), like a bus that is idle most of the time.
         for lane in 0..self.lanes.len() {
-            self.packet(lane, inp);
+            if cycle < 2 || self.rng.random_range(0..8) == 0 {
+                self.packet(lane, inp);
+            }
         }
     }
 }

@@ -3,17 +3,21 @@
 //! works from the Rust layouts' bit offsets; the RTL from struct member names.
 
 use crate::catalog;
-use crate::packet::{load, LeafLayout, PacketBits, PacketLayout};
+use crate::packet::{LeafLayout, PacketLayout};
 use crate::params::Params;
+use crate::sim::{get_bits, set_bits};
 use crate::svgen::loopback_leaf;
-use bitvec::prelude::*;
 
 /// One packet lane of the loopback.
 #[derive(Clone, Debug)]
 pub struct LoopbackLane {
     pub layout: PacketLayout,
     leaves: Vec<LeafLayout>,
-    q: PacketBits,
+    /// The register, as words (`ceil(bits / 32)`).
+    q: Vec<u32>,
+    /// The input `q` was computed from: the transform is a pure function of it, so an
+    /// unchanged input needs no recomputation.
+    last_in: Option<Vec<u32>>,
 }
 
 /// The loopback block.
@@ -28,7 +32,8 @@ impl PacketLoopback {
             .into_iter()
             .map(|layout| LoopbackLane {
                 leaves: layout.leaves(),
-                q: bitvec![u32, Lsb0; 0; layout.bits],
+                q: vec![0; layout.bits.div_ceil(32)],
+                last_in: None,
                 layout,
             })
             .collect();
@@ -37,22 +42,30 @@ impl PacketLoopback {
 
     pub fn reset(&mut self) {
         for l in &mut self.lanes {
-            l.q.fill(false);
+            l.q.fill(0);
+            l.last_in = None;
         }
     }
 
     /// Registered output of lane `i`.
-    pub fn out(&self, i: usize) -> &PacketBits {
+    pub fn out(&self, i: usize) -> &[u32] {
         &self.lanes[i].q
     }
 
-    /// Clock edge: lane `i` captures the transform of `inputs[i]`.
-    pub fn tick(&mut self, i: usize, input: &BitSlice<u32, Lsb0>) {
+    /// Clock edge: lane `i` captures the transform of `input` (the packet's words).
+    pub fn tick(&mut self, i: usize, input: &[u32]) {
         let lane = &mut self.lanes[i];
+        if lane.last_in.as_deref() == Some(input) {
+            return;
+        }
         for (k, leaf) in lane.leaves.iter().enumerate() {
-            let v = load(input, leaf.offset, leaf.width);
+            let v = get_bits(input, leaf.offset, leaf.width);
             let y = loopback_leaf(k, leaf.width, v);
-            lane.q[leaf.offset..leaf.offset + leaf.width].store_le::<u64>(y);
+            set_bits(&mut lane.q, leaf.offset, leaf.width, y);
+        }
+        match &mut lane.last_in {
+            Some(v) => v.copy_from_slice(input),
+            None => lane.last_in = Some(input.to_vec()),
         }
     }
 }

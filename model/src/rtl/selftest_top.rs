@@ -6,7 +6,6 @@ use super::packet_loopback::PacketLoopback;
 use crate::num::Fp16;
 use crate::params::{Params, QUEUE_SLOTS};
 use crate::sim::{CycleModel, Port, PortHandle, PortKind, PortMap, TraceSignal};
-use bitvec::prelude::*;
 
 /// Fault injection for proving the checker: flip `bit` of output `port` at `cycle`.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -124,7 +123,7 @@ impl CycleModel for SelftestTop {
         self.h.fifo_count.set(out, f.count as u64);
         for (i, (_, o)) in self.lb.iter().enumerate() {
             let words = o.words_mut(out);
-            words.copy_from_slice(self.loopback.out(i).as_raw_slice());
+            words.copy_from_slice(self.loopback.out(i));
         }
     }
 
@@ -141,8 +140,7 @@ impl CycleModel for SelftestTop {
             self.h.out_ready.get(inp) != 0,
         );
         for (i, (ih, _)) in self.lb.iter().enumerate() {
-            let bits = &ih.words(inp).view_bits::<Lsb0>()[..ih.width];
-            self.loopback.tick(i, bits);
+            self.loopback.tick(i, ih.words(inp));
         }
     }
 

@@ -1,0 +1,41 @@
+//! The committed SystemVerilog generated from the Rust definitions must be fresh: one source of
+//! truth for packet layouts and parameters.
+
+use pm_model::params::Params;
+use pm_model::svgen::generated_files;
+use std::path::PathBuf;
+
+#[test]
+fn generated_rtl_is_fresh() {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
+    for (rel, text) in generated_files(&Params::HARDWARE).unwrap() {
+        let on_disk = std::fs::read_to_string(root.join(rel)).unwrap_or_default();
+        assert!(
+            on_disk == text,
+            "{rel} is stale: regenerate it with `cargo run -p pm-model --bin pm-gen-rtl` \
+             (or `pmsim gen-rtl`) and commit the result"
+        );
+    }
+}
+
+#[test]
+fn package_carries_the_single_sourced_parameters() {
+    let text = pm_model::svgen::package(&Params::HARDWARE).unwrap();
+    for needle in [
+        "localparam int unsigned FG_QUEUES   = 17;",
+        "localparam int unsigned QUEUE_SLOTS = 128;",
+        "localparam int unsigned S_B         = 10;",
+        "localparam int unsigned C_J         = 32;",
+        "localparam int unsigned PG_RES_IS_RAVG_W = 539;",
+        "fp16_t [31:0] p_li;",
+    ] {
+        assert!(text.contains(needle), "missing `{needle}`");
+    }
+    // Other parameters give other packages: the generator follows Params.
+    let p = Params {
+        c_j_theta: 2,
+        c_j_phi: 4,
+    };
+    let small = pm_model::svgen::package(&p).unwrap();
+    assert!(small.contains("localparam int unsigned PG_RES_IS_RAVG_W = 155;"));
+}
