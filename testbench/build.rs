@@ -234,7 +234,11 @@ fn cpp_ports(ports: &[VPort]) -> String {
                 );
             } else {
                 for i in 0..words {
-                    let mask = if i + 1 == words { top_mask.as_str() } else { "0xffffffffu" };
+                    let mask = if i + 1 == words {
+                        top_mask.as_str()
+                    } else {
+                        "0xffffffffu"
+                    };
                     let _ = writeln!(body, "  m->{n}[{i}] = in[{}] & {mask};", *w + i);
                 }
             }
@@ -250,7 +254,10 @@ fn cpp_ports(ports: &[VPort]) -> String {
         }
         *w += words;
     }
-    let _ = writeln!(s, "#define PMSIM_IN_WORDS {wi}\n#define PMSIM_OUT_WORDS {wo}");
+    let _ = writeln!(
+        s,
+        "#define PMSIM_IN_WORDS {wi}\n#define PMSIM_OUT_WORDS {wo}"
+    );
     let _ = writeln!(
         s,
         "static inline void pmsim_set_inputs(PMSIM_TOP* m, const uint32_t* in) {{\n{body_in}  (void)m; (void)in;\n}}"
@@ -305,4 +312,3 @@ fn globals(classes: &str) -> Vec<String> {
     }
     out
 }
-

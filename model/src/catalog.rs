@@ -57,10 +57,7 @@ fn bus<F: Family>(params: &Params) -> BusLayout {
 
 /// The multi-variant buses.
 pub fn buses(params: &Params) -> Vec<BusLayout> {
-    vec![
-        bus::<GatherRequest>(params),
-        bus::<GatherResult>(params),
-    ]
+    vec![bus::<GatherRequest>(params), bus::<GatherResult>(params)]
 }
 
 /// Check `bits` as a packet called `name` with the typed decoder (every range rule).

@@ -5,9 +5,9 @@
 //! formats every packet field uses ([`num`]), the single source of every architectural parameter
 //! ([`params`]), and RTL-style cycle models of the SystemVerilog blocks ([`rtl`]).
 
-pub mod gatherer;
 pub mod catalog;
 pub mod controller;
+pub mod gatherer;
 pub mod num;
 pub mod packet;
 pub mod params;

@@ -451,7 +451,11 @@ impl Visitor for Decoder<'_> {
             Domain::Fp16 | Domain::Fp16NonNeg => {
                 let f = Fp16::from_bits(v as u16);
                 if f.is_nan() && !f.is_canonical() {
-                    self.fail(name, v, "non-canonical NaN (only 0x7e00 is produced)".into());
+                    self.fail(
+                        name,
+                        v,
+                        "non-canonical NaN (only 0x7e00 is produced)".into(),
+                    );
                 } else if domain == Domain::Fp16NonNeg && (f.is_nan() || v & 0x8000 != 0) {
                     self.fail(
                         name,
@@ -614,7 +618,13 @@ pub fn energy_table(v: &mut dyn Visitor, name: &'static str, cells: &mut Vec<Fp1
     let mut len = cells.len();
     v.check_len(name, &mut len, want);
     cells.resize(len, Fp16::ZERO);
-    v.begin(name, GroupKind::Array { len, elem: "fp16_t" });
+    v.begin(
+        name,
+        GroupKind::Array {
+            len,
+            elem: "fp16_t",
+        },
+    );
     for (i, c) in cells.iter_mut().enumerate() {
         let name = cell_name(i);
         fp16(v, name, c, Domain::Fp16NonNeg);

@@ -78,9 +78,7 @@ pub fn parse(text: &str, file: &str) -> anyhow::Result<Vec<Vector>> {
             u16::from_str_radix(s, 16).map_err(|_| bad(&format!("{name} is not hex")))
         };
         let flags = match t.get(3) {
-            Some(f) => {
-                Some(u8::from_str_radix(f, 16).map_err(|_| bad("flags are not hex"))?)
-            }
+            Some(f) => Some(u8::from_str_radix(f, 16).map_err(|_| bad("flags are not hex"))?),
             None => None,
         };
         out.push(Vector {
@@ -169,8 +167,7 @@ pub fn check(op: Op, vectors: &[Vector]) -> Tally {
         lanes.run(op, &pairs, &mut res);
         for (v, &rtl) in chunk.iter().zip(&res) {
             let model = op.model(v.a, v.b);
-            if same(v.expected, rtl) && same(v.expected, model) && !(is_nan(rtl) && rtl != 0x7e00)
-            {
+            if same(v.expected, rtl) && same(v.expected, model) && !(is_nan(rtl) && rtl != 0x7e00) {
                 t.passed += 1;
             } else {
                 t.failed += 1;

@@ -205,7 +205,13 @@ pub fn run(
         } else {
             Record::empty()
         };
-        rec.fill(cycle, &inp, &out_m, &out_r, record_post.then_some((&post, &trace)));
+        rec.fill(
+            cycle,
+            &inp,
+            &out_m,
+            &out_r,
+            record_post.then_some((&post, &trace)),
+        );
         ring.push_back(rec);
         let sva = rtl.got_error();
         if out_m != out_r || sva {
@@ -241,10 +247,15 @@ pub fn run(
     })
 }
 
+/// A 1-bit signal: (it is an input, its handle).
+type Signal = (bool, PortHandle);
+
+/// One handshake: label, valid, ready (if any), completed transfers.
+type Group = (String, Signal, Option<Signal>, u64);
+
 /// Counts `valid && ready` per distinct handshake of a design.
 struct Handshakes {
-    /// (label, valid (is input, handle), ready (is input, handle)), count
-    groups: Vec<(String, (bool, PortHandle), Option<(bool, PortHandle)>, u64)>,
+    groups: Vec<Group>,
 }
 
 impl Handshakes {
@@ -253,8 +264,7 @@ impl Handshakes {
             pm.index(name)
                 .map(|i| (pm.ports()[i].dir == PortDir::In, pm.handle(name)))
         };
-        let mut groups: Vec<(String, (bool, PortHandle), Option<(bool, PortHandle)>, u64)> =
-            Vec::new();
+        let mut groups: Vec<Group> = Vec::new();
         for p in pm.ports() {
             let Some(v) = &p.valid else { continue };
             let label = match &p.ready {
@@ -276,7 +286,7 @@ impl Handshakes {
     fn count(&mut self, inp: &[u32], out: &[u32]) {
         for g in &mut self.groups {
             let get = |(is_in, h): (bool, PortHandle)| h.get(if is_in { inp } else { out }) != 0;
-            if get(g.1) && g.2.map_or(true, get) {
+            if get(g.1) && g.2.is_none_or(get) {
                 g.3 += 1;
             }
         }

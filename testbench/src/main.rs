@@ -210,7 +210,11 @@ fn selftest(
         };
         let w = model.ports().ports()[idx].width;
         if i.bit >= w {
-            bail!("--inject-flip: port {} has {w} bits, bit {} does not exist", i.port, i.bit);
+            bail!(
+                "--inject-flip: port {} has {w} bits, bit {} does not exist",
+                i.port,
+                i.bit
+            );
         }
     }
     let vcd_mode = match (vcd, vcd_window) {
@@ -256,7 +260,10 @@ fn selftest(
         }
         Some(m) => {
             println!("{m}");
-            println!("selftest FAILED at cycle {} (1 mismatch; the run stops at the first)", m.cycle);
+            println!(
+                "selftest FAILED at cycle {} (1 mismatch; the run stops at the first)",
+                m.cycle
+            );
             if matches!(opts.vcd, VcdMode::Off) {
                 println!("  waveforms: {repro} --vcd out/selftest-vcd --vcd-window 200");
             }
@@ -278,7 +285,9 @@ fn fp16(
         return Ok(ExitCode::SUCCESS);
     }
     let tally = if exhaustive {
-        eprintln!("fp16 {op:?}: all 2^32 operand pairs on {threads} threads (RTL, model, SoftFloat)...");
+        eprintln!(
+            "fp16 {op:?}: all 2^32 operand pairs on {threads} threads (RTL, model, SoftFloat)..."
+        );
         fp16vec::exhaustive(op, threads)
     } else {
         let Some(f) = file else {
@@ -318,10 +327,23 @@ fn bench(cycles: u64, seed: u64) -> Result<ExitCode> {
     let make_model = move || Box::new(SelftestTop::new(&params)) as Box<dyn CycleModel>;
     println!("bench: pm_selftest_top, {cycles} cycles per configuration, seed {seed}");
     let s = lockstep::measure(&make_model, &SELFTEST_TOP, &make_stim, cycles)?;
-    println!("  RTL alone (Verilated, one FFI call per cycle): {:>8.2} M cycles/s", s.rtl / 1e6);
-    println!("  model alone:                                  {:>8.2} M cycles/s", s.model / 1e6);
-    println!("  lockstep (RTL + model + compare):             {:>8.2} M cycles/s", s.lockstep / 1e6);
-    println!("  ratios: lockstep/RTL {:.2}, model/RTL {:.2}", s.lockstep / s.rtl, s.model / s.rtl);
+    println!(
+        "  RTL alone (Verilated, one FFI call per cycle): {:>8.2} M cycles/s",
+        s.rtl / 1e6
+    );
+    println!(
+        "  model alone:                                  {:>8.2} M cycles/s",
+        s.model / 1e6
+    );
+    println!(
+        "  lockstep (RTL + model + compare):             {:>8.2} M cycles/s",
+        s.lockstep / 1e6
+    );
+    println!(
+        "  ratios: lockstep/RTL {:.2}, model/RTL {:.2}",
+        s.lockstep / s.rtl,
+        s.model / s.rtl
+    );
     Ok(ExitCode::SUCCESS)
 }
 

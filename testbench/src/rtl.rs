@@ -147,7 +147,10 @@ impl Rtl {
             *cur += r.width.div_ceil(32);
             let dir = if r.input { "input" } else { "output" };
             match model.index(r.name) {
-                None => diffs.push(format!("RTL {dir} {} [{}] is not in the model", r.name, r.width)),
+                None => diffs.push(format!(
+                    "RTL {dir} {} [{}] is not in the model",
+                    r.name, r.width
+                )),
                 Some(i) => {
                     let p = &model.ports()[i];
                     if p.width != r.width || (p.dir == PortDir::In) != r.input {
@@ -167,7 +170,10 @@ impl Rtl {
         }
         for p in model.ports() {
             if !fns.ports.iter().any(|r| r.name == p.name) {
-                diffs.push(format!("model port {} [{}] is not in the RTL", p.name, p.width));
+                diffs.push(format!(
+                    "model port {} [{}] is not in the RTL",
+                    p.name, p.width
+                ));
             }
         }
         if diffs.is_empty() {

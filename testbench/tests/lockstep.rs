@@ -107,7 +107,12 @@ fn a_flipped_bit_is_caught_at_its_cycle_and_port() {
         assert_eq!(mm.ports.len(), 1, "only the flipped port differs: {mm}");
         let d = &mm.ports[0];
         assert_eq!(d.port, port);
-        let diff: Vec<u32> = d.expected.iter().zip(&d.actual).map(|(a, b)| a ^ b).collect();
+        let diff: Vec<u32> = d
+            .expected
+            .iter()
+            .zip(&d.actual)
+            .map(|(a, b)| a ^ b)
+            .collect();
         let mut want = vec![0u32; diff.len()];
         want[bit / 32] = 1 << (bit % 32);
         assert_eq!(diff, want, "exactly bit {bit} differs");
@@ -132,7 +137,8 @@ impl Stimulus for Violator {
     fn drive(&mut self, cycle: u64, _prev: &[u32], inp: &mut [u32]) {
         self.rst.set(inp, (cycle >= 2) as u64);
         self.out_ready.set(inp, 0);
-        self.valid.set(inp, (cycle >= 2 && cycle < self.drop_at) as u64);
+        self.valid
+            .set(inp, (cycle >= 2 && cycle < self.drop_at) as u64);
         self.data.set(inp, 0x3c00_4000);
     }
 }
@@ -165,7 +171,10 @@ fn sva_failure_stops_the_run() {
     let mm = o.mismatch.expect("the assertion must fire");
     assert!(mm.sva, "{mm}");
     assert_eq!(mm.cycle, drop_at, "{mm}");
-    assert!(mm.ports.is_empty(), "outputs agree; only the assertion fired: {mm}");
+    assert!(
+        mm.ports.is_empty(),
+        "outputs agree; only the assertion fired: {mm}"
+    );
 }
 
 fn vcd_vars(path: &std::path::Path) -> (BTreeSet<String>, u64, u64) {
@@ -222,7 +231,10 @@ fn window_waveforms_cover_the_cycles_before_a_mismatch() {
     assert_eq!((r0, r1), (29510, 30005));
     // Every signal of the model's trace exists in the RTL's, same path and width.
     let missing: Vec<_> = model.difference(&rtl).collect();
-    assert!(missing.is_empty(), "model signals not in the RTL trace: {missing:?}");
+    assert!(
+        missing.is_empty(),
+        "model signals not in the RTL trace: {missing:?}"
+    );
     assert!(model.contains("TOP.pm_selftest_top.out_prod_o:16"));
     assert!(model.contains("TOP.pm_selftest_top.u_fifo.count_q:8"));
     let _ = std::fs::remove_dir_all(&dir);
@@ -259,5 +271,8 @@ fn port_lists_are_checked_against_the_rtl() {
     let err = Rtl::check_ports(&SELFTEST_TOP, &PortMap::new(ports))
         .unwrap_err()
         .to_string();
-    assert!(err.contains("in_ready_o") && err.contains("in_ready_q"), "{err}");
+    assert!(
+        err.contains("in_ready_o") && err.contains("in_ready_q"),
+        "{err}"
+    );
 }

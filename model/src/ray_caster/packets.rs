@@ -48,7 +48,6 @@ impl Packet for EyeResult {
         rgb(v, "l_direct", &mut self.l_direct, Domain::Fp16NonNeg);
         brdf(v, "f_p", &mut self.f_p);
     }
-
 }
 
 /// The chapter states no total for Table 7.2, only its central-table record: the packet less
