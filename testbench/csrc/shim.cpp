@@ -22,6 +22,16 @@ struct Sim {
   bool traceable = false;
   uint64_t cycle = 0;
 };
+
+// Verilator 5.006 reports assertion failures to, and erases scopes from, the calling thread's
+// current context, not the model's own: with several models in a process the wrong context
+// would see an SVA failure, and freeing a model after a younger context died hangs on a freed
+// mutex. Every entry point therefore makes its model's context current first.
+inline Sim* enter(void* p) {
+  auto* s = static_cast<Sim*>(p);
+  Verilated::threadContextp(s->ctx.get());
+  return s;
+}
 }  // namespace
 
 extern "C" {
@@ -40,7 +50,7 @@ void* PMSIM_FN(new)(int traceable) {
 }
 
 void PMSIM_FN(free)(void* p) {
-  auto* s = static_cast<Sim*>(p);
+  auto* s = enter(p);
   if (s->vcd) s->vcd->close();
   s->top->final();
   delete s;
@@ -51,7 +61,7 @@ int PMSIM_FN(out_words)(void) { return PMSIM_OUT_WORDS; }
 
 // Open a VCD; dumping starts with the next cycle (all values are written at its first dump).
 int PMSIM_FN(vcd_open)(void* p, const char* path) {
-  auto* s = static_cast<Sim*>(p);
+  auto* s = enter(p);
   if (!s->traceable) return -1;
   if (s->vcd) s->vcd->close();
   s->vcd = std::make_unique<VerilatedVcdC>();
@@ -61,7 +71,7 @@ int PMSIM_FN(vcd_open)(void* p, const char* path) {
 }
 
 void PMSIM_FN(vcd_close)(void* p) {
-  auto* s = static_cast<Sim*>(p);
+  auto* s = enter(p);
   if (s->vcd) {
     s->vcd->close();
     s->vcd.reset();
@@ -70,7 +80,7 @@ void PMSIM_FN(vcd_close)(void* p) {
 
 // Combinational evaluation without a clock edge.
 void PMSIM_FN(eval)(void* p, const uint32_t* in, uint32_t* out) {
-  auto* s = static_cast<Sim*>(p);
+  auto* s = enter(p);
   pmsim_set_inputs(s->top.get(), in);
   s->top->eval();
   pmsim_get_outputs(s->top.get(), out);
@@ -80,7 +90,7 @@ void PMSIM_FN(eval)(void* p, const uint32_t* in, uint32_t* out) {
 // One cycle: inputs with the clock low, outputs sampled, then the rising edge. VCD times are
 // 10 ps per cycle, the edge at +5.
 void PMSIM_FN(cycle)(void* p, const uint32_t* in, uint32_t* out) {
-  auto* s = static_cast<Sim*>(p);
+  auto* s = enter(p);
   auto* m = s->top.get();
   m->clk_i = 0;
   pmsim_set_inputs(m, in);

@@ -276,3 +276,33 @@ fn port_lists_are_checked_against_the_rtl() {
         "{err}"
     );
 }
+
+/// Several Verilated models in one thread: an assertion is reported by the model that fired it,
+/// and freeing models in any order works (Verilator 5.006 keys both on the thread's current
+/// context; the shim makes each model's context current on every call).
+#[test]
+fn models_in_one_thread_keep_their_own_context() {
+    use pm_testbench::rtl::Rtl;
+    let m = model();
+    let p = m.ports().clone();
+    let idle = Rtl::new(&SELFTEST_TOP, false);
+    let mut dut = Rtl::new(&SELFTEST_TOP, false);
+    let younger = Rtl::new(&SELFTEST_TOP, false);
+    drop(younger);
+    let mut v = Violator {
+        rst: p.handle("rst_ni"),
+        valid: p.handle("in_valid_i"),
+        data: p.handle("in_data_i"),
+        out_ready: p.handle("out_ready_i"),
+        drop_at: 2 + 128 + 3,
+    };
+    let (mut inp, mut out) = (vec![0; p.in_words()], vec![0; p.out_words()]);
+    for c in 0..200 {
+        v.drive(c, &out.clone(), &mut inp);
+        dut.cycle(&inp, &mut out);
+    }
+    assert!(dut.got_error(), "the violating model reports its assertion");
+    assert!(!idle.got_error(), "the idle model does not");
+    drop(dut);
+    drop(idle);
+}
