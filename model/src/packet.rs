@@ -683,9 +683,9 @@ pub trait Family: Sized + Clone + PartialEq + std::fmt::Debug {
             .max()
             .unwrap_or(0)
     }
-    /// The type code on a bus word (no validation).
-    fn type_code(bits: &BitSlice<u32, Lsb0>) -> Result<u64, PacketError> {
-        let end = Self::TYPE_OFFSET + Self::TYPE_WIDTH as usize;
+    /// The type code on a bus word, which must be at least the bus's width.
+    fn type_code(bits: &BitSlice<u32, Lsb0>, params: &Params) -> Result<u64, PacketError> {
+        let end = Self::bus_width(params).max(Self::TYPE_OFFSET + Self::TYPE_WIDTH as usize);
         if bits.len() < end {
             return Err(PacketError::Short {
                 packet: Self::NAME,

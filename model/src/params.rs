@@ -39,6 +39,20 @@ impl Params {
         c_j_phi: 8,
     };
 
+    /// Check that a layout can be built: 1 to 256 energy-table cells.
+    pub fn validate(&self) -> Result<(), String> {
+        let c = self.c_j_theta.saturating_mul(self.c_j_phi);
+        if self.c_j_theta == 0 || self.c_j_phi == 0 || c > crate::packet::MAX_TABLE_CELLS {
+            return Err(format!(
+                "C_J = {} x {} energy-table cells: need 1 to {} cells",
+                self.c_j_theta,
+                self.c_j_phi,
+                crate::packet::MAX_TABLE_CELLS
+            ));
+        }
+        Ok(())
+    }
+
     /// The chapter's C_J: cells of the importance-sampling energy table (16 bits each).
     pub const fn c_j(&self) -> usize {
         self.c_j_theta * self.c_j_phi
@@ -65,5 +79,19 @@ mod tests {
     #[test]
     fn hardware_energy_table_is_jensens() {
         assert_eq!(Params::HARDWARE.c_j(), 32);
+        assert!(Params::HARDWARE.validate().is_ok());
+    }
+
+    #[test]
+    fn impossible_tables_are_refused() {
+        for (t, p) in [(0, 8), (4, 0), (17, 16), (usize::MAX, 2)] {
+            let e = Params {
+                c_j_theta: t,
+                c_j_phi: p,
+            }
+            .validate()
+            .unwrap_err();
+            assert!(e.contains("energy-table cells"), "{e}");
+        }
     }
 }

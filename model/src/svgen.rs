@@ -120,6 +120,7 @@ fn strip_offsets(f: &FieldLayout) -> FieldLayout {
 
 /// The text of `rtl/pm_pkg.sv` for `params`.
 pub fn package(params: &Params) -> Result<String, String> {
+    params.validate()?;
     let pkts = packets(params);
     let mut out = String::new();
     out.push_str(HEADER);

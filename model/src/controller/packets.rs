@@ -106,7 +106,7 @@ impl Family for GatherRequest {
     }
 
     fn decode(bits: &BitSlice<u32, Lsb0>, params: &Params) -> Result<Self, PacketError> {
-        match Self::type_code(bits)? {
+        match Self::type_code(bits, params)? {
             req_type::CAUSTIC => decode(bits, params).map(GatherRequest::Caustic),
             req_type::IS_RAVG => decode(bits, params).map(GatherRequest::IsRavg),
             code => Err(PacketError::TypeCode {

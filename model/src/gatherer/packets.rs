@@ -130,7 +130,7 @@ impl Family for GatherResult {
     }
 
     fn decode(bits: &BitSlice<u32, Lsb0>, params: &Params) -> Result<Self, PacketError> {
-        match Self::type_code(bits)? {
+        match Self::type_code(bits, params)? {
             res_type::FINAL_GATHER => decode(bits, params).map(GatherResult::FinalGather),
             res_type::CAUSTIC => decode(bits, params).map(GatherResult::Caustic),
             res_type::IS_RAVG => decode(bits, params).map(GatherResult::IsRavg),
