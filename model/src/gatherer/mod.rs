@@ -1,4 +1,5 @@
 //! The photon gatherer (seed section 7.3.4, Figure 7.3). Its result packets (Table 7.6) are in
 //! [`packets`].
 
+pub mod functional;
 pub mod packets;

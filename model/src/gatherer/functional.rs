@@ -1,0 +1,242 @@
+//! The photon gatherer's answers, untimed (seed section 7.3.4): a kNN search in a photon map and
+//! the Lambertian radiance estimate for final-gather and caustic requests. Two sources: the
+//! hardware's photon-map memory image searched with integer arithmetic
+//! ([`crate::photon_map::knn`]), and an unquantised f64 map for `--numerics f64`.
+
+use crate::photon_map::estimate::radiance_lambertian;
+use crate::photon_map::knn::{gather, Query};
+use crate::photon_map::MapView;
+use glam::DVec3;
+
+/// Work done by gathers of one kind.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+pub struct GatherStats {
+    pub gathers: u64,
+    pub photons_examined: u64,
+    pub photons_used: u64,
+    pub bytes_read: u64,
+    pub max_examined: u64,
+}
+
+impl GatherStats {
+    pub fn add(&mut self, o: &GatherStats) {
+        self.gathers += o.gathers;
+        self.photons_examined += o.photons_examined;
+        self.photons_used += o.photons_used;
+        self.bytes_read += o.bytes_read;
+        self.max_examined = self.max_examined.max(o.max_examined);
+    }
+
+    fn record(&mut self, examined: u64, used: u64, bytes: u64) {
+        self.gathers += 1;
+        self.photons_examined += examined;
+        self.photons_used += used;
+        self.bytes_read += bytes;
+        self.max_examined = self.max_examined.max(examined);
+    }
+}
+
+/// Something that answers "radiance leaving this Lambertian point".
+pub trait RadianceSource: Sync {
+    /// Outgoing radiance at `x` (normal `n`, BRDF `f_d`) from the photons near it.
+    fn radiance(&self, x: DVec3, n: DVec3, f_d: DVec3, stats: &mut GatherStats) -> DVec3;
+}
+
+/// The hardware path: kNN over the memory image with integer traversal.
+pub struct ImageMap<'a> {
+    pub view: MapView<'a>,
+    pub k: usize,
+    /// Maximum radius in position steps.
+    pub max_radius: u32,
+}
+
+impl<'a> ImageMap<'a> {
+    /// `max_radius` in scene units is converted to whole position steps (rounded up).
+    pub fn new(view: MapView<'a>, k: usize, max_radius: f64) -> Self {
+        let steps = (max_radius / view.frame().step()).ceil().clamp(1.0, u32::MAX as f64);
+        ImageMap {
+            view,
+            k,
+            max_radius: steps as u32,
+        }
+    }
+}
+
+impl RadianceSource for ImageMap<'_> {
+    fn radiance(&self, x: DVec3, n: DVec3, f_d: DVec3, stats: &mut GatherStats) -> DVec3 {
+        let frame = self.view.frame();
+        let Ok(q) = frame.quantize(x) else {
+            return DVec3::ZERO;
+        };
+        let Ok(query) = Query::new(q, n.as_vec3(), self.k, self.max_radius) else {
+            return DVec3::ZERO;
+        };
+        match gather(&self.view, &query) {
+            Ok(r) => {
+                stats.record(
+                    r.counters.photons_examined,
+                    r.neighbours.len() as u64,
+                    r.counters.bytes_read,
+                );
+                let l = radiance_lambertian(
+                    &r,
+                    f_d.as_vec3().to_array(),
+                    frame.step(),
+                    self.view.power_scale(),
+                );
+                DVec3::new(l[0] as f64, l[1] as f64, l[2] as f64)
+            }
+            Err(_) => DVec3::ZERO,
+        }
+    }
+}
+
+/// One photon without quantisation.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FloatPhoton {
+    pub pos: DVec3,
+    pub power: DVec3,
+    /// Direction of travel when it arrived (pointing into the surface).
+    pub omega_in: DVec3,
+}
+
+/// The f64 path: the same k, radius and normal checks on unquantised photons (brute-force
+/// search over a uniform grid of cells; the search order does not change the result).
+pub struct FloatMap {
+    photons: Vec<FloatPhoton>,
+    k: usize,
+    max_radius: f64,
+    /// Fraction of the radius allowed off the tangent plane (the image path's disc check).
+    disc: f64,
+    grid: Grid,
+}
+
+struct Grid {
+    origin: DVec3,
+    cell: f64,
+    dims: [usize; 3],
+    /// Photon indices per cell, cell-major.
+    start: Vec<u32>,
+    items: Vec<u32>,
+}
+
+impl FloatMap {
+    pub fn new(photons: Vec<FloatPhoton>, k: usize, max_radius: f64, disc: f64) -> Self {
+        let grid = Grid::build(&photons, max_radius);
+        FloatMap {
+            photons,
+            k,
+            max_radius,
+            disc,
+            grid,
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.photons.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.photons.is_empty()
+    }
+}
+
+impl Grid {
+    fn build(photons: &[FloatPhoton], radius: f64) -> Grid {
+        let (mut lo, mut hi) = (DVec3::splat(f64::MAX), DVec3::splat(f64::MIN));
+        for p in photons {
+            lo = lo.min(p.pos);
+            hi = hi.max(p.pos);
+        }
+        if photons.is_empty() {
+            lo = DVec3::ZERO;
+            hi = DVec3::ZERO;
+        }
+        let ext = hi - lo;
+        // Cells as wide as the radius, at most 512 per axis.
+        let cell = radius.max(ext.max_element() / 511.0).max(1e-9);
+        let dims = [
+            (ext.x / cell) as usize + 1,
+            (ext.y / cell) as usize + 1,
+            (ext.z / cell) as usize + 1,
+        ];
+        let ncell = dims[0] * dims[1] * dims[2];
+        let idx = |p: DVec3| -> usize {
+            let c = ((p - lo) / cell).floor();
+            let i = (c.x.max(0.0) as usize).min(dims[0] - 1);
+            let j = (c.y.max(0.0) as usize).min(dims[1] - 1);
+            let k = (c.z.max(0.0) as usize).min(dims[2] - 1);
+            (k * dims[1] + j) * dims[0] + i
+        };
+        let mut count = vec![0u32; ncell + 1];
+        for p in photons {
+            count[idx(p.pos) + 1] += 1;
+        }
+        for i in 0..ncell {
+            count[i + 1] += count[i];
+        }
+        let mut fill = count.clone();
+        let mut items = vec![0u32; photons.len()];
+        for (n, p) in photons.iter().enumerate() {
+            let c = idx(p.pos);
+            items[fill[c] as usize] = n as u32;
+            fill[c] += 1;
+        }
+        Grid {
+            origin: lo,
+            cell,
+            dims,
+            start: count,
+            items,
+        }
+    }
+}
+
+impl RadianceSource for FloatMap {
+    fn radiance(&self, x: DVec3, n: DVec3, f_d: DVec3, stats: &mut GatherStats) -> DVec3 {
+        let r = self.max_radius;
+        let g = &self.grid;
+        let lo = ((x - r - g.origin) / g.cell).floor();
+        let hi = ((x + r - g.origin) / g.cell).floor();
+        let clampi = |v: f64, d: usize| (v.max(0.0) as usize).min(d - 1);
+        let mut cand: Vec<(f64, u32)> = Vec::new();
+        let mut examined = 0u64;
+        if !self.photons.is_empty() && hi.x >= 0.0 && hi.y >= 0.0 && hi.z >= 0.0 {
+            for k in clampi(lo.z, g.dims[2])..=clampi(hi.z, g.dims[2]) {
+                for j in clampi(lo.y, g.dims[1])..=clampi(hi.y, g.dims[1]) {
+                    for i in clampi(lo.x, g.dims[0])..=clampi(hi.x, g.dims[0]) {
+                        let c = (k * g.dims[1] + j) * g.dims[0] + i;
+                        for &pi in &g.items[g.start[c] as usize..g.start[c + 1] as usize] {
+                            examined += 1;
+                            let p = &self.photons[pi as usize];
+                            let dv = p.pos - x;
+                            let d2 = dv.length_squared();
+                            if d2 > r * r {
+                                continue;
+                            }
+                            // Same checks as the image path: the photon arrives from the front
+                            // and lies near the tangent plane.
+                            if p.omega_in.dot(n) >= 0.0 || dv.dot(n).abs() > self.disc * r {
+                                continue;
+                            }
+                            cand.push((d2, pi));
+                        }
+                    }
+                }
+            }
+        }
+        cand.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        cand.truncate(self.k);
+        let r2 = if cand.len() == self.k && self.k > 0 {
+            cand[self.k - 1].0
+        } else {
+            r * r
+        };
+        stats.record(examined, cand.len() as u64, 0);
+        if cand.is_empty() || r2 <= 0.0 {
+            return DVec3::ZERO;
+        }
+        let sum: DVec3 = cand.iter().map(|&(_, i)| self.photons[i as usize].power).sum();
+        f_d * sum / (std::f64::consts::PI * r2)
+    }
+}
