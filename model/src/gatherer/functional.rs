@@ -53,7 +53,9 @@ pub struct ImageMap<'a> {
 impl<'a> ImageMap<'a> {
     /// `max_radius` in scene units is converted to whole position steps (rounded up).
     pub fn new(view: MapView<'a>, k: usize, max_radius: f64) -> Self {
-        let steps = (max_radius / view.frame().step()).ceil().clamp(1.0, u32::MAX as f64);
+        let steps = (max_radius / view.frame().step())
+            .ceil()
+            .clamp(1.0, u32::MAX as f64);
         ImageMap {
             view,
             k,
@@ -236,7 +238,10 @@ impl RadianceSource for FloatMap {
         if cand.is_empty() || r2 <= 0.0 {
             return DVec3::ZERO;
         }
-        let sum: DVec3 = cand.iter().map(|&(_, i)| self.photons[i as usize].power).sum();
+        let sum: DVec3 = cand
+            .iter()
+            .map(|&(_, i)| self.photons[i as usize].power)
+            .sum();
         f_d * sum / (std::f64::consts::PI * r2)
     }
 }

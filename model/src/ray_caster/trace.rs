@@ -113,7 +113,8 @@ impl<'a> RayCaster<'a> {
     }
 
     fn intersect(&self, o: DVec3, d: DVec3, t_min: f64) -> Option<Hit> {
-        self.bvh.intersect(&f32ray(o, d), t_min as f32, f32::INFINITY)
+        self.bvh
+            .intersect(&f32ray(o, d), t_min as f32, f32::INFINITY)
     }
 
     /// Follow a ray through mirrors and glass to its first diffuse hit. Returns the hit, the
@@ -210,7 +211,10 @@ impl<'a> RayCaster<'a> {
                 counts.shadow += 1;
                 let ray = Ray::new(origin.as_vec3(), wi.as_vec3());
                 // Stop short of the light's own surface (it may be geometry too).
-                if self.bvh.occluded(&ray, (dist * (1.0 - 1e-4) - RAY_EPSILON) as f32) {
+                if self
+                    .bvh
+                    .occluded(&ray, (dist * (1.0 - 1e-4) - RAY_EPSILON) as f32)
+                {
                     continue;
                 }
                 acc += light.radiance * (cos_x * cos_l / d2);
@@ -262,5 +266,4 @@ impl<'a> RayCaster<'a> {
             attenuation: w,
         }
     }
-
 }
