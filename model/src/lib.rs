@@ -8,11 +8,14 @@
 pub mod catalog;
 pub mod controller;
 pub mod gatherer;
+pub mod image_io;
 pub mod num;
 pub mod packet;
 pub mod params;
 pub mod photon_map;
 pub mod ray_caster;
+pub mod reference;
+pub mod render;
 pub mod rtl;
 pub mod sampling;
 pub mod scene;

@@ -13,6 +13,24 @@ use pm_testbench::selftest::SelftestStim;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+mod render;
+
+/// `--numerics`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+enum NumericsArg {
+    Packet,
+    F64,
+}
+
+impl From<NumericsArg> for pm_model::render::Numerics {
+    fn from(n: NumericsArg) -> Self {
+        match n {
+            NumericsArg::Packet => pm_model::render::Numerics::Packet,
+            NumericsArg::F64 => pm_model::render::Numerics::F64,
+        }
+    }
+}
+
 #[derive(Parser)]
 #[command(
     name = "pmsim",
@@ -80,6 +98,42 @@ enum Cmd {
         #[arg(long, default_value_t = 1)]
         seed: u64,
     },
+    /// Render a scene with photon mapping: photon tracing, eye rays, direct light, caustics
+    /// from the caustic map, final gathering into the indirect map. Writes DIR/image.exr
+    /// (linear), DIR/image.png (sRGB) and DIR/stats.json.
+    Render {
+        /// Scene file (TOML, see docs/scenes.md).
+        scene: PathBuf,
+        /// Output directory.
+        #[arg(long, default_value = "out/render")]
+        out: PathBuf,
+        /// packet: every unit boundary through its 16-bit packet fields and the hardware kNN;
+        /// f64: no quantisation.
+        #[arg(long, value_enum, default_value_t = NumericsArg::Packet)]
+        numerics: NumericsArg,
+        /// Override the image size: WIDTHxHEIGHT.
+        #[arg(long, value_name = "WxH")]
+        size: Option<String>,
+        /// Compare with a reference image (EXR) and report RMSE, relative RMSE and PSNR.
+        #[arg(long, value_name = "EXR")]
+        compare: Option<PathBuf>,
+    },
+    /// Render a converged reference with an unbiased path tracer (f64, Russian roulette).
+    /// Writes DIR/image.exr and DIR/image.png.
+    Reference {
+        scene: PathBuf,
+        /// Samples per pixel.
+        #[arg(long, default_value_t = 256)]
+        spp: u32,
+        #[arg(long, default_value = "out/reference")]
+        out: PathBuf,
+        /// Override the image size: WIDTHxHEIGHT.
+        #[arg(long, value_name = "WxH")]
+        size: Option<String>,
+        /// Seed (default: the scene's render_seed).
+        #[arg(long)]
+        seed: Option<u64>,
+    },
     /// Regenerate the SystemVerilog generated from the Rust definitions (rtl/pm_pkg.sv,
     /// rtl/pm_packet_loopback.sv).
     GenRtl {
@@ -128,6 +182,26 @@ fn run(cli: Cli) -> Result<ExitCode> {
         } => fp16(op, file, exhaustive, threads, generate, seed),
         Cmd::Bench { cycles, seed } => bench(cycles, seed),
         Cmd::GenRtl { root, check } => gen_rtl(root, check),
+        Cmd::Render {
+            scene,
+            out,
+            numerics,
+            size,
+            compare,
+        } => render::render(
+            &scene,
+            &out,
+            numerics.into(),
+            size.as_deref(),
+            compare.as_deref(),
+        ),
+        Cmd::Reference {
+            scene,
+            spp,
+            out,
+            size,
+            seed,
+        } => render::reference(&scene, spp, &out, size.as_deref(), seed),
     }
 }
 

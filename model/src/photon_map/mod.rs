@@ -15,6 +15,7 @@ pub mod estimate;
 pub mod kdtree;
 pub mod knn;
 pub mod record;
+pub mod trace;
 
 pub use estimate::{energy_table, local_frame, luminance, nearest_ravg, radiance_lambertian};
 pub use kdtree::{MapKind, MapView, PhotonMap, HEADER_BYTES, IMAGE_MAGIC, IMAGE_VERSION};

@@ -349,6 +349,12 @@ impl Scene {
     pub fn warnings(&self) -> &[String] {
         &self.warnings
     }
+    /// Render at `width` x `height` instead of the file's size (both at least 1; the field of
+    /// view keeps spanning the smaller axis).
+    pub fn set_image_size(&mut self, width: u32, height: u32) {
+        self.camera.width = width.max(1);
+        self.camera.height = height.max(1);
+    }
     /// A BVH over [`Scene::primitives`].
     pub fn bvh(&self) -> Bvh {
         Bvh::build(&self.primitives)

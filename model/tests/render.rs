@@ -1,0 +1,274 @@
+//! The photon-mapping render path (issue 3): packet numerics against f64, determinism across
+//! thread counts, and the places where the method or the 16-bit formats break down.
+
+use pm_model::image_io::{psnr, Image};
+use pm_model::render::driver::{run, Quiet};
+use pm_model::render::Numerics;
+use pm_model::scene::{self, Scene};
+use std::path::Path;
+
+fn scene_text(name: &str) -> String {
+    std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../scenes")
+            .join(name),
+    )
+    .unwrap_or_else(|e| panic!("{name}: {e}"))
+}
+
+/// A scene file with its `[run]` keys replaced (or appended to `[run]`).
+fn with_run(text: &str, keys: &[(&str, &str)]) -> Scene {
+    let mut out = String::new();
+    let mut in_run = false;
+    for line in text.lines() {
+        let t = line.trim_start();
+        if t.starts_with('[') {
+            in_run = t.starts_with("[run]");
+        }
+        if in_run
+            && keys
+                .iter()
+                .any(|(k, _)| t.starts_with(&format!("{k} ")) || t.starts_with(&format!("{k}=")))
+        {
+            continue;
+        }
+        out.push_str(line);
+        out.push('\n');
+        if t.starts_with("[run]") {
+            for (k, v) in keys {
+                out.push_str(&format!("{k} = {v}\n"));
+            }
+        }
+    }
+    // Parse as if it were a file in scenes/, so relative OBJ paths resolve.
+    let origin = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenes/test.toml");
+    scene::parse(&out, &origin.to_string_lossy()).unwrap_or_else(|e| panic!("{e}"))
+}
+
+fn small_cornell() -> Scene {
+    let mut s = with_run(
+        &scene_text("cornell_box.toml"),
+        &[("global_photons", "50000"), ("final_gather_rays", "16")],
+    );
+    s.set_image_size(32, 32);
+    s
+}
+
+fn render(s: &Scene, n: Numerics) -> Image {
+    let (img, figs) = run(s, n, &Quiet).unwrap_or_else(|e| panic!("{e}"));
+    assert!(img.is_finite(), "non-finite pixels");
+    assert_eq!(
+        figs.render.pixels,
+        u64::from(s.camera().width * s.camera().height)
+    );
+    img
+}
+
+/// The bound docs/render.md states for the Cornell box: the packet formats change the image
+/// by far less than the method's own noise.
+const PACKET_VS_F64_MIN_PSNR_DB: f64 = 40.0;
+
+#[test]
+fn packet_numerics_stay_close_to_f64_on_the_cornell_box() {
+    let s = small_cornell();
+    let a = render(&s, Numerics::Packet);
+    let b = render(&s, Numerics::F64);
+    let peak = b.pixels.iter().flatten().fold(0f32, |m, &v| m.max(v)) as f64;
+    let p = psnr(&a, &b, peak).unwrap();
+    println!("Cornell box 32x32: PSNR(packet, f64) = {p:.2} dB (peak {peak:.3})");
+    assert!(p > PACKET_VS_F64_MIN_PSNR_DB, "{p} dB");
+    assert_ne!(a.pixels, b.pixels, "the two modes must really differ");
+}
+
+#[test]
+fn same_bits_for_any_thread_count() {
+    let s = small_cornell();
+    let one = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap()
+        .install(|| render(&s, Numerics::Packet));
+    let two = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .unwrap()
+        .install(|| render(&s, Numerics::Packet));
+    assert_eq!(one.pixels, two.pixels);
+}
+
+#[test]
+fn fewer_photons_than_k() {
+    // 20 photons, k = 50: every gather comes back short; the estimate uses the maximum radius.
+    let s = with_run(
+        &scene_text("tiny.toml"),
+        &[("global_photons", "20"), ("k", "50")],
+    );
+    for n in [Numerics::Packet, Numerics::F64] {
+        let img = render(&s, n);
+        assert!(
+            img.pixels.iter().flatten().any(|&v| v > 0.0),
+            "direct light remains"
+        );
+    }
+}
+
+#[test]
+fn empty_caustic_map_and_no_caustic_map() {
+    // The caustics scene with no caustic photons builds no caustic map and sends no caustic
+    // gathers; the Cornell box (no specular surface) never does.
+    let mut s = with_run(
+        &scene_text("cornell_caustics.toml"),
+        &[("caustic_photons", "0")],
+    );
+    s.set_image_size(16, 16);
+    let (_, figs) = run(&s, Numerics::Packet, &Quiet).unwrap();
+    assert_eq!(figs.maps.len(), 1);
+    assert_eq!(figs.render.caustic.gathers, 0);
+    let (_, figs) = run(&small_cornell(), Numerics::Packet, &Quiet).unwrap();
+    assert!(figs.maps.iter().all(|m| m.name != "caustic"));
+    assert_eq!(figs.render.packets_7_4, 0);
+}
+
+#[test]
+fn caustics_scene_gathers_caustics() {
+    let mut s = with_run(
+        &scene_text("cornell_caustics.toml"),
+        &[
+            ("global_photons", "20000"),
+            ("caustic_photons", "20000"),
+            ("final_gather_rays", "8"),
+        ],
+    );
+    s.set_image_size(24, 24);
+    let (img, figs) = run(&s, Numerics::Packet, &Quiet).unwrap();
+    assert!(img.is_finite());
+    assert!(figs
+        .maps
+        .iter()
+        .any(|m| m.name == "caustic" && m.photons > 0));
+    assert_eq!(figs.render.caustic.gathers, figs.render.eye_hits);
+    assert!(
+        figs.render.rays.specular > 0,
+        "eye paths through the spheres"
+    );
+}
+
+#[test]
+fn lights_too_bright_for_fp16_saturate() {
+    // Radiance 1e6: binary16 overflows at 65520. Packet fields saturate at 65504, so the image
+    // stays finite (clipped), while f64 keeps the true values.
+    let text = scene_text("tiny.toml");
+    let re = regex_free_replace_radiance(&text, "[1.0e6, 1.0e6, 1.0e6]");
+    let s = with_run(&re, &[]);
+    let p = render(&s, Numerics::Packet);
+    let f = render(&s, Numerics::F64);
+    let pmax = p.pixels.iter().flatten().fold(0f32, |m, &v| m.max(v));
+    let fmax = f.pixels.iter().flatten().fold(0f32, |m, &v| m.max(v));
+    println!("bright light: packet max {pmax}, f64 max {fmax}");
+    assert!(fmax > 65504.0);
+    assert!(pmax.is_finite() && pmax < fmax);
+}
+
+#[test]
+fn lights_too_dim_for_fp16_underflow_to_subnormals_and_zero() {
+    // binary16's normals end at 6.1e-5 and its subnormals at 6e-8 (steps of 6e-8). At radiance
+    // 1e-3 the pixels (around 1e-4) stay normal: the packet image matches f64 closely. At 1e-6
+    // they (around 1e-7) fall into the subnormal range and round to a few steps of 6e-8: energy
+    // is lost, but not all of it (no flush to zero), and nothing goes negative or NaN.
+    let text = scene_text("tiny.toml");
+    let sum = |i: &Image| {
+        i.pixels
+            .iter()
+            .flatten()
+            .map(|&v| f64::from(v))
+            .sum::<f64>()
+    };
+    let mut rel = Vec::new();
+    for radiance in ["[1.0e-3, 1.0e-3, 1.0e-3]", "[1.0e-6, 1.0e-6, 1.0e-6]"] {
+        let s = with_run(&regex_free_replace_radiance(&text, radiance), &[]);
+        let p = render(&s, Numerics::Packet);
+        let f = render(&s, Numerics::F64);
+        assert!(p.pixels.iter().flatten().all(|&v| v >= 0.0));
+        let r = (sum(&p) - sum(&f)) / sum(&f);
+        println!(
+            "radiance {radiance}: packet sum {}, f64 sum {}, relative {r:.4}",
+            sum(&p),
+            sum(&f)
+        );
+        assert!(sum(&p) > 0.0, "subnormals are kept, not flushed to zero");
+        rel.push(r);
+    }
+    assert!(rel[0].abs() < 0.05, "normal range: {}", rel[0]);
+    assert!(
+        rel[1] < -0.2,
+        "deep in the subnormals energy is lost: {}",
+        rel[1]
+    );
+}
+
+fn regex_free_replace_radiance(text: &str, value: &str) -> String {
+    text.lines()
+        .map(|l| {
+            if l.trim_start().starts_with("radiance") {
+                format!("radiance = {value}")
+            } else {
+                l.to_string()
+            }
+        })
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+#[test]
+fn huge_scene_warns_about_the_position_step() {
+    // Scale the tiny room by 1e5: a 16-bit step becomes about 3 scene units, coarser than the
+    // scene's features; the loader warns and names the step.
+    let text = scene_text("tiny.toml");
+    let scaled: String = text
+        .lines()
+        .map(|l| {
+            let t = l.trim_start();
+            if t.starts_with("corners") || t.starts_with("position") || t.starts_with("centre") {
+                scale_numbers(l, 1e5)
+            } else if t.starts_with("radius") || t.starts_with("max_radius") {
+                scale_numbers(l, 1e5)
+            } else {
+                l.to_string()
+            }
+        })
+        .collect::<Vec<_>>()
+        .join("\n");
+    let origin = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenes/huge.toml");
+    match scene::parse(&scaled, &origin.to_string_lossy()) {
+        Ok(s) => {
+            let w = s.warnings().join("\n");
+            println!("{w}");
+            assert!(w.contains("step"), "warning names the step: {w}");
+        }
+        Err(e) => panic!("{e}"),
+    }
+}
+
+fn scale_numbers(line: &str, k: f64) -> String {
+    let (key, rest) = line.split_once('=').unwrap_or((line, ""));
+    let mut out = String::from(key);
+    out.push('=');
+    let mut num = String::new();
+    let flush = |num: &mut String, out: &mut String| {
+        if !num.is_empty() {
+            let v: f64 = num.parse().unwrap_or(0.0);
+            out.push_str(&format!("{:?}", v * k));
+            num.clear();
+        }
+    };
+    for c in rest.chars() {
+        if c.is_ascii_digit() || c == '.' || c == '-' || c == 'e' || c == '+' {
+            num.push(c);
+        } else {
+            flush(&mut num, &mut out);
+            out.push(c);
+        }
+    }
+    flush(&mut num, &mut out);
+    out
+}

@@ -1,0 +1,197 @@
+//! `pmsim render` and `pmsim reference`.
+
+use anyhow::{bail, Context, Result};
+use indicatif::{ProgressBar, ProgressStyle};
+use pm_model::image_io::{self, Image};
+use pm_model::render::driver::{self, Progress};
+use pm_model::render::Numerics;
+use pm_model::scene::{self, Scene};
+use std::path::Path;
+use std::process::ExitCode;
+use std::sync::Mutex;
+
+fn load(path: &Path, size: Option<&str>) -> Result<Scene> {
+    let mut s = scene::load(path).map_err(|e| anyhow::anyhow!("{e}"))?;
+    if let Some(sz) = size {
+        let (w, h) = sz
+            .split_once('x')
+            .and_then(|(w, h)| Some((w.parse::<u32>().ok()?, h.parse::<u32>().ok()?)))
+            .filter(|&(w, h)| w > 0 && h > 0 && w <= 16384 && h <= 16384)
+            .with_context(|| format!("--size takes WIDTHxHEIGHT (1 to 16384 each), got `{sz}`"))?;
+        s.set_image_size(w, h);
+    }
+    for w in s.warnings() {
+        eprintln!("warning: {}: {w}", path.display());
+    }
+    Ok(s)
+}
+
+/// An indicatif bar per phase; hidden when stderr is not a terminal.
+struct Bars(Mutex<Option<ProgressBar>>);
+
+impl Progress for Bars {
+    fn phase(&self, name: &str, total: u64) {
+        let mut g = self.0.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(b) = g.take() {
+            b.finish_and_clear();
+        }
+        let b = if total == 0 {
+            let b = ProgressBar::new_spinner();
+            b.set_message(name.to_string());
+            b.enable_steady_tick(std::time::Duration::from_millis(200));
+            b
+        } else {
+            let b = ProgressBar::new(total);
+            b.set_style(
+                ProgressStyle::with_template("{msg:>16} [{bar:40}] {pos}/{len} ({eta})")
+                    .unwrap_or_else(|_| ProgressStyle::default_bar())
+                    .progress_chars("=> "),
+            );
+            b.set_message(name.to_string());
+            b
+        };
+        *g = Some(b);
+    }
+    fn advance(&self, done: u64) {
+        if let Some(b) = self.0.lock().unwrap_or_else(|e| e.into_inner()).as_ref() {
+            b.set_position(done);
+        }
+    }
+}
+
+impl Bars {
+    fn finish(&self) {
+        if let Some(b) = self.0.lock().unwrap_or_else(|e| e.into_inner()).take() {
+            b.finish_and_clear();
+        }
+    }
+}
+
+fn write_images(img: &Image, out: &Path) -> Result<()> {
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    image_io::write_exr(img, &out.join("image.exr")).map_err(|e| anyhow::anyhow!("{e}"))?;
+    image_io::write_png(img, &out.join("image.png")).map_err(|e| anyhow::anyhow!("{e}"))?;
+    Ok(())
+}
+
+/// Error figures of `img` against a reference EXR.
+fn compare(img: &Image, reference: &Path) -> Result<serde_json::Value> {
+    let r = image_io::read_exr(reference).map_err(|e| anyhow::anyhow!("{e}"))?;
+    if (r.width, r.height) != (img.width, img.height) {
+        bail!(
+            "{} is {}x{}, the render is {}x{}",
+            reference.display(),
+            r.width,
+            r.height,
+            img.width,
+            img.height
+        );
+    }
+    let e = |x: Result<f64, image_io::ImageError>| x.map_err(|e| anyhow::anyhow!("{e}"));
+    let peak = f64::from(image_io::max_value(&r));
+    Ok(serde_json::json!({
+        "reference": reference.display().to_string(),
+        "rmse": e(image_io::rmse(img, &r))?,
+        "relative_rmse": e(image_io::relative_rmse(img, &r))?,
+        "psnr_db": e(image_io::psnr(img, &r, peak))?,
+        "psnr_peak": peak,
+    }))
+}
+
+pub fn render(
+    path: &Path,
+    out: &Path,
+    numerics: Numerics,
+    size: Option<&str>,
+    reference: Option<&Path>,
+) -> Result<ExitCode> {
+    let s = load(path, size)?;
+    let bars = Bars(Mutex::new(None));
+    let (img, figs) = driver::run(&s, numerics, &bars).map_err(|e| anyhow::anyhow!("{e}"))?;
+    bars.finish();
+    if !img.is_finite() {
+        bail!("the render produced non-finite pixels (a bug: please report the scene)");
+    }
+    write_images(&img, out)?;
+    let mut json = serde_json::to_value(&figs)?;
+    if let Some(r) = reference {
+        json["error"] = compare(&img, r)?;
+    }
+    std::fs::write(out.join("stats.json"), serde_json::to_string_pretty(&json)?)
+        .with_context(|| format!("writing {}/stats.json", out.display()))?;
+    let st = &figs.render;
+    println!(
+        "render {}: {}x{} ({:?}), {} tiles, maps: {}",
+        path.display(),
+        figs.width,
+        figs.height,
+        numerics,
+        st.tiles,
+        figs.maps
+            .iter()
+            .map(|m| format!("{} {} photons", m.name, m.photons))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    println!(
+        "  rays: {} eye, {} shadow, {} final-gather, {} specular; gathers: {} final-gather ({:.0} photons examined each), {} caustic",
+        st.rays.eye,
+        st.rays.shadow,
+        st.rays.final_gather,
+        st.rays.specular,
+        st.final_gather.gathers,
+        figs.photons_examined_per_fg_gather,
+        st.caustic.gathers
+    );
+    println!(
+        "  times: tracing {:.2} s, maps {:.2} s, render {:.2} s",
+        figs.times.photon_tracing, figs.times.map_build, figs.times.render
+    );
+    if let Some(e) = json.get("error") {
+        println!(
+            "  against {}: RMSE {:.5}, relative RMSE {:.4}, PSNR {:.2} dB",
+            e["reference"].as_str().unwrap_or(""),
+            e["rmse"].as_f64().unwrap_or(f64::NAN),
+            e["relative_rmse"].as_f64().unwrap_or(f64::NAN),
+            e["psnr_db"].as_f64().unwrap_or(f64::NAN)
+        );
+    }
+    println!("wrote {}/image.exr, image.png, stats.json", out.display());
+    Ok(ExitCode::SUCCESS)
+}
+
+pub fn reference(
+    path: &Path,
+    spp: u32,
+    out: &Path,
+    size: Option<&str>,
+    seed: Option<u64>,
+) -> Result<ExitCode> {
+    if spp == 0 {
+        bail!("--spp must be at least 1");
+    }
+    let s = load(path, size)?;
+    let seed = seed.unwrap_or(s.run().render_seed);
+    let cam = s.camera();
+    let total = u64::from(cam.width) * u64::from(cam.height) * u64::from(spp);
+    let bar = ProgressBar::new(total);
+    bar.set_style(
+        ProgressStyle::with_template("reference [{bar:40}] {percent}% ({eta})")
+            .unwrap_or_else(|_| ProgressStyle::default_bar())
+            .progress_chars("=> "),
+    );
+    let t = std::time::Instant::now();
+    let cb = |done: u64, _total: u64| bar.set_position(done);
+    let img = pm_model::reference::render_reference(&s, spp, seed, Some(&cb));
+    bar.finish_and_clear();
+    write_images(&img, out)?;
+    println!(
+        "reference {}: {}x{}, {spp} spp, seed {seed}, {:.1} s; wrote {}/image.exr, image.png",
+        path.display(),
+        cam.width,
+        cam.height,
+        t.elapsed().as_secs_f64(),
+        out.display()
+    );
+    Ok(ExitCode::SUCCESS)
+}
