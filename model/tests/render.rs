@@ -66,7 +66,7 @@ fn render(s: &Scene, n: Numerics) -> Image {
 
 /// The bound docs/render.md states for the Cornell box: the packet formats change the image
 /// by far less than the method's own noise.
-const PACKET_VS_F64_MIN_PSNR_DB: f64 = 40.0;
+const PACKET_VS_F64_MIN_PSNR_DB: f64 = 80.0;
 
 #[test]
 fn packet_numerics_stay_close_to_f64_on_the_cornell_box() {
