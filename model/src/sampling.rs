@@ -21,6 +21,23 @@ pub enum Domain {
     Reference = 5,
 }
 
+/// The seed of a randomised test: `PM_SEED` (decimal or `0x` hex) if set, else `default`;
+/// printed with the test's name so that a failure can be replayed.
+pub fn seed_from_env(test: &str, default: u64) -> u64 {
+    let seed = std::env::var("PM_SEED")
+        .ok()
+        .and_then(|s| {
+            let s = s.trim();
+            match s.strip_prefix("0x").or_else(|| s.strip_prefix("0X")) {
+                Some(hex) => u64::from_str_radix(hex, 16).ok(),
+                None => s.parse().ok(),
+            }
+        })
+        .unwrap_or(default);
+    println!("{test}: seed {seed:#x} (set PM_SEED to reproduce)");
+    seed
+}
+
 /// SplitMix64's finaliser: a bijective 64-bit mix.
 pub fn mix64(mut z: u64) -> u64 {
     z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);

@@ -20,19 +20,10 @@ use std::f64::consts::PI;
 
 /// `PM_SEED` (decimal or `0x` hex) or a fixed default; printed so a failure can be replayed.
 fn seeded_rng(test: &str) -> Pcg64 {
-    const DEFAULT: u64 = 0x0F0F_5EED_2024_0716;
-    let seed = std::env::var("PM_SEED")
-        .ok()
-        .and_then(|s| {
-            let s = s.trim();
-            match s.strip_prefix("0x").or_else(|| s.strip_prefix("0X")) {
-                Some(hex) => u64::from_str_radix(hex, 16).ok(),
-                None => s.parse().ok(),
-            }
-        })
-        .unwrap_or(DEFAULT);
-    println!("{test}: seed {seed:#x} (set PM_SEED to reproduce)");
-    Pcg64::seed_from_u64(seed)
+    Pcg64::seed_from_u64(pm_model::sampling::seed_from_env(
+        test,
+        0x0F0F_5EED_2024_0716,
+    ))
 }
 
 #[derive(Clone, Copy, Debug)]

@@ -16,18 +16,7 @@ use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
 
 fn seed(test: &str) -> u64 {
-    let s = std::env::var("PM_SEED")
-        .ok()
-        .and_then(|s| {
-            let s = s.trim().to_string();
-            match s.strip_prefix("0x").or_else(|| s.strip_prefix("0X")) {
-                Some(h) => u64::from_str_radix(h, 16).ok(),
-                None => s.parse().ok(),
-            }
-        })
-        .unwrap_or(0x5EED_F07A_0003_0001);
-    println!("{test}: seed {s:#x} (set PM_SEED to reproduce)");
-    s
+    pm_model::sampling::seed_from_env(test, 0x5EED_F07A_0003_0001)
 }
 
 fn rng_for(test: &str) -> Pcg64 {

@@ -17,18 +17,7 @@ use pm_model::ray_caster::geometry::Shape;
 use pm_model::scene::{self, MaterialKind, Scene};
 
 fn seed(test: &str) -> u64 {
-    let s = std::env::var("PM_SEED")
-        .ok()
-        .and_then(|s| {
-            let s = s.trim().to_string();
-            match s.strip_prefix("0x").or_else(|| s.strip_prefix("0X")) {
-                Some(h) => u64::from_str_radix(h, 16).ok(),
-                None => s.parse().ok(),
-            }
-        })
-        .unwrap_or(0x5EED_7ACE_0000_0001);
-    println!("{test}: seed {s:#x} (set PM_SEED to reproduce)");
-    s
+    pm_model::sampling::seed_from_env(test, 0x5EED_7ACE_0000_0001)
 }
 
 fn load(name: &str) -> Scene {

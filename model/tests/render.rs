@@ -228,9 +228,8 @@ fn huge_scene_warns_about_the_position_step() {
         .lines()
         .map(|l| {
             let t = l.trim_start();
-            if t.starts_with("corners") || t.starts_with("position") || t.starts_with("centre") {
-                scale_numbers(l, 1e5)
-            } else if t.starts_with("radius") || t.starts_with("max_radius") {
+            let scaled = ["corners", "position", "centre", "radius", "max_radius"];
+            if scaled.iter().any(|k| t.starts_with(k)) {
                 scale_numbers(l, 1e5)
             } else {
                 l.to_string()

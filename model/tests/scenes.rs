@@ -23,16 +23,7 @@ fn load(name: &str) -> Scene {
 }
 
 fn rng(test: &str) -> Pcg64 {
-    let seed = std::env::var("PM_SEED")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or_else(|| {
-            std::time::SystemTime::now()
-                .duration_since(std::time::UNIX_EPOCH)
-                .map_or(1, |d| d.as_nanos() as u64)
-        });
-    println!("{test}: PM_SEED={seed}");
-    Pcg64::seed_from_u64(seed)
+    Pcg64::seed_from_u64(pm_model::sampling::seed_from_env(test, 1))
 }
 
 fn v(x: f64, y: f64, z: f64) -> DVec3 {

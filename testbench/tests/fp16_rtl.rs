@@ -7,12 +7,7 @@ use pm_testbench::selftest::FP16_SPECIALS;
 use rand::{Rng, SeedableRng};
 
 fn seed() -> u64 {
-    let s = std::env::var("PM_SEED")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(1);
-    println!("seed {s} (set PM_SEED to change)");
-    s
+    pm_model::sampling::seed_from_env(module_path!(), 1)
 }
 
 fn check_pairs(op: Op, pairs: &[(u16, u16)]) -> u64 {

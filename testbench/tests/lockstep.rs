@@ -11,12 +11,7 @@ use pm_testbench::selftest::SelftestStim;
 use std::collections::BTreeSet;
 
 fn seed() -> u64 {
-    let s = std::env::var("PM_SEED")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(1);
-    println!("seed {s} (set PM_SEED to change)");
-    s
+    pm_model::sampling::seed_from_env(module_path!(), 1)
 }
 
 fn stim_factory(ports: PortMap, seed: u64) -> impl Fn() -> Box<dyn Stimulus> {

@@ -105,19 +105,7 @@ fn max_for_bits(bits: u32) -> u64 {
 /// printed so that a failure can be replayed.
 #[cfg(test)]
 pub(crate) fn test_seed(test: &str) -> u64 {
-    const DEFAULT: u64 = 0x5EED_F0F0_1234_5678;
-    let seed = std::env::var("PM_SEED")
-        .ok()
-        .and_then(|s| {
-            let s = s.trim();
-            match s.strip_prefix("0x").or_else(|| s.strip_prefix("0X")) {
-                Some(hex) => u64::from_str_radix(hex, 16).ok(),
-                None => s.parse().ok(),
-            }
-        })
-        .unwrap_or(DEFAULT);
-    println!("{test}: seed {seed:#x} (set PM_SEED to reproduce)");
-    seed
+    crate::sampling::seed_from_env(test, 0x5EED_F0F0_1234_5678)
 }
 
 #[cfg(test)]
