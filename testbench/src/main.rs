@@ -15,6 +15,13 @@ use std::process::ExitCode;
 
 mod render;
 
+/// What `pmsim bench` measures.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+enum BenchKind {
+    Lockstep,
+    Knn,
+}
+
 /// `--numerics`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 enum NumericsArg {
@@ -91,12 +98,21 @@ enum Cmd {
         #[arg(long, default_value_t = 1)]
         seed: u64,
     },
-    /// Measure lockstep speed (cycles/s of RTL alone, model alone, lockstep) on the selftest.
+    /// Benchmarks. `lockstep`: cycles/s of RTL alone, model alone and lockstep on the
+    /// selftest; `knn`: kNN gathers/s of the photon-map image search against kiddo.
     Bench {
+        #[arg(value_enum, default_value_t = BenchKind::Lockstep)]
+        kind: BenchKind,
         #[arg(long, default_value_t = 2_000_000)]
         cycles: u64,
         #[arg(long, default_value_t = 1)]
         seed: u64,
+        /// Scene for `knn`.
+        #[arg(long, default_value = "scenes/cornell_box.toml")]
+        scene: PathBuf,
+        /// Queries for `knn`.
+        #[arg(long, default_value_t = 50_000)]
+        queries: usize,
     },
     /// Render a scene with photon mapping: photon tracing, eye rays, direct light, caustics
     /// from the caustic map, final gathering into the indirect map. Writes DIR/image.exr
@@ -180,7 +196,42 @@ fn run(cli: Cli) -> Result<ExitCode> {
             generate,
             seed,
         } => fp16(op, file, exhaustive, threads, generate, seed),
-        Cmd::Bench { cycles, seed } => bench(cycles, seed),
+        Cmd::Bench {
+            kind: BenchKind::Lockstep,
+            cycles,
+            seed,
+            ..
+        } => bench(cycles, seed),
+        Cmd::Bench {
+            kind: BenchKind::Knn,
+            scene,
+            queries,
+            ..
+        } => {
+            let b = pm_testbench::knnbench::run(&scene, queries)?;
+            println!(
+                "bench knn: {} ({} photons, k = {}, {} queries, single thread)",
+                scene.display(),
+                b.photons,
+                b.k,
+                b.queries
+            );
+            println!(
+                "  image search (16-bit integer, hardware order): {:>10.0} gathers/s, {:.0} photons examined each",
+                b.ours_per_s, b.examined_per_gather
+            );
+            println!(
+                "  kiddo ImmutableKdTree (f64):                  {:>10.0} gathers/s",
+                b.kiddo_per_s
+            );
+            println!(
+                "  ratio image/kiddo {:.2}; same photon count in {} of {} queries",
+                b.ours_per_s / b.kiddo_per_s,
+                b.same_count,
+                b.queries
+            );
+            Ok(ExitCode::SUCCESS)
+        }
         Cmd::GenRtl { root, check } => gen_rtl(root, check),
         Cmd::Render {
             scene,
