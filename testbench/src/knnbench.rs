@@ -31,7 +31,7 @@ pub fn run(scene_path: &Path, queries: usize) -> Result<KnnBench> {
     let traced = trace_photons(&s, &TraceOptions::from_run(run)).map_err(|e| anyhow!("{e}"))?;
     // Query points on the scene's surfaces: photons of an independent tracing pass.
     let mut qo = TraceOptions::from_run(run);
-    qo.seed ^= 0x5eed_0f_9a7e;
+    qo.seed ^= 0x5eed_0f9a;
     qo.global_photons = (queries as u64 / 2).max(1);
     qo.caustic_photons = 0;
     qo.ravg_every = 0;
