@@ -271,3 +271,132 @@ fn scale_numbers(line: &str, k: f64) -> String {
     flush(&mut num, &mut out);
     out
 }
+
+mod gatherer_edges {
+    use super::*;
+    use pm_model::gatherer::functional::{GatherStats, ImageMap, RadianceSource};
+    use pm_model::packet::{decode, encode, PixelOffset};
+    use pm_model::photon_map::knn::{gather, NormalCheck, Query};
+    use pm_model::photon_map::trace::{trace_photons, TraceOptions};
+    use pm_model::photon_map::MapView;
+    use pm_model::ray_caster::trace::RayCaster;
+    use pm_model::sampling::{Domain, Stream};
+
+    fn cornell() -> (Scene, Vec<u8>) {
+        let s = with_run(
+            &scene_text("cornell_box.toml"),
+            &[("global_photons", "100000")],
+        );
+        let m = trace_photons(&s, &TraceOptions::from_run(s.run())).unwrap();
+        let img = m.global.to_image();
+        (s, img)
+    }
+
+    /// At the room's corner (floor, back and red wall meet, all on the position frame's
+    /// faces) the normal checks keep only floor photons: every accepted photon lies within the
+    /// disc of the floor's plane and arrived from above. Without them the walls' photons mix in.
+    #[test]
+    fn corner_gathers_keep_to_their_surface() {
+        let (_, img) = cornell();
+        let view = MapView::parse(&img).unwrap();
+        let frame = view.frame();
+        let x = glam::DVec3::new(-0.999, -1.0, -0.999);
+        let q = frame.quantize(x).unwrap();
+        assert_eq!((q.x, q.z), (33, 33), "near the frame's faces");
+        let steps = (0.1 / frame.step()).ceil() as u32;
+        let with = gather(&view, &Query::new(q, glam::Vec3::Y, 50, steps).unwrap()).unwrap();
+        let without = gather(
+            &view,
+            &Query {
+                check: NormalCheck::NONE,
+                ..Query::new(q, glam::Vec3::Y, 50, steps).unwrap()
+            },
+        )
+        .unwrap();
+        let floor_y = frame.quantize(glam::DVec3::new(0.0, -1.0, 0.0)).unwrap().y;
+        let disc = u32::from(NormalCheck::DEFAULT_DISC_Q8) * steps / 256;
+        assert!(!with.neighbours.is_empty());
+        for nb in &with.neighbours {
+            let dy = (i64::from(nb.photon.pos().y) - i64::from(floor_y)).unsigned_abs();
+            assert!(dy <= u64::from(disc), "photon {dy} steps off the floor");
+            assert!(nb.photon.dir().decode().y < 0.0, "arrived from above");
+        }
+        let off_floor = without
+            .neighbours
+            .iter()
+            .filter(|nb| nb.photon.pos().y.abs_diff(floor_y) > 64)
+            .count();
+        println!(
+            "corner: {} photons with checks, {off_floor} wall photons without",
+            with.neighbours.len()
+        );
+        assert!(
+            off_floor > 0,
+            "without the checks the walls' photons mix in"
+        );
+    }
+
+    /// Final-gather rays that graze their surface (cos theta down to 1e-9) neither hit their
+    /// own surface nor produce non-finite radiance.
+    #[test]
+    fn grazing_final_gather_rays() {
+        let (s, img) = cornell();
+        let view = MapView::parse(&img).unwrap();
+        let map = ImageMap::new(view, 50, 0.1);
+        let bvh = s.bvh();
+        let rc = RayCaster::new(&s, &bvh);
+        let frame = s.position_frame();
+        // The origin as the render path builds it, then quantised as a Table 7.5 packet does.
+        let p = glam::DVec3::new(0.2, -1.0, 0.3);
+        let o = pm_model::render::fg_origin(&frame, p, glam::DVec3::Y);
+        let x = frame.dequantize(frame.quantize(o).unwrap());
+        assert!(x.y > -1.0, "the quantised origin is in front of the floor");
+        let mut rng = Stream::new(1, Domain::Pixel, 0);
+        let mut counts = Default::default();
+        let mut stats = GatherStats::default();
+        for (i, eps) in [1e-2, 1e-4, 1e-6, 1e-9, 0.0].into_iter().enumerate() {
+            let a = i as f64 * 1.3;
+            let d = glam::DVec3::new(a.cos(), eps, a.sin()).normalize();
+            let t_min = 4.0 * frame.step() + pm_model::ray_caster::trace::RAY_EPSILON;
+            let fg = rc.final_gather(x, d, t_min, &mut rng, &mut counts);
+            if let Some(y) = fg.hit {
+                assert!(
+                    y.x.y > -1.0 + 1e-6 || (y.x - x).length() > 0.5,
+                    "hit its own floor at {:?}",
+                    y.x
+                );
+                let l = map.radiance(y.x, y.n, y.f_d, &mut stats);
+                assert!(l.is_finite() && l.min_element() >= 0.0, "{l}");
+            }
+        }
+    }
+
+    /// The importance-sampling/Ravg request kind answers with an energy table of C_J cells
+    /// and the nearest Ravg; the result crosses its Table 7.6 packet unchanged.
+    #[test]
+    fn is_ravg_requests_answer_tables_and_ravg() {
+        let (s, img) = cornell();
+        let view = MapView::parse(&img).unwrap();
+        let frame = view.frame();
+        let map = ImageMap::new(view, 50, 0.1);
+        let params = s.run().energy_table;
+        let mut stats = GatherStats::default();
+        let q = frame.quantize(glam::DVec3::new(0.0, -1.0, 0.0)).unwrap();
+        let ofs = PixelOffset::new(3, 9).unwrap();
+        let r = map
+            .is_ravg(true, ofs, q, glam::Vec3::Y, &params, &mut stats)
+            .unwrap();
+        assert_eq!(r.p_li.len(), params.c_j());
+        let total: f32 = r.p_li.iter().map(|c| c.to_f32()).sum();
+        assert!(total > 0.0, "light arrives at the floor");
+        assert!(
+            r.r_avg.to_f64() > 0.0 && r.r_avg.to_f64() < 2.0,
+            "Ravg {}",
+            r.r_avg
+        );
+        let back: pm_model::gatherer::packets::IsRavgResult =
+            decode(&encode(&r, &params).unwrap(), &params).unwrap();
+        assert_eq!(back, r);
+        assert_eq!(stats.gathers, 1);
+    }
+}

@@ -89,13 +89,53 @@ fn compare(img: &Image, reference: &Path) -> Result<serde_json::Value> {
     }
     let e = |x: Result<f64, image_io::ImageError>| x.map_err(|e| anyhow::anyhow!("{e}"));
     let peak = f64::from(image_io::max_value(&r));
+    // The same figures after averaging 4 x 4 blocks: per-pixel noise shrinks about 4x, bias
+    // stays, so the pair tells noise from bias.
+    let (bi, br) = (downsample(img, 4), downsample(&r, 4));
+    // And both clamped to [0, 1], the display range: the light (radiance 18 in the Cornell
+    // box), whose edges alias at one sample per pixel, no longer dominates.
+    let (ci, cr) = (clamp01(&bi), clamp01(&br));
     Ok(serde_json::json!({
         "reference": reference.display().to_string(),
         "rmse": e(image_io::rmse(img, &r))?,
         "relative_rmse": e(image_io::relative_rmse(img, &r))?,
         "psnr_db": e(image_io::psnr(img, &r, peak))?,
         "psnr_peak": peak,
+        "rmse_4x4_blocks": e(image_io::rmse(&bi, &br))?,
+        "relative_rmse_4x4_blocks": e(image_io::relative_rmse(&bi, &br))?,
+        "relative_rmse_4x4_blocks_clamped": e(image_io::relative_rmse(&ci, &cr))?,
     }))
+}
+
+fn clamp01(img: &Image) -> Image {
+    let mut out = img.clone();
+    for p in &mut out.pixels {
+        *p = p.map(|v| v.clamp(0.0, 1.0));
+    }
+    out
+}
+
+/// Average `f x f` blocks (a partial block at the edge is dropped).
+fn downsample(img: &Image, f: u32) -> Image {
+    let (w, h) = ((img.width / f).max(1), (img.height / f).max(1));
+    let mut out = Image::new(w, h);
+    for j in 0..h {
+        for i in 0..w {
+            let mut acc = [0f64; 3];
+            let mut n = 0.0;
+            for y in j * f..((j + 1) * f).min(img.height) {
+                for x in i * f..((i + 1) * f).min(img.width) {
+                    let p = img.get(x, y);
+                    for c in 0..3 {
+                        acc[c] += f64::from(p[c]);
+                    }
+                    n += 1.0;
+                }
+            }
+            out.set(i, j, acc.map(|a| (a / n) as f32));
+        }
+    }
+    out
 }
 
 pub fn render(
@@ -149,11 +189,14 @@ pub fn render(
     );
     if let Some(e) = json.get("error") {
         println!(
-            "  against {}: RMSE {:.5}, relative RMSE {:.4}, PSNR {:.2} dB",
+            "  against {}: RMSE {:.5}, relative RMSE {:.4}, PSNR {:.2} dB; over 4x4 blocks: RMSE {:.5}, relative {:.4}, clamped to [0,1] relative {:.4}",
             e["reference"].as_str().unwrap_or(""),
             e["rmse"].as_f64().unwrap_or(f64::NAN),
             e["relative_rmse"].as_f64().unwrap_or(f64::NAN),
-            e["psnr_db"].as_f64().unwrap_or(f64::NAN)
+            e["psnr_db"].as_f64().unwrap_or(f64::NAN),
+            e["rmse_4x4_blocks"].as_f64().unwrap_or(f64::NAN),
+            e["relative_rmse_4x4_blocks"].as_f64().unwrap_or(f64::NAN),
+            e["relative_rmse_4x4_blocks_clamped"].as_f64().unwrap_or(f64::NAN)
         );
     }
     println!("wrote {}/image.exr, image.png, stats.json", out.display());

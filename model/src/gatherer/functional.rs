@@ -3,7 +3,11 @@
 //! hardware's photon-map memory image searched with integer arithmetic
 //! ([`crate::photon_map::knn`]), and an unquantised f64 map for `--numerics f64`.
 
-use crate::photon_map::estimate::radiance_lambertian;
+use crate::gatherer::packets::IsRavgResult;
+use crate::num::Fp16;
+use crate::packet::PixelOffset;
+use crate::params::Params;
+use crate::photon_map::estimate::{energy_table, nearest_ravg, radiance_lambertian};
 use crate::photon_map::knn::{gather, Query};
 use crate::photon_map::MapView;
 use glam::DVec3;
@@ -61,6 +65,37 @@ impl<'a> ImageMap<'a> {
             k,
             max_radius: steps as u32,
         }
+    }
+}
+
+impl ImageMap<'_> {
+    /// The third request kind (Table 7.4 IS/Ravg request, Table 7.6 result): a kNN search in
+    /// the indirect map, the energy table of C_J cells over the hemisphere of `n`, and the
+    /// nearest photon's Ravg. When none of the k nearest carries one, Ravg is `+inf`, the
+    /// record format's "no Ravg" code: the irradiance cache's error term `|x - x_j| / Ravg`
+    /// then ignores distance, which the controller must treat as "unknown".
+    pub fn is_ravg(
+        &self,
+        tag: bool,
+        ofs: PixelOffset,
+        x: crate::num::QPos,
+        n: glam::Vec3,
+        params: &Params,
+        stats: &mut GatherStats,
+    ) -> Result<IsRavgResult, crate::photon_map::PhotonError> {
+        let query = Query::new(x, n, self.k, self.max_radius)?;
+        let r = gather(&self.view, &query)?;
+        stats.record(
+            r.counters.photons_examined,
+            r.neighbours.len() as u64,
+            r.counters.bytes_read,
+        );
+        Ok(IsRavgResult {
+            tag,
+            ofs,
+            r_avg: nearest_ravg(&r).map_or(Fp16::INFINITY, |(_, v)| v),
+            p_li: energy_table(&r, n, params),
+        })
     }
 }
 

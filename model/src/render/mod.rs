@@ -118,6 +118,14 @@ fn dir(v: DVec3) -> Result<QDir, FormatError> {
     QDir::encode(v)
 }
 
+/// The origin the controller gives a final-gather ray from `x` with normal `n`: one position
+/// step in front of the surface. A quantised position may lie up to `sqrt(3)/2` steps from
+/// `x`, possibly behind the surface, where a grazing ray would hit its own surface from
+/// below; one step along `n` keeps the quantised origin in front (docs/render.md).
+pub fn fg_origin(frame: &PositionFrame, x: DVec3, n: DVec3) -> DVec3 {
+    x + n * frame.step()
+}
+
 /// What the controller holds of a pixel after its Table 7.2 packet.
 struct PixelRecord {
     hit: Option<DiffusePoint>,
@@ -400,12 +408,13 @@ fn render_tile(
                     // rho / N_FG on the frame buffer and pi / N_FG on the irradiance.
                     let w_acc = rec.w_acc * hit.f_d * (PI / f64::from(n_fg));
                     let w_ic = PI / f64::from(n_fg);
+                    let origin = fg_origin(&link.frame, hit.x, hit.n);
                     for _ in 0..n_fg {
                         let d = cosine_hemisphere(hit.n, rng.next_2d());
                         c += link.final_gather(
                             tag,
                             ofs,
-                            hit.x,
+                            origin,
                             d,
                             w_acc,
                             w_ic,
