@@ -11,6 +11,19 @@ use super::record::{Axis, Photon, Record, RECORD_BYTES};
 use super::PhotonError;
 use crate::num::PositionFrame;
 
+/// The error for a node whose leaf mark disagrees with the heap's shape.
+pub(crate) fn shape_error(node: u64, marked_leaf: bool) -> PhotonError {
+    let reason = if marked_leaf {
+        "marked as a leaf but has children"
+    } else {
+        "has no children but is not marked as a leaf"
+    };
+    PhotonError::Tree {
+        node,
+        reason: reason.into(),
+    }
+}
+
 /// Image magic, bytes 0..4.
 pub const IMAGE_MAGIC: [u8; 4] = *b"PMKD";
 /// Image format version, bytes 4..6.
@@ -446,18 +459,8 @@ impl<'a> MapView<'a> {
                         stack.push((2 * node + 1, rlo, hi));
                     }
                 }
-                (None, true) => {
-                    return Err(PhotonError::Tree {
-                        node,
-                        reason: "marked as a leaf but has children".into(),
-                    })
-                }
-                (Some(_), false) => {
-                    return Err(PhotonError::Tree {
-                        node,
-                        reason: "has no children but is not marked as a leaf".into(),
-                    })
-                }
+                (None, true) => return Err(shape_error(node, true)),
+                (Some(_), false) => return Err(shape_error(node, false)),
             }
         }
         Ok(())

@@ -15,7 +15,7 @@
 
 use glam::Vec3;
 
-use super::kdtree::MapView;
+use super::kdtree::{shape_error, MapView};
 use super::record::{q14, Photon, Record, Q14_ONE, RECORD_BYTES};
 use super::PhotonError;
 use crate::num::{QDir, QPos};
@@ -394,18 +394,8 @@ pub fn gather_with<R: NodeReader + ?Sized>(
                     next = Some(near_child);
                 }
             }
-            (None, true) => {
-                return Err(PhotonError::Tree {
-                    node,
-                    reason: "marked as a leaf but has children".into(),
-                })
-            }
-            (Some(_), false) => {
-                return Err(PhotonError::Tree {
-                    node,
-                    reason: "has no children but is not marked as a leaf".into(),
-                })
-            }
+            (None, true) => return Err(shape_error(node, true)),
+            (Some(_), false) => return Err(shape_error(node, false)),
         }
     }
     Ok(finish(near, c))
