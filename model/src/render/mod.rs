@@ -62,7 +62,9 @@ pub struct RenderStats {
     pub rays: RayCounts,
     pub final_gather: GatherStats,
     pub caustic: GatherStats,
-    /// Packets that crossed a unit boundary, by table.
+    /// Transfers across a unit boundary, by table: encoded packets in packet mode, the same
+    /// messages unencoded in f64 mode (one per final-gather ray for 7.3, 7.5 and 7.6, also
+    /// when the ray escapes and 7.3 carries `hit = 0`).
     pub packets_7_2: u64,
     pub packets_7_3: u64,
     pub packets_7_4: u64,
@@ -240,6 +242,9 @@ impl Link {
     ) -> Result<DVec3, RenderError> {
         // Keep the ray off its own surface: the origin may be up to half a step per axis off.
         let t_min = 4.0 * self.frame.step() + crate::ray_caster::trace::RAY_EPSILON;
+        stats.packets_7_3 += 1;
+        stats.packets_7_5 += 1;
+        stats.packets_7_6 += 1;
         if self.numerics == Numerics::F64 {
             let s: FgSample = rc.final_gather(x, omega_i, t_min, rng, &mut stats.rays);
             return Ok(match s.hit {
@@ -290,9 +295,6 @@ impl Link {
             fp_part: rgb16(rgb64(hit.w_acc) * l),
             e_part: rgb16(hit.w_ic.to_f64() * l),
         })?;
-        stats.packets_7_3 += 1;
-        stats.packets_7_5 += 1;
-        stats.packets_7_6 += 1;
         Ok(rgb64(res.fp_part))
     }
 }
