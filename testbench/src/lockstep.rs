@@ -332,10 +332,14 @@ fn write_window(
         rtl.cycle(&inp, &mut out);
         // The stimulus saw the model's outputs in the real run; they equal the RTL's up to
         // the failing cycle, so the replay drives the same inputs.
-        if let Some(rec) = ring.iter().find(|x| x.cycle == cycle) {
-            prev.copy_from_slice(&rec.model);
-        } else {
-            prev.copy_from_slice(&out);
+        // The ring holds consecutive cycles: index it directly.
+        let ring_first = ring.front().map_or(u64::MAX, |r| r.cycle);
+        match cycle
+            .checked_sub(ring_first)
+            .and_then(|i| ring.get(i as usize))
+        {
+            Some(rec) => prev.copy_from_slice(&rec.model),
+            None => prev.copy_from_slice(&out),
         }
     }
     rtl.vcd_close();
