@@ -7,7 +7,12 @@ use pm_model::sim::{CycleModel, PortDir};
 use std::fs::File;
 use std::io::BufWriter;
 use std::path::Path;
-use vcd::{IdCode, TimescaleUnit, Value, VarType};
+use vcd::{IdCode, ReferenceIndex, TimescaleUnit, Value, VarType};
+
+/// Verilator's way of naming a vector: `name [msb:0]`; scalars have no index.
+fn index(width: usize) -> Option<ReferenceIndex> {
+    (width > 1).then(|| ReferenceIndex::Range(width as i32 - 1, 0))
+}
 
 pub struct ModelVcd {
     w: vcd::Writer<BufWriter<File>>,
@@ -42,13 +47,13 @@ impl ModelVcd {
         let pm = model.ports();
         let mut ports = Vec::new();
         for (i, p) in pm.ports().iter().enumerate() {
-            let id = w.add_wire(p.width as u32, &p.name)?;
+            let id = w.add_var(VarType::Wire, p.width as u32, &p.name, index(p.width))?;
             ports.push((id, p.dir == PortDir::In, pm.range(i).start, p.width));
         }
         w.add_module(model.top())?;
         w.var_def(VarType::Wire, 1, clk, "clk_i", None)?;
         for (p, (id, ..)) in pm.ports().iter().zip(&ports) {
-            w.var_def(VarType::Wire, p.width as u32, *id, &p.name, None)?;
+            w.var_def(VarType::Wire, p.width as u32, *id, &p.name, index(p.width))?;
         }
         // Internal signals, nested by their dotted path (u_fifo.count_q).
         let mut internals = Vec::new();
@@ -58,7 +63,10 @@ impl ModelVcd {
             for sc in scopes {
                 w.add_module(sc)?;
             }
-            internals.push((w.add_wire(s.width as u32, leaf)?, s.width));
+            internals.push((
+                w.add_var(VarType::Wire, s.width as u32, leaf, index(s.width))?,
+                s.width,
+            ));
             for _ in scopes {
                 w.upscope()?;
             }

@@ -184,7 +184,8 @@ fn vcd_vars(path: &std::path::Path) -> (BTreeSet<String>, u64, u64) {
                     walk(&s.items, &format!("{prefix}{}.", s.identifier), out)
                 }
                 vcd::ScopeItem::Var(v) => {
-                    out.insert(format!("{prefix}{}:{}", v.reference, v.size));
+                    let idx = v.index.map(|i| i.to_string()).unwrap_or_default();
+                    out.insert(format!("{prefix}{}{idx}:{}", v.reference, v.size));
                 }
                 _ => {}
             }
@@ -230,8 +231,11 @@ fn window_waveforms_cover_the_cycles_before_a_mismatch() {
         missing.is_empty(),
         "model signals not in the RTL trace: {missing:?}"
     );
-    assert!(model.contains("TOP.pm_selftest_top.out_prod_o:16"));
-    assert!(model.contains("TOP.pm_selftest_top.u_fifo.count_q:8"));
+    assert!(
+        model.contains("TOP.pm_selftest_top.out_prod_o[15:0]:16"),
+        "{model:?}"
+    );
+    assert!(model.contains("TOP.pm_selftest_top.u_fifo.count_q[7:0]:8"));
     let _ = std::fs::remove_dir_all(&dir);
 }
 
