@@ -127,6 +127,11 @@ fn empty_caustic_map_and_no_caustic_map() {
     let (_, figs) = run(&small_cornell(), Numerics::Packet, &Quiet).unwrap();
     assert!(figs.maps.iter().all(|m| m.name != "caustic"));
     assert_eq!(figs.render.packets_7_4, 0);
+    assert!(figs.units.iter().all(|u| !u.contains("caustic gathers")));
+    assert!(figs
+        .units
+        .iter()
+        .any(|u| u.contains("final-gather gathers")));
 }
 
 #[test]

@@ -52,6 +52,10 @@ pub struct RunFigures {
     pub height: u32,
     /// The photon maps built; a scene without specular surfaces builds no caustic map.
     pub maps: Vec<MapFigures>,
+    /// The units of the architecture and the request kinds this run exercised (a scene needs
+    /// no more than it uses: without specular surfaces there is no caustic map and no caustic
+    /// gather).
+    pub units: Vec<String>,
     /// The fixed-point position frame: step in scene units and the box it spans.
     pub position_step: f64,
     pub position_origin: [f64; 3],
@@ -184,7 +188,19 @@ pub fn run(
         }
     };
     let o = frame.origin();
+    let mut units = vec![format!(
+        "ray caster: {} eye, {} shadow, {} final-gather rays",
+        stats.rays.eye, stats.rays.shadow, stats.rays.final_gather
+    )];
+    if stats.final_gather.gathers > 0 {
+        units.push("photon gatherer: final-gather gathers in the indirect map".into());
+    }
+    if stats.caustic.gathers > 0 {
+        units.push("photon gatherer: caustic gathers in the caustic map".into());
+    }
+    units.push("controller: tiles, caustic requests and final-gather rays".into());
     let figs = RunFigures {
+        units,
         scene: scene.file().to_string(),
         numerics,
         width: cam.width,
