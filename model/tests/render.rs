@@ -55,7 +55,7 @@ fn small_cornell() -> Scene {
 }
 
 fn render(s: &Scene, n: Numerics) -> Image {
-    let (img, figs) = run(s, n, &Quiet).unwrap_or_else(|e| panic!("{e}"));
+    let (img, figs) = run(s, n, None, &Quiet).unwrap_or_else(|e| panic!("{e}"));
     assert!(img.is_finite(), "non-finite pixels");
     assert_eq!(
         figs.render.pixels,
@@ -121,10 +121,10 @@ fn empty_caustic_map_and_no_caustic_map() {
         &[("caustic_photons", "0")],
     );
     s.set_image_size(16, 16);
-    let (_, figs) = run(&s, Numerics::Packet, &Quiet).unwrap();
+    let (_, figs) = run(&s, Numerics::Packet, None, &Quiet).unwrap();
     assert_eq!(figs.maps.len(), 1);
     assert_eq!(figs.render.caustic.gathers, 0);
-    let (_, figs) = run(&small_cornell(), Numerics::Packet, &Quiet).unwrap();
+    let (_, figs) = run(&small_cornell(), Numerics::Packet, None, &Quiet).unwrap();
     assert!(figs.maps.iter().all(|m| m.name != "caustic"));
     assert_eq!(figs.render.packets_7_4, 0);
     assert!(figs.units.iter().all(|u| !u.contains("caustic gathers")));
@@ -145,7 +145,7 @@ fn caustics_scene_gathers_caustics() {
         ],
     );
     s.set_image_size(24, 24);
-    let (img, figs) = run(&s, Numerics::Packet, &Quiet).unwrap();
+    let (img, figs) = run(&s, Numerics::Packet, None, &Quiet).unwrap();
     assert!(img.is_finite());
     assert!(figs
         .maps
@@ -404,4 +404,62 @@ mod gatherer_edges {
         assert_eq!(back, r);
         assert_eq!(stats.gathers, 1);
     }
+}
+
+/// `--record`: every packet of every tile is written, each line decodes as the packet it
+/// names, the counts match the render's transfer counters, and the photon-map image is there.
+#[test]
+fn recorded_streams_decode_and_add_up() {
+    use pm_model::packet::Family;
+    use pm_model::render::streams::{from_hex, Line, Manifest};
+    let mut s = with_run(
+        &scene_text("cornell_caustics.toml"),
+        &[
+            ("global_photons", "5000"),
+            ("caustic_photons", "5000"),
+            ("final_gather_rays", "4"),
+        ],
+    );
+    s.set_image_size(20, 18);
+    let dir = std::env::temp_dir().join(format!("pmsim-streams-{}", std::process::id()));
+    let (_, figs) = run(&s, Numerics::Packet, Some(&dir), &Quiet).unwrap();
+    let params = s.run().energy_table;
+    let m: Manifest =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("manifest.json")).unwrap()).unwrap();
+    assert_eq!(m.tiles, figs.render.tiles as u32);
+    let mut counts = std::collections::BTreeMap::new();
+    for (name, _, width) in &m.streams {
+        let text = std::fs::read_to_string(dir.join(format!("{name}.jsonl"))).unwrap();
+        for l in text.lines() {
+            let line: Line = serde_json::from_str(l).unwrap();
+            assert_eq!(line.width, *width);
+            let bits = from_hex(&line.hex, line.width).unwrap();
+            let ok = match name.as_str() {
+                "ctrl_to_pg" => {
+                    pm_model::controller::packets::GatherRequest::decode(&bits, &params)
+                        .map(|_| ())
+                        .map_err(|e| e.to_string())
+                }
+                "pg_to_ctrl" => pm_model::gatherer::packets::GatherResult::decode(&bits, &params)
+                    .map(|_| ())
+                    .map_err(|e| e.to_string()),
+                _ => pm_model::catalog::validate(&params, &line.packet, &bits),
+            };
+            assert!(ok.is_ok(), "{name}: {l}: {ok:?}");
+            *counts.entry(name.clone()).or_insert(0u64) += 1;
+        }
+    }
+    let r = &figs.render;
+    assert_eq!(counts["rc_to_ctrl"], r.packets_7_2);
+    assert_eq!(counts["ctrl_to_rc"], r.packets_7_5);
+    assert_eq!(counts["rc_to_pg"], r.packets_7_3);
+    assert_eq!(counts["ctrl_to_pg"], r.packets_7_4);
+    assert_eq!(counts["pg_to_ctrl"], r.packets_7_6);
+    assert!(r.packets_7_4 > 0, "caustic requests recorded");
+    let img = std::fs::read(dir.join("global.pmkd")).unwrap();
+    assert!(pm_model::photon_map::MapView::parse(&img).is_ok());
+    assert!(dir.join("caustic.pmkd").exists());
+    let _ = std::fs::remove_dir_all(&dir);
+    // Recording needs packets.
+    assert!(run(&s, Numerics::F64, Some(&dir), &Quiet).is_err());
 }

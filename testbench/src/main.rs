@@ -133,6 +133,10 @@ enum Cmd {
         /// Compare with a reference image (EXR) and report RMSE, relative RMSE and PSNR.
         #[arg(long, value_name = "EXR")]
         compare: Option<PathBuf>,
+        /// Record every unit's packet streams per tile, and the photon-map images, into DIR
+        /// (docs/streams.md; needs --numerics packet).
+        #[arg(long, value_name = "DIR")]
+        record: Option<PathBuf>,
     },
     /// Render a converged reference with an unbiased path tracer (f64, Russian roulette).
     /// Writes DIR/image.exr and DIR/image.png.
@@ -239,12 +243,14 @@ fn run(cli: Cli) -> Result<ExitCode> {
             numerics,
             size,
             compare,
+            record,
         } => render::render(
             &scene,
             &out,
             numerics.into(),
             size.as_deref(),
             compare.as_deref(),
+            record.as_deref(),
         ),
         Cmd::Reference {
             scene,

@@ -144,10 +144,15 @@ pub fn render(
     numerics: Numerics,
     size: Option<&str>,
     reference: Option<&Path>,
+    record: Option<&Path>,
 ) -> Result<ExitCode> {
     let s = load(path, size)?;
     let bars = Bars(Mutex::new(None));
-    let (img, figs) = driver::run(&s, numerics, &bars).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let (img, figs) =
+        driver::run(&s, numerics, record, &bars).map_err(|e| anyhow::anyhow!("{e}"))?;
+    if let Some(r) = record {
+        eprintln!("recorded packet streams in {}", r.display());
+    }
     bars.finish();
     if !img.is_finite() {
         bail!("the render produced non-finite pixels (a bug: please report the scene)");

@@ -10,6 +10,7 @@ use crate::photon_map::trace::{trace_photons, TraceError, TraceOptions, TraceSta
 use crate::photon_map::{MapView, PhotonError, PhotonMap};
 use crate::scene::Scene;
 use serde::Serialize;
+use std::path::Path;
 use std::time::Instant;
 
 /// Errors of a whole render.
@@ -21,6 +22,8 @@ pub enum DriverError {
     Photon(#[from] PhotonError),
     #[error("{0}")]
     Render(#[from] RenderError),
+    #[error("recording packet streams: {0}")]
+    Record(String),
 }
 
 /// One photon map as the run used it.
@@ -117,12 +120,19 @@ fn figures(name: &'static str, map: &PhotonMap, image: &[u8]) -> MapFigures {
     }
 }
 
-/// Trace, build and render `scene`.
+/// Trace, build and render `scene`; with `record`, write the packet streams of every tile and
+/// the photon-map images there (docs/streams.md).
 pub fn run(
     scene: &Scene,
     numerics: Numerics,
+    record: Option<&Path>,
     progress: &dyn Progress,
 ) -> Result<(Image, RunFigures), DriverError> {
+    if record.is_some() && numerics != Numerics::Packet {
+        return Err(DriverError::Record(
+            "streams exist only as packets: use --numerics packet".into(),
+        ));
+    }
     let t0 = Instant::now();
     let run = scene.run();
     progress.phase("photon tracing", 0);
@@ -176,7 +186,13 @@ pub fn run(
         global: g_src.as_ref(),
         caustic: c_src.as_deref(),
     };
-    let (image, stats) = render(scene, &bvh, &maps, numerics, &|n| progress.advance(n))?;
+    let (image, stats, logs) = render(scene, &bvh, &maps, numerics, record.is_some(), &|n| {
+        progress.advance(n)
+    })?;
+    if let Some(dir) = record {
+        super::streams::write(dir, scene, &logs, &g_img, c_img.as_deref())
+            .map_err(|e| DriverError::Record(e.to_string()))?;
+    }
     let t_render = t2.elapsed().as_secs_f64();
 
     let frame = scene.position_frame();

@@ -10,6 +10,7 @@
 //! kNN; [`Numerics::F64`] keeps everything in f64 and searches unquantised photons.
 
 pub mod driver;
+pub mod streams;
 
 use crate::controller::packets::{CausticRequest, FgRay};
 use crate::gatherer::functional::{GatherStats, RadianceSource};
@@ -21,11 +22,58 @@ use crate::params::Params;
 use crate::ray_caster::bvh::Bvh;
 use crate::ray_caster::packets::{EyeResult, FgHit};
 use crate::ray_caster::trace::{DiffusePoint, EyeSample, FgSample, RayCaster, RayCounts};
-use crate::sampling::{cosine_hemisphere, Domain, Stream};
+use crate::sampling::{cosine_hemisphere, Domain, Stream as Rng};
 use crate::scene::Scene;
 use glam::DVec3;
 use rayon::prelude::*;
 use std::f64::consts::PI;
+
+/// A unit boundary whose packets can be recorded (docs/streams.md).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Stream {
+    /// Ray caster -> controller, Table 7.2.
+    RcCtrl,
+    /// Controller -> photon gatherer, Table 7.4 (the `pg_req` bus).
+    CtrlPg,
+    /// Controller -> ray caster, Table 7.5.
+    CtrlRc,
+    /// Ray caster -> photon gatherer, Table 7.3.
+    RcPg,
+    /// Photon gatherer -> controller, Table 7.6 (the `pg_res` bus).
+    PgCtrl,
+}
+
+impl Stream {
+    pub const ALL: [Stream; 5] = [
+        Stream::RcCtrl,
+        Stream::CtrlPg,
+        Stream::CtrlRc,
+        Stream::RcPg,
+        Stream::PgCtrl,
+    ];
+
+    /// File stem of the stream's recording.
+    pub fn name(self) -> &'static str {
+        match self {
+            Stream::RcCtrl => "rc_to_ctrl",
+            Stream::CtrlPg => "ctrl_to_pg",
+            Stream::CtrlRc => "ctrl_to_rc",
+            Stream::RcPg => "rc_to_pg",
+            Stream::PgCtrl => "pg_to_ctrl",
+        }
+    }
+}
+
+/// One recorded packet: its stream and its bits (the variant's own length; a bus stream is
+/// zero-extended to the bus width when written).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Recorded {
+    pub stream: Stream,
+    pub bits: crate::packet::PacketBits,
+}
+
+/// The packets of one tile in the order the untimed flow produced them, when recording.
+pub type Log = Option<Vec<Recorded>>;
 
 /// How values cross unit boundaries.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -137,8 +185,14 @@ struct PixelRecord {
 }
 
 impl Link {
-    fn cross<P: Packet>(&self, p: &P) -> Result<P, PacketError> {
-        decode(&encode(p, &self.params)?, &self.params)
+    /// Encode `p`, log its bits on `stream` if recording, decode it on the far side.
+    fn cross<P: Packet>(&self, p: &P, stream: Stream, log: &mut Log) -> Result<P, PacketError> {
+        let bits = encode(p, &self.params)?;
+        let back = decode(&bits, &self.params)?;
+        if let Some(l) = log {
+            l.push(Recorded { stream, bits });
+        }
+        Ok(back)
     }
 
     fn brdf(&self, p: &DiffusePoint) -> Result<PartialBrdf, FormatError> {
@@ -157,7 +211,13 @@ impl Link {
     }
 
     /// Ray caster -> controller (Table 7.2).
-    fn eye(&self, tag: bool, ofs: PixelOffset, e: &EyeSample) -> Result<PixelRecord, RenderError> {
+    fn eye(
+        &self,
+        tag: bool,
+        ofs: PixelOffset,
+        e: &EyeSample,
+        log: &mut Log,
+    ) -> Result<PixelRecord, RenderError> {
         if self.numerics == Numerics::F64 {
             return Ok(PixelRecord {
                 hit: e.hit,
@@ -180,7 +240,7 @@ impl Link {
             pkt.n = dir(h.n)?;
             pkt.f_p = self.brdf(h)?;
         }
-        let p = self.cross(&pkt)?;
+        let p = self.cross(&pkt, Stream::RcCtrl, log)?;
         Ok(PixelRecord {
             hit: p.hit.then(|| DiffusePoint {
                 x: self.frame.dequantize(p.x),
@@ -194,6 +254,7 @@ impl Link {
     }
 
     /// Controller -> gatherer caustic request (Table 7.4) and its result (Table 7.6).
+    #[allow(clippy::too_many_arguments)]
     fn caustic(
         &self,
         tag: bool,
@@ -202,25 +263,34 @@ impl Link {
         hit: &DiffusePoint,
         map: &dyn RadianceSource,
         stats: &mut GatherStats,
+        log: &mut Log,
     ) -> Result<DVec3, RenderError> {
         if self.numerics == Numerics::F64 {
             return Ok(rec.w_acc * map.radiance(hit.x, hit.n, hit.f_d, stats));
         }
-        let req = self.cross(&CausticRequest {
-            tag,
-            ofs,
-            x: self.frame.quantize(hit.x)?,
-            omega_o: dir(rec.omega_o)?,
-            w_acc: rgb16(rec.w_acc),
-            f_p: self.brdf(hit)?,
-        })?;
+        let req = self.cross(
+            &CausticRequest {
+                tag,
+                ofs,
+                x: self.frame.quantize(hit.x)?,
+                omega_o: dir(rec.omega_o)?,
+                w_acc: rgb16(rec.w_acc),
+                f_p: self.brdf(hit)?,
+            },
+            Stream::CtrlPg,
+            log,
+        )?;
         let at = self.point(req.x, &req.f_p);
         let l = map.radiance(at.x, at.n, at.f_d, stats);
-        let res = self.cross(&CausticResult {
-            tag: req.tag,
-            ofs: req.ofs,
-            fp_part: rgb16(rgb64(req.w_acc) * l),
-        })?;
+        let res = self.cross(
+            &CausticResult {
+                tag: req.tag,
+                ofs: req.ofs,
+                fp_part: rgb16(rgb64(req.w_acc) * l),
+            },
+            Stream::PgCtrl,
+            log,
+        )?;
         Ok(rgb64(res.fp_part))
     }
 
@@ -237,8 +307,9 @@ impl Link {
         w_ic: f64,
         rc: &RayCaster<'_>,
         map: &dyn RadianceSource,
-        rng: &mut Stream,
+        rng: &mut Rng,
         stats: &mut RenderStats,
+        log: &mut Log,
     ) -> Result<DVec3, RenderError> {
         // Keep the ray off its own surface: the origin may be up to half a step per axis off.
         let t_min = 4.0 * self.frame.step() + crate::ray_caster::trace::RAY_EPSILON;
@@ -254,14 +325,18 @@ impl Link {
                 None => DVec3::ZERO,
             });
         }
-        let ray = self.cross(&FgRay {
-            tag,
-            ofs,
-            x: self.frame.quantize(x)?,
-            omega_i: dir(omega_i)?,
-            w_acc: rgb16(w_acc),
-            w_ic: fp16_sat(w_ic),
-        })?;
+        let ray = self.cross(
+            &FgRay {
+                tag,
+                ofs,
+                x: self.frame.quantize(x)?,
+                omega_i: dir(omega_i)?,
+                w_acc: rgb16(w_acc),
+                w_ic: fp16_sat(w_ic),
+            },
+            Stream::CtrlRc,
+            log,
+        )?;
         let s = rc.final_gather(
             self.frame.dequantize(ray.x),
             ray.omega_i.decode(),
@@ -282,19 +357,23 @@ impl Link {
             hit.y = self.frame.quantize(y.x)?;
             hit.f_p = self.brdf(y)?;
         }
-        let hit = self.cross(&hit)?;
+        let hit = self.cross(&hit, Stream::RcPg, log)?;
         let l = if hit.hit {
             let y = self.point(hit.y, &hit.f_p);
             map.radiance(y.x, y.n, y.f_d, &mut stats.final_gather)
         } else {
             DVec3::ZERO
         };
-        let res = self.cross(&FgResult {
-            tag: hit.tag,
-            ofs: hit.ofs,
-            fp_part: rgb16(rgb64(hit.w_acc) * l),
-            e_part: rgb16(hit.w_ic.to_f64() * l),
-        })?;
+        let res = self.cross(
+            &FgResult {
+                tag: hit.tag,
+                ofs: hit.ofs,
+                fp_part: rgb16(rgb64(hit.w_acc) * l),
+                e_part: rgb16(hit.w_ic.to_f64() * l),
+            },
+            Stream::PgCtrl,
+            log,
+        )?;
         Ok(rgb64(res.fp_part))
     }
 }
@@ -306,8 +385,9 @@ pub fn render(
     bvh: &Bvh,
     maps: &Maps<'_>,
     numerics: Numerics,
+    record: bool,
     progress: &(dyn Fn(u64) + Sync),
-) -> Result<(Image, RenderStats), RenderError> {
+) -> Result<(Image, RenderStats, Vec<Vec<Recorded>>), RenderError> {
     let cam = scene.camera();
     let run = scene.run();
     let (w, h) = (cam.width, cam.height);
@@ -325,7 +405,7 @@ pub fn render(
     let results: Vec<Result<TileOutput, RenderError>> = tiles
         .par_iter()
         .map(|&t| {
-            let r = render_tile(scene, &rc, maps, &link, t, tiles_x);
+            let r = render_tile(scene, &rc, maps, &link, t, tiles_x, record);
             let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
             progress(n);
             r
@@ -333,9 +413,13 @@ pub fn render(
         .collect();
     let mut img = Image::new(w, h);
     let mut stats = RenderStats::default();
+    let mut logs = Vec::new();
     for (t, r) in results.into_iter().enumerate() {
-        let (pix, s) = r?;
+        let (pix, s, log) = r?;
         stats.add(&s);
+        if let Some(l) = log {
+            logs.push(l);
+        }
         let (tx, ty) = (t as u32 % tiles_x, t as u32 / tiles_x);
         let mut k = 0;
         for j in ty * th..((ty + 1) * th).min(h) {
@@ -345,11 +429,11 @@ pub fn render(
             }
         }
     }
-    Ok((img, stats))
+    Ok((img, stats, logs))
 }
 
-/// A tile's pixels (row-major within the tile) and its counters.
-type TileOutput = (Vec<[f32; 3]>, RenderStats);
+/// A tile's pixels (row-major within the tile), its counters and its recorded packets.
+type TileOutput = (Vec<[f32; 3]>, RenderStats, Log);
 
 fn render_tile(
     scene: &Scene,
@@ -358,6 +442,7 @@ fn render_tile(
     link: &Link,
     tile: u32,
     tiles_x: u32,
+    record: bool,
 ) -> Result<TileOutput, RenderError> {
     let cam = scene.camera();
     let run = scene.run();
@@ -372,6 +457,8 @@ fn render_tile(
         ..RenderStats::default()
     };
     let mut out = Vec::with_capacity((tw * th) as usize);
+    // Packets are only recorded where they exist: in packet mode.
+    let mut log: Log = (record && link.numerics == Numerics::Packet).then(Vec::new);
     for j in ty * th..((ty + 1) * th).min(cam.height) {
         for i in tx * tw..((tx + 1) * tw).min(cam.width) {
             stats.pixels += 1;
@@ -382,7 +469,7 @@ fn render_tile(
             let pixel = u64::from(j) * u64::from(cam.width) + u64::from(i);
             let mut sum = DVec3::ZERO;
             for s in 0..spp {
-                let mut rng = Stream::new(
+                let mut rng = Rng::new(
                     run.render_seed,
                     Domain::Pixel,
                     pixel * u64::from(spp) + u64::from(s),
@@ -396,13 +483,14 @@ fn render_tile(
                     &mut stats.rays,
                 );
                 stats.eye_samples += 1;
-                let rec = link.eye(tag, ofs, &e)?;
+                let rec = link.eye(tag, ofs, &e, &mut log)?;
                 stats.packets_7_2 += 1;
                 let mut c = rec.l_direct;
                 if let Some(hit) = rec.hit {
                     stats.eye_hits += 1;
                     if let Some(cm) = maps.caustic {
-                        c += link.caustic(tag, ofs, &rec, &hit, cm, &mut stats.caustic)?;
+                        c +=
+                            link.caustic(tag, ofs, &rec, &hit, cm, &mut stats.caustic, &mut log)?;
                         stats.packets_7_4 += 1;
                         stats.packets_7_6 += 1;
                     }
@@ -424,6 +512,7 @@ fn render_tile(
                             maps.global,
                             &mut rng,
                             &mut stats,
+                            &mut log,
                         )?;
                     }
                 }
@@ -433,5 +522,5 @@ fn render_tile(
             out.push([m.x as f32, m.y as f32, m.z as f32]);
         }
     }
-    Ok((out, stats))
+    Ok((out, stats, log))
 }
