@@ -8,16 +8,21 @@
 package pm_pkg;
 
   // Architecture parameters (model/src/params.rs).
-  localparam int unsigned TILE_W      = 16;
-  localparam int unsigned TILE_H      = 16;
-  localparam int unsigned TILE_PIXELS = 256;
-  localparam int unsigned OFFSET_BITS = 4;
-  localparam int unsigned FG_QUEUES   = 17;
-  localparam int unsigned QUEUE_SLOTS = 128;
-  localparam int unsigned S_B         = 10;
-  localparam int unsigned C_J_THETA   = 4;
-  localparam int unsigned C_J_PHI     = 8;
-  localparam int unsigned C_J         = 32;
+  localparam int unsigned TILE_W           = 16;
+  localparam int unsigned TILE_H           = 16;
+  localparam int unsigned TILE_PIXELS      = 256;
+  localparam int unsigned OFFSET_BITS      = 4;
+  localparam int unsigned FG_QUEUES        = 17;
+  localparam int unsigned QUEUE_SLOTS      = 128;
+  localparam int unsigned HASH_SHIFT       = 12;
+  localparam int unsigned PG_PROCESSORS    = 4;
+  localparam int unsigned CACHE_BYTES      = 16384;
+  localparam int unsigned CACHE_LINE_BYTES = 64;
+  localparam int unsigned CACHE_WAYS       = 4;
+  localparam int unsigned S_B              = 10;
+  localparam int unsigned C_J_THETA        = 4;
+  localparam int unsigned C_J_PHI          = 8;
+  localparam int unsigned C_J              = 32;
 
   // IEEE binary16; every NaN the datapath produces is this one.
   typedef logic [15:0] fp16_t;

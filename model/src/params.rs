@@ -18,6 +18,17 @@ pub const OFFSET_BITS: u32 = 4;
 pub const FG_QUEUES: usize = 17;
 /// Slots per photon-gatherer queue (section 7.3.4).
 pub const QUEUE_SLOTS: usize = 128;
+/// Final-gather requests are hashed to a queue by the spatial cell of their hit point y: cells
+/// of `2^HASH_SHIFT` position steps per axis (docs/gatherer.md, "Hash").
+pub const HASH_SHIFT: u32 = 12;
+/// Photon processors sharing the gatherer's cache (section 7.3.4: "several").
+pub const PG_PROCESSORS: usize = 4;
+/// The gatherer's cache in front of the photon-map memory: total bytes, line bytes, ways.
+/// The chapter gives no size; these are our defaults (docs/gatherer.md).
+pub const CACHE_BYTES: usize = 16 * 1024;
+pub const CACHE_LINE_BYTES: usize = 64;
+pub const CACHE_WAYS: usize = 4;
+
 /// Size in bytes of the partially evaluated BRDF `f_p` (the chapter's S_B): a surface normal
 /// (2 x 16 bits) and the Lambertian BRDF value rho/pi (RGB, 3 x 16 bits). See docs/packets.md.
 pub const S_B: usize = 10;

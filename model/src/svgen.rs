@@ -140,13 +140,18 @@ pub fn package(params: &Params) -> Result<String, String> {
         ("OFFSET_BITS", params::OFFSET_BITS as usize),
         ("FG_QUEUES", params::FG_QUEUES),
         ("QUEUE_SLOTS", params::QUEUE_SLOTS),
+        ("HASH_SHIFT", params::HASH_SHIFT as usize),
+        ("PG_PROCESSORS", params::PG_PROCESSORS),
+        ("CACHE_BYTES", params::CACHE_BYTES),
+        ("CACHE_LINE_BYTES", params::CACHE_LINE_BYTES),
+        ("CACHE_WAYS", params::CACHE_WAYS),
         ("S_B", params::S_B),
         ("C_J_THETA", params.c_j_theta),
         ("C_J_PHI", params.c_j_phi),
         ("C_J", params.c_j()),
     ];
     for (n, v) in lp {
-        let _ = writeln!(out, "  localparam int unsigned {n:<11} = {v};");
+        let _ = writeln!(out, "  localparam int unsigned {n:<16} = {v};");
     }
     out.push_str(
         "

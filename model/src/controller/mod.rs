@@ -2,3 +2,4 @@
 //! final-gather generation. Its output packets (Tables 7.4 and 7.5) are in [`packets`].
 
 pub mod packets;
+pub mod reorder;

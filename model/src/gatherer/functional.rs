@@ -280,3 +280,113 @@ impl RadianceSource for FloatMap {
         f_d * sum / (std::f64::consts::PI * r2)
     }
 }
+
+/// The photon gatherer at its packet boundary (section 7.3.4): Table 7.3 final-gather hits and
+/// Table 7.4 requests in, Table 7.6 results out. This is the golden answer the cycle model and
+/// the RTL must equal bit for bit, whatever order they serve requests in: the result of a
+/// request depends on that request and the memory images only.
+pub struct Gatherer<'a> {
+    /// The indirect (global) map: final-gather and importance-sampling/Ravg requests.
+    pub global: ImageMap<'a>,
+    /// The caustic map, if the scene has one.
+    pub caustic: Option<ImageMap<'a>>,
+    pub params: Params,
+}
+
+impl Gatherer<'_> {
+    /// Answer a final-gather hit: zero contributions without a search if the ray missed.
+    pub fn fg(
+        &self,
+        hit: &crate::ray_caster::packets::FgHit,
+        stats: &mut GatherStats,
+    ) -> crate::gatherer::packets::FgResult {
+        use crate::gatherer::packets::FgResult;
+        let mut out = FgResult {
+            tag: hit.tag,
+            ofs: hit.ofs,
+            ..FgResult::default()
+        };
+        if !hit.hit {
+            return out;
+        }
+        let l = self.global.radiance_at(hit.y, &hit.f_p, stats);
+        out.fp_part = weight_rgb(hit.w_acc, l);
+        let w = crate::packet::Rgb16 {
+            r: hit.w_ic,
+            g: hit.w_ic,
+            b: hit.w_ic,
+        };
+        out.e_part = weight_rgb(w, l);
+        out
+    }
+
+    /// Answer a caustic request (zero if the scene has no caustic map).
+    pub fn caustic(
+        &self,
+        req: &crate::controller::packets::CausticRequest,
+        stats: &mut GatherStats,
+    ) -> crate::gatherer::packets::CausticResult {
+        let l = match &self.caustic {
+            Some(m) => m.radiance_at(req.x, &req.f_p, stats),
+            None => [0.0; 3],
+        };
+        crate::gatherer::packets::CausticResult {
+            tag: req.tag,
+            ofs: req.ofs,
+            fp_part: weight_rgb(req.w_acc, l),
+        }
+    }
+
+    /// Answer an importance-sampling/Ravg request in the indirect map.
+    pub fn is_ravg(
+        &self,
+        req: &crate::controller::packets::IsRavgRequest,
+        stats: &mut GatherStats,
+    ) -> Result<IsRavgResult, crate::photon_map::PhotonError> {
+        self.global.is_ravg(
+            req.tag,
+            req.ofs,
+            req.x,
+            req.n.decode().as_vec3(),
+            &self.params,
+            stats,
+        )
+    }
+}
+
+/// `w * l` per channel into binary16, saturating at the largest finite value.
+fn weight_rgb(w: crate::packet::Rgb16, l: [f32; 3]) -> crate::packet::Rgb16 {
+    let m = |a: Fp16, b: f32| Fp16::from_f64((a.to_f64() * f64::from(b)).min(Fp16::MAX.to_f64()));
+    crate::packet::Rgb16 {
+        r: m(w.r, l[0]),
+        g: m(w.g, l[1]),
+        b: m(w.b, l[2]),
+    }
+}
+
+impl ImageMap<'_> {
+    /// Lambertian radiance at a quantised point with the packet's partial BRDF.
+    fn radiance_at(
+        &self,
+        x: crate::num::QPos,
+        f_p: &crate::packet::PartialBrdf,
+        stats: &mut GatherStats,
+    ) -> [f32; 3] {
+        let n = f_p.n.decode().as_vec3();
+        let Ok(query) = Query::new(x, n, self.k, self.max_radius) else {
+            return [0.0; 3];
+        };
+        match gather(&self.view, &query) {
+            Ok(r) => {
+                stats.record(
+                    r.counters.photons_examined,
+                    r.neighbours.len() as u64,
+                    r.counters.bytes_read,
+                );
+                let f_d = [f_p.f_d.r.to_f32(), f_p.f_d.g.to_f32(), f_p.f_d.b.to_f32()];
+                radiance_lambertian(&r, f_d, self.view.frame().step(), self.view.power_scale())
+            }
+            Err(_) => [0.0; 3],
+        }
+    }
+}

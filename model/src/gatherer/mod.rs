@@ -2,4 +2,5 @@
 //! [`packets`].
 
 pub mod functional;
+pub mod hash;
 pub mod packets;

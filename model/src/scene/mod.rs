@@ -253,6 +253,28 @@ pub struct RunParams {
     pub pixel_samples: u32,
     /// Pixel filter.
     pub filter: PixelFilter,
+    /// Irradiance caching in the controller (section 7.3.3, chapter 5).
+    pub irradiance_cache: bool,
+    /// Irradiance-cache error bound eps_max on `|x - x_j| / Ravg + sqrt(1 - n . n_j)`.
+    pub eps_max: f64,
+    /// Combined importance sampling of final-gather directions (chapter 6).
+    pub importance_sampling: bool,
+    /// Floor added to every energy-table cell, as a fraction of the table's mean cell.
+    pub is_floor: f64,
+    /// Order in which a tile's final-gather rays leave the controller.
+    pub reorder: Reorder,
+    /// Direction bins per axis of the reordering (bins = direction_bins^2).
+    pub direction_bins: u32,
+}
+
+/// The order of a tile's final-gather rays (section 7.3.3, chapter 3).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Reorder {
+    /// Pixel by pixel, as generated.
+    None,
+    /// Direction-binned: one pass per bin over the stored rays.
+    Binned,
 }
 
 impl RunParams {
@@ -276,6 +298,15 @@ impl RunParams {
             filter: match r.filter {
                 raw::RawFilter::Box => PixelFilter::Box,
             },
+            irradiance_cache: r.irradiance_cache,
+            eps_max: r.eps_max,
+            importance_sampling: r.importance_sampling,
+            is_floor: r.is_floor,
+            reorder: match r.reorder {
+                raw::RawReorder::None => Reorder::None,
+                raw::RawReorder::Binned => Reorder::Binned,
+            },
+            direction_bins: r.direction_bins,
         }
     }
 }
@@ -1001,6 +1032,7 @@ impl<'a> Builder<'a> {
             ("c_j_theta", u64::from(r.c_j_theta)),
             ("c_j_phi", u64::from(r.c_j_phi)),
             ("pixel_samples", u64::from(r.pixel_samples)),
+            ("direction_bins", u64::from(r.direction_bins)),
         ];
         for (k, v) in at_least_one {
             if v == 0 {
@@ -1011,6 +1043,27 @@ impl<'a> Builder<'a> {
             return Err(self.value(
                 "run.max_radius",
                 format!("max_radius {} must be positive", r.max_radius),
+            ));
+        }
+        if !above(r.eps_max, 0.0) {
+            return Err(self.value(
+                "run.eps_max",
+                format!("eps_max {} must be positive", r.eps_max),
+            ));
+        }
+        if !(r.is_floor.is_finite() && r.is_floor >= 0.0) {
+            return Err(self.value(
+                "run.is_floor",
+                format!("is_floor {} must be finite and >= 0", r.is_floor),
+            ));
+        }
+        if r.direction_bins > 64 {
+            return Err(self.value(
+                "run.direction_bins",
+                format!(
+                    "direction_bins {} must be 1..=64 (bins = direction_bins^2)",
+                    r.direction_bins
+                ),
             ));
         }
         let tile_max = [crate::params::TILE_W as u32, crate::params::TILE_H as u32];

@@ -125,6 +125,20 @@ pub struct RawRun {
     pub render_seed: u64,
     pub pixel_samples: u32,
     pub filter: RawFilter,
+    pub irradiance_cache: bool,
+    pub eps_max: f64,
+    pub importance_sampling: bool,
+    pub is_floor: f64,
+    pub reorder: RawReorder,
+    pub direction_bins: u32,
+}
+
+#[derive(Deserialize, Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum RawReorder {
+    None,
+    #[default]
+    Binned,
 }
 
 impl Default for RawRun {
@@ -144,6 +158,12 @@ impl Default for RawRun {
             render_seed: 2,
             pixel_samples: 1,
             filter: RawFilter::Box,
+            irradiance_cache: true,
+            eps_max: 0.2,
+            importance_sampling: true,
+            is_floor: 0.1,
+            reorder: RawReorder::Binned,
+            direction_bins: 8,
         }
     }
 }
