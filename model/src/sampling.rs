@@ -19,6 +19,8 @@ pub enum Domain {
     Pixel = 3,
     Ravg = 4,
     Reference = 5,
+    /// The ray caster's choices along a final-gather ray (keyed by the ray, not its order).
+    FinalGather = 6,
 }
 
 /// The seed of a randomised test: `PM_SEED` (decimal or `0x` hex) if set, else `default`;

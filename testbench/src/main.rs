@@ -137,6 +137,10 @@ enum Cmd {
         /// (docs/streams.md; needs --numerics packet).
         #[arg(long, value_name = "DIR")]
         record: Option<PathBuf>,
+        /// Override a [run] key of the scene, e.g. `--set irradiance_cache=false --set k=20`
+        /// (repeatable; values are TOML; docs/scenes.md lists the keys).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
     },
     /// Render a converged reference with an unbiased path tracer (f64, Russian roulette).
     /// Writes DIR/image.exr and DIR/image.png.
@@ -244,6 +248,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
             size,
             compare,
             record,
+            set,
         } => render::render(
             &scene,
             &out,
@@ -251,6 +256,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
             size.as_deref(),
             compare.as_deref(),
             record.as_deref(),
+            &set,
         ),
         Cmd::Reference {
             scene,

@@ -10,8 +10,9 @@ use std::path::Path;
 use std::process::ExitCode;
 use std::sync::Mutex;
 
-fn load(path: &Path, size: Option<&str>) -> Result<Scene> {
-    let mut s = scene::load(path).map_err(|e| anyhow::anyhow!("{e}"))?;
+pub fn load(path: &Path, size: Option<&str>, overrides: &[String]) -> Result<Scene> {
+    let mut s =
+        scene::load_with_run_overrides(path, overrides).map_err(|e| anyhow::anyhow!("{e}"))?;
     if let Some(sz) = size {
         let (w, h) = sz
             .split_once('x')
@@ -145,8 +146,9 @@ pub fn render(
     size: Option<&str>,
     reference: Option<&Path>,
     record: Option<&Path>,
+    overrides: &[String],
 ) -> Result<ExitCode> {
-    let s = load(path, size)?;
+    let s = load(path, size, overrides)?;
     let bars = Bars(Mutex::new(None));
     let (img, figs) =
         driver::run(&s, numerics, record, &bars).map_err(|e| anyhow::anyhow!("{e}"))?;
@@ -218,7 +220,7 @@ pub fn reference(
     if spp == 0 {
         bail!("--spp must be at least 1");
     }
-    let s = load(path, size)?;
+    let s = load(path, size, &[])?;
     let seed = seed.unwrap_or(s.run().render_seed);
     let cam = s.camera();
     let total = u64::from(cam.width) * u64::from(cam.height) * u64::from(spp);

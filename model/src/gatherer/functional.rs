@@ -135,6 +135,8 @@ pub struct FloatPhoton {
     pub power: DVec3,
     /// Direction of travel when it arrived (pointing into the surface).
     pub omega_in: DVec3,
+    /// Average distance to the surfaces seen from the photon (scene units), if it carries one.
+    pub ravg: Option<f64>,
 }
 
 /// The f64 path: the same k, radius and normal checks on unquantised photons (brute-force
@@ -229,8 +231,10 @@ impl Grid {
     }
 }
 
-impl RadianceSource for FloatMap {
-    fn radiance(&self, x: DVec3, n: DVec3, f_d: DVec3, stats: &mut GatherStats) -> DVec3 {
+impl FloatMap {
+    /// The accepted photons nearest `x` (at most k, ascending by `(d2, index)`), the squared
+    /// search radius and the photons examined.
+    fn nearest(&self, x: DVec3, n: DVec3) -> (Vec<(f64, u32)>, f64, u64) {
         let r = self.max_radius;
         let g = &self.grid;
         let lo = ((x - r - g.origin) / g.cell).floor();
@@ -269,6 +273,38 @@ impl RadianceSource for FloatMap {
         } else {
             r * r
         };
+        (cand, r2, examined)
+    }
+
+    /// The importance-sampling/Ravg answer without quantisation: the nearest photon's `R_avg`
+    /// (scene units) and the energy table (summed luminance per cell of
+    /// [`crate::controller::importance::cell_of`] in `frame`).
+    pub fn is_ravg(
+        &self,
+        x: DVec3,
+        frame: &(DVec3, DVec3, DVec3),
+        params: &Params,
+        stats: &mut GatherStats,
+    ) -> (Option<f64>, Vec<f64>) {
+        let (cand, _, examined) = self.nearest(x, frame.2);
+        stats.record(examined, cand.len() as u64, 0);
+        let mut table = vec![0.0; params.c_j()];
+        for &(_, i) in &cand {
+            let p = &self.photons[i as usize];
+            if let Some(c) = crate::controller::importance::cell_of(frame, -p.omega_in, params) {
+                table[c] += crate::sampling::luminance(p.power);
+            }
+        }
+        let ravg = cand
+            .iter()
+            .find_map(|&(_, i)| self.photons[i as usize].ravg);
+        (ravg, table)
+    }
+}
+
+impl RadianceSource for FloatMap {
+    fn radiance(&self, x: DVec3, n: DVec3, f_d: DVec3, stats: &mut GatherStats) -> DVec3 {
+        let (cand, r2, examined) = self.nearest(x, n);
         stats.record(examined, cand.len() as u64, 0);
         if cand.is_empty() || r2 <= 0.0 {
             return DVec3::ZERO;

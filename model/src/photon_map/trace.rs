@@ -644,12 +644,17 @@ fn scale_of(map: MapKind, value: f64) -> Result<f32, TraceError> {
     Ok(scale)
 }
 
-fn float_photons(raw: &[RawPhoton]) -> Vec<crate::gatherer::functional::FloatPhoton> {
+fn float_photons(
+    raw: &[RawPhoton],
+    ravg: &[Option<f64>],
+) -> Vec<crate::gatherer::functional::FloatPhoton> {
     raw.iter()
-        .map(|p| crate::gatherer::functional::FloatPhoton {
+        .enumerate()
+        .map(|(i, p)| crate::gatherer::functional::FloatPhoton {
             pos: p.pos,
             power: p.power,
             omega_in: p.dir,
+            ravg: ravg.get(i).copied().flatten(),
         })
         .collect()
 }
@@ -797,7 +802,7 @@ fn trace_with(
     };
     stats.ravg_photons = ravg.iter().filter(|r| r.is_some()).count() as u64;
     let global = build_map(frame, MapKind::Indirect, &graw, &ravg, gscale)?;
-    let global_f64 = float_photons(&graw);
+    let global_f64 = float_photons(&graw, &ravg);
     drop(graw);
     stats.global = gstats;
     stats.global_power_scale = gscale;
@@ -817,7 +822,7 @@ fn trace_with(
         let map = build_map(frame, MapKind::Caustic, &craw, &none, cscale)?;
         stats.caustic = cstats;
         stats.caustic_power_scale = Some(cscale);
-        Some((map, float_photons(&craw)))
+        Some((map, float_photons(&craw, &none)))
     } else {
         None
     };

@@ -3,7 +3,7 @@
 //! `stats.json` (documented in docs/stats.md).
 
 use super::{render, Maps, Numerics, RenderError, RenderStats};
-use crate::gatherer::functional::{FloatMap, ImageMap, RadianceSource};
+use crate::gatherer::functional::{FloatMap, Gatherer, ImageMap};
 use crate::image_io::Image;
 use crate::photon_map::knn::NormalCheck;
 use crate::photon_map::trace::{trace_photons, TraceError, TraceOptions, TraceStats};
@@ -65,8 +65,25 @@ pub struct RunFigures {
     pub position_extent: f64,
     pub k: u32,
     pub max_radius: f64,
+    /// N_FG: final-gather rays per final-gathering pixel sample.
     pub n_fg: u32,
+    /// N_S: shadow rays per shading point.
     pub n_s: u32,
+    /// P: pixels per tile.
+    pub p: u32,
+    /// R_FG: fraction of pixels doing a final gather (over all pixels, as the chapter's
+    /// `P R_FG N_FG` counts them).
+    pub r_fg: f64,
+    /// L_IC: links per pixel in the irradiance cache's linked lists.
+    pub l_ic: f64,
+    /// C_J: energy-table cells.
+    pub c_j: usize,
+    pub irradiance_cache: IrradianceCacheFigures,
+    pub importance_sampling: ImportanceFigures,
+    pub reordering: ReorderFigures,
+    /// The controller's storage (section 7.3.3.2): from the mean L_IC and R_FG, and from the
+    /// worst tile's.
+    pub controller_storage: StorageFigures,
     pub render: RenderStats,
     /// Mean photons examined per gather, by kind.
     pub photons_examined_per_fg_gather: f64,
@@ -76,6 +93,55 @@ pub struct RunFigures {
     pub tracing: TraceStatsJson,
     pub times: Times,
     pub warnings: Vec<String>,
+}
+
+/// Irradiance caching (section 7.3.3, chapter 5).
+#[derive(Clone, Debug, Serialize)]
+pub struct IrradianceCacheFigures {
+    pub enabled: bool,
+    pub eps_max: f64,
+    /// Pixels with a diffuse hit.
+    pub hit_pixels: u64,
+    /// Pixels that final-gathered (the cache's records).
+    pub records: u64,
+    /// Pixels that interpolated from records.
+    pub interpolated: u64,
+    pub links: u64,
+    /// R_FG over pixels with a hit.
+    pub r_fg_of_hits: f64,
+    pub records_considered: u64,
+    /// Records whose R_avg was unknown and fell back to the maximum gather radius.
+    pub ravg_unknown: u64,
+}
+
+/// Combined importance sampling (chapter 6).
+#[derive(Clone, Debug, Serialize)]
+pub struct ImportanceFigures {
+    pub enabled: bool,
+    pub is_floor: f64,
+    pub brdf_fraction: f32,
+    /// IS/Ravg gathers and the photons they examined.
+    pub is_ravg_gathers: u64,
+    pub photons_examined_per_is_gather: f64,
+}
+
+/// Final-gather reordering in the controller.
+#[derive(Clone, Debug, Serialize)]
+pub struct ReorderFigures {
+    pub order: crate::scene::Reorder,
+    pub direction_bins: u32,
+    /// Rays sent at a different position than generated.
+    pub rays_moved: u64,
+}
+
+/// The controller's storage, bytes.
+#[derive(Clone, Debug, Serialize)]
+pub struct StorageFigures {
+    pub mean: crate::controller::storage::ControllerStorage,
+    pub worst_tile: crate::controller::storage::ControllerStorage,
+    /// The chapter's own figures at its parameters: about 9 KB of links, 33 KB of rays.
+    pub chapter_links_kb: f64,
+    pub chapter_fg_rays_kb: f64,
 }
 
 /// The tracer's counters, for JSON.
@@ -148,31 +214,22 @@ pub fn run(
     }
     let k = run.k as usize;
     let disc = f64::from(NormalCheck::DEFAULT_DISC_Q8) / 256.0;
-    let (g_src, c_src): (Box<dyn RadianceSource>, Option<Box<dyn RadianceSource>>) = match numerics
-    {
-        Numerics::Packet => (
-            Box::new(ImageMap::new(MapView::parse(&g_img)?, k, run.max_radius)),
-            match &c_img {
-                Some(img) => Some(Box::new(ImageMap::new(
-                    MapView::parse(img)?,
-                    k,
-                    run.max_radius,
-                ))),
+    let maps = match numerics {
+        Numerics::Packet => Maps::Packet(Gatherer {
+            global: ImageMap::new(MapView::parse(&g_img)?, k, run.max_radius),
+            caustic: match &c_img {
+                Some(img) => Some(ImageMap::new(MapView::parse(img)?, k, run.max_radius)),
                 None => None,
             },
-        ),
-        Numerics::F64 => (
-            Box::new(FloatMap::new(
-                traced.global_f64.clone(),
-                k,
-                run.max_radius,
-                disc,
-            )),
-            traced.caustic_f64.as_ref().map(|c| {
-                Box::new(FloatMap::new(c.clone(), k, run.max_radius, disc))
-                    as Box<dyn RadianceSource>
-            }),
-        ),
+            params: run.energy_table,
+        }),
+        Numerics::F64 => Maps::F64 {
+            global: FloatMap::new(traced.global_f64.clone(), k, run.max_radius, disc),
+            caustic: traced
+                .caustic_f64
+                .as_ref()
+                .map(|c| FloatMap::new(c.clone(), k, run.max_radius, disc)),
+        },
     };
     let bvh = scene.bvh();
     let t_build = t1.elapsed().as_secs_f64();
@@ -182,10 +239,6 @@ pub fn run(
         * u64::from(cam.height.div_ceil(run.tile_height.max(1)));
     progress.phase("rendering tiles", tiles);
     let t2 = Instant::now();
-    let maps = Maps {
-        global: g_src.as_ref(),
-        caustic: c_src.as_deref(),
-    };
     let (image, stats, logs) = render(scene, &bvh, &maps, numerics, record.is_some(), &|n| {
         progress.advance(n)
     })?;
@@ -214,8 +267,56 @@ pub fn run(
     if stats.caustic.gathers > 0 {
         units.push("photon gatherer: caustic gathers in the caustic map".into());
     }
-    units.push("controller: tiles, caustic requests and final-gather rays".into());
+    units.push(format!(
+        "controller: tiles, irradiance cache {}, importance sampling {}, {:?} reordering",
+        if run.irradiance_cache { "on" } else { "off" },
+        if run.importance_sampling { "on" } else { "off" },
+        run.reorder
+    ));
+    let c = &stats.controller;
+    let pixels = stats.pixels.max(1) as f64;
+    let p = run.tile_width * run.tile_height;
+    let r_fg = c.fg_pixels as f64 / pixels;
+    let l_ic = c.links as f64 / pixels;
+    let n_fg = run.final_gather_rays;
+    use crate::controller::storage::ControllerStorage;
+    if stats.is_ravg.gathers > 0 {
+        units.push("photon gatherer: importance-sampling/Ravg gathers in the indirect map".into());
+    }
     let figs = RunFigures {
+        p,
+        r_fg,
+        l_ic,
+        c_j: run.energy_table.c_j(),
+        irradiance_cache: IrradianceCacheFigures {
+            enabled: run.irradiance_cache,
+            eps_max: run.eps_max,
+            hit_pixels: c.hit_pixels,
+            records: c.fg_pixels,
+            interpolated: c.ic_pixels,
+            links: c.links,
+            r_fg_of_hits: c.fg_pixels as f64 / c.hit_pixels.max(1) as f64,
+            records_considered: c.records_considered,
+            ravg_unknown: c.ravg_unknown,
+        },
+        importance_sampling: ImportanceFigures {
+            enabled: run.importance_sampling,
+            is_floor: run.is_floor,
+            brdf_fraction: crate::controller::importance::BRDF_FRACTION,
+            is_ravg_gathers: stats.is_ravg.gathers,
+            photons_examined_per_is_gather: per(&stats.is_ravg),
+        },
+        reordering: ReorderFigures {
+            order: run.reorder,
+            direction_bins: run.direction_bins,
+            rays_moved: c.fg_rays_reordered,
+        },
+        controller_storage: StorageFigures {
+            mean: ControllerStorage::new(p, l_ic, r_fg, n_fg),
+            worst_tile: ControllerStorage::new(p, c.max_tile_l_ic, c.max_tile_r_fg, n_fg),
+            chapter_links_kb: ControllerStorage::new(256, 4.0, 0.2, 64).links / 1024.0,
+            chapter_fg_rays_kb: ControllerStorage::new(256, 4.0, 0.2, 64).fg_rays / 1024.0,
+        },
         units,
         scene: scene.file().to_string(),
         numerics,
@@ -231,7 +332,9 @@ pub fn run(
         n_s: run.shadow_rays,
         photons_examined_per_fg_gather: per(&stats.final_gather),
         photons_examined_per_caustic_gather: per(&stats.caustic),
-        photon_map_bytes_read: stats.final_gather.bytes_read + stats.caustic.bytes_read,
+        photon_map_bytes_read: stats.final_gather.bytes_read
+            + stats.caustic.bytes_read
+            + stats.is_ravg.bytes_read,
         render: stats,
         tracing: (&traced.stats).into(),
         times: Times {

@@ -406,9 +406,72 @@ pub fn load(path: &Path) -> Result<Scene, SceneError> {
     parse(&text, &file)
 }
 
+/// Loads `path` with `[run]` keys replaced: each override is `key=value` with a TOML value
+/// (`k=20`, `irradiance_cache=false`, `reorder="none"`; a bare word is taken as a string).
+/// Unknown keys and bad values are reported by the normal validation, naming `run.KEY` and
+/// the override.
+pub fn load_with_run_overrides(path: &Path, overrides: &[String]) -> Result<Scene, SceneError> {
+    if overrides.is_empty() {
+        return load(path);
+    }
+    let file = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|e| SceneError {
+        file: file.clone(),
+        key: String::new(),
+        line: None,
+        column: None,
+        kind: SceneErrorKind::Io,
+        message: format!("cannot read the scene file: {e}"),
+    })?;
+    let bad = |key: &str, message: String| SceneError {
+        file: file.clone(),
+        key: key.to_string(),
+        line: None,
+        column: None,
+        kind: SceneErrorKind::Value,
+        message,
+    };
+    let mut table: toml::Table = match text.parse() {
+        Ok(t) => t,
+        // Let the normal path report the syntax error with its line.
+        Err(_) => return parse(&text, &file),
+    };
+    let run = table
+        .entry("run")
+        .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+    let Some(run) = run.as_table_mut() else {
+        return parse(&text, &file);
+    };
+    for o in overrides {
+        let Some((k, v)) = o.split_once('=') else {
+            return Err(bad("run", format!("override {o:?}: expected KEY=VALUE")));
+        };
+        let (k, v) = (k.trim(), v.trim());
+        if k.is_empty() {
+            return Err(bad("run", format!("override {o:?}: empty key")));
+        }
+        let value = match format!("v = {v}").parse::<toml::Table>() {
+            Ok(mut t) => t.remove("v").expect("the key just parsed"),
+            Err(_) => toml::Value::String(v.to_string()),
+        };
+        run.insert(k.to_string(), value);
+    }
+    let origin = format!("{file} (with [run] overrides {})", overrides.join(", "));
+    let text = toml::to_string(&table).map_err(|e| bad("run", e.to_string()))?;
+    // Meshes resolve against the scene's own directory.
+    let mut scene = parse_in(&text, &origin, path)?;
+    scene.file = file;
+    Ok(scene)
+}
+
 /// Parses and validates scene text; `origin` names it in errors and its directory is where OBJ
 /// paths are resolved (`parse(text, "scenes/x.toml")` loads meshes from `scenes/`).
 pub fn parse(text: &str, origin: &str) -> Result<Scene, SceneError> {
+    parse_in(text, origin, Path::new(origin))
+}
+
+/// [`parse`] with OBJ paths resolved against the directory of `base`.
+fn parse_in(text: &str, origin: &str, base: &Path) -> Result<Scene, SceneError> {
     let ctx = Ctx { file: origin, text };
     let table: toml::Table = text.parse().map_err(|e: toml::de::Error| {
         ctx.err_at(
@@ -425,7 +488,7 @@ pub fn parse(text: &str, origin: &str) -> Result<Scene, SceneError> {
             e.message(),
         )
     })?;
-    Builder::new(&ctx, origin).build(&raw)
+    Builder::new(&ctx, base).build(&raw)
 }
 
 /// First NaN or infinite float anywhere in the document.
@@ -496,13 +559,10 @@ struct Builder<'a> {
 }
 
 impl<'a> Builder<'a> {
-    fn new(ctx: &'a Ctx<'a>, origin: &str) -> Self {
+    fn new(ctx: &'a Ctx<'a>, base: &Path) -> Self {
         Self {
             ctx,
-            dir: Path::new(origin)
-                .parent()
-                .map(Path::to_path_buf)
-                .unwrap_or_default(),
+            dir: base.parent().map(Path::to_path_buf).unwrap_or_default(),
             materials: Vec::new(),
             primitives: Vec::new(),
             lo: DVec3::INFINITY,
