@@ -65,12 +65,25 @@ fn render(s: &Scene, n: Numerics) -> Image {
 }
 
 /// The bound docs/render.md states for the Cornell box: the packet formats change the image
-/// by far less than the method's own noise.
+/// by far less than the method's own noise. It holds where the two modes take the same
+/// decisions: without irradiance caching and importance sampling, whose discrete choices (a
+/// record used or not, a table cell picked) turn a last-bit difference into a different
+/// sample.
 const PACKET_VS_F64_MIN_PSNR_DB: f64 = 80.0;
 
 #[test]
 fn packet_numerics_stay_close_to_f64_on_the_cornell_box() {
-    let s = small_cornell();
+    let s = with_run(
+        &scene_text("cornell_box.toml"),
+        &[
+            ("global_photons", "50000"),
+            ("final_gather_rays", "16"),
+            ("irradiance_cache", "false"),
+            ("importance_sampling", "false"),
+        ],
+    );
+    let mut s = s;
+    s.set_image_size(32, 32);
     let a = render(&s, Numerics::Packet);
     let b = render(&s, Numerics::F64);
     let peak = b.pixels.iter().flatten().fold(0f32, |m, &v| m.max(v)) as f64;
@@ -78,6 +91,34 @@ fn packet_numerics_stay_close_to_f64_on_the_cornell_box() {
     println!("Cornell box 32x32: PSNR(packet, f64) = {p:.2} dB (peak {peak:.3})");
     assert!(p > PACKET_VS_F64_MIN_PSNR_DB, "{p} dB");
     assert_ne!(a.pixels, b.pixels, "the two modes must really differ");
+}
+
+/// With the controller's algorithms on, packet and f64 numerics take different discrete
+/// decisions at a few pixels, so they differ like two renders with different seeds, never
+/// more: the formats add no error of their own beyond the method's noise.
+#[test]
+fn with_caching_and_importance_sampling_packet_differs_from_f64_only_by_noise() {
+    let s = small_cornell();
+    let a = render(&s, Numerics::Packet);
+    let b = render(&s, Numerics::F64);
+    let mut s2 = with_run(
+        &scene_text("cornell_box.toml"),
+        &[
+            ("global_photons", "50000"),
+            ("final_gather_rays", "16"),
+            ("render_seed", "77"),
+        ],
+    );
+    s2.set_image_size(32, 32);
+    let c = render(&s2, Numerics::Packet);
+    let peak = b.pixels.iter().flatten().fold(0f32, |m, &v| m.max(v)) as f64;
+    let formats = psnr(&a, &b, peak).unwrap();
+    let seeds = psnr(&a, &c, peak).unwrap();
+    println!("PSNR(packet, f64) = {formats:.2} dB, PSNR(seed 2, seed 77) = {seeds:.2} dB");
+    assert!(
+        formats >= seeds,
+        "{formats} dB against {seeds} dB between seeds"
+    );
 }
 
 #[test]
@@ -126,7 +167,10 @@ fn empty_caustic_map_and_no_caustic_map() {
     assert_eq!(figs.render.caustic.gathers, 0);
     let (_, figs) = run(&small_cornell(), Numerics::Packet, None, &Quiet).unwrap();
     assert!(figs.maps.iter().all(|m| m.name != "caustic"));
-    assert_eq!(figs.render.packets_7_4, 0);
+    assert_eq!(figs.render.caustic.gathers, 0);
+    // The only Table 7.4 requests left are the IS/Ravg ones, one per hit pixel.
+    assert_eq!(figs.render.packets_7_4, figs.render.is_ravg.gathers);
+    assert_eq!(figs.render.packets_7_4, figs.render.eye_hits);
     assert!(figs.units.iter().all(|u| !u.contains("caustic gathers")));
     assert!(figs
         .units
