@@ -121,3 +121,145 @@ fn controller_runs_are_deterministic() {
     assert!(bits(&a) == bits(&b));
     assert_eq!(fa.render, fb.render);
 }
+
+/// A floor meeting a back wall at `z = wall_z`, lit from above, seen from the front.
+fn corner_scene(wall_z: f64, set: &[&str]) -> Scene {
+    let text = format!(
+        r#"
+[camera]
+position = [0.0, 0.2, 2.5]
+look_at = [0.0, -0.6, {wall_z}]
+fov = 50.0
+width = 32
+height = 32
+
+[[materials]]
+name = "white"
+type = "lambertian"
+reflectance = [0.7, 0.7, 0.7]
+
+[[geometry]]
+name = "floor"
+type = "quad"
+material = "white"
+corners = [[-3.0, -1.0, 3.0], [3.0, -1.0, 3.0], [3.0, -1.0, {wall_z}], [-3.0, -1.0, {wall_z}]]
+
+[[geometry]]
+name = "wall"
+type = "quad"
+material = "white"
+corners = [[-3.0, -1.0, {wall_z}], [3.0, -1.0, {wall_z}], [3.0, 2.0, {wall_z}], [-3.0, 2.0, {wall_z}]]
+
+[[lights]]
+corners = [[-0.3, 1.5, -0.3], [0.3, 1.5, -0.3], [0.3, 1.5, 0.3], [-0.3, 1.5, 0.3]]
+radiance = [20.0, 20.0, 20.0]
+
+[run]
+global_photons = 40000
+caustic_photons = 0
+final_gather_rays = 16
+max_radius = 0.2
+"#
+    );
+    let dir = std::env::temp_dir().join(format!("pm-corner-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join(format!("corner_{}.toml", (wall_z * 100.0).abs() as u32));
+    std::fs::write(&path, text).unwrap();
+    let set: Vec<String> = set.iter().map(|s| s.to_string()).collect();
+    scene::load_with_run_overrides(&path, &set).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// Block means (4 x 4 pixels) of luminance.
+fn blocks(img: &Image) -> Vec<f64> {
+    let (w, h) = (img.width / 4, img.height / 4);
+    let mut out = Vec::new();
+    for by in 0..h {
+        for bx in 0..w {
+            let mut s = 0.0;
+            for j in 0..4 {
+                for i in 0..4 {
+                    let p = img.get(bx * 4 + i, by * 4 + j);
+                    s += 0.2126 * p[0] as f64 + 0.7152 * p[1] as f64 + 0.0722 * p[2] as f64;
+                }
+            }
+            out.push(s / 16.0);
+        }
+    }
+    out
+}
+
+/// Mean and worst relative change of 4 x 4 block means from `b` to `a`.
+fn block_change(a: &Image, b: &Image) -> (f64, f64) {
+    let e: Vec<f64> = blocks(a)
+        .iter()
+        .zip(blocks(b))
+        .map(|(x, y)| (x - y).abs() / y.max(1e-3))
+        .collect();
+    let worst = e.iter().copied().fold(0.0, f64::max);
+    (e.iter().sum::<f64>() / e.len() as f64, worst)
+}
+
+/// Irradiance caching where it is weakest: at corners and contact shadows irradiance changes
+/// fastest. The cached image stays within the documented bounds of the uncached one (same
+/// seed) over 4 x 4 blocks, at a bare floor-wall corner and in the Cornell box, whose worst
+/// blocks are the ceiling corners and the small block's contact shadow (docs/controller.md,
+/// "Where the methods break down"). The bounds are the measured figures with a margin; a
+/// broken weight, radius or link shows as a change several times larger.
+#[test]
+fn irradiance_cache_error_is_bounded_at_corners_and_contact_shadows() {
+    let (on, f) = render(&corner_scene(-1.0, &[]));
+    let (off, _) = render(&corner_scene(-1.0, &["irradiance_cache=false"]));
+    let (mean, worst) = block_change(&on, &off);
+    println!(
+        "corner: R_FG {:.3}; block change mean {mean:.3}, worst {worst:.3}",
+        f.r_fg
+    );
+    assert_eq!(f.irradiance_cache.ravg_unknown, 0);
+    assert!(mean < IC_MEAN_BLOCK_CHANGE && worst < IC_CORNER_WORST_BLOCK_CHANGE);
+
+    let base = ["global_photons=40000", "final_gather_rays=16"];
+    let (on, f) = render(&scene_with("cornell_box.toml", 32, &base));
+    let mut set = base.to_vec();
+    set.push("irradiance_cache=false");
+    let (off, _) = render(&scene_with("cornell_box.toml", 32, &set));
+    let (mean, worst) = block_change(&on, &off);
+    println!(
+        "Cornell box: R_FG {:.3}; block change mean {mean:.3}, worst {worst:.3}",
+        f.r_fg
+    );
+    assert!(mean < IC_MEAN_BLOCK_CHANGE && worst < IC_CORNELL_WORST_BLOCK_CHANGE);
+}
+
+/// docs/controller.md: caching changes 4 x 4 block means by this fraction on average (measured
+/// 0.09 at the corner, 0.08 in the Cornell box, 32 x 32, N_FG 16)...
+const IC_MEAN_BLOCK_CHANGE: f64 = 0.15;
+/// ... and by at most these at the bare corner (measured 0.26) and in the Cornell box
+/// (measured 0.57, a ceiling corner).
+const IC_CORNER_WORST_BLOCK_CHANGE: f64 = 0.4;
+const IC_CORNELL_WORST_BLOCK_CHANGE: f64 = 0.8;
+
+/// Importance sampling with few photons: most energy-table cells are empty, the floor and
+/// the BRDF half of the combined p.d.f. keep every direction possible, and the image agrees
+/// with cosine sampling on average (the estimator stays unbiased) with no non-finite pixel.
+#[test]
+fn importance_sampling_with_few_photons_stays_unbiased() {
+    let few = [
+        "global_photons=300",
+        "final_gather_rays=32",
+        "irradiance_cache=false",
+    ];
+    let (is_img, f) = render(&scene_with("cornell_box.toml", 32, &few));
+    let mut cos = few.to_vec();
+    cos.push("importance_sampling=false");
+    let (cos_img, _) = render(&scene_with("cornell_box.toml", 32, &cos));
+    let mean = |img: &Image| blocks(img).iter().sum::<f64>() / 64.0;
+    let (m_is, m_cos) = (mean(&is_img), mean(&cos_img));
+    println!(
+        "300 photons: mean luminance IS {m_is:.4}, cosine {m_cos:.4}; {} photons per IS gather",
+        f.importance_sampling.photons_examined_per_is_gather
+    );
+    assert!(
+        (m_is - m_cos).abs() / m_cos < 0.05,
+        "{m_is} against {m_cos}"
+    );
+}

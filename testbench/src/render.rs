@@ -191,6 +191,15 @@ pub fn render(
         st.caustic.gathers
     );
     println!(
+        "  controller: R_FG {:.3}, L_IC {:.3}, {} IS/Ravg gathers, {:?} reordering; storage {:.1} KB by the chapter's formula ({:.1} KB worst tile)",
+        figs.r_fg,
+        figs.l_ic,
+        st.is_ravg.gathers,
+        figs.reordering.order,
+        figs.controller_storage.mean.chapter_total / 1024.0,
+        figs.controller_storage.worst_tile.chapter_total / 1024.0
+    );
+    println!(
         "  times: tracing {:.2} s, maps {:.2} s, render {:.2} s",
         figs.times.photon_tracing, figs.times.map_build, figs.times.render
     );

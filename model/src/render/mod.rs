@@ -396,6 +396,7 @@ impl Link {
 
     /// Controller -> gatherer importance-sampling/Ravg request (Table 7.4) and its result
     /// (Table 7.6): the record radius (scene units, fallback applied) and the energy table.
+    #[allow(clippy::too_many_arguments)]
     fn is_ravg(
         &self,
         tag: bool,
