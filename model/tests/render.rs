@@ -347,7 +347,7 @@ mod gatherer_edges {
     fn grazing_final_gather_rays() {
         let (s, img) = cornell();
         let view = MapView::parse(&img).unwrap();
-        let map = ImageMap::new(view, 50, 0.1);
+        let map = ImageMap::new(view, 50, 0.1).unwrap();
         let bvh = s.bvh();
         let rc = RayCaster::new(&s, &bvh);
         let frame = s.position_frame();
@@ -383,14 +383,13 @@ mod gatherer_edges {
         let (s, img) = cornell();
         let view = MapView::parse(&img).unwrap();
         let frame = view.frame();
-        let map = ImageMap::new(view, 50, 0.1);
+        let map = ImageMap::new(view, 50, 0.1).unwrap();
         let params = s.run().energy_table;
         let mut stats = GatherStats::default();
         let q = frame.quantize(glam::DVec3::new(0.0, -1.0, 0.0)).unwrap();
         let ofs = PixelOffset::new(3, 9).unwrap();
-        let r = map
-            .is_ravg(true, ofs, q, glam::Vec3::Y, &params, &mut stats)
-            .unwrap();
+        let n = pm_model::num::QDir::encode(glam::DVec3::Y).unwrap();
+        let r = map.is_ravg(true, ofs, q, n, &params, &mut stats);
         assert_eq!(r.p_li.len(), params.c_j());
         let total: f32 = r.p_li.iter().map(|c| c.to_f32()).sum();
         assert!(total > 0.0, "light arrives at the floor");

@@ -1,14 +1,15 @@
 //! The photon gatherer's answers, untimed (seed section 7.3.4): a kNN search in a photon map and
-//! the Lambertian radiance estimate for final-gather and caustic requests. Two sources: the
-//! hardware's photon-map memory image searched with integer arithmetic
-//! ([`crate::photon_map::knn`]), and an unquantised f64 map for `--numerics f64`.
+//! the Lambertian radiance estimate for final-gather and caustic requests, the energy table and
+//! Ravg for importance-sampling requests. Two sources: the hardware's photon-map memory image
+//! searched with integer arithmetic ([`crate::photon_map::knn`]) and finished by the bit-exact
+//! datapath ([`crate::gatherer::datapath`]), and an unquantised f64 map for `--numerics f64`.
 
+use crate::gatherer::datapath::{self, dir_q14, DatapathError, FinishScale};
 use crate::gatherer::packets::IsRavgResult;
-use crate::num::Fp16;
+use crate::num::{Fp16, QDir};
 use crate::packet::PixelOffset;
 use crate::params::Params;
-use crate::photon_map::estimate::{energy_table, nearest_ravg, radiance_lambertian};
-use crate::photon_map::knn::{gather, Query};
+use crate::photon_map::knn::{gather, IntNormal, Neighbour, NormalCheck, Pruning, Query};
 use crate::photon_map::MapView;
 use glam::DVec3;
 
@@ -44,31 +45,128 @@ impl GatherStats {
 pub trait RadianceSource: Sync {
     /// Outgoing radiance at `x` (normal `n`, BRDF `f_d`) from the photons near it.
     fn radiance(&self, x: DVec3, n: DVec3, f_d: DVec3, stats: &mut GatherStats) -> DVec3;
+    /// The memory-image map behind this source, whose packet answers are bit-exact (`None`
+    /// for the f64 path).
+    fn as_image(&self) -> Option<&ImageMap<'_>> {
+        None
+    }
 }
 
-/// The hardware path: kNN over the memory image with integer traversal.
+/// The hardware path: kNN over the memory image with integer traversal, answers computed by
+/// the bit-exact datapath ([`crate::gatherer::datapath`]).
 pub struct ImageMap<'a> {
     pub view: MapView<'a>,
     pub k: usize,
     /// Maximum radius in position steps.
     pub max_radius: u32,
+    /// The finish's per-map constant `power_scale / (pi step^2)`.
+    pub scale: FinishScale,
 }
 
 impl<'a> ImageMap<'a> {
-    /// `max_radius` in scene units is converted to whole position steps (rounded up).
-    pub fn new(view: MapView<'a>, k: usize, max_radius: f64) -> Self {
+    /// `max_radius` in scene units is converted to whole position steps (rounded up). Errors if
+    /// the map's finish constant does not fit its fp16 mantissa and 8-bit exponent.
+    pub fn new(view: MapView<'a>, k: usize, max_radius: f64) -> Result<Self, DatapathError> {
         let steps = (max_radius / view.frame().step())
             .ceil()
             .clamp(1.0, u32::MAX as f64);
-        ImageMap {
+        let scale = FinishScale::new(view.power_scale(), view.frame().step())?;
+        Ok(ImageMap {
             view,
             k,
             max_radius: steps as u32,
-        }
+            scale,
+        })
     }
 }
 
 impl ImageMap<'_> {
+    /// The query the hardware builds: position, Q1.14 normal from the sine ROM, the map's k and
+    /// radius, the default normal checks, plane pruning.
+    pub fn query(&self, x: crate::num::QPos, n: QDir) -> Query {
+        Query {
+            pos: x,
+            normal: IntNormal::from_q14(dir_q14(n)),
+            k: self.k,
+            max_radius: self.max_radius,
+            check: NormalCheck::default(),
+            pruning: Pruning::Plane,
+        }
+    }
+
+    /// The k-nearest list and final `radius2` (an unreadable image answers an empty list).
+    fn nearest(
+        &self,
+        x: crate::num::QPos,
+        n: QDir,
+        stats: &mut GatherStats,
+    ) -> (Vec<Neighbour>, u64) {
+        let q = self.query(x, n);
+        match gather(&self.view, &q) {
+            Ok(r) => {
+                stats.record(
+                    r.counters.photons_examined,
+                    r.neighbours.len() as u64,
+                    r.counters.bytes_read,
+                );
+                (r.neighbours, r.radius2)
+            }
+            Err(_) => (Vec::new(), q.max_radius2()),
+        }
+    }
+
+    /// Lambertian radiance at a quantised point with a partial BRDF (fp16 per channel).
+    pub fn radiance_at(
+        &self,
+        x: crate::num::QPos,
+        f_p: &crate::packet::PartialBrdf,
+        stats: &mut GatherStats,
+    ) -> [Fp16; 3] {
+        let (list, r2) = self.nearest(x, f_p.n, stats);
+        let f_d = [f_p.f_d.r, f_p.f_d.g, f_p.f_d.b];
+        datapath::radiance(datapath::power_sum(&list), f_d, r2, self.scale)
+    }
+
+    /// A final-gather hit's result: zero contributions without a search if the ray missed.
+    pub fn fg(
+        &self,
+        hit: &crate::ray_caster::packets::FgHit,
+        stats: &mut GatherStats,
+    ) -> crate::gatherer::packets::FgResult {
+        use crate::gatherer::packets::FgResult;
+        let mut out = FgResult {
+            tag: hit.tag,
+            ofs: hit.ofs,
+            ..FgResult::default()
+        };
+        if !hit.hit {
+            return out;
+        }
+        let l = self.radiance_at(hit.y, &hit.f_p, stats);
+        out.fp_part = weight_rgb(hit.w_acc, l);
+        let w = crate::packet::Rgb16 {
+            r: hit.w_ic,
+            g: hit.w_ic,
+            b: hit.w_ic,
+        };
+        out.e_part = weight_rgb(w, l);
+        out
+    }
+
+    /// A caustic request's result in this map.
+    pub fn caustic(
+        &self,
+        req: &crate::controller::packets::CausticRequest,
+        stats: &mut GatherStats,
+    ) -> crate::gatherer::packets::CausticResult {
+        let l = self.radiance_at(req.x, &req.f_p, stats);
+        crate::gatherer::packets::CausticResult {
+            tag: req.tag,
+            ofs: req.ofs,
+            fp_part: weight_rgb(req.w_acc, l),
+        }
+    }
+
     /// The third request kind (Table 7.4 IS/Ravg request, Table 7.6 result): a kNN search in
     /// the indirect map, the energy table of C_J cells over the hemisphere of `n`, and the
     /// nearest photon's Ravg. When none of the k nearest carries one, Ravg is `+inf`, the
@@ -79,52 +177,40 @@ impl ImageMap<'_> {
         tag: bool,
         ofs: PixelOffset,
         x: crate::num::QPos,
-        n: glam::Vec3,
+        n: QDir,
         params: &Params,
         stats: &mut GatherStats,
-    ) -> Result<IsRavgResult, crate::photon_map::PhotonError> {
-        let query = Query::new(x, n, self.k, self.max_radius)?;
-        let r = gather(&self.view, &query)?;
-        stats.record(
-            r.counters.photons_examined,
-            r.neighbours.len() as u64,
-            r.counters.bytes_read,
-        );
-        Ok(IsRavgResult {
+    ) -> IsRavgResult {
+        let (list, _) = self.nearest(x, n, stats);
+        IsRavgResult {
             tag,
             ofs,
-            r_avg: nearest_ravg(&r).map_or(Fp16::INFINITY, |(_, v)| v),
-            p_li: energy_table(&r, n, params),
-        })
+            r_avg: datapath::ravg(&list),
+            p_li: datapath::energy_table(&list, n, params),
+        }
     }
 }
 
 impl RadianceSource for ImageMap<'_> {
     fn radiance(&self, x: DVec3, n: DVec3, f_d: DVec3, stats: &mut GatherStats) -> DVec3 {
         let frame = self.view.frame();
-        let Ok(q) = frame.quantize(x) else {
+        let (Ok(q), Ok(d)) = (frame.quantize(x), QDir::encode(n)) else {
             return DVec3::ZERO;
         };
-        let Ok(query) = Query::new(q, n.as_vec3(), self.k, self.max_radius) else {
-            return DVec3::ZERO;
+        let f_p = crate::packet::PartialBrdf {
+            n: d,
+            f_d: crate::packet::Rgb16 {
+                r: Fp16::from_f64(f_d.x),
+                g: Fp16::from_f64(f_d.y),
+                b: Fp16::from_f64(f_d.z),
+            },
         };
-        match gather(&self.view, &query) {
-            Ok(r) => {
-                stats.record(
-                    r.counters.photons_examined,
-                    r.neighbours.len() as u64,
-                    r.counters.bytes_read,
-                );
-                let l = radiance_lambertian(
-                    &r,
-                    f_d.as_vec3().to_array(),
-                    frame.step(),
-                    self.view.power_scale(),
-                );
-                DVec3::new(l[0] as f64, l[1] as f64, l[2] as f64)
-            }
-            Err(_) => DVec3::ZERO,
-        }
+        let l = self.radiance_at(q, &f_p, stats);
+        DVec3::new(l[0].to_f64(), l[1].to_f64(), l[2].to_f64())
+    }
+
+    fn as_image(&self) -> Option<&ImageMap<'_>> {
+        Some(self)
     }
 }
 
@@ -300,24 +386,7 @@ impl Gatherer<'_> {
         hit: &crate::ray_caster::packets::FgHit,
         stats: &mut GatherStats,
     ) -> crate::gatherer::packets::FgResult {
-        use crate::gatherer::packets::FgResult;
-        let mut out = FgResult {
-            tag: hit.tag,
-            ofs: hit.ofs,
-            ..FgResult::default()
-        };
-        if !hit.hit {
-            return out;
-        }
-        let l = self.global.radiance_at(hit.y, &hit.f_p, stats);
-        out.fp_part = weight_rgb(hit.w_acc, l);
-        let w = crate::packet::Rgb16 {
-            r: hit.w_ic,
-            g: hit.w_ic,
-            b: hit.w_ic,
-        };
-        out.e_part = weight_rgb(w, l);
-        out
+        self.global.fg(hit, stats)
     }
 
     /// Answer a caustic request (zero if the scene has no caustic map).
@@ -326,14 +395,13 @@ impl Gatherer<'_> {
         req: &crate::controller::packets::CausticRequest,
         stats: &mut GatherStats,
     ) -> crate::gatherer::packets::CausticResult {
-        let l = match &self.caustic {
-            Some(m) => m.radiance_at(req.x, &req.f_p, stats),
-            None => [0.0; 3],
-        };
-        crate::gatherer::packets::CausticResult {
-            tag: req.tag,
-            ofs: req.ofs,
-            fp_part: weight_rgb(req.w_acc, l),
+        match &self.caustic {
+            Some(m) => m.caustic(req, stats),
+            None => crate::gatherer::packets::CausticResult {
+                tag: req.tag,
+                ofs: req.ofs,
+                fp_part: crate::packet::Rgb16::default(),
+            },
         }
     }
 
@@ -342,51 +410,17 @@ impl Gatherer<'_> {
         &self,
         req: &crate::controller::packets::IsRavgRequest,
         stats: &mut GatherStats,
-    ) -> Result<IsRavgResult, crate::photon_map::PhotonError> {
-        self.global.is_ravg(
-            req.tag,
-            req.ofs,
-            req.x,
-            req.n.decode().as_vec3(),
-            &self.params,
-            stats,
-        )
+    ) -> IsRavgResult {
+        self.global
+            .is_ravg(req.tag, req.ofs, req.x, req.n, &self.params, stats)
     }
 }
 
-/// `w * l` per channel into binary16, saturating at the largest finite value.
-fn weight_rgb(w: crate::packet::Rgb16, l: [f32; 3]) -> crate::packet::Rgb16 {
-    let m = |a: Fp16, b: f32| Fp16::from_f64((a.to_f64() * f64::from(b)).min(Fp16::MAX.to_f64()));
+/// `w * l` per channel with the datapath's fp16 multiplier (saturating at 65504).
+fn weight_rgb(w: crate::packet::Rgb16, l: [Fp16; 3]) -> crate::packet::Rgb16 {
     crate::packet::Rgb16 {
-        r: m(w.r, l[0]),
-        g: m(w.g, l[1]),
-        b: m(w.b, l[2]),
-    }
-}
-
-impl ImageMap<'_> {
-    /// Lambertian radiance at a quantised point with the packet's partial BRDF.
-    fn radiance_at(
-        &self,
-        x: crate::num::QPos,
-        f_p: &crate::packet::PartialBrdf,
-        stats: &mut GatherStats,
-    ) -> [f32; 3] {
-        let n = f_p.n.decode().as_vec3();
-        let Ok(query) = Query::new(x, n, self.k, self.max_radius) else {
-            return [0.0; 3];
-        };
-        match gather(&self.view, &query) {
-            Ok(r) => {
-                stats.record(
-                    r.counters.photons_examined,
-                    r.neighbours.len() as u64,
-                    r.counters.bytes_read,
-                );
-                let f_d = [f_p.f_d.r.to_f32(), f_p.f_d.g.to_f32(), f_p.f_d.b.to_f32()];
-                radiance_lambertian(&r, f_d, self.view.frame().step(), self.view.power_scale())
-            }
-            Err(_) => [0.0; 3],
-        }
+        r: datapath::mul(w.r, l[0]),
+        g: datapath::mul(w.g, l[1]),
+        b: datapath::mul(w.b, l[2]),
     }
 }

@@ -1,6 +1,6 @@
 //! Reference helpers on a gather result, computed in f32 (see `docs/photon_map.md`,
-//! "Estimates"). They define *what* the photon gatherer computes; the bit-exact fp16 datapath
-//! (operation order, roundings) belongs to the photon-gatherer issue.
+//! "Estimates"). They state *what* the photon gatherer computes, in f32; the bit-exact
+//! definition the gatherer, its cycle model and its RTL use is [`crate::gatherer::datapath`].
 
 use std::f32::consts::{PI, TAU};
 

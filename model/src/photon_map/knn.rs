@@ -54,6 +54,12 @@ impl IntNormal {
         IntNormal([q14(u.x), q14(u.y), q14(u.z)])
     }
 
+    /// A normal from Q1.14 components as the hardware computes them
+    /// ([`crate::gatherer::datapath::dir_q14`]).
+    pub fn from_q14(c: [i32; 3]) -> IntNormal {
+        IntNormal(c)
+    }
+
     /// The Q1.14 components.
     pub fn components(self) -> [i32; 3] {
         self.0

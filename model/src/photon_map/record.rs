@@ -218,11 +218,12 @@ impl PhotonDir {
         DVec3::new(st * cp, st * sp, ct)
     }
 
-    /// The decoded unit vector in Q1.14 integers, `round_even(component * 16384)`: the values a
-    /// 2 x 128-entry sine/cosine table in the RTL holds. Used by the integer front-facing check.
+    /// The unit vector in Q1.14 integers as the hardware computes it: sines and cosines from
+    /// the gatherer's quarter-wave ROM, products rounded once
+    /// ([`crate::gatherer::datapath::photon_dir_q14`]; docs/gatherer.md, "Datapath"). Used by
+    /// the integer front-facing check and the energy table.
     pub fn to_q14(self) -> [i32; 3] {
-        let v = self.decode();
-        [q14(v.x), q14(v.y), q14(v.z)]
+        crate::gatherer::datapath::photon_dir_q14(self.theta, self.phi)
     }
 }
 

@@ -22,6 +22,8 @@ pub enum DriverError {
     Photon(#[from] PhotonError),
     #[error("{0}")]
     Render(#[from] RenderError),
+    #[error("gatherer datapath: {0}")]
+    Datapath(#[from] crate::gatherer::datapath::DatapathError),
     #[error("recording packet streams: {0}")]
     Record(String),
 }
@@ -151,13 +153,13 @@ pub fn run(
     let (g_src, c_src): (Box<dyn RadianceSource>, Option<Box<dyn RadianceSource>>) = match numerics
     {
         Numerics::Packet => (
-            Box::new(ImageMap::new(MapView::parse(&g_img)?, k, run.max_radius)),
+            Box::new(ImageMap::new(MapView::parse(&g_img)?, k, run.max_radius)?),
             match &c_img {
                 Some(img) => Some(Box::new(ImageMap::new(
                     MapView::parse(img)?,
                     k,
                     run.max_radius,
-                ))),
+                )?)),
                 None => None,
             },
         ),

@@ -280,17 +280,19 @@ impl Link {
             Stream::CtrlPg,
             log,
         )?;
-        let at = self.point(req.x, &req.f_p);
-        let l = map.radiance(at.x, at.n, at.f_d, stats);
-        let res = self.cross(
-            &CausticResult {
-                tag: req.tag,
-                ofs: req.ofs,
-                fp_part: rgb16(rgb64(req.w_acc) * l),
-            },
-            Stream::PgCtrl,
-            log,
-        )?;
+        let answer = match map.as_image() {
+            Some(m) => m.caustic(&req, stats),
+            None => {
+                let at = self.point(req.x, &req.f_p);
+                let l = map.radiance(at.x, at.n, at.f_d, stats);
+                CausticResult {
+                    tag: req.tag,
+                    ofs: req.ofs,
+                    fp_part: rgb16(rgb64(req.w_acc) * l),
+                }
+            }
+        };
+        let res = self.cross(&answer, Stream::PgCtrl, log)?;
         Ok(rgb64(res.fp_part))
     }
 
@@ -358,22 +360,24 @@ impl Link {
             hit.f_p = self.brdf(y)?;
         }
         let hit = self.cross(&hit, Stream::RcPg, log)?;
-        let l = if hit.hit {
-            let y = self.point(hit.y, &hit.f_p);
-            map.radiance(y.x, y.n, y.f_d, &mut stats.final_gather)
-        } else {
-            DVec3::ZERO
+        let answer = match map.as_image() {
+            Some(m) => m.fg(&hit, &mut stats.final_gather),
+            None => {
+                let l = if hit.hit {
+                    let y = self.point(hit.y, &hit.f_p);
+                    map.radiance(y.x, y.n, y.f_d, &mut stats.final_gather)
+                } else {
+                    DVec3::ZERO
+                };
+                FgResult {
+                    tag: hit.tag,
+                    ofs: hit.ofs,
+                    fp_part: rgb16(rgb64(hit.w_acc) * l),
+                    e_part: rgb16(hit.w_ic.to_f64() * l),
+                }
+            }
         };
-        let res = self.cross(
-            &FgResult {
-                tag: hit.tag,
-                ofs: hit.ofs,
-                fp_part: rgb16(rgb64(hit.w_acc) * l),
-                e_part: rgb16(hit.w_ic.to_f64() * l),
-            },
-            Stream::PgCtrl,
-            log,
-        )?;
+        let res = self.cross(&answer, Stream::PgCtrl, log)?;
         Ok(rgb64(res.fp_part))
     }
 }
