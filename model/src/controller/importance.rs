@@ -26,16 +26,11 @@ use glam::DVec3;
 /// Fraction of the combined p.d.f. taken from the BRDF, `N_B / N`.
 pub const BRDF_FRACTION: f32 = 0.5;
 
-/// The hemisphere frame `(t, b, n)` of a normal code: `n = (sin theta cos phi, sin theta sin
-/// phi, cos theta)`, `t = dn/dtheta`, `b = n x t`... i.e. `(-sin phi, cos phi, 0)`.
+/// The hemisphere frame `(t, b, n)` of a normal code, at the angles the photon gatherer's
+/// energy table uses ([`crate::gatherer::datapath::hemisphere_frame_f64`]): the controller
+/// samples its directions in the frame the table's cells were binned in.
 pub fn hemisphere_frame(n: QDir) -> (DVec3, DVec3, DVec3) {
-    let (st, ct) = n.theta().sin_cos();
-    let (sp, cp) = n.phi().sin_cos();
-    (
-        DVec3::new(ct * cp, ct * sp, -st),
-        DVec3::new(-sp, cp, 0.0),
-        DVec3::new(st * cp, st * sp, ct),
-    )
+    crate::gatherer::datapath::hemisphere_frame_f64(n)
 }
 
 /// The same frame for an unquantised unit normal (`--numerics f64`).

@@ -22,6 +22,8 @@ pub enum DriverError {
     Photon(#[from] PhotonError),
     #[error("{0}")]
     Render(#[from] RenderError),
+    #[error("gatherer datapath: {0}")]
+    Datapath(#[from] crate::gatherer::datapath::DatapathError),
     #[error("recording packet streams: {0}")]
     Record(String),
 }
@@ -216,9 +218,9 @@ pub fn run(
     let disc = f64::from(NormalCheck::DEFAULT_DISC_Q8) / 256.0;
     let maps = match numerics {
         Numerics::Packet => Maps::Packet(Gatherer {
-            global: ImageMap::new(MapView::parse(&g_img)?, k, run.max_radius),
+            global: ImageMap::new(MapView::parse(&g_img)?, k, run.max_radius)?,
             caustic: match &c_img {
-                Some(img) => Some(ImageMap::new(MapView::parse(img)?, k, run.max_radius)),
+                Some(img) => Some(ImageMap::new(MapView::parse(img)?, k, run.max_radius)?),
                 None => None,
             },
             params: run.energy_table,

@@ -413,7 +413,7 @@ impl Link {
         match (maps, hit.codes) {
             (Maps::Packet(g), Some((x, n, _))) => {
                 let req = self.cross(&IsRavgRequest { tag, ofs, x, n }, Stream::CtrlPg, log)?;
-                let res = g.is_ravg(&req, &mut stats.is_ravg)?;
+                let res = g.is_ravg(&req, &mut stats.is_ravg);
                 let res = self.cross(&res, Stream::PgCtrl, log)?;
                 let known = res.r_avg.is_finite();
                 Ok((
