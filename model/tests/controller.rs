@@ -33,7 +33,9 @@ fn bits(img: &Image) -> Vec<u32> {
     img.pixels.iter().flatten().map(|c| c.to_bits()).collect()
 }
 
-const SMALL: &[&str] = &["global_photons=30000", "final_gather_rays=16"];
+/// Small renders; `eps_max = 0.2` (the default is 0.05) so that a 32 x 32 image, whose pixels
+/// are large against a record's zone, still interpolates most pixels.
+const SMALL: &[&str] = &["global_photons=30000", "final_gather_rays=16", "eps_max=0.2"];
 
 /// Reordering changes the order of every tile's final-gather rays but not one bit of the
 /// image: results are accumulated exactly and the ray caster keys its random choices by ray.
@@ -202,12 +204,12 @@ fn block_change(a: &Image, b: &Image) -> (f64, f64) {
 /// Irradiance caching where it is weakest: at corners and contact shadows irradiance changes
 /// fastest. The cached image stays within the documented bounds of the uncached one (same
 /// seed) over 4 x 4 blocks, at a bare floor-wall corner and in the Cornell box, whose worst
-/// blocks are the ceiling corners and the small block's contact shadow (docs/controller.md,
+/// blocks are the small block's contact shadow and a ceiling corner (docs/controller.md,
 /// "Where the methods break down"). The bounds are the measured figures with a margin; a
 /// broken weight, radius or link shows as a change several times larger.
 #[test]
 fn irradiance_cache_error_is_bounded_at_corners_and_contact_shadows() {
-    let (on, f) = render(&corner_scene(-1.0, &[]));
+    let (on, f) = render(&corner_scene(-1.0, &["eps_max=0.2"]));
     let (off, _) = render(&corner_scene(-1.0, &["irradiance_cache=false"]));
     let (mean, worst) = block_change(&on, &off);
     println!(
@@ -217,7 +219,7 @@ fn irradiance_cache_error_is_bounded_at_corners_and_contact_shadows() {
     assert_eq!(f.irradiance_cache.ravg_unknown, 0);
     assert!(mean < IC_MEAN_BLOCK_CHANGE && worst < IC_CORNER_WORST_BLOCK_CHANGE);
 
-    let base = ["global_photons=40000", "final_gather_rays=16"];
+    let base = ["global_photons=40000", "final_gather_rays=16", "eps_max=0.2"];
     let (on, f) = render(&scene_with("cornell_box.toml", 32, &base));
     let mut set = base.to_vec();
     set.push("irradiance_cache=false");
@@ -230,11 +232,11 @@ fn irradiance_cache_error_is_bounded_at_corners_and_contact_shadows() {
     assert!(mean < IC_MEAN_BLOCK_CHANGE && worst < IC_CORNELL_WORST_BLOCK_CHANGE);
 }
 
-/// docs/controller.md: caching changes 4 x 4 block means by this fraction on average (measured
-/// 0.09 at the corner, 0.08 in the Cornell box, 32 x 32, N_FG 16)...
+/// docs/controller.md: caching with `eps_max = 0.2` changes 4 x 4 block means by this fraction
+/// on average (measured 0.08 at the corner, 0.06 in the Cornell box, 32 x 32, N_FG 16)...
 const IC_MEAN_BLOCK_CHANGE: f64 = 0.15;
 /// ... and by at most these at the bare corner (measured 0.26) and in the Cornell box
-/// (measured 0.57, a ceiling corner).
+/// (measured 0.40, the small block's contact shadow).
 const IC_CORNER_WORST_BLOCK_CHANGE: f64 = 0.4;
 const IC_CORNELL_WORST_BLOCK_CHANGE: f64 = 0.8;
 

@@ -159,7 +159,7 @@ impl Default for RawRun {
             pixel_samples: 1,
             filter: RawFilter::Box,
             irradiance_cache: true,
-            eps_max: 0.2,
+            eps_max: 0.05,
             importance_sampling: true,
             is_floor: 0.1,
             reorder: RawReorder::Binned,
