@@ -5,6 +5,7 @@
 //! formats every packet field uses ([`num`]), the single source of every architectural parameter
 //! ([`params`]), and RTL-style cycle models of the SystemVerilog blocks ([`rtl`]).
 
+pub mod bandwidth;
 pub mod catalog;
 pub mod controller;
 pub mod gatherer;

@@ -1,0 +1,466 @@
+//! Photon-map bandwidth under the request orders (`pm_model::bandwidth`, docs/bandwidth.md):
+//! properties that hold for any frame (every order reads the same records, no order fetches
+//! less than the distinct lines, a cache holding the whole image fetches each line once, the
+//! hashed queues serve every request once, in FIFO order per queue and tile by tile), a
+//! constructed frame where the reordering effect is provable, and a small Cornell box frame
+//! whose figures are printed.
+//!
+//! Randomised tests print their seed; set `PM_SEED` (decimal or 0x hex) to replay one.
+
+use glam::DVec3;
+use pm_model::bandwidth::order::{binned_order, hashed_order, request_order, tiled_order};
+use pm_model::bandwidth::{
+    analyse, analyse_with_slots, gather_trace, BandwidthError, BandwidthReport, CacheConfig,
+    FgQuery, FrameLayout, HashedQueues, Order, Recorder,
+};
+use pm_model::gatherer::hash::queue_of;
+use pm_model::num::{Fp16, PositionFrame, QDir, QPos};
+use pm_model::params::FG_QUEUES;
+use pm_model::photon_map::knn::{gather, gather_with, Query};
+use pm_model::photon_map::trace::{trace_photons, TraceOptions};
+use pm_model::photon_map::{MapKind, MapView, Photon, PhotonDir, PhotonMap};
+use pm_model::ray_caster::trace::{RayCaster, RayCounts, RAY_EPSILON};
+use pm_model::render::fg_origin;
+use pm_model::sampling::{cosine_hemisphere, seed_from_env, Domain, Stream};
+use pm_model::scene;
+use rand::{Rng, SeedableRng};
+use rand_pcg::Pcg64;
+use std::path::Path;
+
+fn frame() -> PositionFrame {
+    PositionFrame::fit(DVec3::splat(-1.0), DVec3::splat(1.0)).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// `n` photons uniform on the plane y = 0 of the [-1, 1]^3 frame, arriving from above.
+fn floor_map(rng: &mut Pcg64, n: usize) -> Vec<u8> {
+    let f = frame();
+    let y0 = f.quantize(DVec3::ZERO).unwrap_or_else(|e| panic!("{e}")).y;
+    let dir = PhotonDir::encode(DVec3::new(0.0, -1.0, 0.0)).unwrap_or_else(|e| panic!("{e}"));
+    let photons = (0..n)
+        .map(|_| {
+            let pos = QPos {
+                x: rng.random(),
+                y: y0,
+                z: rng.random(),
+            };
+            Photon::new(pos, [Fp16::ONE; 3], dir, None).unwrap_or_else(|e| panic!("{e}"))
+        })
+        .collect();
+    PhotonMap::build(f, MapKind::Indirect, photons)
+        .unwrap_or_else(|e| panic!("{e}"))
+        .to_image()
+}
+
+fn up() -> QDir {
+    QDir::encode(DVec3::Y).unwrap_or_else(|e| panic!("{e}"))
+}
+
+fn floor_point(x: f64, z: f64) -> QPos {
+    frame()
+        .quantize(DVec3::new(x, 0.0, z))
+        .unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// A random frame of `w x h` pixels, `rays` rays per pixel, a fraction escaping, hit points
+/// spatially coherent per pixel (around a point that moves with the pixel).
+fn random_frame(rng: &mut Pcg64, layout: &FrameLayout, h: u32, rays: u32) -> Vec<FgQuery> {
+    let mut out = Vec::new();
+    for pixel in 0..layout.width * h {
+        let (px, py) = (pixel % layout.width, pixel / layout.width);
+        let cx = -0.9 + 1.8 * f64::from(px) / f64::from(layout.width);
+        let cz = -0.9 + 1.8 * f64::from(py) / f64::from(h);
+        for seq in 0..rays {
+            let dir = QDir {
+                theta: rng.random(),
+                phi: rng.random(),
+            };
+            let hit = rng.random_bool(0.85).then(|| {
+                let x = (cx + rng.random_range(-0.3..0.3)).clamp(-1.0, 1.0);
+                let z = (cz + rng.random_range(-0.3..0.3)).clamp(-1.0, 1.0);
+                (floor_point(x, z), up())
+            });
+            out.push(FgQuery {
+                tile: layout.tile_of(pixel),
+                pixel,
+                seq,
+                dir,
+                hit,
+            });
+        }
+    }
+    // The analysis must not depend on the order the queries are given in.
+    for i in (1..out.len()).rev() {
+        out.swap(i, rng.random_range(0..=i));
+    }
+    out
+}
+
+fn layout(width: u32, tile: u32) -> FrameLayout {
+    FrameLayout {
+        width,
+        tile_width: tile,
+        tile_height: tile,
+        direction_bins: 4,
+    }
+}
+
+fn check_invariants(r: &BandwidthReport, queries: &[FgQuery]) {
+    let hits = queries.iter().filter(|q| q.hit.is_some()).count() as u64;
+    assert_eq!(r.rays, queries.len() as u64);
+    assert_eq!(r.escaped, queries.len() as u64 - hits);
+    assert_eq!(r.orders.len(), Order::ALL.len());
+    let base = r
+        .order(Order::Request)
+        .unwrap_or_else(|| panic!("no request"));
+    for o in &r.orders {
+        assert_eq!(o.gathers, hits, "{:?}", o.order);
+        assert_eq!(o.records_read, base.records_read, "{:?}", o.order);
+        assert_eq!(o.bytes_requested, 16 * o.records_read);
+        // 64-byte lines hold whole records: one line access per record read.
+        assert_eq!(o.cache.accesses, o.records_read);
+        assert_eq!(o.cache.hits + o.cache.misses, o.cache.accesses);
+        assert_eq!(o.bytes_fetched, o.cache.misses * r.cache.line_bytes as u64);
+        assert!(
+            o.bytes_fetched >= r.compulsory_bytes,
+            "{:?} fetched {} < compulsory {}",
+            o.order,
+            o.bytes_fetched,
+            r.compulsory_bytes
+        );
+    }
+    assert_eq!(r.queues.requests, hits);
+}
+
+#[test]
+fn every_order_reads_the_same_records_and_fetches_at_least_each_line_once() {
+    let mut rng = Pcg64::seed_from_u64(seed_from_env("bandwidth_invariants", 0xB4D0_0001));
+    let img = floor_map(&mut rng, 3000);
+    let map = MapView::parse(&img).unwrap_or_else(|e| panic!("{e}"));
+    let lay = layout(12, 4);
+    let qs = random_frame(&mut rng, &lay, 8, 6);
+    let r =
+        analyse(&qs, &map, 20, 0.1, CacheConfig::default(), lay).unwrap_or_else(|e| panic!("{e}"));
+    check_invariants(&r, &qs);
+    // Deterministic: the same input gives the same figures.
+    let again =
+        analyse(&qs, &map, 20, 0.1, CacheConfig::default(), lay).unwrap_or_else(|e| panic!("{e}"));
+    for (a, b) in r.orders.iter().zip(&again.orders) {
+        assert_eq!(a.cache, b.cache);
+    }
+}
+
+#[test]
+fn a_cache_holding_the_whole_image_fetches_each_line_once() {
+    let mut rng = Pcg64::seed_from_u64(seed_from_env("bandwidth_whole_image", 0xB4D0_0002));
+    let img = floor_map(&mut rng, 2000);
+    let map = MapView::parse(&img).unwrap_or_else(|e| panic!("{e}"));
+    let lay = layout(8, 4);
+    let qs = random_frame(&mut rng, &lay, 8, 4);
+    // 4-way sets, enough of them that every line of the image has its own way.
+    let lines = (img.len() as u64).div_ceil(64);
+    let sets = lines.div_ceil(4).next_power_of_two() as usize;
+    let cache = CacheConfig {
+        bytes: sets * 4 * 64,
+        line_bytes: 64,
+        ways: 4,
+    };
+    let r = analyse(&qs, &map, 30, 0.15, cache, lay).unwrap_or_else(|e| panic!("{e}"));
+    check_invariants(&r, &qs);
+    for o in &r.orders {
+        assert_eq!(o.cache.misses, r.distinct_lines, "{:?}", o.order);
+        assert_eq!(o.cache.evictions, 0);
+    }
+}
+
+#[test]
+fn orders_that_coincide_give_identical_counts() {
+    // One tile column as wide as the image: tile order is scanline order.
+    let mut rng = Pcg64::seed_from_u64(seed_from_env("bandwidth_coincide", 0xB4D0_0003));
+    let img = floor_map(&mut rng, 2000);
+    let map = MapView::parse(&img).unwrap_or_else(|e| panic!("{e}"));
+    let lay = layout(4, 4);
+    let qs = random_frame(&mut rng, &lay, 12, 5);
+    assert_eq!(request_order(&qs), tiled_order(&qs));
+    let small = CacheConfig {
+        bytes: 2048,
+        line_bytes: 64,
+        ways: 2,
+    };
+    let r = analyse(&qs, &map, 20, 0.1, small, lay).unwrap_or_else(|e| panic!("{e}"));
+    check_invariants(&r, &qs);
+    let (a, b) = (r.order(Order::Request), r.order(Order::Tiled));
+    assert_eq!(a.map(|o| o.cache), b.map(|o| o.cache));
+    assert_eq!(b.map(|o| o.fetched_vs_request), Some(1.0));
+}
+
+#[test]
+fn grouping_two_regions_fetches_only_their_lines_and_alternating_fetches_more() {
+    let mut rng = Pcg64::seed_from_u64(seed_from_env("bandwidth_two_regions", 0xB4D0_0004));
+    let img = floor_map(&mut rng, 4000);
+    let map = MapView::parse(&img).unwrap_or_else(|e| panic!("{e}"));
+    let (a, b) = (floor_point(-0.6, -0.6), floor_point(0.6, 0.5));
+    assert_ne!(queue_of(a), queue_of(b), "the two regions must hash apart");
+    let (k, radius) = (20, 0.1);
+    let steps = pm_model::gatherer::functional::ImageMap::new(map, k, radius).max_radius;
+    let lines = |y| {
+        let mut l: Vec<u64> = gather_trace(&map, y, up(), k, steps)
+            .unwrap_or_else(|e| panic!("{e}"))
+            .iter()
+            .map(|&n| pm_model::bandwidth::record_address(n) / 64)
+            .collect();
+        l.sort_unstable();
+        l.dedup();
+        l
+    };
+    let (la, lb) = (lines(a), lines(b));
+    let union = {
+        let mut u = [la.clone(), lb.clone()].concat();
+        u.sort_unstable();
+        u.dedup();
+        u.len()
+    };
+    let ways = la.len().max(lb.len());
+    assert!(
+        union > ways,
+        "the regions' lines must not fit the cache together"
+    );
+    // Fully associative, holding either region's lines but not both.
+    let cache = CacheConfig {
+        bytes: ways * 64,
+        line_bytes: 64,
+        ways,
+    };
+    // One pixel, 200 rays alternating between the regions: request order alternates, the
+    // hashed queues (128 slots) hold the whole tile and serve region by region.
+    let n = 200u32;
+    let qs: Vec<FgQuery> = (0..n)
+        .map(|seq| FgQuery {
+            tile: 0,
+            pixel: 0,
+            seq,
+            dir: QDir::default(),
+            hit: Some((if seq % 2 == 0 { a } else { b }, up())),
+        })
+        .collect();
+    let r = analyse(&qs, &map, k, radius, cache, layout(1, 1)).unwrap_or_else(|e| panic!("{e}"));
+    check_invariants(&r, &qs);
+    let sum = (la.len() + lb.len()) as u64;
+    let union = union as u64;
+    // Hashed: one region's gathers, then the other's; only each region's first gather misses
+    // (its lines fit the cache), so at most |La| + |Lb| misses.
+    let hashed = r.order(Order::Hashed).map_or(0, |o| o.cache.misses);
+    assert!(
+        (union..=sum).contains(&hashed),
+        "{hashed} not in {union}..={sum}"
+    );
+    // Request: after a gather of one region the cache holds all its lines and too few of the
+    // other's, so every gather after the first misses at least once more than needed.
+    let request = r.order(Order::Request).map_or(0, |o| o.cache.misses);
+    assert!(request >= union + u64::from(n) - 2, "{request}");
+    assert!(
+        sum - union < u64::from(n) - 2,
+        "the regions share too many lines"
+    );
+    assert!(hashed < request);
+    println!(
+        "two regions: {} + {} lines ({union} distinct), cache {ways} lines: request {request} misses, hashed {hashed}",
+        la.len(),
+        lb.len(),
+    );
+}
+
+#[test]
+fn hashed_queues_serve_every_request_once_fifo_per_queue_and_tile_by_tile() {
+    let seed = seed_from_env("bandwidth_hashed_queues", 0xB4D0_0005);
+    let mut rng = Pcg64::seed_from_u64(seed);
+    let lay = layout(20, 5);
+    let qs = random_frame(&mut rng, &lay, 10, 7);
+    for slots in [1, 3, 16, 128] {
+        let (served, stats) = hashed_order(&qs, lay.direction_bins, slots);
+        let mut expect: Vec<usize> = (0..qs.len()).filter(|&i| qs[i].hit.is_some()).collect();
+        let mut got = served.clone();
+        got.sort_unstable();
+        expect.sort_unstable();
+        assert_eq!(got, expect, "slots {slots}: not a permutation of the hits");
+        assert_eq!(stats.requests as usize, expect.len());
+        assert!(stats.max_held <= (slots * FG_QUEUES) as u64);
+        // Tile by tile: tiles are never interleaved.
+        let tiles: Vec<u32> = served.iter().map(|&i| qs[i].tile).collect();
+        assert!(tiles.windows(2).all(|w| w[0] <= w[1]), "slots {slots}");
+        // FIFO per queue: within a tile and a queue, service follows the binned send order.
+        let binned = binned_order(&qs, lay.direction_bins);
+        let rank: std::collections::HashMap<usize, usize> =
+            binned.iter().enumerate().map(|(r, &i)| (i, r)).collect();
+        for t in 0..tiles.last().copied().unwrap_or(0) + 1 {
+            for qi in 0..FG_QUEUES {
+                let ranks: Vec<usize> = served
+                    .iter()
+                    .filter(|&&i| {
+                        qs[i].tile == t && qs[i].hit.is_some_and(|(y, _)| queue_of(y) == qi)
+                    })
+                    .map(|i| rank[i])
+                    .collect();
+                assert!(ranks.windows(2).all(|w| w[0] < w[1]), "slots {slots}");
+            }
+        }
+    }
+    // One slot per queue: every arrival to a non-empty queue forces service.
+    let mut h = HashedQueues::new(1);
+    for i in 0..5 {
+        h.push(i, 7);
+    }
+    assert_eq!(h.served(), &[0, 1, 2, 3]);
+    assert_eq!(h.stats().full_arrivals, 4);
+}
+
+#[test]
+fn small_queues_change_the_hashed_order_but_not_the_records() {
+    let mut rng = Pcg64::seed_from_u64(seed_from_env("bandwidth_small_queues", 0xB4D0_0006));
+    let img = floor_map(&mut rng, 2000);
+    let map = MapView::parse(&img).unwrap_or_else(|e| panic!("{e}"));
+    let lay = layout(8, 8);
+    let qs = random_frame(&mut rng, &lay, 8, 8);
+    let a = analyse_with_slots(&qs, &map, 20, 0.1, CacheConfig::default(), lay, 2)
+        .unwrap_or_else(|e| panic!("{e}"));
+    let b = analyse_with_slots(&qs, &map, 20, 0.1, CacheConfig::default(), lay, 128)
+        .unwrap_or_else(|e| panic!("{e}"));
+    check_invariants(&a, &qs);
+    check_invariants(&b, &qs);
+    assert!(a.queues.full_arrivals > b.queues.full_arrivals);
+    assert_eq!(
+        b.queues.full_arrivals, 0,
+        "an 8x8 tile of 8 rays fits 17 x 128 slots"
+    );
+}
+
+#[test]
+fn the_recorder_sees_exactly_the_records_the_gather_examines() {
+    let mut rng = Pcg64::seed_from_u64(seed_from_env("bandwidth_recorder", 0xB4D0_0007));
+    let img = floor_map(&mut rng, 1500);
+    let map = MapView::parse(&img).unwrap_or_else(|e| panic!("{e}"));
+    for _ in 0..50 {
+        let y = floor_point(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0));
+        let q = Query::new(y, glam::Vec3::Y, 25, 4000).unwrap_or_else(|e| panic!("{e}"));
+        let rec = Recorder::new(&map);
+        let via = gather_with(&rec, &q).unwrap_or_else(|e| panic!("{e}"));
+        let direct = gather(&map, &q).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(via, direct);
+        let reads = rec.into_reads();
+        assert_eq!(reads.len() as u64, direct.counters.photons_examined);
+        assert_eq!(reads.first(), Some(&1), "the traversal starts at the root");
+    }
+}
+
+#[test]
+fn bad_inputs_are_errors() {
+    let mut rng = Pcg64::seed_from_u64(1);
+    let img = floor_map(&mut rng, 100);
+    let map = MapView::parse(&img).unwrap_or_else(|e| panic!("{e}"));
+    let lay = layout(4, 2);
+    let mut qs = random_frame(&mut rng, &lay, 4, 1);
+    let bad = CacheConfig {
+        bytes: 1000,
+        line_bytes: 64,
+        ways: 4,
+    };
+    assert!(matches!(
+        analyse(&qs, &map, 5, 0.1, bad, lay),
+        Err(BandwidthError::Cache(_))
+    ));
+    assert!(matches!(
+        analyse(&qs, &map, 0, 0.1, CacheConfig::default(), lay),
+        Err(BandwidthError::K)
+    ));
+    qs[0].tile += 1;
+    let e = analyse(&qs, &map, 5, 0.1, CacheConfig::default(), lay).unwrap_err();
+    assert!(matches!(e, BandwidthError::Tile { query: 0, .. }), "{e}");
+    assert!(e.to_string().contains("query 0"), "{e}");
+}
+
+/// A small Cornell box frame: photons traced for the real scene, one eye ray through each
+/// pixel centre, `n_fg` cosine-distributed final-gather rays from each diffuse hit, traced by
+/// the ray caster as the render does (origin one step off the surface, quantised into the
+/// packets' formats).
+fn cornell_frame(size: u32, photons: u64, n_fg: u32) -> (Vec<u8>, Vec<FgQuery>, FrameLayout, f64) {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenes/cornell_box.toml");
+    let mut s = scene::load(&path).unwrap_or_else(|e| panic!("{e}"));
+    s.set_image_size(size, size);
+    let mut opts = TraceOptions::from_run(s.run());
+    opts.global_photons = photons;
+    let traced = trace_photons(&s, &opts).unwrap_or_else(|e| panic!("{e}"));
+    let img = traced.global.to_image();
+    let bvh = s.bvh();
+    let rc = RayCaster::new(&s, &bvh);
+    let f = s.position_frame();
+    let run = s.run();
+    let lay = FrameLayout {
+        width: size,
+        tile_width: run.tile_width,
+        tile_height: run.tile_height,
+        direction_bins: run.direction_bins,
+    };
+    let mut counts = RayCounts::default();
+    let mut qs = Vec::new();
+    let t_min = 4.0 * f.step() + RAY_EPSILON;
+    for pixel in 0..size * size {
+        let (i, j) = (pixel % size, pixel / size);
+        let mut rng = Stream::new(run.render_seed, Domain::Pixel, u64::from(pixel));
+        let e = rc.eye(
+            f64::from(i) + 0.5,
+            f64::from(j) + 0.5,
+            1,
+            &mut rng,
+            &mut counts,
+        );
+        let Some(hit) = e.hit else { continue };
+        let origin = fg_origin(&f, hit.x, hit.n);
+        for seq in 0..n_fg {
+            let d = cosine_hemisphere(hit.n, rng.next_2d());
+            let fg = rc.final_gather(origin, d, t_min, &mut rng, &mut counts);
+            let enc = |v| QDir::encode(v).unwrap_or_else(|e| panic!("{e}"));
+            qs.push(FgQuery {
+                tile: lay.tile_of(pixel),
+                pixel,
+                seq,
+                dir: enc(d),
+                hit: fg
+                    .hit
+                    .map(|y| (f.quantize(y.x).unwrap_or_else(|e| panic!("{e}")), enc(y.n))),
+            });
+        }
+    }
+    (img, qs, lay, run.max_radius)
+}
+
+#[test]
+fn cornell_box_frame_figures() {
+    let (img, qs, lay, radius) = cornell_frame(32, 4000, 8);
+    let map = MapView::parse(&img).unwrap_or_else(|e| panic!("{e}"));
+    let r = analyse(&qs, &map, 50, radius, CacheConfig::default(), lay)
+        .unwrap_or_else(|e| panic!("{e}"));
+    check_invariants(&r, &qs);
+    assert!(r.rays > 0 && r.escaped < r.rays);
+    println!(
+        "Cornell box 32x32, N_FG 8, {} photons ({} KiB image), k 50, cache {} KiB / {} B lines / {} ways: {} rays, {} escaped, {} distinct lines",
+        r.map_photons,
+        r.image_bytes / 1024,
+        r.cache.bytes / 1024,
+        r.cache.line_bytes,
+        r.cache.ways,
+        r.rays,
+        r.escaped,
+        r.distinct_lines
+    );
+    for o in &r.orders {
+        println!(
+            "  {:>8}: {} gathers, {} records, {:.3} hit rate, {} KiB fetched ({:.0} B/gather), x{:.3} of request",
+            o.order.name(),
+            o.gathers,
+            o.records_read,
+            o.hit_rate,
+            o.bytes_fetched / 1024,
+            o.bytes_fetched_per_gather,
+            o.fetched_vs_request
+        );
+    }
+}
