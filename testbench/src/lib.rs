@@ -4,7 +4,9 @@
 pub mod fp16vec;
 pub mod knnbench;
 pub mod lockstep;
+pub mod metrics;
 pub mod report;
 pub mod rtl;
 pub mod selftest;
+pub mod sweep;
 pub mod vcdout;

@@ -154,6 +154,29 @@ enum Cmd {
         #[arg(long)]
         seed: Option<u64>,
     },
+    /// Error against cost over a grid of [run] parameters and numeric modes: one render per
+    /// point against a converged reference. Writes DIR/sweep.csv and DIR/sweep.png
+    /// (docs/sweep.md).
+    Sweep {
+        /// Scene file (TOML, see docs/scenes.md).
+        scene: PathBuf,
+        /// key=v1,v2;key=v3,... over [run] keys and `numerics` (packet, f64); the cartesian
+        /// product is rendered. Default: pm_testbench::sweep::DEFAULT_GRID.
+        #[arg(long, value_name = "SPEC")]
+        grid: Option<String>,
+        /// Output directory (also caches the reference as DIR/reference.exr).
+        #[arg(long, value_name = "DIR")]
+        out: PathBuf,
+        /// Image size of every point and the reference: WIDTHxHEIGHT.
+        #[arg(long, value_name = "WxH", default_value = "64x64")]
+        size: String,
+        /// Use this reference EXR instead of rendering one.
+        #[arg(long, value_name = "FILE.exr")]
+        reference: Option<PathBuf>,
+        /// Samples per pixel of the rendered reference.
+        #[arg(long, value_name = "N", default_value_t = pm_testbench::sweep::DEFAULT_REF_SPP, conflicts_with = "reference")]
+        ref_spp: u32,
+    },
     /// Regenerate the SystemVerilog generated from the Rust definitions (rtl/pm_pkg.sv,
     /// rtl/pm_packet_loopback.sv).
     GenRtl {
@@ -259,7 +282,68 @@ fn run(cli: Cli) -> Result<ExitCode> {
             size,
             seed,
         } => render::reference(&scene, spp, &out, size.as_deref(), seed),
+        Cmd::Sweep {
+            scene,
+            grid,
+            out,
+            size,
+            reference,
+            ref_spp,
+        } => sweep(
+            &scene,
+            grid.as_deref(),
+            &out,
+            &size,
+            reference.as_deref(),
+            ref_spp,
+        ),
     }
+}
+
+fn sweep(
+    scene: &std::path::Path,
+    grid: Option<&str>,
+    out: &std::path::Path,
+    size: &str,
+    reference: Option<&std::path::Path>,
+    ref_spp: u32,
+) -> Result<ExitCode> {
+    use pm_testbench::sweep;
+    let spec = grid.unwrap_or(sweep::DEFAULT_GRID);
+    let grid = sweep::Grid::parse(spec)?;
+    let t = std::time::Instant::now();
+    let o = sweep::run(&sweep::SweepOptions {
+        scene,
+        grid: &grid,
+        out,
+        size: Some(sweep::parse_size(size)?),
+        reference,
+        ref_spp,
+        progress: true,
+    })?;
+    println!(
+        "sweep {}: {} points of `{spec}` at {size} against {} in {:.1} s",
+        scene.display(),
+        o.rows.len(),
+        o.reference.display(),
+        t.elapsed().as_secs_f64()
+    );
+    for r in &o.rows {
+        println!(
+            "  {:>3} {:<48} {:<18} rel. RMSE {:.4} (clamped {:.4})  PSNR {:6.2} dB  {:>12} photons examined  {:>7.2} s{}",
+            r.index,
+            r.label,
+            r.method,
+            r.relative_rmse,
+            r.relative_rmse_clamped,
+            r.psnr_db,
+            r.photons_examined,
+            r.time_s,
+            if r.pareto { "  pareto" } else { "" }
+        );
+    }
+    println!("wrote {}, {}", o.csv.display(), o.png.display());
+    Ok(ExitCode::SUCCESS)
 }
 
 fn packets(json: bool) -> Result<ExitCode> {

@@ -6,6 +6,7 @@ use pm_model::image_io::{self, Image};
 use pm_model::render::driver::{self, Progress};
 use pm_model::render::Numerics;
 use pm_model::scene::{self, Scene};
+use pm_testbench::metrics::{clamp01, downsample};
 use std::path::Path;
 use std::process::ExitCode;
 use std::sync::Mutex;
@@ -105,37 +106,6 @@ fn compare(img: &Image, reference: &Path) -> Result<serde_json::Value> {
         "relative_rmse_4x4_blocks": e(image_io::relative_rmse(&bi, &br))?,
         "relative_rmse_4x4_blocks_clamped": e(image_io::relative_rmse(&ci, &cr))?,
     }))
-}
-
-fn clamp01(img: &Image) -> Image {
-    let mut out = img.clone();
-    for p in &mut out.pixels {
-        *p = p.map(|v| v.clamp(0.0, 1.0));
-    }
-    out
-}
-
-/// Average `f x f` blocks (a partial block at the edge is dropped).
-fn downsample(img: &Image, f: u32) -> Image {
-    let (w, h) = ((img.width / f).max(1), (img.height / f).max(1));
-    let mut out = Image::new(w, h);
-    for j in 0..h {
-        for i in 0..w {
-            let mut acc = [0f64; 3];
-            let mut n = 0.0;
-            for y in j * f..((j + 1) * f).min(img.height) {
-                for x in i * f..((i + 1) * f).min(img.width) {
-                    let p = img.get(x, y);
-                    for c in 0..3 {
-                        acc[c] += f64::from(p[c]);
-                    }
-                    n += 1.0;
-                }
-            }
-            out.set(i, j, acc.map(|a| (a / n) as f32));
-        }
-    }
-    out
 }
 
 pub fn render(

@@ -1,0 +1,124 @@
+//! `pmsim sweep` end to end (docs/sweep.md): a tiny real sweep writes a CSV with one row per
+//! point under a header naming every column and a PNG the `image` crate decodes; the reference
+//! is cached and reused; bad grid keys and values are reported with the grid point.
+
+use pm_testbench::sweep::{self, Grid, SweepOptions};
+use std::path::{Path, PathBuf};
+
+fn scene(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../scenes")
+        .join(name)
+}
+
+fn out_dir(test: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("pmsim-sweep-{test}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+#[test]
+fn a_tiny_sweep_writes_a_csv_and_a_png_and_caches_the_reference() {
+    let out = out_dir("tiny");
+    let grid = Grid::parse("final_gather_rays=2,6;global_photons=1500")
+        .unwrap_or_else(|e| panic!("{e:#}"));
+    let opts = SweepOptions {
+        scene: &scene("tiny.toml"),
+        grid: &grid,
+        out: &out,
+        size: Some((8, 6)),
+        reference: None,
+        ref_spp: 4,
+        progress: false,
+    };
+    let o = sweep::run(&opts).unwrap_or_else(|e| panic!("{e:#}"));
+    assert_eq!(o.rows.len(), 2);
+    for r in &o.rows {
+        assert!(r.rmse.is_finite() && r.rmse > 0.0, "{r:?}");
+        assert!(r.photons_examined > 0 && r.rays > 0, "{r:?}");
+    }
+    // More final-gather rays: more gathers and more photons examined.
+    assert!(o.rows[1].fg_gathers > o.rows[0].fg_gathers);
+    assert!(o.rows[1].photons_examined > o.rows[0].photons_examined);
+    assert!(o.rows.iter().any(|r| r.pareto), "a front is never empty");
+
+    let text = std::fs::read_to_string(&o.csv).unwrap_or_else(|e| panic!("{e}"));
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines.len(), 3, "{text}");
+    let head: Vec<&str> = lines[0].split(',').collect();
+    assert_eq!(
+        &head[..3],
+        &["index", "final_gather_rays", "global_photons"]
+    );
+    for c in [
+        "method",
+        "rmse",
+        "relative_rmse",
+        "psnr_db",
+        "photons_examined",
+        "time_s",
+        "pareto",
+    ] {
+        assert!(head.contains(&c), "no column {c} in {}", lines[0]);
+    }
+    for l in &lines[1..] {
+        assert_eq!(l.split(',').count(), head.len(), "{l}");
+    }
+    assert!(
+        lines[1].starts_with("0,2,1500,ic=on/is=on/packet,"),
+        "{}",
+        lines[1]
+    );
+
+    let png = image::open(&o.png).unwrap_or_else(|e| panic!("{}: {e}", o.png.display()));
+    assert_eq!((png.width(), png.height()), (960, 640));
+    assert_eq!(o.reference, out.join("reference.exr"));
+    let first = std::fs::read(&o.reference).unwrap_or_else(|e| panic!("{e}"));
+
+    // A second run with one point reuses the cached reference and gives the same error.
+    let one =
+        Grid::parse("final_gather_rays=2;global_photons=1500").unwrap_or_else(|e| panic!("{e:#}"));
+    let again =
+        sweep::run(&SweepOptions { grid: &one, ..opts }).unwrap_or_else(|e| panic!("{e:#}"));
+    assert_eq!(std::fs::read(&again.reference).ok(), Some(first));
+    assert_eq!(again.rows[0].rmse, o.rows[0].rmse);
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn bad_keys_and_values_name_the_grid_point_and_the_key() {
+    let out = out_dir("bad");
+    let run = |spec: &str| {
+        let grid = Grid::parse(spec).unwrap_or_else(|e| panic!("{e:#}"));
+        let r = sweep::run(&SweepOptions {
+            scene: &scene("tiny.toml"),
+            grid: &grid,
+            out: &out,
+            size: Some((4, 4)),
+            reference: None,
+            ref_spp: 1,
+            progress: false,
+        });
+        format!(
+            "{:#}",
+            r.err().unwrap_or_else(|| panic!("`{spec}` must fail"))
+        )
+    };
+    let e = run("k=5,6;bogus_key=1");
+    assert!(
+        e.contains("grid point 0 (k=5;bogus_key=1)") && e.contains("bogus_key"),
+        "{e}"
+    );
+    let e = run("k=5,0");
+    assert!(
+        e.contains("grid point 1 (k=0)") && e.contains("run.k"),
+        "{e}"
+    );
+    let e = run("eps_max=fast");
+    assert!(
+        e.contains("grid point 0") && e.contains("run.eps_max"),
+        "{e}"
+    );
+    // Nothing was rendered: the points are checked before the reference.
+    assert!(!out.join("reference.exr").exists());
+}
