@@ -139,7 +139,7 @@ pub struct BandwidthReport {
     /// order can fetch less (each line is fetched at least once).
     pub distinct_lines: u64,
     pub compulsory_bytes: u64,
-    /// What the hashed queues did in the `hashed` order.
+    /// What the hashed queues did in the `hashed` order (binned input).
     pub queues: QueueStats,
     /// One entry per order, in [`Order::ALL`]'s order.
     pub orders: Vec<OrderReport>,
@@ -235,6 +235,10 @@ pub fn order_of(
         Order::Hashed => {
             let (o, s) = order::hashed_order(queries, layout.direction_bins, queue_slots);
             (o, Some(s))
+        }
+        Order::TiledHashed => {
+            let (o, _) = order::through_queues(queries, &order::tiled_order(queries), queue_slots);
+            (o, None)
         }
     }
 }

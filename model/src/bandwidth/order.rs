@@ -14,7 +14,7 @@ use std::collections::VecDeque;
 
 /// A request order.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, serde::Deserialize)]
-#[serde(rename_all = "lowercase")]
+#[serde(rename_all = "snake_case")]
 pub enum Order {
     /// Scanline pixel order over the whole frame, a pixel's rays in `seq` order; no tiles.
     Request,
@@ -25,10 +25,19 @@ pub enum Order {
     Binned,
     /// The binned stream through the gatherer's hashed queues (the served order).
     Hashed,
+    /// The tiled stream (no direction binning) through the hashed queues: the queues' effect
+    /// alone.
+    TiledHashed,
 }
 
 impl Order {
-    pub const ALL: [Order; 4] = [Order::Request, Order::Tiled, Order::Binned, Order::Hashed];
+    pub const ALL: [Order; 5] = [
+        Order::Request,
+        Order::Tiled,
+        Order::Binned,
+        Order::Hashed,
+        Order::TiledHashed,
+    ];
 
     pub fn name(self) -> &'static str {
         match self {
@@ -36,6 +45,7 @@ impl Order {
             Order::Tiled => "tiled",
             Order::Binned => "binned",
             Order::Hashed => "hashed",
+            Order::TiledHashed => "tiled_hashed",
         }
     }
 }
@@ -220,9 +230,19 @@ pub fn hashed_order(
     direction_bins: u32,
     slots: usize,
 ) -> (Vec<usize>, QueueStats) {
+    through_queues(queries, &binned_order(queries, direction_bins), slots)
+}
+
+/// The gathers of `stream` (indices into `queries`, tile by tile) through [`HashedQueues`]
+/// with `slots` slots, drained at every tile end (`tiled_hashed` passes the tiled order).
+pub fn through_queues(
+    queries: &[FgQuery],
+    stream: &[usize],
+    slots: usize,
+) -> (Vec<usize>, QueueStats) {
     let mut hq = HashedQueues::new(slots);
     let mut tile = None;
-    for i in binned_order(queries, direction_bins) {
+    for &i in stream {
         let q = &queries[i];
         if tile.is_some_and(|t| t != q.tile) {
             hq.drain_all();
