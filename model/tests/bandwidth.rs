@@ -440,6 +440,14 @@ fn cornell_box_frame_figures() {
         .unwrap_or_else(|e| panic!("{e}"));
     check_invariants(&r, &qs);
     assert!(r.rays > 0 && r.escaped < r.rays);
+    // The chapter's point: direction binning makes the gathers share cache lines (measured
+    // 0.71 of the request order's bytes, docs/bandwidth.md). Deterministic: fixed seeds.
+    let fetched = |o| r.order(o).map_or(0, |x| x.bytes_fetched);
+    assert!(
+        fetched(Order::Binned) < fetched(Order::Tiled)
+            && fetched(Order::Binned) < fetched(Order::Request),
+        "binning saved nothing"
+    );
     println!(
         "Cornell box 32x32, N_FG 8, {} photons ({} KiB image), k 50, cache {} KiB / {} B lines / {} ways: {} rays, {} escaped, {} distinct lines",
         r.map_photons,
