@@ -22,10 +22,10 @@ fn generated_rtl_is_fresh() {
 fn package_carries_the_single_sourced_parameters() {
     let text = pm_model::svgen::package(&Params::HARDWARE).unwrap();
     for needle in [
-        "localparam int unsigned FG_QUEUES   = 17;",
-        "localparam int unsigned QUEUE_SLOTS = 128;",
-        "localparam int unsigned S_B         = 10;",
-        "localparam int unsigned C_J         = 32;",
+        "localparam int unsigned FG_QUEUES        = 17;",
+        "localparam int unsigned QUEUE_SLOTS      = 128;",
+        "localparam int unsigned S_B              = 10;",
+        "localparam int unsigned C_J              = 32;",
         "localparam int unsigned PG_RES_IS_RAVG_W = 539;",
         "fp16_t [31:0] p_li;",
     ] {

@@ -8,8 +8,8 @@
 //! and `max_radius` exactly as [`ImageMap`] searches it); a recording [`NodeReader`] logs the
 //! nodes it reads, whose byte addresses (record of node `i` at `64 + 16 (i - 1)`) go through a
 //! functional set-associative LRU cache ([`cache::SetAssocCache`]) in each [`Order`]; bytes
-//! fetched from memory are the misses times the line size. The gathers do not depend on the
-//! order, so each is traced once and its trace replayed per order.
+//! fetched from memory are the misses times the line size. Each order's replay re-traces its
+//! gathers in parallel chunks, so memory stays bounded for any frame.
 
 pub mod cache;
 pub mod order;
@@ -92,6 +92,8 @@ pub enum BandwidthError {
     },
     #[error("k = 0: a gather must want at least one photon")]
     K,
+    #[error("order {0:?} performed other gathers than the request order (a bug)")]
+    Inconsistent(Order),
 }
 
 /// The figures of one order.
@@ -203,21 +205,65 @@ pub fn gather_trace(
     Ok(rec.into_reads())
 }
 
-/// Replays the traces of `order`'s gathers through an empty cache.
+/// Gathers traced at once, in parallel, while an order is replayed (bounds the memory of a
+/// replay, whatever the frame's size).
+pub const REPLAY_CHUNK: usize = 8192;
+
+/// What one order's replay saw.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Replay {
+    pub cache: CacheStats,
+    /// Gathers performed and records they read.
+    pub gathers: u64,
+    pub records_read: u64,
+    /// Distinct cache lines touched.
+    pub distinct_lines: u64,
+}
+
+/// Replays `order` (indices into `queries`): each query that hit is gathered (traced in
+/// parallel chunks of [`REPLAY_CHUNK`]) and its record reads go through an empty cache, in
+/// order.
 pub fn replay(
+    queries: &[FgQuery],
     order: &[usize],
-    traces: &[Option<Vec<u32>>],
+    map: &MapView<'_>,
+    k: usize,
+    max_radius_steps: u32,
     cache: CacheConfig,
-) -> Result<CacheStats, CacheError> {
+) -> Result<Replay, BandwidthError> {
     let mut c = SetAssocCache::with_config(cache)?;
-    for &i in order {
-        if let Some(t) = &traces[i] {
+    let line = cache.line_bytes as u64;
+    let image = crate::photon_map::HEADER_BYTES as u64 + map.len() * RECORD_BYTES as u64;
+    let mut touched = vec![0u64; (image.div_ceil(line) as usize).div_ceil(64) + 1];
+    let (mut gathers, mut records) = (0u64, 0u64);
+    for chunk in order.chunks(REPLAY_CHUNK) {
+        let traces: Vec<Option<Vec<u32>>> = chunk
+            .par_iter()
+            .map(|&i| {
+                queries[i]
+                    .hit
+                    .map(|(y, n)| gather_trace(map, y, n, k, max_radius_steps))
+                    .transpose()
+            })
+            .collect::<Result<_, _>>()?;
+        for t in traces.iter().flatten() {
+            gathers += 1;
+            records += t.len() as u64;
             for &node in t {
-                c.access_range(record_address(node), RECORD_BYTES as u64);
+                let a = record_address(node);
+                c.access_range(a, RECORD_BYTES as u64);
+                for l in (a / line)..=((a + RECORD_BYTES as u64 - 1) / line) {
+                    touched[(l / 64) as usize] |= 1 << (l % 64);
+                }
             }
         }
     }
-    Ok(c.stats())
+    Ok(Replay {
+        cache: c.stats(),
+        gathers,
+        records_read: records,
+        distinct_lines: touched.iter().map(|w| u64::from(w.count_ones())).sum(),
+    })
 }
 
 /// The send order of `order` over `queries` (indices; escaped rays included except in
@@ -273,45 +319,33 @@ pub fn analyse_with_slots(
     let sets = cache.sets()?;
     order::check_layout(queries, &layout)?;
     let steps = ImageMap::new(*map, k, max_radius).max_radius;
-    let traces: Vec<Option<Vec<u32>>> = queries
-        .par_iter()
-        .map(|q| {
-            q.hit
-                .map(|(y, n)| gather_trace(map, y, n, k, steps))
-                .transpose()
-        })
-        .collect::<Result<_, _>>()?;
     let line = cache.line_bytes as u64;
-    let mut lines: Vec<u64> = traces
-        .iter()
-        .flatten()
-        .flatten()
-        .flat_map(|&n| {
-            let a = record_address(n);
-            (a / line)..=((a + RECORD_BYTES as u64 - 1) / line)
-        })
-        .collect();
-    lines.sort_unstable();
-    lines.dedup();
-    let records_read: u64 = traces.iter().flatten().map(|t| t.len() as u64).sum();
-    let gathers = traces.iter().flatten().count() as u64;
-
-    let runs: Vec<(Order, CacheStats, Option<QueueStats>)> = Order::ALL
+    let runs: Vec<(Order, Replay, Option<QueueStats>)> = Order::ALL
         .par_iter()
         .map(|&o| {
             let (seq, qs) = order_of(queries, o, &layout, queue_slots);
-            replay(&seq, &traces, cache).map(|s| (o, s, qs))
+            replay(queries, &seq, map, k, steps, cache).map(|r| (o, r, qs))
         })
         .collect::<Result<_, _>>()?;
+    let first = &runs[0].1;
+    let (gathers, records_read, distinct) =
+        (first.gathers, first.records_read, first.distinct_lines);
+    // Every order performs the same gathers; a difference is a bug here.
+    for (o, r, _) in &runs {
+        if (r.gathers, r.records_read, r.distinct_lines) != (gathers, records_read, distinct) {
+            return Err(BandwidthError::Inconsistent(*o));
+        }
+    }
     let base = runs
         .iter()
         .find(|r| r.0 == Order::Request)
-        .map_or(0, |r| r.1.bytes_fetched);
+        .map_or(0, |r| r.1.cache.bytes_fetched);
     let ratio = |a: u64, b: u64| if b == 0 { 0.0 } else { a as f64 / b as f64 };
     let mut queues = QueueStats::default();
     let orders = runs
         .into_iter()
-        .map(|(o, s, qs)| {
+        .map(|(o, r, qs)| {
+            let s = r.cache;
             if let Some(qs) = qs {
                 queues = qs;
             }
@@ -341,8 +375,8 @@ pub fn analyse_with_slots(
         queue_slots,
         map_photons: map.len(),
         image_bytes: crate::photon_map::HEADER_BYTES as u64 + map.len() * RECORD_BYTES as u64,
-        distinct_lines: lines.len() as u64,
-        compulsory_bytes: lines.len() as u64 * line,
+        distinct_lines: distinct,
+        compulsory_bytes: distinct * line,
         queues,
         orders,
     })
