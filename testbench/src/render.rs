@@ -117,11 +117,17 @@ pub fn render(
     reference: Option<&Path>,
     record: Option<&Path>,
     overrides: &[String],
+    bandwidth: bool,
 ) -> Result<ExitCode> {
     let s = load(path, size, overrides)?;
     let bars = Bars(Mutex::new(None));
-    let (img, figs) =
-        driver::run(&s, numerics, record, &bars).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let (img, figs) = driver::run_with(
+        &s,
+        numerics,
+        &driver::RunOptions { record, bandwidth },
+        &bars,
+    )
+    .map_err(|e| anyhow::anyhow!("{e}"))?;
     if let Some(r) = record {
         eprintln!("recorded packet streams in {}", r.display());
     }
@@ -169,6 +175,24 @@ pub fn render(
         figs.controller_storage.mean.chapter_total / 1024.0,
         figs.controller_storage.worst_tile.chapter_total / 1024.0
     );
+    if let Some(b) = &figs.bandwidth {
+        println!(
+            "  photon-map traffic ({} KB cache, {}-byte lines, {} ways): {}",
+            b.cache.bytes / 1024,
+            b.cache.line_bytes,
+            b.cache.ways,
+            b.orders
+                .iter()
+                .map(|o| format!(
+                    "{} {:.1} MB (x{:.3})",
+                    o.order.name(),
+                    o.bytes_fetched as f64 / 1e6,
+                    o.fetched_vs_request
+                ))
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+    }
     println!(
         "  times: tracing {:.2} s, maps {:.2} s, render {:.2} s",
         figs.times.photon_tracing, figs.times.map_build, figs.times.render

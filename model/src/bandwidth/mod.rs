@@ -81,6 +81,8 @@ pub enum BandwidthError {
     Cache(#[from] CacheError),
     #[error("photon map: {0}")]
     Photon(#[from] PhotonError),
+    #[error("gatherer: {0}")]
+    Datapath(#[from] crate::gatherer::datapath::DatapathError),
     #[error("frame layout {0:?}: width and tile sides must be at least 1")]
     Layout(FrameLayout),
     #[error("query {query}: pixel {pixel} lies in tile {expected}, the query says tile {tile}")]
@@ -318,7 +320,7 @@ pub fn analyse_with_slots(
     }
     let sets = cache.sets()?;
     order::check_layout(queries, &layout)?;
-    let steps = ImageMap::new(*map, k, max_radius).max_radius;
+    let steps = ImageMap::new(*map, k, max_radius)?.max_radius;
     let line = cache.line_bytes as u64;
     let runs: Vec<(Order, Replay, Option<QueueStats>)> = Order::ALL
         .par_iter()

@@ -26,6 +26,8 @@ pub enum DriverError {
     Datapath(#[from] crate::gatherer::datapath::DatapathError),
     #[error("recording packet streams: {0}")]
     Record(String),
+    #[error("bandwidth study: {0}")]
+    Bandwidth(#[from] crate::bandwidth::BandwidthError),
 }
 
 /// One photon map as the run used it.
@@ -87,6 +89,11 @@ pub struct RunFigures {
     /// worst tile's.
     pub controller_storage: StorageFigures,
     pub render: RenderStats,
+    /// Photon-map bytes fetched through the cache model by the frame's final gathers, per
+    /// order (docs/bandwidth.md); `null` unless measured.
+    pub photon_map_bytes: Option<std::collections::BTreeMap<String, u64>>,
+    /// The whole bandwidth study (docs/bandwidth.md); `null` unless measured.
+    pub bandwidth: Option<crate::bandwidth::BandwidthReport>,
     /// Mean photons examined per gather, by kind.
     pub photons_examined_per_fg_gather: f64,
     pub photons_examined_per_caustic_gather: f64,
@@ -196,6 +203,36 @@ pub fn run(
     record: Option<&Path>,
     progress: &dyn Progress,
 ) -> Result<(Image, RunFigures), DriverError> {
+    run_with(
+        scene,
+        numerics,
+        &RunOptions {
+            record,
+            bandwidth: false,
+        },
+        progress,
+    )
+}
+
+/// What a run does besides rendering.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct RunOptions<'a> {
+    /// Write the packet streams of every tile and the photon-map images there.
+    pub record: Option<&'a Path>,
+    /// Measure the photon-map traffic of the frame's final gathers in every order through the
+    /// cache model (docs/bandwidth.md); packet numerics only. Costs about one more render's
+    /// worth of gathers per order.
+    pub bandwidth: bool,
+}
+
+/// [`run`] with options.
+pub fn run_with(
+    scene: &Scene,
+    numerics: Numerics,
+    options: &RunOptions<'_>,
+    progress: &dyn Progress,
+) -> Result<(Image, RunFigures), DriverError> {
+    let record = options.record;
     if record.is_some() && numerics != Numerics::Packet {
         return Err(DriverError::Record(
             "streams exist only as packets: use --numerics packet".into(),
@@ -241,9 +278,38 @@ pub fn run(
         * u64::from(cam.height.div_ceil(run.tile_height.max(1)));
     progress.phase("rendering tiles", tiles);
     let t2 = Instant::now();
-    let (image, stats, logs) = render(scene, &bvh, &maps, numerics, record.is_some(), &|n| {
-        progress.advance(n)
-    })?;
+    let out = render(
+        scene,
+        &bvh,
+        &maps,
+        numerics,
+        record.is_some(),
+        options.bandwidth,
+        &|n| progress.advance(n),
+    )?;
+    let (image, stats, logs) = (out.image, out.stats, out.logs);
+    let bandwidth = if options.bandwidth && numerics == Numerics::Packet {
+        progress.phase(
+            "bandwidth: final gathers in every order through the cache",
+            0,
+        );
+        let layout = crate::bandwidth::FrameLayout {
+            width: cam.width,
+            tile_width: run.tile_width,
+            tile_height: run.tile_height,
+            direction_bins: run.direction_bins,
+        };
+        Some(crate::bandwidth::analyse(
+            &out.queries,
+            &MapView::parse(&g_img)?,
+            k,
+            run.max_radius,
+            crate::bandwidth::CacheConfig::default(),
+            layout,
+        )?)
+    } else {
+        None
+    };
     if let Some(dir) = record {
         super::streams::write(dir, scene, &logs, &g_img, c_img.as_deref())
             .map_err(|e| DriverError::Record(e.to_string()))?;
@@ -285,7 +351,15 @@ pub fn run(
     if stats.is_ravg.gathers > 0 {
         units.push("photon gatherer: importance-sampling/Ravg gathers in the indirect map".into());
     }
+    let photon_map_bytes = bandwidth.as_ref().map(|b| {
+        b.orders
+            .iter()
+            .map(|o| (o.order.name().to_string(), o.bytes_fetched))
+            .collect()
+    });
     let figs = RunFigures {
+        photon_map_bytes,
+        bandwidth,
         p,
         r_fg,
         l_ic,

@@ -83,6 +83,9 @@ pub struct Recorded {
 /// The packets of one tile in the order the untimed flow produced them, when recording.
 pub type Log = Option<Vec<Recorded>>;
 
+/// The tile's final-gather rays as the bandwidth study sees them, when collecting.
+pub type Queries = Option<Vec<crate::bandwidth::FgQuery>>;
+
 /// How values cross unit boundaries.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -453,6 +456,7 @@ impl Link {
         seed: u64,
         stats: &mut RenderStats,
         log: &mut Log,
+        query: Option<(&mut Vec<crate::bandwidth::FgQuery>, u32, u32)>,
     ) -> Result<(), RenderError> {
         // Keep the ray off its own surface: the origin may be up to half a step per axis off.
         let t_min = 4.0 * self.frame.step() + crate::ray_caster::trace::RAY_EPSILON;
@@ -509,6 +513,15 @@ impl Link {
                     fh.f_p = self.brdf(y)?;
                 }
                 let fh = self.cross(&fh, Stream::RcPg, log)?;
+                if let Some((q, pixel, seq)) = query {
+                    q.push(crate::bandwidth::FgQuery {
+                        tile,
+                        pixel,
+                        seq,
+                        dir: ray.code,
+                        hit: fh.hit.then_some((fh.y, fh.f_p.n)),
+                    });
+                }
                 let res = self.cross(&g.fg(&fh, &mut stats.final_gather), Stream::PgCtrl, log)?;
                 st.fb.add_fp16(res.fp_part);
                 st.irr.add_fp16(res.e_part);
@@ -533,8 +546,9 @@ pub fn render(
     maps: &Maps<'_>,
     numerics: Numerics,
     record: bool,
+    collect_queries: bool,
     progress: &(dyn Fn(u64) + Sync),
-) -> Result<(Image, RenderStats, Vec<Vec<Recorded>>), RenderError> {
+) -> Result<RenderOutput, RenderError> {
     let cam = scene.camera();
     let run = scene.run();
     let (w, h) = (cam.width, cam.height);
@@ -552,7 +566,7 @@ pub fn render(
     let results: Vec<Result<TileOutput, RenderError>> = tiles
         .par_iter()
         .map(|&t| {
-            let r = render_tile(scene, &rc, maps, &link, t, tiles_x, record);
+            let r = render_tile(scene, &rc, maps, &link, t, tiles_x, record, collect_queries);
             let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
             progress(n);
             r
@@ -561,11 +575,15 @@ pub fn render(
     let mut img = Image::new(w, h);
     let mut stats = RenderStats::default();
     let mut logs = Vec::new();
+    let mut queries = Vec::new();
     for (t, r) in results.into_iter().enumerate() {
-        let (pix, s, log) = r?;
+        let (pix, s, log, q) = r?;
         stats.add(&s);
         if let Some(l) = log {
             logs.push(l);
+        }
+        if let Some(q) = q {
+            queries.extend(q);
         }
         let (tx, ty) = (t as u32 % tiles_x, t as u32 / tiles_x);
         let mut k = 0;
@@ -576,12 +594,29 @@ pub fn render(
             }
         }
     }
-    Ok((img, stats, logs))
+    Ok(RenderOutput {
+        image: img,
+        stats,
+        logs,
+        queries,
+    })
 }
 
-/// A tile's pixels (row-major within the tile), its counters and its recorded packets.
-type TileOutput = (Vec<[f32; 3]>, RenderStats, Log);
+/// What a render produces.
+pub struct RenderOutput {
+    pub image: Image,
+    pub stats: RenderStats,
+    /// Per tile, the recorded packets (when recording).
+    pub logs: Vec<Vec<Recorded>>,
+    /// The frame's final-gather rays in tile order (when collecting; packet numerics only).
+    pub queries: Vec<crate::bandwidth::FgQuery>,
+}
 
+/// A tile's pixels (row-major within the tile), its counters, its recorded packets and its
+/// final-gather queries.
+type TileOutput = (Vec<[f32; 3]>, RenderStats, Log, Queries);
+
+#[allow(clippy::too_many_arguments)]
 fn render_tile(
     scene: &Scene,
     rc: &RayCaster<'_>,
@@ -590,6 +625,7 @@ fn render_tile(
     tile: u32,
     tiles_x: u32,
     record: bool,
+    collect_queries: bool,
 ) -> Result<TileOutput, RenderError> {
     let run = scene.run();
     let (tw, th) = (run.tile_width.max(1), run.tile_height.max(1));
@@ -603,6 +639,8 @@ fn render_tile(
     };
     // Packets are only recorded where they exist: in packet mode.
     let mut log: Log = (record && link.numerics == Numerics::Packet).then(Vec::new);
+    let mut queries: Queries =
+        (collect_queries && link.numerics == Numerics::Packet).then(Vec::new);
     let mut sums: Vec<DVec3> = Vec::new();
     for s in 0..spp {
         let pix = tile_pass(
@@ -617,6 +655,7 @@ fn render_tile(
             s,
             &mut stats,
             &mut log,
+            &mut queries,
         )?;
         if sums.is_empty() {
             sums = pix;
@@ -631,7 +670,7 @@ fn render_tile(
             [m.x as f32, m.y as f32, m.z as f32]
         })
         .collect();
-    Ok((out, stats, log))
+    Ok((out, stats, log, queries))
 }
 
 /// One pass of the controller over a tile with pixel sample `s`; returns the pixels'
@@ -649,6 +688,7 @@ fn tile_pass(
     s: u32,
     stats: &mut RenderStats,
     log: &mut Log,
+    queries: &mut Queries,
 ) -> Result<Vec<DVec3>, RenderError> {
     let cam = scene.camera();
     let run = scene.run();
@@ -784,7 +824,13 @@ fn tile_pass(
         let hit = st.hit.expect("final-gather pixels have hits");
         // The frame-buffer weight per unit W_IC: W_acc * rho/pi.
         let wf = st.w_acc * hit.f_d;
-        link.final_gather(tag, tile, st, &hit, ray, wf, rc, maps, fg_seed, stats, log)?;
+        let q = queries.as_mut().map(|q| {
+            let pixel = (y0 + u32::from(st.ofs.yo)) * cam.width + x0 + u32::from(st.ofs.xo);
+            (q, pixel, s * n_fg + u32::from(ray.ray))
+        });
+        link.final_gather(
+            tag, tile, st, &hit, ray, wf, rc, maps, fg_seed, stats, log, q,
+        )?;
     }
 
     // 6. The records' irradiance through the linked lists.
