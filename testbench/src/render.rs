@@ -109,6 +109,7 @@ fn compare(img: &Image, reference: &Path) -> Result<serde_json::Value> {
     }))
 }
 
+#[allow(clippy::too_many_arguments)]
 pub fn render(
     path: &Path,
     out: &Path,
