@@ -176,24 +176,15 @@ impl Grid {
     }
 }
 
-/// The scene text with `[run]` keys set; `numerics` is not a scene key and is skipped.
+/// The scene text with `[run]` keys set ([`scene::override_run_text`]); `numerics` is not a
+/// scene key and is skipped.
 pub fn override_run(text: &str, settings: &[(String, GridValue)]) -> Result<String> {
-    let mut doc: toml_edit::DocumentMut = text
-        .parse()
-        .map_err(|e| anyhow::anyhow!("the scene is not valid TOML: {e}"))?;
-    if !doc.contains_key("run") {
-        doc["run"] = toml_edit::table();
-    }
-    let Some(run) = doc["run"].as_table_like_mut() else {
-        bail!("the scene's `run` is not a table");
-    };
-    for (k, v) in settings {
-        if k == "numerics" {
-            continue;
-        }
-        run.insert(k, toml_edit::Item::Value(v.value.clone()));
-    }
-    Ok(doc.to_string())
+    let keys: Vec<(String, toml_edit::Value)> = settings
+        .iter()
+        .filter(|(k, _)| k != "numerics")
+        .map(|(k, v)| (k.clone(), v.value.clone()))
+        .collect();
+    scene::override_run_text(text, "the scene", &keys).map_err(|e| anyhow::anyhow!("{e}"))
 }
 
 /// The numerics of a point (`packet` unless the grid says otherwise).

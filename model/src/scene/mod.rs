@@ -406,10 +406,58 @@ pub fn load(path: &Path) -> Result<Scene, SceneError> {
     parse(&text, &file)
 }
 
-/// Loads `path` with `[run]` keys replaced: each override is `key=value` with a TOML value
-/// (`k=20`, `irradiance_cache=false`, `reorder="none"`; a bare word is taken as a string).
-/// Unknown keys and bad values are reported by the normal validation, naming `run.KEY` and
-/// the override.
+/// Scene text with `[run]` keys set (a missing `[run]` is added), the rest of the text
+/// untouched so that the loader's line numbers stay true for every other key. The one
+/// implementation of overrides: `pmsim render --set` and `pmsim sweep` both use it.
+pub fn override_run_text(
+    text: &str,
+    origin: &str,
+    settings: &[(String, toml_edit::Value)],
+) -> Result<String, SceneError> {
+    let bad = |message: String| SceneError {
+        file: origin.to_string(),
+        key: "run".into(),
+        line: None,
+        column: None,
+        kind: SceneErrorKind::Syntax,
+        message,
+    };
+    let mut doc: toml_edit::DocumentMut = text
+        .parse()
+        .map_err(|e| bad(format!("the scene is not valid TOML: {e}")))?;
+    if !doc.contains_key("run") {
+        doc["run"] = toml_edit::table();
+    }
+    let Some(run) = doc["run"].as_table_like_mut() else {
+        return Err(bad("`run` is not a table".into()));
+    };
+    for (k, v) in settings {
+        run.insert(k, toml_edit::Item::Value(v.clone()));
+    }
+    Ok(doc.to_string())
+}
+
+/// A `KEY=VALUE` override as [`override_run_text`] takes it: the value is a TOML literal
+/// (`20`, `false`, `"none"`, `[8, 8]`) or a bare word taken as a string.
+pub fn parse_override(o: &str) -> Result<(String, toml_edit::Value), String> {
+    let Some((k, v)) = o.split_once('=') else {
+        return Err(format!("override {o:?}: expected KEY=VALUE"));
+    };
+    let (k, v) = (k.trim(), v.trim());
+    if k.is_empty() || !k.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') {
+        return Err(format!("override {o:?}: {k:?} is not a key name"));
+    }
+    if v.is_empty() {
+        return Err(format!("override {o:?}: empty value"));
+    }
+    let value = v
+        .parse::<toml_edit::Value>()
+        .unwrap_or_else(|_| toml_edit::Value::from(v));
+    Ok((k.to_string(), value))
+}
+
+/// Loads `path` with `[run]` keys replaced by `KEY=VALUE` overrides ([`parse_override`]).
+/// Unknown keys and bad values are reported by the normal validation, naming `run.KEY`.
 pub fn load_with_run_overrides(path: &Path, overrides: &[String]) -> Result<Scene, SceneError> {
     if overrides.is_empty() {
         return load(path);
@@ -423,55 +471,25 @@ pub fn load_with_run_overrides(path: &Path, overrides: &[String]) -> Result<Scen
         kind: SceneErrorKind::Io,
         message: format!("cannot read the scene file: {e}"),
     })?;
-    let bad = |key: &str, message: String| SceneError {
-        file: file.clone(),
-        key: key.to_string(),
-        line: None,
-        column: None,
-        kind: SceneErrorKind::Value,
-        message,
-    };
-    let mut table: toml::Table = match text.parse() {
-        Ok(t) => t,
-        // Let the normal path report the syntax error with its line.
-        Err(_) => return parse(&text, &file),
-    };
-    let run = table
-        .entry("run")
-        .or_insert_with(|| toml::Value::Table(toml::Table::new()));
-    let Some(run) = run.as_table_mut() else {
-        return parse(&text, &file);
-    };
-    for o in overrides {
-        let Some((k, v)) = o.split_once('=') else {
-            return Err(bad("run", format!("override {o:?}: expected KEY=VALUE")));
-        };
-        let (k, v) = (k.trim(), v.trim());
-        if k.is_empty() {
-            return Err(bad("run", format!("override {o:?}: empty key")));
-        }
-        let value = match format!("v = {v}").parse::<toml::Table>() {
-            Ok(mut t) => t.remove("v").expect("the key just parsed"),
-            Err(_) => toml::Value::String(v.to_string()),
-        };
-        run.insert(k.to_string(), value);
-    }
-    let origin = format!("{file} (with [run] overrides {})", overrides.join(", "));
-    let text = toml::to_string(&table).map_err(|e| bad("run", e.to_string()))?;
-    // Meshes resolve against the scene's own directory.
-    let mut scene = parse_in(&text, &origin, path)?;
-    scene.file = file;
-    Ok(scene)
+    let settings = overrides
+        .iter()
+        .map(|o| parse_override(o))
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(|message| SceneError {
+            file: file.clone(),
+            key: "run".into(),
+            line: None,
+            column: None,
+            kind: SceneErrorKind::Value,
+            message,
+        })?;
+    let text = override_run_text(&text, &file, &settings)?;
+    parse(&text, &file)
 }
 
 /// Parses and validates scene text; `origin` names it in errors and its directory is where OBJ
 /// paths are resolved (`parse(text, "scenes/x.toml")` loads meshes from `scenes/`).
 pub fn parse(text: &str, origin: &str) -> Result<Scene, SceneError> {
-    parse_in(text, origin, Path::new(origin))
-}
-
-/// [`parse`] with OBJ paths resolved against the directory of `base`.
-fn parse_in(text: &str, origin: &str, base: &Path) -> Result<Scene, SceneError> {
     let ctx = Ctx { file: origin, text };
     let table: toml::Table = text.parse().map_err(|e: toml::de::Error| {
         ctx.err_at(
@@ -488,7 +506,7 @@ fn parse_in(text: &str, origin: &str, base: &Path) -> Result<Scene, SceneError> 
             e.message(),
         )
     })?;
-    Builder::new(&ctx, base).build(&raw)
+    Builder::new(&ctx, Path::new(origin)).build(&raw)
 }
 
 /// First NaN or infinite float anywhere in the document.
