@@ -2,14 +2,14 @@
 # Lint every RTL module with Verilator -Wall, each as its own top (the package first).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-pkg=rtl/pm_pkg.sv
+pkg="rtl/pm_pkg.sv rtl/pm_pg_pkg.sv"
 status=0
 for f in rtl/*.sv; do
-  [ "$f" = "$pkg" ] && continue
+  case "$f" in *_pkg.sv) continue ;; esac
   top=$(basename "$f" .sv)
-  others=$(ls rtl/*.sv | grep -v "^$pkg$")
+  others=$(ls rtl/*.sv | grep -v "_pkg.sv$")
   # shellcheck disable=SC2086
-  if ! verilator --lint-only -Wall "$pkg" $others --top-module "$top"; then
+  if ! verilator --lint-only -Wall $pkg $others --top-module "$top"; then
     echo "lint: $top FAILED" >&2
     status=1
   fi

@@ -4,4 +4,6 @@
 pub mod datapath;
 pub mod functional;
 pub mod hash;
+pub mod memory;
 pub mod packets;
+pub mod processor;
