@@ -110,10 +110,10 @@ fn make_jobs(
     for _ in 0..n {
         let kind = rng.random_range(0..3u8);
         let view = match (&g.caustic, kind) {
-            (Some(c), job_kind::CAUSTIC) if c.view.len() > 0 => &c.view,
+            (Some(c), job_kind::CAUSTIC) if !c.view.is_empty() => &c.view,
             _ => &g.global.view,
         };
-        let (x, n) = if place == Place::NearPhotons && view.len() > 0 {
+        let (x, n) = if place == Place::NearPhotons && !view.is_empty() {
             let node = rng.random_range(1..=view.len());
             let ph = view.record(node).unwrap().photon;
             let c = ph.coords();
@@ -191,6 +191,22 @@ fn make_jobs(
         jobs.push(PgJob { kind, bits, expect });
     }
     jobs
+}
+
+/// Jobs whose expected result carries a non-zero value above the header bits (tag, type,
+/// offset: bits 10:0), ignoring an IS/Ravg result's "no Ravg" code.
+fn nonzero_results(jobs: &[PgJob]) -> usize {
+    jobs.iter()
+        .filter(|j| {
+            let mut w = j.expect.clone();
+            w[0] &= !0x7ff;
+            if j.kind == job_kind::IS_RAVG {
+                // r_avg in bits 26:11: drop it, keep the energy table.
+                w[0] &= !(0xffff << 11);
+            }
+            w.iter().any(|&x| x != 0)
+        })
+        .count()
 }
 
 struct Setup {
@@ -340,6 +356,16 @@ fn random_jobs_in_lockstep_and_equal_to_the_functional_gatherer() {
         stats.gathers, stats.photons_examined, stats.photons_used
     );
     assert!(stats.photons_used > 0);
+    // The comparison is not vacuous: most answers carry radiance or energy.
+    let nz = nonzero_results(&st.jobs);
+    println!("{nz} of {} expected results are non-zero", st.jobs.len());
+    assert!(nz * 2 > st.jobs.len(), "only {nz} non-zero results");
+    for kind in 0..3 {
+        assert!(
+            st.jobs.iter().any(|j| j.kind == kind),
+            "no job of kind {kind}"
+        );
+    }
     lockstep(
         "random jobs",
         &st,
@@ -422,6 +448,32 @@ fn edge_cases_in_lockstep() {
         stall_p: 0.6,
     };
     lockstep("long stalls, backpressure", &st, slow, heavy, seed + 3);
+}
+
+/// A result that differs from the functional gatherer is reported (the functional check is
+/// live): one expected word is corrupted.
+#[test]
+fn a_wrong_result_is_reported() {
+    let seed = seed("wrong_result");
+    let s = load("tiny.toml");
+    let (g, c) = images(&s, 2000, 500);
+    let mut rng = Pcg64::seed_from_u64(seed);
+    let (mut st, _) = setup(
+        &g,
+        c.as_deref(),
+        10,
+        s.run().max_radius,
+        8,
+        Place::NearPhotons,
+        &mut rng,
+    );
+    let mut jobs = (*st.jobs).clone();
+    jobs[5].expect[1] ^= 1 << 4;
+    st.jobs = Rc::new(jobs);
+    let (_, log, _) = model_only(&st, Latency::default(), ResPressure::RANDOM, seed);
+    assert_eq!(log.done, 8);
+    assert_eq!(log.wrong.len(), 1);
+    assert_eq!(log.wrong[0].0, 5);
 }
 
 /// A flipped bit of the model's address output is caught at its cycle: the comparison is live.
