@@ -9,7 +9,12 @@ use std::path::PathBuf;
 use std::process::Command;
 
 /// The Verilated tops (each is a module of the same name in rtl/).
-const TOPS: &[&str] = &["pm_selftest_top", "pm_fp16_lanes", "pm_pg_processor"];
+const TOPS: &[&str] = &[
+    "pm_selftest_top",
+    "pm_fp16_lanes",
+    "pm_pg_processor",
+    "pm_fp16_pow2",
+];
 
 fn main() {
     let manifest = PathBuf::from(env::var("CARGO_MANIFEST_DIR").unwrap());

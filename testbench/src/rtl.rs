@@ -112,6 +112,19 @@ top_fns!(
     pm_pg_processor_got_error
 );
 
+top_fns!(
+    FP16_POW2,
+    "pm_fp16_pow2",
+    PM_FP16_POW2,
+    pm_fp16_pow2_new,
+    pm_fp16_pow2_free,
+    pm_fp16_pow2_eval,
+    None,
+    pm_fp16_pow2_vcd_open,
+    pm_fp16_pow2_vcd_close,
+    pm_fp16_pow2_got_error
+);
+
 /// Errors from driving the RTL.
 #[derive(Debug, thiserror::Error)]
 pub enum RtlError {
