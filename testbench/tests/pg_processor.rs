@@ -196,7 +196,13 @@ fn make_jobs(
 /// Jobs whose expected result carries a non-zero value above the header bits (tag, type,
 /// offset: bits 10:0), ignoring an IS/Ravg result's "no Ravg" code.
 fn nonzero_results(jobs: &[PgJob]) -> usize {
+    (0..3).map(|k| nonzero_of_kind(jobs, k)).sum()
+}
+
+/// [`nonzero_results`] for one job kind.
+fn nonzero_of_kind(jobs: &[PgJob], kind: u8) -> usize {
     jobs.iter()
+        .filter(|j| j.kind == kind)
         .filter(|j| {
             let mut w = j.expect.clone();
             w[0] &= !0x7ff;
@@ -362,10 +368,17 @@ fn random_jobs_in_lockstep_and_equal_to_the_functional_gatherer() {
     assert!(nz * 2 > st.jobs.len(), "only {nz} non-zero results");
     for kind in 0..3 {
         assert!(
-            st.jobs.iter().any(|j| j.kind == kind),
-            "no job of kind {kind}"
+            nonzero_of_kind(&st.jobs, kind) > 0,
+            "no non-zero answer of kind {kind}"
         );
     }
+    // Some IS/Ravg answers carry a Ravg (bits 26:11 not the "none" code 0x7C00).
+    let with_ravg = st
+        .jobs
+        .iter()
+        .filter(|j| j.kind == job_kind::IS_RAVG && (j.expect[0] >> 11) & 0xffff != 0x7c00)
+        .count();
+    assert!(with_ravg > 0, "no IS/Ravg answer with a Ravg");
     lockstep(
         "random jobs",
         &st,
