@@ -567,3 +567,80 @@ fn cycle_model_equals_the_functional_gatherer_on_the_cornell_box() {
         m.state_cycles
     );
 }
+
+/// Full lists on a bigger map: Cornell box, 20k photons, k = 50 and the scene's radius, in
+/// lockstep with the default memory and backpressure.
+#[test]
+fn cornell_jobs_in_lockstep() {
+    let seed = seed("cornell_lockstep");
+    let s = load("cornell_box.toml");
+    let (g, c) = images(&s, 20_000, 0);
+    let mut rng = Pcg64::seed_from_u64(seed);
+    let (st, stats) = setup(
+        &g,
+        c.as_deref(),
+        50,
+        s.run().max_radius,
+        80,
+        Place::NearPhotons,
+        &mut rng,
+    );
+    assert!(
+        stats.photons_used > 20 * stats.gathers,
+        "lists are mostly full"
+    );
+    lockstep(
+        "cornell, k = 50",
+        &st,
+        Latency::default(),
+        ResPressure::RANDOM,
+        seed,
+    );
+}
+
+/// A response the processor did not ask for trips the RTL's one-outstanding-read assertion;
+/// the harness stops with an SVA report (the assertions are live).
+#[test]
+fn an_unrequested_response_trips_the_sva() {
+    struct Spurious(PgStim, u64);
+    impl Stimulus for Spurious {
+        fn drive(&mut self, cycle: u64, prev: &[u32], inp: &mut [u32]) {
+            self.0.drive(cycle, prev, inp);
+            if cycle == self.1 {
+                let m = PgProcessor::new(&Params::HARDWARE);
+                m.ports().handle("mem_rsp_valid_i").set(inp, 1);
+            }
+        }
+    }
+    let seed = seed("sva");
+    let s = load("tiny.toml");
+    let (g, c) = images(&s, 2000, 500);
+    let mut rng = Pcg64::seed_from_u64(seed);
+    let (st, _) = setup(
+        &g,
+        c.as_deref(),
+        10,
+        s.run().max_radius,
+        3,
+        Place::NearPhotons,
+        &mut rng,
+    );
+    let mut m = PgProcessor::new(&Params::HARDWARE);
+    let ports = m.ports().clone();
+    let log = Rc::new(RefCell::new(PgLog::default()));
+    // Right after reset the processor is idle: no read is outstanding.
+    let make = || {
+        Box::new(Spurious(
+            stim(&ports, &st, Latency::FAST, ResPressure::NONE, seed, &log),
+            RESET_CYCLES,
+        )) as Box<dyn Stimulus>
+    };
+    let opts = Options {
+        cycles: 200,
+        ..Options::default()
+    };
+    let o = run(&mut m, &PG_PROCESSOR, &make, &opts).unwrap();
+    let mm = o.mismatch.expect("the SVA must fire");
+    assert!(mm.sva, "{mm}");
+    assert_eq!(mm.cycle, RESET_CYCLES);
+}

@@ -32,6 +32,34 @@ pub enum State {
     Res = 8,
 }
 
+/// The processor's inputs in one cycle (clock excepted), for composing it into a larger cycle
+/// model without port buffers. Word slices are LSB-first like the ports.
+#[derive(Clone, Copy, Debug)]
+pub struct PgInputs<'a> {
+    pub rst_n: bool,
+    /// `cfg_i` ([`PgConfig::to_words`]).
+    pub cfg: &'a [u32],
+    pub job_valid: bool,
+    pub job_kind: u8,
+    /// `job_bits_i` (`JOB_W` bits).
+    pub job_bits: &'a [u32],
+    pub mem_req_ready: bool,
+    pub mem_rsp_valid: bool,
+    /// `mem_rsp_data_i`: four words, byte 0 in bits 7:0.
+    pub mem_rsp_data: &'a [u32],
+    pub res_ready: bool,
+}
+
+/// The processor's single-bit and address outputs (the result word is written separately).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct PgOutputs {
+    pub job_ready: bool,
+    pub mem_req_valid: bool,
+    pub mem_req_addr: u32,
+    pub res_valid: bool,
+    pub busy: bool,
+}
+
 /// One list entry's payload.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 struct Pay {
@@ -405,12 +433,11 @@ impl PgProcessor {
         (full, if full { last } else { mc.max_radius2 })
     }
 
-    fn outputs(&self, cfg: &[u32], out: &mut [u32]) {
+    /// The outputs for the current registers (and the static `cfg`); the result word (the
+    /// `res_o` bus, [`crate::gatherer::packets::GatherResult::bus_width`] bits) goes to `res`.
+    pub fn outputs(&self, cfg: &[u32], res: &mut [u32]) -> PgOutputs {
         let r = &self.r;
-        let h = &self.h;
-        h.job_ready.set(out, (r.state == State::Idle) as u64);
-        h.req_valid.set(out, (r.state == State::Req) as u64);
-        let addr = if r.state == State::Req {
+        let mem_req_addr = if r.state == State::Req {
             let mc = self.map(cfg);
             mc.base
                 .wrapping_add(64)
@@ -418,10 +445,18 @@ impl PgProcessor {
         } else {
             0
         };
-        h.req_addr.set(out, addr.into());
-        h.res_valid.set(out, (r.state == State::Res) as u64);
-        h.busy.set(out, (r.state != State::Idle) as u64);
-        let res = h.res.words_mut(out);
+        self.result_word(res);
+        PgOutputs {
+            job_ready: r.state == State::Idle,
+            mem_req_valid: r.state == State::Req,
+            mem_req_addr,
+            res_valid: r.state == State::Res,
+            busy: r.state != State::Idle,
+        }
+    }
+
+    fn result_word(&self, res: &mut [u32]) {
+        let r = &self.r;
         res.fill(0);
         if r.state == State::Res {
             let j = self.job();
@@ -448,17 +483,31 @@ impl PgProcessor {
         }
     }
 
+    /// The asynchronous reset.
+    pub fn reset(&mut self) {
+        self.r.reset();
+    }
+
+    /// The rising clock edge with inputs `i` (an active reset in `i` resets instead).
+    pub fn clock(&mut self, i: &PgInputs<'_>) {
+        if !i.rst_n {
+            self.r.reset();
+            return;
+        }
+        self.step(i);
+    }
+
     /// The clock edge (reset inactive): the RTL's always_comb next-state logic.
-    fn step(&mut self, inp: &[u32]) {
-        let h = &self.h;
-        let cfg = h.cfg.words(inp).to_vec();
+    fn step(&mut self, i: &PgInputs<'_>) {
+        let cfg = i.cfg;
         self.state_cycles[self.r.state as usize] += 1;
         match self.r.state {
             State::Idle => {
-                if h.job_valid.get(inp) != 0 {
+                if i.job_valid {
                     let r = &mut self.r;
-                    r.kind = h.job_kind.get(inp) as u8;
-                    r.job.copy_from_slice(h.job_bits.words(inp));
+                    r.kind = i.job_kind & 3;
+                    let n = r.job.len();
+                    r.job.copy_from_slice(&i.job_bits[..n]);
                     r.sp = 0;
                     r.cnt = 0;
                     r.idx = 0;
@@ -471,7 +520,7 @@ impl PgProcessor {
                 }
             }
             State::Start => {
-                let mc = self.map(&cfg);
+                let mc = self.map(cfg);
                 let j = self.job();
                 let zero =
                     (self.r.kind == job_kind::FINAL_GATHER && !j.hit) || mc.nodes == 0 || mc.k == 0;
@@ -479,20 +528,19 @@ impl PgProcessor {
                 self.r.state = if zero { State::Loop } else { State::Req };
             }
             State::Req => {
-                if h.req_ready.get(inp) != 0 {
+                if i.mem_req_ready {
                     self.r.state = State::Wait;
                 }
             }
             State::Wait => {
-                if h.rsp_valid.get(inp) != 0 {
-                    let d = h.rsp_data.words(inp);
-                    self.r.rec.copy_from_slice(d);
+                if i.mem_rsp_valid {
+                    self.r.rec.copy_from_slice(&i.mem_rsp_data[..4]);
                     self.r.state = State::Exam;
                 }
             }
-            State::Exam => self.examine(&cfg),
+            State::Exam => self.examine(cfg),
             State::Pop => {
-                let mc = self.map(&cfg);
+                let mc = self.map(cfg);
                 let (_, bound) = self.full_and_bound(&mc);
                 let r = &mut self.r;
                 if r.sp == 0 {
@@ -508,9 +556,9 @@ impl PgProcessor {
                 }
             }
             State::Loop => self.list_step(),
-            State::Fin => self.finish_step(&cfg),
+            State::Fin => self.finish_step(cfg),
             State::Res => {
-                if h.res_ready.get(inp) != 0 {
+                if i.res_ready {
                     self.r.state = State::Idle;
                 }
             }
@@ -665,18 +713,31 @@ impl CycleModel for PgProcessor {
         &self.ports
     }
     fn eval(&mut self, inp: &[u32], out: &mut [u32]) {
-        if self.h.rst_ni.get(inp) == 0 {
+        let h = &self.h;
+        if h.rst_ni.get(inp) == 0 {
             self.r.reset();
         }
-        let cfg = self.h.cfg.words(inp).to_vec();
-        self.outputs(&cfg, out);
+        let o = self.outputs(h.cfg.words(inp), h.res.words_mut(out));
+        h.job_ready.set(out, o.job_ready.into());
+        h.req_valid.set(out, o.mem_req_valid.into());
+        h.req_addr.set(out, o.mem_req_addr.into());
+        h.res_valid.set(out, o.res_valid.into());
+        h.busy.set(out, o.busy.into());
     }
     fn tick(&mut self, inp: &[u32]) {
-        if self.h.rst_ni.get(inp) == 0 {
-            self.r.reset();
-            return;
-        }
-        self.step(inp);
+        let h = &self.h;
+        let i = PgInputs {
+            rst_n: h.rst_ni.get(inp) != 0,
+            cfg: h.cfg.words(inp),
+            job_valid: h.job_valid.get(inp) != 0,
+            job_kind: h.job_kind.get(inp) as u8,
+            job_bits: h.job_bits.words(inp),
+            mem_req_ready: h.req_ready.get(inp) != 0,
+            mem_rsp_valid: h.rsp_valid.get(inp) != 0,
+            mem_rsp_data: h.rsp_data.words(inp),
+            res_ready: h.res_ready.get(inp) != 0,
+        };
+        self.clock(&i);
     }
     fn trace_signals(&self) -> Vec<TraceSignal> {
         [

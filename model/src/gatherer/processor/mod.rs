@@ -7,4 +7,4 @@ pub mod config;
 pub mod cycle;
 
 pub use config::{job_kind, sv_package, ConfigError, PgConfig, PgMapConfig, K_MAX, STACK_DEPTH};
-pub use cycle::{PgProcessor, State};
+pub use cycle::{PgInputs, PgOutputs, PgProcessor, State};
