@@ -694,6 +694,10 @@ module pm_pg_processor
       (mem_req_valid_o && !mem_req_ready_i) |=> (mem_req_valid_o && $stable(mem_req_addr_o)));
   a_res_stable : assert property (@(posedge clk_i) disable iff (!rst_ni)
       (res_valid_o && !res_ready_i) |=> (res_valid_o && $stable(res_o)));
+  // The job side obeys the same rule (a protocol check on the queue selector).
+  a_job_stable : assert property (@(posedge clk_i) disable iff (!rst_ni)
+      (job_valid_i && !job_ready_o) |=>
+        (job_valid_i && $stable(job_bits_i) && $stable(job_kind_i)));
   // One outstanding read: a response comes only while one is awaited, and no new request is
   // offered before it.
   a_rsp_expected : assert property (@(posedge clk_i) disable iff (!rst_ni)
