@@ -39,3 +39,30 @@ fn package_carries_the_single_sourced_parameters() {
     let small = pm_model::svgen::package(&p).unwrap();
     assert!(small.contains("localparam int unsigned PG_RES_IS_RAVG_W = 155;"));
 }
+
+/// The photon processor's package carries the Rust constants and tables.
+#[test]
+fn pg_package_carries_the_processor_constants() {
+    use pm_model::gatherer::datapath::{recip_lut, sin_rom};
+    use pm_model::gatherer::processor::config::{job_width, CFG_W, MAP_CFG_W};
+    use pm_model::gatherer::processor::{K_MAX, STACK_DEPTH};
+    let p = Params::HARDWARE;
+    let text = pm_model::gatherer::processor::sv_package(&p);
+    for needle in [
+        format!("localparam int unsigned K_MAX        = {K_MAX};"),
+        format!("localparam int unsigned STACK_DEPTH  = {STACK_DEPTH};"),
+        format!("localparam int unsigned JOB_W        = {};", job_width(&p)),
+        format!("localparam int unsigned PG_MAP_CFG_W = {MAP_CFG_W};"),
+        format!("localparam int unsigned PG_CFG_W     = {CFG_W};"),
+        format!("15'd{}, 15'd{}", sin_rom()[0], sin_rom()[1]),
+        format!(
+            "16'h{:04x}, 16'h{:04x}",
+            recip_lut()[0].to_bits(),
+            recip_lut()[1].to_bits()
+        ),
+    ] {
+        assert!(text.contains(&needle), "missing `{needle}`");
+    }
+    assert_eq!(K_MAX, 64);
+    assert_eq!(job_width(&p), 218);
+}
