@@ -644,3 +644,24 @@ fn an_unrequested_response_trips_the_sva() {
     assert!(mm.sva, "{mm}");
     assert_eq!(mm.cycle, RESET_CYCLES);
 }
+
+/// Soak (not in CI: `cargo test --release -p pm-testbench --test pg_processor -- --ignored`):
+/// 2000 random jobs on the Cornell box with its caustic scene's maps (global and caustic).
+#[test]
+#[ignore]
+fn soak_caustics_scene_in_lockstep() {
+    let seed = seed("soak");
+    let s = load("cornell_caustics.toml");
+    let (g, c) = images(&s, 30_000, 20_000);
+    let mut rng = Pcg64::seed_from_u64(seed);
+    let (st, _) = setup(
+        &g,
+        c.as_deref(),
+        s.run().k as usize,
+        s.run().max_radius,
+        2000,
+        Place::NearPhotons,
+        &mut rng,
+    );
+    lockstep("soak", &st, Latency::default(), ResPressure::RANDOM, seed);
+}
