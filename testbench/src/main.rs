@@ -141,11 +141,11 @@ enum Cmd {
         /// (repeatable; values are TOML; docs/scenes.md lists the keys).
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
-        /// Skip the bandwidth study (photon-map traffic of the frame's final gathers in every
-        /// order through the cache model, docs/bandwidth.md), which costs about one more set
-        /// of final gathers per order.
+        /// Also measure the photon-map traffic of the frame's final gathers in every request
+        /// order through the cache model (docs/bandwidth.md) into stats.json. It re-runs the
+        /// frame's gathers once per order: about 15 times the render's time on the Cornell box.
         #[arg(long)]
-        no_bandwidth: bool,
+        bandwidth: bool,
     },
     /// Render a converged reference with an unbiased path tracer (f64, Russian roulette).
     /// Writes DIR/image.exr and DIR/image.png.
@@ -277,7 +277,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
             compare,
             record,
             set,
-            no_bandwidth,
+            bandwidth,
         } => render::render(
             &scene,
             &out,
@@ -286,7 +286,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
             compare.as_deref(),
             record.as_deref(),
             &set,
-            !no_bandwidth,
+            bandwidth,
         ),
         Cmd::Reference {
             scene,
