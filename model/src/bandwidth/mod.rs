@@ -381,3 +381,26 @@ pub fn analyse_with_slots(
         orders,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tiles_are_numbered_as_the_render_numbers_them() {
+        // 40 x 20 pixels in 16 x 16 tiles: 3 tiles per row (the last 8 wide), 2 rows.
+        let l = FrameLayout {
+            width: 40,
+            tile_width: 16,
+            tile_height: 16,
+            direction_bins: 8,
+        };
+        assert_eq!(l.tiles_x(), 3);
+        let at = |x: u32, y: u32| l.tile_of(y * 40 + x);
+        assert_eq!(at(0, 0), 0);
+        assert_eq!(at(17, 3), 1);
+        assert_eq!(at(39, 15), 2);
+        assert_eq!(at(0, 16), 3);
+        assert_eq!(at(39, 19), 5);
+    }
+}
