@@ -11,8 +11,9 @@ use std::path::Path;
 use std::process::ExitCode;
 use std::sync::Mutex;
 
-fn load(path: &Path, size: Option<&str>) -> Result<Scene> {
-    let mut s = scene::load(path).map_err(|e| anyhow::anyhow!("{e}"))?;
+pub fn load(path: &Path, size: Option<&str>, overrides: &[String]) -> Result<Scene> {
+    let mut s =
+        scene::load_with_run_overrides(path, overrides).map_err(|e| anyhow::anyhow!("{e}"))?;
     if let Some(sz) = size {
         let (w, h) = sz
             .split_once('x')
@@ -115,8 +116,9 @@ pub fn render(
     size: Option<&str>,
     reference: Option<&Path>,
     record: Option<&Path>,
+    overrides: &[String],
 ) -> Result<ExitCode> {
-    let s = load(path, size)?;
+    let s = load(path, size, overrides)?;
     let bars = Bars(Mutex::new(None));
     let (img, figs) =
         driver::run(&s, numerics, record, &bars).map_err(|e| anyhow::anyhow!("{e}"))?;
@@ -159,6 +161,15 @@ pub fn render(
         st.caustic.gathers
     );
     println!(
+        "  controller: R_FG {:.3}, L_IC {:.3}, {} IS/Ravg gathers, {:?} reordering; storage {:.1} KB by the chapter's formula ({:.1} KB worst tile)",
+        figs.r_fg,
+        figs.l_ic,
+        st.is_ravg.gathers,
+        figs.reordering.order,
+        figs.controller_storage.mean.chapter_total / 1024.0,
+        figs.controller_storage.worst_tile.chapter_total / 1024.0
+    );
+    println!(
         "  times: tracing {:.2} s, maps {:.2} s, render {:.2} s",
         figs.times.photon_tracing, figs.times.map_build, figs.times.render
     );
@@ -188,7 +199,7 @@ pub fn reference(
     if spp == 0 {
         bail!("--spp must be at least 1");
     }
-    let s = load(path, size)?;
+    let s = load(path, size, &[])?;
     let seed = seed.unwrap_or(s.run().render_seed);
     let cam = s.camera();
     let total = u64::from(cam.width) * u64::from(cam.height) * u64::from(spp);
