@@ -201,9 +201,10 @@ fn grouping_two_regions_fetches_only_their_lines_and_alternating_fetches_more() 
     let (a, b) = (floor_point(-0.6, -0.6), floor_point(0.6, 0.5));
     assert_ne!(queue_of(a), queue_of(b), "the two regions must hash apart");
     let (k, radius) = (20, 0.1);
-    let steps = pm_model::gatherer::functional::ImageMap::new(map, k, radius).max_radius;
+    let im = pm_model::gatherer::functional::ImageMap::new(map, k, radius)
+        .unwrap_or_else(|e| panic!("{e}"));
     let lines = |y| {
-        let mut l: Vec<u64> = gather_trace(&map, y, up(), k, steps)
+        let mut l: Vec<u64> = gather_trace(&im, y, up())
             .unwrap_or_else(|e| panic!("{e}"))
             .iter()
             .map(|&n| pm_model::bandwidth::record_address(n) / 64)

@@ -35,7 +35,11 @@ fn bits(img: &Image) -> Vec<u32> {
 
 /// Small renders; `eps_max = 0.2` (the default is 0.05) so that a 32 x 32 image, whose pixels
 /// are large against a record's zone, still interpolates most pixels.
-const SMALL: &[&str] = &["global_photons=30000", "final_gather_rays=16", "eps_max=0.2"];
+const SMALL: &[&str] = &[
+    "global_photons=30000",
+    "final_gather_rays=16",
+    "eps_max=0.2",
+];
 
 /// Reordering changes the order of every tile's final-gather rays but not one bit of the
 /// image: results are accumulated exactly and the ray caster keys its random choices by ray.
@@ -219,7 +223,11 @@ fn irradiance_cache_error_is_bounded_at_corners_and_contact_shadows() {
     assert_eq!(f.irradiance_cache.ravg_unknown, 0);
     assert!(mean < IC_MEAN_BLOCK_CHANGE && worst < IC_CORNER_WORST_BLOCK_CHANGE);
 
-    let base = ["global_photons=40000", "final_gather_rays=16", "eps_max=0.2"];
+    let base = [
+        "global_photons=40000",
+        "final_gather_rays=16",
+        "eps_max=0.2",
+    ];
     let (on, f) = render(&scene_with("cornell_box.toml", 32, &base));
     let mut set = base.to_vec();
     set.push("irradiance_cache=false");

@@ -4,8 +4,8 @@
 //! improve memory cache efficiency"). docs/bandwidth.md defines every figure.
 //!
 //! Input: one frame's final-gather rays as [`FgQuery`]s. Every ray that hit a surface is one
-//! kNN gather in the global map ([`knn::gather_with`] over the memory image, with the run's `k`
-//! and `max_radius` exactly as [`ImageMap`] searches it); a recording [`NodeReader`] logs the
+//! kNN gather in the global map ([`knn::gather_with`] over the memory image, the query built by
+//! [`ImageMap::query`] with the run's `k` and `max_radius`); a recording [`NodeReader`] logs the
 //! nodes it reads, whose byte addresses (record of node `i` at `64 + 16 (i - 1)`) go through a
 //! functional set-associative LRU cache ([`cache::SetAssocCache`]) in each [`Order`]; bytes
 //! fetched from memory are the misses times the line size. Each order's replay re-traces its
@@ -81,6 +81,8 @@ pub enum BandwidthError {
     Cache(#[from] CacheError),
     #[error("photon map: {0}")]
     Photon(#[from] PhotonError),
+    #[error("gatherer datapath: {0}")]
+    Datapath(#[from] crate::gatherer::datapath::DatapathError),
     #[error("frame layout {0:?}: width and tile sides must be at least 1")]
     Layout(FrameLayout),
     #[error("query {query}: pixel {pixel} lies in tile {expected}, the query says tile {tile}")]
@@ -190,17 +192,12 @@ pub fn record_address(node: u32) -> u64 {
     MapView::record_address(u64::from(node))
 }
 
-/// The nodes one gather reads, for a ray that hit at `y` with normal `n`.
-pub fn gather_trace(
-    map: &MapView<'_>,
-    y: QPos,
-    n: QDir,
-    k: usize,
-    max_radius_steps: u32,
-) -> Result<Vec<u32>, PhotonError> {
-    // As `ImageMap::radiance` builds it: the decoded normal, in f32, to Q1.14.
-    let q = Query::new(y, n.decode().as_vec3(), k, max_radius_steps)?;
-    let rec = Recorder::new(map);
+/// The nodes one gather reads, for a ray that hit at `y` with normal `n`: the query the
+/// gatherer builds ([`ImageMap::query`]: its k and radius, the sine-ROM normal, default
+/// checks, plane pruning) over a recording reader of its image.
+pub fn gather_trace(map: &ImageMap<'_>, y: QPos, n: QDir) -> Result<Vec<u32>, PhotonError> {
+    let q: Query = map.query(y, n);
+    let rec = Recorder::new(&map.view);
     knn::gather_with(&rec, &q)?;
     Ok(rec.into_reads())
 }
@@ -226,14 +223,12 @@ pub struct Replay {
 pub fn replay(
     queries: &[FgQuery],
     order: &[usize],
-    map: &MapView<'_>,
-    k: usize,
-    max_radius_steps: u32,
+    map: &ImageMap<'_>,
     cache: CacheConfig,
 ) -> Result<Replay, BandwidthError> {
     let mut c = SetAssocCache::with_config(cache)?;
     let line = cache.line_bytes as u64;
-    let image = crate::photon_map::HEADER_BYTES as u64 + map.len() * RECORD_BYTES as u64;
+    let image = crate::photon_map::HEADER_BYTES as u64 + map.view.len() * RECORD_BYTES as u64;
     let mut touched = vec![0u64; (image.div_ceil(line) as usize).div_ceil(64) + 1];
     let (mut gathers, mut records) = (0u64, 0u64);
     for chunk in order.chunks(REPLAY_CHUNK) {
@@ -242,7 +237,7 @@ pub fn replay(
             .map(|&i| {
                 queries[i]
                     .hit
-                    .map(|(y, n)| gather_trace(map, y, n, k, max_radius_steps))
+                    .map(|(y, n)| gather_trace(map, y, n))
                     .transpose()
             })
             .collect::<Result<_, _>>()?;
@@ -318,13 +313,14 @@ pub fn analyse_with_slots(
     }
     let sets = cache.sets()?;
     order::check_layout(queries, &layout)?;
-    let steps = ImageMap::new(*map, k, max_radius).max_radius;
+    let image_map = ImageMap::new(*map, k, max_radius)?;
+    let steps = image_map.max_radius;
     let line = cache.line_bytes as u64;
     let runs: Vec<(Order, Replay, Option<QueueStats>)> = Order::ALL
         .par_iter()
         .map(|&o| {
             let (seq, qs) = order_of(queries, o, &layout, queue_slots);
-            replay(queries, &seq, map, k, steps, cache).map(|r| (o, r, qs))
+            replay(queries, &seq, &image_map, cache).map(|r| (o, r, qs))
         })
         .collect::<Result<_, _>>()?;
     let first = &runs[0].1;
