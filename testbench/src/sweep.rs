@@ -5,8 +5,9 @@
 //! converged path-traced reference (`pm_model::reference`), and the Pareto front of error
 //! against photons examined is marked.
 //!
-//! Every point re-loads the scene text with its `[run]` keys overridden through the normal
-//! loader, so a bad key or value is reported as the loader reports it, with the grid point.
+//! Every point re-loads the scene with its `[run]` keys overridden through the normal loader
+//! (`scene::load_with_run_overrides`, as `pmsim render --set`), so a bad key or value is
+//! reported as the loader reports it, with the grid point.
 
 use crate::metrics::{clamp01, downsample};
 use anyhow::{bail, Context, Result};
@@ -27,18 +28,11 @@ numerics=packet,f64;irradiance_cache=true,false;importance_sampling=true,false";
 /// Default reference samples per pixel.
 pub const DEFAULT_REF_SPP: u32 = 256;
 
-/// One value of a grid axis: its text as written and the TOML value it stands for.
-#[derive(Clone, Debug)]
+/// One value of a grid axis, as written (its meaning is the scene loader's:
+/// `scene::load_with_run_overrides` reads it as a TOML value, a bare word as a string).
+#[derive(Clone, Debug, PartialEq, Eq)]
 pub struct GridValue {
     pub text: String,
-    value: toml_edit::Value,
-}
-
-impl PartialEq for GridValue {
-    /// Values are what was written.
-    fn eq(&self, o: &Self) -> bool {
-        self.text == o.text
-    }
 }
 
 /// One axis: a `[run]` key (or `numerics`) and its values.
@@ -91,13 +85,6 @@ fn split_values(s: &str) -> Vec<&str> {
     out
 }
 
-/// A value's TOML meaning: a TOML literal if it parses as one (`20000`, `0.1`, `true`,
-/// `[8, 8]`, `"binned"`), otherwise the bare word as a string (`binned`).
-fn toml_value(text: &str) -> toml_edit::Value {
-    text.parse::<toml_edit::Value>()
-        .unwrap_or_else(|_| toml_edit::Value::from(text))
-}
-
 impl Grid {
     /// Parse `key=v1,v2;key=v3,...`. Errors name the offending token.
     pub fn parse(spec: &str) -> Result<Grid> {
@@ -137,7 +124,6 @@ impl Grid {
                 }
                 values.push(GridValue {
                     text: v.to_string(),
-                    value: toml_value(v),
                 });
             }
             axes.push(Axis {
@@ -176,24 +162,13 @@ impl Grid {
     }
 }
 
-/// The scene text with `[run]` keys set; `numerics` is not a scene key and is skipped.
-pub fn override_run(text: &str, settings: &[(String, GridValue)]) -> Result<String> {
-    let mut doc: toml_edit::DocumentMut = text
-        .parse()
-        .map_err(|e| anyhow::anyhow!("the scene is not valid TOML: {e}"))?;
-    if !doc.contains_key("run") {
-        doc["run"] = toml_edit::table();
-    }
-    let Some(run) = doc["run"].as_table_like_mut() else {
-        bail!("the scene's `run` is not a table");
-    };
-    for (k, v) in settings {
-        if k == "numerics" {
-            continue;
-        }
-        run.insert(k, toml_edit::Item::Value(v.value.clone()));
-    }
-    Ok(doc.to_string())
+/// The point's `[run]` overrides, `key=value` (`numerics` is not a scene key).
+pub fn run_overrides(p: &Point) -> Vec<String> {
+    p.settings
+        .iter()
+        .filter(|(k, _)| k != "numerics")
+        .map(|(k, v)| format!("{k}={}", v.text))
+        .collect()
 }
 
 /// The numerics of a point (`packet` unless the grid says otherwise).
@@ -225,33 +200,29 @@ pub fn load_points(
     grid: &Grid,
     size: Option<(u32, u32)>,
 ) -> Result<Vec<(Point, Scene)>> {
-    let text = std::fs::read_to_string(scene_path)
-        .with_context(|| format!("reading {}", scene_path.display()))?;
-    let origin = scene_path.display().to_string();
     grid.points()
         .into_iter()
         .map(|p| {
-            let t = override_run(&text, &p.settings)
-                .with_context(|| format!("grid point {} ({})", p.index, p.label()))?;
-            let mut s = scene::parse(&t, &origin).map_err(|e| {
-                // A key the grid set has no line in the file: name the key alone.
-                let overridden = e
-                    .key
-                    .strip_prefix("run.")
-                    .is_some_and(|k| p.settings.iter().any(|(g, _)| g == k));
-                if overridden {
-                    anyhow::anyhow!(
-                        "grid point {} ({}): {}: {}: {}",
-                        p.index,
-                        p.label(),
-                        e.file,
-                        e.key,
-                        e.message
-                    )
-                } else {
-                    anyhow::anyhow!("grid point {} ({}): {e}", p.index, p.label())
-                }
-            })?;
+            let mut s =
+                scene::load_with_run_overrides(scene_path, &run_overrides(&p)).map_err(|e| {
+                    // A key the grid set has no line in the file: name the key alone.
+                    let overridden = e
+                        .key
+                        .strip_prefix("run.")
+                        .is_some_and(|k| p.settings.iter().any(|(g, _)| g == k));
+                    if overridden {
+                        anyhow::anyhow!(
+                            "grid point {} ({}): {}: {}: {}",
+                            p.index,
+                            p.label(),
+                            scene_path.display(),
+                            e.key,
+                            e.message
+                        )
+                    } else {
+                        anyhow::anyhow!("grid point {} ({}): {e}", p.index, p.label())
+                    }
+                })?;
             if let Some((w, h)) = size {
                 s.set_image_size(w, h);
             }
@@ -784,21 +755,12 @@ mod tests {
     }
 
     #[test]
-    fn overrides_replace_and_add_run_keys() {
-        let g = Grid::parse("k=7;reorder=none;eps_max=0.3;numerics=f64").unwrap();
-        let text = "[camera]\nposition = [0, 0, 1]\n\n[run]\nk = 50 # comment\n";
-        let t = override_run(text, &g.points()[0].settings).unwrap();
-        let v: toml_edit::DocumentMut = t.parse().unwrap();
-        let run = v["run"].as_table().unwrap();
-        assert_eq!(run["k"].as_integer(), Some(7));
-        assert_eq!(run["reorder"].as_str(), Some("none"));
-        assert_eq!(run["eps_max"].as_float(), Some(0.3));
-        assert!(!run.contains_key("numerics"));
-        assert_eq!(run.len(), 3);
-        // No [run] table: one is added.
-        let t = override_run("[camera]\nposition = [0, 0, 1]\n", &g.points()[0].settings).unwrap();
-        let v: toml_edit::DocumentMut = t.parse().unwrap();
-        assert_eq!(v["run"]["k"].as_integer(), Some(7));
+    fn overrides_are_the_grid_keys_but_numerics() {
+        let g = Grid::parse("k=7;numerics=f64;reorder=none;tile_size=[8,8]").unwrap();
+        assert_eq!(
+            run_overrides(&g.points()[0]),
+            vec!["k=7", "reorder=none", "tile_size=[8,8]"]
+        );
     }
 
     #[test]
