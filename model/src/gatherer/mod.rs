@@ -1,6 +1,7 @@
 //! The photon gatherer (seed section 7.3.4, Figure 7.3). Its result packets (Table 7.6) are in
 //! [`packets`].
 
+pub mod cache;
 pub mod functional;
 pub mod hash;
 pub mod packets;
