@@ -14,6 +14,7 @@ package pm_pkg;
   localparam int unsigned OFFSET_BITS      = 4;
   localparam int unsigned FG_QUEUES        = 17;
   localparam int unsigned QUEUE_SLOTS      = 128;
+  localparam int unsigned CIS_QUEUE_SLOTS  = 32;
   localparam int unsigned HASH_SHIFT       = 12;
   localparam int unsigned PG_PROCESSORS    = 4;
   localparam int unsigned CACHE_BYTES      = 16384;

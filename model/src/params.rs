@@ -18,6 +18,9 @@ pub const OFFSET_BITS: u32 = 4;
 pub const FG_QUEUES: usize = 17;
 /// Slots per photon-gatherer queue (section 7.3.4).
 pub const QUEUE_SLOTS: usize = 128;
+/// Slots of each of the photon gatherer's two other queues, the caustic queue and the
+/// importance-sampling/Ravg queue (section 7.3.4 gives no depth; ours, docs/gatherer.md).
+pub const CIS_QUEUE_SLOTS: usize = 32;
 /// Final-gather requests are hashed to a queue by the spatial cell of their hit point y: cells
 /// of `2^HASH_SHIFT` position steps per axis (docs/gatherer.md, "Hash").
 pub const HASH_SHIFT: u32 = 12;

@@ -140,6 +140,7 @@ pub fn package(params: &Params) -> Result<String, String> {
         ("OFFSET_BITS", params::OFFSET_BITS as usize),
         ("FG_QUEUES", params::FG_QUEUES),
         ("QUEUE_SLOTS", params::QUEUE_SLOTS),
+        ("CIS_QUEUE_SLOTS", params::CIS_QUEUE_SLOTS),
         ("HASH_SHIFT", params::HASH_SHIFT as usize),
         ("PG_PROCESSORS", params::PG_PROCESSORS),
         ("CACHE_BYTES", params::CACHE_BYTES),

@@ -5,3 +5,4 @@ pub mod cache;
 pub mod functional;
 pub mod hash;
 pub mod packets;
+pub mod queues;

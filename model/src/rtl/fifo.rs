@@ -90,6 +90,92 @@ impl Fifo {
     }
 }
 
+/// The same FIFO for payloads of any width, stored as `words` little-endian `u32`s per slot
+/// (the layout of a Verilated wide port).
+#[derive(Clone, Debug)]
+pub struct WideFifo {
+    mem: Vec<u32>,
+    words: usize,
+    depth: usize,
+    wptr: usize,
+    rptr: usize,
+    count: usize,
+}
+
+impl WideFifo {
+    /// A FIFO of `depth` slots of `width` bits; storage starts zeroed.
+    pub fn new(depth: usize, width: usize) -> Self {
+        assert!(depth > 0, "a FIFO needs at least one slot");
+        let words = width.div_ceil(32);
+        WideFifo {
+            mem: vec![0; depth * words],
+            words,
+            depth,
+            wptr: 0,
+            rptr: 0,
+            count: 0,
+        }
+    }
+
+    pub fn depth(&self) -> usize {
+        self.depth
+    }
+
+    /// Asynchronous reset: pointers and count, not the storage.
+    pub fn reset(&mut self) {
+        self.wptr = 0;
+        self.rptr = 0;
+        self.count = 0;
+    }
+
+    /// `ready_o`: not full.
+    #[inline]
+    pub fn ready(&self) -> bool {
+        self.count != self.depth
+    }
+    /// `valid_o`: not empty.
+    #[inline]
+    pub fn valid(&self) -> bool {
+        self.count != 0
+    }
+    /// `count_o`.
+    #[inline]
+    pub fn count(&self) -> usize {
+        self.count
+    }
+    /// `data_o`: the head slot.
+    #[inline]
+    pub fn head(&self) -> &[u32] {
+        &self.mem[self.rptr * self.words..(self.rptr + 1) * self.words]
+    }
+
+    /// Clock edge: push `data` if `valid_i` and not full, pop if `ready_i` and not empty.
+    #[inline]
+    pub fn tick(&mut self, valid_i: bool, data: &[u32], ready_i: bool) {
+        let push = valid_i && self.ready();
+        let pop = ready_i && self.valid();
+        let last = self.depth - 1;
+        if push {
+            let w = self.words;
+            self.mem[self.wptr * w..(self.wptr + 1) * w].copy_from_slice(&data[..w]);
+            self.wptr = if self.wptr == last { 0 } else { self.wptr + 1 };
+        }
+        if pop {
+            self.rptr = if self.rptr == last { 0 } else { self.rptr + 1 };
+        }
+        match (push, pop) {
+            (true, false) => self.count += 1,
+            (false, true) => self.count -= 1,
+            _ => {}
+        }
+    }
+
+    /// Register values for waveforms: (wptr, rptr, count).
+    pub fn regs(&self) -> (usize, usize, usize) {
+        (self.wptr, self.rptr, self.count)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -109,5 +195,21 @@ mod tests {
         assert_eq!(f.out().data, 8);
         f.tick(false, 0, true);
         assert!(!f.out().valid);
+    }
+
+    #[test]
+    fn wide_fifo_wraps_and_refuses_when_full() {
+        let mut f = WideFifo::new(3, 70);
+        for i in 0..3u32 {
+            f.tick(true, &[i, i + 10, 1], false);
+        }
+        assert!(!f.ready());
+        f.tick(true, &[99, 99, 0], true);
+        assert_eq!((f.count(), f.head()), (2, &[1, 11, 1][..]));
+        f.tick(true, &[3, 13, 0], true);
+        f.tick(false, &[0; 3], true);
+        assert_eq!(f.head(), &[3, 13, 0]);
+        f.tick(false, &[0; 3], true);
+        assert!(!f.valid());
     }
 }
