@@ -225,7 +225,7 @@ module pm_pg_queues
   a_req_room : assert property (@(posedge clk_i) disable iff (!rst_ni)
       (req_valid_i && req_ready_o) |-> q_ready[req_is_ravg ? QI : QC]);
   a_pop_nonempty : assert property (@(posedge clk_i) disable iff (!rst_ni)
-      job_hs |-> (q_count[sel_q] != '0));
+      job_hs |-> q_valid[sel_q]);
   a_one_pop : assert property (@(posedge clk_i) disable iff (!rst_ni)
       $onehot0(q_pop));
   a_sel_range : assert property (@(posedge clk_i) disable iff (!rst_ni)

@@ -4,6 +4,7 @@
 pub mod fp16vec;
 pub mod knnbench;
 pub mod lockstep;
+pub mod pgstim;
 pub mod report;
 pub mod rtl;
 pub mod selftest;

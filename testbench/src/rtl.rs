@@ -95,6 +95,23 @@ top_fns!(
     pm_fp16_lanes_got_error
 );
 
+extern "C" {
+    fn pm_pg_queues_cycle(p: *mut c_void, inp: *const u32, out: *mut u32);
+}
+
+top_fns!(
+    PG_QUEUES,
+    "pm_pg_queues",
+    PM_PG_QUEUES,
+    pm_pg_queues_new,
+    pm_pg_queues_free,
+    pm_pg_queues_eval,
+    Some(pm_pg_queues_cycle),
+    pm_pg_queues_vcd_open,
+    pm_pg_queues_vcd_close,
+    pm_pg_queues_got_error
+);
+
 /// Errors from driving the RTL.
 #[derive(Debug, thiserror::Error)]
 pub enum RtlError {

@@ -86,6 +86,15 @@ pub struct QueuesCore {
     sel_valid: bool,
     flush: bool,
     zero: [u32; JOB_WORDS],
+    /// Deliberate model bug for mutation tests (never set outside them).
+    pub mutation: Option<QueuesMutation>,
+}
+
+/// Deliberate deviations from the RTL, to prove that lockstep catches a wrong selector.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum QueuesMutation {
+    /// Ties between equally full final-gather queues go to the highest index.
+    TieToHighest,
 }
 
 impl QueuesCore {
@@ -104,6 +113,7 @@ impl QueuesCore {
             sel_valid: false,
             flush: false,
             zero: [0; JOB_WORDS],
+            mutation: None,
         }
     }
 
@@ -210,7 +220,8 @@ impl QueuesCore {
         let mut pick = None;
         for i in 0..self.geo.fg_queues {
             let c = self.q[i].count();
-            if c > best {
+            let tie_high = self.mutation == Some(QueuesMutation::TieToHighest) && c == best;
+            if c > best || (tie_high && c != 0) {
                 best = c;
                 pick = Some(i);
             }
@@ -406,6 +417,10 @@ impl PgQueues {
 
     pub fn core(&self) -> &QueuesCore {
         &self.core
+    }
+
+    pub fn core_mut(&mut self) -> &mut QueuesCore {
+        &mut self.core
     }
 
     fn inputs<'a>(&self, inp: &'a [u32]) -> QueuesIn<'a> {
