@@ -9,7 +9,12 @@ use std::path::PathBuf;
 use std::process::Command;
 
 /// The Verilated tops (each is a module of the same name in rtl/).
-const TOPS: &[&str] = &["pm_selftest_top", "pm_fp16_lanes", "pm_pg_queues"];
+const TOPS: &[&str] = &[
+    "pm_selftest_top",
+    "pm_fp16_lanes",
+    "pm_pg_queues",
+    "pm_pg_cache",
+];
 
 fn main() {
     let manifest = PathBuf::from(env::var("CARGO_MANIFEST_DIR").unwrap());

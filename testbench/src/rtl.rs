@@ -112,6 +112,23 @@ top_fns!(
     pm_pg_queues_got_error
 );
 
+extern "C" {
+    fn pm_pg_cache_cycle(p: *mut c_void, inp: *const u32, out: *mut u32);
+}
+
+top_fns!(
+    PG_CACHE,
+    "pm_pg_cache",
+    PM_PG_CACHE,
+    pm_pg_cache_new,
+    pm_pg_cache_free,
+    pm_pg_cache_eval,
+    Some(pm_pg_cache_cycle),
+    pm_pg_cache_vcd_open,
+    pm_pg_cache_vcd_close,
+    pm_pg_cache_got_error
+);
+
 /// Errors from driving the RTL.
 #[derive(Debug, thiserror::Error)]
 pub enum RtlError {

@@ -5,4 +5,5 @@ pub mod cache;
 pub mod functional;
 pub mod hash;
 pub mod packets;
+pub mod pg_cache;
 pub mod queues;

@@ -4,4 +4,5 @@
 pub mod fifo;
 pub mod fp16_lanes;
 pub mod packet_loopback;
+pub mod rr_arbiter;
 pub mod selftest_top;
