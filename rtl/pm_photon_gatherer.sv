@@ -1,0 +1,154 @@
+// The photon gatherer (seed section 7.3.4, Figure 7.3): request queues and selector
+// (pm_pg_queues), dispatch of the selected queue's jobs to NumProc photon processors (round
+// robin over the ready ones), the processors' shared cache (pm_pg_cache) in front of the
+// photon-map memory's line port, and a round-robin output arbiter onto one Table 7.6 result
+// port. Cycle model: pm_model::gatherer::top::PhotonGatherer (generic over the processor model).
+//
+// ProcDouble = 1 instantiates pm_pg_proc_double, a TEST DOUBLE with the processor's ports (see
+// that file), so the rest of the gatherer can be verified before the real processor
+// (pm_pg_processor) is integrated; ProcDouble = 0 is the real processor.
+module pm_photon_gatherer
+  import pm_pkg::*;
+#(
+  parameter int unsigned NumProc    = PG_PROCESSORS,
+  parameter bit          ProcDouble = 1'b1,
+  localparam int unsigned JobW      = (RC_FG_HIT_W > PG_REQ_W) ? RC_FG_HIT_W : PG_REQ_W,
+  localparam int unsigned NumQ      = FG_QUEUES + 2,
+  localparam int unsigned SelW      = $clog2(NumQ),
+  localparam int unsigned LineW     = CACHE_LINE_BYTES * 8,
+  localparam int unsigned IdxW      = (NumProc > 1) ? $clog2(NumProc) : 1
+) (
+  input  logic                   clk_i,
+  input  logic                   rst_ni,
+  input  logic                   cfg_reorder_i,
+  // Final-gather hits (Table 7.3) and their end-of-tile marker.
+  input  logic                   fg_valid_i,
+  output logic                   fg_ready_o,
+  input  logic [RC_FG_HIT_W-1:0] fg_i,
+  input  logic                   tile_end_valid_i,
+  output logic                   tile_end_ready_o,
+  // Caustic and IS/Ravg requests (Table 7.4 bus).
+  input  logic                   req_valid_i,
+  output logic                   req_ready_o,
+  input  logic [PG_REQ_W-1:0]    req_i,
+  // Results (Table 7.6 bus).
+  output logic                   res_valid_o,
+  input  logic                   res_ready_i,
+  output logic [PG_RES_W-1:0]    res_o,
+  // Photon-map memory: line fills.
+  output logic                   mem_req_valid_o,
+  input  logic                   mem_req_ready_i,
+  output logic [31:0]            mem_req_addr_o,
+  input  logic                   mem_rsp_valid_i,
+  input  logic [LineW-1:0]       mem_rsp_data_i,
+  // Counters and state, for reports and the watchdog.
+  output logic [31:0]            hits_o,
+  output logic [31:0]            misses_o,
+  output logic [31:0]            bytes_o,
+  output logic [NumQ*8-1:0]      counts_o,
+  output logic                   sel_valid_o,
+  output logic [SelW-1:0]        sel_o,
+  output logic                   flush_o,
+  output logic [NumProc-1:0]     proc_busy_o,
+  output logic [2:0]             cache_state_o
+);
+
+  // Queues and selector.
+  logic            job_valid, job_ready;
+  logic [1:0]      job_kind;
+  logic [JobW-1:0] job_bits;
+  pm_pg_queues u_queues (
+    .clk_i, .rst_ni, .cfg_reorder_i,
+    .fg_valid_i, .fg_ready_o, .fg_i,
+    .req_valid_i, .req_ready_o, .req_i,
+    .tile_end_valid_i, .tile_end_ready_o,
+    .job_valid_o(job_valid), .job_ready_i(job_ready),
+    .job_kind_o(job_kind), .job_bits_o(job_bits),
+    .counts_o, .sel_valid_o, .sel_o, .flush_o
+  );
+
+  // Dispatch: the job goes to a ready processor, round robin.
+  logic [NumProc-1:0]  p_job_ready, p_job_valid;
+  logic                disp_valid;
+  /* verilator lint_off UNUSEDSIGNAL */
+  logic [IdxW-1:0]     disp_idx;  // the one-hot grant is used instead
+  /* verilator lint_on UNUSEDSIGNAL */
+  pm_rr_arbiter #(.N(NumProc)) u_dispatch (
+    .clk_i, .rst_ni,
+    .req_i(job_valid ? p_job_ready : '0),
+    .ack_i(disp_valid),
+    .gnt_o(p_job_valid),
+    .valid_o(disp_valid),
+    .idx_o(disp_idx)
+  );
+  assign job_ready = disp_valid;
+
+  // Processors.
+  logic [NumProc-1:0]         p_mreq_valid, p_mreq_ready, p_mrsp_valid;
+  logic [NumProc*32-1:0]      p_mreq_addr;
+  logic [127:0]               rsp_data;
+  logic [NumProc-1:0]         p_res_valid, p_res_ready;
+  logic [PG_RES_W-1:0]        p_res [NumProc];
+
+  for (genvar p = 0; p < NumProc; p++) begin : g_proc
+    if (ProcDouble) begin : g_double
+      pm_pg_proc_double u_proc (
+        .clk_i, .rst_ni,
+        .job_valid_i(p_job_valid[p]), .job_ready_o(p_job_ready[p]),
+        .job_kind_i(job_kind), .job_bits_i(job_bits),
+        .mem_req_valid_o(p_mreq_valid[p]), .mem_req_ready_i(p_mreq_ready[p]),
+        .mem_req_addr_o(p_mreq_addr[p*32 +: 32]),
+        .mem_rsp_valid_i(p_mrsp_valid[p]), .mem_rsp_data_i(rsp_data),
+        .res_valid_o(p_res_valid[p]), .res_ready_i(p_res_ready[p]), .res_o(p_res[p]),
+        .busy_o(proc_busy_o[p])
+      );
+    end else begin : g_real
+      pm_pg_processor u_proc (
+        .clk_i, .rst_ni,
+        .job_valid_i(p_job_valid[p]), .job_ready_o(p_job_ready[p]),
+        .job_kind_i(job_kind), .job_bits_i(job_bits),
+        .mem_req_valid_o(p_mreq_valid[p]), .mem_req_ready_i(p_mreq_ready[p]),
+        .mem_req_addr_o(p_mreq_addr[p*32 +: 32]),
+        .mem_rsp_valid_i(p_mrsp_valid[p]), .mem_rsp_data_i(rsp_data),
+        .res_valid_o(p_res_valid[p]), .res_ready_i(p_res_ready[p]), .res_o(p_res[p]),
+        .busy_o(proc_busy_o[p])
+      );
+    end
+  end
+
+  // Shared cache.
+  pm_pg_cache #(.NumPorts(NumProc)) u_cache (
+    .clk_i, .rst_ni,
+    .req_valid_i(p_mreq_valid), .req_ready_o(p_mreq_ready), .req_addr_i(p_mreq_addr),
+    .rsp_valid_o(p_mrsp_valid), .rsp_data_o(rsp_data),
+    .mem_req_valid_o, .mem_req_ready_i, .mem_req_addr_o,
+    .mem_rsp_valid_i, .mem_rsp_data_i,
+    .hits_o, .misses_o, .bytes_o, .state_o(cache_state_o)
+  );
+
+  // Results: round robin with lock-in onto the single output.
+  logic [NumProc-1:0] out_gnt;
+  logic               out_valid;
+  logic [IdxW-1:0]    out_idx;
+  pm_rr_arbiter #(.N(NumProc)) u_out_arb (
+    .clk_i, .rst_ni,
+    .req_i(p_res_valid),
+    .ack_i(out_valid && res_ready_i),
+    .gnt_o(out_gnt),
+    .valid_o(out_valid),
+    .idx_o(out_idx)
+  );
+  assign res_valid_o = out_valid;
+  assign res_o       = out_valid ? p_res[out_idx] : '0;
+  assign p_res_ready = res_ready_i ? out_gnt : '0;
+
+`ifndef SYNTHESIS
+  a_one_dispatch : assert property (@(posedge clk_i) disable iff (!rst_ni)
+      $onehot0(p_job_valid & p_job_ready));
+  a_res_stable : assert property (@(posedge clk_i) disable iff (!rst_ni)
+      (res_valid_o && !res_ready_i) |=> (res_valid_o && $stable(res_o)));
+  a_mem_req_stable : assert property (@(posedge clk_i) disable iff (!rst_ni)
+      (mem_req_valid_o && !mem_req_ready_i) |=> (mem_req_valid_o && $stable(mem_req_addr_o)));
+`endif
+
+endmodule : pm_photon_gatherer
