@@ -14,6 +14,7 @@ const TOPS: &[&str] = &[
     "pm_fp16_lanes",
     "pm_pg_queues",
     "pm_pg_cache",
+    "pm_photon_gatherer",
 ];
 
 fn main() {

@@ -2,6 +2,7 @@
 //! models, and the pieces of the `pmsim` command-line tool.
 
 pub mod fp16vec;
+pub mod gstim;
 pub mod knnbench;
 pub mod lockstep;
 pub mod pgstim;

@@ -14,6 +14,11 @@ use std::path::{Path, PathBuf};
 pub trait Stimulus {
     /// Fill `inp` for `cycle`; `prev_out` holds the outputs sampled in the previous cycle.
     fn drive(&mut self, cycle: u64, prev_out: &[u32], inp: &mut [u32]);
+    /// Stop the run before `Options::cycles` (checked after every cycle): the stimulus is done,
+    /// or its watchdog saw no progress. The reason goes into [`Outcome::stopped`].
+    fn finished(&self) -> Option<String> {
+        None
+    }
 }
 
 /// Waveform recording.
@@ -70,6 +75,8 @@ pub struct Outcome {
     pub files: Vec<PathBuf>,
     /// Completed handshakes per qualified port group (`valid && ready`), for summaries.
     pub transactions: Vec<(String, u64)>,
+    /// Why the stimulus ended the run early, if it did ([`Stimulus::finished`]).
+    pub stopped: Option<String>,
 }
 
 impl Outcome {
@@ -230,10 +237,24 @@ pub fn run(
                 mismatch: Some(Box::new(m)),
                 files,
                 transactions: hs.totals(),
+                stopped: None,
             });
         }
         hs.count(&inp, &out_m);
         std::mem::swap(&mut prev, &mut out_m);
+        if let Some(reason) = stim.finished() {
+            rtl.vcd_close();
+            if let Some(v) = model_vcd.take() {
+                v.finish()?;
+            }
+            return Ok(Outcome {
+                cycles: cycle + 1,
+                mismatch: None,
+                files,
+                transactions: hs.totals(),
+                stopped: Some(reason),
+            });
+        }
     }
     rtl.vcd_close();
     if let Some(v) = model_vcd.take() {
@@ -244,6 +265,7 @@ pub fn run(
         mismatch: None,
         files,
         transactions: hs.totals(),
+        stopped: None,
     })
 }
 

@@ -320,15 +320,21 @@ pub struct LineMemory {
 }
 
 impl LineMemory {
-    pub fn from_cfg(c: &CacheStimCfg) -> Self {
+    /// Latency uniform in `lat_min..=lat_max`, plus with chance 1/`long_every` (0: never) a
+    /// stall of up to `long_max` cycles.
+    pub fn new(lat_min: u64, lat_max: u64, long_every: u32, long_max: u64) -> Self {
         LineMemory {
             pending: None,
-            lat_min: c.lat_min,
-            lat_max: c.lat_max,
-            long_every: c.long_every,
-            long_max: c.long_max,
+            lat_min,
+            lat_max,
+            long_every,
+            long_max,
             longest: 0,
         }
+    }
+
+    pub fn from_cfg(c: &CacheStimCfg) -> Self {
+        Self::new(c.lat_min, c.lat_max, c.long_every, c.long_max)
     }
 
     /// A request was accepted at this cycle.

@@ -129,6 +129,23 @@ top_fns!(
     pm_pg_cache_got_error
 );
 
+extern "C" {
+    fn pm_photon_gatherer_cycle(p: *mut c_void, inp: *const u32, out: *mut u32);
+}
+
+top_fns!(
+    PHOTON_GATHERER,
+    "pm_photon_gatherer",
+    PM_PHOTON_GATHERER,
+    pm_photon_gatherer_new,
+    pm_photon_gatherer_free,
+    pm_photon_gatherer_eval,
+    Some(pm_photon_gatherer_cycle),
+    pm_photon_gatherer_vcd_open,
+    pm_photon_gatherer_vcd_close,
+    pm_photon_gatherer_got_error
+);
+
 /// Errors from driving the RTL.
 #[derive(Debug, thiserror::Error)]
 pub enum RtlError {

@@ -6,4 +6,6 @@ pub mod functional;
 pub mod hash;
 pub mod packets;
 pub mod pg_cache;
+pub mod proc_double;
 pub mod queues;
+pub mod top;

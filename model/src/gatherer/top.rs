@@ -1,0 +1,404 @@
+//! Cycle model of `rtl/pm_photon_gatherer.sv` (seed section 7.3.4, Figure 7.3): the queues and
+//! selector ([`QueuesCore`]), round-robin dispatch to the processors, the shared cache
+//! ([`CacheCore`]) and the output arbiter, composed exactly as the RTL wires them. Generic over
+//! the processor model `P` ([`ProcModel`]); the RTL top's `ProcDouble` configuration pairs with
+//! `PhotonGatherer<ProcDouble>`, a test double, never reported as the processor.
+
+use super::pg_cache::{CacheCore, CacheIn};
+use super::proc_double::{ProcIn, ProcModel, PG_RES_W, RES_WORDS};
+use super::queues::{
+    sel_width, write_counts, JobKind, QueueGeometry, QueuesCore, QueuesIn, COUNT_W, JOB_W,
+    PG_REQ_W, RC_FG_HIT_W,
+};
+use crate::params::{CACHE_LINE_BYTES, PG_PROCESSORS};
+use crate::rtl::rr_arbiter::RrArbiter;
+use crate::sim::{CycleModel, Port, PortHandle, PortKind, PortMap, TraceSignal};
+
+/// The gatherer's registers: its blocks' and the two arbiters'.
+pub struct GathererCore<P: ProcModel> {
+    pub queues: QueuesCore,
+    pub procs: Vec<P>,
+    pub cache: CacheCore,
+    dispatch: RrArbiter,
+    out_arb: RrArbiter,
+    addr_buf: Vec<u32>,
+    zero_res: [u32; RES_WORDS],
+}
+
+/// The gatherer's inputs in one cycle.
+#[derive(Clone, Copy, Debug)]
+pub struct GathererIn<'a> {
+    pub reorder: bool,
+    pub fg_valid: bool,
+    pub fg: &'a [u32],
+    pub tile_end_valid: bool,
+    pub req_valid: bool,
+    pub req: &'a [u32],
+    pub res_ready: bool,
+    pub mem_req_ready: bool,
+    pub mem_rsp_valid: bool,
+    pub mem_rsp_data: &'a [u32],
+}
+
+impl<P: ProcModel> GathererCore<P> {
+    pub fn new(procs: Vec<P>) -> Self {
+        let n = procs.len();
+        assert_eq!(n, PG_PROCESSORS, "the RTL top has PG_PROCESSORS processors");
+        GathererCore {
+            queues: QueuesCore::new(QueueGeometry::HARDWARE),
+            procs,
+            cache: CacheCore::hardware(),
+            dispatch: RrArbiter::new(n),
+            out_arb: RrArbiter::new(n),
+            addr_buf: vec![0; n],
+            zero_res: [0; RES_WORDS],
+        }
+    }
+
+    pub fn reset(&mut self) {
+        self.queues.reset();
+        self.procs.iter_mut().for_each(P::reset);
+        self.cache.reset();
+        self.dispatch.reset();
+        self.out_arb.reset();
+    }
+
+    fn mask(&self, f: impl Fn(&P) -> bool) -> u32 {
+        self.procs
+            .iter()
+            .enumerate()
+            .fold(0, |m, (k, p)| m | (f(p) as u32) << k)
+    }
+
+    /// The dispatch request mask: ready processors while a job is offered.
+    #[inline]
+    fn dispatch_req(&self) -> u32 {
+        if self.queues.job_valid() {
+            self.mask(P::job_ready)
+        } else {
+            0
+        }
+    }
+
+    /// `res_valid_o`, `res_o`, and the winning processor.
+    #[inline]
+    pub fn res(&self) -> (bool, &[u32], Option<usize>) {
+        match self.out_arb.grant(self.mask(|p| p.res().0)) {
+            Some(k) => (true, self.procs[k].res().1, Some(k)),
+            None => (false, &self.zero_res, None),
+        }
+    }
+
+    fn cache_req(&mut self) -> u32 {
+        let mut m = 0;
+        for (k, p) in self.procs.iter().enumerate() {
+            let (v, a) = p.mem_req();
+            m |= (v as u32) << k;
+            self.addr_buf[k] = a;
+        }
+        m
+    }
+
+    /// The clock edge.
+    pub fn tick(&mut self, i: &GathererIn) {
+        // Combinational values of this cycle, from the pre-edge state.
+        let dreq = self.dispatch_req();
+        let dgrant = self.dispatch.grant(dreq);
+        let job_ready = dgrant.is_some();
+        let kind = self.queues.job_kind();
+        let mut job = [0u32; super::queues::JOB_WORDS];
+        job.copy_from_slice(self.queues.job_bits());
+        let creq = self.cache_req();
+        let c_ready = self.cache.req_ready(creq);
+        let (c_rsp_valid, c_rsp_data) = self.cache.rsp();
+        let ores = self.mask(|p| p.res().0);
+        let ogrant = self.out_arb.grant(ores);
+        let res_ready_mask = match (ogrant, i.res_ready) {
+            (Some(k), true) => 1u32 << k,
+            _ => 0,
+        };
+        // Edges.
+        self.queues.tick(&QueuesIn {
+            reorder: i.reorder,
+            fg_valid: i.fg_valid,
+            fg: i.fg,
+            req_valid: i.req_valid,
+            req: i.req,
+            tile_end_valid: i.tile_end_valid,
+            job_ready,
+        });
+        self.dispatch.tick(dreq, job_ready);
+        for (k, p) in self.procs.iter_mut().enumerate() {
+            p.tick(&ProcIn {
+                job_valid: dgrant == Some(k),
+                job_kind: kind,
+                job_bits: &job,
+                mem_req_ready: c_ready >> k & 1 == 1,
+                mem_rsp_valid: c_rsp_valid >> k & 1 == 1,
+                mem_rsp_data: &c_rsp_data,
+                res_ready: res_ready_mask >> k & 1 == 1,
+            });
+        }
+        self.cache.tick(&CacheIn {
+            req_valid: creq,
+            req_addr: &self.addr_buf,
+            mem_req_ready: i.mem_req_ready,
+            mem_rsp_valid: i.mem_rsp_valid,
+            mem_rsp_data: i.mem_rsp_data,
+        });
+        self.out_arb.tick(ores, ogrant.is_some() && i.res_ready);
+    }
+
+    /// Everything is empty and idle: no request anywhere in the gatherer.
+    pub fn idle(&self) -> bool {
+        let q = &self.queues;
+        (0..q.geometry().queues()).all(|k| q.count(k) == 0)
+            && self.procs.iter().all(|p| !p.busy())
+            && self.cache.state() == super::pg_cache::CacheState::Idle
+    }
+
+    /// A multi-line description of the state (the watchdog's stuck report).
+    pub fn describe(&self) -> String {
+        let q = &self.queues;
+        let fills: Vec<String> = (0..q.geometry().queues())
+            .map(|k| q.count(k).to_string())
+            .collect();
+        let (sv, s) = q.sel();
+        let mut t = format!(
+            "queue fills [{}] (0..16 hashed, 17 caustic, 18 IS/Ravg)\nselector: {} queue {s}, \
+             job offered {}, kind {:?}, flush {}\ncache: {:?} serving port {}, regs {:?}\n",
+            fills.join(" "),
+            if sv { "selected" } else { "none" },
+            q.job_valid(),
+            q.job_kind(),
+            q.flushing(),
+            self.cache.state(),
+            self.cache.serving(),
+            self.cache.regs(),
+        );
+        for (k, p) in self.procs.iter().enumerate() {
+            t.push_str(&format!("processor {k}: {}\n", p.describe()));
+        }
+        t
+    }
+}
+
+/// [`GathererCore`] with the ports of `pm_photon_gatherer`.
+pub struct PhotonGatherer<P: ProcModel> {
+    ports: PortMap,
+    pub core: GathererCore<P>,
+    h: GHandles,
+}
+
+struct GHandles {
+    rst_ni: PortHandle,
+    reorder: PortHandle,
+    fg_valid: PortHandle,
+    fg_ready: PortHandle,
+    fg: PortHandle,
+    te_valid: PortHandle,
+    te_ready: PortHandle,
+    req_valid: PortHandle,
+    req_ready: PortHandle,
+    req: PortHandle,
+    res_valid: PortHandle,
+    res_ready: PortHandle,
+    res: PortHandle,
+    mreq_valid: PortHandle,
+    mreq_ready: PortHandle,
+    mreq_addr: PortHandle,
+    mrsp_valid: PortHandle,
+    mrsp_data: PortHandle,
+    hits: PortHandle,
+    misses: PortHandle,
+    bytes: PortHandle,
+    counts: PortHandle,
+    sel_valid: PortHandle,
+    sel: PortHandle,
+    flush: PortHandle,
+    busy: PortHandle,
+    cache_state: PortHandle,
+}
+
+impl<P: ProcModel> PhotonGatherer<P> {
+    /// The ports of `pm_photon_gatherer`, in declaration order. `res_kind` is how reports show
+    /// `res_o` (the double's results are not Table 7.6 packets).
+    pub fn port_list(res_kind: PortKind) -> Vec<Port> {
+        let geo = QueueGeometry::HARDWARE;
+        let n = PG_PROCESSORS;
+        vec![
+            Port::input("rst_ni", 1),
+            Port::input("cfg_reorder_i", 1),
+            Port::input("fg_valid_i", 1),
+            Port::output("fg_ready_o", 1),
+            Port::input("fg_i", RC_FG_HIT_W)
+                .kind(PortKind::Packet("rc_fg_hit"))
+                .handshake("fg_valid_i", Some("fg_ready_o")),
+            Port::input("tile_end_valid_i", 1),
+            Port::output("tile_end_ready_o", 1),
+            Port::input("req_valid_i", 1),
+            Port::output("req_ready_o", 1),
+            Port::input("req_i", PG_REQ_W)
+                .kind(PortKind::Packet("pg_req"))
+                .handshake("req_valid_i", Some("req_ready_o")),
+            Port::output("res_valid_o", 1),
+            Port::input("res_ready_i", 1),
+            Port::output("res_o", PG_RES_W)
+                .kind(res_kind)
+                .handshake("res_valid_o", Some("res_ready_i")),
+            Port::output("mem_req_valid_o", 1),
+            Port::input("mem_req_ready_i", 1),
+            Port::output("mem_req_addr_o", 32)
+                .handshake("mem_req_valid_o", Some("mem_req_ready_i")),
+            Port::input("mem_rsp_valid_i", 1),
+            Port::input("mem_rsp_data_i", CACHE_LINE_BYTES * 8).handshake("mem_rsp_valid_i", None),
+            Port::output("hits_o", 32),
+            Port::output("misses_o", 32),
+            Port::output("bytes_o", 32),
+            Port::output("counts_o", geo.queues() * COUNT_W),
+            Port::output("sel_valid_o", 1),
+            Port::output("sel_o", sel_width(geo.queues())),
+            Port::output("flush_o", 1),
+            Port::output("proc_busy_o", n),
+            Port::output("cache_state_o", 3),
+        ]
+    }
+
+    pub fn new(procs: Vec<P>, res_kind: PortKind) -> Self {
+        super::queues::check_layout().expect("packet layout");
+        assert!(JOB_W <= 7 * 32);
+        let ports = PortMap::new(Self::port_list(res_kind));
+        let g = |n: &str| ports.handle(n);
+        let h = GHandles {
+            rst_ni: g("rst_ni"),
+            reorder: g("cfg_reorder_i"),
+            fg_valid: g("fg_valid_i"),
+            fg_ready: g("fg_ready_o"),
+            fg: g("fg_i"),
+            te_valid: g("tile_end_valid_i"),
+            te_ready: g("tile_end_ready_o"),
+            req_valid: g("req_valid_i"),
+            req_ready: g("req_ready_o"),
+            req: g("req_i"),
+            res_valid: g("res_valid_o"),
+            res_ready: g("res_ready_i"),
+            res: g("res_o"),
+            mreq_valid: g("mem_req_valid_o"),
+            mreq_ready: g("mem_req_ready_i"),
+            mreq_addr: g("mem_req_addr_o"),
+            mrsp_valid: g("mem_rsp_valid_i"),
+            mrsp_data: g("mem_rsp_data_i"),
+            hits: g("hits_o"),
+            misses: g("misses_o"),
+            bytes: g("bytes_o"),
+            counts: g("counts_o"),
+            sel_valid: g("sel_valid_o"),
+            sel: g("sel_o"),
+            flush: g("flush_o"),
+            busy: g("proc_busy_o"),
+            cache_state: g("cache_state_o"),
+        };
+        PhotonGatherer {
+            ports,
+            core: GathererCore::new(procs),
+            h,
+        }
+    }
+
+    fn inputs<'a>(&self, inp: &'a [u32]) -> GathererIn<'a> {
+        let h = &self.h;
+        GathererIn {
+            reorder: h.reorder.get(inp) != 0,
+            fg_valid: h.fg_valid.get(inp) != 0,
+            fg: h.fg.words(inp),
+            tile_end_valid: h.te_valid.get(inp) != 0,
+            req_valid: h.req_valid.get(inp) != 0,
+            req: h.req.words(inp),
+            res_ready: h.res_ready.get(inp) != 0,
+            mem_req_ready: h.mreq_ready.get(inp) != 0,
+            mem_rsp_valid: h.mrsp_valid.get(inp) != 0,
+            mem_rsp_data: h.mrsp_data.words(inp),
+        }
+    }
+}
+
+impl<P: ProcModel> CycleModel for PhotonGatherer<P> {
+    fn top(&self) -> &str {
+        "pm_photon_gatherer"
+    }
+    fn ports(&self) -> &PortMap {
+        &self.ports
+    }
+    fn eval(&mut self, inp: &[u32], out: &mut [u32]) {
+        if self.h.rst_ni.get(inp) == 0 {
+            self.core.reset();
+        }
+        let i = self.inputs(inp);
+        let h = &self.h;
+        let c = &self.core;
+        let q = &c.queues;
+        let qi = QueuesIn {
+            reorder: i.reorder,
+            fg_valid: i.fg_valid,
+            fg: i.fg,
+            req_valid: i.req_valid,
+            req: i.req,
+            tile_end_valid: i.tile_end_valid,
+            job_ready: false,
+        };
+        h.fg_ready.set(out, q.fg_ready(&qi) as u64);
+        h.req_ready.set(out, q.req_ready(&qi) as u64);
+        h.te_ready.set(out, q.tile_end_ready() as u64);
+        let (rv, rw, _) = c.res();
+        h.res_valid.set(out, rv as u64);
+        h.res.words_mut(out).copy_from_slice(rw);
+        let (mv, ma) = c.cache.mem_req();
+        h.mreq_valid.set(out, mv as u64);
+        h.mreq_addr.set(out, ma as u64);
+        let (hi, mi, by) = c.cache.counters();
+        h.hits.set(out, hi as u64);
+        h.misses.set(out, mi as u64);
+        h.bytes.set(out, by as u64);
+        write_counts(q, h.counts.words_mut(out));
+        let (sv, s) = q.sel();
+        h.sel_valid.set(out, sv as u64);
+        h.sel.set(out, s as u64);
+        h.flush.set(out, q.flushing() as u64);
+        h.busy.set(out, c.mask(P::busy) as u64);
+        h.cache_state.set(out, c.cache.state() as u64);
+    }
+    fn tick(&mut self, inp: &[u32]) {
+        if self.h.rst_ni.get(inp) == 0 {
+            self.core.reset();
+            return;
+        }
+        let i = self.inputs(inp);
+        self.core.tick(&i);
+    }
+    fn trace_signals(&self) -> Vec<TraceSignal> {
+        vec![
+            TraceSignal {
+                path: "u_queues.sel_q".into(),
+                width: 5,
+            },
+            TraceSignal {
+                path: "u_cache.state_q".into(),
+                width: 3,
+            },
+        ]
+    }
+    fn trace_values(&self, values: &mut Vec<u64>) {
+        values.clear();
+        values.push(self.core.queues.sel().1 as u64);
+        values.push(self.core.cache.state() as u64);
+    }
+}
+
+/// Kind of a job as the processors see it.
+pub fn kind_name(k: JobKind) -> &'static str {
+    match k {
+        JobKind::FinalGather => "final gather",
+        JobKind::Caustic => "caustic",
+        JobKind::IsRavg => "IS/Ravg",
+    }
+}

@@ -1,0 +1,466 @@
+//! Stimulus, memory and scoreboard for the whole photon gatherer (`pm_photon_gatherer`): per-tile
+//! request streams (recorded or synthetic) fed through valid/ready with a tile-end marker after
+//! each tile, a line-fill memory with seeded latencies and long stalls, result backpressure, a
+//! scoreboard that checks every result against an oracle (conservation: no lost or duplicated
+//! request; values), per-tile figures, and a watchdog that stops a run without progress and
+//! describes the stuck state from the top's observability outputs.
+
+use crate::lockstep::Stimulus;
+use crate::pgstim::{LineMemory, Producer, ReadyPattern, RESET_CYCLES};
+use pm_model::gatherer::queues::{JobKind, COUNT_W, JOB_WORDS};
+use pm_model::params::{CACHE_LINE_BYTES, FG_QUEUES};
+use pm_model::sim::{get_bits, PortHandle, PortMap};
+use rand::SeedableRng;
+use rand_pcg::Pcg64;
+use std::cell::RefCell;
+use std::collections::{HashMap, VecDeque};
+use std::rc::Rc;
+
+/// One tile's inputs: final-gather hits (Table 7.3) and controller requests (Table 7.4 bus),
+/// each word zero-extended to [`JOB_WORDS`] words.
+#[derive(Clone, Debug, Default)]
+pub struct Tile {
+    pub fg: Vec<Vec<u32>>,
+    pub req: Vec<Vec<u32>>,
+}
+
+/// The expected result (pg_res bus words) of a job.
+pub type Oracle = dyn Fn(JobKind, &[u32]) -> Vec<u32>;
+/// Fills a line buffer for a line byte address.
+pub type Image = dyn Fn(u32, &mut [u32]);
+
+/// Configuration of [`GathererStim`].
+#[derive(Clone, Debug)]
+pub struct GathererCfg {
+    pub seed: u64,
+    pub reorder: bool,
+    pub res_ready: ReadyPattern,
+    pub lat_min: u64,
+    pub lat_max: u64,
+    pub long_every: u32,
+    pub long_max: u64,
+    /// Cycles without any handshake (and no memory access pending) before the watchdog stops.
+    pub watchdog: u64,
+}
+
+impl GathererCfg {
+    pub fn new(seed: u64) -> Self {
+        GathererCfg {
+            seed,
+            reorder: true,
+            res_ready: ReadyPattern::new(500, 1),
+            lat_min: 10,
+            lat_max: 40,
+            long_every: 0,
+            long_max: 0,
+            watchdog: 20_000,
+        }
+    }
+}
+
+/// Figures of one tile.
+#[derive(Clone, Debug, Default, serde::Serialize)]
+pub struct TileFig {
+    pub tile: usize,
+    pub fg: usize,
+    pub req: usize,
+    pub first_cycle: u64,
+    pub last_result: u64,
+    pub hits: u64,
+    pub misses: u64,
+    pub bytes: u64,
+    pub occupancy_sum: u64,
+    pub occupancy_max: u64,
+    pub cycles_sampled: u64,
+}
+
+/// What a run established (shared with the caller through `Rc<RefCell<_>>`, since the harness
+/// owns the stimulus).
+#[derive(Debug, Default)]
+pub struct Scoreboard {
+    /// Expected results not yet seen, by value, with the tile of each.
+    pending: HashMap<Vec<u32>, VecDeque<usize>>,
+    pub outstanding: usize,
+    pub accepted: u64,
+    pub results: u64,
+    /// Every result in arrival order (for the reorder-vs-FIFO identity check).
+    pub seen: Vec<Vec<u32>>,
+    pub errors: Vec<String>,
+    pub tiles: Vec<TileFig>,
+    pub stuck: Option<String>,
+    pub done_cycle: Option<u64>,
+    pub longest_mem_latency: u64,
+}
+
+impl Scoreboard {
+    fn expect(&mut self, r: Vec<u32>, tile: usize) {
+        self.pending.entry(r).or_default().push_back(tile);
+        self.outstanding += 1;
+        self.accepted += 1;
+    }
+
+    fn got(&mut self, r: &[u32], cycle: u64) -> Option<usize> {
+        self.results += 1;
+        self.seen.push(r.to_vec());
+        match self.pending.get_mut(r) {
+            Some(q) if !q.is_empty() => {
+                let t = q.pop_front();
+                if q.is_empty() {
+                    self.pending.remove(r);
+                }
+                self.outstanding -= 1;
+                t
+            }
+            _ => {
+                let hex: String = r.iter().rev().map(|w| format!("{w:08x}")).collect();
+                self.errors.push(format!(
+                    "cycle {cycle}: result not expected (lost, duplicated or wrong): {hex}"
+                ));
+                None
+            }
+        }
+    }
+}
+
+struct H {
+    rst_ni: PortHandle,
+    reorder: PortHandle,
+    res_valid: PortHandle,
+    res_ready: PortHandle,
+    res: PortHandle,
+    mreq_valid: PortHandle,
+    mreq_ready: PortHandle,
+    mreq_addr: PortHandle,
+    mrsp_valid: PortHandle,
+    mrsp_data: PortHandle,
+    hits: PortHandle,
+    misses: PortHandle,
+    bytes: PortHandle,
+    counts: PortHandle,
+    sel_valid: PortHandle,
+    sel: PortHandle,
+    flush: PortHandle,
+    busy: PortHandle,
+    cache_state: PortHandle,
+}
+
+/// Drives `pm_photon_gatherer` with `tiles`.
+pub struct GathererStim {
+    cfg: GathererCfg,
+    rng: Pcg64,
+    h: H,
+    tiles: Rc<Vec<Tile>>,
+    oracle: Rc<Oracle>,
+    image: Rc<Image>,
+    pub board: Rc<RefCell<Scoreboard>>,
+    fg: Producer,
+    req: Producer,
+    te: Producer,
+    tile: usize,
+    next_fg: usize,
+    next_req: usize,
+    mem: LineMemory,
+    mem_ready_now: bool,
+    res_ready_now: bool,
+    last_progress: u64,
+    counters_at_tile: (u64, u64, u64),
+    finished: Option<String>,
+}
+
+impl GathererStim {
+    pub fn new(
+        ports: &PortMap,
+        cfg: GathererCfg,
+        tiles: Rc<Vec<Tile>>,
+        oracle: Rc<Oracle>,
+        image: Rc<Image>,
+    ) -> Self {
+        let g = |s: &str| ports.handle(s);
+        let mem = LineMemory::new(cfg.lat_min, cfg.lat_max, cfg.long_every, cfg.long_max);
+        let mut board = Scoreboard::default();
+        board.tiles = tiles
+            .iter()
+            .enumerate()
+            .map(|(k, t)| TileFig {
+                tile: k,
+                fg: t.fg.len(),
+                req: t.req.len(),
+                ..TileFig::default()
+            })
+            .collect();
+        GathererStim {
+            rng: Pcg64::seed_from_u64(cfg.seed),
+            h: H {
+                rst_ni: g("rst_ni"),
+                reorder: g("cfg_reorder_i"),
+                res_valid: g("res_valid_o"),
+                res_ready: g("res_ready_i"),
+                res: g("res_o"),
+                mreq_valid: g("mem_req_valid_o"),
+                mreq_ready: g("mem_req_ready_i"),
+                mreq_addr: g("mem_req_addr_o"),
+                mrsp_valid: g("mem_rsp_valid_i"),
+                mrsp_data: g("mem_rsp_data_i"),
+                hits: g("hits_o"),
+                misses: g("misses_o"),
+                bytes: g("bytes_o"),
+                counts: g("counts_o"),
+                sel_valid: g("sel_valid_o"),
+                sel: g("sel_o"),
+                flush: g("flush_o"),
+                busy: g("proc_busy_o"),
+                cache_state: g("cache_state_o"),
+            },
+            fg: Producer::new(ports, "fg_valid_i", "fg_ready_o", Some("fg_i")),
+            req: Producer::new(ports, "req_valid_i", "req_ready_o", Some("req_i")),
+            te: Producer::new(ports, "tile_end_valid_i", "tile_end_ready_o", None),
+            tiles,
+            oracle,
+            image,
+            board: Rc::new(RefCell::new(board)),
+            tile: 0,
+            next_fg: 0,
+            next_req: 0,
+            mem,
+            mem_ready_now: false,
+            res_ready_now: false,
+            last_progress: 0,
+            counters_at_tile: (0, 0, 0),
+            finished: None,
+            cfg,
+        }
+    }
+
+    /// The stuck state as the outputs show it.
+    fn stuck_report(&self, cycle: u64, out: &[u32]) -> String {
+        let h = &self.h;
+        let w = h.counts.words(out);
+        let fills: Vec<String> = (0..FG_QUEUES + 2)
+            .map(|k| get_bits(w, k * COUNT_W, COUNT_W).to_string())
+            .collect();
+        let b = self.board.borrow();
+        format!(
+            "watchdog: no progress for {} cycles at cycle {cycle}\n  queue fills [{}] (0..16 \
+             hashed, 17 caustic, 18 IS/Ravg)\n  selector: valid {} queue {}, flush {}\n  \
+             processors busy {:#06b}, cache state {}\n  memory request pending {}, results \
+             outstanding {}, tile {} (fg {}/{}, req {}/{})",
+            cycle - self.last_progress,
+            fills.join(" "),
+            h.sel_valid.get(out),
+            h.sel.get(out),
+            h.flush.get(out),
+            h.busy.get(out),
+            h.cache_state.get(out),
+            self.mem.busy(),
+            b.outstanding,
+            self.tile,
+            self.next_fg,
+            self.tiles.get(self.tile).map_or(0, |t| t.fg.len()),
+            self.next_req,
+            self.tiles.get(self.tile).map_or(0, |t| t.req.len()),
+        )
+    }
+
+    fn sample_counters(&self, out: &[u32]) -> (u64, u64, u64) {
+        (
+            self.h.hits.get(out),
+            self.h.misses.get(out),
+            self.h.bytes.get(out),
+        )
+    }
+}
+
+fn kind_of_req(w: &[u32]) -> JobKind {
+    if w[0] >> 1 & 1 == 1 {
+        JobKind::IsRavg
+    } else {
+        JobKind::Caustic
+    }
+}
+
+impl Stimulus for GathererStim {
+    fn drive(&mut self, cycle: u64, prev_out: &[u32], inp: &mut [u32]) {
+        let live = cycle >= RESET_CYCLES;
+        self.h.rst_ni.set(inp, live as u64);
+        self.h.reorder.set(inp, self.cfg.reorder as u64);
+        if cycle > RESET_CYCLES {
+            let mut progress = false;
+            // Handshakes of the previous cycle.
+            let (fs, rs, ts) = (self.fg.sent, self.req.sent, self.te.sent);
+            self.fg.observe(prev_out);
+            self.req.observe(prev_out);
+            self.te.observe(prev_out);
+            if self.fg.sent != fs {
+                let t = &self.tiles[self.tile];
+                let w = &t.fg[self.next_fg - 1];
+                let r = (self.oracle)(JobKind::FinalGather, w);
+                self.board.borrow_mut().expect(r, self.tile);
+                progress = true;
+            }
+            if self.req.sent != rs {
+                let t = &self.tiles[self.tile];
+                let w = &t.req[self.next_req - 1];
+                let r = (self.oracle)(kind_of_req(w), w);
+                self.board.borrow_mut().expect(r, self.tile);
+                progress = true;
+            }
+            if self.te.sent != ts {
+                progress = true;
+                let c = self.sample_counters(prev_out);
+                let mut b = self.board.borrow_mut();
+                let f = &mut b.tiles[self.tile];
+                f.hits = c.0.wrapping_sub(self.counters_at_tile.0) & 0xffff_ffff;
+                f.misses = c.1.wrapping_sub(self.counters_at_tile.1) & 0xffff_ffff;
+                f.bytes = c.2.wrapping_sub(self.counters_at_tile.2) & 0xffff_ffff;
+                drop(b);
+                self.counters_at_tile = c;
+                self.tile += 1;
+                self.next_fg = 0;
+                self.next_req = 0;
+                if self.tile < self.tiles.len() {
+                    self.board.borrow_mut().tiles[self.tile].first_cycle = cycle;
+                }
+            }
+            if self.h.res_valid.get(prev_out) != 0 && self.res_ready_now {
+                let r = self.h.res.words(prev_out).to_vec();
+                let mut b = self.board.borrow_mut();
+                if let Some(t) = b.got(&r, cycle - 1) {
+                    b.tiles[t].last_result = cycle - 1;
+                }
+                progress = true;
+            }
+            if self.h.mreq_valid.get(prev_out) != 0 && self.mem_ready_now {
+                let a = self.h.mreq_addr.get(prev_out) as u32;
+                self.mem.accept(&mut self.rng, a);
+                progress = true;
+            }
+            if self.mem.busy() {
+                progress = true;
+            }
+            // Occupancy.
+            if self.tile < self.tiles.len() {
+                let w = self.h.counts.words(prev_out);
+                let occ: u64 = (0..FG_QUEUES + 2)
+                    .map(|k| get_bits(w, k * COUNT_W, COUNT_W))
+                    .sum();
+                let mut b = self.board.borrow_mut();
+                let f = &mut b.tiles[self.tile];
+                f.occupancy_sum += occ;
+                f.occupancy_max = f.occupancy_max.max(occ);
+                f.cycles_sampled += 1;
+            }
+            if progress {
+                self.last_progress = cycle;
+            }
+            let (err, all_done) = {
+                let b = self.board.borrow();
+                (
+                    b.errors.first().cloned(),
+                    self.tile >= self.tiles.len() && b.outstanding == 0,
+                )
+            };
+            if let Some(e) = err {
+                self.finished = Some(format!("scoreboard: {e}"));
+            } else if all_done {
+                self.finished = Some("done".into());
+                let mut b = self.board.borrow_mut();
+                b.done_cycle = Some(cycle);
+                b.longest_mem_latency = self.mem.longest;
+            } else if cycle - self.last_progress > self.cfg.watchdog {
+                let s = self.stuck_report(cycle, prev_out);
+                self.board.borrow_mut().stuck = Some(s.clone());
+                self.finished = Some(s);
+            }
+        }
+        // New offers: this tile's final gathers in order, its requests in order, then the
+        // tile-end marker once both streams are in.
+        if live && self.tile < self.tiles.len() {
+            let t = &self.tiles[self.tile];
+            if self.fg.idle() && self.te.idle() && self.next_fg < t.fg.len() {
+                self.fg.offer(t.fg[self.next_fg].clone());
+                self.next_fg += 1;
+            }
+            if self.req.idle() && self.next_req < t.req.len() {
+                self.req.offer(t.req[self.next_req].clone());
+                self.next_req += 1;
+            }
+            if self.fg.idle()
+                && self.req.idle()
+                && self.te.idle()
+                && self.next_fg == t.fg.len()
+                && self.next_req == t.req.len()
+            {
+                self.te.offer(Vec::new());
+            }
+        }
+        self.fg.drive(inp);
+        self.req.drive(inp);
+        self.te.drive(inp);
+        // Memory.
+        let ret = if live { self.mem.step() } else { None };
+        self.h.mrsp_valid.set(inp, ret.is_some() as u64);
+        let words = self.h.mrsp_data.words_mut(inp);
+        match ret {
+            Some(a) => (self.image)(a, words),
+            None => words.iter_mut().for_each(|w| *w = 0),
+        }
+        self.mem_ready_now = live && !self.mem.busy() && ret.is_none();
+        self.h.mreq_ready.set(inp, self.mem_ready_now as u64);
+        self.res_ready_now = live && self.cfg.res_ready.next(&mut self.rng);
+        self.h.res_ready.set(inp, self.res_ready_now as u64);
+    }
+
+    fn finished(&self) -> Option<String> {
+        self.finished.clone()
+    }
+}
+
+/// Zero-extend a packet word to a job word.
+pub fn job_word(mut w: Vec<u32>) -> Vec<u32> {
+    w.resize(JOB_WORDS, 0);
+    w
+}
+
+/// Line words of the gatherer's memory port.
+pub const LINE_WORDS: usize = CACHE_LINE_BYTES / 4;
+
+/// Synthetic memory contents: the word at byte address `a`.
+pub use crate::pgstim::mem_word;
+
+/// Synthetic tiles: `fg` final gathers and `req` controller requests per tile.
+pub fn synthetic_tiles(
+    seed: u64,
+    tiles: usize,
+    fg: usize,
+    req: usize,
+    pattern: crate::pgstim::HitPattern,
+) -> Vec<Tile> {
+    let mut rng = Pcg64::seed_from_u64(seed);
+    (0..tiles)
+        .map(|_| Tile {
+            fg: (0..fg)
+                .map(|_| crate::pgstim::random_fg(&mut rng, pattern))
+                .collect(),
+            req: (0..req)
+                .map(|_| crate::pgstim::random_req(&mut rng))
+                .collect(),
+        })
+        .collect()
+}
+
+/// The synthetic image: line `a` holds `mem_word(a + 4 k)`.
+pub fn synthetic_image() -> Rc<Image> {
+    Rc::new(|a: u32, w: &mut [u32]| {
+        for (k, x) in w.iter_mut().enumerate() {
+            *x = mem_word(a + 4 * k as u32);
+        }
+    })
+}
+
+/// The processor test double's answers over the synthetic image.
+pub fn double_oracle() -> Rc<Oracle> {
+    Rc::new(|kind: JobKind, bits: &[u32]| {
+        let rec = |a: u32| [0, 1, 2, 3].map(|k| mem_word(a + 4 * k));
+        pm_model::gatherer::proc_double::double_answer(kind, bits, &rec).to_vec()
+    })
+}

@@ -1,0 +1,195 @@
+//! Lockstep of the whole photon gatherer top `pm_photon_gatherer` against
+//! `pm_model::gatherer::top::PhotonGatherer`, with the processor TEST DOUBLE
+//! (`pm_pg_proc_double` / `ProcDouble`: the real processor is integrated separately). Every
+//! result is checked by the scoreboard against the double's answers (conservation and values);
+//! long memory stalls, long result backpressure, every request in one queue, the one-FIFO
+//! configuration, the watchdog, a mutated selector. Seeds from `PM_SEED` (printed).
+
+use pm_model::gatherer::proc_double::ProcDouble;
+use pm_model::gatherer::queues::QueuesMutation;
+use pm_model::gatherer::top::PhotonGatherer;
+use pm_model::params::PG_PROCESSORS;
+use pm_model::sim::{CycleModel, PortKind};
+use pm_testbench::gstim::{
+    double_oracle, synthetic_image, synthetic_tiles, GathererCfg, GathererStim, Scoreboard, Tile,
+};
+use pm_testbench::lockstep::{run, Options, Outcome, Stimulus};
+use pm_testbench::pgstim::{HitPattern, ReadyPattern};
+use pm_testbench::rtl::PHOTON_GATHERER;
+use std::cell::RefCell;
+use std::rc::Rc;
+
+fn seed() -> u64 {
+    pm_model::sampling::seed_from_env(module_path!(), 1)
+}
+
+fn model() -> PhotonGatherer<ProcDouble> {
+    PhotonGatherer::new(
+        (0..PG_PROCESSORS).map(|_| ProcDouble::new()).collect(),
+        PortKind::Bits,
+    )
+}
+
+/// Run in lockstep; returns the outcome and the scoreboard of the (last) stimulus.
+fn lockstep(
+    m: &mut PhotonGatherer<ProcDouble>,
+    cfg: GathererCfg,
+    tiles: Vec<Tile>,
+    cycles: u64,
+) -> (Outcome, Rc<RefCell<Scoreboard>>) {
+    let ports = m.ports().clone();
+    let tiles = Rc::new(tiles);
+    let last: Rc<RefCell<Option<Rc<RefCell<Scoreboard>>>>> = Rc::new(RefCell::new(None));
+    let l2 = last.clone();
+    let make = move || {
+        let s = GathererStim::new(
+            &ports,
+            cfg.clone(),
+            tiles.clone(),
+            double_oracle(),
+            synthetic_image(),
+        );
+        *l2.borrow_mut() = Some(s.board.clone());
+        Box::new(s) as Box<dyn Stimulus>
+    };
+    let opts = Options {
+        cycles,
+        repro: "cargo test --release -p pm-testbench --test pg_gatherer".into(),
+        ..Options::default()
+    };
+    let o = run(m, &PHOTON_GATHERER, &make, &opts).unwrap();
+    let b = last.borrow().clone().unwrap();
+    (o, b)
+}
+
+fn must_finish(o: &Outcome, b: &Scoreboard, total: u64) {
+    if let Some(mm) = &o.mismatch {
+        panic!("{mm}");
+    }
+    assert_eq!(
+        o.stopped.as_deref(),
+        Some("done"),
+        "{:?} {:?}",
+        o.stopped,
+        b.errors
+    );
+    assert!(b.errors.is_empty(), "{:?}", b.errors);
+    assert_eq!((b.accepted, b.results, b.outstanding), (total, total, 0));
+}
+
+fn total(t: &[Tile]) -> u64 {
+    t.iter().map(|t| (t.fg.len() + t.req.len()) as u64).sum()
+}
+
+#[test]
+fn gatherer_random_tiles_with_memory_stalls_in_lockstep() {
+    let s = seed();
+    let tiles = synthetic_tiles(s, 6, 700, 60, HitPattern::FewCells);
+    let mut cfg = GathererCfg::new(s);
+    cfg.long_every = 100;
+    cfg.long_max = 3000;
+    let n = total(&tiles);
+    let (o, b) = lockstep(&mut model(), cfg, tiles, 3_000_000);
+    let b = b.borrow();
+    must_finish(&o, &b, n);
+    assert!(b.longest_mem_latency >= 1000, "{}", b.longest_mem_latency);
+    println!("{} cycles for {n} requests", o.cycles);
+}
+
+#[test]
+fn gatherer_one_queue_and_long_backpressure_in_lockstep() {
+    let s = seed() ^ 0x44;
+    let tiles = synthetic_tiles(s, 3, 600, 40, HitPattern::OneCell);
+    let mut cfg = GathererCfg::new(s);
+    cfg.res_ready = ReadyPattern::new(6000, 3);
+    let n = total(&tiles);
+    let (o, b) = lockstep(&mut model(), cfg, tiles, 3_000_000);
+    must_finish(&o, &b.borrow(), n);
+}
+
+/// The one-FIFO configuration gives the same results (as a multiset) as hashed reordering.
+#[test]
+fn gatherer_one_fifo_gives_the_same_results() {
+    let s = seed() ^ 0x55;
+    let tiles = synthetic_tiles(s, 3, 500, 30, HitPattern::Spread);
+    let n = total(&tiles);
+    let mut seen = Vec::new();
+    for reorder in [true, false] {
+        let mut cfg = GathererCfg::new(s);
+        cfg.reorder = reorder;
+        let (o, b) = lockstep(&mut model(), cfg, tiles.clone(), 3_000_000);
+        let b = b.borrow();
+        must_finish(&o, &b, n);
+        let mut r = b.seen.clone();
+        r.sort();
+        seen.push(r);
+    }
+    assert_eq!(seen[0], seen[1]);
+}
+
+/// Results never taken: the gatherer fills up and stops; the watchdog ends the run with a
+/// description of the stuck state instead of hanging.
+#[test]
+fn gatherer_watchdog_reports_a_stuck_state() {
+    let s = seed() ^ 0x66;
+    let tiles = synthetic_tiles(s, 2, 3000, 10, HitPattern::OneCell);
+    let mut cfg = GathererCfg::new(s);
+    cfg.res_ready = ReadyPattern::new(u64::MAX / 4, 1_000_000);
+    cfg.watchdog = 5_000;
+    let (o, b) = lockstep(&mut model(), cfg, tiles, 1_000_000);
+    assert!(o.mismatch.is_none());
+    let why = o.stopped.expect("the watchdog must stop the run");
+    assert!(why.starts_with("watchdog"), "{why}");
+    assert!(
+        why.contains("queue fills") && why.contains("processors busy 0b1111"),
+        "{why}"
+    );
+    assert!(b.borrow().stuck.is_some());
+    assert!(o.cycles < 100_000);
+}
+
+/// A mutated selector inside the top (ties to the highest queue) is caught at the first cycle
+/// where the faithful and the mutated models part, on `sel_o`.
+#[test]
+fn gatherer_mutated_selector_is_caught_at_its_cycle() {
+    let s = seed() ^ 0x77;
+    let tiles = Rc::new(synthetic_tiles(s, 2, 400, 20, HitPattern::FewCells));
+    let cfg = GathererCfg::new(s);
+    let mut good = model();
+    let mut bad = model();
+    bad.core.queues.mutation = Some(QueuesMutation::TieToHighest);
+    let p = good.ports().clone();
+    let mut stim = GathererStim::new(
+        &p,
+        cfg.clone(),
+        tiles.clone(),
+        double_oracle(),
+        synthetic_image(),
+    );
+    let (mut inp, mut og, mut ob, mut prev) = (
+        vec![0; p.in_words()],
+        vec![0; p.out_words()],
+        vec![0; p.out_words()],
+        vec![0; p.out_words()],
+    );
+    let mut first = None;
+    for c in 0..500_000 {
+        stim.drive(c, &prev, &mut inp);
+        good.eval(&inp, &mut og);
+        bad.eval(&inp, &mut ob);
+        if og != ob {
+            first = Some(c);
+            break;
+        }
+        good.tick(&inp);
+        bad.tick(&inp);
+        std::mem::swap(&mut prev, &mut og);
+    }
+    let first = first.expect("the stimulus must reach a tie");
+    let mut m = model();
+    m.core.queues.mutation = Some(QueuesMutation::TieToHighest);
+    let (o, _) = lockstep(&mut m, cfg, (*tiles).clone(), 500_000);
+    let mm = o.mismatch.expect("the mutation must be caught");
+    assert_eq!(mm.cycle, first, "{mm}");
+    assert!(mm.ports.iter().any(|d| d.port == "sel_o"), "{mm}");
+}
