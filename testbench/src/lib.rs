@@ -1,6 +1,7 @@
 //! Lockstep co-simulation of the RTL (Verilated by `build.rs`) against the golden model's cycle
 //! models, and the pieces of the `pmsim` command-line tool.
 
+pub mod cosim;
 pub mod fp16vec;
 pub mod gstim;
 pub mod knnbench;

@@ -20,6 +20,13 @@ mod render;
 enum BenchKind {
     Lockstep,
     Knn,
+    Gatherer,
+}
+
+/// What `pmsim cosim` runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+enum CosimUnit {
+    Gatherer,
 }
 
 /// `--numerics`.
@@ -97,6 +104,36 @@ enum Cmd {
         /// Seed for --generate.
         #[arg(long, default_value_t = 1)]
         seed: u64,
+    },
+    /// Co-simulate a unit's RTL and model in lockstep on a render's recorded packet streams.
+    /// `gatherer`: the photon gatherer top on `rc_to_pg` and `ctrl_to_pg`, a tile end after each
+    /// tile; prints per-tile cycles, hit rate, bytes per gather, queue occupancy, a summary,
+    /// and the reordering-vs-one-FIFO figures.
+    Cosim {
+        #[arg(value_enum)]
+        unit: CosimUnit,
+        /// The scene to render (with --record) for its streams.
+        scene: PathBuf,
+        /// Use an existing recording instead of rendering.
+        #[arg(long, value_name = "DIR")]
+        streams: Option<PathBuf>,
+        /// Image size of the render.
+        #[arg(long, default_value = "32x32")]
+        size: String,
+        /// Only the first N tiles.
+        #[arg(long)]
+        tiles: Option<usize>,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Waveforms of the last 2000 cycles before a mismatch in DIR.
+        #[arg(long, value_name = "DIR")]
+        vcd: Option<PathBuf>,
+        /// Cycles without progress before the watchdog stops the run.
+        #[arg(long, default_value_t = 50_000)]
+        watchdog: u64,
+        /// Skip the second run with one FIFO instead of the hashed queues.
+        #[arg(long)]
+        no_fifo_compare: bool,
     },
     /// Benchmarks. `lockstep`: cycles/s of RTL alone, model alone and lockstep on the
     /// selftest; `knn`: kNN gathers/s of the photon-map image search against kiddo.
@@ -206,6 +243,32 @@ fn run(cli: Cli) -> Result<ExitCode> {
             seed,
             ..
         } => bench(cycles, seed),
+        Cmd::Bench {
+            kind: BenchKind::Gatherer,
+            cycles,
+            seed,
+            ..
+        } => pm_testbench::cosim::bench_gatherer(cycles, seed).map(|_| ExitCode::SUCCESS),
+        Cmd::Cosim {
+            unit: CosimUnit::Gatherer,
+            scene,
+            streams,
+            size,
+            tiles,
+            seed,
+            vcd,
+            watchdog,
+            no_fifo_compare,
+        } => pm_testbench::cosim::cosim_gatherer(&pm_testbench::cosim::CosimArgs {
+            scene,
+            streams,
+            size,
+            tiles,
+            seed,
+            vcd,
+            watchdog,
+            compare_fifo: !no_fifo_compare,
+        }),
         Cmd::Bench {
             kind: BenchKind::Knn,
             scene,

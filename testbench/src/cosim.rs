@@ -1,0 +1,314 @@
+//! `pmsim cosim gatherer` and `pmsim bench gatherer`: the photon gatherer top
+//! (`pm_photon_gatherer`, seed section 7.3.4) in lockstep with its cycle model on the recorded
+//! per-tile request streams of a render (docs/streams.md: `rc_to_pg` and `ctrl_to_pg` are the
+//! inputs, a tile-end marker after each tile), with the scoreboard, per-tile figures, the
+//! watchdog, and the reordering-against-one-FIFO figures.
+//!
+//! Until the photon processor is integrated the top is built with its TEST DOUBLE
+//! (`pm_pg_proc_double`): results are checked against the double's answers, memory traffic is
+//! the double's (a few records per request at addresses derived from the request's position
+//! cell, served from a synthetic image), and every figure printed says so.
+
+use crate::gstim::{
+    double_oracle, job_word, synthetic_image, GathererCfg, GathererStim, Scoreboard, Tile,
+};
+use crate::lockstep::{self, Options, Stimulus, VcdMode};
+use crate::pgstim::ReadyPattern;
+use crate::rtl::PHOTON_GATHERER;
+use anyhow::{bail, Context, Result};
+use pm_model::gatherer::proc_double::ProcDouble;
+use pm_model::gatherer::top::PhotonGatherer;
+use pm_model::params::PG_PROCESSORS;
+use pm_model::render::streams::Line;
+use pm_model::sim::{CycleModel, PortKind};
+use std::cell::RefCell;
+use std::collections::BTreeMap;
+use std::io::BufRead;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::rc::Rc;
+
+/// What the processors are in this build.
+pub const PROCESSOR: &str = "TEST DOUBLE pm_pg_proc_double (not the photon processor)";
+
+/// Words of a hex word of `width` bits, little-endian.
+pub fn hex_words(hex: &str, width: usize) -> Result<Vec<u32>> {
+    let bits = pm_model::render::streams::from_hex(hex, width)
+        .with_context(|| format!("bad hex word of {width} bits"))?;
+    let mut w = vec![0u32; width.div_ceil(32)];
+    for (i, b) in bits.iter().enumerate() {
+        if *b {
+            w[i / 32] |= 1 << (i % 32);
+        }
+    }
+    Ok(w)
+}
+
+fn read_stream(path: &Path, into: &mut BTreeMap<u32, Vec<Vec<u32>>>) -> Result<()> {
+    let f = std::fs::File::open(path).with_context(|| format!("opening {}", path.display()))?;
+    for (n, line) in std::io::BufReader::new(f).lines().enumerate() {
+        let line = line?;
+        if line.trim().is_empty() {
+            continue;
+        }
+        let l: Line = serde_json::from_str(&line)
+            .with_context(|| format!("{}:{}: not a stream line", path.display(), n + 1))?;
+        let w =
+            hex_words(&l.hex, l.width).with_context(|| format!("{}:{}", path.display(), n + 1))?;
+        into.entry(l.tile).or_default().push(job_word(w));
+    }
+    Ok(())
+}
+
+/// The gatherer's inputs per tile from a recording (tiles in index order; a tile with no
+/// gatherer traffic is kept, empty).
+pub fn read_tiles(dir: &Path) -> Result<Vec<Tile>> {
+    let mut fg = BTreeMap::new();
+    let mut req = BTreeMap::new();
+    read_stream(&dir.join("rc_to_pg.jsonl"), &mut fg)?;
+    read_stream(&dir.join("ctrl_to_pg.jsonl"), &mut req)?;
+    let last = fg.keys().chain(req.keys()).max().copied();
+    let Some(last) = last else {
+        bail!("{}: no photon-gatherer requests recorded", dir.display());
+    };
+    Ok((0..=last)
+        .map(|t| Tile {
+            fg: fg.remove(&t).unwrap_or_default(),
+            req: req.remove(&t).unwrap_or_default(),
+        })
+        .collect())
+}
+
+fn model() -> PhotonGatherer<ProcDouble> {
+    PhotonGatherer::new(
+        (0..PG_PROCESSORS).map(|_| ProcDouble::new()).collect(),
+        PortKind::Bits,
+    )
+}
+
+/// One lockstep run over `tiles`.
+pub struct RunResult {
+    pub outcome: lockstep::Outcome,
+    pub board: Rc<RefCell<Scoreboard>>,
+    pub secs: f64,
+    pub model_state: String,
+}
+
+pub fn run_tiles(tiles: Rc<Vec<Tile>>, cfg: GathererCfg, vcd: VcdMode) -> Result<RunResult> {
+    let mut m = model();
+    let ports = m.ports().clone();
+    let last: Rc<RefCell<Option<Rc<RefCell<Scoreboard>>>>> = Rc::new(RefCell::new(None));
+    let l2 = last.clone();
+    let c2 = cfg.clone();
+    let make = move || {
+        let s = GathererStim::new(
+            &ports,
+            c2.clone(),
+            tiles.clone(),
+            double_oracle(),
+            synthetic_image(),
+        );
+        *l2.borrow_mut() = Some(s.board.clone());
+        Box::new(s) as Box<dyn Stimulus>
+    };
+    let opts = Options {
+        cycles: u64::MAX,
+        vcd,
+        repro: format!(
+            "pmsim cosim gatherer ... --seed {} {}",
+            cfg.seed,
+            if cfg.reorder { "" } else { "--no-reorder" }
+        ),
+        ..Options::default()
+    };
+    let t = std::time::Instant::now();
+    let outcome = lockstep::run(&mut m, &PHOTON_GATHERER, &make, &opts)?;
+    let secs = t.elapsed().as_secs_f64();
+    let board = last.borrow().clone().context("no stimulus was built")?;
+    Ok(RunResult {
+        outcome,
+        board,
+        secs,
+        model_state: m.core.describe(),
+    })
+}
+
+/// Arguments of `pmsim cosim gatherer`.
+pub struct CosimArgs {
+    pub scene: PathBuf,
+    pub streams: Option<PathBuf>,
+    pub size: String,
+    pub tiles: Option<usize>,
+    pub seed: u64,
+    pub vcd: Option<PathBuf>,
+    pub watchdog: u64,
+    pub compare_fifo: bool,
+}
+
+pub fn cosim_gatherer(a: &CosimArgs) -> Result<ExitCode> {
+    let dir = match &a.streams {
+        Some(d) => d.clone(),
+        None => {
+            let d = PathBuf::from("out/cosim/streams");
+            let out = PathBuf::from("out/cosim/render");
+            std::fs::create_dir_all(&d)?;
+            let exe = std::env::current_exe()?;
+            let st = std::process::Command::new(exe)
+                .arg("render")
+                .arg(&a.scene)
+                .args(["--size", &a.size, "--record"])
+                .arg(&d)
+                .arg("--out")
+                .arg(&out)
+                .status()
+                .context("running pmsim render --record")?;
+            if !st.success() {
+                bail!("pmsim render --record failed");
+            }
+            d
+        }
+    };
+    let mut tiles = read_tiles(&dir)?;
+    if let Some(n) = a.tiles {
+        tiles.truncate(n);
+    }
+    let total: usize = tiles.iter().map(|t| t.fg.len() + t.req.len()).sum();
+    println!(
+        "cosim gatherer: {} tiles, {total} requests from {}; processors: {PROCESSOR}",
+        tiles.len(),
+        dir.display()
+    );
+    let tiles = Rc::new(tiles);
+    let mut cfg = GathererCfg::new(a.seed);
+    cfg.watchdog = a.watchdog;
+    cfg.long_every = 500;
+    cfg.long_max = 2000;
+    cfg.res_ready = ReadyPattern::new(200, 1);
+    let vcd = match &a.vcd {
+        Some(d) => VcdMode::Window(d.clone(), 2000),
+        None => VcdMode::Off,
+    };
+    let r = run_tiles(tiles.clone(), cfg.clone(), vcd)?;
+    let ok = report(&r, "reordered (17 hashed queues)");
+    if !ok {
+        return Ok(ExitCode::FAILURE);
+    }
+    if a.compare_fifo {
+        let mut c2 = cfg;
+        c2.reorder = false;
+        let f = run_tiles(tiles, c2, VcdMode::Off)?;
+        let ok2 = report(&f, "one FIFO (cfg_reorder_i = 0)");
+        let (b1, b2) = (r.board.borrow(), f.board.borrow());
+        let mut s1 = b1.seen.clone();
+        let mut s2 = b2.seen.clone();
+        s1.sort();
+        s2.sort();
+        let bytes = |b: &Scoreboard| b.tiles.iter().map(|t| t.bytes).sum::<u64>();
+        println!(
+            "reordering vs one FIFO ({PROCESSOR}): memory bytes {} vs {} (ratio {:.3}), cycles \
+             {} vs {} (ratio {:.3}), results identical: {}",
+            bytes(&b1),
+            bytes(&b2),
+            bytes(&b1) as f64 / bytes(&b2).max(1) as f64,
+            r.outcome.cycles,
+            f.outcome.cycles,
+            r.outcome.cycles as f64 / f.outcome.cycles.max(1) as f64,
+            s1 == s2
+        );
+        if !ok2 || s1 != s2 {
+            return Ok(ExitCode::FAILURE);
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Print a run's figures; true if it passed.
+fn report(r: &RunResult, label: &str) -> bool {
+    let b = r.board.borrow();
+    let o = &r.outcome;
+    println!("-- {label}");
+    println!("  tile  requests    cycles  hit rate  bytes/gather  mean occ  max occ");
+    let mut prev_end = 0;
+    for t in &b.tiles {
+        let n = (t.fg + t.req) as u64;
+        let cyc = t.last_result.saturating_sub(prev_end.max(t.first_cycle));
+        prev_end = t.last_result.max(prev_end);
+        let acc = t.hits + t.misses;
+        println!(
+            "  {:>4}  {:>8}  {:>8}  {:>8.3}  {:>12.1}  {:>8.1}  {:>7}",
+            t.tile,
+            n,
+            cyc,
+            if acc == 0 {
+                0.0
+            } else {
+                t.hits as f64 / acc as f64
+            },
+            t.bytes as f64 / n.max(1) as f64,
+            t.occupancy_sum as f64 / t.cycles_sampled.max(1) as f64,
+            t.occupancy_max
+        );
+    }
+    let mism = o.mismatch.is_some() as u32;
+    println!(
+        "  summary: {} cycles, {:.2} s ({:.0} cycles/s lockstep), {} requests accepted, {} \
+         results, {} outstanding, scoreboard errors {}, mismatches {mism}, end: {}",
+        o.cycles,
+        r.secs,
+        o.cycles as f64 / r.secs.max(1e-9),
+        b.accepted,
+        b.results,
+        b.outstanding,
+        b.errors.len(),
+        o.stopped.as_deref().unwrap_or("cycle limit")
+    );
+    if let Some(mm) = &o.mismatch {
+        println!("{mm}");
+    }
+    for e in b.errors.iter().take(5) {
+        println!("  {e}");
+    }
+    if let Some(s) = &b.stuck {
+        println!("{s}\n  model state:\n{}", r.model_state);
+    }
+    for f in &o.files {
+        println!("  wrote {}", f.display());
+    }
+    o.mismatch.is_none() && b.errors.is_empty() && o.stopped.as_deref() == Some("done")
+}
+
+/// `pmsim bench gatherer`: cycles/s of the RTL alone, the model alone and lockstep on
+/// synthetic tiles.
+pub fn bench_gatherer(cycles: u64, seed: u64) -> Result<()> {
+    let tiles = Rc::new(crate::gstim::synthetic_tiles(
+        seed,
+        64,
+        2000,
+        50,
+        crate::pgstim::HitPattern::FewCells,
+    ));
+    let mut cfg = GathererCfg::new(seed);
+    cfg.watchdog = u64::MAX / 2;
+    let m0 = model();
+    let ports = m0.ports().clone();
+    let make_stim = move || {
+        Box::new(GathererStim::new(
+            &ports,
+            cfg.clone(),
+            tiles.clone(),
+            double_oracle(),
+            synthetic_image(),
+        )) as Box<dyn Stimulus>
+    };
+    let make_model = || Box::new(model()) as Box<dyn CycleModel>;
+    let s = lockstep::measure(&make_model, &PHOTON_GATHERER, &make_stim, cycles)?;
+    println!(
+        "bench gatherer ({PROCESSOR}), {cycles} cycles: RTL {:.0} cycles/s, model {:.0} \
+         cycles/s, lockstep {:.0} cycles/s ({:.2} x RTL alone)",
+        s.rtl,
+        s.model,
+        s.lockstep,
+        s.lockstep / s.rtl
+    );
+    Ok(())
+}
