@@ -13,7 +13,7 @@ use crate::gstim::{
     double_oracle, job_word, synthetic_image, GathererCfg, GathererStim, Scoreboard, Tile,
 };
 use crate::lockstep::{self, Options, Stimulus, VcdMode};
-use crate::pgstim::ReadyPattern;
+use crate::blockstim::ReadyPattern;
 use crate::rtl::PHOTON_GATHERER;
 use anyhow::{bail, Context, Result};
 use pm_model::gatherer::proc_double::ProcDouble;
@@ -285,7 +285,7 @@ pub fn bench_gatherer(cycles: u64, seed: u64) -> Result<()> {
         64,
         2000,
         50,
-        crate::pgstim::HitPattern::FewCells,
+        crate::blockstim::HitPattern::FewCells,
     ));
     let mut cfg = GathererCfg::new(seed);
     cfg.watchdog = u64::MAX / 2;

@@ -6,7 +6,7 @@
 //! describes the stuck state from the top's observability outputs.
 
 use crate::lockstep::Stimulus;
-use crate::pgstim::{LineMemory, Producer, ReadyPattern, RESET_CYCLES};
+use crate::blockstim::{LineMemory, Producer, ReadyPattern, RESET_CYCLES};
 use pm_model::gatherer::queues::{JobKind, COUNT_W, JOB_WORDS};
 use pm_model::params::{CACHE_LINE_BYTES, FG_QUEUES};
 use pm_model::sim::{get_bits, PortHandle, PortMap};
@@ -425,7 +425,7 @@ pub fn job_word(mut w: Vec<u32>) -> Vec<u32> {
 pub const LINE_WORDS: usize = CACHE_LINE_BYTES / 4;
 
 /// Synthetic memory contents: the word at byte address `a`.
-pub use crate::pgstim::mem_word;
+pub use crate::blockstim::mem_word;
 
 /// Synthetic tiles: `fg` final gathers and `req` controller requests per tile.
 pub fn synthetic_tiles(
@@ -433,16 +433,16 @@ pub fn synthetic_tiles(
     tiles: usize,
     fg: usize,
     req: usize,
-    pattern: crate::pgstim::HitPattern,
+    pattern: crate::blockstim::HitPattern,
 ) -> Vec<Tile> {
     let mut rng = Pcg64::seed_from_u64(seed);
     (0..tiles)
         .map(|_| Tile {
             fg: (0..fg)
-                .map(|_| crate::pgstim::random_fg(&mut rng, pattern))
+                .map(|_| crate::blockstim::random_fg(&mut rng, pattern))
                 .collect(),
             req: (0..req)
-                .map(|_| crate::pgstim::random_req(&mut rng))
+                .map(|_| crate::blockstim::random_req(&mut rng))
                 .collect(),
         })
         .collect()

@@ -14,7 +14,7 @@ use pm_testbench::gstim::{
     double_oracle, synthetic_image, synthetic_tiles, GathererCfg, GathererStim, Scoreboard, Tile,
 };
 use pm_testbench::lockstep::{run, Options, Outcome, Stimulus};
-use pm_testbench::pgstim::{HitPattern, ReadyPattern};
+use pm_testbench::blockstim::{HitPattern, ReadyPattern};
 use pm_testbench::rtl::PHOTON_GATHERER;
 use std::cell::RefCell;
 use std::rc::Rc;
