@@ -7,7 +7,6 @@ pub mod fp16vec;
 pub mod gstim;
 pub mod knnbench;
 pub mod lockstep;
-
 pub mod report;
 pub mod rtl;
 pub mod selftest;
