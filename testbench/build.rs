@@ -15,6 +15,8 @@ const TOPS: &[&str] = &[
     "pm_pg_queues",
     "pm_pg_cache",
     "pm_photon_gatherer",
+    "pm_pg_processor",
+    "pm_fp16_pow2",
 ];
 
 fn main() {

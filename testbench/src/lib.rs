@@ -7,6 +7,7 @@ pub mod fp16vec;
 pub mod gstim;
 pub mod knnbench;
 pub mod lockstep;
+pub mod pgstim;
 pub mod report;
 pub mod rtl;
 pub mod selftest;

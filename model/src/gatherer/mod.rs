@@ -2,10 +2,13 @@
 //! [`packets`].
 
 pub mod cache;
+pub mod datapath;
 pub mod functional;
 pub mod hash;
+pub mod memory;
 pub mod packets;
 pub mod pg_cache;
 pub mod proc_double;
+pub mod processor;
 pub mod queues;
 pub mod top;
