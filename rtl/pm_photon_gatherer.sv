@@ -4,14 +4,15 @@
 // photon-map memory's line port, and a round-robin output arbiter onto one Table 7.6 result
 // port. Cycle model: pm_model::gatherer::top::PhotonGatherer (generic over the processor model).
 //
-// ProcDouble = 1 instantiates pm_pg_proc_double, a TEST DOUBLE with the processor's ports (see
-// that file), so the rest of the gatherer can be verified before the real processor
-// (pm_pg_processor) is integrated; ProcDouble = 0 is the real processor.
+// ProcDouble = 0 (default) instantiates the photon processors pm_pg_processor; ProcDouble = 1
+// instantiates pm_pg_proc_double, a TEST DOUBLE with the processor's ports (see that file), used
+// by pm_photon_gatherer_double to test the rest of the gatherer on its own.
 module pm_photon_gatherer
   import pm_pkg::*;
+  import pm_pg_pkg::*;
 #(
   parameter int unsigned NumProc    = PG_PROCESSORS,
-  parameter bit          ProcDouble = 1'b1,
+  parameter bit          ProcDouble = 1'b0,
   localparam int unsigned JobW      = (RC_FG_HIT_W > PG_REQ_W) ? RC_FG_HIT_W : PG_REQ_W,
   localparam int unsigned NumQ      = FG_QUEUES + 2,
   localparam int unsigned SelW      = $clog2(NumQ),
@@ -21,6 +22,8 @@ module pm_photon_gatherer
   input  logic                   clk_i,
   input  logic                   rst_ni,
   input  logic                   cfg_reorder_i,
+  // Static configuration of the processors (pg_cfg_t: the maps' bases, k, radii, scales).
+  input  logic [PG_CFG_W-1:0]    cfg_i,
   // Final-gather hits (Table 7.3) and their end-of-tile marker.
   input  logic                   fg_valid_i,
   output logic                   fg_ready_o,
@@ -92,6 +95,10 @@ module pm_photon_gatherer
 
   for (genvar p = 0; p < NumProc; p++) begin : g_proc
     if (ProcDouble) begin : g_double
+      /* verilator lint_off UNUSEDSIGNAL */
+      logic unused_cfg;
+      assign unused_cfg = ^cfg_i;  // the double needs no configuration
+      /* verilator lint_on UNUSEDSIGNAL */
       pm_pg_proc_double u_proc (
         .clk_i, .rst_ni,
         .job_valid_i(p_job_valid[p]), .job_ready_o(p_job_ready[p]),
@@ -104,7 +111,7 @@ module pm_photon_gatherer
       );
     end else begin : g_real
       pm_pg_processor u_proc (
-        .clk_i, .rst_ni,
+        .clk_i, .rst_ni, .cfg_i(pg_cfg_t'(cfg_i)),
         .job_valid_i(p_job_valid[p]), .job_ready_o(p_job_ready[p]),
         .job_kind_i(job_kind), .job_bits_i(job_bits),
         .mem_req_valid_o(p_mreq_valid[p]), .mem_req_ready_i(p_mreq_ready[p]),

@@ -15,6 +15,7 @@ const TOPS: &[&str] = &[
     "pm_pg_queues",
     "pm_pg_cache",
     "pm_photon_gatherer",
+    "pm_photon_gatherer_double",
     "pm_pg_processor",
     "pm_fp16_pow2",
 ];

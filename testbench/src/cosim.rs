@@ -9,12 +9,12 @@
 //! the double's (a few records per request at addresses derived from the request's position
 //! cell, served from a synthetic image), and every figure printed says so.
 
+use crate::blockstim::ReadyPattern;
 use crate::gstim::{
     double_oracle, job_word, synthetic_image, GathererCfg, GathererStim, Scoreboard, Tile,
 };
 use crate::lockstep::{self, Options, Stimulus, VcdMode};
-use crate::blockstim::ReadyPattern;
-use crate::rtl::PHOTON_GATHERER;
+use crate::rtl::PHOTON_GATHERER_DOUBLE;
 use anyhow::{bail, Context, Result};
 use pm_model::gatherer::proc_double::ProcDouble;
 use pm_model::gatherer::top::PhotonGatherer;
@@ -81,6 +81,7 @@ pub fn read_tiles(dir: &Path) -> Result<Vec<Tile>> {
 
 fn model() -> PhotonGatherer<ProcDouble> {
     PhotonGatherer::new(
+        "pm_photon_gatherer_double",
         (0..PG_PROCESSORS).map(|_| ProcDouble::new()).collect(),
         PortKind::Bits,
     )
@@ -122,7 +123,7 @@ pub fn run_tiles(tiles: Rc<Vec<Tile>>, cfg: GathererCfg, vcd: VcdMode) -> Result
         ..Options::default()
     };
     let t = std::time::Instant::now();
-    let outcome = lockstep::run(&mut m, &PHOTON_GATHERER, &make, &opts)?;
+    let outcome = lockstep::run(&mut m, &PHOTON_GATHERER_DOUBLE, &make, &opts)?;
     let secs = t.elapsed().as_secs_f64();
     let board = last.borrow().clone().context("no stimulus was built")?;
     Ok(RunResult {
@@ -301,7 +302,7 @@ pub fn bench_gatherer(cycles: u64, seed: u64) -> Result<()> {
         )) as Box<dyn Stimulus>
     };
     let make_model = || Box::new(model()) as Box<dyn CycleModel>;
-    let s = lockstep::measure(&make_model, &PHOTON_GATHERER, &make_stim, cycles)?;
+    let s = lockstep::measure(&make_model, &PHOTON_GATHERER_DOUBLE, &make_stim, cycles)?;
     println!(
         "bench gatherer ({PROCESSOR}), {cycles} cycles: RTL {:.0} cycles/s, model {:.0} \
          cycles/s, lockstep {:.0} cycles/s ({:.2} x RTL alone)",

@@ -5,8 +5,8 @@
 //! request; values), per-tile figures, and a watchdog that stops a run without progress and
 //! describes the stuck state from the top's observability outputs.
 
-use crate::lockstep::Stimulus;
 use crate::blockstim::{LineMemory, Producer, ReadyPattern, RESET_CYCLES};
+use crate::lockstep::Stimulus;
 use pm_model::gatherer::queues::{JobKind, COUNT_W, JOB_WORDS};
 use pm_model::params::{CACHE_LINE_BYTES, FG_QUEUES};
 use pm_model::sim::{get_bits, PortHandle, PortMap};
@@ -41,6 +41,8 @@ pub struct GathererCfg {
     pub long_max: u64,
     /// Cycles without any handshake (and no memory access pending) before the watchdog stops.
     pub watchdog: u64,
+    /// `cfg_i` words (pg_cfg_t); zeros for the test double.
+    pub pg_cfg: Vec<u32>,
 }
 
 impl GathererCfg {
@@ -54,6 +56,7 @@ impl GathererCfg {
             long_every: 0,
             long_max: 0,
             watchdog: 20_000,
+            pg_cfg: Vec::new(),
         }
     }
 }
@@ -125,6 +128,7 @@ impl Scoreboard {
 struct H {
     rst_ni: PortHandle,
     reorder: PortHandle,
+    cfg: PortHandle,
     res_valid: PortHandle,
     res_ready: PortHandle,
     res: PortHandle,
@@ -193,6 +197,7 @@ impl GathererStim {
             h: H {
                 rst_ni: g("rst_ni"),
                 reorder: g("cfg_reorder_i"),
+                cfg: g("cfg_i"),
                 res_valid: g("res_valid_o"),
                 res_ready: g("res_ready_i"),
                 res: g("res_o"),
@@ -283,6 +288,9 @@ impl Stimulus for GathererStim {
         let live = cycle >= RESET_CYCLES;
         self.h.rst_ni.set(inp, live as u64);
         self.h.reorder.set(inp, self.cfg.reorder as u64);
+        let cw = self.h.cfg.words_mut(inp);
+        let n = cw.len().min(self.cfg.pg_cfg.len());
+        cw[..n].copy_from_slice(&self.cfg.pg_cfg[..n]);
         if cycle > RESET_CYCLES {
             let mut progress = false;
             // Handshakes of the previous cycle.

@@ -144,6 +144,9 @@ top_fns!(
     pm_photon_gatherer_vcd_open,
     pm_photon_gatherer_vcd_close,
     pm_photon_gatherer_got_error
+);
+
+extern "C" {
     fn pm_pg_processor_cycle(p: *mut c_void, inp: *const u32, out: *mut u32);
 }
 
@@ -171,6 +174,23 @@ top_fns!(
     pm_fp16_pow2_vcd_open,
     pm_fp16_pow2_vcd_close,
     pm_fp16_pow2_got_error
+);
+
+extern "C" {
+    fn pm_photon_gatherer_double_cycle(p: *mut c_void, inp: *const u32, out: *mut u32);
+}
+
+top_fns!(
+    PHOTON_GATHERER_DOUBLE,
+    "pm_photon_gatherer_double",
+    PM_PHOTON_GATHERER_DOUBLE,
+    pm_photon_gatherer_double_new,
+    pm_photon_gatherer_double_free,
+    pm_photon_gatherer_double_eval,
+    Some(pm_photon_gatherer_double_cycle),
+    pm_photon_gatherer_double_vcd_open,
+    pm_photon_gatherer_double_vcd_close,
+    pm_photon_gatherer_double_got_error
 );
 
 /// Errors from driving the RTL.

@@ -9,8 +9,8 @@ use pm_model::gatherer::cache::SetAssocCache;
 use pm_model::gatherer::pg_cache::PgCache;
 use pm_model::params::{CACHE_LINE_BYTES, PG_PROCESSORS};
 use pm_model::sim::CycleModel;
-use pm_testbench::lockstep::{run, Injection, Options, Outcome, Stimulus};
 use pm_testbench::blockstim::{AddrPattern, CacheStim, CacheStimCfg};
+use pm_testbench::lockstep::{run, Injection, Options, Outcome, Stimulus};
 use pm_testbench::rtl::PG_CACHE;
 
 fn seed() -> u64 {

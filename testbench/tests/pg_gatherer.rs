@@ -10,12 +10,12 @@ use pm_model::gatherer::queues::QueuesMutation;
 use pm_model::gatherer::top::PhotonGatherer;
 use pm_model::params::PG_PROCESSORS;
 use pm_model::sim::{CycleModel, PortKind};
+use pm_testbench::blockstim::{HitPattern, ReadyPattern};
 use pm_testbench::gstim::{
     double_oracle, synthetic_image, synthetic_tiles, GathererCfg, GathererStim, Scoreboard, Tile,
 };
 use pm_testbench::lockstep::{run, Options, Outcome, Stimulus};
-use pm_testbench::blockstim::{HitPattern, ReadyPattern};
-use pm_testbench::rtl::PHOTON_GATHERER;
+use pm_testbench::rtl::PHOTON_GATHERER_DOUBLE;
 use std::cell::RefCell;
 use std::rc::Rc;
 
@@ -25,6 +25,7 @@ fn seed() -> u64 {
 
 fn model() -> PhotonGatherer<ProcDouble> {
     PhotonGatherer::new(
+        "pm_photon_gatherer_double",
         (0..PG_PROCESSORS).map(|_| ProcDouble::new()).collect(),
         PortKind::Bits,
     )
@@ -57,7 +58,7 @@ fn lockstep(
         repro: "cargo test --release -p pm-testbench --test pg_gatherer".into(),
         ..Options::default()
     };
-    let o = run(m, &PHOTON_GATHERER, &make, &opts).unwrap();
+    let o = run(m, &PHOTON_GATHERER_DOUBLE, &make, &opts).unwrap();
     let b = last.borrow().clone().unwrap();
     (o, b)
 }

@@ -7,8 +7,8 @@
 use pm_model::gatherer::queues::{PgQueues, QueuesMutation, COUNT_W};
 use pm_model::params::{FG_QUEUES, QUEUE_SLOTS};
 use pm_model::sim::{get_bits, CycleModel};
-use pm_testbench::lockstep::{run, Injection, Options, Outcome, Stimulus};
 use pm_testbench::blockstim::{HitPattern, QueuesStim, QueuesStimCfg, ReadyPattern};
+use pm_testbench::lockstep::{run, Injection, Options, Outcome, Stimulus};
 use pm_testbench::rtl::PG_QUEUES;
 
 fn seed() -> u64 {

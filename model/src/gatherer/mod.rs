@@ -9,6 +9,7 @@ pub mod memory;
 pub mod packets;
 pub mod pg_cache;
 pub mod proc_double;
+pub mod proc_port;
 pub mod processor;
 pub mod queues;
 pub mod top;

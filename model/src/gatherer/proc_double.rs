@@ -18,6 +18,8 @@ pub const RES_WORDS: usize = PG_RES_W.div_ceil(32);
 /// Inputs of one processor in one cycle.
 #[derive(Clone, Copy, Debug)]
 pub struct ProcIn<'a> {
+    /// `cfg_i` (static configuration, pg_cfg_t words).
+    pub cfg: &'a [u32],
     pub job_valid: bool,
     pub job_kind: JobKind,
     pub job_bits: &'a [u32],
@@ -30,7 +32,8 @@ pub struct ProcIn<'a> {
 /// A photon processor's cycle model, with the ports of `pm_pg_processor`. Every output depends
 /// on registered state only (the top's model evaluates them before its inputs are known).
 pub trait ProcModel {
-    fn reset(&mut self);
+    /// Asynchronous reset with `cfg_i` = `cfg`.
+    fn reset(&mut self, cfg: &[u32]);
     fn job_ready(&self) -> bool;
     /// `mem_req_valid_o`, `mem_req_addr_o`.
     fn mem_req(&self) -> (bool, u32);
@@ -153,7 +156,7 @@ impl Default for ProcDouble {
 }
 
 impl ProcModel for ProcDouble {
-    fn reset(&mut self) {
+    fn reset(&mut self, _cfg: &[u32]) {
         *self = Self::new();
     }
     #[inline]

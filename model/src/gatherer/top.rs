@@ -29,6 +29,7 @@ pub struct GathererCore<P: ProcModel> {
 #[derive(Clone, Copy, Debug)]
 pub struct GathererIn<'a> {
     pub reorder: bool,
+    pub cfg: &'a [u32],
     pub fg_valid: bool,
     pub fg: &'a [u32],
     pub tile_end_valid: bool,
@@ -55,9 +56,9 @@ impl<P: ProcModel> GathererCore<P> {
         }
     }
 
-    pub fn reset(&mut self) {
+    pub fn reset(&mut self, cfg: &[u32]) {
         self.queues.reset();
-        self.procs.iter_mut().for_each(P::reset);
+        self.procs.iter_mut().for_each(|p| p.reset(cfg));
         self.cache.reset();
         self.dispatch.reset();
         self.out_arb.reset();
@@ -130,6 +131,7 @@ impl<P: ProcModel> GathererCore<P> {
         self.dispatch.tick(dreq, job_ready);
         for (k, p) in self.procs.iter_mut().enumerate() {
             p.tick(&ProcIn {
+                cfg: i.cfg,
                 job_valid: dgrant == Some(k),
                 job_kind: kind,
                 job_bits: &job,
@@ -185,6 +187,7 @@ impl<P: ProcModel> GathererCore<P> {
 
 /// [`GathererCore`] with the ports of `pm_photon_gatherer`.
 pub struct PhotonGatherer<P: ProcModel> {
+    top: &'static str,
     ports: PortMap,
     pub core: GathererCore<P>,
     h: GHandles,
@@ -193,6 +196,7 @@ pub struct PhotonGatherer<P: ProcModel> {
 struct GHandles {
     rst_ni: PortHandle,
     reorder: PortHandle,
+    cfg: PortHandle,
     fg_valid: PortHandle,
     fg_ready: PortHandle,
     fg: PortHandle,
@@ -229,6 +233,7 @@ impl<P: ProcModel> PhotonGatherer<P> {
         vec![
             Port::input("rst_ni", 1),
             Port::input("cfg_reorder_i", 1),
+            Port::input("cfg_i", super::processor::config::CFG_W),
             Port::input("fg_valid_i", 1),
             Port::output("fg_ready_o", 1),
             Port::input("fg_i", RC_FG_HIT_W)
@@ -264,7 +269,9 @@ impl<P: ProcModel> PhotonGatherer<P> {
         ]
     }
 
-    pub fn new(procs: Vec<P>, res_kind: PortKind) -> Self {
+    /// The top `top` (`pm_photon_gatherer`, or `pm_photon_gatherer_double` with the test
+    /// double) with processors `procs`.
+    pub fn new(top: &'static str, procs: Vec<P>, res_kind: PortKind) -> Self {
         super::queues::check_layout().expect("packet layout");
         assert!(JOB_W <= 7 * 32);
         let ports = PortMap::new(Self::port_list(res_kind));
@@ -272,6 +279,7 @@ impl<P: ProcModel> PhotonGatherer<P> {
         let h = GHandles {
             rst_ni: g("rst_ni"),
             reorder: g("cfg_reorder_i"),
+            cfg: g("cfg_i"),
             fg_valid: g("fg_valid_i"),
             fg_ready: g("fg_ready_o"),
             fg: g("fg_i"),
@@ -299,6 +307,7 @@ impl<P: ProcModel> PhotonGatherer<P> {
             cache_state: g("cache_state_o"),
         };
         PhotonGatherer {
+            top,
             ports,
             core: GathererCore::new(procs),
             h,
@@ -309,6 +318,7 @@ impl<P: ProcModel> PhotonGatherer<P> {
         let h = &self.h;
         GathererIn {
             reorder: h.reorder.get(inp) != 0,
+            cfg: h.cfg.words(inp),
             fg_valid: h.fg_valid.get(inp) != 0,
             fg: h.fg.words(inp),
             tile_end_valid: h.te_valid.get(inp) != 0,
@@ -324,14 +334,14 @@ impl<P: ProcModel> PhotonGatherer<P> {
 
 impl<P: ProcModel> CycleModel for PhotonGatherer<P> {
     fn top(&self) -> &str {
-        "pm_photon_gatherer"
+        self.top
     }
     fn ports(&self) -> &PortMap {
         &self.ports
     }
     fn eval(&mut self, inp: &[u32], out: &mut [u32]) {
         if self.h.rst_ni.get(inp) == 0 {
-            self.core.reset();
+            self.core.reset(self.h.cfg.words(inp));
         }
         let i = self.inputs(inp);
         let h = &self.h;
@@ -369,7 +379,7 @@ impl<P: ProcModel> CycleModel for PhotonGatherer<P> {
     }
     fn tick(&mut self, inp: &[u32]) {
         if self.h.rst_ni.get(inp) == 0 {
-            self.core.reset();
+            self.core.reset(self.h.cfg.words(inp));
             return;
         }
         let i = self.inputs(inp);
