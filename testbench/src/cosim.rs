@@ -11,13 +11,16 @@
 
 use crate::blockstim::ReadyPattern;
 use crate::gstim::{
-    double_oracle, job_word, synthetic_image, GathererCfg, GathererStim, Scoreboard, Tile,
+    double_oracle, job_word, real_setup, synthetic_image, GathererCfg, GathererStim, Image, Oracle,
+    RealSetup, Scoreboard, Tile,
 };
 use crate::lockstep::{self, Options, Stimulus, VcdMode};
-use crate::rtl::PHOTON_GATHERER_DOUBLE;
+use crate::rtl::{TopFns, PHOTON_GATHERER, PHOTON_GATHERER_DOUBLE};
 use anyhow::{bail, Context, Result};
-use pm_model::gatherer::proc_double::ProcDouble;
+use pm_model::gatherer::proc_double::{ProcDouble, ProcModel};
+use pm_model::gatherer::proc_port::PgProcPort;
 use pm_model::gatherer::top::PhotonGatherer;
+use pm_model::params::Params;
 use pm_model::params::PG_PROCESSORS;
 use pm_model::render::streams::Line;
 use pm_model::sim::{CycleModel, PortKind};
@@ -28,8 +31,9 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::rc::Rc;
 
-/// What the processors are in this build.
-pub const PROCESSOR: &str = "TEST DOUBLE pm_pg_proc_double (not the photon processor)";
+/// The processors of a run, as printed.
+pub const PROCESSOR_DOUBLE: &str = "TEST DOUBLE pm_pg_proc_double (not the photon processor)";
+pub const PROCESSOR_REAL: &str = "pm_pg_processor (photon processors)";
 
 /// Words of a hex word of `width` bits, little-endian.
 pub fn hex_words(hex: &str, width: usize) -> Result<Vec<u32>> {
@@ -79,12 +83,38 @@ pub fn read_tiles(dir: &Path) -> Result<Vec<Tile>> {
         .collect())
 }
 
-fn model() -> PhotonGatherer<ProcDouble> {
+fn double_model() -> PhotonGatherer<ProcDouble> {
     PhotonGatherer::new(
         "pm_photon_gatherer_double",
         (0..PG_PROCESSORS).map(|_| ProcDouble::new()).collect(),
         PortKind::Bits,
     )
+}
+
+fn real_model() -> PhotonGatherer<PgProcPort> {
+    PhotonGatherer::new(
+        "pm_photon_gatherer",
+        (0..PG_PROCESSORS)
+            .map(|_| PgProcPort::new(&Params::HARDWARE))
+            .collect(),
+        PortKind::Packet("pg_res"),
+    )
+}
+
+/// Which processors: the test double, or the photon processors with their setup.
+#[derive(Clone)]
+pub enum Procs {
+    Double,
+    Real(Rc<RealSetup>),
+}
+
+impl Procs {
+    pub fn label(&self) -> &'static str {
+        match self {
+            Procs::Double => PROCESSOR_DOUBLE,
+            Procs::Real(_) => PROCESSOR_REAL,
+        }
+    }
 }
 
 /// One lockstep run over `tiles`.
@@ -95,8 +125,15 @@ pub struct RunResult {
     pub model_state: String,
 }
 
-pub fn run_tiles(tiles: Rc<Vec<Tile>>, cfg: GathererCfg, vcd: VcdMode) -> Result<RunResult> {
-    let mut m = model();
+fn run_with<P: ProcModel>(
+    mut m: PhotonGatherer<P>,
+    fns: &'static TopFns,
+    tiles: Rc<Vec<Tile>>,
+    cfg: GathererCfg,
+    vcd: VcdMode,
+    oracle: Rc<Oracle>,
+    image: Rc<Image>,
+) -> Result<RunResult> {
     let ports = m.ports().clone();
     let last: Rc<RefCell<Option<Rc<RefCell<Scoreboard>>>>> = Rc::new(RefCell::new(None));
     let l2 = last.clone();
@@ -106,8 +143,8 @@ pub fn run_tiles(tiles: Rc<Vec<Tile>>, cfg: GathererCfg, vcd: VcdMode) -> Result
             &ports,
             c2.clone(),
             tiles.clone(),
-            double_oracle(),
-            synthetic_image(),
+            oracle.clone(),
+            image.clone(),
         );
         *l2.borrow_mut() = Some(s.board.clone());
         Box::new(s) as Box<dyn Stimulus>
@@ -116,14 +153,13 @@ pub fn run_tiles(tiles: Rc<Vec<Tile>>, cfg: GathererCfg, vcd: VcdMode) -> Result
         cycles: u64::MAX,
         vcd,
         repro: format!(
-            "pmsim cosim gatherer ... --seed {} {}",
-            cfg.seed,
-            if cfg.reorder { "" } else { "--no-reorder" }
+            "pmsim cosim gatherer ... --seed {} (reorder {})",
+            cfg.seed, cfg.reorder
         ),
         ..Options::default()
     };
     let t = std::time::Instant::now();
-    let outcome = lockstep::run(&mut m, &PHOTON_GATHERER_DOUBLE, &make, &opts)?;
+    let outcome = lockstep::run(&mut m, fns, &make, &opts)?;
     let secs = t.elapsed().as_secs_f64();
     let board = last.borrow().clone().context("no stimulus was built")?;
     Ok(RunResult {
@@ -132,6 +168,47 @@ pub fn run_tiles(tiles: Rc<Vec<Tile>>, cfg: GathererCfg, vcd: VcdMode) -> Result
         secs,
         model_state: m.core.describe(),
     })
+}
+
+/// Run `tiles` through the gatherer top with `procs` in lockstep.
+pub fn run_tiles(
+    tiles: Rc<Vec<Tile>>,
+    mut cfg: GathererCfg,
+    vcd: VcdMode,
+    procs: &Procs,
+) -> Result<RunResult> {
+    match procs {
+        Procs::Double => run_with(
+            double_model(),
+            &PHOTON_GATHERER_DOUBLE,
+            tiles,
+            cfg,
+            vcd,
+            double_oracle(),
+            synthetic_image(),
+        ),
+        Procs::Real(s) => {
+            cfg.pg_cfg = s.pg_cfg.clone();
+            run_with(
+                real_model(),
+                &PHOTON_GATHERER,
+                tiles,
+                cfg,
+                vcd,
+                s.oracle.clone(),
+                s.image.clone(),
+            )
+        }
+    }
+}
+
+/// The real-processor setup of a recording: its map images, the scene's k and radius.
+pub fn real_setup_of(dir: &Path, scene: &Path) -> Result<RealSetup> {
+    let s = pm_model::scene::load(scene).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let global = std::fs::read(dir.join("global.pmkd"))
+        .with_context(|| format!("reading {}/global.pmkd", dir.display()))?;
+    let caustic = std::fs::read(dir.join("caustic.pmkd")).ok();
+    real_setup(global, caustic, s.run().k as usize, s.run().max_radius)
 }
 
 /// Arguments of `pmsim cosim gatherer`.
@@ -144,6 +221,10 @@ pub struct CosimArgs {
     pub vcd: Option<PathBuf>,
     pub watchdog: u64,
     pub compare_fifo: bool,
+    /// Use the processor test double instead of the photon processors.
+    pub double: bool,
+    /// At most this many final gathers and this many controller requests per tile.
+    pub max_requests: Option<usize>,
 }
 
 pub fn cosim_gatherer(a: &CosimArgs) -> Result<ExitCode> {
@@ -173,11 +254,23 @@ pub fn cosim_gatherer(a: &CosimArgs) -> Result<ExitCode> {
     if let Some(n) = a.tiles {
         tiles.truncate(n);
     }
+    if let Some(n) = a.max_requests {
+        for t in &mut tiles {
+            t.fg.truncate(n);
+            t.req.truncate(n);
+        }
+    }
+    let procs = if a.double {
+        Procs::Double
+    } else {
+        Procs::Real(Rc::new(real_setup_of(&dir, &a.scene)?))
+    };
     let total: usize = tiles.iter().map(|t| t.fg.len() + t.req.len()).sum();
     println!(
-        "cosim gatherer: {} tiles, {total} requests from {}; processors: {PROCESSOR}",
+        "cosim gatherer: {} tiles, {total} requests from {}; processors: {}",
         tiles.len(),
-        dir.display()
+        dir.display(),
+        procs.label()
     );
     let tiles = Rc::new(tiles);
     let mut cfg = GathererCfg::new(a.seed);
@@ -189,7 +282,7 @@ pub fn cosim_gatherer(a: &CosimArgs) -> Result<ExitCode> {
         Some(d) => VcdMode::Window(d.clone(), 2000),
         None => VcdMode::Off,
     };
-    let r = run_tiles(tiles.clone(), cfg.clone(), vcd)?;
+    let r = run_tiles(tiles.clone(), cfg.clone(), vcd, &procs)?;
     let ok = report(&r, "reordered (17 hashed queues)");
     if !ok {
         return Ok(ExitCode::FAILURE);
@@ -197,7 +290,7 @@ pub fn cosim_gatherer(a: &CosimArgs) -> Result<ExitCode> {
     if a.compare_fifo {
         let mut c2 = cfg;
         c2.reorder = false;
-        let f = run_tiles(tiles, c2, VcdMode::Off)?;
+        let f = run_tiles(tiles, c2, VcdMode::Off, &procs)?;
         let ok2 = report(&f, "one FIFO (cfg_reorder_i = 0)");
         let (b1, b2) = (r.board.borrow(), f.board.borrow());
         let mut s1 = b1.seen.clone();
@@ -206,8 +299,9 @@ pub fn cosim_gatherer(a: &CosimArgs) -> Result<ExitCode> {
         s2.sort();
         let bytes = |b: &Scoreboard| b.tiles.iter().map(|t| t.bytes).sum::<u64>();
         println!(
-            "reordering vs one FIFO ({PROCESSOR}): memory bytes {} vs {} (ratio {:.3}), cycles \
+            "reordering vs one FIFO ({}): memory bytes {} vs {} (ratio {:.3}), cycles \
              {} vs {} (ratio {:.3}), results identical: {}",
+            procs.label(),
             bytes(&b1),
             bytes(&b2),
             bytes(&b1) as f64 / bytes(&b2).max(1) as f64,
@@ -290,7 +384,7 @@ pub fn bench_gatherer(cycles: u64, seed: u64) -> Result<()> {
     ));
     let mut cfg = GathererCfg::new(seed);
     cfg.watchdog = u64::MAX / 2;
-    let m0 = model();
+    let m0 = double_model();
     let ports = m0.ports().clone();
     let make_stim = move || {
         Box::new(GathererStim::new(
@@ -301,10 +395,10 @@ pub fn bench_gatherer(cycles: u64, seed: u64) -> Result<()> {
             synthetic_image(),
         )) as Box<dyn Stimulus>
     };
-    let make_model = || Box::new(model()) as Box<dyn CycleModel>;
+    let make_model = || Box::new(double_model()) as Box<dyn CycleModel>;
     let s = lockstep::measure(&make_model, &PHOTON_GATHERER_DOUBLE, &make_stim, cycles)?;
     println!(
-        "bench gatherer ({PROCESSOR}), {cycles} cycles: RTL {:.0} cycles/s, model {:.0} \
+        "bench gatherer ({PROCESSOR_DOUBLE}), {cycles} cycles: RTL {:.0} cycles/s, model {:.0} \
          cycles/s, lockstep {:.0} cycles/s ({:.2} x RTL alone)",
         s.rtl,
         s.model,

@@ -472,3 +472,92 @@ pub fn double_oracle() -> Rc<Oracle> {
         pm_model::gatherer::proc_double::double_answer(kind, bits, &rec).to_vec()
     })
 }
+
+/// Everything a run with the real photon processors needs: `cfg_i`, the photon-map memory as
+/// lines, and the functional gatherer as the oracle (`Gatherer::fg/caustic/is_ravg`, bit for
+/// bit).
+pub struct RealSetup {
+    pub pg_cfg: Vec<u32>,
+    pub image: Rc<Image>,
+    pub oracle: Rc<Oracle>,
+}
+
+fn packet_words(bits: &pm_model::packet::PacketBits, n: usize) -> Vec<u32> {
+    let mut w = vec![0u32; n.div_ceil(32)];
+    for (i, b) in bits.iter().by_vals().enumerate().take(n) {
+        if b {
+            w[i / 32] |= 1 << (i % 32);
+        }
+    }
+    w
+}
+
+/// The real-processor setup for map images `global` and `caustic` (as recorded by `pmsim render
+/// --record`) and the scene's `k` and maximum radius. The images are leaked: a setup lives for
+/// the program.
+pub fn real_setup(
+    global: Vec<u8>,
+    caustic: Option<Vec<u8>>,
+    k: usize,
+    max_radius: f64,
+) -> anyhow::Result<RealSetup> {
+    use pm_model::controller::packets::GatherRequest;
+    use pm_model::gatherer::functional::{GatherStats, Gatherer, ImageMap};
+    use pm_model::gatherer::memory::RecordMemory;
+    use pm_model::gatherer::packets::GatherResult;
+    use pm_model::gatherer::processor::PgConfig;
+    use pm_model::packet::{decode, Family};
+    use pm_model::params::Params;
+    use pm_model::photon_map::MapView;
+    use pm_model::ray_caster::packets::FgHit;
+
+    let global: &'static [u8] = Box::leak(global.into_boxed_slice());
+    let caustic: Option<&'static [u8]> = caustic.map(|c| &*Box::leak(c.into_boxed_slice()));
+    let (unified, cbase) = RecordMemory::unified(global, caustic);
+    let parse = |b: &'static [u8]| -> anyhow::Result<ImageMap<'static>> {
+        let v = MapView::parse(b).map_err(|e| anyhow::anyhow!("{e}"))?;
+        ImageMap::new(v, k, max_radius).map_err(|e| anyhow::anyhow!("{e}"))
+    };
+    let gm = parse(global)?;
+    let cm = caustic.map(parse).transpose()?;
+    let cfg = PgConfig::from_maps(&gm, cm.as_ref(), cbase).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let g = Gatherer {
+        global: gm,
+        caustic: cm,
+        params: Params::HARDWARE,
+    };
+    let p = Params::HARDWARE;
+    let res_w = pm_model::gatherer::proc_double::PG_RES_W;
+    let oracle = move |kind: JobKind, bits: &[u32]| -> Vec<u32> {
+        use bitvec::prelude::*;
+        let mut st = GatherStats::default();
+        let v = bits.view_bits::<Lsb0>();
+        let r = match kind {
+            JobKind::FinalGather => {
+                let hit: FgHit = decode(&v[..pm_model::gatherer::queues::RC_FG_HIT_W], &p)
+                    .expect("a recorded rc_fg_hit decodes");
+                GatherResult::FinalGather(g.fg(&hit, &mut st))
+            }
+            _ => match GatherRequest::decode(&v[..pm_model::gatherer::queues::PG_REQ_W], &p)
+                .expect("a recorded pg_req decodes")
+            {
+                GatherRequest::Caustic(c) => GatherResult::Caustic(g.caustic(&c, &mut st)),
+                GatherRequest::IsRavg(q) => GatherResult::IsRavg(g.is_ravg(&q, &mut st)),
+            },
+        };
+        packet_words(&r.encode(&p).expect("results encode"), res_w)
+    };
+    let image = move |a: u32, w: &mut [u32]| {
+        for (k, x) in w.iter_mut().enumerate() {
+            let at = a as usize + 4 * k;
+            *x = (0..4).fold(0u32, |acc, i| {
+                acc | u32::from(unified.get(at + i).copied().unwrap_or(0)) << (8 * i)
+            });
+        }
+    };
+    Ok(RealSetup {
+        pg_cfg: cfg.to_words(),
+        image: Rc::new(image),
+        oracle: Rc::new(oracle),
+    })
+}

@@ -134,6 +134,12 @@ enum Cmd {
         /// Skip the second run with one FIFO instead of the hashed queues.
         #[arg(long)]
         no_fifo_compare: bool,
+        /// Use the processor test double (pm_pg_proc_double) instead of pm_pg_processor.
+        #[arg(long)]
+        double: bool,
+        /// At most N final gathers and N controller requests per tile.
+        #[arg(long, value_name = "N")]
+        max_requests: Option<usize>,
     },
     /// Benchmarks. `lockstep`: cycles/s of RTL alone, model alone and lockstep on the
     /// selftest; `knn`: kNN gathers/s of the photon-map image search against kiddo.
@@ -259,7 +265,11 @@ fn run(cli: Cli) -> Result<ExitCode> {
             vcd,
             watchdog,
             no_fifo_compare,
+            double,
+            max_requests,
         } => pm_testbench::cosim::cosim_gatherer(&pm_testbench::cosim::CosimArgs {
+            double,
+            max_requests,
             scene,
             streams,
             size,
