@@ -1,0 +1,93 @@
+//! The photon gatherer top with its photon processors (`pm_photon_gatherer`, seed section
+//! 7.3.4) in lockstep with `PhotonGatherer<PgProcPort>` on the recorded request streams of a
+//! small Cornell-box render (`render --record`, docs/streams.md), a tile end after each tile.
+//! Every result must equal the functional gatherer's answer for its request (scoreboard:
+//! conservation and values) and the render's own recorded results (`pg_to_ctrl`); hashed
+//! reordering and one FIFO must give the same results. Requests per tile are capped to keep the
+//! run short. Seeds from `PM_SEED` (printed).
+
+use pm_model::render::driver::{self, Quiet};
+use pm_model::render::Numerics;
+use pm_testbench::cosim::{hex_words, read_tiles, real_setup_of, run_tiles, Procs};
+use pm_testbench::gstim::GathererCfg;
+use pm_testbench::lockstep::VcdMode;
+use std::path::{Path, PathBuf};
+use std::rc::Rc;
+
+fn seed() -> u64 {
+    pm_model::sampling::seed_from_env(module_path!(), 1)
+}
+
+fn record(size: u32) -> (PathBuf, PathBuf) {
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenes/cornell_box.toml");
+    let mut s = pm_model::scene::load(&scene).unwrap();
+    s.set_image_size(size, size);
+    let dir = std::env::temp_dir().join(format!("pm_g2_pg_cosim_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    driver::run(&s, Numerics::Packet, Some(&dir), &Quiet).unwrap();
+    (dir, scene)
+}
+
+#[test]
+fn gatherer_with_processors_on_recorded_cornell_streams() {
+    let s = seed();
+    let (dir, scene) = record(16);
+    let mut tiles = read_tiles(&dir).unwrap();
+    assert_eq!(tiles.len(), 1);
+    for t in &mut tiles {
+        t.fg.truncate(120);
+        t.req.truncate(40);
+    }
+    let n: u64 = tiles
+        .iter()
+        .map(|t| (t.fg.len() + t.req.len()) as u64)
+        .sum();
+    assert!(n >= 120);
+    // The render's own answers for the first final gathers of the tile, in order: each must be
+    // among the results (the scoreboard checks all of them against the functional gatherer).
+    let recorded: Vec<Vec<u32>> = std::fs::read_to_string(dir.join("pg_to_ctrl.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| {
+            let v: pm_model::render::streams::Line = serde_json::from_str(l).unwrap();
+            hex_words(&v.hex, v.width).unwrap()
+        })
+        .collect();
+    let procs = Procs::Real(Rc::new(real_setup_of(&dir, &scene).unwrap()));
+    let mut seen = Vec::new();
+    for reorder in [true, false] {
+        let mut cfg = GathererCfg::new(s);
+        cfg.reorder = reorder;
+        cfg.long_every = 50;
+        cfg.long_max = 2000;
+        let r = run_tiles(Rc::new(tiles.clone()), cfg, VcdMode::Off, &procs).unwrap();
+        if let Some(mm) = &r.outcome.mismatch {
+            panic!("{mm}");
+        }
+        let b = r.board.borrow();
+        assert!(b.errors.is_empty(), "{:?}", b.errors);
+        assert_eq!(r.outcome.stopped.as_deref(), Some("done"), "{:?}", b.stuck);
+        assert_eq!((b.accepted, b.results, b.outstanding), (n, n, 0));
+        let mut v = b.seen.clone();
+        v.sort();
+        seen.push(v);
+        println!(
+            "reorder {reorder}: {} cycles, misses {}",
+            r.outcome.cycles,
+            b.tiles.iter().map(|t| t.misses).sum::<u64>()
+        );
+    }
+    assert_eq!(seen[0], seen[1], "reordering must not change the results");
+    // The first 120 final gathers' recorded results (pg_to_ctrl, in flow order, type 0) are all
+    // among the results.
+    let fg_recorded: Vec<&Vec<u32>> = recorded.iter().filter(|w| (w[0] >> 1) & 3 == 0).collect();
+    let mut pool = seen[0].clone();
+    for want in fg_recorded.iter().take(120) {
+        let i = pool
+            .iter()
+            .position(|g| g == *want)
+            .expect("a recorded result is missing from the gatherer's results");
+        pool.swap_remove(i);
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
