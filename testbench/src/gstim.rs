@@ -181,17 +181,19 @@ impl GathererStim {
     ) -> Self {
         let g = |s: &str| ports.handle(s);
         let mem = LineMemory::new(cfg.lat_min, cfg.lat_max, cfg.long_every, cfg.long_max);
-        let mut board = Scoreboard::default();
-        board.tiles = tiles
-            .iter()
-            .enumerate()
-            .map(|(k, t)| TileFig {
-                tile: k,
-                fg: t.fg.len(),
-                req: t.req.len(),
-                ..TileFig::default()
-            })
-            .collect();
+        let board = Scoreboard {
+            tiles: tiles
+                .iter()
+                .enumerate()
+                .map(|(k, t)| TileFig {
+                    tile: k,
+                    fg: t.fg.len(),
+                    req: t.req.len(),
+                    ..TileFig::default()
+                })
+                .collect(),
+            ..Scoreboard::default()
+        };
         GathererStim {
             rng: Pcg64::seed_from_u64(cfg.seed),
             h: H {

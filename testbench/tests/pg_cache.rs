@@ -100,7 +100,7 @@ fn cache_patterns_in_lockstep() {
         .into_iter()
         .enumerate()
     {
-        let mut cfg = CacheStimCfg::new(seed() ^ (k as u64 + 1) * 0x100);
+        let mut cfg = CacheStimCfg::new(seed() ^ ((k as u64 + 1) * 0x100));
         cfg.pattern = pat;
         cfg.rate = 256;
         cfg.long_every = 0;

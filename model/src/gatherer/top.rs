@@ -273,7 +273,7 @@ impl<P: ProcModel> PhotonGatherer<P> {
     /// double) with processors `procs`.
     pub fn new(top: &'static str, procs: Vec<P>, res_kind: PortKind) -> Self {
         super::queues::check_layout().expect("packet layout");
-        assert!(JOB_W <= 7 * 32);
+        const { assert!(JOB_W <= 7 * 32) };
         let ports = PortMap::new(Self::port_list(res_kind));
         let g = |n: &str| ports.handle(n);
         let h = GHandles {
