@@ -47,6 +47,19 @@ impl Producer {
         self.held.is_none()
     }
 
+    /// Break the handshake rule: change the word on offer (a protocol violation, for proving
+    /// the RTL's stability assertions).
+    pub fn corrupt(&mut self) {
+        if let Some(w) = &mut self.held {
+            w[0] ^= 1 << 5;
+        }
+    }
+
+    /// The word on offer was refused in the previous cycle.
+    pub fn refused(&self, prev_out: &[u32]) -> bool {
+        self.held.is_some() && self.ready.get(prev_out) == 0
+    }
+
     pub fn offer(&mut self, w: Vec<u32>) {
         debug_assert!(self.held.is_none());
         self.held = Some(w);
@@ -133,6 +146,9 @@ pub struct QueuesStimCfg {
     /// Longest pause of the final-gather stream after a tile end (cycles, uniform).
     pub tile_gap: u64,
     pub drain: ReadyPattern,
+    /// From this cycle on, change the first refused final-gather word while it is on offer
+    /// (a protocol violation the RTL's SVA must catch).
+    pub violate_from: Option<u64>,
 }
 
 impl QueuesStimCfg {
@@ -145,6 +161,7 @@ impl QueuesStimCfg {
             req_rate: 40,
             tile_len: 600,
             tile_gap: 800,
+            violate_from: None,
             drain: ReadyPattern::new(3000, 2),
         }
     }
@@ -195,6 +212,8 @@ pub struct QueuesStim {
     pause: u64,
     /// Tile-end markers accepted.
     pub tile_ends: u64,
+    /// The cycle at which the protocol violation was made, if it was.
+    pub violated_at: Option<u64>,
 }
 
 impl QueuesStim {
@@ -210,6 +229,7 @@ impl QueuesStim {
             since_te: 0,
             pause: 0,
             tile_ends: 0,
+            violated_at: None,
             cfg,
         }
     }
@@ -227,6 +247,12 @@ impl Stimulus for QueuesStim {
             if self.te.sent != before {
                 self.tile_ends += 1;
                 self.pause = self.rng.random_range(0..=self.cfg.tile_gap);
+            }
+        }
+        if let Some(v) = self.cfg.violate_from {
+            if cycle > v && self.violated_at.is_none() && self.fg.refused(prev_out) {
+                self.fg.corrupt();
+                self.violated_at = Some(cycle);
             }
         }
         if cycle >= RESET_CYCLES {

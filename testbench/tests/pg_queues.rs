@@ -203,3 +203,41 @@ fn queues_mutated_tie_break_is_caught_at_its_cycle() {
     assert_eq!(mm.cycle, first, "{mm}");
     assert!(mm.ports.iter().any(|d| d.port == "sel_o"), "{mm}");
 }
+
+/// A producer that changes its word while it is refused breaks the handshake: the RTL's SVA
+/// (`a_fg_stable`) stops the run within a cycle of the violation.
+#[test]
+fn queues_handshake_violation_trips_the_sva() {
+    let mut cfg = QueuesStimCfg::new(seed() ^ 0x44);
+    cfg.pattern = HitPattern::OneCell;
+    cfg.fg_rate = 256;
+    cfg.violate_from = Some(20_000);
+    // Where the stimulus makes the violation (model alone).
+    let mut m = PgQueues::new();
+    let p = m.ports().clone();
+    let mut stim = QueuesStim::new(&p, cfg.clone());
+    let (mut inp, mut out, mut prev) = (
+        vec![0; p.in_words()],
+        vec![0; p.out_words()],
+        vec![0; p.out_words()],
+    );
+    for c in 0..200_000 {
+        stim.drive(c, &prev, &mut inp);
+        m.eval(&inp, &mut out);
+        m.tick(&inp);
+        std::mem::swap(&mut prev, &mut out);
+        if stim.violated_at.is_some() {
+            break;
+        }
+    }
+    let at = stim
+        .violated_at
+        .expect("the stimulus must reach a refused word");
+    let o = lockstep(cfg, 200_000, None);
+    let mm = o.mismatch.expect("the SVA must stop the run");
+    assert!(mm.sva, "{mm}");
+    assert!(
+        mm.cycle >= at && mm.cycle <= at + 1,
+        "violation at {at}: {mm}"
+    );
+}
