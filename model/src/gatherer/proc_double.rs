@@ -7,7 +7,7 @@
 //! port and output arbiter can be checked cycle by cycle, and every result checked against an
 //! answer, before the real processor is integrated. Its results are never reported as gathers.
 
-use super::queues::{JobKind, JOB_WORDS};
+use super::queues::JobKind;
 use crate::sim::get_bits;
 
 /// Width of the pg_res bus (Table 7.6).
@@ -235,6 +235,3 @@ impl ProcModel for ProcDouble {
         )
     }
 }
-
-/// Jobs are at most this many words (for callers that size buffers).
-pub const JOB_BUF_WORDS: usize = JOB_WORDS;

@@ -7,8 +7,8 @@
 use super::pg_cache::{CacheCore, CacheIn};
 use super::proc_double::{ProcIn, ProcModel, PG_RES_W, RES_WORDS};
 use super::queues::{
-    sel_width, write_counts, JobKind, QueueGeometry, QueuesCore, QueuesIn, COUNT_W, JOB_W,
-    PG_REQ_W, RC_FG_HIT_W,
+    sel_width, write_counts, QueueGeometry, QueuesCore, QueuesIn, COUNT_W, JOB_W, PG_REQ_W,
+    RC_FG_HIT_W,
 };
 use crate::params::{CACHE_LINE_BYTES, PG_PROCESSORS};
 use crate::rtl::rr_arbiter::RrArbiter;
@@ -401,14 +401,5 @@ impl<P: ProcModel> CycleModel for PhotonGatherer<P> {
         values.clear();
         values.push(self.core.queues.sel().1 as u64);
         values.push(self.core.cache.state() as u64);
-    }
-}
-
-/// Kind of a job as the processors see it.
-pub fn kind_name(k: JobKind) -> &'static str {
-    match k {
-        JobKind::FinalGather => "final gather",
-        JobKind::Caustic => "caustic",
-        JobKind::IsRavg => "IS/Ravg",
     }
 }
