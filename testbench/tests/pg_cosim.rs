@@ -18,11 +18,13 @@ fn seed() -> u64 {
     pm_model::sampling::seed_from_env(module_path!(), 1)
 }
 
-fn record(size: u32) -> (PathBuf, PathBuf) {
-    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenes/cornell_box.toml");
+fn record(name: &str, size: u32) -> (PathBuf, PathBuf) {
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../scenes")
+        .join(name);
     let mut s = pm_model::scene::load(&scene).unwrap();
     s.set_image_size(size, size);
-    let dir = std::env::temp_dir().join(format!("pm_g2_pg_cosim_{}", std::process::id()));
+    let dir = std::env::temp_dir().join(format!("pm_g2_pg_cosim_{}_{name}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     driver::run(&s, Numerics::Packet, Some(&dir), &Quiet).unwrap();
     (dir, scene)
@@ -30,19 +32,34 @@ fn record(size: u32) -> (PathBuf, PathBuf) {
 
 #[test]
 fn gatherer_with_processors_on_recorded_cornell_streams() {
+    recorded_scene("cornell_box.toml", 120, 0);
+}
+
+/// The caustics scene adds caustic requests (Table 7.4 type 0, the caustic map after the
+/// global one in memory) on the req port.
+#[test]
+fn gatherer_with_processors_on_recorded_caustic_streams() {
+    recorded_scene("cornell_caustics.toml", 60, 40);
+}
+
+fn recorded_scene(name: &str, fg_cap: usize, req_cap: usize) {
     let s = seed();
-    let (dir, scene) = record(16);
+    let (dir, scene) = record(name, 16);
     let mut tiles = read_tiles(&dir).unwrap();
     assert_eq!(tiles.len(), 1);
     for t in &mut tiles {
-        t.fg.truncate(120);
-        t.req.truncate(40);
+        t.fg.truncate(fg_cap);
+        t.req.truncate(req_cap);
     }
     let n: u64 = tiles
         .iter()
         .map(|t| (t.fg.len() + t.req.len()) as u64)
         .sum();
-    assert!(n >= 120);
+    assert_eq!(
+        n,
+        (fg_cap + req_cap) as u64,
+        "the recording has enough requests"
+    );
     // The render's own answers for the first final gathers of the tile, in order: each must be
     // among the results (the scoreboard checks all of them against the functional gatherer).
     let recorded: Vec<Vec<u32>> = std::fs::read_to_string(dir.join("pg_to_ctrl.jsonl"))
@@ -78,11 +95,11 @@ fn gatherer_with_processors_on_recorded_cornell_streams() {
         );
     }
     assert_eq!(seen[0], seen[1], "reordering must not change the results");
-    // The first 120 final gathers' recorded results (pg_to_ctrl, in flow order, type 0) are all
+    // The first final gathers' recorded results (pg_to_ctrl, in flow order, type 0) are all
     // among the results.
     let fg_recorded: Vec<&Vec<u32>> = recorded.iter().filter(|w| (w[0] >> 1) & 3 == 0).collect();
     let mut pool = seen[0].clone();
-    for want in fg_recorded.iter().take(120) {
+    for want in fg_recorded.iter().take(fg_cap) {
         let i = pool
             .iter()
             .position(|g| g == *want)
