@@ -125,8 +125,9 @@ pub struct RunResult {
     pub model_state: String,
 }
 
-fn run_with<P: ProcModel>(
-    mut m: PhotonGatherer<P>,
+fn run_with<P: ProcModel + Send + 'static>(
+    m: PhotonGatherer<P>,
+    fresh: &dyn Fn() -> PhotonGatherer<P>,
     fns: &'static TopFns,
     tiles: Rc<Vec<Tile>>,
     cfg: GathererCfg,
@@ -159,7 +160,15 @@ fn run_with<P: ProcModel>(
         ..Options::default()
     };
     let t = std::time::Instant::now();
-    let outcome = lockstep::run(&mut m, fns, &make, &opts)?;
+    // The model on its own thread unless waveforms are wanted (a mismatch is replayed serially
+    // for its report either way).
+    let (m, outcome) = if matches!(opts.vcd, VcdMode::Off) {
+        crate::threaded::run(m, fresh, fns, &make, &opts)?
+    } else {
+        let mut m = m;
+        let o = lockstep::run(&mut m, fns, &make, &opts)?;
+        (m, o)
+    };
     let secs = t.elapsed().as_secs_f64();
     let board = last.borrow().clone().context("no stimulus was built")?;
     Ok(RunResult {
@@ -180,6 +189,7 @@ pub fn run_tiles(
     match procs {
         Procs::Double => run_with(
             double_model(),
+            &double_model,
             &PHOTON_GATHERER_DOUBLE,
             tiles,
             cfg,
@@ -191,6 +201,7 @@ pub fn run_tiles(
             cfg.pg_cfg = s.pg_cfg.clone();
             run_with(
                 real_model(),
+                &real_model,
                 &PHOTON_GATHERER,
                 tiles,
                 cfg,
@@ -397,13 +408,23 @@ pub fn bench_gatherer(cycles: u64, seed: u64) -> Result<()> {
     };
     let make_model = || Box::new(double_model()) as Box<dyn CycleModel>;
     let s = lockstep::measure(&make_model, &PHOTON_GATHERER_DOUBLE, &make_stim, cycles)?;
+    let t = std::time::Instant::now();
+    let (_, f) =
+        crate::threaded::run_fast(double_model(), &PHOTON_GATHERER_DOUBLE, &make_stim, cycles)?;
+    let threaded = f.cycles as f64 / t.elapsed().as_secs_f64();
+    if let Some(c) = f.first_mismatch {
+        bail!("threaded lockstep mismatch at cycle {c} during the benchmark");
+    }
     println!(
         "bench gatherer ({PROCESSOR_DOUBLE}), {cycles} cycles: RTL {:.0} cycles/s, model {:.0} \
-         cycles/s, lockstep {:.0} cycles/s ({:.2} x RTL alone)",
+         cycles/s, lockstep {:.0} cycles/s ({:.2} x RTL alone), lockstep with the model on \
+         another thread {:.0} cycles/s ({:.2} x RTL alone)",
         s.rtl,
         s.model,
         s.lockstep,
-        s.lockstep / s.rtl
+        s.lockstep / s.rtl,
+        threaded,
+        threaded / s.rtl
     );
     Ok(())
 }

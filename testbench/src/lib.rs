@@ -11,4 +11,5 @@ pub mod pgstim;
 pub mod report;
 pub mod rtl;
 pub mod selftest;
+pub mod threaded;
 pub mod vcdout;

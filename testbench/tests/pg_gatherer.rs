@@ -189,8 +189,43 @@ fn gatherer_mutated_selector_is_caught_at_its_cycle() {
     let first = first.expect("the stimulus must reach a tie");
     let mut m = model();
     m.core.queues.mutation = Some(QueuesMutation::TieToHighest);
-    let (o, _) = lockstep(&mut m, cfg, (*tiles).clone(), 500_000);
+    let (o, _) = lockstep(&mut m, cfg.clone(), (*tiles).clone(), 500_000);
     let mm = o.mismatch.expect("the mutation must be caught");
     assert_eq!(mm.cycle, first, "{mm}");
     assert!(mm.ports.iter().any(|d| d.port == "sel_o"), "{mm}");
+
+    // The same with the model on its own thread: the fast path finds the cycle, the serial
+    // replay reports it.
+    let mutated = || {
+        let mut m = model();
+        m.core.queues.mutation = Some(QueuesMutation::TieToHighest);
+        m
+    };
+    let ports = p.clone();
+    let make = move || {
+        Box::new(GathererStim::new(
+            &ports,
+            cfg.clone(),
+            tiles.clone(),
+            double_oracle(),
+            synthetic_image(),
+        )) as Box<dyn Stimulus>
+    };
+    let opts = Options {
+        cycles: 500_000,
+        ..Options::default()
+    };
+    let (_, o) =
+        pm_testbench::threaded::run(mutated(), &mutated, &PHOTON_GATHERER_DOUBLE, &make, &opts)
+            .unwrap();
+    let mm = o
+        .mismatch
+        .expect("the threaded run must catch the mutation");
+    assert_eq!(mm.cycle, first, "{mm}");
+    // And a faithful model passes on the threaded path to the end of the tiles.
+    let (_, o) =
+        pm_testbench::threaded::run(model(), &model, &PHOTON_GATHERER_DOUBLE, &make, &opts)
+            .unwrap();
+    assert!(o.mismatch.is_none());
+    assert_eq!(o.stopped.as_deref(), Some("done"));
 }
