@@ -126,7 +126,6 @@ pub struct RunResult {
 }
 
 fn run_with<P: ProcModel + Send + 'static>(
-    m: PhotonGatherer<P>,
     fresh: &dyn Fn() -> PhotonGatherer<P>,
     fns: &'static TopFns,
     tiles: Rc<Vec<Tile>>,
@@ -135,6 +134,7 @@ fn run_with<P: ProcModel + Send + 'static>(
     oracle: Rc<Oracle>,
     image: Rc<Image>,
 ) -> Result<RunResult> {
+    let m = fresh();
     let ports = m.ports().clone();
     let last: Rc<RefCell<Option<Rc<RefCell<Scoreboard>>>>> = Rc::new(RefCell::new(None));
     let l2 = last.clone();
@@ -188,7 +188,6 @@ pub fn run_tiles(
 ) -> Result<RunResult> {
     match procs {
         Procs::Double => run_with(
-            double_model(),
             &double_model,
             &PHOTON_GATHERER_DOUBLE,
             tiles,
@@ -200,7 +199,6 @@ pub fn run_tiles(
         Procs::Real(s) => {
             cfg.pg_cfg = s.pg_cfg.clone();
             run_with(
-                real_model(),
                 &real_model,
                 &PHOTON_GATHERER,
                 tiles,
