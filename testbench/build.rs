@@ -12,6 +12,10 @@ use std::process::Command;
 const TOPS: &[&str] = &[
     "pm_selftest_top",
     "pm_fp16_lanes",
+    "pm_pg_queues",
+    "pm_pg_cache",
+    "pm_photon_gatherer",
+    "pm_photon_gatherer_double",
     "pm_pg_processor",
     "pm_fp16_pow2",
 ];

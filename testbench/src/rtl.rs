@@ -96,6 +96,57 @@ top_fns!(
 );
 
 extern "C" {
+    fn pm_pg_queues_cycle(p: *mut c_void, inp: *const u32, out: *mut u32);
+}
+
+top_fns!(
+    PG_QUEUES,
+    "pm_pg_queues",
+    PM_PG_QUEUES,
+    pm_pg_queues_new,
+    pm_pg_queues_free,
+    pm_pg_queues_eval,
+    Some(pm_pg_queues_cycle),
+    pm_pg_queues_vcd_open,
+    pm_pg_queues_vcd_close,
+    pm_pg_queues_got_error
+);
+
+extern "C" {
+    fn pm_pg_cache_cycle(p: *mut c_void, inp: *const u32, out: *mut u32);
+}
+
+top_fns!(
+    PG_CACHE,
+    "pm_pg_cache",
+    PM_PG_CACHE,
+    pm_pg_cache_new,
+    pm_pg_cache_free,
+    pm_pg_cache_eval,
+    Some(pm_pg_cache_cycle),
+    pm_pg_cache_vcd_open,
+    pm_pg_cache_vcd_close,
+    pm_pg_cache_got_error
+);
+
+extern "C" {
+    fn pm_photon_gatherer_cycle(p: *mut c_void, inp: *const u32, out: *mut u32);
+}
+
+top_fns!(
+    PHOTON_GATHERER,
+    "pm_photon_gatherer",
+    PM_PHOTON_GATHERER,
+    pm_photon_gatherer_new,
+    pm_photon_gatherer_free,
+    pm_photon_gatherer_eval,
+    Some(pm_photon_gatherer_cycle),
+    pm_photon_gatherer_vcd_open,
+    pm_photon_gatherer_vcd_close,
+    pm_photon_gatherer_got_error
+);
+
+extern "C" {
     fn pm_pg_processor_cycle(p: *mut c_void, inp: *const u32, out: *mut u32);
 }
 
@@ -123,6 +174,23 @@ top_fns!(
     pm_fp16_pow2_vcd_open,
     pm_fp16_pow2_vcd_close,
     pm_fp16_pow2_got_error
+);
+
+extern "C" {
+    fn pm_photon_gatherer_double_cycle(p: *mut c_void, inp: *const u32, out: *mut u32);
+}
+
+top_fns!(
+    PHOTON_GATHERER_DOUBLE,
+    "pm_photon_gatherer_double",
+    PM_PHOTON_GATHERER_DOUBLE,
+    pm_photon_gatherer_double_new,
+    pm_photon_gatherer_double_free,
+    pm_photon_gatherer_double_eval,
+    Some(pm_photon_gatherer_double_cycle),
+    pm_photon_gatherer_double_vcd_open,
+    pm_photon_gatherer_double_vcd_close,
+    pm_photon_gatherer_double_got_error
 );
 
 /// Errors from driving the RTL.
