@@ -30,9 +30,11 @@ fn record(name: &str, size: u32) -> (PathBuf, PathBuf) {
     (dir, scene)
 }
 
+/// The Cornell box has no caustic map: its req port carries the controller's IS/Ravg
+/// requests (Table 7.4 type 1), one per hit pixel.
 #[test]
 fn gatherer_with_processors_on_recorded_cornell_streams() {
-    recorded_scene("cornell_box.toml", 120, 0);
+    recorded_scene("cornell_box.toml", 120, 40);
 }
 
 /// The caustics scene adds caustic requests (Table 7.4 type 0, the caustic map after the
