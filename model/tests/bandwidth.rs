@@ -200,7 +200,9 @@ fn grouping_two_regions_fetches_only_their_lines_and_alternating_fetches_more() 
     let map = MapView::parse(&img).unwrap_or_else(|e| panic!("{e}"));
     let (a, b) = (floor_point(-0.6, -0.6), floor_point(0.6, 0.5));
     assert_ne!(queue_of(a), queue_of(b), "the two regions must hash apart");
-    let (k, radius) = (20, 0.1);
+    // Small gathers, so that one region's lines fit a fully associative cache of at most 32
+    // ways (the gatherer's cache's limit).
+    let (k, radius) = (12, 0.06);
     let im = pm_model::gatherer::functional::ImageMap::new(map, k, radius)
         .unwrap_or_else(|e| panic!("{e}"));
     let lines = |y| {
@@ -220,7 +222,8 @@ fn grouping_two_regions_fetches_only_their_lines_and_alternating_fetches_more() 
         u.dedup();
         u.len()
     };
-    let ways = la.len().max(lb.len());
+    // The gatherer's cache takes power-of-two ways.
+    let ways = la.len().max(lb.len()).next_power_of_two();
     assert!(
         union > ways,
         "the regions' lines must not fit the cache together"
@@ -247,17 +250,22 @@ fn grouping_two_regions_fetches_only_their_lines_and_alternating_fetches_more() 
     check_invariants(&r, &qs);
     let sum = (la.len() + lb.len()) as u64;
     let union = union as u64;
-    // Hashed: one region's gathers, then the other's; only each region's first gather misses
-    // (its lines fit the cache), so at most |La| + |Lb| misses.
+    // Hashed: one region's gathers, then the other's. Each region's lines fit the cache, so
+    // its first gather misses them and the rest hit, up to what tree pseudo-LRU (the gatherer's
+    // policy) loses: unlike true LRU it may evict a line of the region being filled while
+    // stale lines of the other remain (with true LRU this frame gave at most |La| + |Lb|
+    // misses exactly; with PLRU it gives one more). Bound: compulsory misses below, one fetch
+    // per region line plus a tenth above.
     let hashed = r.order(Order::Hashed).map_or(0, |o| o.cache.misses);
     assert!(
-        (union..=sum).contains(&hashed),
-        "{hashed} not in {union}..={sum}"
+        (union..=sum + sum / 10).contains(&hashed),
+        "{hashed} not in {union}..={}",
+        sum + sum / 10
     );
-    // Request: after a gather of one region the cache holds all its lines and too few of the
-    // other's, so every gather after the first misses at least once more than needed.
+    // Request: the regions alternate and do not fit together, so the cache thrashes: at least
+    // ten times the grouped order's misses.
     let request = r.order(Order::Request).map_or(0, |o| o.cache.misses);
-    assert!(request >= union + u64::from(n) - 2, "{request}");
+    assert!(request >= 10 * hashed, "request {request}, hashed {hashed}");
     assert!(
         sum - union < u64::from(n) - 2,
         "the regions share too many lines"

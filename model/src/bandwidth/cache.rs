@@ -1,13 +1,11 @@
-//! A functional set-associative cache with LRU replacement in front of the photon-map memory
-//! (seed section 7.3.4, Figure 7.3: the photon processors share one cache; the chapter gives
-//! no geometry, so the defaults are `params::CACHE_*`). Untimed: it says only whether each
-//! byte access hits, and counts what a miss fetches from memory (one whole line).
-//!
-//! Mapping: line `l = addr / line_bytes`, set `l mod sets`, tag `l / sets`; each set keeps up
-//! to `ways` tags in recency order and evicts the least recently used one. The same API shape
-//! as the gatherer's cycle-model cache (`gatherer::cache::SetAssocCache`, branch g2); the two
-//! should become one.
+//! The bandwidth study's cache: the photon gatherer's own functional cache
+//! ([`crate::gatherer::cache::SetAssocCache`], tree pseudo-LRU, the replacement policy the RTL
+//! and its cycle model use), with a geometry the study can vary and the counters its report
+//! carries (seed section 7.3.4, Figure 7.3; the chapter gives no geometry, so the defaults are
+//! `params::CACHE_*`). Untimed: it says only whether each record read hits, and counts what a
+//! miss fetches from memory (one whole line).
 
+pub use crate::gatherer::cache::{CacheError, SetAssocCache};
 use crate::params::{CACHE_BYTES, CACHE_LINE_BYTES, CACHE_WAYS};
 use serde::Serialize;
 
@@ -16,9 +14,9 @@ use serde::Serialize;
 pub struct CacheConfig {
     /// Total capacity in bytes (`sets * ways * line_bytes`).
     pub bytes: usize,
-    /// Line size in bytes (a power of two).
+    /// Line size in bytes (a power of two, at least one 16-byte record).
     pub line_bytes: usize,
-    /// Lines per set (associativity).
+    /// Lines per set (associativity, a power of two).
     pub ways: usize,
 }
 
@@ -33,46 +31,22 @@ impl Default for CacheConfig {
     }
 }
 
-/// An impossible cache geometry.
-#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-pub enum CacheError {
-    #[error("cache line of {0} bytes: must be a power of two")]
-    Line(usize),
-    #[error("cache of {0} ways: must be at least 1")]
-    Ways(usize),
-    #[error("cache of {bytes} bytes is not a whole number (>= 1) of sets of {ways} ways x {line_bytes}-byte lines")]
-    Size {
-        bytes: usize,
-        line_bytes: usize,
-        ways: usize,
-    },
-}
-
 impl CacheConfig {
+    /// An empty cache of this geometry; errors on one the gatherer's cache cannot have.
+    pub fn build(&self) -> Result<SetAssocCache, CacheError> {
+        SetAssocCache::new(self.bytes, self.line_bytes, self.ways)
+    }
+
     /// Number of sets; errors on an impossible geometry.
     pub fn sets(&self) -> Result<usize, CacheError> {
-        if self.line_bytes == 0 || !self.line_bytes.is_power_of_two() {
-            return Err(CacheError::Line(self.line_bytes));
-        }
-        if self.ways == 0 {
-            return Err(CacheError::Ways(self.ways));
-        }
-        let set_bytes = self.line_bytes.saturating_mul(self.ways);
-        if self.bytes == 0 || self.bytes % set_bytes != 0 {
-            return Err(CacheError::Size {
-                bytes: self.bytes,
-                line_bytes: self.line_bytes,
-                ways: self.ways,
-            });
-        }
-        Ok(self.bytes / set_bytes)
+        self.build().map(|c| c.sets())
     }
 }
 
 /// What a cache has seen.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
 pub struct CacheStats {
-    /// Line accesses (a byte range spanning two lines is two accesses).
+    /// Record reads (a 16-byte record never spans two lines).
     pub accesses: u64,
     pub hits: u64,
     pub misses: u64,
@@ -93,86 +67,15 @@ impl CacheStats {
     }
 }
 
-/// The cache: per set, its valid tags, most recently used first.
-#[derive(Clone, Debug)]
-pub struct SetAssocCache {
-    config: CacheConfig,
-    sets: usize,
-    line_shift: u32,
-    tags: Vec<Vec<u64>>,
-    stats: CacheStats,
-}
-
-impl SetAssocCache {
-    /// An empty cache of `bytes` total, `line_bytes` lines, `ways` ways.
-    pub fn new(bytes: usize, line_bytes: usize, ways: usize) -> Result<Self, CacheError> {
-        Self::with_config(CacheConfig {
-            bytes,
-            line_bytes,
-            ways,
-        })
-    }
-
-    /// An empty cache of the given geometry.
-    pub fn with_config(config: CacheConfig) -> Result<Self, CacheError> {
-        let sets = config.sets()?;
-        Ok(SetAssocCache {
-            config,
-            sets,
-            line_shift: config.line_bytes.trailing_zeros(),
-            tags: vec![Vec::with_capacity(config.ways); sets],
-            stats: CacheStats::default(),
-        })
-    }
-
-    pub fn config(&self) -> CacheConfig {
-        self.config
-    }
-
-    /// Access the line holding byte `addr`; true on a hit. A miss fetches the line and makes
-    /// it the most recently used of its set, evicting the least recently used if the set is
-    /// full.
-    pub fn access(&mut self, addr: u64) -> bool {
-        let line = addr >> self.line_shift;
-        let set = (line % self.sets as u64) as usize;
-        let tag = line / self.sets as u64;
-        let ways = self.config.ways;
-        let s = &mut self.tags[set];
-        self.stats.accesses += 1;
-        if let Some(at) = s.iter().position(|&t| t == tag) {
-            s[..=at].rotate_right(1);
-            self.stats.hits += 1;
-            return true;
+impl From<crate::gatherer::cache::CacheStats> for CacheStats {
+    fn from(s: crate::gatherer::cache::CacheStats) -> Self {
+        CacheStats {
+            accesses: s.hits + s.misses,
+            hits: s.hits,
+            misses: s.misses,
+            evictions: s.evictions,
+            bytes_fetched: s.bytes_fetched,
         }
-        self.stats.misses += 1;
-        self.stats.bytes_fetched += self.config.line_bytes as u64;
-        if s.len() == ways {
-            s.pop();
-            self.stats.evictions += 1;
-        }
-        s.insert(0, tag);
-        false
-    }
-
-    /// Access every line of the byte range `addr .. addr + len` (`len >= 1`); returns the
-    /// number of those line accesses that hit.
-    pub fn access_range(&mut self, addr: u64, len: u64) -> u64 {
-        let first = addr >> self.line_shift;
-        let last = (addr + len.max(1) - 1) >> self.line_shift;
-        (first..=last)
-            .map(|l| u64::from(self.access(l << self.line_shift)))
-            .sum()
-    }
-
-    pub fn stats(&self) -> CacheStats {
-        self.stats
-    }
-
-    /// Whether the line holding `addr` is present (no state change).
-    pub fn contains(&self, addr: u64) -> bool {
-        let line = addr >> self.line_shift;
-        let set = (line % self.sets as u64) as usize;
-        self.tags[set].contains(&(line / self.sets as u64))
     }
 }
 
@@ -181,52 +84,34 @@ mod tests {
     use super::*;
 
     #[test]
-    fn geometry_is_validated() {
+    fn geometry_is_validated_by_the_gatherers_cache() {
         assert_eq!(CacheConfig::default().sets(), Ok(64));
-        assert_eq!(
-            SetAssocCache::new(1024, 48, 2).unwrap_err(),
-            CacheError::Line(48)
-        );
-        assert_eq!(
-            SetAssocCache::new(1024, 64, 0).unwrap_err(),
-            CacheError::Ways(0)
-        );
-        assert!(matches!(
-            SetAssocCache::new(1000, 64, 2),
-            Err(CacheError::Size { .. })
-        ));
-        assert!(matches!(
-            SetAssocCache::new(0, 64, 2),
-            Err(CacheError::Size { .. })
-        ));
+        for (bytes, line, ways) in [(1024, 48, 2), (1024, 64, 0), (1000, 64, 2), (0, 64, 2)] {
+            let c = CacheConfig {
+                bytes,
+                line_bytes: line,
+                ways,
+            };
+            assert!(c.sets().is_err(), "{c:?}");
+        }
     }
 
     #[test]
-    fn lru_evicts_the_least_recently_used_way() {
-        // One set of two ways, 16-byte lines: lines 0, 1, 2 all map to it.
-        let mut c = SetAssocCache::new(32, 16, 2).unwrap();
-        assert!(!c.access(0)); // miss 0
-        assert!(!c.access(16)); // miss 1
-        assert!(c.access(5)); // hit 0, now MRU
-        assert!(!c.access(32)); // miss 2, evicts 1
-        assert!(c.contains(0) && c.contains(32) && !c.contains(16));
-        assert!(!c.access(16)); // miss 1, evicts 0
-        assert!(!c.contains(0));
-        let s = c.stats();
-        assert_eq!((s.accesses, s.hits, s.misses, s.evictions), (5, 1, 4, 2));
-        assert_eq!(s.bytes_fetched, 4 * 16);
-        assert!((s.hit_rate() - 0.2).abs() < 1e-12);
-    }
-
-    #[test]
-    fn sets_are_independent_and_ranges_span_lines() {
-        // Two sets of one way, 8-byte lines.
-        let mut c = SetAssocCache::new(16, 8, 1).unwrap();
-        assert!(!c.access(0)); // line 0 -> set 0
-        assert!(!c.access(8)); // line 1 -> set 1
-        assert!(c.access(7) && c.access(15));
-        // A 16-byte record at 4 spans lines 0, 1 and 2 (line 2 -> set 0, evicting line 0).
-        assert_eq!(c.access_range(4, 16), 2);
-        assert!(!c.contains(0) && c.contains(16) && c.contains(8));
+    fn stats_count_accesses() {
+        let mut c = CacheConfig {
+            bytes: 128,
+            line_bytes: 64,
+            ways: 2,
+        }
+        .build()
+        .unwrap();
+        assert!(!c.access(0));
+        assert!(c.access(16));
+        assert!(!c.access(64));
+        assert!(!c.access(128));
+        let s = CacheStats::from(c.stats());
+        assert_eq!((s.accesses, s.hits, s.misses), (4, 1, 3));
+        assert_eq!(s.bytes_fetched, 3 * 64);
+        assert_eq!(s.evictions, 1);
     }
 }

@@ -7,7 +7,7 @@
 //! kNN gather in the global map ([`knn::gather_with`] over the memory image, the query built by
 //! [`ImageMap::query`] with the run's `k` and `max_radius`); a recording [`NodeReader`] logs the
 //! nodes it reads, whose byte addresses (record of node `i` at `64 + 16 (i - 1)`) go through a
-//! functional set-associative LRU cache ([`cache::SetAssocCache`]) in each [`Order`]; bytes
+//! functional set-associative cache, the gatherer's own tree pseudo-LRU ([`cache::SetAssocCache`]), in each [`Order`]; bytes
 //! fetched from memory are the misses times the line size. Each order's replay re-traces its
 //! gathers in parallel chunks, so memory stays bounded for any frame.
 
@@ -226,7 +226,7 @@ pub fn replay(
     map: &ImageMap<'_>,
     cache: CacheConfig,
 ) -> Result<Replay, BandwidthError> {
-    let mut c = SetAssocCache::with_config(cache)?;
+    let mut c = cache.build()?;
     let line = cache.line_bytes as u64;
     let image = crate::photon_map::HEADER_BYTES as u64 + map.view.len() * RECORD_BYTES as u64;
     let mut touched = vec![0u64; (image.div_ceil(line) as usize).div_ceil(64) + 1];
@@ -246,7 +246,8 @@ pub fn replay(
             records += t.len() as u64;
             for &node in t {
                 let a = record_address(node);
-                c.access_range(a, RECORD_BYTES as u64);
+                // Lines hold whole records (at least 16 bytes, power-of-two aligned).
+                c.access(a);
                 for l in (a / line)..=((a + RECORD_BYTES as u64 - 1) / line) {
                     touched[(l / 64) as usize] |= 1 << (l % 64);
                 }
@@ -254,7 +255,7 @@ pub fn replay(
         }
     }
     Ok(Replay {
-        cache: c.stats(),
+        cache: c.stats().into(),
         gathers,
         records_read: records,
         distinct_lines: touched.iter().map(|w| u64::from(w.count_ones())).sum(),
