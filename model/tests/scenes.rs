@@ -695,3 +695,28 @@ fn mangled_files_give_errors_not_panics() {
     }
     assert!(failures > 1000, "{failures}");
 }
+
+/// `[run]` overrides (`pmsim render --set`, `pmsim sweep`) go through the normal validation:
+/// errors name the key; a malformed override names itself.
+#[test]
+fn run_overrides_are_validated_and_named() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenes/cornell_box.toml");
+    let load = |o: &[&str]| {
+        let o: Vec<String> = o.iter().map(|s| s.to_string()).collect();
+        pm_model::scene::load_with_run_overrides(&path, &o)
+    };
+    let s = load(&["k=7", "irradiance_cache=false", "reorder=none"]).unwrap();
+    assert_eq!(s.run().k, 7);
+    assert!(!s.run().irradiance_cache);
+    assert_eq!(s.run().reorder, pm_model::scene::Reorder::None);
+    let e = load(&["bogus_key=1"]).unwrap_err();
+    assert!(e.to_string().contains("bogus_key"), "{e}");
+    let e = load(&["k=0"]).unwrap_err();
+    assert_eq!(e.key, "run.k", "{e}");
+    let e = load(&["eps_max=-1"]).unwrap_err();
+    assert_eq!(e.key, "run.eps_max", "{e}");
+    for bad in ["no_equals_sign", "=3", "k="] {
+        let e = load(&[bad]).unwrap_err();
+        assert!(e.to_string().contains(bad), "{bad}: {e}");
+    }
+}

@@ -392,17 +392,25 @@ impl Scene {
     }
 }
 
+/// The scene file's name (for errors) and text.
+fn read_text(path: &Path) -> Result<(String, String), SceneError> {
+    let file = path.display().to_string();
+    match std::fs::read_to_string(path) {
+        Ok(text) => Ok((file, text)),
+        Err(e) => Err(SceneError {
+            file,
+            key: String::new(),
+            line: None,
+            column: None,
+            kind: SceneErrorKind::Io,
+            message: format!("cannot read the scene file: {e}"),
+        }),
+    }
+}
+
 /// Reads and validates the scene file at `path` (OBJ paths are relative to its directory).
 pub fn load(path: &Path) -> Result<Scene, SceneError> {
-    let file = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|e| SceneError {
-        file: file.clone(),
-        key: String::new(),
-        line: None,
-        column: None,
-        kind: SceneErrorKind::Io,
-        message: format!("cannot read the scene file: {e}"),
-    })?;
+    let (file, text) = read_text(path)?;
     parse(&text, &file)
 }
 
@@ -462,15 +470,7 @@ pub fn load_with_run_overrides(path: &Path, overrides: &[String]) -> Result<Scen
     if overrides.is_empty() {
         return load(path);
     }
-    let file = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|e| SceneError {
-        file: file.clone(),
-        key: String::new(),
-        line: None,
-        column: None,
-        kind: SceneErrorKind::Io,
-        message: format!("cannot read the scene file: {e}"),
-    })?;
+    let (file, text) = read_text(path)?;
     let settings = overrides
         .iter()
         .map(|o| parse_override(o))
