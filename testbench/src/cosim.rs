@@ -211,8 +211,19 @@ pub fn run_tiles(
     }
 }
 
-/// The real-processor setup of a recording: its map images, the scene's k and radius.
+/// The real-processor setup of a recording: its map images and the k and radius its
+/// manifest names (a recording made with `--set k=...` keeps its own), else the scene's.
 pub fn real_setup_of(dir: &Path, scene: &Path) -> Result<RealSetup> {
+    let manifest: Option<pm_model::render::streams::Manifest> =
+        std::fs::read_to_string(dir.join("manifest.json"))
+            .ok()
+            .and_then(|t| serde_json::from_str(&t).ok());
+    if let Some(m) = manifest {
+        let global = std::fs::read(dir.join("global.pmkd"))
+            .with_context(|| format!("reading {}/global.pmkd", dir.display()))?;
+        let caustic = std::fs::read(dir.join("caustic.pmkd")).ok();
+        return real_setup(global, caustic, m.k as usize, m.max_radius);
+    }
     let s = pm_model::scene::load(scene).map_err(|e| anyhow::anyhow!("{e}"))?;
     let global = std::fs::read(dir.join("global.pmkd"))
         .with_context(|| format!("reading {}/global.pmkd", dir.display()))?;
@@ -223,6 +234,8 @@ pub fn real_setup_of(dir: &Path, scene: &Path) -> Result<RealSetup> {
 /// Arguments of `pmsim cosim gatherer`.
 pub struct CosimArgs {
     pub scene: PathBuf,
+    /// `[run]` overrides for the render that records the streams (`--set KEY=VALUE`).
+    pub set: Vec<String>,
     pub streams: Option<PathBuf>,
     pub size: String,
     pub tiles: Option<usize>,
@@ -249,6 +262,7 @@ pub fn cosim_gatherer(a: &CosimArgs) -> Result<ExitCode> {
                 .arg(&a.scene)
                 .args(["--size", &a.size, "--record"])
                 .arg(&d)
+                .args(a.set.iter().flat_map(|kv| ["--set", kv.as_str()]))
                 .arg("--out")
                 .arg(&out)
                 .status()

@@ -117,9 +117,13 @@ enum Cmd {
         /// Use an existing recording instead of rendering.
         #[arg(long, value_name = "DIR")]
         streams: Option<PathBuf>,
-        /// Image size of the render.
-        #[arg(long, default_value = "32x32")]
+        /// Image size of the render (16x16 is one tile: a few minutes per queue configuration
+        /// with the scene's N_FG, about 1 minute with `--set final_gather_rays=16`).
+        #[arg(long, default_value = "16x16")]
         size: String,
+        /// Override a [run] key of the render that records the streams (repeatable).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
         /// Only the first N tiles.
         #[arg(long)]
         tiles: Option<usize>,
@@ -299,7 +303,9 @@ fn run(cli: Cli) -> Result<ExitCode> {
             no_fifo_compare,
             double,
             max_requests,
+            set,
         } => pm_testbench::cosim::cosim_gatherer(&pm_testbench::cosim::CosimArgs {
+            set,
             double,
             max_requests,
             scene,

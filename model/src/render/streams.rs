@@ -34,6 +34,10 @@ pub struct Manifest {
     pub tiles: u32,
     pub c_j_theta: usize,
     pub c_j_phi: usize,
+    /// The run's kNN size and maximum gather radius (scene units): what the photon gatherer
+    /// must be configured with to answer these requests as the render did.
+    pub k: u32,
+    pub max_radius: f64,
     /// (stream file stem, table, word width)
     pub streams: Vec<(String, String, usize)>,
     /// Photon-map images: (map, file).
@@ -157,6 +161,8 @@ pub fn write(
         tiles: logs.len() as u32,
         c_j_theta: params.c_j_theta,
         c_j_phi: params.c_j_phi,
+        k: scene.run().k,
+        max_radius: scene.run().max_radius,
         streams: Stream::ALL
             .iter()
             .map(|&s| {
