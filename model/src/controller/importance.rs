@@ -35,15 +35,7 @@ pub fn hemisphere_frame(n: QDir) -> (DVec3, DVec3, DVec3) {
 
 /// The same frame for an unquantised unit normal (`--numerics f64`).
 pub fn hemisphere_frame_of(n: DVec3) -> (DVec3, DVec3, DVec3) {
-    let theta = n.z.clamp(-1.0, 1.0).acos();
-    let phi = n.y.atan2(n.x);
-    let (st, ct) = theta.sin_cos();
-    let (sp, cp) = phi.sin_cos();
-    (
-        DVec3::new(ct * cp, ct * sp, -st),
-        DVec3::new(-sp, cp, 0.0),
-        DVec3::new(st * cp, st * sp, ct),
-    )
+    crate::gatherer::datapath::frame_from_angles(n.z.clamp(-1.0, 1.0).acos(), n.y.atan2(n.x))
 }
 
 /// The energy-table cell of an arrival direction `w` (pointing away from the surface) in the

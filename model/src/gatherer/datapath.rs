@@ -114,10 +114,17 @@ pub fn hemisphere_frame_q14(d: QDir) -> [[i32; 3]; 3] {
 /// The hemisphere frame `(t, b, n)` in f64 at the angles the hardware uses (theta truncated to
 /// 12 bits, phi to 13): the frame the controller samples directions in (docs/gatherer.md).
 pub fn hemisphere_frame_f64(n: QDir) -> (DVec3, DVec3, DVec3) {
-    let th = f64::from(n.theta >> 4) * PI / 4096.0;
-    let ph = f64::from(n.phi >> 3) * PI / 4096.0;
-    let (st, ct) = th.sin_cos();
-    let (sp, cp) = ph.sin_cos();
+    frame_from_angles(
+        f64::from(n.theta >> 4) * PI / 4096.0,
+        f64::from(n.phi >> 3) * PI / 4096.0,
+    )
+}
+
+/// The frame `(t, b, n)` of polar angle `theta` and azimuth `phi`: `n = (st cp, st sp, ct)`,
+/// `t = (ct cp, ct sp, -st)`, `b = (-sp, cp, 0)`.
+pub fn frame_from_angles(theta: f64, phi: f64) -> (DVec3, DVec3, DVec3) {
+    let (st, ct) = theta.sin_cos();
+    let (sp, cp) = phi.sin_cos();
     (
         DVec3::new(ct * cp, ct * sp, -st),
         DVec3::new(-sp, cp, 0.0),

@@ -103,8 +103,6 @@ pub enum RenderError {
     Packet(#[from] PacketError),
     #[error("number format: {0}")]
     Format(#[from] FormatError),
-    #[error("photon gatherer: {0}")]
-    Gather(#[from] crate::photon_map::PhotonError),
 }
 
 /// The photon maps the gatherer searches: the hardware's gatherer on memory images, or
