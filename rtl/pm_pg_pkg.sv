@@ -38,7 +38,7 @@ package pm_pg_pkg;
 
   typedef struct packed {
     pg_map_cfg_t caustic; // [449:225]
-    pg_map_cfg_t global;  // [224:0]
+    pg_map_cfg_t indirect; // [224:0]
   } pg_cfg_t; // 450 bits
 
   // sin(i pi / 4096) in Q1.14, i = 0..2048 (datapath::sin_rom).

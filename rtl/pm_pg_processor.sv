@@ -124,7 +124,7 @@ module pm_pg_processor
     j_fg = rc_fg_hit_t'(job_q[RC_FG_HIT_W-1:0]);
     j_ca = ctrl_pg_caustic_t'(job_q[CTRL_PG_CAUSTIC_W-1:0]);
     j_is = ctrl_pg_is_ravg_t'(job_q[CTRL_PG_IS_RAVG_W-1:0]);
-    mc   = (kind_q == PG_JOB_CAUSTIC) ? cfg_i.caustic : cfg_i.global;
+    mc   = (kind_q == PG_JOB_CAUSTIC) ? cfg_i.caustic : cfg_i.indirect;
     case (kind_q)
       PG_JOB_FG: begin
         qx    = '{j_fg.y.x, j_fg.y.y, j_fg.y.z};
@@ -714,7 +714,7 @@ module pm_pg_processor
          && (job_kind_i == PG_JOB_FG || job_bits_i[1] == (job_kind_i == PG_JOB_IS_RAVG))));
   // Configuration limits; the stack never overflows.
   a_cfg_k : assert property (@(posedge clk_i) disable iff (!rst_ni)
-      busy_o |-> (cfg_i.global.k <= 8'(K_MAX) && cfg_i.caustic.k <= 8'(K_MAX)));
+      busy_o |-> (cfg_i.indirect.k <= 8'(K_MAX) && cfg_i.caustic.k <= 8'(K_MAX)));
   a_stack : assert property (@(posedge clk_i) disable iff (!rst_ni)
       push |-> (32'(sp_q) < STACK_DEPTH));
 `endif

@@ -340,7 +340,7 @@ pub fn generated_files(params: &Params) -> Result<Vec<(&'static str, String)>, S
     Ok(vec![
         (PKG_PATH, package(params)?),
         (LOOPBACK_PATH, loopback(params)),
-        (PG_PKG_PATH, crate::gatherer::processor::sv_package(params)),
+        (PG_PKG_PATH, crate::gatherer::config::sv_package(params)),
     ])
 }
 

@@ -43,11 +43,11 @@ fn package_carries_the_single_sourced_parameters() {
 /// The photon processor's package carries the Rust constants and tables.
 #[test]
 fn pg_package_carries_the_processor_constants() {
+    use pm_model::gatherer::config::{job_width, CFG_W, MAP_CFG_W};
+    use pm_model::gatherer::config::{K_MAX, STACK_DEPTH};
     use pm_model::gatherer::datapath::{recip_lut, sin_rom};
-    use pm_model::gatherer::processor::config::{job_width, CFG_W, MAP_CFG_W};
-    use pm_model::gatherer::processor::{K_MAX, STACK_DEPTH};
     let p = Params::HARDWARE;
-    let text = pm_model::gatherer::processor::sv_package(&p);
+    let text = pm_model::gatherer::config::sv_package(&p);
     for needle in [
         format!("localparam int unsigned K_MAX        = {K_MAX};"),
         format!("localparam int unsigned STACK_DEPTH  = {STACK_DEPTH};"),

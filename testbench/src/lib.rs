@@ -1,17 +1,11 @@
 //! Lockstep co-simulation of the RTL (Verilated by `build.rs`) against the golden model's cycle
-//! models, and the pieces of the `pmsim` command-line tool.
+//! models, and the pieces of the `pmsim` command-line tool, by role (docs/architecture.md):
+//! the Verilated-model binding ([`verilated`]), the lockstep harness ([`harness`]), one
+//! stimulus per RTL top ([`stim`]), the co-simulation flows on recorded streams ([`cosim`]) and
+//! the studies that need no RTL ([`study`]). The CLI is `src/main.rs` and `src/cli/`.
 
-pub mod blockstim;
 pub mod cosim;
-pub mod fp16vec;
-pub mod gstim;
-pub mod knnbench;
-pub mod lockstep;
-pub mod metrics;
-pub mod pgstim;
-pub mod report;
-pub mod rtl;
-pub mod selftest;
-pub mod sweep;
-pub mod threaded;
-pub mod vcdout;
+pub mod harness;
+pub mod stim;
+pub mod study;
+pub mod verilated;

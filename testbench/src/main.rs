@@ -3,17 +3,18 @@
 use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
 use pm_model::catalog;
+use pm_model::hw::selftest_top::SelftestTop;
 use pm_model::params::Params;
-use pm_model::rtl::selftest_top::SelftestTop;
 use pm_model::sim::CycleModel;
-use pm_testbench::fp16vec::{self, Op};
-use pm_testbench::lockstep::{self, Injection, Options, Stimulus, VcdMode};
-use pm_testbench::rtl::{SELFTEST_TOP, VERILATOR_VERSION};
-use pm_testbench::selftest::SelftestStim;
+use pm_testbench::harness::lockstep::{self, Injection, Options, Stimulus, VcdMode};
+use pm_testbench::stim::fp16_lanes::{self, Op};
+use pm_testbench::stim::selftest_top::SelftestStim;
+use pm_testbench::verilated::{SELFTEST_TOP, VERILATOR_VERSION};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-mod render;
+mod cli;
+use cli::render;
 
 /// What `pmsim bench` measures.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -217,7 +218,7 @@ enum Cmd {
         /// Scene file (TOML, see docs/scenes.md).
         scene: PathBuf,
         /// key=v1,v2;key=v3,... over [run] keys and `numerics` (packet, f64); the cartesian
-        /// product is rendered. Default: pm_testbench::sweep::DEFAULT_GRID.
+        /// product is rendered. Default: pm_testbench::study::sweep::DEFAULT_GRID.
         #[arg(long, value_name = "SPEC")]
         grid: Option<String>,
         /// Output directory (also caches the reference as DIR/reference.exr).
@@ -230,7 +231,7 @@ enum Cmd {
         #[arg(long, value_name = "FILE.exr")]
         reference: Option<PathBuf>,
         /// Samples per pixel of the rendered reference.
-        #[arg(long, value_name = "N", default_value_t = pm_testbench::sweep::DEFAULT_REF_SPP, conflicts_with = "reference")]
+        #[arg(long, value_name = "N", default_value_t = pm_testbench::study::sweep::DEFAULT_REF_SPP, conflicts_with = "reference")]
         ref_spp: u32,
     },
     /// Regenerate the SystemVerilog generated from the Rust definitions (rtl/pm_pkg.sv,
@@ -290,7 +291,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
             cycles,
             seed,
             ..
-        } => pm_testbench::cosim::bench_gatherer(cycles, seed).map(|_| ExitCode::SUCCESS),
+        } => pm_testbench::cosim::gatherer::bench_gatherer(cycles, seed).map(|_| ExitCode::SUCCESS),
         Cmd::Cosim {
             unit: CosimUnit::Gatherer,
             scene,
@@ -304,26 +305,28 @@ fn run(cli: Cli) -> Result<ExitCode> {
             double,
             max_requests,
             set,
-        } => pm_testbench::cosim::cosim_gatherer(&pm_testbench::cosim::CosimArgs {
-            set,
-            double,
-            max_requests,
-            scene,
-            streams,
-            size,
-            tiles,
-            seed,
-            vcd,
-            watchdog,
-            compare_fifo: !no_fifo_compare,
-        }),
+        } => pm_testbench::cosim::gatherer::cosim_gatherer(
+            &pm_testbench::cosim::gatherer::CosimArgs {
+                set,
+                double,
+                max_requests,
+                scene,
+                streams,
+                size,
+                tiles,
+                seed,
+                vcd,
+                watchdog,
+                compare_fifo: !no_fifo_compare,
+            },
+        ),
         Cmd::Bench {
             kind: BenchKind::Knn,
             scene,
             queries,
             ..
         } => {
-            let b = pm_testbench::knnbench::run(&scene, queries)?;
+            let b = pm_testbench::study::knn_bench::run(&scene, queries)?;
             println!(
                 "bench knn: {} ({} photons, k = {}, {} queries, single thread)",
                 scene.display(),
@@ -400,7 +403,7 @@ fn sweep(
     reference: Option<&std::path::Path>,
     ref_spp: u32,
 ) -> Result<ExitCode> {
-    use pm_testbench::sweep;
+    use pm_testbench::study::sweep;
     let spec = grid.unwrap_or(sweep::DEFAULT_GRID);
     let grid = sweep::Grid::parse(spec)?;
     let t = std::time::Instant::now();
@@ -588,19 +591,19 @@ fn fp16(
     seed: u64,
 ) -> Result<ExitCode> {
     if let Some(n) = generate {
-        print!("{}", fp16vec::generate(op, n, seed));
+        print!("{}", fp16_lanes::generate(op, n, seed));
         return Ok(ExitCode::SUCCESS);
     }
     let tally = if exhaustive {
         eprintln!(
             "fp16 {op:?}: all 2^32 operand pairs on {threads} threads (RTL, model, SoftFloat)..."
         );
-        fp16vec::exhaustive(op, threads)
+        fp16_lanes::exhaustive(op, threads)
     } else {
         let Some(f) = file else {
             bail!("give a vector FILE (testfloat_gen format), --exhaustive or --generate N");
         };
-        fp16vec::check_file(op, &f)?
+        fp16_lanes::check_file(op, &f)?
     };
     for f in &tally.failures {
         let line = if f.line > 0 {

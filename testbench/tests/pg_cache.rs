@@ -1,17 +1,17 @@
 //! Lockstep of `pm_pg_cache` (the photon gatherer's shared cache, seed section 7.3.4) against
-//! `pm_model::gatherer::pg_cache::PgCache`: four processors with one outstanding record read
+//! `pm_model::hw::pg_cache::PgCache`: four processors with one outstanding record read
 //! each, address patterns from all-hits to one-set thrashing, memory latencies with stalls of
 //! thousands of cycles; every answered record checked against the memory's contents, and the
 //! counters against the functional `SetAssocCache` replaying the accepted addresses.
 //! Seeds from `PM_SEED` (printed).
 
 use pm_model::gatherer::cache::SetAssocCache;
-use pm_model::gatherer::pg_cache::PgCache;
+use pm_model::hw::pg_cache::PgCache;
 use pm_model::params::{CACHE_LINE_BYTES, PG_PROCESSORS};
 use pm_model::sim::CycleModel;
-use pm_testbench::blockstim::{AddrPattern, CacheStim, CacheStimCfg};
-use pm_testbench::lockstep::{run, Injection, Options, Outcome, Stimulus};
-use pm_testbench::rtl::PG_CACHE;
+use pm_testbench::harness::lockstep::{run, Injection, Options, Outcome, Stimulus};
+use pm_testbench::stim::pg_cache::{AddrPattern, CacheStim, CacheStimCfg};
+use pm_testbench::verilated::PG_CACHE;
 
 fn seed() -> u64 {
     pm_model::sampling::seed_from_env(module_path!(), 1)

@@ -1,5 +1,5 @@
 //! The photon processor (`rtl/pm_pg_processor.sv`, seed section 7.3.4) in lockstep with its
-//! cycle model (`pm_model::gatherer::processor::PgProcessor`), every port every cycle, with the
+//! cycle model (`pm_model::hw::pg_processor::PgProcessor`), every port every cycle, with the
 //! record port served by `RecordMemory` (seeded random latency and long stalls) and the result
 //! port under random backpressure; every result is also compared with the functional
 //! gatherer (`Gatherer::fg/caustic/is_ravg`) bit for bit, independently of timing. Seeds come
@@ -7,10 +7,11 @@
 
 use glam::DVec3;
 use pm_model::controller::packets::{CausticRequest, GatherRequest, IsRavgRequest};
+use pm_model::gatherer::config::{job_kind, PgConfig, K_MAX};
 use pm_model::gatherer::functional::{GatherStats, Gatherer, ImageMap};
 use pm_model::gatherer::memory::{Latency, RecordMemory};
 use pm_model::gatherer::packets::GatherResult;
-use pm_model::gatherer::processor::{job_kind, PgConfig, PgProcessor, K_MAX};
+use pm_model::hw::pg_processor::PgProcessor;
 use pm_model::num::{Fp16, QDir, QPos};
 use pm_model::packet::{encode, Family, PacketBits, PartialBrdf, PixelOffset, Rgb16};
 use pm_model::params::Params;
@@ -19,9 +20,9 @@ use pm_model::photon_map::MapView;
 use pm_model::ray_caster::packets::FgHit;
 use pm_model::scene::{self, Scene};
 use pm_model::sim::CycleModel;
-use pm_testbench::lockstep::{run, Injection, Options, Stimulus};
-use pm_testbench::pgstim::{PgJob, PgLog, PgStim, ResPressure, RESET_CYCLES};
-use pm_testbench::rtl::PG_PROCESSOR;
+use pm_testbench::harness::lockstep::{run, Injection, Options, Stimulus};
+use pm_testbench::stim::pg_processor::{PgJob, PgLog, PgStim, ResPressure, RESET_CYCLES};
+use pm_testbench::verilated::PG_PROCESSOR;
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
 use std::cell::RefCell;

@@ -1,15 +1,16 @@
 //! Lockstep of `pm_pg_queues` (the photon gatherer's queues and selector, seed section 7.3.4)
-//! against `pm_model::gatherer::queues::PgQueues`: random and adversarial traffic (every request
+//! against `pm_model::hw::pg_queues::PgQueues`: random and adversarial traffic (every request
 //! in one queue, queues filled to the brim by stalls of thousands of cycles, tile-end flushes,
 //! the one-FIFO configuration), a flipped selector decision caught at its cycle and port.
 //! Seeds from `PM_SEED` (printed).
 
-use pm_model::gatherer::queues::{PgQueues, QueuesMutation, COUNT_W};
+use pm_model::hw::pg_queues::{PgQueues, QueuesMutation, COUNT_W};
 use pm_model::params::{FG_QUEUES, QUEUE_SLOTS};
 use pm_model::sim::{get_bits, CycleModel};
-use pm_testbench::blockstim::{HitPattern, QueuesStim, QueuesStimCfg, ReadyPattern};
-use pm_testbench::lockstep::{run, Injection, Options, Outcome, Stimulus};
-use pm_testbench::rtl::PG_QUEUES;
+use pm_testbench::harness::lockstep::{run, Injection, Options, Outcome, Stimulus};
+use pm_testbench::stim::common::{HitPattern, ReadyPattern};
+use pm_testbench::stim::pg_queues::{QueuesStim, QueuesStimCfg};
+use pm_testbench::verilated::PG_QUEUES;
 
 fn seed() -> u64 {
     pm_model::sampling::seed_from_env(module_path!(), 1)

@@ -2,7 +2,7 @@
 //! point under a header naming every column and a PNG the `image` crate decodes; the reference
 //! is cached and reused; bad grid keys and values are reported with the grid point.
 
-use pm_testbench::sweep::{self, Grid, SweepOptions};
+use pm_testbench::study::sweep::{self, Grid, SweepOptions};
 use std::path::{Path, PathBuf};
 
 fn scene(name: &str) -> PathBuf {

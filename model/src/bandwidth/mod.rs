@@ -14,8 +14,9 @@
 pub mod cache;
 pub mod order;
 
+pub use crate::gatherer::queues::{HashedQueues, QueueStats};
 pub use cache::{CacheConfig, CacheError, CacheStats, SetAssocCache};
-pub use order::{HashedQueues, Order, QueueStats};
+pub use order::Order;
 
 use crate::gatherer::functional::ImageMap;
 use crate::num::{QDir, QPos};

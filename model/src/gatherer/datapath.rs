@@ -5,7 +5,7 @@
 //!
 //! Hand-written and bit-exact to the RTL (`rtl/pm_pg_processor.sv` and its submodules, tables
 //! in the generated `rtl/pm_pg_pkg.sv`): the functional gatherer
-//! ([`crate::gatherer::functional`]), the cycle model ([`crate::gatherer::processor`]) and the
+//! ([`crate::gatherer::functional`]), the cycle model ([`crate::hw::pg_processor`]) and the
 //! RTL all compute with these functions' rules. Every fp16 operation is [`Fp16::add`] /
 //! [`Fp16::mul`] (= `pm_fp16_add` / `pm_fp16_mul`) followed by [`clamp_nonneg`]. The decisions
 //! are written out in `docs/gatherer.md`, section "Datapath".

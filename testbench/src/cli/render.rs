@@ -6,7 +6,7 @@ use pm_model::image_io::{self, Image};
 use pm_model::render::driver::{self, Progress};
 use pm_model::render::Numerics;
 use pm_model::scene::{self, Scene};
-use pm_testbench::metrics::{clamp01, downsample};
+use pm_testbench::study::metrics::{clamp01, downsample};
 use std::path::Path;
 use std::process::ExitCode;
 use std::sync::Mutex;

@@ -5,7 +5,7 @@
 //! checks the RTL against the cycle model (lockstep) and both against
 //! `Gatherer::fg/caustic/is_ravg` (the stimulus's log).
 
-use crate::lockstep::Stimulus;
+use crate::harness::lockstep::Stimulus;
 use pm_model::gatherer::memory::{Latency, RecordMemory};
 use pm_model::sim::{PortHandle, PortMap};
 use rand::{Rng, SeedableRng};

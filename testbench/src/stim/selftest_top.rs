@@ -1,7 +1,7 @@
 //! `pmsim selftest`: the FIFO, the fp16 units and the packet loopback of `pm_selftest_top` in
 //! lockstep with their cycle models, under random traffic and backpressure.
 
-use crate::lockstep::Stimulus;
+use crate::harness::lockstep::Stimulus;
 use pm_model::catalog;
 use pm_model::packet::LeafLayout;
 use pm_model::params::Params;

@@ -1,21 +1,21 @@
 //! Lockstep of the whole photon gatherer top `pm_photon_gatherer` against
-//! `pm_model::gatherer::top::PhotonGatherer`, with the processor TEST DOUBLE
+//! `pm_model::hw::photon_gatherer::PhotonGatherer`, with the processor TEST DOUBLE
 //! (`pm_pg_proc_double` / `ProcDouble`: the real processor is integrated separately). Every
 //! result is checked by the scoreboard against the double's answers (conservation and values);
 //! long memory stalls, long result backpressure, every request in one queue, the one-FIFO
 //! configuration, the watchdog, a mutated selector. Seeds from `PM_SEED` (printed).
 
-use pm_model::gatherer::proc_double::ProcDouble;
-use pm_model::gatherer::queues::QueuesMutation;
-use pm_model::gatherer::top::PhotonGatherer;
+use pm_model::hw::pg_proc_double::ProcDouble;
+use pm_model::hw::pg_queues::QueuesMutation;
+use pm_model::hw::photon_gatherer::PhotonGatherer;
 use pm_model::params::PG_PROCESSORS;
 use pm_model::sim::{CycleModel, PortKind};
-use pm_testbench::blockstim::{HitPattern, ReadyPattern};
-use pm_testbench::gstim::{
+use pm_testbench::harness::lockstep::{run, Options, Outcome, Stimulus};
+use pm_testbench::stim::common::{HitPattern, ReadyPattern};
+use pm_testbench::stim::photon_gatherer::{
     double_oracle, synthetic_image, synthetic_tiles, GathererCfg, GathererStim, Scoreboard, Tile,
 };
-use pm_testbench::lockstep::{run, Options, Outcome, Stimulus};
-use pm_testbench::rtl::PHOTON_GATHERER_DOUBLE;
+use pm_testbench::verilated::PHOTON_GATHERER_DOUBLE;
 use std::cell::RefCell;
 use std::rc::Rc;
 
@@ -55,7 +55,7 @@ fn lockstep(
     };
     let opts = Options {
         cycles,
-        repro: "cargo test --release -p pm-testbench --test pg_gatherer".into(),
+        repro: "cargo test --release -p pm-testbench --test photon_gatherer_double".into(),
         ..Options::default()
     };
     let o = run(m, &PHOTON_GATHERER_DOUBLE, &make, &opts).unwrap();
@@ -215,17 +215,27 @@ fn gatherer_mutated_selector_is_caught_at_its_cycle() {
         cycles: 500_000,
         ..Options::default()
     };
-    let (_, o) =
-        pm_testbench::threaded::run(mutated(), &mutated, &PHOTON_GATHERER_DOUBLE, &make, &opts)
-            .unwrap();
+    let (_, o) = pm_testbench::harness::threaded::run(
+        mutated(),
+        &mutated,
+        &PHOTON_GATHERER_DOUBLE,
+        &make,
+        &opts,
+    )
+    .unwrap();
     let mm = o
         .mismatch
         .expect("the threaded run must catch the mutation");
     assert_eq!(mm.cycle, first, "{mm}");
     // And a faithful model passes on the threaded path to the end of the tiles.
-    let (_, o) =
-        pm_testbench::threaded::run(model(), &model, &PHOTON_GATHERER_DOUBLE, &make, &opts)
-            .unwrap();
+    let (_, o) = pm_testbench::harness::threaded::run(
+        model(),
+        &model,
+        &PHOTON_GATHERER_DOUBLE,
+        &make,
+        &opts,
+    )
+    .unwrap();
     assert!(o.mismatch.is_none());
     assert_eq!(o.stopped.as_deref(), Some("done"));
 }

@@ -118,11 +118,12 @@ impl PgMapConfig {
     }
 }
 
-/// The processor's configuration (`pg_cfg_t`): the global (indirect) map for final-gather and
-/// IS/Ravg jobs, the caustic map for caustic jobs.
+/// The processor's configuration (`pg_cfg_t`): the indirect (global) map for final-gather and
+/// IS/Ravg jobs, the caustic map for caustic jobs. The field is `indirect`, not `global`, which
+/// is a SystemVerilog keyword.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
 pub struct PgConfig {
-    pub global: PgMapConfig,
+    pub indirect: PgMapConfig,
     /// `nodes = 0` when the scene has no caustic map (caustic jobs then answer zeros).
     pub caustic: PgMapConfig,
 }
@@ -136,7 +137,7 @@ impl PgConfig {
         caustic_base: u32,
     ) -> Result<PgConfig, ConfigError> {
         Ok(PgConfig {
-            global: PgMapConfig::from_map(global, 0)?,
+            indirect: PgMapConfig::from_map(global, 0)?,
             caustic: match caustic {
                 Some(m) => PgMapConfig::from_map(m, caustic_base)?,
                 None => PgMapConfig {
@@ -151,7 +152,7 @@ impl PgConfig {
     pub fn to_words(&self) -> Vec<u32> {
         let mut w = vec![0u32; CFG_W.div_ceil(32)];
         let mut at = 0;
-        for m in [&self.global, &self.caustic] {
+        for m in [&self.indirect, &self.caustic] {
             for ((_, width), v) in MAP_CFG_FIELDS.iter().zip(m.values()) {
                 crate::sim::set_bits(&mut w, at, *width, v);
                 at += width;
@@ -222,7 +223,7 @@ package pm_pg_pkg;
     }
     let _ = writeln!(
         o,
-        "  }} pg_map_cfg_t; // {MAP_CFG_W} bits\n\n  typedef struct packed {{\n    pg_map_cfg_t caustic; // [{}:{MAP_CFG_W}]\n    pg_map_cfg_t global;  // [{}:0]\n  }} pg_cfg_t; // {CFG_W} bits\n",
+        "  }} pg_map_cfg_t; // {MAP_CFG_W} bits\n\n  typedef struct packed {{\n    pg_map_cfg_t caustic; // [{}:{MAP_CFG_W}]\n    pg_map_cfg_t indirect; // [{}:0]\n  }} pg_cfg_t; // {CFG_W} bits\n",
         CFG_W - 1,
         MAP_CFG_W - 1
     );

@@ -2,8 +2,8 @@
 //! SoftFloat and the model: 10^7 random pairs per unit, every special-class pair, the
 //! testfloat_gen vector runner, and (ignored) all 2^32 pairs. Seeds from `PM_SEED`.
 
-use pm_testbench::fp16vec::{self, check, generate, parse, same, LaneRunner, Op};
-use pm_testbench::selftest::FP16_SPECIALS;
+use pm_testbench::stim::fp16_lanes::{self, check, generate, parse, same, LaneRunner, Op};
+use pm_testbench::stim::selftest_top::FP16_SPECIALS;
 use rand::{Rng, SeedableRng};
 
 fn seed() -> u64 {
@@ -36,7 +36,10 @@ fn random_pairs(seed: u64, n: usize) -> Vec<(u16, u16)> {
         .map(|i| match i % 4 {
             // Uniform bits, specials against anything, and same-exponent pairs (cancellation).
             0 | 1 => (rng.random(), rng.random()),
-            2 => (pm_testbench::selftest::fp16_operand(&mut rng), rng.random()),
+            2 => (
+                pm_testbench::stim::selftest_top::fp16_operand(&mut rng),
+                rng.random(),
+            ),
             _ => {
                 let a: u16 = rng.random();
                 (a, (a & 0xfc00) | (rng.random::<u16>() & 0x83ff))
@@ -125,13 +128,13 @@ fn testfloat_known_vectors() {
 #[test]
 #[ignore = "all 2^32 pairs: about a minute per unit on 2 threads; run with --ignored"]
 fn rtl_add_exhaustive() {
-    let t = fp16vec::exhaustive(Op::Add, 2);
+    let t = fp16_lanes::exhaustive(Op::Add, 2);
     assert_eq!((t.passed, t.failed), (1 << 32, 0), "{:?}", t.failures);
 }
 
 #[test]
 #[ignore = "all 2^32 pairs: about a minute per unit on 2 threads; run with --ignored"]
 fn rtl_mul_exhaustive() {
-    let t = fp16vec::exhaustive(Op::Mul, 2);
+    let t = fp16_lanes::exhaustive(Op::Mul, 2);
     assert_eq!((t.passed, t.failed), (1 << 32, 0), "{:?}", t.failures);
 }

@@ -2,9 +2,9 @@
 //! TestFloat's `testfloat_gen` format, random pairs and the exhaustive 2^32 sweep, checked
 //! against SoftFloat (an independent reference, through `softfloat-wrapper`).
 
-use crate::rtl::{Rtl, FP16_LANES};
+use crate::verilated::{Rtl, FP16_LANES};
+use pm_model::hw::fp16_lanes::{lane, set_lane, LANES};
 use pm_model::num::Fp16;
-use pm_model::rtl::fp16_lanes::{lane, set_lane, LANES};
 use softfloat_wrapper::{Float, RoundingMode, F16};
 use std::path::Path;
 
@@ -201,9 +201,9 @@ pub fn generate(op: Op, count: u64, seed: u64) -> String {
     let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
     let mut s = String::new();
     for _ in 0..count {
-        let a = crate::selftest::fp16_operand(&mut rng);
+        let a = crate::stim::selftest_top::fp16_operand(&mut rng);
         let b: u16 = if rng.random_bool(0.5) {
-            crate::selftest::fp16_operand(&mut rng)
+            crate::stim::selftest_top::fp16_operand(&mut rng)
         } else {
             rng.random()
         };

@@ -8,9 +8,9 @@
 
 use pm_model::render::driver::{self, Quiet};
 use pm_model::render::Numerics;
-use pm_testbench::cosim::{hex_words, read_tiles, real_setup_of, run_tiles, Procs};
-use pm_testbench::gstim::GathererCfg;
-use pm_testbench::lockstep::VcdMode;
+use pm_testbench::cosim::gatherer::{hex_words, read_tiles, real_setup_of, run_tiles, Procs};
+use pm_testbench::harness::lockstep::VcdMode;
+use pm_testbench::stim::photon_gatherer::GathererCfg;
 use std::path::{Path, PathBuf};
 use std::rc::Rc;
 

@@ -2,12 +2,12 @@
 //! single flipped bit at the right cycle and port, stops on an SVA failure, writes waveforms.
 //! Seeds come from `PM_SEED` (default 1) and are printed.
 
+use pm_model::hw::selftest_top::SelftestTop;
 use pm_model::params::Params;
-use pm_model::rtl::selftest_top::SelftestTop;
 use pm_model::sim::{CycleModel, PortMap};
-use pm_testbench::lockstep::{run, Injection, Options, Stimulus, VcdMode};
-use pm_testbench::rtl::SELFTEST_TOP;
-use pm_testbench::selftest::SelftestStim;
+use pm_testbench::harness::lockstep::{run, Injection, Options, Stimulus, VcdMode};
+use pm_testbench::stim::selftest_top::SelftestStim;
+use pm_testbench::verilated::SELFTEST_TOP;
 use std::collections::BTreeSet;
 
 fn seed() -> u64 {
@@ -29,7 +29,7 @@ fn selftest_passes_in_lockstep() {
     let make = stim_factory(m.ports().clone(), seed);
     let opts = Options {
         cycles: 300_000,
-        repro: format!("PM_SEED={seed} cargo test --test lockstep"),
+        repro: format!("PM_SEED={seed} cargo test --release --test selftest_top"),
         ..Options::default()
     };
     let o = run(&mut m, &SELFTEST_TOP, &make, &opts).unwrap();
@@ -263,7 +263,7 @@ fn full_waveforms_of_a_passing_run() {
 #[test]
 fn port_lists_are_checked_against_the_rtl() {
     use pm_model::sim::Port;
-    use pm_testbench::rtl::Rtl;
+    use pm_testbench::verilated::Rtl;
     assert!(Rtl::check_ports(&SELFTEST_TOP, model().ports()).is_ok());
     let mut ports: Vec<Port> = model().ports().ports().to_vec();
     ports[2].name = "in_ready_q".into();
@@ -281,7 +281,7 @@ fn port_lists_are_checked_against_the_rtl() {
 /// context; the shim makes each model's context current on every call).
 #[test]
 fn models_in_one_thread_keep_their_own_context() {
-    use pm_testbench::rtl::Rtl;
+    use pm_testbench::verilated::Rtl;
     let m = model();
     let p = m.ports().clone();
     let idle = Rtl::new(&SELFTEST_TOP, false);

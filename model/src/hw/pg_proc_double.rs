@@ -1,49 +1,15 @@
-//! The processor interface of the photon gatherer's cycle model ([`ProcModel`], the ports of
-//! `pm_pg_processor`, seed section 7.3.4) and a TEST DOUBLE implementing it: the cycle model of
-//! `rtl/pm_pg_proc_double.sv` and its golden answers ([`double_answer`]).
+//! Cycle model of `rtl/pm_pg_proc_double.sv`, a TEST DOUBLE of the photon processor
+//! implementing its interface ([`ProcModel`], [`super::pg_processor`]), and its golden answers
+//! ([`double_answer`]).
 //!
 //! The double is not the photon processor: it reads a few records at addresses derived from the
 //! request's position and returns their XOR, so that the queues, dispatch, shared cache, memory
 //! port and output arbiter can be checked cycle by cycle, and every result checked against an
 //! answer, before the real processor is integrated. Its results are never reported as gathers.
 
-use super::queues::JobKind;
+use super::pg_processor::{ProcIn, ProcModel, RES_WORDS};
+use super::pg_queues::JobKind;
 use crate::sim::get_bits;
-
-/// Width of the pg_res bus (Table 7.6).
-pub const PG_RES_W: usize = 539;
-/// `u32` words of a result.
-pub const RES_WORDS: usize = PG_RES_W.div_ceil(32);
-
-/// Inputs of one processor in one cycle.
-#[derive(Clone, Copy, Debug)]
-pub struct ProcIn<'a> {
-    /// `cfg_i` (static configuration, pg_cfg_t words).
-    pub cfg: &'a [u32],
-    pub job_valid: bool,
-    pub job_kind: JobKind,
-    pub job_bits: &'a [u32],
-    pub mem_req_ready: bool,
-    pub mem_rsp_valid: bool,
-    pub mem_rsp_data: &'a [u32],
-    pub res_ready: bool,
-}
-
-/// A photon processor's cycle model, with the ports of `pm_pg_processor`. Every output depends
-/// on registered state only (the top's model evaluates them before its inputs are known).
-pub trait ProcModel {
-    /// Asynchronous reset with `cfg_i` = `cfg`.
-    fn reset(&mut self, cfg: &[u32]);
-    fn job_ready(&self) -> bool;
-    /// `mem_req_valid_o`, `mem_req_addr_o`.
-    fn mem_req(&self) -> (bool, u32);
-    /// `res_valid_o`, `res_o` (zero while not valid).
-    fn res(&self) -> (bool, &[u32]);
-    fn busy(&self) -> bool;
-    fn tick(&mut self, i: &ProcIn);
-    /// A one-line description of the state, for stuck-state reports.
-    fn describe(&self) -> String;
-}
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum PState {

@@ -5,13 +5,13 @@
 //! `PhotonGatherer<ProcDouble>`, a test double, never reported as the processor.
 
 use super::pg_cache::{CacheCore, CacheIn};
-use super::proc_double::{ProcIn, ProcModel, PG_RES_W, RES_WORDS};
-use super::queues::{
+use super::pg_processor::{ProcIn, ProcModel, PG_RES_W, RES_WORDS};
+use super::pg_queues::{
     sel_width, write_counts, QueueGeometry, QueuesCore, QueuesIn, COUNT_W, JOB_W, PG_REQ_W,
     RC_FG_HIT_W,
 };
+use crate::hw::rr_arbiter::RrArbiter;
 use crate::params::{CACHE_LINE_BYTES, PG_PROCESSORS};
-use crate::rtl::rr_arbiter::RrArbiter;
 use crate::sim::{CycleModel, Port, PortHandle, PortKind, PortMap, TraceSignal};
 
 /// The gatherer's registers: its blocks' and the two arbiters'.
@@ -107,7 +107,7 @@ impl<P: ProcModel> GathererCore<P> {
         let dgrant = self.dispatch.grant(dreq);
         let job_ready = dgrant.is_some();
         let kind = self.queues.job_kind();
-        let mut job = [0u32; super::queues::JOB_WORDS];
+        let mut job = [0u32; super::pg_queues::JOB_WORDS];
         job.copy_from_slice(self.queues.job_bits());
         let creq = self.cache_req();
         let c_ready = self.cache.req_ready(creq);
@@ -233,7 +233,7 @@ impl<P: ProcModel> PhotonGatherer<P> {
         vec![
             Port::input("rst_ni", 1),
             Port::input("cfg_reorder_i", 1),
-            Port::input("cfg_i", super::processor::config::CFG_W),
+            Port::input("cfg_i", crate::gatherer::config::CFG_W),
             Port::input("fg_valid_i", 1),
             Port::output("fg_ready_o", 1),
             Port::input("fg_i", RC_FG_HIT_W)
@@ -272,7 +272,7 @@ impl<P: ProcModel> PhotonGatherer<P> {
     /// The top `top` (`pm_photon_gatherer`, or `pm_photon_gatherer_double` with the test
     /// double) with processors `procs`.
     pub fn new(top: &'static str, procs: Vec<P>, res_kind: PortKind) -> Self {
-        super::queues::check_layout().expect("packet layout");
+        super::pg_queues::check_layout().expect("packet layout");
         const { assert!(JOB_W <= 7 * 32) };
         let ports = PortMap::new(Self::port_list(res_kind));
         let g = |n: &str| ports.handle(n);

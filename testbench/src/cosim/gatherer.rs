@@ -9,17 +9,18 @@
 //! the double's (a few records per request at addresses derived from the request's position
 //! cell, served from a synthetic image), and every figure printed says so.
 
-use crate::blockstim::ReadyPattern;
-use crate::gstim::{
+use crate::harness::lockstep::{self, Options, Stimulus, VcdMode};
+use crate::stim::common::ReadyPattern;
+use crate::stim::photon_gatherer::{
     double_oracle, job_word, real_setup, synthetic_image, GathererCfg, GathererStim, Image, Oracle,
     RealSetup, Scoreboard, Tile,
 };
-use crate::lockstep::{self, Options, Stimulus, VcdMode};
-use crate::rtl::{TopFns, PHOTON_GATHERER, PHOTON_GATHERER_DOUBLE};
+use crate::verilated::{TopFns, PHOTON_GATHERER, PHOTON_GATHERER_DOUBLE};
 use anyhow::{bail, Context, Result};
-use pm_model::gatherer::proc_double::{ProcDouble, ProcModel};
-use pm_model::gatherer::proc_port::PgProcPort;
-use pm_model::gatherer::top::PhotonGatherer;
+use pm_model::hw::pg_proc_double::ProcDouble;
+use pm_model::hw::pg_processor::PgProcPort;
+use pm_model::hw::pg_processor::ProcModel;
+use pm_model::hw::photon_gatherer::PhotonGatherer;
 use pm_model::params::Params;
 use pm_model::params::PG_PROCESSORS;
 use pm_model::render::streams::Line;
@@ -163,7 +164,7 @@ fn run_with<P: ProcModel + Send + 'static>(
     // The model on its own thread unless waveforms are wanted (a mismatch is replayed serially
     // for its report either way).
     let (m, outcome) = if matches!(opts.vcd, VcdMode::Off) {
-        crate::threaded::run(m, fresh, fns, &make, &opts)?
+        crate::harness::threaded::run(m, fresh, fns, &make, &opts)?
     } else {
         let mut m = m;
         let o = lockstep::run(&mut m, fns, &make, &opts)?;
@@ -398,12 +399,12 @@ fn report(r: &RunResult, label: &str) -> bool {
 /// `pmsim bench gatherer`: cycles/s of the RTL alone, the model alone and lockstep on
 /// synthetic tiles.
 pub fn bench_gatherer(cycles: u64, seed: u64) -> Result<()> {
-    let tiles = Rc::new(crate::gstim::synthetic_tiles(
+    let tiles = Rc::new(crate::stim::photon_gatherer::synthetic_tiles(
         seed,
         64,
         2000,
         50,
-        crate::blockstim::HitPattern::FewCells,
+        crate::stim::common::HitPattern::FewCells,
     ));
     let mut cfg = GathererCfg::new(seed);
     cfg.watchdog = u64::MAX / 2;
@@ -421,8 +422,12 @@ pub fn bench_gatherer(cycles: u64, seed: u64) -> Result<()> {
     let make_model = || Box::new(double_model()) as Box<dyn CycleModel>;
     let s = lockstep::measure(&make_model, &PHOTON_GATHERER_DOUBLE, &make_stim, cycles)?;
     let t = std::time::Instant::now();
-    let (_, f) =
-        crate::threaded::run_fast(double_model(), &PHOTON_GATHERER_DOUBLE, &make_stim, cycles)?;
+    let (_, f) = crate::harness::threaded::run_fast(
+        double_model(),
+        &PHOTON_GATHERER_DOUBLE,
+        &make_stim,
+        cycles,
+    )?;
     let threaded = f.cycles as f64 / t.elapsed().as_secs_f64();
     if let Some(c) = f.first_mismatch {
         bail!("threaded lockstep mismatch at cycle {c} during the benchmark");

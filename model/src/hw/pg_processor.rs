@@ -4,7 +4,8 @@
 //! in the RTL's header and in docs/gatherer.md, "Processor"; the arithmetic is
 //! [`crate::gatherer::datapath`].
 
-use super::config::{
+use super::pg_queues::JobKind;
+use crate::gatherer::config::{
     job_kind, job_width, PgConfig, PgMapConfig, CFG_W, K_MAX, MAP_CFG_FIELDS, STACK_DEPTH,
 };
 use crate::gatherer::datapath::{
@@ -17,6 +18,41 @@ use crate::params::Params;
 use crate::sim::{
     get_bits, set_bits, CycleModel, Port, PortHandle, PortKind, PortMap, TraceSignal,
 };
+
+/// Width of the pg_res bus (Table 7.6).
+pub const PG_RES_W: usize = 539;
+/// `u32` words of a result.
+pub const RES_WORDS: usize = PG_RES_W.div_ceil(32);
+
+/// Inputs of one processor in one cycle.
+#[derive(Clone, Copy, Debug)]
+pub struct ProcIn<'a> {
+    /// `cfg_i` (static configuration, pg_cfg_t words).
+    pub cfg: &'a [u32],
+    pub job_valid: bool,
+    pub job_kind: JobKind,
+    pub job_bits: &'a [u32],
+    pub mem_req_ready: bool,
+    pub mem_rsp_valid: bool,
+    pub mem_rsp_data: &'a [u32],
+    pub res_ready: bool,
+}
+
+/// A photon processor's cycle model, with the ports of `pm_pg_processor`. Every output depends
+/// on registered state only (the top's model evaluates them before its inputs are known).
+pub trait ProcModel {
+    /// Asynchronous reset with `cfg_i` = `cfg`.
+    fn reset(&mut self, cfg: &[u32]);
+    fn job_ready(&self) -> bool;
+    /// `mem_req_valid_o`, `mem_req_addr_o`.
+    fn mem_req(&self) -> (bool, u32);
+    /// `res_valid_o`, `res_o` (zero while not valid).
+    fn res(&self) -> (bool, &[u32]);
+    fn busy(&self) -> bool;
+    fn tick(&mut self, i: &ProcIn);
+    /// A one-line description of the state, for stuck-state reports.
+    fn describe(&self) -> String;
+}
 
 /// FSM states, with the RTL's encodings.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -763,5 +799,87 @@ impl CycleModel for PgProcessor {
             self.r.cnt as u64,
             self.r.idx as u64,
         ]);
+    }
+}
+
+// The processor behind the top's processor interface: its outputs depend on registers and the
+// static `cfg_i` only, so they are computed once per clock edge and served from here.
+
+/// A [`PgProcessor`] as a [`ProcModel`].
+pub struct PgProcPort {
+    p: PgProcessor,
+    cfg: Vec<u32>,
+    out: PgOutputs,
+    res: [u32; RES_WORDS],
+}
+
+impl PgProcPort {
+    pub fn new(params: &Params) -> Self {
+        PgProcPort {
+            p: PgProcessor::new(params),
+            cfg: Vec::new(),
+            out: PgOutputs::default(),
+            res: [0; RES_WORDS],
+        }
+    }
+
+    /// The wrapped processor (state, per-state cycle counts).
+    pub fn processor(&self) -> &PgProcessor {
+        &self.p
+    }
+
+    fn refresh(&mut self) {
+        self.out = self.p.outputs(&self.cfg, &mut self.res);
+    }
+}
+
+impl ProcModel for PgProcPort {
+    fn reset(&mut self, cfg: &[u32]) {
+        self.cfg.clear();
+        self.cfg.extend_from_slice(cfg);
+        self.p.reset();
+        self.refresh();
+    }
+    #[inline]
+    fn job_ready(&self) -> bool {
+        self.out.job_ready
+    }
+    #[inline]
+    fn mem_req(&self) -> (bool, u32) {
+        (self.out.mem_req_valid, self.out.mem_req_addr)
+    }
+    #[inline]
+    fn res(&self) -> (bool, &[u32]) {
+        (self.out.res_valid, &self.res)
+    }
+    #[inline]
+    fn busy(&self) -> bool {
+        self.out.busy
+    }
+    fn tick(&mut self, i: &ProcIn) {
+        self.p.clock(&PgInputs {
+            rst_n: true,
+            cfg: i.cfg,
+            job_valid: i.job_valid,
+            job_kind: i.job_kind as u8,
+            job_bits: i.job_bits,
+            mem_req_ready: i.mem_req_ready,
+            mem_rsp_valid: i.mem_rsp_valid,
+            mem_rsp_data: i.mem_rsp_data,
+            res_ready: i.res_ready,
+        });
+        if self.cfg != i.cfg {
+            self.cfg.clear();
+            self.cfg.extend_from_slice(i.cfg);
+        }
+        self.refresh();
+    }
+    fn describe(&self) -> String {
+        format!(
+            "pm_pg_processor {:?}, busy {}, mem_req {:?}",
+            self.p.state(),
+            self.out.busy,
+            self.mem_req()
+        )
     }
 }

@@ -5,9 +5,9 @@
 //! request; values), per-tile figures, and a watchdog that stops a run without progress and
 //! describes the stuck state from the top's observability outputs.
 
-use crate::blockstim::{LineMemory, Producer, ReadyPattern, RESET_CYCLES};
-use crate::lockstep::Stimulus;
-use pm_model::gatherer::queues::{JobKind, COUNT_W, JOB_WORDS};
+use crate::harness::lockstep::Stimulus;
+use crate::stim::common::{LineMemory, Producer, ReadyPattern, RESET_CYCLES};
+use pm_model::hw::pg_queues::{JobKind, COUNT_W, JOB_WORDS};
 use pm_model::params::{CACHE_LINE_BYTES, FG_QUEUES};
 use pm_model::sim::{get_bits, PortHandle, PortMap};
 use rand::SeedableRng;
@@ -435,7 +435,7 @@ pub fn job_word(mut w: Vec<u32>) -> Vec<u32> {
 pub const LINE_WORDS: usize = CACHE_LINE_BYTES / 4;
 
 /// Synthetic memory contents: the word at byte address `a`.
-pub use crate::blockstim::mem_word;
+pub use crate::stim::common::mem_word;
 
 /// Synthetic tiles: `fg` final gathers and `req` controller requests per tile.
 pub fn synthetic_tiles(
@@ -443,16 +443,16 @@ pub fn synthetic_tiles(
     tiles: usize,
     fg: usize,
     req: usize,
-    pattern: crate::blockstim::HitPattern,
+    pattern: crate::stim::common::HitPattern,
 ) -> Vec<Tile> {
     let mut rng = Pcg64::seed_from_u64(seed);
     (0..tiles)
         .map(|_| Tile {
             fg: (0..fg)
-                .map(|_| crate::blockstim::random_fg(&mut rng, pattern))
+                .map(|_| crate::stim::common::random_fg(&mut rng, pattern))
                 .collect(),
             req: (0..req)
-                .map(|_| crate::blockstim::random_req(&mut rng))
+                .map(|_| crate::stim::common::random_req(&mut rng))
                 .collect(),
         })
         .collect()
@@ -471,7 +471,7 @@ pub fn synthetic_image() -> Rc<Image> {
 pub fn double_oracle() -> Rc<Oracle> {
     Rc::new(|kind: JobKind, bits: &[u32]| {
         let rec = |a: u32| [0, 1, 2, 3].map(|k| mem_word(a + 4 * k));
-        pm_model::gatherer::proc_double::double_answer(kind, bits, &rec).to_vec()
+        pm_model::hw::pg_proc_double::double_answer(kind, bits, &rec).to_vec()
     })
 }
 
@@ -504,10 +504,10 @@ pub fn real_setup(
     max_radius: f64,
 ) -> anyhow::Result<RealSetup> {
     use pm_model::controller::packets::GatherRequest;
+    use pm_model::gatherer::config::PgConfig;
     use pm_model::gatherer::functional::{GatherStats, Gatherer, ImageMap};
     use pm_model::gatherer::memory::RecordMemory;
     use pm_model::gatherer::packets::GatherResult;
-    use pm_model::gatherer::processor::PgConfig;
     use pm_model::packet::{decode, Family};
     use pm_model::params::Params;
     use pm_model::photon_map::MapView;
@@ -529,18 +529,18 @@ pub fn real_setup(
         params: Params::HARDWARE,
     };
     let p = Params::HARDWARE;
-    let res_w = pm_model::gatherer::proc_double::PG_RES_W;
+    let res_w = pm_model::hw::pg_processor::PG_RES_W;
     let oracle = move |kind: JobKind, bits: &[u32]| -> Vec<u32> {
         use bitvec::prelude::*;
         let mut st = GatherStats::default();
         let v = bits.view_bits::<Lsb0>();
         let r = match kind {
             JobKind::FinalGather => {
-                let hit: FgHit = decode(&v[..pm_model::gatherer::queues::RC_FG_HIT_W], &p)
+                let hit: FgHit = decode(&v[..pm_model::hw::pg_queues::RC_FG_HIT_W], &p)
                     .expect("a recorded rc_fg_hit decodes");
                 GatherResult::FinalGather(g.fg(&hit, &mut st))
             }
-            _ => match GatherRequest::decode(&v[..pm_model::gatherer::queues::PG_REQ_W], &p)
+            _ => match GatherRequest::decode(&v[..pm_model::hw::pg_queues::PG_REQ_W], &p)
                 .expect("a recorded pg_req decodes")
             {
                 GatherRequest::Caustic(c) => GatherResult::Caustic(g.caustic(&c, &mut st)),

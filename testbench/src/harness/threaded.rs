@@ -3,11 +3,11 @@
 //! the first mismatch), and batches of (inputs, RTL outputs) go to a thread that runs the model
 //! and compares every output port every cycle. A run that passes costs about max(RTL, model)
 //! per cycle instead of their sum; a run that fails is replayed by the serial
-//! [`crate::lockstep::run`] up to the failing cycle for the full mismatch report (the stimulus is
+//! [`crate::harness::lockstep::run`] up to the failing cycle for the full mismatch report (the stimulus is
 //! deterministic, so the replay drives the same inputs).
 
-use crate::lockstep::{self, Options, Outcome, Stimulus};
-use crate::rtl::{Rtl, TopFns};
+use crate::harness::lockstep::{self, Options, Outcome, Stimulus};
+use crate::verilated::{Rtl, TopFns};
 use pm_model::sim::CycleModel;
 use std::sync::mpsc;
 

@@ -3,8 +3,8 @@
 //! the port's last transactions with the failing one marked, every port that differs in that
 //! cycle, and a repro line.
 
-use crate::lockstep::{Options, Record};
-use crate::rtl::VERILATOR_VERSION;
+use crate::harness::lockstep::{Options, Record};
+use crate::verilated::VERILATOR_VERSION;
 use bitvec::prelude::*;
 use pm_model::catalog;
 use pm_model::num::Fp16;

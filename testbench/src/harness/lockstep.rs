@@ -2,9 +2,9 @@
 //! Rust cycle model, and every output port is compared bit for bit. At the first difference
 //! (or the first SVA failure) the run stops with a [`Mismatch`] report.
 
-use crate::report::{self, Mismatch};
-use crate::rtl::{Rtl, TopFns};
-use crate::vcdout::ModelVcd;
+use crate::harness::report::{self, Mismatch};
+use crate::harness::vcd::ModelVcd;
+use crate::verilated::{Rtl, TopFns};
 use pm_model::sim::{CycleModel, PortDir, PortHandle, PortMap};
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};

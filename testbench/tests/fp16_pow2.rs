@@ -6,7 +6,7 @@
 use pm_model::gatherer::datapath::pow2;
 use pm_model::num::Fp16;
 use pm_model::sim::{Port, PortMap};
-use pm_testbench::rtl::{Rtl, FP16_POW2};
+use pm_testbench::verilated::{Rtl, FP16_POW2};
 
 #[test]
 fn rtl_pow2_equals_the_datapath_on_every_input() {

@@ -7,9 +7,9 @@
 //! [`CacheCore`] is the block driven by plain values (the top's model composes it); [`PgCache`]
 //! wraps it as a [`CycleModel`] with the RTL module's ports.
 
-use super::cache::{CacheStats, SetAssocCache};
+use crate::gatherer::cache::{CacheStats, SetAssocCache};
+use crate::hw::rr_arbiter::RrArbiter;
 use crate::params::{CACHE_BYTES, CACHE_LINE_BYTES, CACHE_WAYS, PG_PROCESSORS};
-use crate::rtl::rr_arbiter::RrArbiter;
 use crate::sim::{CycleModel, Port, PortHandle, PortMap, TraceSignal};
 
 /// The FSM's states, numbered as `state_e` in the RTL.

@@ -8,7 +8,7 @@
 //! Every point re-loads the scene text with its `[run]` keys overridden through the normal
 //! loader, so a bad key or value is reported as the loader reports it, with the grid point.
 
-use crate::metrics::{clamp01, downsample};
+use crate::study::metrics::{clamp01, downsample};
 use anyhow::{bail, Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use pm_model::image_io::{self, Image};

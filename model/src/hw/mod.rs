@@ -1,0 +1,16 @@
+//! RTL-style cycle models of the SystemVerilog blocks, one file per RTL module: the cycle model
+//! of `rtl/pm_X.sv` is `hw/X.rs` (docs/architecture.md states the rule and maps every block to
+//! its functional model, stimulus and test). Each follows its block's timing cycle for cycle
+//! (see each block's header comment); the untimed models stay with their unit
+//! ([`crate::gatherer`], [`crate::photon_map`], [`crate::controller`]).
+
+pub mod fifo;
+pub mod fp16_lanes;
+pub mod packet_loopback;
+pub mod pg_cache;
+pub mod pg_proc_double;
+pub mod pg_processor;
+pub mod pg_queues;
+pub mod photon_gatherer;
+pub mod rr_arbiter;
+pub mod selftest_top;

@@ -1,0 +1,3 @@
+//! `pmsim`'s subcommands that live outside `main.rs`.
+
+pub mod render;

@@ -1,0 +1,8 @@
+//! The lockstep harness: the RTL and its cycle model driven by one stimulus, every output
+//! compared every cycle ([`lockstep`], with the model on its own thread in [`threaded`]), the
+//! mismatch report ([`report`]) and the waveforms of both sides ([`vcd`]).
+
+pub mod lockstep;
+pub mod report;
+pub mod threaded;
+pub mod vcd;

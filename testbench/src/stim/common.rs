@@ -1,0 +1,227 @@
+//! Pieces shared by the stimuli of the photon gatherer's blocks (`stim/pg_queues.rs`,
+//! `stim/pg_cache.rs`, `stim/photon_gatherer.rs`): valid/ready producers that hold an offer
+//! until it is taken, consumers with free / slow / stalled phases, random request words whose
+//! hit points aim at one hash queue, and the line memory behind the cache.
+
+use pm_model::hw::pg_queues::{JOB_WORDS, PG_REQ_W, RC_FG_HIT_W};
+use pm_model::params::HASH_SHIFT;
+use pm_model::sim::{set_bits, PortHandle, PortMap};
+use rand::Rng;
+use rand_pcg::Pcg64;
+
+/// Cycles with the reset held at the start of a run.
+pub const RESET_CYCLES: u64 = 3;
+
+/// A valid/ready producer: holds its word until the handshake completes.
+#[derive(Clone, Debug)]
+pub struct Producer {
+    valid: PortHandle,
+    ready: PortHandle,
+    data: Option<PortHandle>,
+    held: Option<Vec<u32>>,
+    /// Transfers completed.
+    pub sent: u64,
+}
+
+impl Producer {
+    pub fn new(ports: &PortMap, valid: &str, ready: &str, data: Option<&str>) -> Self {
+        Producer {
+            valid: ports.handle(valid),
+            ready: ports.handle(ready),
+            data: data.map(|d| ports.handle(d)),
+            held: None,
+            sent: 0,
+        }
+    }
+
+    /// Account for the previous cycle's handshake.
+    pub fn observe(&mut self, prev_out: &[u32]) {
+        if self.held.is_some() && self.ready.get(prev_out) != 0 {
+            self.held = None;
+            self.sent += 1;
+        }
+    }
+
+    /// Nothing is being offered (a new word may be offered).
+    pub fn idle(&self) -> bool {
+        self.held.is_none()
+    }
+
+    /// Break the handshake rule: change the word on offer (a protocol violation, for proving
+    /// the RTL's stability assertions).
+    pub fn corrupt(&mut self) {
+        if let Some(w) = &mut self.held {
+            w[0] ^= 1 << 5;
+        }
+    }
+
+    /// The word on offer was refused in the previous cycle.
+    pub fn refused(&self, prev_out: &[u32]) -> bool {
+        self.held.is_some() && self.ready.get(prev_out) == 0
+    }
+
+    pub fn offer(&mut self, w: Vec<u32>) {
+        debug_assert!(self.held.is_none());
+        self.held = Some(w);
+    }
+
+    /// Drive the ports (data kept when idle, as a real producer might).
+    pub fn drive(&self, inp: &mut [u32]) {
+        self.valid.set(inp, self.held.is_some() as u64);
+        if let (Some(d), Some(w)) = (self.data, &self.held) {
+            d.words_mut(inp).copy_from_slice(w);
+        }
+    }
+}
+
+/// A consumer's `ready` in phases.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Phase {
+    Free,
+    Slow,
+    Stall,
+}
+
+/// Phases of a ready signal: long stalls (up to `max_stall` cycles) between free and slow runs.
+#[derive(Clone, Debug)]
+pub struct ReadyPattern {
+    phase: Phase,
+    left: u64,
+    pub max_stall: u64,
+    pub stall_weight: u32,
+}
+
+impl ReadyPattern {
+    pub fn new(max_stall: u64, stall_weight: u32) -> Self {
+        ReadyPattern {
+            phase: Phase::Free,
+            left: 100,
+            max_stall,
+            stall_weight,
+        }
+    }
+
+    pub fn next(&mut self, rng: &mut Pcg64) -> bool {
+        if self.left == 0 {
+            let r = rng.random_range(0..10 + self.stall_weight);
+            (self.phase, self.left) = if r < 5 {
+                (Phase::Free, rng.random_range(1..400))
+            } else if r < 10 {
+                (Phase::Slow, rng.random_range(1..400))
+            } else {
+                (Phase::Stall, rng.random_range(1..=self.max_stall.max(1)))
+            };
+        }
+        self.left -= 1;
+        match self.phase {
+            Phase::Free => true,
+            Phase::Slow => rng.random_range(0..4) == 0,
+            Phase::Stall => false,
+        }
+    }
+}
+
+/// Where final-gather hit points fall.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum HitPattern {
+    /// Uniform over the whole position range.
+    Spread,
+    /// Every hit in one hash cell: every request in one queue.
+    OneCell,
+    /// A handful of cells (a few queues, unevenly).
+    FewCells,
+}
+
+/// A random Table 7.3 rc_fg_hit word whose hit point `y` follows `pattern`.
+pub fn random_fg(rng: &mut Pcg64, pattern: HitPattern) -> Vec<u32> {
+    let mut w: Vec<u32> = (0..JOB_WORDS).map(|_| rng.random()).collect();
+    let cell = |rng: &mut Pcg64, c: u16| {
+        let lo: u16 = rng.random_range(0..(1u16 << HASH_SHIFT));
+        (c << HASH_SHIFT) | lo
+    };
+    let top = 16 - HASH_SHIFT;
+    let (x, y, z) = match pattern {
+        HitPattern::Spread => (rng.random(), rng.random(), rng.random()),
+        HitPattern::OneCell => (cell(rng, 3), cell(rng, 1), cell(rng, 2)),
+        HitPattern::FewCells => {
+            let k: u16 = rng.random_range(0..4);
+            let k = k * k % (1 << top);
+            (cell(rng, k), cell(rng, k / 2), cell(rng, 0))
+        }
+    };
+    set_bits(&mut w, 10, 16, x as u64);
+    set_bits(&mut w, 26, 16, y as u64);
+    set_bits(&mut w, 42, 16, z as u64);
+    pm_model::hw::pg_queues::mask_to(&mut w, RC_FG_HIT_W);
+    w
+}
+
+/// A random Table 7.4 bus word of either type (the queues treat it as opaque apart from type).
+pub fn random_req(rng: &mut Pcg64) -> Vec<u32> {
+    let mut w: Vec<u32> = (0..JOB_WORDS).map(|_| rng.random()).collect();
+    pm_model::hw::pg_queues::mask_to(&mut w, PG_REQ_W);
+    w
+}
+
+/// The word at byte address `a` of the synthetic memory the cache tests read.
+pub fn mem_word(a: u32) -> u32 {
+    pm_model::sampling::mix64(a as u64 ^ 0x5eed) as u32
+}
+
+/// A line-fill memory with seeded latencies: one request in flight (the cache is blocking).
+#[derive(Clone, Debug)]
+pub struct LineMemory {
+    /// (line address, cycles left) of the request in flight.
+    pending: Option<(u32, u64)>,
+    pub lat_min: u64,
+    pub lat_max: u64,
+    pub long_every: u32,
+    pub long_max: u64,
+    /// Longest latency drawn.
+    pub longest: u64,
+}
+
+impl LineMemory {
+    /// Latency uniform in `lat_min..=lat_max`, plus with chance 1/`long_every` (0: never) a
+    /// stall of up to `long_max` cycles.
+    pub fn new(lat_min: u64, lat_max: u64, long_every: u32, long_max: u64) -> Self {
+        LineMemory {
+            pending: None,
+            lat_min,
+            lat_max,
+            long_every,
+            long_max,
+            longest: 0,
+        }
+    }
+
+    /// A request was accepted at this cycle.
+    pub fn accept(&mut self, rng: &mut Pcg64, line_addr: u32) {
+        let mut lat = rng.random_range(self.lat_min..=self.lat_max);
+        if self.long_every > 0 && rng.random_range(0..self.long_every) == 0 {
+            lat += rng.random_range(0..=self.long_max);
+        }
+        self.longest = self.longest.max(lat);
+        self.pending = Some((line_addr, lat));
+    }
+
+    pub fn busy(&self) -> bool {
+        self.pending.is_some()
+    }
+
+    /// Advance one cycle; the line address whose data is returned in this cycle, if any.
+    pub fn step(&mut self) -> Option<u32> {
+        match &mut self.pending {
+            Some((a, 0)) => {
+                let a = *a;
+                self.pending = None;
+                Some(a)
+            }
+            Some((_, left)) => {
+                *left -= 1;
+                None
+            }
+            None => None,
+        }
+    }
+}

@@ -1,0 +1,11 @@
+//! Stimuli, one per Verilated top: the stimulus of `rtl/pm_X.sv` is `stim/X.rs` (its cycle
+//! model is `pm_model::hw::X`, its test `tests/X.rs`; docs/architecture.md). [`common`] holds
+//! the producers, consumers and memories they share.
+
+pub mod common;
+pub mod fp16_lanes;
+pub mod pg_cache;
+pub mod pg_processor;
+pub mod pg_queues;
+pub mod photon_gatherer;
+pub mod selftest_top;
