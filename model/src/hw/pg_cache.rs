@@ -10,7 +10,7 @@
 use crate::gatherer::cache::{CacheStats, SetAssocCache};
 use crate::hw::rr_arbiter::RrArbiter;
 use crate::params::{CACHE_BYTES, CACHE_LINE_BYTES, CACHE_WAYS, PG_PROCESSORS};
-use crate::sim::{CycleModel, Port, PortHandle, PortMap, TraceSignal};
+use crate::sim::{CycleModel, Instance, Port, PortHandle, PortMap, TraceSignal};
 
 /// The FSM's states, numbered as `state_e` in the RTL.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
@@ -43,7 +43,7 @@ pub struct CacheCore {
     tags: SetAssocCache,
     /// Line data per `set * ways + way`, `line / 4` words each.
     data: Vec<u32>,
-    arb: RrArbiter,
+    arb: Instance<RrArbiter>,
     state: CacheState,
     addr: u32,
     who: usize,
@@ -61,7 +61,7 @@ impl CacheCore {
             ports,
             data: vec![0; bytes / 4],
             tags,
-            arb: RrArbiter::new(ports),
+            arb: Instance::new(RrArbiter::new(ports)),
             state: CacheState::Idle,
             addr: 0,
             who: 0,
@@ -165,7 +165,7 @@ impl CacheCore {
             0
         };
         let g = self.arb.grant(req);
-        self.arb.tick(req, g.is_some());
+        self.arb.clock(req, g.is_some());
         match self.state {
             CacheState::Idle => {
                 if let Some(p) = g {

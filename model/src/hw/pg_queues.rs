@@ -1,17 +1,19 @@
 //! Cycle model of `rtl/pm_pg_queues.sv`: the photon gatherer's 17 hashed final-gather queues,
 //! its caustic and IS/Ravg queues, and the queue selector (seed section 7.3.4, Figure 7.3;
 //! rules in docs/gatherer.md, "Queues" and "Selector"). Registers mirror the RTL's: one
-//! [`WideFifo`] per `pm_fifo`, `sel_q`, `sel_valid_q`, `flush_q`.
+//! [`Fifo`] instance per `pm_fifo`, `sel_q`, `sel_valid_q`, `flush_q`.
 //!
 //! [`QueuesCore`] is the block itself, driven by plain values (the top's model composes it);
 //! [`PgQueues`] wraps it as a [`CycleModel`] with the RTL module's ports.
 
 use crate::catalog;
 use crate::gatherer::hash::queue_of;
-use crate::hw::fifo::WideFifo;
+use crate::hw::fifo::Fifo;
 use crate::num::QPos;
 use crate::params::{Params, CIS_QUEUE_SLOTS, FG_QUEUES, QUEUE_SLOTS};
-use crate::sim::{get_bits, CycleModel, Port, PortHandle, PortKind, PortMap, TraceSignal};
+use crate::sim::{
+    get_bits, CycleModel, Instance, Port, PortHandle, PortKind, PortMap, TraceSignal,
+};
 
 /// Width of the rc_fg_hit packet (Table 7.3).
 pub const RC_FG_HIT_W: usize = 202;
@@ -81,7 +83,9 @@ pub struct QueuesIn<'a> {
 #[derive(Clone, Debug)]
 pub struct QueuesCore {
     geo: QueueGeometry,
-    q: Vec<WideFifo>,
+    /// The `pm_fifo` instances; their output buffers are kept evaluated (a FIFO's outputs
+    /// depend on its registers only).
+    q: Vec<Instance<Fifo>>,
     sel: usize,
     sel_valid: bool,
     flush: bool,
@@ -101,11 +105,15 @@ impl QueuesCore {
     /// Queues of `geo`; the hash (hash.rs) is defined for [`FG_QUEUES`] hashed queues.
     pub fn new(geo: QueueGeometry) -> Self {
         assert!(geo.fg_queues == FG_QUEUES && geo.fg_slots < 256 && geo.cis_slots < 256);
-        let mut q: Vec<WideFifo> = (0..geo.fg_queues)
-            .map(|_| WideFifo::new(geo.fg_slots, JOB_W))
-            .collect();
-        q.push(WideFifo::new(geo.cis_slots, JOB_W));
-        q.push(WideFifo::new(geo.cis_slots, JOB_W));
+        let fifo = |slots| {
+            let mut f = Instance::new(Fifo::new(JOB_W, slots));
+            f.model.p.rst_ni.set(&mut f.inp, 1);
+            f.eval();
+            f
+        };
+        let mut q: Vec<Instance<Fifo>> = (0..geo.fg_queues).map(|_| fifo(geo.fg_slots)).collect();
+        q.push(fifo(geo.cis_slots));
+        q.push(fifo(geo.cis_slots));
         QueuesCore {
             geo,
             q,
@@ -123,10 +131,38 @@ impl QueuesCore {
 
     /// Asynchronous reset.
     pub fn reset(&mut self) {
-        self.q.iter_mut().for_each(WideFifo::reset);
+        for f in &mut self.q {
+            let rst = f.model.p.rst_ni;
+            rst.set(&mut f.inp, 0);
+            f.eval();
+            rst.set(&mut f.inp, 1);
+            f.eval();
+        }
         self.sel = 0;
         self.sel_valid = false;
         self.flush = false;
+    }
+
+    /// `ready_o`, `valid_o`, `data_o`, `count_o` of FIFO `k`.
+    #[inline]
+    fn f_ready(&self, k: usize) -> bool {
+        let f = &self.q[k];
+        f.model.p.ready_o.bit(&f.out)
+    }
+    #[inline]
+    fn f_valid(&self, k: usize) -> bool {
+        let f = &self.q[k];
+        f.model.p.valid_o.bit(&f.out)
+    }
+    #[inline]
+    fn f_head(&self, k: usize) -> &[u32] {
+        let f = &self.q[k];
+        f.model.p.data_o.words(&f.out)
+    }
+    #[inline]
+    fn f_count(&self, k: usize) -> usize {
+        let f = &self.q[k];
+        f.model.p.count_o.get(&f.out) as usize
     }
 
     fn qc(&self) -> usize {
@@ -162,11 +198,11 @@ impl QueuesCore {
 
     #[inline]
     pub fn fg_ready(&self, i: &QueuesIn) -> bool {
-        !self.flush && self.q[self.fg_target(i.reorder, i.fg)].ready()
+        !self.flush && self.f_ready(self.fg_target(i.reorder, i.fg))
     }
     #[inline]
     pub fn req_ready(&self, i: &QueuesIn) -> bool {
-        self.q[self.req_target(i.req)].ready()
+        self.f_ready(self.req_target(i.req))
     }
     #[inline]
     pub fn tile_end_ready(&self) -> bool {
@@ -174,12 +210,12 @@ impl QueuesCore {
     }
     #[inline]
     fn fg_all_empty(&self) -> bool {
-        self.q[..self.geo.fg_queues].iter().all(|f| !f.valid())
+        (0..self.geo.fg_queues).all(|k| !self.f_valid(k))
     }
     /// `job_valid_o` (state only).
     #[inline]
     pub fn job_valid(&self) -> bool {
-        self.sel_valid && self.q[self.sel].valid()
+        self.sel_valid && self.f_valid(self.sel)
     }
     /// `job_kind_o`.
     #[inline]
@@ -196,7 +232,7 @@ impl QueuesCore {
     #[inline]
     pub fn job_bits(&self) -> &[u32] {
         if self.job_valid() {
-            self.q[self.sel].head()
+            self.f_head(self.sel)
         } else {
             &self.zero
         }
@@ -204,7 +240,7 @@ impl QueuesCore {
     /// Fill of queue `i`.
     #[inline]
     pub fn count(&self, i: usize) -> usize {
-        self.q[i].count()
+        self.f_count(i)
     }
     pub fn sel(&self) -> (bool, usize) {
         (self.sel_valid, self.sel)
@@ -219,7 +255,7 @@ impl QueuesCore {
         let mut best = 0;
         let mut pick = None;
         for i in 0..self.geo.fg_queues {
-            let c = self.q[i].count();
+            let c = self.f_count(i);
             let tie_high = self.mutation == Some(QueuesMutation::TieToHighest) && c == best;
             if c > best || (tie_high && c != 0) {
                 best = c;
@@ -227,7 +263,7 @@ impl QueuesCore {
             }
         }
         if pick.is_none() {
-            let (c, s) = (self.q[self.qc()].count(), self.q[self.qi()].count());
+            let (c, s) = (self.f_count(self.qc()), self.f_count(self.qi()));
             if c != 0 && c >= s {
                 pick = Some(self.qc());
             } else if s != 0 {
@@ -279,7 +315,12 @@ impl QueuesCore {
             };
             let popk = pop == Some(k);
             if push || popk {
-                f.tick(push, data, popk);
+                let p = &f.model.p;
+                p.valid_i.set(&mut f.inp, push as u64);
+                p.data_i.words_mut(&mut f.inp).copy_from_slice(data);
+                p.ready_i.set(&mut f.inp, popk as u64);
+                f.tick();
+                f.eval();
             }
         }
         self.sel = sel_d;

@@ -12,15 +12,15 @@ use super::pg_queues::{
 };
 use crate::hw::rr_arbiter::RrArbiter;
 use crate::params::{CACHE_LINE_BYTES, PG_PROCESSORS};
-use crate::sim::{CycleModel, Port, PortHandle, PortKind, PortMap, TraceSignal};
+use crate::sim::{CycleModel, Instance, Port, PortHandle, PortKind, PortMap, TraceSignal};
 
 /// The gatherer's registers: its blocks' and the two arbiters'.
 pub struct GathererCore<P: ProcModel> {
     pub queues: QueuesCore,
     pub procs: Vec<P>,
     pub cache: CacheCore,
-    dispatch: RrArbiter,
-    out_arb: RrArbiter,
+    dispatch: Instance<RrArbiter>,
+    out_arb: Instance<RrArbiter>,
     addr_buf: Vec<u32>,
     zero_res: [u32; RES_WORDS],
 }
@@ -49,8 +49,8 @@ impl<P: ProcModel> GathererCore<P> {
             queues: QueuesCore::new(QueueGeometry::HARDWARE),
             procs,
             cache: CacheCore::hardware(),
-            dispatch: RrArbiter::new(n),
-            out_arb: RrArbiter::new(n),
+            dispatch: Instance::new(RrArbiter::new(n)),
+            out_arb: Instance::new(RrArbiter::new(n)),
             addr_buf: vec![0; n],
             zero_res: [0; RES_WORDS],
         }
@@ -128,7 +128,7 @@ impl<P: ProcModel> GathererCore<P> {
             tile_end_valid: i.tile_end_valid,
             job_ready,
         });
-        self.dispatch.tick(dreq, job_ready);
+        self.dispatch.clock(dreq, job_ready);
         for (k, p) in self.procs.iter_mut().enumerate() {
             p.tick(&ProcIn {
                 cfg: i.cfg,
@@ -148,7 +148,7 @@ impl<P: ProcModel> GathererCore<P> {
             mem_rsp_valid: i.mem_rsp_valid,
             mem_rsp_data: i.mem_rsp_data,
         });
-        self.out_arb.tick(ores, ogrant.is_some() && i.res_ready);
+        self.out_arb.clock(ores, ogrant.is_some() && i.res_ready);
     }
 
     /// Everything is empty and idle: no request anywhere in the gatherer.

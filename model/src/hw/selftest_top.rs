@@ -1,11 +1,14 @@
 //! Cycle model of `rtl/pm_selftest_top.sv`: a [`Fifo`] of operand pairs feeding the fp16 adder
-//! and multiplier, beside the [`PacketLoopback`] of every packet.
+//! and multiplier (combinational leaves, modelled by their functions [`Fp16::add`] and
+//! [`Fp16::mul`], as `hw::fp16_add` and `hw::fp16_mul` wrap them), beside the
+//! [`PacketLoopback`] of every packet. The children are [`Instance`]s wired as the RTL wires
+//! them. Stimulus `testbench/src/stim/selftest_top.rs`, test `testbench/tests/selftest_top.rs`.
 
 use super::fifo::Fifo;
-use super::packet_loopback::PacketLoopback;
+use super::packet_loopback::{lane_handles, lane_ports, PacketLoopback};
 use crate::num::Fp16;
 use crate::params::{Params, QUEUE_SLOTS};
-use crate::sim::{CycleModel, Port, PortHandle, PortKind, PortMap, TraceSignal};
+use crate::sim::{CycleModel, Instance, PortHandle, PortKind, PortMap, TraceSignal};
 
 /// Fault injection for proving the checker: flip `bit` of output `port` at `cycle`.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -15,88 +18,61 @@ pub struct FlipBit {
     pub bit: usize,
 }
 
-pub struct SelftestTop {
-    ports: PortMap,
-    fifo: Fifo,
-    loopback: PacketLoopback,
-    h: Handles,
-    /// (input handle, output handle) per loopback lane.
-    lb: Vec<(PortHandle, PortHandle)>,
+crate::ports! {
+    /// Ports of `pm_selftest_top`: the FIFO and fp16 units, then the loopback's packet pairs.
+    pub struct SelftestTopPorts(params: &Params) {
+        rst_ni: input(1),
+        in_valid_i: input(1),
+        in_ready_o: output(1),
+        in_data_i: input(32)
+            .kind(PortKind::Fp16)
+            .handshake("in_valid_i", Some("in_ready_o")),
+        out_valid_o: output(1),
+        out_ready_i: input(1),
+        out_sum_o: output(16)
+            .kind(PortKind::Fp16)
+            .handshake("out_valid_o", Some("out_ready_i")),
+        out_prod_o: output(16)
+            .kind(PortKind::Fp16)
+            .handshake("out_valid_o", Some("out_ready_i")),
+        fifo_count_o: output(8),
+    } extend(lane_ports(params))
 }
 
-struct Handles {
-    rst_ni: PortHandle,
-    in_valid: PortHandle,
-    in_ready: PortHandle,
-    in_data: PortHandle,
-    out_valid: PortHandle,
-    out_ready: PortHandle,
-    out_sum: PortHandle,
-    out_prod: PortHandle,
-    fifo_count: PortHandle,
+pub struct SelftestTop {
+    pub p: SelftestTopPorts,
+    /// (input, output) handles of the loopback's packet ports on this top.
+    lanes: Vec<(PortHandle, PortHandle)>,
+    u_fifo: Instance<Fifo>,
+    u_loopback: Instance<PacketLoopback>,
 }
 
 impl SelftestTop {
     pub fn new(params: &Params) -> Self {
-        let loopback = PacketLoopback::new(params);
-        let mut ports = vec![
-            Port::input("rst_ni", 1),
-            Port::input("in_valid_i", 1),
-            Port::output("in_ready_o", 1),
-            Port::input("in_data_i", 32)
-                .kind(PortKind::Fp16)
-                .handshake("in_valid_i", Some("in_ready_o")),
-            Port::output("out_valid_o", 1),
-            Port::input("out_ready_i", 1),
-            Port::output("out_sum_o", 16)
-                .kind(PortKind::Fp16)
-                .handshake("out_valid_o", Some("out_ready_i")),
-            Port::output("out_prod_o", 16)
-                .kind(PortKind::Fp16)
-                .handshake("out_valid_o", Some("out_ready_i")),
-            Port::output("fifo_count_o", 8),
-        ];
-        for lane in &loopback.lanes {
-            let n = lane.layout.name;
-            let w = lane.layout.bits;
-            ports.push(Port::input(&format!("{n}_i"), w).kind(PortKind::Packet(n)));
-            ports.push(Port::output(&format!("{n}_o"), w).kind(PortKind::Packet(n)));
-        }
-        let ports = PortMap::new(ports);
-        let h = Handles {
-            rst_ni: ports.handle("rst_ni"),
-            in_valid: ports.handle("in_valid_i"),
-            in_ready: ports.handle("in_ready_o"),
-            in_data: ports.handle("in_data_i"),
-            out_valid: ports.handle("out_valid_o"),
-            out_ready: ports.handle("out_ready_i"),
-            out_sum: ports.handle("out_sum_o"),
-            out_prod: ports.handle("out_prod_o"),
-            fifo_count: ports.handle("fifo_count_o"),
-        };
-        let lb = loopback
-            .lanes
-            .iter()
-            .map(|l| {
-                let n = l.layout.name;
-                (
-                    ports.handle(&format!("{n}_i")),
-                    ports.handle(&format!("{n}_o")),
-                )
-            })
-            .collect();
+        let p = SelftestTopPorts::new(params);
+        let lanes = lane_handles(&p.map, params);
         SelftestTop {
-            ports,
-            fifo: Fifo::new(QUEUE_SLOTS),
-            loopback,
-            h,
-            lb,
+            p,
+            lanes,
+            u_fifo: Instance::new(Fifo::new(32, QUEUE_SLOTS)),
+            u_loopback: Instance::new(PacketLoopback::new(params)),
         }
     }
 
-    fn reset(&mut self) {
-        self.fifo.reset();
-        self.loopback.reset();
+    /// Drive the children's inputs from the top's.
+    fn wire(&mut self, inp: &[u32]) {
+        let (p, f) = (&self.p, &mut self.u_fifo);
+        let fp = &f.model.p;
+        fp.rst_ni.wire(&mut f.inp, p.rst_ni, inp);
+        fp.valid_i.wire(&mut f.inp, p.in_valid_i, inp);
+        fp.data_i.wire(&mut f.inp, p.in_data_i, inp);
+        fp.ready_i.wire(&mut f.inp, p.out_ready_i, inp);
+        let l = &mut self.u_loopback;
+        let lp = &l.model.p;
+        lp.rst_ni.wire(&mut l.inp, p.rst_ni, inp);
+        for ((ti, _), (li, _)) in self.lanes.iter().zip(&l.model.lane_p) {
+            li.wire(&mut l.inp, *ti, inp);
+        }
     }
 }
 
@@ -106,59 +82,44 @@ impl CycleModel for SelftestTop {
     }
 
     fn ports(&self) -> &PortMap {
-        &self.ports
+        &self.p.map
     }
 
     fn eval(&mut self, inp: &[u32], out: &mut [u32]) {
-        if self.h.rst_ni.get(inp) == 0 {
-            self.reset();
-        }
-        let f = self.fifo.out();
-        self.h.in_ready.set(out, f.ready as u64);
-        self.h.out_valid.set(out, f.valid as u64);
-        let a = Fp16::from_bits(f.data as u16);
-        let b = Fp16::from_bits((f.data >> 16) as u16);
-        self.h.out_sum.set(out, a.add(b).to_bits() as u64);
-        self.h.out_prod.set(out, a.mul(b).to_bits() as u64);
-        self.h.fifo_count.set(out, f.count as u64);
-        for (i, (_, o)) in self.lb.iter().enumerate() {
-            let words = o.words_mut(out);
-            words.copy_from_slice(self.loopback.out(i));
+        self.wire(inp);
+        self.u_fifo.eval();
+        self.u_loopback.eval();
+        let (p, f) = (&self.p, &self.u_fifo);
+        let fp = &f.model.p;
+        p.in_ready_o.wire(out, fp.ready_o, &f.out);
+        p.out_valid_o.wire(out, fp.valid_o, &f.out);
+        p.fifo_count_o.wire(out, fp.count_o, &f.out);
+        let head = fp.data_o.get(&f.out);
+        let a = Fp16::from_bits(head as u16);
+        let b = Fp16::from_bits((head >> 16) as u16);
+        p.out_sum_o.set(out, a.add(b).to_bits() as u64);
+        p.out_prod_o.set(out, a.mul(b).to_bits() as u64);
+        let l = &self.u_loopback;
+        for ((_, to), (_, lo)) in self.lanes.iter().zip(&l.model.lane_p) {
+            to.wire(out, *lo, &l.out);
         }
     }
 
     fn tick(&mut self, inp: &[u32]) {
-        if self.h.rst_ni.get(inp) == 0 {
-            self.fifo
-                .tick_in_reset(self.h.in_valid.get(inp) != 0, self.h.in_data.get(inp));
-            self.loopback.reset();
-            return;
-        }
-        self.fifo.tick(
-            self.h.in_valid.get(inp) != 0,
-            self.h.in_data.get(inp),
-            self.h.out_ready.get(inp) != 0,
-        );
-        for (i, (ih, _)) in self.lb.iter().enumerate() {
-            self.loopback.tick(i, ih.words(inp));
-        }
+        self.wire(inp);
+        self.u_fifo.tick();
+        self.u_loopback.tick();
     }
 
     fn trace_signals(&self) -> Vec<TraceSignal> {
-        let s = |p: &str, w| TraceSignal {
-            path: p.to_string(),
-            width: w,
-        };
-        vec![
-            s("u_fifo.wptr_q", 7),
-            s("u_fifo.rptr_q", 7),
-            s("u_fifo.count_q", 8),
-        ]
+        let mut s = self.u_fifo.model.trace_signals();
+        for t in &mut s {
+            t.path = format!("u_fifo.{}", t.path);
+        }
+        s
     }
 
     fn trace_values(&self, values: &mut Vec<u64>) {
-        let (w, r, c) = self.fifo.regs();
-        values.clear();
-        values.extend([w as u64, r as u64, c as u64]);
+        self.u_fifo.model.trace_values(values);
     }
 }

@@ -5,6 +5,15 @@
 //! how Verilator stores ports, so one buffer copy per cycle feeds the RTL and the model alike.
 //! Each cycle the harness (1) applies inputs with the clock low and reads outputs
 //! ([`CycleModel::eval`]), then (2) raises the clock ([`CycleModel::tick`]).
+//!
+//! A model declares its ports once with [`ports!`](crate::ports) ([`ports`]); a parent model
+//! composes its children as the RTL does, as [`Instance`]s whose port buffers it wires
+//! ([`instance`]). docs/architecture.md states the rule.
+
+pub mod instance;
+pub mod ports;
+
+pub use instance::Instance;
 
 use serde::Serialize;
 
@@ -193,6 +202,21 @@ impl PortHandle {
     pub fn words_mut(self, buf: &mut [u32]) -> &mut [u32] {
         &mut buf[self.offset..self.offset + self.width.div_ceil(32)]
     }
+    /// Drive this port (in `to`) from port `from` of another buffer: a wire between two
+    /// instances. The widths must agree.
+    #[inline]
+    pub fn wire(self, to: &mut [u32], from: PortHandle, src: &[u32]) {
+        debug_assert_eq!(
+            self.width, from.width,
+            "wire between ports of different widths"
+        );
+        self.words_mut(to).copy_from_slice(from.words(src));
+    }
+    /// A one-bit port as a bool.
+    #[inline]
+    pub fn bit(self, buf: &[u32]) -> bool {
+        buf[self.offset] & 1 == 1
+    }
 }
 
 /// Read `width` (at most 64) bits at bit `offset` of a word buffer. Hand-written rather than
@@ -250,6 +274,10 @@ pub trait CycleModel {
     }
     /// Current values of [`CycleModel::trace_signals`], in the same order.
     fn trace_values(&self, _values: &mut Vec<u64>) {}
+    /// A multi-line description of the state, for stuck-state (watchdog) reports.
+    fn describe(&self) -> String {
+        String::new()
+    }
 }
 
 #[cfg(test)]
