@@ -17,6 +17,8 @@ package pm_pg_pkg;
   localparam int unsigned SIN_ROM_LEN  = 2049;
   localparam int unsigned PG_MAP_CFG_W = 225;
   localparam int unsigned PG_CFG_W     = 450;
+  localparam int unsigned PG_MEM_ID_W  = 3;
+  localparam int unsigned PG_MSHR_ID_W = 5;
 
   typedef enum logic [1:0] {
     PG_JOB_FG      = 2'd0,

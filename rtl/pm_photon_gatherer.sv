@@ -1,8 +1,17 @@
 // The photon gatherer (seed section 7.3.4, Figure 7.3): request queues and selector
-// (pm_pg_queues), dispatch of the selected queue's jobs to NumProc photon processors (round
-// robin over the ready ones), the processors' shared cache (pm_pg_cache) in front of the
-// photon-map memory's line port, and a round-robin output arbiter onto one Table 7.6 result
-// port. Cycle model: pm_model::gatherer::top::PhotonGatherer (generic over the processor model).
+// (pm_pg_queues), dispatch of the selected queue's jobs to NumProc (1 to 16) photon processors
+// (round robin over the ready ones), the processors' shared non-blocking cache (pm_pg_cache,
+// one tagged record port per processor) in front of the photon-map memory's tagged line port,
+// and a round-robin output arbiter onto one Table 7.6 result port. Cycle model:
+// pm_model::hw::photon_gatherer::PhotonGatherer (model/src/hw/photon_gatherer.rs, generic over
+// the processor model); stimulus testbench/src/stim/photon_gatherer.rs; tests
+// testbench/tests/photon_gatherer*.rs.
+//
+// Timing: every output is a function of registers except the ready outputs (fg_ready_o depends
+// on fg_i's hash, as pm_pg_queues states) and res_valid_o/res_o (the output arbiter's grant of
+// the processors' registered results). The memory may answer in any order, one line per cycle,
+// never before the cycle after it took the request; its answers have no ready.
+// Until the pipelined processor lands each processor has one read outstanding, tagged 0.
 //
 // ProcDouble = 0 (default) instantiates the photon processors pm_pg_processor; ProcDouble = 1
 // instantiates pm_pg_proc_double, a TEST DOUBLE with the processor's ports (see that file), used
@@ -17,7 +26,9 @@ module pm_photon_gatherer
   localparam int unsigned NumQ      = FG_QUEUES + 2,
   localparam int unsigned SelW      = $clog2(NumQ),
   localparam int unsigned LineW     = CACHE_LINE_BYTES * 8,
-  localparam int unsigned IdxW      = (NumProc > 1) ? $clog2(NumProc) : 1
+  localparam int unsigned IdxW      = (NumProc > 1) ? $clog2(NumProc) : 1,
+  localparam int unsigned MemIdW    = PG_MSHR_ID_W,
+  localparam int unsigned MshrCntW  = $clog2(CACHE_BANKS * CACHE_MSHRS + 1)
 ) (
   input  logic                   clk_i,
   input  logic                   rst_ni,
@@ -38,11 +49,13 @@ module pm_photon_gatherer
   output logic                   res_valid_o,
   input  logic                   res_ready_i,
   output logic [PG_RES_W-1:0]    res_o,
-  // Photon-map memory: line fills.
+  // Photon-map memory: tagged line fetches (the tag is the cache's MSHR index).
   output logic                   mem_req_valid_o,
   input  logic                   mem_req_ready_i,
   output logic [31:0]            mem_req_addr_o,
+  output logic [MemIdW-1:0]      mem_req_id_o,
   input  logic                   mem_rsp_valid_i,
+  input  logic [MemIdW-1:0]      mem_rsp_id_i,
   input  logic [LineW-1:0]       mem_rsp_data_i,
   // Counters and state, for reports and the watchdog.
   output logic [31:0]            hits_o,
@@ -53,7 +66,7 @@ module pm_photon_gatherer
   output logic [SelW-1:0]        sel_o,
   output logic                   flush_o,
   output logic [NumProc-1:0]     proc_busy_o,
-  output logic [2:0]             cache_state_o
+  output logic [MshrCntW-1:0]    cache_mshrs_o
 );
 
   // Queues and selector.
@@ -89,7 +102,10 @@ module pm_photon_gatherer
   // Processors.
   logic [NumProc-1:0]         p_mreq_valid, p_mreq_ready, p_mrsp_valid;
   logic [NumProc*32-1:0]      p_mreq_addr;
-  logic [127:0]               rsp_data;
+  logic [NumProc*128-1:0]     p_mrsp_data;
+  /* verilator lint_off UNUSEDSIGNAL */
+  logic [NumProc*PG_MEM_ID_W-1:0] p_mrsp_id;  // one read outstanding per processor: always 0
+  /* verilator lint_on UNUSEDSIGNAL */
   logic [NumProc-1:0]         p_res_valid, p_res_ready;
   logic [PG_RES_W-1:0]        p_res [NumProc];
 
@@ -105,7 +121,7 @@ module pm_photon_gatherer
         .job_kind_i(job_kind), .job_bits_i(job_bits),
         .mem_req_valid_o(p_mreq_valid[p]), .mem_req_ready_i(p_mreq_ready[p]),
         .mem_req_addr_o(p_mreq_addr[p*32 +: 32]),
-        .mem_rsp_valid_i(p_mrsp_valid[p]), .mem_rsp_data_i(rsp_data),
+        .mem_rsp_valid_i(p_mrsp_valid[p]), .mem_rsp_data_i(p_mrsp_data[p*128 +: 128]),
         .res_valid_o(p_res_valid[p]), .res_ready_i(p_res_ready[p]), .res_o(p_res[p]),
         .busy_o(proc_busy_o[p])
       );
@@ -116,7 +132,7 @@ module pm_photon_gatherer
         .job_kind_i(job_kind), .job_bits_i(job_bits),
         .mem_req_valid_o(p_mreq_valid[p]), .mem_req_ready_i(p_mreq_ready[p]),
         .mem_req_addr_o(p_mreq_addr[p*32 +: 32]),
-        .mem_rsp_valid_i(p_mrsp_valid[p]), .mem_rsp_data_i(rsp_data),
+        .mem_rsp_valid_i(p_mrsp_valid[p]), .mem_rsp_data_i(p_mrsp_data[p*128 +: 128]),
         .res_valid_o(p_res_valid[p]), .res_ready_i(p_res_ready[p]), .res_o(p_res[p]),
         .busy_o(proc_busy_o[p])
       );
@@ -124,13 +140,17 @@ module pm_photon_gatherer
   end
 
   // Shared cache.
+  /* verilator lint_off UNUSEDSIGNAL */
+  logic [31:0] merges;  // not an output of the top
+  /* verilator lint_on UNUSEDSIGNAL */
   pm_pg_cache #(.NumPorts(NumProc)) u_cache (
     .clk_i, .rst_ni,
     .req_valid_i(p_mreq_valid), .req_ready_o(p_mreq_ready), .req_addr_i(p_mreq_addr),
-    .rsp_valid_o(p_mrsp_valid), .rsp_data_o(rsp_data),
-    .mem_req_valid_o, .mem_req_ready_i, .mem_req_addr_o,
-    .mem_rsp_valid_i, .mem_rsp_data_i,
-    .hits_o, .misses_o, .bytes_o, .state_o(cache_state_o)
+    .req_id_i('0),
+    .rsp_valid_o(p_mrsp_valid), .rsp_id_o(p_mrsp_id), .rsp_data_o(p_mrsp_data),
+    .mem_req_valid_o, .mem_req_ready_i, .mem_req_addr_o, .mem_req_id_o,
+    .mem_rsp_valid_i, .mem_rsp_id_i, .mem_rsp_data_i,
+    .hits_o, .misses_o, .merges_o(merges), .bytes_o, .mshrs_o(cache_mshrs_o)
   );
 
   // Results: round robin with lock-in onto the single output.
@@ -155,7 +175,8 @@ module pm_photon_gatherer
   a_res_stable : assert property (@(posedge clk_i) disable iff (!rst_ni)
       (res_valid_o && !res_ready_i) |=> (res_valid_o && $stable(res_o)));
   a_mem_req_stable : assert property (@(posedge clk_i) disable iff (!rst_ni)
-      (mem_req_valid_o && !mem_req_ready_i) |=> (mem_req_valid_o && $stable(mem_req_addr_o)));
+      (mem_req_valid_o && !mem_req_ready_i) |=>
+      (mem_req_valid_o && $stable(mem_req_addr_o) && $stable(mem_req_id_o)));
 `endif
 
 endmodule : pm_photon_gatherer

@@ -7,7 +7,8 @@ module pm_photon_gatherer_double
 #(
   localparam int unsigned NumQ  = FG_QUEUES + 2,
   localparam int unsigned SelW  = $clog2(NumQ),
-  localparam int unsigned LineW = CACHE_LINE_BYTES * 8
+  localparam int unsigned LineW = CACHE_LINE_BYTES * 8,
+  localparam int unsigned MshrCntW = $clog2(CACHE_BANKS * CACHE_MSHRS + 1)
 ) (
   input  logic                     clk_i,
   input  logic                     rst_ni,
@@ -27,7 +28,9 @@ module pm_photon_gatherer_double
   output logic                     mem_req_valid_o,
   input  logic                     mem_req_ready_i,
   output logic [31:0]              mem_req_addr_o,
+  output logic [PG_MSHR_ID_W-1:0]  mem_req_id_o,
   input  logic                     mem_rsp_valid_i,
+  input  logic [PG_MSHR_ID_W-1:0]  mem_rsp_id_i,
   input  logic [LineW-1:0]         mem_rsp_data_i,
   output logic [31:0]              hits_o,
   output logic [31:0]              misses_o,
@@ -37,7 +40,7 @@ module pm_photon_gatherer_double
   output logic [SelW-1:0]          sel_o,
   output logic                     flush_o,
   output logic [PG_PROCESSORS-1:0] proc_busy_o,
-  output logic [2:0]               cache_state_o
+  output logic [MshrCntW-1:0]      cache_mshrs_o
 );
 
   pm_photon_gatherer #(.ProcDouble(1'b1)) u_gatherer (.*);

@@ -20,6 +20,8 @@ package pm_pkg;
   localparam int unsigned CACHE_BYTES      = 16384;
   localparam int unsigned CACHE_LINE_BYTES = 64;
   localparam int unsigned CACHE_WAYS       = 4;
+  localparam int unsigned CACHE_BANKS      = 4;
+  localparam int unsigned CACHE_MSHRS      = 8;
   localparam int unsigned S_B              = 10;
   localparam int unsigned C_J_THETA        = 4;
   localparam int unsigned C_J_PHI          = 8;

@@ -148,6 +148,8 @@ pub fn package(params: &Params) -> Result<String, String> {
         ("CACHE_BYTES", params::CACHE_BYTES),
         ("CACHE_LINE_BYTES", params::CACHE_LINE_BYTES),
         ("CACHE_WAYS", params::CACHE_WAYS),
+        ("CACHE_BANKS", params::CACHE_BANKS),
+        ("CACHE_MSHRS", params::CACHE_MSHRS),
         ("S_B", params::S_B),
         ("C_J_THETA", params.c_j_theta),
         ("C_J_PHI", params.c_j_phi),

@@ -75,10 +75,8 @@ fn recorded_scene(name: &str, fg_cap: usize, req_cap: usize) {
     let procs = Procs::Real(Rc::new(real_setup_of(&dir, &scene).unwrap()));
     let mut seen = Vec::new();
     for reorder in [true, false] {
-        let mut cfg = GathererCfg::new(s);
+        let mut cfg = GathererCfg::new(s).with_stalls(0.02, 2000);
         cfg.reorder = reorder;
-        cfg.long_every = 50;
-        cfg.long_max = 2000;
         let r = run_tiles(Rc::new(tiles.clone()), cfg, VcdMode::Off, &procs).unwrap();
         if let Some(mm) = &r.outcome.mismatch {
             panic!("{mm}");

@@ -86,14 +86,12 @@ fn total(t: &[Tile]) -> u64 {
 fn gatherer_random_tiles_with_memory_stalls_in_lockstep() {
     let s = seed();
     let tiles = synthetic_tiles(s, 6, 700, 60, HitPattern::FewCells);
-    let mut cfg = GathererCfg::new(s);
-    cfg.long_every = 100;
-    cfg.long_max = 3000;
+    let cfg = GathererCfg::new(s).with_stalls(0.01, 3000);
     let n = total(&tiles);
     let (o, b) = lockstep(&mut model(), cfg, tiles, 3_000_000);
     let b = b.borrow();
     must_finish(&o, &b, n);
-    assert!(b.longest_mem_latency >= 1000, "{}", b.longest_mem_latency);
+    assert!(b.mem.max_latency >= 1000, "{:?}", b.mem);
     println!("{} cycles for {n} requests", o.cycles);
 }
 

@@ -14,6 +14,13 @@ pub const K_MAX: usize = 64;
 /// Depth of the traversal stack: a heap of at most 2^31 - 1 nodes is 31 levels high, so at
 /// most 30 deferred subtrees are ever held.
 pub const STACK_DEPTH: usize = 32;
+/// Width of the processors' read tags on the cache port (`mem_req_id_o`): at most
+/// `2^PG_MEM_ID_W` reads outstanding per processor (docs/gatherer.md, "Cache").
+pub const PG_MEM_ID_W: usize = 3;
+/// Width of the cache's line-fetch tags on the memory port (an MSHR index, bank-major):
+/// `log2(CACHE_BANKS * CACHE_MSHRS)`.
+pub const PG_MSHR_ID_W: usize =
+    (crate::params::CACHE_BANKS * crate::params::CACHE_MSHRS).trailing_zeros() as usize;
 /// Width of the job word: `max(RC_FG_HIT_W, PG_REQ_W)`.
 pub fn job_width(params: &Params) -> usize {
     use crate::packet::Family;
@@ -190,6 +197,8 @@ package pm_pg_pkg;
         ("SIN_ROM_LEN", datapath::SIN_ROM_LEN),
         ("PG_MAP_CFG_W", MAP_CFG_W),
         ("PG_CFG_W", CFG_W),
+        ("PG_MEM_ID_W", PG_MEM_ID_W),
+        ("PG_MSHR_ID_W", PG_MSHR_ID_W),
     ];
     for (n, v) in lp {
         let _ = writeln!(o, "  localparam int unsigned {n:<12} = {v};");

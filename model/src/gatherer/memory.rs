@@ -1,7 +1,11 @@
-//! A memory model for the photon gatherer's record port (seed section 7.3.4: the photon maps in
-//! external memory behind the gatherer's cache): the unified memory image (global map at byte
+//! Memory models of the photon gatherer (seed section 7.3.4: the photon maps in external memory
+//! behind the gatherer's cache). [`RecordMemory`]: the unified memory image (global map at byte
 //! 0, caustic map at a configured base), 16-byte reads, responses in order after a seeded random
-//! latency, a seeded random `ready`. Plain struct, usable by any requester's testbench.
+//! latency, a seeded random `ready` (the processor's own tests). [`Dram`]: the photon-map DRAM
+//! behind the cache's line port (`pm_pg_cache`, `pm_photon_gatherer`): tagged line reads with a
+//! latency and a bandwidth (defaults [`DRAM_LATENCY`], [`DRAM_BYTES_PER_CYCLE`]) and its own
+//! counters; the stimuli (`testbench/src/stim/pg_cache.rs`, `photon_gatherer.rs`) drive the RTL
+//! and the cycle model from it. Plain structs, usable by any requester's testbench.
 
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
@@ -133,5 +137,244 @@ impl RecordMemory {
     /// Reads accepted but not yet answered.
     pub fn outstanding(&self) -> usize {
         self.pending.len()
+    }
+}
+
+/// Defaults of the photon-map DRAM behind the gatherer's cache (docs/gatherer.md, "Memory"):
+/// 100 cycles from the accepting edge to the first cycle the line may be answered, and one
+/// 64-byte line per cycle of bandwidth. Both are assumptions of ours (the chapter gives none):
+/// about 100 ns of DRAM latency and 64 GB/s at a 1 GHz gatherer clock.
+pub const DRAM_LATENCY: u64 = 100;
+/// Default bandwidth in bytes per cycle (see [`DRAM_LATENCY`]).
+pub const DRAM_BYTES_PER_CYCLE: u64 = 64;
+/// Default number of reads the memory holds at once (its request queue).
+pub const DRAM_QUEUE: usize = 256;
+
+/// Random disturbances of the DRAM for tests: `ready` low in phases and extra latency.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DramStalls {
+    /// Probability that `ready` is high in a cycle.
+    pub ready_p: f64,
+    /// Extra latency per read, uniform in `0..=jitter`.
+    pub jitter: u64,
+    /// With probability `long_p` a read gets up to `long_max` extra cycles instead.
+    pub long_p: f64,
+    pub long_max: u64,
+}
+
+/// Configuration of [`Dram`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DramConfig {
+    /// Cycles from the edge that accepts a read to the first cycle its line may be driven
+    /// (at least 1).
+    pub latency: u64,
+    /// Bandwidth: a line of `line` bytes occupies the data bus for `ceil(line / bytes_per_cycle)`
+    /// cycles, and at most one line is answered per cycle.
+    pub bytes_per_cycle: u64,
+    /// Line bytes.
+    pub line: usize,
+    /// Reads held at once; `ready` is low while full.
+    pub queue: usize,
+    /// Disturbances (none by default).
+    pub stalls: Option<DramStalls>,
+    /// Seed of the disturbances.
+    pub seed: u64,
+}
+
+impl Default for DramConfig {
+    fn default() -> Self {
+        DramConfig {
+            latency: DRAM_LATENCY,
+            bytes_per_cycle: DRAM_BYTES_PER_CYCLE,
+            line: crate::params::CACHE_LINE_BYTES,
+            queue: DRAM_QUEUE,
+            stalls: None,
+            seed: 0,
+        }
+    }
+}
+
+/// The memory's counters.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+pub struct DramStats {
+    /// Reads accepted.
+    pub requests: u64,
+    /// Bytes returned.
+    pub bytes: u64,
+    /// Cycles the data bus was busy (`ceil(line / bytes_per_cycle)` per line).
+    pub busy_cycles: u64,
+    /// Most reads held at once.
+    pub max_outstanding: usize,
+    /// Cycles a read was offered while `ready` was low.
+    pub refused: u64,
+    /// Longest wait from the accepting edge to the answer.
+    pub max_latency: u64,
+}
+
+/// What the memory drives in one cycle: `mem_req_ready_i` and, if a line is due,
+/// (`mem_rsp_id_i`, the line's byte address); the caller supplies the line's data.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub struct DramDrive {
+    pub req_ready: bool,
+    pub rsp: Option<(u32, u32)>,
+}
+
+/// The photon-map DRAM as the cache sees it: tagged line reads, answered in request order after
+/// a fixed latency plus random disturbances, no faster than the bandwidth allows; no ready on
+/// the answer (the cache always takes it). The same model drives the RTL and the cycle model
+/// (the stimulus owns it), so both see the same memory cycle for cycle.
+#[derive(Clone, Debug)]
+pub struct Dram {
+    cfg: DramConfig,
+    rng: Pcg64,
+    /// Accepted reads: (id, line address, first cycle the answer may be driven).
+    pending: VecDeque<(u32, u32, u64)>,
+    /// First cycle the data bus is free.
+    bus_free: u64,
+    ready_now: bool,
+    stats: DramStats,
+}
+
+impl Dram {
+    pub fn new(cfg: DramConfig) -> Result<Dram, String> {
+        if cfg.latency == 0 {
+            return Err("memory latency must be at least 1 cycle".into());
+        }
+        if cfg.bytes_per_cycle == 0 {
+            return Err("memory bandwidth must be at least 1 byte per cycle".into());
+        }
+        if cfg.queue == 0 {
+            return Err("the memory must hold at least one read".into());
+        }
+        Ok(Dram {
+            rng: Pcg64::seed_from_u64(cfg.seed),
+            cfg,
+            pending: VecDeque::new(),
+            bus_free: 0,
+            ready_now: false,
+            stats: DramStats::default(),
+        })
+    }
+
+    pub fn config(&self) -> &DramConfig {
+        &self.cfg
+    }
+
+    /// Cycles one line occupies the data bus.
+    pub fn line_cycles(&self) -> u64 {
+        (self.cfg.line as u64)
+            .div_ceil(self.cfg.bytes_per_cycle)
+            .max(1)
+    }
+
+    /// The inputs for `cycle` (call once per cycle, before [`Dram::observe`] of that cycle):
+    /// `ready`, and the oldest read whose answer is due (removed: it is driven this cycle).
+    pub fn drive(&mut self, cycle: u64) -> DramDrive {
+        let mut ready = self.pending.len() < self.cfg.queue;
+        if let Some(s) = self.cfg.stalls {
+            ready &= self.rng.random_bool(s.ready_p);
+        }
+        self.ready_now = ready;
+        let rsp = match self.pending.front() {
+            Some(&(id, addr, due)) if due <= cycle => {
+                self.pending.pop_front();
+                self.stats.bytes += self.cfg.line as u64;
+                Some((id, addr))
+            }
+            _ => None,
+        };
+        DramDrive {
+            req_ready: ready,
+            rsp,
+        }
+    }
+
+    /// The requester's outputs of `cycle` (after [`Dram::drive`] for the same cycle): a read
+    /// offered while `ready` was high is taken at that cycle's edge.
+    pub fn observe(&mut self, cycle: u64, req_valid: bool, addr: u32, id: u32) {
+        if !req_valid {
+            return;
+        }
+        if !self.ready_now {
+            self.stats.refused += 1;
+            return;
+        }
+        let mut lat = self.cfg.latency;
+        if let Some(s) = self.cfg.stalls {
+            lat += if self.rng.random_bool(s.long_p) {
+                self.rng.random_range(0..=s.long_max)
+            } else {
+                self.rng.random_range(0..=s.jitter)
+            };
+        }
+        // In request order, one line per `line_cycles` on the data bus.
+        let prev = self.pending.back().map_or(0, |p| p.2 + 1);
+        let due = (cycle + lat).max(prev).max(self.bus_free);
+        self.bus_free = due + self.line_cycles();
+        self.stats.max_latency = self.stats.max_latency.max(due - cycle);
+        self.stats.busy_cycles += self.line_cycles();
+        self.pending.push_back((id, addr, due));
+        self.stats.requests += 1;
+        self.stats.max_outstanding = self.stats.max_outstanding.max(self.pending.len());
+    }
+
+    /// Reads accepted and not yet answered.
+    pub fn outstanding(&self) -> usize {
+        self.pending.len()
+    }
+
+    pub fn stats(&self) -> DramStats {
+        self.stats
+    }
+}
+
+#[cfg(test)]
+mod dram_tests {
+    use super::*;
+
+    /// Latency from the accepting edge, order kept, and the bandwidth limit.
+    #[test]
+    fn latency_order_and_bandwidth() {
+        let mut d = Dram::new(DramConfig {
+            latency: 5,
+            bytes_per_cycle: 32,
+            ..DramConfig::default()
+        })
+        .unwrap();
+        assert_eq!(d.line_cycles(), 2);
+        let mut got = Vec::new();
+        for c in 0..30u64 {
+            let dr = d.drive(c);
+            assert!(dr.req_ready);
+            if let Some((id, a)) = dr.rsp {
+                got.push((c, id, a));
+            }
+            if c < 3 {
+                d.observe(c, true, 0x40 * c as u32, c as u32);
+            }
+        }
+        // Accepted at the edges of cycles 0, 1, 2: due at 5, then every 2 cycles.
+        assert_eq!(got, vec![(5, 0, 0), (7, 1, 0x40), (9, 2, 0x80)]);
+        let s = d.stats();
+        assert_eq!((s.requests, s.bytes, s.busy_cycles), (3, 192, 6));
+        assert!(Dram::new(DramConfig {
+            latency: 0,
+            ..DramConfig::default()
+        })
+        .is_err());
+    }
+
+    /// Full speed: one line per cycle at the default bandwidth.
+    #[test]
+    fn default_is_one_line_per_cycle() {
+        let mut d = Dram::new(DramConfig::default()).unwrap();
+        let mut at = Vec::new();
+        for c in 0..200u64 {
+            if let Some((id, _)) = d.drive(c).rsp {
+                at.push((c, id));
+            }
+            d.observe(c, c < 4, 0, c as u32);
+        }
+        assert_eq!(at, vec![(100, 0), (101, 1), (102, 2), (103, 3)]);
     }
 }

@@ -1,24 +1,28 @@
 //! Cycle model of `rtl/pm_photon_gatherer.sv` (seed section 7.3.4, Figure 7.3): the queues and
-//! selector ([`QueuesCore`]), round-robin dispatch to the processors, the shared cache
-//! ([`CacheCore`]) and the output arbiter, composed exactly as the RTL wires them. Generic over
-//! the processor model `P` ([`ProcModel`]); the RTL top's `ProcDouble` configuration pairs with
-//! `PhotonGatherer<ProcDouble>`, a test double, never reported as the processor.
+//! selector ([`QueuesCore`]), round-robin dispatch to the processors, the shared non-blocking
+//! cache ([`PgCache`], an [`Instance`] wired through its ports) in front of the tagged
+//! photon-map memory port, and the output arbiter, composed exactly as the RTL wires them.
+//! Generic over the processor model `P` ([`ProcModel`]) and over the number of processors (the
+//! RTL's `NumProc`; the Verilated top has `PG_PROCESSORS`); the RTL top's `ProcDouble`
+//! configuration pairs with `PhotonGatherer<ProcDouble>`, a test double, never reported as the
+//! processor. Until the pipelined processor lands, each processor has one read outstanding, tag 0.
+//! Stimulus `testbench/src/stim/photon_gatherer.rs`; tests `testbench/tests/photon_gatherer*.rs`.
 
-use super::pg_cache::{CacheCore, CacheIn};
+use super::pg_cache::{CacheGeometry, PgCache};
 use super::pg_processor::{ProcIn, ProcModel, PG_RES_W, RES_WORDS};
 use super::pg_queues::{
     sel_width, write_counts, QueueGeometry, QueuesCore, QueuesIn, COUNT_W, JOB_W, PG_REQ_W,
     RC_FG_HIT_W,
 };
 use crate::hw::rr_arbiter::RrArbiter;
-use crate::params::{CACHE_LINE_BYTES, PG_PROCESSORS};
+use crate::params::CACHE_LINE_BYTES;
 use crate::sim::{CycleModel, Instance, Port, PortHandle, PortKind, PortMap, TraceSignal};
 
 /// The gatherer's registers: its blocks' and the two arbiters'.
 pub struct GathererCore<P: ProcModel> {
     pub queues: QueuesCore,
     pub procs: Vec<P>,
-    pub cache: CacheCore,
+    pub cache: Instance<PgCache>,
     dispatch: Instance<RrArbiter>,
     out_arb: Instance<RrArbiter>,
     addr_buf: Vec<u32>,
@@ -38,17 +42,18 @@ pub struct GathererIn<'a> {
     pub res_ready: bool,
     pub mem_req_ready: bool,
     pub mem_rsp_valid: bool,
+    pub mem_rsp_id: u32,
     pub mem_rsp_data: &'a [u32],
 }
 
 impl<P: ProcModel> GathererCore<P> {
     pub fn new(procs: Vec<P>) -> Self {
         let n = procs.len();
-        assert_eq!(n, PG_PROCESSORS, "the RTL top has PG_PROCESSORS processors");
+        assert!((1..=16).contains(&n), "1 to 16 processors");
         GathererCore {
             queues: QueuesCore::new(QueueGeometry::HARDWARE),
             procs,
-            cache: CacheCore::hardware(),
+            cache: Instance::new(PgCache::new(CacheGeometry::with_ports(n))),
             dispatch: Instance::new(RrArbiter::new(n)),
             out_arb: Instance::new(RrArbiter::new(n)),
             addr_buf: vec![0; n],
@@ -59,7 +64,10 @@ impl<P: ProcModel> GathererCore<P> {
     pub fn reset(&mut self, cfg: &[u32]) {
         self.queues.reset();
         self.procs.iter_mut().for_each(|p| p.reset(cfg));
-        self.cache.reset();
+        let cp = &self.cache.model.p;
+        cp.rst_ni.set(&mut self.cache.inp, 0);
+        self.cache.eval();
+        self.cache.model.p.rst_ni.set(&mut self.cache.inp, 1);
         self.dispatch.reset();
         self.out_arb.reset();
     }
@@ -90,14 +98,30 @@ impl<P: ProcModel> GathererCore<P> {
         }
     }
 
-    fn cache_req(&mut self) -> u32 {
+    /// Drive the cache's inputs (processors' requests, the memory's answers) and evaluate it.
+    fn eval_cache(&mut self, i: &GathererIn) {
         let mut m = 0;
         for (k, p) in self.procs.iter().enumerate() {
             let (v, a) = p.mem_req();
             m |= (v as u32) << k;
             self.addr_buf[k] = a;
         }
-        m
+        let c = &mut self.cache;
+        let cp = &c.model.p;
+        cp.rst_ni.set(&mut c.inp, 1);
+        cp.req_valid_i.set(&mut c.inp, m as u64);
+        cp.req_addr_i
+            .words_mut(&mut c.inp)
+            .copy_from_slice(&self.addr_buf);
+        // Until the pipelined processor lands every read has tag 0 (one outstanding).
+        cp.req_id_i.words_mut(&mut c.inp).fill(0);
+        cp.mem_req_ready_i.set(&mut c.inp, i.mem_req_ready as u64);
+        cp.mem_rsp_valid_i.set(&mut c.inp, i.mem_rsp_valid as u64);
+        cp.mem_rsp_id_i.set(&mut c.inp, i.mem_rsp_id as u64);
+        cp.mem_rsp_data_i
+            .words_mut(&mut c.inp)
+            .copy_from_slice(i.mem_rsp_data);
+        c.eval();
     }
 
     /// The clock edge.
@@ -109,9 +133,11 @@ impl<P: ProcModel> GathererCore<P> {
         let kind = self.queues.job_kind();
         let mut job = [0u32; super::pg_queues::JOB_WORDS];
         job.copy_from_slice(self.queues.job_bits());
-        let creq = self.cache_req();
-        let c_ready = self.cache.req_ready(creq);
-        let (c_rsp_valid, c_rsp_data) = self.cache.rsp();
+        self.eval_cache(i);
+        let cp = &self.cache.model.p;
+        let c_ready = cp.req_ready_o.get(&self.cache.out) as u32;
+        let c_rsp_valid = cp.rsp_valid_o.get(&self.cache.out) as u32;
+        let c_rsp_data = cp.rsp_data_o.words(&self.cache.out);
         let ores = self.mask(|p| p.res().0);
         let ogrant = self.out_arb.grant(ores);
         let res_ready_mask = match (ogrant, i.res_ready) {
@@ -137,17 +163,11 @@ impl<P: ProcModel> GathererCore<P> {
                 job_bits: &job,
                 mem_req_ready: c_ready >> k & 1 == 1,
                 mem_rsp_valid: c_rsp_valid >> k & 1 == 1,
-                mem_rsp_data: &c_rsp_data,
+                mem_rsp_data: &c_rsp_data[4 * k..4 * k + 4],
                 res_ready: res_ready_mask >> k & 1 == 1,
             });
         }
-        self.cache.tick(&CacheIn {
-            req_valid: creq,
-            req_addr: &self.addr_buf,
-            mem_req_ready: i.mem_req_ready,
-            mem_rsp_valid: i.mem_rsp_valid,
-            mem_rsp_data: i.mem_rsp_data,
-        });
+        self.cache.tick();
         self.out_arb.clock(ores, ogrant.is_some() && i.res_ready);
     }
 
@@ -156,7 +176,8 @@ impl<P: ProcModel> GathererCore<P> {
         let q = &self.queues;
         (0..q.geometry().queues()).all(|k| q.count(k) == 0)
             && self.procs.iter().all(|p| !p.busy())
-            && self.cache.state() == super::pg_cache::CacheState::Idle
+            && self.cache.model.waiting() == 0
+            && self.cache.model.mshrs_in_use() == 0
     }
 
     /// A multi-line description of the state (the watchdog's stuck report).
@@ -168,15 +189,13 @@ impl<P: ProcModel> GathererCore<P> {
         let (sv, s) = q.sel();
         let mut t = format!(
             "queue fills [{}] (0..16 hashed, 17 caustic, 18 IS/Ravg)\nselector: {} queue {s}, \
-             job offered {}, kind {:?}, flush {}\ncache: {:?} serving port {}, regs {:?}\n",
+             job offered {}, kind {:?}, flush {}\n{}\n",
             fills.join(" "),
             if sv { "selected" } else { "none" },
             q.job_valid(),
             q.job_kind(),
             q.flushing(),
-            self.cache.state(),
-            self.cache.serving(),
-            self.cache.regs(),
+            self.cache.model.summary(),
         );
         for (k, p) in self.procs.iter().enumerate() {
             t.push_str(&format!("processor {k}: {}\n", p.describe()));
@@ -211,7 +230,9 @@ struct GHandles {
     mreq_valid: PortHandle,
     mreq_ready: PortHandle,
     mreq_addr: PortHandle,
+    mreq_id: PortHandle,
     mrsp_valid: PortHandle,
+    mrsp_id: PortHandle,
     mrsp_data: PortHandle,
     hits: PortHandle,
     misses: PortHandle,
@@ -221,15 +242,15 @@ struct GHandles {
     sel: PortHandle,
     flush: PortHandle,
     busy: PortHandle,
-    cache_state: PortHandle,
+    cache_mshrs: PortHandle,
 }
 
 impl<P: ProcModel> PhotonGatherer<P> {
     /// The ports of `pm_photon_gatherer`, in declaration order. `res_kind` is how reports show
     /// `res_o` (the double's results are not Table 7.6 packets).
-    pub fn port_list(res_kind: PortKind) -> Vec<Port> {
+    pub fn port_list(n: usize, res_kind: PortKind) -> Vec<Port> {
         let geo = QueueGeometry::HARDWARE;
-        let n = PG_PROCESSORS;
+        let cg = CacheGeometry::with_ports(n);
         vec![
             Port::input("rst_ni", 1),
             Port::input("cfg_reorder_i", 1),
@@ -255,7 +276,10 @@ impl<P: ProcModel> PhotonGatherer<P> {
             Port::input("mem_req_ready_i", 1),
             Port::output("mem_req_addr_o", 32)
                 .handshake("mem_req_valid_o", Some("mem_req_ready_i")),
+            Port::output("mem_req_id_o", cg.mem_id_w())
+                .handshake("mem_req_valid_o", Some("mem_req_ready_i")),
             Port::input("mem_rsp_valid_i", 1),
+            Port::input("mem_rsp_id_i", cg.mem_id_w()).handshake("mem_rsp_valid_i", None),
             Port::input("mem_rsp_data_i", CACHE_LINE_BYTES * 8).handshake("mem_rsp_valid_i", None),
             Port::output("hits_o", 32),
             Port::output("misses_o", 32),
@@ -265,7 +289,7 @@ impl<P: ProcModel> PhotonGatherer<P> {
             Port::output("sel_o", sel_width(geo.queues())),
             Port::output("flush_o", 1),
             Port::output("proc_busy_o", n),
-            Port::output("cache_state_o", 3),
+            Port::output("cache_mshrs_o", cg.count_w()),
         ]
     }
 
@@ -274,7 +298,7 @@ impl<P: ProcModel> PhotonGatherer<P> {
     pub fn new(top: &'static str, procs: Vec<P>, res_kind: PortKind) -> Self {
         super::pg_queues::check_layout().expect("packet layout");
         const { assert!(JOB_W <= 7 * 32) };
-        let ports = PortMap::new(Self::port_list(res_kind));
+        let ports = PortMap::new(Self::port_list(procs.len(), res_kind));
         let g = |n: &str| ports.handle(n);
         let h = GHandles {
             rst_ni: g("rst_ni"),
@@ -294,7 +318,9 @@ impl<P: ProcModel> PhotonGatherer<P> {
             mreq_valid: g("mem_req_valid_o"),
             mreq_ready: g("mem_req_ready_i"),
             mreq_addr: g("mem_req_addr_o"),
+            mreq_id: g("mem_req_id_o"),
             mrsp_valid: g("mem_rsp_valid_i"),
+            mrsp_id: g("mem_rsp_id_i"),
             mrsp_data: g("mem_rsp_data_i"),
             hits: g("hits_o"),
             misses: g("misses_o"),
@@ -304,7 +330,7 @@ impl<P: ProcModel> PhotonGatherer<P> {
             sel: g("sel_o"),
             flush: g("flush_o"),
             busy: g("proc_busy_o"),
-            cache_state: g("cache_state_o"),
+            cache_mshrs: g("cache_mshrs_o"),
         };
         PhotonGatherer {
             top,
@@ -327,6 +353,7 @@ impl<P: ProcModel> PhotonGatherer<P> {
             res_ready: h.res_ready.get(inp) != 0,
             mem_req_ready: h.mreq_ready.get(inp) != 0,
             mem_rsp_valid: h.mrsp_valid.get(inp) != 0,
+            mem_rsp_id: h.mrsp_id.get(inp) as u32,
             mem_rsp_data: h.mrsp_data.words(inp),
         }
     }
@@ -344,6 +371,7 @@ impl<P: ProcModel> CycleModel for PhotonGatherer<P> {
             self.core.reset(self.h.cfg.words(inp));
         }
         let i = self.inputs(inp);
+        self.core.eval_cache(&i);
         let h = &self.h;
         let c = &self.core;
         let q = &c.queues;
@@ -362,20 +390,20 @@ impl<P: ProcModel> CycleModel for PhotonGatherer<P> {
         let (rv, rw, _) = c.res();
         h.res_valid.set(out, rv as u64);
         h.res.words_mut(out).copy_from_slice(rw);
-        let (mv, ma) = c.cache.mem_req();
-        h.mreq_valid.set(out, mv as u64);
-        h.mreq_addr.set(out, ma as u64);
-        let (hi, mi, by) = c.cache.counters();
-        h.hits.set(out, hi as u64);
-        h.misses.set(out, mi as u64);
-        h.bytes.set(out, by as u64);
+        let (cp, co) = (&c.cache.model.p, &c.cache.out);
+        h.mreq_valid.wire(out, cp.mem_req_valid_o, co);
+        h.mreq_addr.wire(out, cp.mem_req_addr_o, co);
+        h.mreq_id.wire(out, cp.mem_req_id_o, co);
+        h.hits.wire(out, cp.hits_o, co);
+        h.misses.wire(out, cp.misses_o, co);
+        h.bytes.wire(out, cp.bytes_o, co);
         write_counts(q, h.counts.words_mut(out));
         let (sv, s) = q.sel();
         h.sel_valid.set(out, sv as u64);
         h.sel.set(out, s as u64);
         h.flush.set(out, q.flushing() as u64);
         h.busy.set(out, c.mask(P::busy) as u64);
-        h.cache_state.set(out, c.cache.state() as u64);
+        h.cache_mshrs.wire(out, cp.mshrs_o, co);
     }
     fn tick(&mut self, inp: &[u32]) {
         if self.h.rst_ni.get(inp) == 0 {
@@ -392,14 +420,16 @@ impl<P: ProcModel> CycleModel for PhotonGatherer<P> {
                 width: 5,
             },
             TraceSignal {
-                path: "u_cache.state_q".into(),
-                width: 3,
+                path: "u_cache.s1_valid_q".into(),
+                width: self.core.cache.model.geometry().banks,
             },
         ]
     }
     fn trace_values(&self, values: &mut Vec<u64>) {
         values.clear();
         values.push(self.core.queues.sel().1 as u64);
-        values.push(self.core.cache.state() as u64);
+        let mut v = Vec::new();
+        self.core.cache.model.trace_values(&mut v);
+        values.push(v[0]);
     }
 }

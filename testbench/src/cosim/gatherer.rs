@@ -299,8 +299,6 @@ pub fn cosim_gatherer(a: &CosimArgs) -> Result<ExitCode> {
     let tiles = Rc::new(tiles);
     let mut cfg = GathererCfg::new(a.seed);
     cfg.watchdog = a.watchdog;
-    cfg.long_every = 500;
-    cfg.long_max = 2000;
     cfg.res_ready = ReadyPattern::new(200, 1);
     let vcd = match &a.vcd {
         Some(d) => VcdMode::Window(d.clone(), 2000),

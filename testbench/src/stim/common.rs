@@ -1,7 +1,7 @@
 //! Pieces shared by the stimuli of the photon gatherer's blocks (`stim/pg_queues.rs`,
 //! `stim/pg_cache.rs`, `stim/photon_gatherer.rs`): valid/ready producers that hold an offer
 //! until it is taken, consumers with free / slow / stalled phases, random request words whose
-//! hit points aim at one hash queue, and the line memory behind the cache.
+//! hit points aim at one hash queue, and the synthetic memory contents the cache tests read.
 
 use pm_model::hw::pg_queues::{JOB_WORDS, PG_REQ_W, RC_FG_HIT_W};
 use pm_model::params::HASH_SHIFT;
@@ -166,62 +166,4 @@ pub fn random_req(rng: &mut Pcg64) -> Vec<u32> {
 /// The word at byte address `a` of the synthetic memory the cache tests read.
 pub fn mem_word(a: u32) -> u32 {
     pm_model::sampling::mix64(a as u64 ^ 0x5eed) as u32
-}
-
-/// A line-fill memory with seeded latencies: one request in flight (the cache is blocking).
-#[derive(Clone, Debug)]
-pub struct LineMemory {
-    /// (line address, cycles left) of the request in flight.
-    pending: Option<(u32, u64)>,
-    pub lat_min: u64,
-    pub lat_max: u64,
-    pub long_every: u32,
-    pub long_max: u64,
-    /// Longest latency drawn.
-    pub longest: u64,
-}
-
-impl LineMemory {
-    /// Latency uniform in `lat_min..=lat_max`, plus with chance 1/`long_every` (0: never) a
-    /// stall of up to `long_max` cycles.
-    pub fn new(lat_min: u64, lat_max: u64, long_every: u32, long_max: u64) -> Self {
-        LineMemory {
-            pending: None,
-            lat_min,
-            lat_max,
-            long_every,
-            long_max,
-            longest: 0,
-        }
-    }
-
-    /// A request was accepted at this cycle.
-    pub fn accept(&mut self, rng: &mut Pcg64, line_addr: u32) {
-        let mut lat = rng.random_range(self.lat_min..=self.lat_max);
-        if self.long_every > 0 && rng.random_range(0..self.long_every) == 0 {
-            lat += rng.random_range(0..=self.long_max);
-        }
-        self.longest = self.longest.max(lat);
-        self.pending = Some((line_addr, lat));
-    }
-
-    pub fn busy(&self) -> bool {
-        self.pending.is_some()
-    }
-
-    /// Advance one cycle; the line address whose data is returned in this cycle, if any.
-    pub fn step(&mut self) -> Option<u32> {
-        match &mut self.pending {
-            Some((a, 0)) => {
-                let a = *a;
-                self.pending = None;
-                Some(a)
-            }
-            Some((_, left)) => {
-                *left -= 1;
-                None
-            }
-            None => None,
-        }
-    }
 }

@@ -1,12 +1,14 @@
 //! Stimulus, memory and scoreboard for the whole photon gatherer (`pm_photon_gatherer`): per-tile
 //! request streams (recorded or synthetic) fed through valid/ready with a tile-end marker after
-//! each tile, a line-fill memory with seeded latencies and long stalls, result backpressure, a
+//! each tile, the photon-map DRAM model (`pm_model::gatherer::memory::Dram`: latency, bandwidth,
+//! optional stalls) behind the tagged line port, result backpressure, a
 //! scoreboard that checks every result against an oracle (conservation: no lost or duplicated
 //! request; values), per-tile figures, and a watchdog that stops a run without progress and
 //! describes the stuck state from the top's observability outputs.
 
 use crate::harness::lockstep::Stimulus;
-use crate::stim::common::{LineMemory, Producer, ReadyPattern, RESET_CYCLES};
+use crate::stim::common::{Producer, ReadyPattern, RESET_CYCLES};
+use pm_model::gatherer::memory::{Dram, DramConfig, DramStalls, DramStats};
 use pm_model::hw::pg_queues::{JobKind, COUNT_W, JOB_WORDS};
 use pm_model::params::{CACHE_LINE_BYTES, FG_QUEUES};
 use pm_model::sim::{get_bits, PortHandle, PortMap};
@@ -35,10 +37,8 @@ pub struct GathererCfg {
     pub seed: u64,
     pub reorder: bool,
     pub res_ready: ReadyPattern,
-    pub lat_min: u64,
-    pub lat_max: u64,
-    pub long_every: u32,
-    pub long_max: u64,
+    /// The memory behind the cache (its seed is derived from `seed`).
+    pub mem: DramConfig,
     /// Cycles without any handshake (and no memory access pending) before the watchdog stops.
     pub watchdog: u64,
     /// `cfg_i` words (pg_cfg_t); zeros for the test double.
@@ -46,15 +46,27 @@ pub struct GathererCfg {
 }
 
 impl GathererCfg {
+    /// Occasional long memory stalls: with probability `p` a read waits up to `max` extra
+    /// cycles, and `ready` is low a tenth of the time.
+    pub fn with_stalls(mut self, p: f64, max: u64) -> Self {
+        self.mem.stalls = Some(DramStalls {
+            ready_p: 0.9,
+            jitter: 20,
+            long_p: p,
+            long_max: max,
+        });
+        self
+    }
+
     pub fn new(seed: u64) -> Self {
         GathererCfg {
             seed,
             reorder: true,
             res_ready: ReadyPattern::new(500, 1),
-            lat_min: 10,
-            lat_max: 40,
-            long_every: 0,
-            long_max: 0,
+            mem: DramConfig {
+                seed: seed ^ 0x0d7a_3c11,
+                ..DramConfig::default()
+            },
             watchdog: 20_000,
             pg_cfg: Vec::new(),
         }
@@ -92,7 +104,8 @@ pub struct Scoreboard {
     pub tiles: Vec<TileFig>,
     pub stuck: Option<String>,
     pub done_cycle: Option<u64>,
-    pub longest_mem_latency: u64,
+    /// The memory's counters at the end of the run.
+    pub mem: DramStats,
 }
 
 impl Scoreboard {
@@ -135,7 +148,9 @@ struct H {
     mreq_valid: PortHandle,
     mreq_ready: PortHandle,
     mreq_addr: PortHandle,
+    mreq_id: PortHandle,
     mrsp_valid: PortHandle,
+    mrsp_id: PortHandle,
     mrsp_data: PortHandle,
     hits: PortHandle,
     misses: PortHandle,
@@ -145,7 +160,7 @@ struct H {
     sel: PortHandle,
     flush: PortHandle,
     busy: PortHandle,
-    cache_state: PortHandle,
+    cache_mshrs: PortHandle,
 }
 
 /// Drives `pm_photon_gatherer` with `tiles`.
@@ -163,8 +178,7 @@ pub struct GathererStim {
     tile: usize,
     next_fg: usize,
     next_req: usize,
-    mem: LineMemory,
-    mem_ready_now: bool,
+    mem: Dram,
     res_ready_now: bool,
     last_progress: u64,
     counters_at_tile: (u64, u64, u64),
@@ -180,7 +194,7 @@ impl GathererStim {
         image: Rc<Image>,
     ) -> Self {
         let g = |s: &str| ports.handle(s);
-        let mem = LineMemory::new(cfg.lat_min, cfg.lat_max, cfg.long_every, cfg.long_max);
+        let mem = Dram::new(cfg.mem).expect("memory configuration");
         let board = Scoreboard {
             tiles: tiles
                 .iter()
@@ -206,7 +220,9 @@ impl GathererStim {
                 mreq_valid: g("mem_req_valid_o"),
                 mreq_ready: g("mem_req_ready_i"),
                 mreq_addr: g("mem_req_addr_o"),
+                mreq_id: g("mem_req_id_o"),
                 mrsp_valid: g("mem_rsp_valid_i"),
+                mrsp_id: g("mem_rsp_id_i"),
                 mrsp_data: g("mem_rsp_data_i"),
                 hits: g("hits_o"),
                 misses: g("misses_o"),
@@ -216,7 +232,7 @@ impl GathererStim {
                 sel: g("sel_o"),
                 flush: g("flush_o"),
                 busy: g("proc_busy_o"),
-                cache_state: g("cache_state_o"),
+                cache_mshrs: g("cache_mshrs_o"),
             },
             fg: Producer::new(ports, "fg_valid_i", "fg_ready_o", Some("fg_i")),
             req: Producer::new(ports, "req_valid_i", "req_ready_o", Some("req_i")),
@@ -229,7 +245,6 @@ impl GathererStim {
             next_fg: 0,
             next_req: 0,
             mem,
-            mem_ready_now: false,
             res_ready_now: false,
             last_progress: 0,
             counters_at_tile: (0, 0, 0),
@@ -249,7 +264,7 @@ impl GathererStim {
         format!(
             "watchdog: no progress for {} cycles at cycle {cycle}\n  queue fills [{}] (0..16 \
              hashed, 17 caustic, 18 IS/Ravg)\n  selector: valid {} queue {}, flush {}\n  \
-             processors busy {:#06b}, cache state {}\n  memory request pending {}, results \
+             processors busy {:#06b}, cache MSHRs in use {}\n  memory reads pending {}, results \
              outstanding {}, tile {} (fg {}/{}, req {}/{})",
             cycle - self.last_progress,
             fills.join(" "),
@@ -257,8 +272,8 @@ impl GathererStim {
             h.sel.get(out),
             h.flush.get(out),
             h.busy.get(out),
-            h.cache_state.get(out),
-            self.mem.busy(),
+            h.cache_mshrs.get(out),
+            self.mem.outstanding(),
             b.outstanding,
             self.tile,
             self.next_fg,
@@ -339,12 +354,14 @@ impl Stimulus for GathererStim {
                 }
                 progress = true;
             }
-            if self.h.mreq_valid.get(prev_out) != 0 && self.mem_ready_now {
-                let a = self.h.mreq_addr.get(prev_out) as u32;
-                self.mem.accept(&mut self.rng, a);
-                progress = true;
-            }
-            if self.mem.busy() {
+            let before = self.mem.stats().requests;
+            self.mem.observe(
+                cycle - 1,
+                self.h.mreq_valid.bit(prev_out),
+                self.h.mreq_addr.get(prev_out) as u32,
+                self.h.mreq_id.get(prev_out) as u32,
+            );
+            if self.mem.stats().requests != before || self.mem.outstanding() > 0 {
                 progress = true;
             }
             // Occupancy.
@@ -375,7 +392,7 @@ impl Stimulus for GathererStim {
                 self.finished = Some("done".into());
                 let mut b = self.board.borrow_mut();
                 b.done_cycle = Some(cycle);
-                b.longest_mem_latency = self.mem.longest;
+                b.mem = self.mem.stats();
             } else if cycle - self.last_progress > self.cfg.watchdog {
                 let s = self.stuck_report(cycle, prev_out);
                 self.board.borrow_mut().stuck = Some(s.clone());
@@ -407,15 +424,19 @@ impl Stimulus for GathererStim {
         self.req.drive(inp);
         self.te.drive(inp);
         // Memory.
-        let ret = if live { self.mem.step() } else { None };
-        self.h.mrsp_valid.set(inp, ret.is_some() as u64);
+        let d = if live {
+            self.mem.drive(cycle)
+        } else {
+            Default::default()
+        };
+        self.h.mreq_ready.set(inp, d.req_ready as u64);
+        self.h.mrsp_valid.set(inp, d.rsp.is_some() as u64);
+        self.h.mrsp_id.set(inp, d.rsp.map_or(0, |r| r.0) as u64);
         let words = self.h.mrsp_data.words_mut(inp);
-        match ret {
-            Some(a) => (self.image)(a, words),
+        match d.rsp {
+            Some((_, a)) => (self.image)(a, words),
             None => words.iter_mut().for_each(|w| *w = 0),
         }
-        self.mem_ready_now = live && !self.mem.busy() && ret.is_none();
-        self.h.mreq_ready.set(inp, self.mem_ready_now as u64);
         self.res_ready_now = live && self.cfg.res_ready.next(&mut self.rng);
         self.h.res_ready.set(inp, self.res_ready_now as u64);
     }
