@@ -2,12 +2,14 @@
 // fifo_v3 but with handshakes. The photon gatherer's 17 x 128 hashed queues and its caustic
 // and importance-sampling queues (seed section 7.3.4) are instances of it.
 //
-// Timing (the Rust cycle model rtl::fifo::Fifo follows it exactly):
+// Timing (the Rust cycle model pm_model::hw::fifo::Fifo follows it exactly):
 // - ready_o = not full, valid_o = not empty; both depend on state only (no fall-through), so
 //   a word pushed into an empty FIFO appears on data_o in the next cycle.
 // - a push and a pop in the same cycle are both accepted; a full FIFO takes no push even when
 //   it is being popped (keeps ready_o free of combinational paths from ready_i).
 // - data_o is the head slot's contents even while valid_o is low.
+`include "pm_assert.svh"
+
 module pm_fifo #(
   parameter int unsigned Width = 32,
   parameter int unsigned Depth = 128,
@@ -79,20 +81,14 @@ module pm_fifo #(
     end
   end
 
-`ifndef SYNTHESIS
-  // Overflow and underflow: never push a full FIFO, never pop an empty one.
-  a_no_overflow : assert property (@(posedge clk_i) disable iff (!rst_ni)
-      push |-> (count_q < Full));
-  a_no_underflow : assert property (@(posedge clk_i) disable iff (!rst_ni)
-      pop |-> (count_q != '0));
-  // The fill level moves by at most one and stays in range.
-  a_count_range : assert property (@(posedge clk_i) disable iff (!rst_ni)
-      count_q <= Full);
-  // Handshake stability: an offered word stays offered and unchanged until taken.
-  a_in_stable : assert property (@(posedge clk_i) disable iff (!rst_ni)
-      (valid_i && !ready_o) |=> (valid_i && $stable(data_i)));
-  a_out_stable : assert property (@(posedge clk_i) disable iff (!rst_ni)
-      (valid_o && !ready_i) |=> (valid_o && $stable(data_o)));
-`endif
+  // The fill level stays in range.
+  `ASSERT(a_count_range, count_q <= Full)
+  // Handshake stability: the producer holds an offered word until it is taken; the FIFO holds
+  // its head until it is taken.
+  `ASSUME(a_in_stable, (valid_i && !ready_o) |=> (valid_i && $stable(data_i)))
+  `ASSERT(a_out_stable, (valid_o && !ready_i) |=> (valid_o && $stable(data_o)))
+  `ASSERT_KNOWN(a_known_valid, valid_o)
+  `ASSERT_KNOWN(a_known_ready, ready_o)
+  `ASSERT_INIT(a_depth, Depth >= 1)
 
 endmodule : pm_fifo

@@ -3,7 +3,9 @@
 // not acknowledged it is held (while its request stays up), so a granted valid/ready transfer
 // never changes under a stalled consumer. An acknowledged grant moves the pointer one past the
 // winner. Used by the photon gatherer for the processors' cache ports and result outputs (seed
-// section 7.3.4). Cycle model: pm_model::rtl::rr_arbiter::RrArbiter.
+// section 7.3.4). Cycle model: pm_model::hw::rr_arbiter::RrArbiter.
+`include "pm_assert.svh"
+
 module pm_rr_arbiter #(
   parameter int unsigned N = 4,
   localparam int unsigned IdxW = (N > 1) ? $clog2(N) : 1
@@ -74,14 +76,13 @@ module pm_rr_arbiter #(
     end
   end
 
-`ifndef SYNTHESIS
-  a_onehot : assert property (@(posedge clk_i) disable iff (!rst_ni) $onehot0(gnt_o));
-  a_ack_granted : assert property (@(posedge clk_i) disable iff (!rst_ni) ack_i |-> valid_o);
-  a_gnt_requested : assert property (@(posedge clk_i) disable iff (!rst_ni)
-      valid_o |-> req_i[idx_o]);
+  // The environment acknowledges only a granted transfer.
+  `ASSUME(a_ack_granted, ack_i |-> valid_o)
+  // The winner requested.
+  `ASSERT(a_gnt_requested, valid_o |-> req_i[idx_o])
   // Lock-in: an unacknowledged grant whose request stays up is granted again.
-  a_lock : assert property (@(posedge clk_i) disable iff (!rst_ni)
-      (valid_o && !ack_i) |=> (!req_i[lock_idx_q] || (idx_o == lock_idx_q)));
-`endif
+  `ASSERT(a_lock, (valid_o && !ack_i) |=> (!req_i[lock_idx_q] || (idx_o == lock_idx_q)))
+  `ASSERT_KNOWN(a_known_gnt, gnt_o)
+  `ASSERT_INIT(a_n, N >= 1 && N <= 32)
 
 endmodule : pm_rr_arbiter

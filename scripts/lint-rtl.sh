@@ -9,7 +9,7 @@ for f in rtl/*.sv; do
   top=$(basename "$f" .sv)
   others=$(ls rtl/*.sv | grep -v "_pkg.sv$")
   # shellcheck disable=SC2086
-  if ! verilator --lint-only -Wall $pkg $others --top-module "$top"; then
+  if ! verilator --lint-only -Wall -Irtl $pkg $others --top-module "$top"; then
     echo "lint: $top FAILED" >&2
     status=1
   fi

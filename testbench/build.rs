@@ -18,6 +18,11 @@ const TOPS: &[&str] = &[
     "pm_photon_gatherer_double",
     "pm_pg_processor",
     "pm_fp16_pow2",
+    "pm_fifo",
+    "pm_rr_arbiter",
+    "pm_fp16_add",
+    "pm_fp16_mul",
+    "pm_packet_loopback",
 ];
 
 fn main() {
@@ -51,6 +56,12 @@ fn main() {
     for f in &files {
         println!("cargo:rerun-if-changed={}", f.display());
     }
+    // Included headers (the assertion macros).
+    for e in fs::read_dir(&rtl).into_iter().flatten().flatten() {
+        if e.path().extension().is_some_and(|x| x == "svh") {
+            println!("cargo:rerun-if-changed={}", e.path().display());
+        }
+    }
     println!("cargo:rerun-if-changed=csrc/shim.cpp");
     println!("cargo:rerun-if-changed=build.rs");
 
@@ -65,6 +76,7 @@ fn main() {
             .args(["--x-assign", "0", "--x-initial", "0"])
             .args(["-MAKEFLAGS", "OPT_FAST=-O2 OPT_SLOW=-O1 OPT_GLOBAL=-O2"])
             .args(["-CFLAGS", "-fPIC"])
+            .arg(format!("-I{}", rtl.display()))
             .arg("--top-module")
             .arg(top)
             .arg("--Mdir")

@@ -536,8 +536,7 @@ fn selftest(
     if let Some(s) = &inject_flip {
         repro.push_str(&format!(" --inject-flip {s}"));
     }
-    let ports = model.ports().clone();
-    let make = move || Box::new(SelftestStim::new(&ports, &params, seed)) as Box<dyn Stimulus>;
+    let make = move || Box::new(SelftestStim::new(&params, seed)) as Box<dyn Stimulus>;
     let opts = Options {
         cycles,
         history,
@@ -632,8 +631,7 @@ fn fp16(
 
 fn bench(cycles: u64, seed: u64) -> Result<ExitCode> {
     let params = Params::HARDWARE;
-    let ports = SelftestTop::new(&params).ports().clone();
-    let make_stim = move || Box::new(SelftestStim::new(&ports, &params, seed)) as Box<dyn Stimulus>;
+    let make_stim = move || Box::new(SelftestStim::new(&params, seed)) as Box<dyn Stimulus>;
     let make_model = move || Box::new(SelftestTop::new(&params)) as Box<dyn CycleModel>;
     println!("bench: pm_selftest_top, {cycles} cycles per configuration, seed {seed}");
     let s = lockstep::measure(&make_model, &SELFTEST_TOP, &make_stim, cycles)?;

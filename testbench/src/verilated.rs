@@ -193,6 +193,83 @@ top_fns!(
     pm_photon_gatherer_double_got_error
 );
 
+extern "C" {
+    fn pm_fifo_cycle(p: *mut c_void, inp: *const u32, out: *mut u32);
+}
+
+top_fns!(
+    PM_FIFO,
+    "pm_fifo",
+    PM_FIFO,
+    pm_fifo_new,
+    pm_fifo_free,
+    pm_fifo_eval,
+    Some(pm_fifo_cycle),
+    pm_fifo_vcd_open,
+    pm_fifo_vcd_close,
+    pm_fifo_got_error
+);
+
+extern "C" {
+    fn pm_rr_arbiter_cycle(p: *mut c_void, inp: *const u32, out: *mut u32);
+}
+
+top_fns!(
+    PM_RR_ARBITER,
+    "pm_rr_arbiter",
+    PM_RR_ARBITER,
+    pm_rr_arbiter_new,
+    pm_rr_arbiter_free,
+    pm_rr_arbiter_eval,
+    Some(pm_rr_arbiter_cycle),
+    pm_rr_arbiter_vcd_open,
+    pm_rr_arbiter_vcd_close,
+    pm_rr_arbiter_got_error
+);
+
+top_fns!(
+    PM_FP16_ADD,
+    "pm_fp16_add",
+    PM_FP16_ADD,
+    pm_fp16_add_new,
+    pm_fp16_add_free,
+    pm_fp16_add_eval,
+    None,
+    pm_fp16_add_vcd_open,
+    pm_fp16_add_vcd_close,
+    pm_fp16_add_got_error
+);
+
+top_fns!(
+    PM_FP16_MUL,
+    "pm_fp16_mul",
+    PM_FP16_MUL,
+    pm_fp16_mul_new,
+    pm_fp16_mul_free,
+    pm_fp16_mul_eval,
+    None,
+    pm_fp16_mul_vcd_open,
+    pm_fp16_mul_vcd_close,
+    pm_fp16_mul_got_error
+);
+
+extern "C" {
+    fn pm_packet_loopback_cycle(p: *mut c_void, inp: *const u32, out: *mut u32);
+}
+
+top_fns!(
+    PM_PACKET_LOOPBACK,
+    "pm_packet_loopback",
+    PM_PACKET_LOOPBACK,
+    pm_packet_loopback_new,
+    pm_packet_loopback_free,
+    pm_packet_loopback_eval,
+    Some(pm_packet_loopback_cycle),
+    pm_packet_loopback_vcd_open,
+    pm_packet_loopback_vcd_close,
+    pm_packet_loopback_got_error
+);
+
 /// Errors from driving the RTL.
 #[derive(Debug, thiserror::Error)]
 pub enum RtlError {
@@ -299,14 +376,13 @@ impl Rtl {
         unsafe { (self.fns.eval)(self.h, inp.as_ptr(), out.as_mut_ptr()) }
     }
 
-    /// One clock cycle: inputs with the clock low, outputs sampled, then the rising edge.
+    /// One clock cycle: inputs with the clock low, outputs sampled, then the rising edge (an
+    /// evaluation for a top without a clock).
     #[inline]
     pub fn cycle(&mut self, inp: &[u32], out: &mut [u32]) {
         assert!(inp.len() >= self.in_words && out.len() >= self.out_words);
-        let f = self
-            .fns
-            .cycle
-            .unwrap_or_else(|| panic!("{} has no clock", self.fns.name));
+        // A combinational top (no clock): one cycle is one evaluation.
+        let f = self.fns.cycle.unwrap_or(self.fns.eval);
         // SAFETY: as in `eval`.
         unsafe { f(self.h, inp.as_ptr(), out.as_mut_ptr()) }
     }

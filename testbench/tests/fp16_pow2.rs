@@ -4,29 +4,23 @@
 //! can produce and the ends of the port's range.
 
 use pm_model::gatherer::datapath::pow2;
+use pm_model::hw::fp16_pow2::{Fp16Pow2, Fp16Pow2Ports};
 use pm_model::num::Fp16;
-use pm_model::sim::{Port, PortMap};
+use pm_model::sim::CycleModel;
+use pm_testbench::harness::lockstep::{run, Options, Stimulus};
+use pm_testbench::stim::fp16_pow2::{shifts, Pow2Sweep};
 use pm_testbench::verilated::{Rtl, FP16_POW2};
 
 #[test]
 fn rtl_pow2_equals_the_datapath_on_every_input() {
-    let ports = PortMap::new(vec![
-        Port::input("x_i", 16),
-        Port::input("s_i", 10),
-        Port::output("y_o", 16),
-    ]);
-    Rtl::check_ports(&FP16_POW2, &ports).unwrap();
-    let (x, s, y) = (
-        ports.handle("x_i"),
-        ports.handle("s_i"),
-        ports.handle("y_o"),
-    );
+    let p = Fp16Pow2Ports::new();
+    let ports = &p.map;
+    Rtl::check_ports(&FP16_POW2, ports).unwrap();
+    let (x, s, y) = (p.x_i, p.s_i, p.y_o);
     let mut rtl = Rtl::new(&FP16_POW2, false);
     let mut inp = vec![0u32; ports.in_words()];
     let mut out = vec![0u32; ports.out_words()];
-    let shifts: Vec<i32> = (-70..=40)
-        .chain([-512, -300, -100, 100, 300, 511])
-        .collect();
+    let shifts = shifts();
     let mut bad = 0u64;
     for &sh in &shifts {
         s.set(&mut inp, (sh as u64) & 0x3ff);
@@ -44,4 +38,23 @@ fn rtl_pow2_equals_the_datapath_on_every_input() {
         }
     }
     assert_eq!(bad, 0, "{bad} differences");
+}
+
+/// The same sweep through the lockstep harness against the cycle model.
+#[test]
+fn pow2_in_lockstep_with_its_cycle_model() {
+    let mut m = Fp16Pow2::default();
+    let cycles = Pow2Sweep::new(shifts()).cycles();
+    let make = || Box::new(Pow2Sweep::new(shifts())) as Box<dyn Stimulus>;
+    let opts = Options {
+        cycles,
+        repro: "cargo test --release --test fp16_pow2".into(),
+        ..Options::default()
+    };
+    let o = run(&mut m, &FP16_POW2, &make, &opts).unwrap();
+    if let Some(mm) = &o.mismatch {
+        panic!("{mm}");
+    }
+    assert_eq!(o.cycles, cycles);
+    assert_eq!(m.ports().ports().len(), 3);
 }

@@ -14,8 +14,8 @@ fn seed() -> u64 {
     pm_model::sampling::seed_from_env(module_path!(), 1)
 }
 
-fn stim_factory(ports: PortMap, seed: u64) -> impl Fn() -> Box<dyn Stimulus> {
-    move || Box::new(SelftestStim::new(&ports, &Params::HARDWARE, seed)) as Box<dyn Stimulus>
+fn stim_factory(seed: u64) -> impl Fn() -> Box<dyn Stimulus> {
+    move || Box::new(SelftestStim::new(&Params::HARDWARE, seed)) as Box<dyn Stimulus>
 }
 
 fn model() -> SelftestTop {
@@ -26,7 +26,7 @@ fn model() -> SelftestTop {
 fn selftest_passes_in_lockstep() {
     let seed = seed();
     let mut m = model();
-    let make = stim_factory(m.ports().clone(), seed);
+    let make = stim_factory(seed);
     let opts = Options {
         cycles: 300_000,
         repro: format!("PM_SEED={seed} cargo test --release --test selftest_top"),
@@ -49,7 +49,7 @@ fn selftest_traffic_fills_and_drains_the_fifo() {
     let seed = seed();
     let mut m = model();
     let ports = m.ports().clone();
-    let mut stim = SelftestStim::new(&ports, &Params::HARDWARE, seed);
+    let mut stim = SelftestStim::new(&Params::HARDWARE, seed);
     let count = ports.handle("fifo_count_o");
     let (mut inp, mut out, mut prev) = (
         vec![0; ports.in_words()],
@@ -85,7 +85,7 @@ fn a_flipped_bit_is_caught_at_its_cycle_and_port() {
     ];
     for (cycle, port, bit) in cases {
         let mut m = model();
-        let make = stim_factory(m.ports().clone(), seed);
+        let make = stim_factory(seed);
         let opts = Options {
             cycles: 10_000,
             inject: Some(Injection {
@@ -207,7 +207,7 @@ fn window_waveforms_cover_the_cycles_before_a_mismatch() {
     let seed = seed();
     let dir = std::env::temp_dir().join(format!("pmsim-vcd-window-{}", std::process::id()));
     let mut m = model();
-    let make = stim_factory(m.ports().clone(), seed);
+    let make = stim_factory(seed);
     let opts = Options {
         cycles: 5000,
         vcd: VcdMode::Window(dir.clone(), 50),
@@ -244,7 +244,7 @@ fn full_waveforms_of_a_passing_run() {
     let seed = seed();
     let dir = std::env::temp_dir().join(format!("pmsim-vcd-full-{}", std::process::id()));
     let mut m = model();
-    let make = stim_factory(m.ports().clone(), seed);
+    let make = stim_factory(seed);
     let opts = Options {
         cycles: 300,
         vcd: VcdMode::Full(dir.clone()),

@@ -5,12 +5,16 @@
 //! ([`crate::gatherer`], [`crate::photon_map`], [`crate::controller`]).
 
 pub mod fifo;
+pub mod fp16_add;
 pub mod fp16_lanes;
+pub mod fp16_mul;
+pub mod fp16_pow2;
 pub mod packet_loopback;
 pub mod pg_cache;
 pub mod pg_proc_double;
 pub mod pg_processor;
 pub mod pg_queues;
 pub mod photon_gatherer;
+pub mod photon_gatherer_double;
 pub mod rr_arbiter;
 pub mod selftest_top;

@@ -25,10 +25,19 @@ pub struct Producer {
 
 impl Producer {
     pub fn new(ports: &PortMap, valid: &str, ready: &str, data: Option<&str>) -> Self {
+        Self::on(
+            ports.handle(valid),
+            ports.handle(ready),
+            data.map(|d| ports.handle(d)),
+        )
+    }
+
+    /// A producer on the given ports (from the block's `ports!` struct).
+    pub fn on(valid: PortHandle, ready: PortHandle, data: Option<PortHandle>) -> Self {
         Producer {
-            valid: ports.handle(valid),
-            ready: ports.handle(ready),
-            data: data.map(|d| ports.handle(d)),
+            valid,
+            ready,
+            data,
             held: None,
             sent: 0,
         }

@@ -3,9 +3,15 @@
 //! the producers, consumers and memories they share.
 
 pub mod common;
+pub mod fifo;
+pub mod fp16_add;
 pub mod fp16_lanes;
+pub mod fp16_mul;
+pub mod fp16_pow2;
+pub mod packet_loopback;
 pub mod pg_cache;
 pub mod pg_processor;
 pub mod pg_queues;
 pub mod photon_gatherer;
+pub mod rr_arbiter;
 pub mod selftest_top;

@@ -1,11 +1,12 @@
-//! `pmsim selftest`: the FIFO, the fp16 units and the packet loopback of `pm_selftest_top` in
-//! lockstep with their cycle models, under random traffic and backpressure.
+//! Stimulus of `rtl/pm_selftest_top.sv` (cycle model `pm_model::hw::selftest_top`, test
+//! `tests/selftest_top.rs`, `pmsim selftest`): random operand pairs into the FIFO under
+//! free / slow / stalled backpressure, and random packets on every loopback port
+//! ([`super::packet_loopback::PacketDriver`]).
 
+use super::packet_loopback::PacketDriver;
 use crate::harness::lockstep::Stimulus;
-use pm_model::catalog;
-use pm_model::packet::LeafLayout;
+use pm_model::hw::selftest_top::SelftestTopPorts;
 use pm_model::params::Params;
-use pm_model::sim::{PortHandle, PortMap};
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
 
@@ -40,12 +41,8 @@ enum Drain {
 /// Random traffic for `pm_selftest_top`.
 pub struct SelftestStim {
     rng: Pcg64,
-    rst_ni: PortHandle,
-    in_valid: PortHandle,
-    in_ready: PortHandle,
-    in_data: PortHandle,
-    out_ready: PortHandle,
-    lanes: Vec<(PortHandle, Vec<LeafLayout>, Vec<Option<u64>>)>,
+    p: SelftestTopPorts,
+    packets: PacketDriver,
     last_valid: bool,
     last_data: u64,
     drain: Drain,
@@ -56,30 +53,13 @@ pub struct SelftestStim {
 }
 
 impl SelftestStim {
-    pub fn new(ports: &PortMap, params: &Params, seed: u64) -> Self {
-        let lanes = catalog::packets(params)
-            .into_iter()
-            .map(|l| {
-                let leaves = l.leaves();
-                // Type codes are fixed per variant; keep them right in the valid-shaped half.
-                let fixed = leaves
-                    .iter()
-                    .map(|leaf| {
-                        let top = leaf.path.split('.').next().unwrap_or("");
-                        l.field(top).and_then(|f| f.value)
-                    })
-                    .collect();
-                (ports.handle(&format!("{}_i", l.name)), leaves, fixed)
-            })
-            .collect();
+    pub fn new(params: &Params, seed: u64) -> Self {
+        let p = SelftestTopPorts::new(params);
+        let packets = PacketDriver::new(&p.map, params);
         SelftestStim {
             rng: Pcg64::seed_from_u64(seed),
-            rst_ni: ports.handle("rst_ni"),
-            in_valid: ports.handle("in_valid_i"),
-            in_ready: ports.handle("in_ready_o"),
-            in_data: ports.handle("in_data_i"),
-            out_ready: ports.handle("out_ready_i"),
-            lanes,
+            p,
+            packets,
             last_valid: false,
             last_data: 0,
             drain: Drain::Free,
@@ -87,41 +67,15 @@ impl SelftestStim {
             violate_at: None,
         }
     }
-
-    fn packet(&mut self, lane: usize, inp: &mut [u32]) {
-        let (h, leaves, fixed) = &self.lanes[lane];
-        let words = h.words_mut(inp);
-        words.fill(0);
-        let shaped = self.rng.random_bool(0.5);
-        for (leaf, fixed) in leaves.iter().zip(fixed) {
-            let mut v: u64 = self.rng.random();
-            if leaf.width < 64 {
-                v &= (1u64 << leaf.width) - 1;
-            }
-            if shaped {
-                if let Some(c) = fixed {
-                    v = *c;
-                } else if leaf.path.ends_with("reserved") {
-                    v = 0;
-                } else if leaf.fp16 {
-                    v &= 0x7fff;
-                    if v & 0x7c00 == 0x7c00 {
-                        v = 0x7c00; // +inf, not a NaN
-                    }
-                }
-            }
-            pm_model::sim::set_bits(words, leaf.offset, leaf.width, v);
-        }
-    }
 }
 
 impl Stimulus for SelftestStim {
     fn drive(&mut self, cycle: u64, prev_out: &[u32], inp: &mut [u32]) {
         let in_reset = cycle < RESET_CYCLES;
-        self.rst_ni.set(inp, (!in_reset) as u64);
+        self.p.rst_ni.set(inp, (!in_reset) as u64);
 
         // Input side: an offered word stays offered, unchanged, until taken.
-        let held = self.last_valid && self.in_ready.get(prev_out) == 0 && !in_reset;
+        let held = self.last_valid && !self.p.in_ready_o.bit(prev_out) && !in_reset;
         let (valid, data) = if held && self.violate_at != Some(cycle) {
             (true, self.last_data)
         } else if held {
@@ -137,8 +91,8 @@ impl Stimulus for SelftestStim {
             let b = fp16_operand(&mut self.rng) as u64;
             (v, a | b << 16)
         };
-        self.in_valid.set(inp, valid as u64);
-        self.in_data.set(inp, data);
+        self.p.in_valid_i.set(inp, valid as u64);
+        self.p.in_data_i.set(inp, data);
         self.last_valid = valid;
         self.last_data = data;
 
@@ -157,14 +111,8 @@ impl Stimulus for SelftestStim {
             Drain::Slow => self.rng.random_bool(0.2),
             Drain::Stall => false,
         };
-        self.out_ready.set(inp, ready as u64);
+        self.p.out_ready_i.set(inp, ready as u64);
 
-        // Each packet port takes a new packet now and then (and every port in the first
-        // cycles), like a bus that is idle most of the time.
-        for lane in 0..self.lanes.len() {
-            if cycle < 2 || self.rng.random_range(0..8) == 0 {
-                self.packet(lane, inp);
-            }
-        }
+        self.packets.drive(&mut self.rng, cycle, inp);
     }
 }
