@@ -51,7 +51,7 @@ macro_rules! ports {
 
         impl $name {
             /// The ports, laid out.
-            #[allow(clippy::too_many_arguments)]
+            #[allow(clippy::too_many_arguments, clippy::new_without_default)]
             pub fn new($( $($arg: $argty),* )?) -> Self {
                 #[allow(unused_mut)]
                 let mut ports = vec![
