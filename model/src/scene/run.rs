@@ -1,0 +1,178 @@
+//! The run's parameters, the `[run]` table of a scene file (defaults and limits in
+//! `docs/scenes.md`): photon counts, k and the gather radius, the tile size (at most the 16 x 16
+//! of the 4-bit pixel offsets, Table 7.4), N_S and N_FG, the energy-table size C_J (Tables 7.4
+//! and 7.6), seeds, and the controller's choices of section 7.3.3: irradiance caching,
+//! combined importance sampling, direction-binned reordering. Partners: `raw.rs` (the serde
+//! form), `builder.rs` (the rest of the validation), `crate::params` (C_J's limits).
+
+use super::builder::{above, Builder};
+use super::error::SceneError;
+use super::raw::{self, RawScene};
+use crate::params::Params;
+
+/// Pixel reconstruction filter.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PixelFilter {
+    /// Average over the pixel's square (one pixel wide box).
+    Box,
+}
+
+/// The run's parameters (`[run]`; defaults in `docs/scenes.md`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RunParams {
+    /// Photons emitted for the global photon map.
+    pub global_photons: u64,
+    /// Photons emitted for the caustic photon map (0: no caustic map).
+    pub caustic_photons: u64,
+    /// Photons per radiance estimate (k nearest).
+    pub k: u32,
+    /// Maximum gather radius, scene units.
+    pub max_radius: f64,
+    /// Tile width in pixels (1..=16).
+    pub tile_width: u32,
+    /// Tile height in pixels (1..=16).
+    pub tile_height: u32,
+    /// Shadow rays per light sample point (N_S).
+    pub shadow_rays: u32,
+    /// Final-gather rays per pixel sample (N_FG).
+    pub final_gather_rays: u32,
+    /// Energy-table size C_J = theta x phi cells.
+    pub energy_table: Params,
+    /// Seed of the photon tracing.
+    pub photon_seed: u64,
+    /// Seed of the rendering pass (pixel samples, final gather, shadow rays).
+    pub render_seed: u64,
+    /// Samples per pixel.
+    pub pixel_samples: u32,
+    /// Pixel filter.
+    pub filter: PixelFilter,
+    /// Irradiance caching in the controller (section 7.3.3, chapter 5).
+    pub irradiance_cache: bool,
+    /// Irradiance-cache error bound eps_max on `|x - x_j| / Ravg + sqrt(1 - n . n_j)`.
+    pub eps_max: f64,
+    /// Combined importance sampling of final-gather directions (chapter 6).
+    pub importance_sampling: bool,
+    /// Floor added to every energy-table cell, as a fraction of the table's mean cell.
+    pub is_floor: f64,
+    /// Order in which a tile's final-gather rays leave the controller.
+    pub reorder: Reorder,
+    /// Direction bins per axis of the reordering (bins = direction_bins^2).
+    pub direction_bins: u32,
+}
+
+/// The order of a tile's final-gather rays (section 7.3.3, chapter 3).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Reorder {
+    /// Pixel by pixel, as generated.
+    None,
+    /// Direction-binned: one pass per bin over the stored rays.
+    Binned,
+}
+
+impl RunParams {
+    fn from_raw(r: &raw::RawRun) -> Self {
+        Self {
+            global_photons: r.global_photons,
+            caustic_photons: r.caustic_photons,
+            k: r.k,
+            max_radius: r.max_radius,
+            tile_width: r.tile_size[0],
+            tile_height: r.tile_size[1],
+            shadow_rays: r.shadow_rays,
+            final_gather_rays: r.final_gather_rays,
+            energy_table: Params {
+                c_j_theta: r.c_j_theta as usize,
+                c_j_phi: r.c_j_phi as usize,
+            },
+            photon_seed: r.photon_seed,
+            render_seed: r.render_seed,
+            pixel_samples: r.pixel_samples,
+            filter: match r.filter {
+                raw::RawFilter::Box => PixelFilter::Box,
+            },
+            irradiance_cache: r.irradiance_cache,
+            eps_max: r.eps_max,
+            importance_sampling: r.importance_sampling,
+            is_floor: r.is_floor,
+            reorder: match r.reorder {
+                raw::RawReorder::None => Reorder::None,
+                raw::RawReorder::Binned => Reorder::Binned,
+            },
+            direction_bins: r.direction_bins,
+        }
+    }
+}
+
+impl Default for RunParams {
+    /// The documented defaults of `[run]`.
+    fn default() -> Self {
+        Self::from_raw(&raw::RawRun::default())
+    }
+}
+
+impl Builder<'_> {
+    /// Validates `[run]`: every key's limit, naming `run.KEY`.
+    pub(super) fn run(&self, raw: &RawScene) -> Result<RunParams, SceneError> {
+        let r = &raw.run;
+        let at_least_one = [
+            ("global_photons", r.global_photons),
+            ("k", u64::from(r.k)),
+            ("shadow_rays", u64::from(r.shadow_rays)),
+            ("final_gather_rays", u64::from(r.final_gather_rays)),
+            ("c_j_theta", u64::from(r.c_j_theta)),
+            ("c_j_phi", u64::from(r.c_j_phi)),
+            ("pixel_samples", u64::from(r.pixel_samples)),
+            ("direction_bins", u64::from(r.direction_bins)),
+        ];
+        for (k, v) in at_least_one {
+            if v == 0 {
+                return Err(self.value(&format!("run.{k}"), format!("{k} = 0: must be at least 1")));
+            }
+        }
+        if !above(r.max_radius, 0.0) {
+            return Err(self.value(
+                "run.max_radius",
+                format!("max_radius {} must be positive", r.max_radius),
+            ));
+        }
+        if !above(r.eps_max, 0.0) {
+            return Err(self.value(
+                "run.eps_max",
+                format!("eps_max {} must be positive", r.eps_max),
+            ));
+        }
+        if !(r.is_floor.is_finite() && r.is_floor >= 0.0) {
+            return Err(self.value(
+                "run.is_floor",
+                format!("is_floor {} must be finite and >= 0", r.is_floor),
+            ));
+        }
+        if r.direction_bins > 64 {
+            return Err(self.value(
+                "run.direction_bins",
+                format!(
+                    "direction_bins {} must be 1..=64 (bins = direction_bins^2)",
+                    r.direction_bins
+                ),
+            ));
+        }
+        let tile_max = [crate::params::TILE_W as u32, crate::params::TILE_H as u32];
+        for (&side, max) in r.tile_size.iter().zip(tile_max) {
+            if side == 0 || side > max {
+                return Err(self.value(
+                    "run.tile_size",
+                    format!(
+                        "tile_size {:?}: each side must be 1..={max} (pixel offsets are 4 bits)",
+                        r.tile_size
+                    ),
+                ));
+            }
+        }
+        let run = RunParams::from_raw(r);
+        run.energy_table
+            .validate()
+            .map_err(|e| self.value("run.c_j_theta", e))?;
+        Ok(run)
+    }
+}
