@@ -2,7 +2,7 @@
 //! unquantised for `--numerics f64`), the tile loop of [`super::render`], and the figures of
 //! `stats.json` (documented in docs/stats.md).
 
-use super::{render, Maps, Numerics, RenderError, RenderStats};
+use super::{render, Maps, Numerics, RenderError, RenderOptions, RenderStats};
 use crate::gatherer::functional::{FloatMap, Gatherer, ImageMap};
 use crate::image_io::Image;
 use crate::photon_map::knn::NormalCheck;
@@ -205,34 +205,21 @@ pub fn run(
 ) -> Result<(Image, RunFigures), DriverError> {
     run_with(
         scene,
-        numerics,
-        &RunOptions {
+        &RenderOptions {
             record,
-            bandwidth: false,
+            ..RenderOptions::new(numerics)
         },
         progress,
     )
 }
 
-/// What a run does besides rendering.
-#[derive(Clone, Copy, Debug, Default)]
-pub struct RunOptions<'a> {
-    /// Write the packet streams of every tile and the photon-map images there.
-    pub record: Option<&'a Path>,
-    /// Measure the photon-map traffic of the frame's final gathers in every order through the
-    /// cache model (docs/bandwidth.md); packet numerics only. Costs about one more render's
-    /// worth of gathers per order.
-    pub bandwidth: bool,
-}
-
-/// [`run`] with options.
+/// [`run`] with all the options.
 pub fn run_with(
     scene: &Scene,
-    numerics: Numerics,
-    options: &RunOptions<'_>,
+    options: &RenderOptions<'_>,
     progress: &dyn Progress,
 ) -> Result<(Image, RunFigures), DriverError> {
-    let record = options.record;
+    let (numerics, record) = (options.numerics, options.record);
     if record.is_some() && numerics != Numerics::Packet {
         return Err(DriverError::Record(
             "streams exist only as packets: use --numerics packet".into(),
@@ -278,15 +265,7 @@ pub fn run_with(
         * u64::from(cam.height.div_ceil(run.tile_height.max(1)));
     progress.phase("rendering tiles", tiles);
     let t2 = Instant::now();
-    let out = render(
-        scene,
-        &bvh,
-        &maps,
-        numerics,
-        record.is_some(),
-        options.bandwidth,
-        &|n| progress.advance(n),
-    )?;
+    let out = render(scene, &bvh, &maps, options, &|n| progress.advance(n))?;
     let (image, stats, logs) = (out.image, out.stats, out.logs);
     let bandwidth = if options.bandwidth && numerics == Numerics::Packet {
         progress.phase(

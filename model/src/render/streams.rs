@@ -1,8 +1,9 @@
-//! Recorded packet streams (docs/streams.md): every packet that crossed a unit boundary in a
-//! `--numerics packet` render, per tile and in the order the untimed flow produced it, as
-//! JSON lines, beside the photon-map memory images. The RTL co-simulation replays them.
+//! Recorded packet streams (docs/streams.md): the five unit boundaries of the architecture whose
+//! packets (seed Tables 7.2-7.6) can be recorded, and their files: every packet that crossed a
+//! unit boundary in a `--numerics packet` render, per tile and in the order the untimed flow
+//! produced it, as JSON lines, beside the photon-map memory images. The RTL co-simulation
+//! (`testbench/src/cosim/`) replays them; `link.rs` records them.
 
-use super::{Recorded, Stream};
 use crate::catalog;
 use crate::packet::{load, PacketBits};
 use crate::scene::Scene;
@@ -10,6 +11,53 @@ use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
 use std::io::Write as _;
 use std::path::Path;
+
+/// A unit boundary whose packets can be recorded (docs/streams.md).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Stream {
+    /// Ray caster -> controller, Table 7.2.
+    RcCtrl,
+    /// Controller -> photon gatherer, Table 7.4 (the `pg_req` bus).
+    CtrlPg,
+    /// Controller -> ray caster, Table 7.5.
+    CtrlRc,
+    /// Ray caster -> photon gatherer, Table 7.3.
+    RcPg,
+    /// Photon gatherer -> controller, Table 7.6 (the `pg_res` bus).
+    PgCtrl,
+}
+
+impl Stream {
+    pub const ALL: [Stream; 5] = [
+        Stream::RcCtrl,
+        Stream::CtrlPg,
+        Stream::CtrlRc,
+        Stream::RcPg,
+        Stream::PgCtrl,
+    ];
+
+    /// File stem of the stream's recording.
+    pub fn name(self) -> &'static str {
+        match self {
+            Stream::RcCtrl => "rc_to_ctrl",
+            Stream::CtrlPg => "ctrl_to_pg",
+            Stream::CtrlRc => "ctrl_to_rc",
+            Stream::RcPg => "rc_to_pg",
+            Stream::PgCtrl => "pg_to_ctrl",
+        }
+    }
+}
+
+/// One recorded packet: its stream and its bits (the variant's own length; a bus stream is
+/// zero-extended to the bus width when written).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Recorded {
+    pub stream: Stream,
+    pub bits: crate::packet::PacketBits,
+}
+
+/// The packets of one tile in the order the untimed flow produced them, when recording.
+pub type Log = Option<Vec<Recorded>>;
 
 /// One line of a stream file.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]

@@ -4,7 +4,7 @@ use anyhow::{bail, Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use pm_model::image_io::{self, Image};
 use pm_model::render::driver::{self, Progress};
-use pm_model::render::Numerics;
+use pm_model::render::{Numerics, RenderOptions};
 use pm_model::scene::{self, Scene};
 use pm_testbench::study::metrics::{clamp01, downsample};
 use std::path::Path;
@@ -124,8 +124,11 @@ pub fn render(
     let bars = Bars(Mutex::new(None));
     let (img, figs) = driver::run_with(
         &s,
-        numerics,
-        &driver::RunOptions { record, bandwidth },
+        &RenderOptions {
+            numerics,
+            record,
+            bandwidth,
+        },
         &bars,
     )
     .map_err(|e| anyhow::anyhow!("{e}"))?;

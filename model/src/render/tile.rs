@@ -1,0 +1,402 @@
+//! The tile loop (seed section 7.3.3; docs/controller.md): the frame's tiles in parallel, each
+//! run as the controller runs it, once per pixel sample: (1) eye rays into the central table,
+//! (2) caustic and IS/Ravg requests, (3) irradiance caching with linked lists, (4) all of the
+//! tile's final-gather rays generated and stored, (5) sent in the reordered sequence and their
+//! results accumulated, (6) the records' irradiance spread through the linked lists.
+//! Partners: `link.rs` (what crosses each boundary), `crate::controller` (the controller's
+//! jobs), `stats.rs`.
+
+use super::accum::Accum;
+use super::link::{dir, rgb16, rgb64, Link};
+use super::stats::{ControllerStats, RenderStats};
+use super::streams::{Log, Recorded};
+use super::{Maps, Numerics, RenderError, RenderOptions};
+use crate::controller::importance::{self, CombinedTable};
+use crate::controller::irradiance_cache::{self, IrradianceCache};
+use crate::controller::reorder::send_order;
+use crate::image_io::Image;
+use crate::num::{QDir, QPos};
+use crate::packet::{PartialBrdf, PixelOffset, Rgb16};
+use crate::ray_caster::bvh::Bvh;
+use crate::ray_caster::trace::RayCaster;
+use crate::sampling::{Domain, Stream as Rng};
+use crate::scene::Scene;
+use glam::DVec3;
+use rayon::prelude::*;
+
+/// The tile's final-gather rays as the bandwidth study sees them, when collecting.
+pub type Queries = Option<Vec<crate::bandwidth::FgQuery>>;
+
+/// A diffuse hit as the controller holds it: the decoded values its arithmetic uses and, in
+/// packet numerics, the codes its requests copy.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Hit {
+    pub(super) x: DVec3,
+    pub(super) n: DVec3,
+    pub(super) f_d: DVec3,
+    /// The hemisphere frame of the normal (importance sampling's cells).
+    pub(super) frame: (DVec3, DVec3, DVec3),
+    /// Codes from the Table 7.2 packet (packet numerics only).
+    pub(super) codes: Option<(QPos, QDir, PartialBrdf)>,
+}
+
+/// The central table's record of one pixel (section 7.3.3.2), with its accumulators.
+pub(super) struct PixelState {
+    pub(super) ofs: PixelOffset,
+    pub(super) omega_o: DVec3,
+    pub(super) w_acc: DVec3,
+    pub(super) hit: Option<Hit>,
+    pub(super) fb: Accum,
+    pub(super) irr: Accum,
+    /// Irradiance-cache radius in scene units (from the IS/Ravg answer).
+    pub(super) r_avg: f32,
+    pub(super) table: Option<CombinedTable>,
+}
+
+/// One stored final-gather ray awaiting its send pass.
+pub(super) struct StoredRay {
+    pub(super) pixel: usize,
+    pub(super) ray: u16,
+    pub(super) dir: DVec3,
+    pub(super) code: QDir,
+    pub(super) w_ic: f32,
+}
+
+/// Render `scene` with `maps`. `progress` is called once per finished tile with the number of
+/// tiles done so far.
+pub fn render(
+    scene: &Scene,
+    bvh: &Bvh,
+    maps: &Maps<'_>,
+    options: &RenderOptions<'_>,
+    progress: &(dyn Fn(u64) + Sync),
+) -> Result<RenderOutput, RenderError> {
+    let cam = scene.camera();
+    let run = scene.run();
+    let (w, h) = (cam.width, cam.height);
+    let (tw, th) = (run.tile_width.max(1), run.tile_height.max(1));
+    let tiles_x = w.div_ceil(tw);
+    let tiles_y = h.div_ceil(th);
+    let link = Link {
+        numerics: options.numerics,
+        frame: scene.position_frame(),
+        params: run.energy_table,
+    };
+    let rc = RayCaster::new(scene, bvh);
+    let lp = TileLoop {
+        scene,
+        rc: &rc,
+        maps,
+        link: &link,
+        tiles_x,
+        record: options.record.is_some(),
+        collect_queries: options.bandwidth,
+    };
+    let done = std::sync::atomic::AtomicU64::new(0);
+    let tiles: Vec<u32> = (0..tiles_x * tiles_y).collect();
+    let results: Vec<Result<TileOutput, RenderError>> = tiles
+        .par_iter()
+        .map(|&t| {
+            let r = lp.tile(t);
+            let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+            progress(n);
+            r
+        })
+        .collect();
+    let mut img = Image::new(w, h);
+    let mut stats = RenderStats::default();
+    let mut logs = Vec::new();
+    let mut queries = Vec::new();
+    for (t, r) in results.into_iter().enumerate() {
+        let (pix, s, log, q) = r?;
+        stats.add(&s);
+        if let Some(l) = log {
+            logs.push(l);
+        }
+        if let Some(q) = q {
+            queries.extend(q);
+        }
+        let (tx, ty) = (t as u32 % tiles_x, t as u32 / tiles_x);
+        let mut k = 0;
+        for j in ty * th..((ty + 1) * th).min(h) {
+            for i in tx * tw..((tx + 1) * tw).min(w) {
+                img.set(i, j, pix[k]);
+                k += 1;
+            }
+        }
+    }
+    Ok(RenderOutput {
+        image: img,
+        stats,
+        logs,
+        queries,
+    })
+}
+
+/// What a render produces.
+pub struct RenderOutput {
+    pub image: Image,
+    pub stats: RenderStats,
+    /// Per tile, the recorded packets (when recording).
+    pub logs: Vec<Vec<Recorded>>,
+    /// The frame's final-gather rays in tile order (when collecting; packet numerics only).
+    pub queries: Vec<crate::bandwidth::FgQuery>,
+}
+
+/// A tile's pixels (row-major within the tile), its counters, its recorded packets and its
+/// final-gather queries.
+type TileOutput = (Vec<[f32; 3]>, RenderStats, Log, Queries);
+
+/// What every tile of one render shares.
+pub(super) struct TileLoop<'a> {
+    pub(super) scene: &'a Scene,
+    pub(super) rc: &'a RayCaster<'a>,
+    pub(super) maps: &'a Maps<'a>,
+    pub(super) link: &'a Link,
+    tiles_x: u32,
+    /// Record the packets (where they exist: in packet numerics).
+    record: bool,
+    /// Collect the final-gather queries (packet numerics only).
+    collect_queries: bool,
+}
+
+/// One pass of the controller over a tile: which tile and which pixel sample.
+pub(super) struct Pass {
+    pub(super) tile: u32,
+    /// Two tiles are in flight in the architecture; the tag tells them apart.
+    pub(super) tag: bool,
+    /// The tile's top-left pixel.
+    pub(super) x0: u32,
+    pub(super) y0: u32,
+    /// The pixel sample.
+    pub(super) s: u32,
+    /// The controller's random source is keyed by tile, pixel and ray; distinct samples of
+    /// one pixel get distinct tile keys.
+    pub(super) ctrl_seed: u64,
+    /// The ray caster's random choices for the pass's final-gather rays.
+    pub(super) fg_seed: u64,
+}
+
+/// What a tile's passes accumulate: its counters, recorded packets and final-gather queries.
+pub(super) struct TileAcc {
+    pub(super) stats: RenderStats,
+    pub(super) log: Log,
+    pub(super) queries: Queries,
+}
+
+impl TileLoop<'_> {
+    /// Tile `tile`, all its pixel samples.
+    fn tile(&self, tile: u32) -> Result<TileOutput, RenderError> {
+        let (scene, link, tiles_x) = (self.scene, self.link, self.tiles_x);
+        let (record, collect_queries) = (self.record, self.collect_queries);
+        let run = scene.run();
+        let (tw, th) = (run.tile_width.max(1), run.tile_height.max(1));
+        let (tx, ty) = (tile % tiles_x, tile / tiles_x);
+        // Two tiles are in flight in the architecture; the tag tells them apart.
+        let tag = tile % 2 == 1;
+        let spp = run.pixel_samples.max(1);
+        let mut acc = TileAcc {
+            stats: RenderStats {
+                tiles: 1,
+                ..RenderStats::default()
+            },
+            // Packets are only recorded where they exist: in packet mode.
+            log: (record && link.numerics == Numerics::Packet).then(Vec::new),
+            queries: (collect_queries && link.numerics == Numerics::Packet).then(Vec::new),
+        };
+        let mut sums: Vec<DVec3> = Vec::new();
+        for s in 0..spp {
+            let pass = Pass {
+                tile,
+                tag,
+                x0: tx * tw,
+                y0: ty * th,
+                s,
+                ctrl_seed: crate::sampling::mix64(run.render_seed ^ u64::from(s) << 48),
+                fg_seed: run.render_seed ^ u64::from(s) << 48,
+            };
+            let pix = self.pass(&pass, &mut acc)?;
+            if sums.is_empty() {
+                sums = pix;
+            } else {
+                sums.iter_mut().zip(pix).for_each(|(a, b)| *a += b);
+            }
+        }
+        let out = sums
+            .into_iter()
+            .map(|m| {
+                let m = m / f64::from(spp);
+                [m.x as f32, m.y as f32, m.z as f32]
+            })
+            .collect();
+        Ok((out, acc.stats, acc.log, acc.queries))
+    }
+
+    /// One pass of the controller over a tile with pixel sample `pass.s`; returns the pixels'
+    /// frame-buffer values (row-major within the tile).
+    fn pass(&self, pass: &Pass, acc: &mut TileAcc) -> Result<Vec<DVec3>, RenderError> {
+        let (scene, rc, maps, link) = (self.scene, self.rc, self.maps, self.link);
+        let (tile, tag, x0, y0, s) = (pass.tile, pass.tag, pass.x0, pass.y0, pass.s);
+        let cam = scene.camera();
+        let run = scene.run();
+        let (tw, th) = (run.tile_width.max(1), run.tile_height.max(1));
+        let spp = run.pixel_samples.max(1);
+        let n_fg = run.final_gather_rays.max(1);
+        let params = &link.params;
+        let ctrl_seed = pass.ctrl_seed;
+
+        // 1. Eye rays, in the order they arrive: the central table.
+        let mut px: Vec<PixelState> = Vec::with_capacity((tw * th) as usize);
+        for j in y0..(y0 + th).min(cam.height) {
+            for i in x0..(x0 + tw).min(cam.width) {
+                acc.stats.pixels += 1;
+                let ofs = PixelOffset {
+                    xo: (i - x0) as u8,
+                    yo: (j - y0) as u8,
+                };
+                let pixel = u64::from(j) * u64::from(cam.width) + u64::from(i);
+                let mut rng = Rng::new(
+                    run.render_seed,
+                    Domain::Pixel,
+                    pixel * u64::from(spp) + u64::from(s),
+                );
+                let (u, v) = rng.next_2d();
+                let e = rc.eye(
+                    f64::from(i) + u,
+                    f64::from(j) + v,
+                    run.shadow_rays,
+                    &mut rng,
+                    &mut acc.stats.rays,
+                );
+                acc.stats.eye_samples += 1;
+                acc.stats.packets_7_2 += 1;
+                px.push(link.eye(tag, ofs, &e, &mut acc.log)?);
+            }
+        }
+
+        // 2. Gather requests per hit pixel: caustic, and IS/Ravg when the cache or importance
+        //    sampling needs it.
+        let need_is = run.irradiance_cache || run.importance_sampling;
+        let mut ctl = ControllerStats::default();
+        for st in px.iter_mut() {
+            let Some(hit) = st.hit else { continue };
+            acc.stats.eye_hits += 1;
+            ctl.hit_pixels += 1;
+            if maps.has_caustic() {
+                link.caustic(tag, st, &hit, maps, acc)?;
+            }
+            if need_is {
+                let (r, table, known) =
+                    link.is_ravg(tag, st.ofs, &hit, maps, run.max_radius, acc)?;
+                st.r_avg = r;
+                if !known {
+                    ctl.ravg_unknown += 1;
+                }
+                if run.importance_sampling {
+                    st.table = Some(CombinedTable::new(&table, run.is_floor as f32));
+                }
+            }
+        }
+
+        // 3. Irradiance caching in arrival order: a pixel with usable records links to them;
+        //    one without becomes a record and final-gathers.
+        let mut ic = IrradianceCache::default();
+        let mut links: Vec<Vec<(usize, Rgb16, DVec3)>> = vec![Vec::new(); px.len()];
+        let mut fg_pixels: Vec<usize> = Vec::new();
+        for (i, st) in px.iter().enumerate() {
+            let Some(hit) = st.hit else { continue };
+            let n32 = [hit.n.x as f32, hit.n.y as f32, hit.n.z as f32];
+            if run.irradiance_cache {
+                let uses = ic.lookup(hit.x, n32, run.eps_max as f32);
+                if !uses.is_empty() {
+                    ctl.ic_pixels += 1;
+                    for u in uses {
+                        let rec = ic.records[u.record].pixel as usize;
+                        // The link's weight turns the record's irradiance into this pixel's
+                        // radiance: W_acc * rho/pi * w.
+                        let w = st.w_acc * hit.f_d * f64::from(u.weight);
+                        links[rec].push((i, rgb16(w), w));
+                        ctl.links += 1;
+                    }
+                    continue;
+                }
+                ic.insert(irradiance_cache::Record {
+                    pixel: i as u8,
+                    x: hit.x,
+                    n: n32,
+                    r_avg: st.r_avg,
+                });
+            }
+            fg_pixels.push(i);
+        }
+        ctl.records_considered = ic.records_considered;
+        ctl.fg_pixels = fg_pixels.len() as u64;
+
+        // 4. Generate and store all of the tile's final-gather rays.
+        let mut store: Vec<StoredRay> = Vec::with_capacity(fg_pixels.len() * n_fg as usize);
+        for &i in &fg_pixels {
+            let st = &px[i];
+            let hit = st.hit.expect("final-gather pixels have hits");
+            for r in 0..n_fg {
+                let d = importance::direction(
+                    ctrl_seed,
+                    tile,
+                    st.ofs,
+                    r as u16,
+                    &hit.frame,
+                    n_fg,
+                    st.table.as_ref(),
+                    params,
+                );
+                store.push(StoredRay {
+                    pixel: i,
+                    ray: r as u16,
+                    dir: d.dir,
+                    code: dir(d.dir)?,
+                    w_ic: d.w_ic,
+                });
+            }
+        }
+
+        // 5. Send them in the reordered sequence; accumulate the results.
+        let codes: Vec<QDir> = store.iter().map(|r| r.code).collect();
+        let order = send_order(&codes, run.reorder, run.direction_bins);
+        ctl.fg_rays_reordered = order.iter().enumerate().filter(|(k, &o)| *k != o).count() as u64;
+        for &o in &order {
+            let ray = &store[o];
+            let st = &mut px[ray.pixel];
+            link.final_gather(self, pass, st, ray, acc)?;
+        }
+
+        // 6. The records' irradiance through the linked lists.
+        for (rec, list) in links.iter().enumerate() {
+            if list.is_empty() {
+                continue;
+            }
+            let e16 = px[rec].irr.fp16();
+            let e64 = px[rec].irr.f64();
+            for &(dep, w16, w64) in list {
+                match link.numerics {
+                    Numerics::Packet => px[dep].fb.add_fp16(Rgb16 {
+                        r: w16.r.mul(e16.r),
+                        g: w16.g.mul(e16.g),
+                        b: w16.b.mul(e16.b),
+                    }),
+                    Numerics::F64 => px[dep].fb.add_f64(w64 * e64),
+                }
+            }
+        }
+
+        let p = px.len().max(1) as f64;
+        ctl.max_tile_r_fg = ctl.fg_pixels as f64 / p;
+        ctl.max_tile_l_ic = ctl.links as f64 / p;
+        acc.stats.controller.add(&ctl);
+        Ok(px
+            .iter()
+            .map(|st| match link.numerics {
+                Numerics::Packet => rgb64(st.fb.fp16()),
+                Numerics::F64 => st.fb.f64(),
+            })
+            .collect())
+    }
+}
