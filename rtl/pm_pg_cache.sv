@@ -45,6 +45,8 @@
 // come in any cycle after its request was taken, in any order, one per cycle.
 // Counters (32 bits, wrapping): lookups that hit (replays included), misses (line fetches),
 // merges, bytes fetched (misses x Line); mshrs_o is the number of MSHRs in use.
+`include "pm_assert.svh"
+
 module pm_pg_cache
   import pm_pkg::*;
   import pm_pg_pkg::*;
@@ -487,6 +489,21 @@ module pm_pg_cache
   assign mem_req_addr_o  = mb_valid ? {m_line_q[mb_idx][mq_idx[mb_idx]], OffW'(0)} : '0;
   assign mem_req_id_o    = mb_valid ? MemIdW'(int'(mb_idx) * Mshrs + int'(mq_idx[mb_idx])) : '0;
 
+  // The target entry of each bank's S1 operation, and the counters' next values.
+  logic [EntW-1:0] s1_e [Banks];
+  logic [31:0]     hits_d, misses_d, merges_d;
+  always_comb begin
+    hits_d   = hits_q;
+    misses_d = misses_q;
+    merges_d = merges_q;
+    for (int unsigned b = 0; b < Banks; b++) begin
+      s1_e[b]  = EntW'(int'(s1_port_q[b]) * (1 << IdW) + int'(s1_id_q[b]));
+      hits_d   += 32'(s1_hit[b]);
+      misses_d += 32'(s1_alloc[b]);
+      merges_d += 32'(s1_merge[b]);
+    end
+  end
+
   // ---------------------------------------------------------------------------------------------
   // Registers.
   always_ff @(posedge clk_i or negedge rst_ni) begin
@@ -550,14 +567,12 @@ module pm_pg_cache
       end
       for (int unsigned b = 0; b < Banks; b++) begin
         if (s1_valid_q[b]) begin
-          logic [EntW-1:0] e;
-          e = EntW'({s1_port_q[b], s1_id_q[b]});
           if (s1_hit[b]) begin
-            ent_state_q[e] <= E_FREE;
+            ent_state_q[s1_e[b]] <= E_FREE;
           end else begin
-            ent_state_q[e] <= s1_merge_arr[b] ? E_REPLAY : E_WAIT;
-            ent_mshr_q[e]  <= MemIdW'(b * Mshrs + int'(s1_mshr[b]));
-            ent_addr_q[e]  <= s1_addr_q[b];
+            ent_state_q[s1_e[b]] <= s1_merge_arr[b] ? E_REPLAY : E_WAIT;
+            ent_mshr_q[s1_e[b]]  <= MemIdW'(b * Mshrs + int'(s1_mshr[b]));
+            ent_addr_q[s1_e[b]]  <= s1_addr_q[b];
           end
         end
       end
@@ -626,21 +641,9 @@ module pm_pg_cache
           d2_rec_q[k] <= d1_rec_q[k];
         end
       end
-      // Counters.
-      begin
-        logic [31:0] h, m, g;
-        h = hits_q;
-        m = misses_q;
-        g = merges_q;
-        for (int unsigned b = 0; b < Banks; b++) begin
-          h += 32'(s1_hit[b]);
-          m += 32'(s1_alloc[b]);
-          g += 32'(s1_merge[b]);
-        end
-        hits_q   <= h;
-        misses_q <= m;
-        merges_q <= g;
-      end
+      hits_q   <= hits_d;
+      misses_q <= misses_d;
+      merges_q <= merges_d;
     end
   end
 
@@ -679,51 +682,39 @@ module pm_pg_cache
     end
   end
 
-`ifndef SYNTHESIS
-  // Records are 16-byte aligned; a port keeps its request (address, id) up until taken.
+  // Assertions. The environment: records 16-byte aligned, a request (address, id) held until
+  // taken, an id not reused while its read waits on a line, memory answers only to reads taken.
+  `ASSERT_INIT(a_params, NumPorts >= 1 && NumPorts <= 16 && Ways <= 16 && Mshrs <= 32
+      && SetsPB >= 1 && (Sets % Banks) == 0 && Line >= 16)
+  logic sva_sent;
+  assign sva_sent = m_valid_q[arr_bank][arr_idx] && m_sent_q[arr_bank][arr_idx];
+  `ASSUME(a_rsp_expected, mem_rsp_valid_i |-> sva_sent)
+  `ASSERT(a_mreq_stable, (mem_req_valid_o && !mem_req_ready_i) |=>
+      (mem_req_valid_o && $stable(mem_req_addr_o) && $stable(mem_req_id_o)))
   for (genvar k = 0; k < NumPorts; k++) begin : g_sva
-    a_aligned : assert property (@(posedge clk_i) disable iff (!rst_ni)
-        req_valid_i[k] |-> (req_addr_i[k*32 +: 4] == 4'd0));
-    a_req_stable : assert property (@(posedge clk_i) disable iff (!rst_ni)
-        (req_valid_i[k] && !req_ready_o[k]) |=>
-        (req_valid_i[k] && $stable(req_addr_i[k*32 +: 32]) && $stable(req_id_i[k*IdW +: IdW])));
-    // An id is not reused while its read is waiting on a line.
     logic [EntW-1:0] sva_e;
     logic            sva_free;
     assign sva_e    = EntW'(k * (1 << IdW)) + EntW'(req_id_i[k*IdW +: IdW]);
     assign sva_free = (ent_state_q[sva_e] == E_FREE);
-    a_id_free : assert property (@(posedge clk_i) disable iff (!rst_ni)
-        (req_valid_i[k] && req_ready_o[k]) |-> sva_free);
-  end
-  // One answer per port: a drained target and a hit never coincide, nor two banks' hits.
-  always_comb begin
-    if (rst_ni) begin
+    `ASSUME(a_aligned, req_valid_i[k] |-> (req_addr_i[k*32 +: 4] == 4'd0))
+    `ASSUME(a_req_stable, (req_valid_i[k] && !req_ready_o[k]) |=>
+        (req_valid_i[k] && $stable(req_addr_i[k*32 +: 32]) && $stable(req_id_i[k*IdW +: IdW])))
+    `ASSUME(a_id_free, (req_valid_i[k] && req_ready_o[k]) |-> sva_free)
+    // One answer per port: a drained target and a bank's hit never coincide, nor two hits.
+    logic [Banks:0] sva_src;
+    always_comb begin
+      sva_src = {d2_valid_q[k], Banks'(0)};
       for (int unsigned b = 0; b < Banks; b++) begin
-        if (s2_valid_q[b]) begin
-          assert (!d2_valid_q[s2_port_q[b]]) else $error("drain and hit on one port");
-          for (int unsigned c = b + 1; c < Banks; c++) begin
-            assert (!(s2_valid_q[c] && s2_port_q[c] == s2_port_q[b]))
-              else $error("two hits on one port");
-          end
-        end
+        sva_src[b] = s2_valid_q[b] && s2_port_q[b] == PortW'(k);
       end
     end
+    `ASSERT(a_one_answer, $onehot0(sva_src))
   end
-  // Memory answers only a request it took, and holds an offer until taken.
-  logic sva_sent;
-  assign sva_sent = m_valid_q[arr_bank][arr_idx] && m_sent_q[arr_bank][arr_idx];
-  a_rsp_expected : assert property (@(posedge clk_i) disable iff (!rst_ni)
-      mem_rsp_valid_i |-> sva_sent);
-  a_mreq_stable : assert property (@(posedge clk_i) disable iff (!rst_ni)
-      (mem_req_valid_o && !mem_req_ready_i) |=>
-      (mem_req_valid_o && $stable(mem_req_addr_o) && $stable(mem_req_id_o)));
   // An S1 miss always finds a free MSHR (the admission rule).
   for (genvar b = 0; b < Banks; b++) begin : g_sva_b
     logic sva_taken;
     assign sva_taken = m_valid_q[b][s1_mshr[b]];
-    a_alloc_free : assert property (@(posedge clk_i) disable iff (!rst_ni)
-        s1_alloc[b] |-> !sva_taken);
+    `ASSERT(a_alloc_free, s1_alloc[b] |-> !sva_taken)
   end
-`endif
 
 endmodule : pm_pg_cache

@@ -146,6 +146,39 @@ enum Cmd {
         #[arg(long, value_name = "N")]
         max_requests: Option<usize>,
     },
+    /// Cycles per request of a unit against its parallelism. `gatherer`: the photon gatherer's
+    /// cycle model alone on one recorded tile, for each number of processors and memory
+    /// bandwidth, with the memory and compute floors; writes DIR/scaling.csv and
+    /// DIR/scaling.png and prints a markdown table.
+    Scaling {
+        #[arg(value_enum)]
+        unit: CosimUnit,
+        /// The scene to render (with --record) for its streams.
+        scene: PathBuf,
+        /// Use an existing recording instead of rendering.
+        #[arg(long, value_name = "DIR")]
+        streams: Option<PathBuf>,
+        /// Image size of the render (16x16 is one tile).
+        #[arg(long, default_value = "16x16")]
+        size: String,
+        /// Override a [run] key of the render that records the streams (repeatable).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// Output directory.
+        #[arg(long, default_value = "out/scaling")]
+        out: PathBuf,
+        /// Numbers of photon processors (1 to 16).
+        #[arg(long, default_value = "1,2,4,8,16")]
+        processors: String,
+        /// Memory bandwidths in bytes per cycle.
+        #[arg(long, default_value = "16,32,64")]
+        bandwidths: String,
+        /// At most N final gathers and N controller requests of the tile.
+        #[arg(long, value_name = "N")]
+        max_requests: Option<usize>,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+    },
     /// Benchmarks. `lockstep`: cycles/s of RTL alone, model alone and lockstep on the
     /// selftest; `knn`: kNN gathers/s of the photon-map image search against kiddo.
     Bench {
@@ -155,9 +188,12 @@ enum Cmd {
         cycles: u64,
         #[arg(long, default_value_t = 1)]
         seed: u64,
-        /// Scene for `knn`.
+        /// Scene for `knn` and `gatherer`.
         #[arg(long, default_value = "scenes/cornell_box.toml")]
         scene: PathBuf,
+        /// `gatherer`: an existing recording instead of a fresh 16x16 render of the scene.
+        #[arg(long, value_name = "DIR")]
+        streams: Option<PathBuf>,
         /// Queries for `knn`.
         #[arg(long, default_value_t = 50_000)]
         queries: usize,
@@ -290,8 +326,42 @@ fn run(cli: Cli) -> Result<ExitCode> {
             kind: BenchKind::Gatherer,
             cycles,
             seed,
+            scene,
+            streams,
             ..
-        } => pm_testbench::cosim::gatherer::bench_gatherer(cycles, seed).map(|_| ExitCode::SUCCESS),
+        } => {
+            pm_testbench::cosim::gatherer::bench_gatherer(&scene, streams.as_deref(), cycles, seed)
+                .map(|_| ExitCode::SUCCESS)
+        }
+        Cmd::Scaling {
+            unit: CosimUnit::Gatherer,
+            scene,
+            streams,
+            size,
+            set,
+            out,
+            processors,
+            bandwidths,
+            max_requests,
+            seed,
+        } => {
+            use pm_testbench::cosim::gatherer_scaling::{parse_list, scaling, ScalingArgs};
+            scaling(&ScalingArgs {
+                scene,
+                streams,
+                size,
+                set,
+                out,
+                processors: parse_list(&processors, "--processors")?
+                    .into_iter()
+                    .map(|v| v as usize)
+                    .collect(),
+                bandwidths: parse_list(&bandwidths, "--bandwidths")?,
+                max_requests,
+                seed,
+            })
+            .map(|_| ExitCode::SUCCESS)
+        }
         Cmd::Cosim {
             unit: CosimUnit::Gatherer,
             scene,

@@ -93,13 +93,104 @@ fn double_model() -> PhotonGatherer<ProcDouble> {
 }
 
 fn real_model() -> PhotonGatherer<PgProcPort> {
+    real_model_n(PG_PROCESSORS)
+}
+
+/// The gatherer's model with `n` photon processors (the RTL's `NumProc`; only
+/// `PG_PROCESSORS` is Verilated).
+pub fn real_model_n(n: usize) -> PhotonGatherer<PgProcPort> {
     PhotonGatherer::new(
         "pm_photon_gatherer",
-        (0..PG_PROCESSORS)
-            .map(|_| PgProcPort::new(&Params::HARDWARE))
-            .collect(),
+        (0..n).map(|_| PgProcPort::new(&Params::HARDWARE)).collect(),
         PortKind::Packet("pg_res"),
     )
+}
+
+/// Figures of one run of the gatherer's cycle model alone.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct ModelRun {
+    pub processors: usize,
+    pub bytes_per_cycle: u64,
+    pub requests: u64,
+    pub cycles: u64,
+    /// Records the functional gatherer examined for these requests.
+    pub examined: u64,
+    /// Line bytes the cache fetched.
+    pub bytes: u64,
+    pub hits: u64,
+    pub misses: u64,
+    pub secs: f64,
+}
+
+impl ModelRun {
+    pub fn cycles_per_request(&self) -> f64 {
+        self.cycles as f64 / self.requests.max(1) as f64
+    }
+    /// Cycles per request if memory bandwidth were the only limit: bytes fetched / bandwidth.
+    pub fn memory_floor(&self) -> f64 {
+        self.bytes as f64 / self.bytes_per_cycle as f64 / self.requests.max(1) as f64
+    }
+    /// Cycles per request if every processor examined one record per cycle.
+    pub fn compute_floor(&self) -> f64 {
+        self.examined as f64 / self.processors as f64 / self.requests.max(1) as f64
+    }
+}
+
+/// Run `tiles` through the gatherer's cycle model alone with `n` processors and memory `cfg.mem`
+/// (no RTL: any `NumProc`); every result is still checked by the scoreboard.
+pub fn run_model_only(
+    n: usize,
+    setup: &RealSetup,
+    tiles: Rc<Vec<Tile>>,
+    mut cfg: GathererCfg,
+) -> Result<ModelRun> {
+    cfg.pg_cfg = setup.pg_cfg.clone();
+    let bpc = cfg.mem.bytes_per_cycle;
+    let mut m = real_model_n(n);
+    let ports = m.ports().clone();
+    let mut stim = GathererStim::new(
+        &ports,
+        cfg,
+        tiles.clone(),
+        setup.oracle.clone(),
+        setup.image.clone(),
+    );
+    let board = stim.board.clone();
+    let before = *setup.work.borrow();
+    let (mut inp, mut out, mut prev) = (
+        vec![0u32; ports.in_words()],
+        vec![0u32; ports.out_words()],
+        vec![0u32; ports.out_words()],
+    );
+    let t = std::time::Instant::now();
+    let mut cycles = 0u64;
+    loop {
+        stim.drive(cycles, &prev, &mut inp);
+        m.eval(&inp, &mut out);
+        m.tick(&inp);
+        std::mem::swap(&mut prev, &mut out);
+        cycles += 1;
+        if let Some(why) = stim.finished() {
+            if why != "done" {
+                bail!("model-only run with {n} processors stopped: {why}");
+            }
+            break;
+        }
+    }
+    let secs = t.elapsed().as_secs_f64();
+    let b = board.borrow();
+    let after = *setup.work.borrow();
+    Ok(ModelRun {
+        processors: n,
+        bytes_per_cycle: bpc,
+        requests: b.accepted,
+        cycles,
+        examined: after.photons_examined - before.photons_examined,
+        bytes: b.mem.bytes,
+        hits: b.tiles.iter().map(|t| t.hits).sum(),
+        misses: b.tiles.iter().map(|t| t.misses).sum(),
+        secs,
+    })
 }
 
 /// Which processors: the test double, or the photon processors with their setup.
@@ -250,30 +341,39 @@ pub struct CosimArgs {
     pub max_requests: Option<usize>,
 }
 
+/// The recording to co-simulate: `streams` if given, else a fresh `pmsim render SCENE --size
+/// SIZE --record out/cosim/streams` (with `--set` overrides).
+pub fn recording(
+    scene: &Path,
+    streams: Option<&Path>,
+    size: &str,
+    set: &[String],
+) -> Result<PathBuf> {
+    if let Some(d) = streams {
+        return Ok(d.to_path_buf());
+    }
+    let d = PathBuf::from("out/cosim/streams");
+    let out = PathBuf::from("out/cosim/render");
+    std::fs::create_dir_all(&d)?;
+    let exe = std::env::current_exe()?;
+    let st = std::process::Command::new(exe)
+        .arg("render")
+        .arg(scene)
+        .args(["--size", size, "--record"])
+        .arg(&d)
+        .args(set.iter().flat_map(|kv| ["--set", kv.as_str()]))
+        .arg("--out")
+        .arg(&out)
+        .status()
+        .context("running pmsim render --record")?;
+    if !st.success() {
+        bail!("pmsim render --record failed");
+    }
+    Ok(d)
+}
+
 pub fn cosim_gatherer(a: &CosimArgs) -> Result<ExitCode> {
-    let dir = match &a.streams {
-        Some(d) => d.clone(),
-        None => {
-            let d = PathBuf::from("out/cosim/streams");
-            let out = PathBuf::from("out/cosim/render");
-            std::fs::create_dir_all(&d)?;
-            let exe = std::env::current_exe()?;
-            let st = std::process::Command::new(exe)
-                .arg("render")
-                .arg(&a.scene)
-                .args(["--size", &a.size, "--record"])
-                .arg(&d)
-                .args(a.set.iter().flat_map(|kv| ["--set", kv.as_str()]))
-                .arg("--out")
-                .arg(&out)
-                .status()
-                .context("running pmsim render --record")?;
-            if !st.success() {
-                bail!("pmsim render --record failed");
-            }
-            d
-        }
-    };
+    let dir = recording(&a.scene, a.streams.as_deref(), &a.size, &a.set)?;
     let mut tiles = read_tiles(&dir)?;
     if let Some(n) = a.tiles {
         tiles.truncate(n);
@@ -306,7 +406,19 @@ pub fn cosim_gatherer(a: &CosimArgs) -> Result<ExitCode> {
     };
     let r = run_tiles(tiles.clone(), cfg.clone(), vcd, &procs)?;
     let ok = report(&r, "reordered (17 hashed queues)");
+    // The last line: the reordered run's figures.
+    let last = {
+        let b = r.board.borrow();
+        let n = b.accepted;
+        format!(
+            "{n} requests, {} cycles, {:.1} cycles/request, {} mismatches",
+            r.outcome.cycles,
+            r.outcome.cycles as f64 / n.max(1) as f64,
+            r.outcome.mismatch.is_some() as u32
+        )
+    };
     if !ok {
+        println!("{last}");
         return Ok(ExitCode::FAILURE);
     }
     if a.compare_fifo {
@@ -333,9 +445,11 @@ pub fn cosim_gatherer(a: &CosimArgs) -> Result<ExitCode> {
             s1 == s2
         );
         if !ok2 || s1 != s2 {
+            println!("{last}");
             return Ok(ExitCode::FAILURE);
         }
     }
+    println!("{last}");
     Ok(ExitCode::SUCCESS)
 }
 
@@ -394,46 +508,47 @@ fn report(r: &RunResult, label: &str) -> bool {
     o.mismatch.is_none() && b.errors.is_empty() && o.stopped.as_deref() == Some("done")
 }
 
-/// `pmsim bench gatherer`: cycles/s of the RTL alone, the model alone and lockstep on
-/// synthetic tiles.
-pub fn bench_gatherer(cycles: u64, seed: u64) -> Result<()> {
-    let tiles = Rc::new(crate::stim::photon_gatherer::synthetic_tiles(
-        seed,
-        64,
-        2000,
-        50,
-        crate::stim::common::HitPattern::FewCells,
-    ));
+/// `pmsim bench gatherer`: cycles/s of the RTL alone, the model alone, serial lockstep and
+/// threaded lockstep (the model on its own thread, as `pmsim cosim gatherer` runs) of the real
+/// gatherer (photon processors) on the first tile of SCENE's recording (`streams`, else a fresh
+/// 16 x 16 render), for `cycles` cycles each.
+pub fn bench_gatherer(scene: &Path, streams: Option<&Path>, cycles: u64, seed: u64) -> Result<()> {
+    let dir = recording(scene, streams, "16x16", &[])?;
+    let mut tiles = read_tiles(&dir)?;
+    tiles.truncate(1);
+    let setup = real_setup_of(&dir, scene)?;
+    let tiles = Rc::new(tiles);
     let mut cfg = GathererCfg::new(seed);
     cfg.watchdog = u64::MAX / 2;
-    let m0 = double_model();
+    cfg.pg_cfg = setup.pg_cfg.clone();
+    let m0 = real_model();
     let ports = m0.ports().clone();
+    let (oracle, image) = (setup.oracle.clone(), setup.image.clone());
     let make_stim = move || {
         Box::new(GathererStim::new(
             &ports,
             cfg.clone(),
             tiles.clone(),
-            double_oracle(),
-            synthetic_image(),
+            oracle.clone(),
+            image.clone(),
         )) as Box<dyn Stimulus>
     };
-    let make_model = || Box::new(double_model()) as Box<dyn CycleModel>;
-    let s = lockstep::measure(&make_model, &PHOTON_GATHERER_DOUBLE, &make_stim, cycles)?;
+    let make_model = || Box::new(real_model()) as Box<dyn CycleModel>;
+    let s = lockstep::measure(&make_model, &PHOTON_GATHERER, &make_stim, cycles)?;
     let t = std::time::Instant::now();
-    let (_, f) = crate::harness::threaded::run_fast(
-        double_model(),
-        &PHOTON_GATHERER_DOUBLE,
-        &make_stim,
-        cycles,
-    )?;
+    let (_, f) =
+        crate::harness::threaded::run_fast(real_model(), &PHOTON_GATHERER, &make_stim, cycles)?;
     let threaded = f.cycles as f64 / t.elapsed().as_secs_f64();
     if let Some(c) = f.first_mismatch {
         bail!("threaded lockstep mismatch at cycle {c} during the benchmark");
     }
     println!(
-        "bench gatherer ({PROCESSOR_DOUBLE}), {cycles} cycles: RTL {:.0} cycles/s, model {:.0} \
-         cycles/s, lockstep {:.0} cycles/s ({:.2} x RTL alone), lockstep with the model on \
+        "bench gatherer ({PROCESSOR_REAL}, {} from {}), {} cycles: RTL {:.0} cycles/s, model \
+         {:.0} cycles/s, lockstep {:.0} cycles/s ({:.2} x RTL alone), lockstep with the model on \
          another thread {:.0} cycles/s ({:.2} x RTL alone)",
+        scene.display(),
+        dir.display(),
+        f.cycles,
         s.rtl,
         s.model,
         s.lockstep,

@@ -503,6 +503,9 @@ pub struct RealSetup {
     pub pg_cfg: Vec<u32>,
     pub image: Rc<Image>,
     pub oracle: Rc<Oracle>,
+    /// The functional gatherer's work for every request the oracle answered so far (records
+    /// examined: the compute floor's numerator).
+    pub work: Rc<std::cell::RefCell<pm_model::gatherer::functional::GatherStats>>,
 }
 
 fn packet_words(bits: &pm_model::packet::PacketBits, n: usize) -> Vec<u32> {
@@ -551,6 +554,8 @@ pub fn real_setup(
     };
     let p = Params::HARDWARE;
     let res_w = pm_model::hw::pg_processor::PG_RES_W;
+    let work = Rc::new(RefCell::new(GatherStats::default()));
+    let w2 = work.clone();
     let oracle = move |kind: JobKind, bits: &[u32]| -> Vec<u32> {
         use bitvec::prelude::*;
         let mut st = GatherStats::default();
@@ -568,6 +573,7 @@ pub fn real_setup(
                 GatherRequest::IsRavg(q) => GatherResult::IsRavg(g.is_ravg(&q, &mut st)),
             },
         };
+        w2.borrow_mut().add(&st);
         packet_words(&r.encode(&p).expect("results encode"), res_w)
     };
     let image = move |a: u32, w: &mut [u32]| {
@@ -582,5 +588,6 @@ pub fn real_setup(
         pg_cfg: cfg.to_words(),
         image: Rc::new(image),
         oracle: Rc::new(oracle),
+        work,
     })
 }

@@ -567,7 +567,7 @@ pub fn run(o: &SweepOptions<'_>) -> Result<SweepOutput> {
 
 /// Registers a system sans-serif font for the chart's text (plotters' `ab_glyph` backend
 /// needs one); false if none was found, in which case the chart is drawn without text.
-fn font() -> bool {
+pub(crate) fn font() -> bool {
     static FONT: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
     *FONT.get_or_init(|| {
         const CANDIDATES: [&str; 4] = [
