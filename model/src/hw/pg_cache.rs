@@ -229,6 +229,9 @@ pub struct PgCache {
     m_arb: Vec<Instance<RrArbiter>>,
     mb_arb: Instance<RrArbiter>,
     comb: Comb,
+    /// The inputs `comb` was computed for (eval then tick with the same inputs computes once).
+    comb_inp: Vec<u32>,
+    comb_valid: bool,
     cycle: u64,
     log: Option<Vec<CacheEvent>>,
 }
@@ -284,6 +287,8 @@ impl PgCache {
                 .collect(),
             mb_arb: Instance::new(RrArbiter::new(banks)),
             comb: Comb::default(),
+            comb_inp: Vec::new(),
+            comb_valid: false,
             cycle: 0,
             log: None,
         }
@@ -435,9 +440,9 @@ impl PgCache {
             }
         }
         // Replays.
-        let mut cand: Vec<Option<usize>> = vec![None; g.banks];
+        let mut cand = [None::<usize>; 16];
         if self.ent_state.contains(&E_REPLAY) {
-            for (b, cb) in cand.iter_mut().enumerate() {
+            for (b, cb) in cand.iter_mut().enumerate().take(g.banks) {
                 if c.fill_bank == Some(b) || !self.mshr_ok(b) {
                     continue;
                 }
@@ -524,12 +529,14 @@ impl PgCache {
     /// The memory request: (valid, bank, index).
     fn mem_req(&self) -> Option<(usize, usize)> {
         let mut mreq = 0u32;
-        let mut idx = vec![0usize; 0];
-        for b in 0..self.g.banks {
+        let mut idx = [0usize; 16];
+        for (b, ib) in idx.iter_mut().enumerate().take(self.g.banks) {
             let pend = self.m_valid[b] & !self.m_sent[b];
-            let gi = self.m_arb[b].grant(pend);
-            idx.push(gi.unwrap_or(0));
-            if gi.is_some() {
+            if pend == 0 {
+                continue;
+            }
+            if let Some(j) = self.m_arb[b].grant(pend) {
+                *ib = j;
                 mreq |= 1 << b;
             }
         }
@@ -638,17 +645,18 @@ impl PgCache {
         let req_ready_in = self.p.mem_req_ready_i.bit(inp);
         // Memory request arbiters (their grants from the pre-edge state).
         let mreq = self.mem_req();
-        let mut pend = vec![0u32; g.banks];
+        let mut pend = [0u32; 16];
         let mut mq_valid = 0u32;
-        for (b, pb) in pend.iter_mut().enumerate() {
+        for (b, pb) in pend.iter_mut().enumerate().take(g.banks) {
             *pb = self.m_valid[b] & !self.m_sent[b];
             if *pb != 0 {
                 mq_valid |= 1 << b;
             }
         }
         // Array reads and writes (registered read, read-first).
-        let ops: Vec<Option<(usize, usize, u32)>> = (0..g.banks)
-            .map(|b| {
+        let mut ops = [None::<(usize, usize, u32)>; 16];
+        for (b, o) in ops.iter_mut().enumerate().take(g.banks) {
+            *o = {
                 if let Some(e) = c.rp_go[b] {
                     Some((e / ids, e % ids, self.ent_addr[e]))
                 } else {
@@ -660,9 +668,9 @@ impl PgCache {
                         (k, id, a >> 4)
                     })
                 }
-            })
-            .collect();
-        for (b, op) in ops.iter().enumerate() {
+            };
+        }
+        for (b, op) in ops.iter().enumerate().take(g.banks) {
             if let Some((_, _, a)) = op {
                 let ls = self.lset_of(a << 4);
                 for w in 0..g.ways {
@@ -780,7 +788,7 @@ impl PgCache {
             }
         }
         // Pipeline.
-        for (b, op) in ops.iter().enumerate() {
+        for (b, op) in ops.iter().enumerate().take(g.banks) {
             let s1 = self.s1[b];
             self.s2[b].valid = c.s1_hit[b].is_some();
             if self.s2[b].valid {
@@ -830,13 +838,14 @@ impl PgCache {
             self.lk_arb[b].clock(rq, c.lk[b].is_some());
         }
         let mb_gnt = self.mb_arb.grant(mq_valid);
-        for (b, &pb) in pend.iter().enumerate() {
+        for (b, &pb) in pend.iter().enumerate().take(g.banks) {
             let ack = mb_gnt == Some(b) && req_ready_in;
             self.m_arb[b].clock(pb, ack);
         }
         self.mb_arb
             .clock(mq_valid, mb_gnt.is_some() && req_ready_in);
         self.comb = c;
+        self.comb_valid = false;
         self.cycle += 1;
     }
 }
@@ -853,15 +862,22 @@ impl CycleModel for PgCache {
             self.reset();
         }
         self.compute(inp);
+        self.comb_inp.clear();
+        self.comb_inp.extend_from_slice(inp);
+        self.comb_valid = true;
         self.write_outputs(out);
     }
     fn tick(&mut self, inp: &[u32]) {
         if !self.p.rst_ni.bit(inp) {
             self.reset();
+            self.comb_valid = false;
             self.cycle += 1;
             return;
         }
-        self.compute(inp);
+        // The registers have not moved since eval: its decisions stand if the inputs did.
+        if !(self.comb_valid && self.comb_inp == inp) {
+            self.compute(inp);
+        }
         self.clock(inp);
     }
     fn trace_signals(&self) -> Vec<TraceSignal> {
