@@ -2,12 +2,13 @@
 //! (`pm_photon_gatherer`, seed section 7.3.4) in lockstep with its cycle model on the recorded
 //! per-tile request streams of a render (docs/streams.md: `rc_to_pg` and `ctrl_to_pg` are the
 //! inputs, a tile-end marker after each tile), with the scoreboard, per-tile figures, the
-//! watchdog, and the reordering-against-one-FIFO figures.
+//! watchdog, and the reordering-against-one-FIFO figures. The memory behind the cache is the
+//! `Dram` model (default latency and bandwidth, docs/gatherer.md "Memory").
 //!
-//! Until the photon processor is integrated the top is built with its TEST DOUBLE
-//! (`pm_pg_proc_double`): results are checked against the double's answers, memory traffic is
-//! the double's (a few records per request at addresses derived from the request's position
-//! cell, served from a synthetic image), and every figure printed says so.
+//! By default the top runs the photon processors (`pm_pg_processor`, results checked against
+//! the functional gatherer); `--double` runs its TEST DOUBLE (`pm_pg_proc_double`: a few records
+//! per request at addresses derived from the request's position cell, served from a synthetic
+//! image), and every figure printed says which.
 
 use crate::harness::lockstep::{self, Options, Stimulus, VcdMode};
 use crate::stim::common::ReadyPattern;
