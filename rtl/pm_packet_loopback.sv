@@ -33,29 +33,52 @@ module pm_packet_loopback
 
   always_comb begin
     rc_eye_result_d = rc_eye_result_i;
-    rc_eye_result_d.tag = {<<{rc_eye_result_i.tag}} + 1'h1;
-    rc_eye_result_d.xo_yo.xo = {<<{rc_eye_result_i.xo_yo.xo}} + 4'h3;
-    rc_eye_result_d.xo_yo.yo = {<<{rc_eye_result_i.xo_yo.yo}} + 4'hd;
-    rc_eye_result_d.flags.hit = {<<{rc_eye_result_i.flags.hit}} + 1'h0;
-    rc_eye_result_d.flags.reserved = {<<{rc_eye_result_i.flags.reserved}} + 7'hb;
-    rc_eye_result_d.x.x = {<<{rc_eye_result_i.x.x}} + 16'hb54c;
-    rc_eye_result_d.x.y = {<<{rc_eye_result_i.x.y}} + 16'h5384;
-    rc_eye_result_d.x.z = {<<{rc_eye_result_i.x.z}} + 16'hf1bb;
-    rc_eye_result_d.n.theta = {<<{rc_eye_result_i.n.theta}} + 16'h8ff3;
-    rc_eye_result_d.n.phi = {<<{rc_eye_result_i.n.phi}} + 16'h2e2a;
-    rc_eye_result_d.omega_o.theta = {<<{rc_eye_result_i.omega_o.theta}} + 16'hcc62;
-    rc_eye_result_d.omega_o.phi = {<<{rc_eye_result_i.omega_o.phi}} + 16'h6a99;
-    rc_eye_result_d.w_acc.r = {<<{rc_eye_result_i.w_acc.r}} + 16'h8d1;
-    rc_eye_result_d.w_acc.g = {<<{rc_eye_result_i.w_acc.g}} + 16'ha708;
-    rc_eye_result_d.w_acc.b = {<<{rc_eye_result_i.w_acc.b}} + 16'h4540;
-    rc_eye_result_d.l_direct.r = {<<{rc_eye_result_i.l_direct.r}} + 16'he377;
-    rc_eye_result_d.l_direct.g = {<<{rc_eye_result_i.l_direct.g}} + 16'h81af;
-    rc_eye_result_d.l_direct.b = {<<{rc_eye_result_i.l_direct.b}} + 16'h1fe6;
-    rc_eye_result_d.f_p.n.theta = {<<{rc_eye_result_i.f_p.n.theta}} + 16'hbe1e;
-    rc_eye_result_d.f_p.n.phi = {<<{rc_eye_result_i.f_p.n.phi}} + 16'h5c55;
-    rc_eye_result_d.f_p.f_d.r = {<<{rc_eye_result_i.f_p.f_d.r}} + 16'hfa8c;
-    rc_eye_result_d.f_p.f_d.g = {<<{rc_eye_result_i.f_p.f_d.g}} + 16'h98c4;
-    rc_eye_result_d.f_p.f_d.b = {<<{rc_eye_result_i.f_p.f_d.b}} + 16'h36fb;
+    rc_eye_result_d.tag = {<<{rc_eye_result_i.tag}};
+    rc_eye_result_d.tag = rc_eye_result_d.tag + 1'h1;
+    rc_eye_result_d.xo_yo.xo = {<<{rc_eye_result_i.xo_yo.xo}};
+    rc_eye_result_d.xo_yo.xo = rc_eye_result_d.xo_yo.xo + 4'h3;
+    rc_eye_result_d.xo_yo.yo = {<<{rc_eye_result_i.xo_yo.yo}};
+    rc_eye_result_d.xo_yo.yo = rc_eye_result_d.xo_yo.yo + 4'hd;
+    rc_eye_result_d.flags.hit = {<<{rc_eye_result_i.flags.hit}};
+    rc_eye_result_d.flags.hit = rc_eye_result_d.flags.hit + 1'h0;
+    rc_eye_result_d.flags.reserved = {<<{rc_eye_result_i.flags.reserved}};
+    rc_eye_result_d.flags.reserved = rc_eye_result_d.flags.reserved + 7'hb;
+    rc_eye_result_d.x.x = {<<{rc_eye_result_i.x.x}};
+    rc_eye_result_d.x.x = rc_eye_result_d.x.x + 16'hb54c;
+    rc_eye_result_d.x.y = {<<{rc_eye_result_i.x.y}};
+    rc_eye_result_d.x.y = rc_eye_result_d.x.y + 16'h5384;
+    rc_eye_result_d.x.z = {<<{rc_eye_result_i.x.z}};
+    rc_eye_result_d.x.z = rc_eye_result_d.x.z + 16'hf1bb;
+    rc_eye_result_d.n.theta = {<<{rc_eye_result_i.n.theta}};
+    rc_eye_result_d.n.theta = rc_eye_result_d.n.theta + 16'h8ff3;
+    rc_eye_result_d.n.phi = {<<{rc_eye_result_i.n.phi}};
+    rc_eye_result_d.n.phi = rc_eye_result_d.n.phi + 16'h2e2a;
+    rc_eye_result_d.omega_o.theta = {<<{rc_eye_result_i.omega_o.theta}};
+    rc_eye_result_d.omega_o.theta = rc_eye_result_d.omega_o.theta + 16'hcc62;
+    rc_eye_result_d.omega_o.phi = {<<{rc_eye_result_i.omega_o.phi}};
+    rc_eye_result_d.omega_o.phi = rc_eye_result_d.omega_o.phi + 16'h6a99;
+    rc_eye_result_d.w_acc.r = {<<{rc_eye_result_i.w_acc.r}};
+    rc_eye_result_d.w_acc.r = rc_eye_result_d.w_acc.r + 16'h8d1;
+    rc_eye_result_d.w_acc.g = {<<{rc_eye_result_i.w_acc.g}};
+    rc_eye_result_d.w_acc.g = rc_eye_result_d.w_acc.g + 16'ha708;
+    rc_eye_result_d.w_acc.b = {<<{rc_eye_result_i.w_acc.b}};
+    rc_eye_result_d.w_acc.b = rc_eye_result_d.w_acc.b + 16'h4540;
+    rc_eye_result_d.l_direct.r = {<<{rc_eye_result_i.l_direct.r}};
+    rc_eye_result_d.l_direct.r = rc_eye_result_d.l_direct.r + 16'he377;
+    rc_eye_result_d.l_direct.g = {<<{rc_eye_result_i.l_direct.g}};
+    rc_eye_result_d.l_direct.g = rc_eye_result_d.l_direct.g + 16'h81af;
+    rc_eye_result_d.l_direct.b = {<<{rc_eye_result_i.l_direct.b}};
+    rc_eye_result_d.l_direct.b = rc_eye_result_d.l_direct.b + 16'h1fe6;
+    rc_eye_result_d.f_p.n.theta = {<<{rc_eye_result_i.f_p.n.theta}};
+    rc_eye_result_d.f_p.n.theta = rc_eye_result_d.f_p.n.theta + 16'hbe1e;
+    rc_eye_result_d.f_p.n.phi = {<<{rc_eye_result_i.f_p.n.phi}};
+    rc_eye_result_d.f_p.n.phi = rc_eye_result_d.f_p.n.phi + 16'h5c55;
+    rc_eye_result_d.f_p.f_d.r = {<<{rc_eye_result_i.f_p.f_d.r}};
+    rc_eye_result_d.f_p.f_d.r = rc_eye_result_d.f_p.f_d.r + 16'hfa8c;
+    rc_eye_result_d.f_p.f_d.g = {<<{rc_eye_result_i.f_p.f_d.g}};
+    rc_eye_result_d.f_p.f_d.g = rc_eye_result_d.f_p.f_d.g + 16'h98c4;
+    rc_eye_result_d.f_p.f_d.b = {<<{rc_eye_result_i.f_p.f_d.b}};
+    rc_eye_result_d.f_p.f_d.b = rc_eye_result_d.f_p.f_d.b + 16'h36fb;
   end
 
   always_ff @(posedge clk_i or negedge rst_ni) begin
@@ -72,22 +95,38 @@ module pm_packet_loopback
 
   always_comb begin
     rc_fg_hit_d = rc_fg_hit_i;
-    rc_fg_hit_d.tag = {<<{rc_fg_hit_i.tag}} + 1'h1;
-    rc_fg_hit_d.xo_yo.xo = {<<{rc_fg_hit_i.xo_yo.xo}} + 4'h3;
-    rc_fg_hit_d.xo_yo.yo = {<<{rc_fg_hit_i.xo_yo.yo}} + 4'hd;
-    rc_fg_hit_d.hit = {<<{rc_fg_hit_i.hit}} + 1'h0;
-    rc_fg_hit_d.y.x = {<<{rc_fg_hit_i.y.x}} + 16'h1715;
-    rc_fg_hit_d.y.y = {<<{rc_fg_hit_i.y.y}} + 16'hb54c;
-    rc_fg_hit_d.y.z = {<<{rc_fg_hit_i.y.z}} + 16'h5384;
-    rc_fg_hit_d.w_acc.r = {<<{rc_fg_hit_i.w_acc.r}} + 16'hf1bb;
-    rc_fg_hit_d.w_acc.g = {<<{rc_fg_hit_i.w_acc.g}} + 16'h8ff3;
-    rc_fg_hit_d.w_acc.b = {<<{rc_fg_hit_i.w_acc.b}} + 16'h2e2a;
-    rc_fg_hit_d.w_ic = {<<{rc_fg_hit_i.w_ic}} + 16'hcc62;
-    rc_fg_hit_d.f_p.n.theta = {<<{rc_fg_hit_i.f_p.n.theta}} + 16'h6a99;
-    rc_fg_hit_d.f_p.n.phi = {<<{rc_fg_hit_i.f_p.n.phi}} + 16'h8d1;
-    rc_fg_hit_d.f_p.f_d.r = {<<{rc_fg_hit_i.f_p.f_d.r}} + 16'ha708;
-    rc_fg_hit_d.f_p.f_d.g = {<<{rc_fg_hit_i.f_p.f_d.g}} + 16'h4540;
-    rc_fg_hit_d.f_p.f_d.b = {<<{rc_fg_hit_i.f_p.f_d.b}} + 16'he377;
+    rc_fg_hit_d.tag = {<<{rc_fg_hit_i.tag}};
+    rc_fg_hit_d.tag = rc_fg_hit_d.tag + 1'h1;
+    rc_fg_hit_d.xo_yo.xo = {<<{rc_fg_hit_i.xo_yo.xo}};
+    rc_fg_hit_d.xo_yo.xo = rc_fg_hit_d.xo_yo.xo + 4'h3;
+    rc_fg_hit_d.xo_yo.yo = {<<{rc_fg_hit_i.xo_yo.yo}};
+    rc_fg_hit_d.xo_yo.yo = rc_fg_hit_d.xo_yo.yo + 4'hd;
+    rc_fg_hit_d.hit = {<<{rc_fg_hit_i.hit}};
+    rc_fg_hit_d.hit = rc_fg_hit_d.hit + 1'h0;
+    rc_fg_hit_d.y.x = {<<{rc_fg_hit_i.y.x}};
+    rc_fg_hit_d.y.x = rc_fg_hit_d.y.x + 16'h1715;
+    rc_fg_hit_d.y.y = {<<{rc_fg_hit_i.y.y}};
+    rc_fg_hit_d.y.y = rc_fg_hit_d.y.y + 16'hb54c;
+    rc_fg_hit_d.y.z = {<<{rc_fg_hit_i.y.z}};
+    rc_fg_hit_d.y.z = rc_fg_hit_d.y.z + 16'h5384;
+    rc_fg_hit_d.w_acc.r = {<<{rc_fg_hit_i.w_acc.r}};
+    rc_fg_hit_d.w_acc.r = rc_fg_hit_d.w_acc.r + 16'hf1bb;
+    rc_fg_hit_d.w_acc.g = {<<{rc_fg_hit_i.w_acc.g}};
+    rc_fg_hit_d.w_acc.g = rc_fg_hit_d.w_acc.g + 16'h8ff3;
+    rc_fg_hit_d.w_acc.b = {<<{rc_fg_hit_i.w_acc.b}};
+    rc_fg_hit_d.w_acc.b = rc_fg_hit_d.w_acc.b + 16'h2e2a;
+    rc_fg_hit_d.w_ic = {<<{rc_fg_hit_i.w_ic}};
+    rc_fg_hit_d.w_ic = rc_fg_hit_d.w_ic + 16'hcc62;
+    rc_fg_hit_d.f_p.n.theta = {<<{rc_fg_hit_i.f_p.n.theta}};
+    rc_fg_hit_d.f_p.n.theta = rc_fg_hit_d.f_p.n.theta + 16'h6a99;
+    rc_fg_hit_d.f_p.n.phi = {<<{rc_fg_hit_i.f_p.n.phi}};
+    rc_fg_hit_d.f_p.n.phi = rc_fg_hit_d.f_p.n.phi + 16'h8d1;
+    rc_fg_hit_d.f_p.f_d.r = {<<{rc_fg_hit_i.f_p.f_d.r}};
+    rc_fg_hit_d.f_p.f_d.r = rc_fg_hit_d.f_p.f_d.r + 16'ha708;
+    rc_fg_hit_d.f_p.f_d.g = {<<{rc_fg_hit_i.f_p.f_d.g}};
+    rc_fg_hit_d.f_p.f_d.g = rc_fg_hit_d.f_p.f_d.g + 16'h4540;
+    rc_fg_hit_d.f_p.f_d.b = {<<{rc_fg_hit_i.f_p.f_d.b}};
+    rc_fg_hit_d.f_p.f_d.b = rc_fg_hit_d.f_p.f_d.b + 16'he377;
   end
 
   always_ff @(posedge clk_i or negedge rst_ni) begin
@@ -104,23 +143,40 @@ module pm_packet_loopback
 
   always_comb begin
     ctrl_pg_caustic_d = ctrl_pg_caustic_i;
-    ctrl_pg_caustic_d.tag = {<<{ctrl_pg_caustic_i.tag}} + 1'h1;
-    ctrl_pg_caustic_d.ptype = {<<{ctrl_pg_caustic_i.ptype}} + 1'h0;
-    ctrl_pg_caustic_d.xo_yo.xo = {<<{ctrl_pg_caustic_i.xo_yo.xo}} + 4'hd;
-    ctrl_pg_caustic_d.xo_yo.yo = {<<{ctrl_pg_caustic_i.xo_yo.yo}} + 4'h7;
-    ctrl_pg_caustic_d.x.x = {<<{ctrl_pg_caustic_i.x.x}} + 16'h1715;
-    ctrl_pg_caustic_d.x.y = {<<{ctrl_pg_caustic_i.x.y}} + 16'hb54c;
-    ctrl_pg_caustic_d.x.z = {<<{ctrl_pg_caustic_i.x.z}} + 16'h5384;
-    ctrl_pg_caustic_d.omega_o.theta = {<<{ctrl_pg_caustic_i.omega_o.theta}} + 16'hf1bb;
-    ctrl_pg_caustic_d.omega_o.phi = {<<{ctrl_pg_caustic_i.omega_o.phi}} + 16'h8ff3;
-    ctrl_pg_caustic_d.w_acc.r = {<<{ctrl_pg_caustic_i.w_acc.r}} + 16'h2e2a;
-    ctrl_pg_caustic_d.w_acc.g = {<<{ctrl_pg_caustic_i.w_acc.g}} + 16'hcc62;
-    ctrl_pg_caustic_d.w_acc.b = {<<{ctrl_pg_caustic_i.w_acc.b}} + 16'h6a99;
-    ctrl_pg_caustic_d.f_p.n.theta = {<<{ctrl_pg_caustic_i.f_p.n.theta}} + 16'h8d1;
-    ctrl_pg_caustic_d.f_p.n.phi = {<<{ctrl_pg_caustic_i.f_p.n.phi}} + 16'ha708;
-    ctrl_pg_caustic_d.f_p.f_d.r = {<<{ctrl_pg_caustic_i.f_p.f_d.r}} + 16'h4540;
-    ctrl_pg_caustic_d.f_p.f_d.g = {<<{ctrl_pg_caustic_i.f_p.f_d.g}} + 16'he377;
-    ctrl_pg_caustic_d.f_p.f_d.b = {<<{ctrl_pg_caustic_i.f_p.f_d.b}} + 16'h81af;
+    ctrl_pg_caustic_d.tag = {<<{ctrl_pg_caustic_i.tag}};
+    ctrl_pg_caustic_d.tag = ctrl_pg_caustic_d.tag + 1'h1;
+    ctrl_pg_caustic_d.ptype = {<<{ctrl_pg_caustic_i.ptype}};
+    ctrl_pg_caustic_d.ptype = ctrl_pg_caustic_d.ptype + 1'h0;
+    ctrl_pg_caustic_d.xo_yo.xo = {<<{ctrl_pg_caustic_i.xo_yo.xo}};
+    ctrl_pg_caustic_d.xo_yo.xo = ctrl_pg_caustic_d.xo_yo.xo + 4'hd;
+    ctrl_pg_caustic_d.xo_yo.yo = {<<{ctrl_pg_caustic_i.xo_yo.yo}};
+    ctrl_pg_caustic_d.xo_yo.yo = ctrl_pg_caustic_d.xo_yo.yo + 4'h7;
+    ctrl_pg_caustic_d.x.x = {<<{ctrl_pg_caustic_i.x.x}};
+    ctrl_pg_caustic_d.x.x = ctrl_pg_caustic_d.x.x + 16'h1715;
+    ctrl_pg_caustic_d.x.y = {<<{ctrl_pg_caustic_i.x.y}};
+    ctrl_pg_caustic_d.x.y = ctrl_pg_caustic_d.x.y + 16'hb54c;
+    ctrl_pg_caustic_d.x.z = {<<{ctrl_pg_caustic_i.x.z}};
+    ctrl_pg_caustic_d.x.z = ctrl_pg_caustic_d.x.z + 16'h5384;
+    ctrl_pg_caustic_d.omega_o.theta = {<<{ctrl_pg_caustic_i.omega_o.theta}};
+    ctrl_pg_caustic_d.omega_o.theta = ctrl_pg_caustic_d.omega_o.theta + 16'hf1bb;
+    ctrl_pg_caustic_d.omega_o.phi = {<<{ctrl_pg_caustic_i.omega_o.phi}};
+    ctrl_pg_caustic_d.omega_o.phi = ctrl_pg_caustic_d.omega_o.phi + 16'h8ff3;
+    ctrl_pg_caustic_d.w_acc.r = {<<{ctrl_pg_caustic_i.w_acc.r}};
+    ctrl_pg_caustic_d.w_acc.r = ctrl_pg_caustic_d.w_acc.r + 16'h2e2a;
+    ctrl_pg_caustic_d.w_acc.g = {<<{ctrl_pg_caustic_i.w_acc.g}};
+    ctrl_pg_caustic_d.w_acc.g = ctrl_pg_caustic_d.w_acc.g + 16'hcc62;
+    ctrl_pg_caustic_d.w_acc.b = {<<{ctrl_pg_caustic_i.w_acc.b}};
+    ctrl_pg_caustic_d.w_acc.b = ctrl_pg_caustic_d.w_acc.b + 16'h6a99;
+    ctrl_pg_caustic_d.f_p.n.theta = {<<{ctrl_pg_caustic_i.f_p.n.theta}};
+    ctrl_pg_caustic_d.f_p.n.theta = ctrl_pg_caustic_d.f_p.n.theta + 16'h8d1;
+    ctrl_pg_caustic_d.f_p.n.phi = {<<{ctrl_pg_caustic_i.f_p.n.phi}};
+    ctrl_pg_caustic_d.f_p.n.phi = ctrl_pg_caustic_d.f_p.n.phi + 16'ha708;
+    ctrl_pg_caustic_d.f_p.f_d.r = {<<{ctrl_pg_caustic_i.f_p.f_d.r}};
+    ctrl_pg_caustic_d.f_p.f_d.r = ctrl_pg_caustic_d.f_p.f_d.r + 16'h4540;
+    ctrl_pg_caustic_d.f_p.f_d.g = {<<{ctrl_pg_caustic_i.f_p.f_d.g}};
+    ctrl_pg_caustic_d.f_p.f_d.g = ctrl_pg_caustic_d.f_p.f_d.g + 16'he377;
+    ctrl_pg_caustic_d.f_p.f_d.b = {<<{ctrl_pg_caustic_i.f_p.f_d.b}};
+    ctrl_pg_caustic_d.f_p.f_d.b = ctrl_pg_caustic_d.f_p.f_d.b + 16'h81af;
   end
 
   always_ff @(posedge clk_i or negedge rst_ni) begin
@@ -137,15 +193,24 @@ module pm_packet_loopback
 
   always_comb begin
     ctrl_pg_is_ravg_d = ctrl_pg_is_ravg_i;
-    ctrl_pg_is_ravg_d.tag = {<<{ctrl_pg_is_ravg_i.tag}} + 1'h1;
-    ctrl_pg_is_ravg_d.ptype = {<<{ctrl_pg_is_ravg_i.ptype}} + 1'h0;
-    ctrl_pg_is_ravg_d.xo_yo.xo = {<<{ctrl_pg_is_ravg_i.xo_yo.xo}} + 4'hd;
-    ctrl_pg_is_ravg_d.xo_yo.yo = {<<{ctrl_pg_is_ravg_i.xo_yo.yo}} + 4'h7;
-    ctrl_pg_is_ravg_d.x.x = {<<{ctrl_pg_is_ravg_i.x.x}} + 16'h1715;
-    ctrl_pg_is_ravg_d.x.y = {<<{ctrl_pg_is_ravg_i.x.y}} + 16'hb54c;
-    ctrl_pg_is_ravg_d.x.z = {<<{ctrl_pg_is_ravg_i.x.z}} + 16'h5384;
-    ctrl_pg_is_ravg_d.n.theta = {<<{ctrl_pg_is_ravg_i.n.theta}} + 16'hf1bb;
-    ctrl_pg_is_ravg_d.n.phi = {<<{ctrl_pg_is_ravg_i.n.phi}} + 16'h8ff3;
+    ctrl_pg_is_ravg_d.tag = {<<{ctrl_pg_is_ravg_i.tag}};
+    ctrl_pg_is_ravg_d.tag = ctrl_pg_is_ravg_d.tag + 1'h1;
+    ctrl_pg_is_ravg_d.ptype = {<<{ctrl_pg_is_ravg_i.ptype}};
+    ctrl_pg_is_ravg_d.ptype = ctrl_pg_is_ravg_d.ptype + 1'h0;
+    ctrl_pg_is_ravg_d.xo_yo.xo = {<<{ctrl_pg_is_ravg_i.xo_yo.xo}};
+    ctrl_pg_is_ravg_d.xo_yo.xo = ctrl_pg_is_ravg_d.xo_yo.xo + 4'hd;
+    ctrl_pg_is_ravg_d.xo_yo.yo = {<<{ctrl_pg_is_ravg_i.xo_yo.yo}};
+    ctrl_pg_is_ravg_d.xo_yo.yo = ctrl_pg_is_ravg_d.xo_yo.yo + 4'h7;
+    ctrl_pg_is_ravg_d.x.x = {<<{ctrl_pg_is_ravg_i.x.x}};
+    ctrl_pg_is_ravg_d.x.x = ctrl_pg_is_ravg_d.x.x + 16'h1715;
+    ctrl_pg_is_ravg_d.x.y = {<<{ctrl_pg_is_ravg_i.x.y}};
+    ctrl_pg_is_ravg_d.x.y = ctrl_pg_is_ravg_d.x.y + 16'hb54c;
+    ctrl_pg_is_ravg_d.x.z = {<<{ctrl_pg_is_ravg_i.x.z}};
+    ctrl_pg_is_ravg_d.x.z = ctrl_pg_is_ravg_d.x.z + 16'h5384;
+    ctrl_pg_is_ravg_d.n.theta = {<<{ctrl_pg_is_ravg_i.n.theta}};
+    ctrl_pg_is_ravg_d.n.theta = ctrl_pg_is_ravg_d.n.theta + 16'hf1bb;
+    ctrl_pg_is_ravg_d.n.phi = {<<{ctrl_pg_is_ravg_i.n.phi}};
+    ctrl_pg_is_ravg_d.n.phi = ctrl_pg_is_ravg_d.n.phi + 16'h8ff3;
   end
 
   always_ff @(posedge clk_i or negedge rst_ni) begin
@@ -162,18 +227,30 @@ module pm_packet_loopback
 
   always_comb begin
     ctrl_fg_ray_d = ctrl_fg_ray_i;
-    ctrl_fg_ray_d.tag = {<<{ctrl_fg_ray_i.tag}} + 1'h1;
-    ctrl_fg_ray_d.xo_yo.xo = {<<{ctrl_fg_ray_i.xo_yo.xo}} + 4'h3;
-    ctrl_fg_ray_d.xo_yo.yo = {<<{ctrl_fg_ray_i.xo_yo.yo}} + 4'hd;
-    ctrl_fg_ray_d.x.x = {<<{ctrl_fg_ray_i.x.x}} + 16'h78dd;
-    ctrl_fg_ray_d.x.y = {<<{ctrl_fg_ray_i.x.y}} + 16'h1715;
-    ctrl_fg_ray_d.x.z = {<<{ctrl_fg_ray_i.x.z}} + 16'hb54c;
-    ctrl_fg_ray_d.omega_i.theta = {<<{ctrl_fg_ray_i.omega_i.theta}} + 16'h5384;
-    ctrl_fg_ray_d.omega_i.phi = {<<{ctrl_fg_ray_i.omega_i.phi}} + 16'hf1bb;
-    ctrl_fg_ray_d.w_acc.r = {<<{ctrl_fg_ray_i.w_acc.r}} + 16'h8ff3;
-    ctrl_fg_ray_d.w_acc.g = {<<{ctrl_fg_ray_i.w_acc.g}} + 16'h2e2a;
-    ctrl_fg_ray_d.w_acc.b = {<<{ctrl_fg_ray_i.w_acc.b}} + 16'hcc62;
-    ctrl_fg_ray_d.w_ic = {<<{ctrl_fg_ray_i.w_ic}} + 16'h6a99;
+    ctrl_fg_ray_d.tag = {<<{ctrl_fg_ray_i.tag}};
+    ctrl_fg_ray_d.tag = ctrl_fg_ray_d.tag + 1'h1;
+    ctrl_fg_ray_d.xo_yo.xo = {<<{ctrl_fg_ray_i.xo_yo.xo}};
+    ctrl_fg_ray_d.xo_yo.xo = ctrl_fg_ray_d.xo_yo.xo + 4'h3;
+    ctrl_fg_ray_d.xo_yo.yo = {<<{ctrl_fg_ray_i.xo_yo.yo}};
+    ctrl_fg_ray_d.xo_yo.yo = ctrl_fg_ray_d.xo_yo.yo + 4'hd;
+    ctrl_fg_ray_d.x.x = {<<{ctrl_fg_ray_i.x.x}};
+    ctrl_fg_ray_d.x.x = ctrl_fg_ray_d.x.x + 16'h78dd;
+    ctrl_fg_ray_d.x.y = {<<{ctrl_fg_ray_i.x.y}};
+    ctrl_fg_ray_d.x.y = ctrl_fg_ray_d.x.y + 16'h1715;
+    ctrl_fg_ray_d.x.z = {<<{ctrl_fg_ray_i.x.z}};
+    ctrl_fg_ray_d.x.z = ctrl_fg_ray_d.x.z + 16'hb54c;
+    ctrl_fg_ray_d.omega_i.theta = {<<{ctrl_fg_ray_i.omega_i.theta}};
+    ctrl_fg_ray_d.omega_i.theta = ctrl_fg_ray_d.omega_i.theta + 16'h5384;
+    ctrl_fg_ray_d.omega_i.phi = {<<{ctrl_fg_ray_i.omega_i.phi}};
+    ctrl_fg_ray_d.omega_i.phi = ctrl_fg_ray_d.omega_i.phi + 16'hf1bb;
+    ctrl_fg_ray_d.w_acc.r = {<<{ctrl_fg_ray_i.w_acc.r}};
+    ctrl_fg_ray_d.w_acc.r = ctrl_fg_ray_d.w_acc.r + 16'h8ff3;
+    ctrl_fg_ray_d.w_acc.g = {<<{ctrl_fg_ray_i.w_acc.g}};
+    ctrl_fg_ray_d.w_acc.g = ctrl_fg_ray_d.w_acc.g + 16'h2e2a;
+    ctrl_fg_ray_d.w_acc.b = {<<{ctrl_fg_ray_i.w_acc.b}};
+    ctrl_fg_ray_d.w_acc.b = ctrl_fg_ray_d.w_acc.b + 16'hcc62;
+    ctrl_fg_ray_d.w_ic = {<<{ctrl_fg_ray_i.w_ic}};
+    ctrl_fg_ray_d.w_ic = ctrl_fg_ray_d.w_ic + 16'h6a99;
   end
 
   always_ff @(posedge clk_i or negedge rst_ni) begin
@@ -190,16 +267,26 @@ module pm_packet_loopback
 
   always_comb begin
     pg_res_fg_d = pg_res_fg_i;
-    pg_res_fg_d.tag = {<<{pg_res_fg_i.tag}} + 1'h1;
-    pg_res_fg_d.ptype = {<<{pg_res_fg_i.ptype}} + 2'h0;
-    pg_res_fg_d.xo_yo.xo = {<<{pg_res_fg_i.xo_yo.xo}} + 4'hd;
-    pg_res_fg_d.xo_yo.yo = {<<{pg_res_fg_i.xo_yo.yo}} + 4'h7;
-    pg_res_fg_d.fp_part.r = {<<{pg_res_fg_i.fp_part.r}} + 16'h1715;
-    pg_res_fg_d.fp_part.g = {<<{pg_res_fg_i.fp_part.g}} + 16'hb54c;
-    pg_res_fg_d.fp_part.b = {<<{pg_res_fg_i.fp_part.b}} + 16'h5384;
-    pg_res_fg_d.e_part.r = {<<{pg_res_fg_i.e_part.r}} + 16'hf1bb;
-    pg_res_fg_d.e_part.g = {<<{pg_res_fg_i.e_part.g}} + 16'h8ff3;
-    pg_res_fg_d.e_part.b = {<<{pg_res_fg_i.e_part.b}} + 16'h2e2a;
+    pg_res_fg_d.tag = {<<{pg_res_fg_i.tag}};
+    pg_res_fg_d.tag = pg_res_fg_d.tag + 1'h1;
+    pg_res_fg_d.ptype = {<<{pg_res_fg_i.ptype}};
+    pg_res_fg_d.ptype = pg_res_fg_d.ptype + 2'h0;
+    pg_res_fg_d.xo_yo.xo = {<<{pg_res_fg_i.xo_yo.xo}};
+    pg_res_fg_d.xo_yo.xo = pg_res_fg_d.xo_yo.xo + 4'hd;
+    pg_res_fg_d.xo_yo.yo = {<<{pg_res_fg_i.xo_yo.yo}};
+    pg_res_fg_d.xo_yo.yo = pg_res_fg_d.xo_yo.yo + 4'h7;
+    pg_res_fg_d.fp_part.r = {<<{pg_res_fg_i.fp_part.r}};
+    pg_res_fg_d.fp_part.r = pg_res_fg_d.fp_part.r + 16'h1715;
+    pg_res_fg_d.fp_part.g = {<<{pg_res_fg_i.fp_part.g}};
+    pg_res_fg_d.fp_part.g = pg_res_fg_d.fp_part.g + 16'hb54c;
+    pg_res_fg_d.fp_part.b = {<<{pg_res_fg_i.fp_part.b}};
+    pg_res_fg_d.fp_part.b = pg_res_fg_d.fp_part.b + 16'h5384;
+    pg_res_fg_d.e_part.r = {<<{pg_res_fg_i.e_part.r}};
+    pg_res_fg_d.e_part.r = pg_res_fg_d.e_part.r + 16'hf1bb;
+    pg_res_fg_d.e_part.g = {<<{pg_res_fg_i.e_part.g}};
+    pg_res_fg_d.e_part.g = pg_res_fg_d.e_part.g + 16'h8ff3;
+    pg_res_fg_d.e_part.b = {<<{pg_res_fg_i.e_part.b}};
+    pg_res_fg_d.e_part.b = pg_res_fg_d.e_part.b + 16'h2e2a;
   end
 
   always_ff @(posedge clk_i or negedge rst_ni) begin
@@ -216,13 +303,20 @@ module pm_packet_loopback
 
   always_comb begin
     pg_res_caustic_d = pg_res_caustic_i;
-    pg_res_caustic_d.tag = {<<{pg_res_caustic_i.tag}} + 1'h1;
-    pg_res_caustic_d.ptype = {<<{pg_res_caustic_i.ptype}} + 2'h0;
-    pg_res_caustic_d.xo_yo.xo = {<<{pg_res_caustic_i.xo_yo.xo}} + 4'hd;
-    pg_res_caustic_d.xo_yo.yo = {<<{pg_res_caustic_i.xo_yo.yo}} + 4'h7;
-    pg_res_caustic_d.fp_part.r = {<<{pg_res_caustic_i.fp_part.r}} + 16'h1715;
-    pg_res_caustic_d.fp_part.g = {<<{pg_res_caustic_i.fp_part.g}} + 16'hb54c;
-    pg_res_caustic_d.fp_part.b = {<<{pg_res_caustic_i.fp_part.b}} + 16'h5384;
+    pg_res_caustic_d.tag = {<<{pg_res_caustic_i.tag}};
+    pg_res_caustic_d.tag = pg_res_caustic_d.tag + 1'h1;
+    pg_res_caustic_d.ptype = {<<{pg_res_caustic_i.ptype}};
+    pg_res_caustic_d.ptype = pg_res_caustic_d.ptype + 2'h0;
+    pg_res_caustic_d.xo_yo.xo = {<<{pg_res_caustic_i.xo_yo.xo}};
+    pg_res_caustic_d.xo_yo.xo = pg_res_caustic_d.xo_yo.xo + 4'hd;
+    pg_res_caustic_d.xo_yo.yo = {<<{pg_res_caustic_i.xo_yo.yo}};
+    pg_res_caustic_d.xo_yo.yo = pg_res_caustic_d.xo_yo.yo + 4'h7;
+    pg_res_caustic_d.fp_part.r = {<<{pg_res_caustic_i.fp_part.r}};
+    pg_res_caustic_d.fp_part.r = pg_res_caustic_d.fp_part.r + 16'h1715;
+    pg_res_caustic_d.fp_part.g = {<<{pg_res_caustic_i.fp_part.g}};
+    pg_res_caustic_d.fp_part.g = pg_res_caustic_d.fp_part.g + 16'hb54c;
+    pg_res_caustic_d.fp_part.b = {<<{pg_res_caustic_i.fp_part.b}};
+    pg_res_caustic_d.fp_part.b = pg_res_caustic_d.fp_part.b + 16'h5384;
   end
 
   always_ff @(posedge clk_i or negedge rst_ni) begin
@@ -239,43 +333,80 @@ module pm_packet_loopback
 
   always_comb begin
     pg_res_is_ravg_d = pg_res_is_ravg_i;
-    pg_res_is_ravg_d.tag = {<<{pg_res_is_ravg_i.tag}} + 1'h1;
-    pg_res_is_ravg_d.ptype = {<<{pg_res_is_ravg_i.ptype}} + 2'h0;
-    pg_res_is_ravg_d.xo_yo.xo = {<<{pg_res_is_ravg_i.xo_yo.xo}} + 4'hd;
-    pg_res_is_ravg_d.xo_yo.yo = {<<{pg_res_is_ravg_i.xo_yo.yo}} + 4'h7;
-    pg_res_is_ravg_d.r_avg = {<<{pg_res_is_ravg_i.r_avg}} + 16'h1715;
-    pg_res_is_ravg_d.p_li[0] = {<<{pg_res_is_ravg_i.p_li[0]}} + 16'hb54c;
-    pg_res_is_ravg_d.p_li[1] = {<<{pg_res_is_ravg_i.p_li[1]}} + 16'h5384;
-    pg_res_is_ravg_d.p_li[2] = {<<{pg_res_is_ravg_i.p_li[2]}} + 16'hf1bb;
-    pg_res_is_ravg_d.p_li[3] = {<<{pg_res_is_ravg_i.p_li[3]}} + 16'h8ff3;
-    pg_res_is_ravg_d.p_li[4] = {<<{pg_res_is_ravg_i.p_li[4]}} + 16'h2e2a;
-    pg_res_is_ravg_d.p_li[5] = {<<{pg_res_is_ravg_i.p_li[5]}} + 16'hcc62;
-    pg_res_is_ravg_d.p_li[6] = {<<{pg_res_is_ravg_i.p_li[6]}} + 16'h6a99;
-    pg_res_is_ravg_d.p_li[7] = {<<{pg_res_is_ravg_i.p_li[7]}} + 16'h8d1;
-    pg_res_is_ravg_d.p_li[8] = {<<{pg_res_is_ravg_i.p_li[8]}} + 16'ha708;
-    pg_res_is_ravg_d.p_li[9] = {<<{pg_res_is_ravg_i.p_li[9]}} + 16'h4540;
-    pg_res_is_ravg_d.p_li[10] = {<<{pg_res_is_ravg_i.p_li[10]}} + 16'he377;
-    pg_res_is_ravg_d.p_li[11] = {<<{pg_res_is_ravg_i.p_li[11]}} + 16'h81af;
-    pg_res_is_ravg_d.p_li[12] = {<<{pg_res_is_ravg_i.p_li[12]}} + 16'h1fe6;
-    pg_res_is_ravg_d.p_li[13] = {<<{pg_res_is_ravg_i.p_li[13]}} + 16'hbe1e;
-    pg_res_is_ravg_d.p_li[14] = {<<{pg_res_is_ravg_i.p_li[14]}} + 16'h5c55;
-    pg_res_is_ravg_d.p_li[15] = {<<{pg_res_is_ravg_i.p_li[15]}} + 16'hfa8c;
-    pg_res_is_ravg_d.p_li[16] = {<<{pg_res_is_ravg_i.p_li[16]}} + 16'h98c4;
-    pg_res_is_ravg_d.p_li[17] = {<<{pg_res_is_ravg_i.p_li[17]}} + 16'h36fb;
-    pg_res_is_ravg_d.p_li[18] = {<<{pg_res_is_ravg_i.p_li[18]}} + 16'hd533;
-    pg_res_is_ravg_d.p_li[19] = {<<{pg_res_is_ravg_i.p_li[19]}} + 16'h736a;
-    pg_res_is_ravg_d.p_li[20] = {<<{pg_res_is_ravg_i.p_li[20]}} + 16'h11a2;
-    pg_res_is_ravg_d.p_li[21] = {<<{pg_res_is_ravg_i.p_li[21]}} + 16'hafd9;
-    pg_res_is_ravg_d.p_li[22] = {<<{pg_res_is_ravg_i.p_li[22]}} + 16'h4e11;
-    pg_res_is_ravg_d.p_li[23] = {<<{pg_res_is_ravg_i.p_li[23]}} + 16'hec48;
-    pg_res_is_ravg_d.p_li[24] = {<<{pg_res_is_ravg_i.p_li[24]}} + 16'h8a80;
-    pg_res_is_ravg_d.p_li[25] = {<<{pg_res_is_ravg_i.p_li[25]}} + 16'h28b7;
-    pg_res_is_ravg_d.p_li[26] = {<<{pg_res_is_ravg_i.p_li[26]}} + 16'hc6ef;
-    pg_res_is_ravg_d.p_li[27] = {<<{pg_res_is_ravg_i.p_li[27]}} + 16'h6526;
-    pg_res_is_ravg_d.p_li[28] = {<<{pg_res_is_ravg_i.p_li[28]}} + 16'h35e;
-    pg_res_is_ravg_d.p_li[29] = {<<{pg_res_is_ravg_i.p_li[29]}} + 16'ha195;
-    pg_res_is_ravg_d.p_li[30] = {<<{pg_res_is_ravg_i.p_li[30]}} + 16'h3fcd;
-    pg_res_is_ravg_d.p_li[31] = {<<{pg_res_is_ravg_i.p_li[31]}} + 16'hde04;
+    pg_res_is_ravg_d.tag = {<<{pg_res_is_ravg_i.tag}};
+    pg_res_is_ravg_d.tag = pg_res_is_ravg_d.tag + 1'h1;
+    pg_res_is_ravg_d.ptype = {<<{pg_res_is_ravg_i.ptype}};
+    pg_res_is_ravg_d.ptype = pg_res_is_ravg_d.ptype + 2'h0;
+    pg_res_is_ravg_d.xo_yo.xo = {<<{pg_res_is_ravg_i.xo_yo.xo}};
+    pg_res_is_ravg_d.xo_yo.xo = pg_res_is_ravg_d.xo_yo.xo + 4'hd;
+    pg_res_is_ravg_d.xo_yo.yo = {<<{pg_res_is_ravg_i.xo_yo.yo}};
+    pg_res_is_ravg_d.xo_yo.yo = pg_res_is_ravg_d.xo_yo.yo + 4'h7;
+    pg_res_is_ravg_d.r_avg = {<<{pg_res_is_ravg_i.r_avg}};
+    pg_res_is_ravg_d.r_avg = pg_res_is_ravg_d.r_avg + 16'h1715;
+    pg_res_is_ravg_d.p_li[0] = {<<{pg_res_is_ravg_i.p_li[0]}};
+    pg_res_is_ravg_d.p_li[0] = pg_res_is_ravg_d.p_li[0] + 16'hb54c;
+    pg_res_is_ravg_d.p_li[1] = {<<{pg_res_is_ravg_i.p_li[1]}};
+    pg_res_is_ravg_d.p_li[1] = pg_res_is_ravg_d.p_li[1] + 16'h5384;
+    pg_res_is_ravg_d.p_li[2] = {<<{pg_res_is_ravg_i.p_li[2]}};
+    pg_res_is_ravg_d.p_li[2] = pg_res_is_ravg_d.p_li[2] + 16'hf1bb;
+    pg_res_is_ravg_d.p_li[3] = {<<{pg_res_is_ravg_i.p_li[3]}};
+    pg_res_is_ravg_d.p_li[3] = pg_res_is_ravg_d.p_li[3] + 16'h8ff3;
+    pg_res_is_ravg_d.p_li[4] = {<<{pg_res_is_ravg_i.p_li[4]}};
+    pg_res_is_ravg_d.p_li[4] = pg_res_is_ravg_d.p_li[4] + 16'h2e2a;
+    pg_res_is_ravg_d.p_li[5] = {<<{pg_res_is_ravg_i.p_li[5]}};
+    pg_res_is_ravg_d.p_li[5] = pg_res_is_ravg_d.p_li[5] + 16'hcc62;
+    pg_res_is_ravg_d.p_li[6] = {<<{pg_res_is_ravg_i.p_li[6]}};
+    pg_res_is_ravg_d.p_li[6] = pg_res_is_ravg_d.p_li[6] + 16'h6a99;
+    pg_res_is_ravg_d.p_li[7] = {<<{pg_res_is_ravg_i.p_li[7]}};
+    pg_res_is_ravg_d.p_li[7] = pg_res_is_ravg_d.p_li[7] + 16'h8d1;
+    pg_res_is_ravg_d.p_li[8] = {<<{pg_res_is_ravg_i.p_li[8]}};
+    pg_res_is_ravg_d.p_li[8] = pg_res_is_ravg_d.p_li[8] + 16'ha708;
+    pg_res_is_ravg_d.p_li[9] = {<<{pg_res_is_ravg_i.p_li[9]}};
+    pg_res_is_ravg_d.p_li[9] = pg_res_is_ravg_d.p_li[9] + 16'h4540;
+    pg_res_is_ravg_d.p_li[10] = {<<{pg_res_is_ravg_i.p_li[10]}};
+    pg_res_is_ravg_d.p_li[10] = pg_res_is_ravg_d.p_li[10] + 16'he377;
+    pg_res_is_ravg_d.p_li[11] = {<<{pg_res_is_ravg_i.p_li[11]}};
+    pg_res_is_ravg_d.p_li[11] = pg_res_is_ravg_d.p_li[11] + 16'h81af;
+    pg_res_is_ravg_d.p_li[12] = {<<{pg_res_is_ravg_i.p_li[12]}};
+    pg_res_is_ravg_d.p_li[12] = pg_res_is_ravg_d.p_li[12] + 16'h1fe6;
+    pg_res_is_ravg_d.p_li[13] = {<<{pg_res_is_ravg_i.p_li[13]}};
+    pg_res_is_ravg_d.p_li[13] = pg_res_is_ravg_d.p_li[13] + 16'hbe1e;
+    pg_res_is_ravg_d.p_li[14] = {<<{pg_res_is_ravg_i.p_li[14]}};
+    pg_res_is_ravg_d.p_li[14] = pg_res_is_ravg_d.p_li[14] + 16'h5c55;
+    pg_res_is_ravg_d.p_li[15] = {<<{pg_res_is_ravg_i.p_li[15]}};
+    pg_res_is_ravg_d.p_li[15] = pg_res_is_ravg_d.p_li[15] + 16'hfa8c;
+    pg_res_is_ravg_d.p_li[16] = {<<{pg_res_is_ravg_i.p_li[16]}};
+    pg_res_is_ravg_d.p_li[16] = pg_res_is_ravg_d.p_li[16] + 16'h98c4;
+    pg_res_is_ravg_d.p_li[17] = {<<{pg_res_is_ravg_i.p_li[17]}};
+    pg_res_is_ravg_d.p_li[17] = pg_res_is_ravg_d.p_li[17] + 16'h36fb;
+    pg_res_is_ravg_d.p_li[18] = {<<{pg_res_is_ravg_i.p_li[18]}};
+    pg_res_is_ravg_d.p_li[18] = pg_res_is_ravg_d.p_li[18] + 16'hd533;
+    pg_res_is_ravg_d.p_li[19] = {<<{pg_res_is_ravg_i.p_li[19]}};
+    pg_res_is_ravg_d.p_li[19] = pg_res_is_ravg_d.p_li[19] + 16'h736a;
+    pg_res_is_ravg_d.p_li[20] = {<<{pg_res_is_ravg_i.p_li[20]}};
+    pg_res_is_ravg_d.p_li[20] = pg_res_is_ravg_d.p_li[20] + 16'h11a2;
+    pg_res_is_ravg_d.p_li[21] = {<<{pg_res_is_ravg_i.p_li[21]}};
+    pg_res_is_ravg_d.p_li[21] = pg_res_is_ravg_d.p_li[21] + 16'hafd9;
+    pg_res_is_ravg_d.p_li[22] = {<<{pg_res_is_ravg_i.p_li[22]}};
+    pg_res_is_ravg_d.p_li[22] = pg_res_is_ravg_d.p_li[22] + 16'h4e11;
+    pg_res_is_ravg_d.p_li[23] = {<<{pg_res_is_ravg_i.p_li[23]}};
+    pg_res_is_ravg_d.p_li[23] = pg_res_is_ravg_d.p_li[23] + 16'hec48;
+    pg_res_is_ravg_d.p_li[24] = {<<{pg_res_is_ravg_i.p_li[24]}};
+    pg_res_is_ravg_d.p_li[24] = pg_res_is_ravg_d.p_li[24] + 16'h8a80;
+    pg_res_is_ravg_d.p_li[25] = {<<{pg_res_is_ravg_i.p_li[25]}};
+    pg_res_is_ravg_d.p_li[25] = pg_res_is_ravg_d.p_li[25] + 16'h28b7;
+    pg_res_is_ravg_d.p_li[26] = {<<{pg_res_is_ravg_i.p_li[26]}};
+    pg_res_is_ravg_d.p_li[26] = pg_res_is_ravg_d.p_li[26] + 16'hc6ef;
+    pg_res_is_ravg_d.p_li[27] = {<<{pg_res_is_ravg_i.p_li[27]}};
+    pg_res_is_ravg_d.p_li[27] = pg_res_is_ravg_d.p_li[27] + 16'h6526;
+    pg_res_is_ravg_d.p_li[28] = {<<{pg_res_is_ravg_i.p_li[28]}};
+    pg_res_is_ravg_d.p_li[28] = pg_res_is_ravg_d.p_li[28] + 16'h35e;
+    pg_res_is_ravg_d.p_li[29] = {<<{pg_res_is_ravg_i.p_li[29]}};
+    pg_res_is_ravg_d.p_li[29] = pg_res_is_ravg_d.p_li[29] + 16'ha195;
+    pg_res_is_ravg_d.p_li[30] = {<<{pg_res_is_ravg_i.p_li[30]}};
+    pg_res_is_ravg_d.p_li[30] = pg_res_is_ravg_d.p_li[30] + 16'h3fcd;
+    pg_res_is_ravg_d.p_li[31] = {<<{pg_res_is_ravg_i.p_li[31]}};
+    pg_res_is_ravg_d.p_li[31] = pg_res_is_ravg_d.p_li[31] + 16'hde04;
   end
 
   always_ff @(posedge clk_i or negedge rst_ni) begin

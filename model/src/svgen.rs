@@ -315,9 +315,12 @@ module pm_packet_loopback
         for (i, leaf) in p.leaves().iter().enumerate() {
             let path = sv_path(&leaf.path);
             let k = loopback_constant(i, leaf.width);
+            // A streaming concatenation may only be the source of an assignment (IEEE
+            // 1800-2017 11.4.14; slang enforces it), so reverse first, then add.
+            let _ = writeln!(out, "    {n}_d.{path} = {{<<{{{n}_i.{path}}}}};");
             let _ = writeln!(
                 out,
-                "    {n}_d.{path} = {{<<{{{n}_i.{path}}}}} + {}'h{k:x};",
+                "    {n}_d.{path} = {n}_d.{path} + {}'h{k:x};",
                 leaf.width
             );
         }
