@@ -25,6 +25,7 @@ WAIVERS names it. Waivers are printed on every run.
 
 import argparse
 import concurrent.futures
+import hashlib
 import json
 import os
 import re
@@ -58,7 +59,15 @@ WAIVERS = {
 
 # Modules that --check (CI) does not synthesize, with the reason (printed on every run); the
 # report (no --check) synthesizes them all the same.
-SKIP_IN_CHECK = {}
+SKIP_IN_CHECK = {
+    "pm_pg_queues": "its 19 queues are pm_fifo flip-flop arrays (~450 kbit, waived above); "
+    "synthesizing them takes minutes of CI for a known result. Synthesize it again once the "
+    "queues are in SRAM (issue 10).",
+    "pm_photon_gatherer": "contains pm_pg_queues (see there), pm_pg_cache and four "
+    "pm_pg_processor, each synthesized on its own.",
+    "pm_photon_gatherer_double": "contains pm_pg_queues (see there) and pm_pg_cache, each "
+    "synthesized on its own.",
+}
 
 FF_TYPES = {
     "$dff", "$dffe", "$adff", "$adffe", "$sdff", "$sdffe", "$sdffce", "$aldff", "$aldffe",
@@ -188,13 +197,37 @@ def key_of(name: str, src: str):
 
 
 def run_yosys(yosys, script, log):
-    """Run one Yosys script; returns (exit code, stderr, CPU seconds of that process)."""
+    """Run one Yosys script; returns (exit code, stderr, CPU seconds of the process)."""
     p = subprocess.Popen([yosys, "-q", "-l", str(log), "-p", script],
                          stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     err = p.stderr.read()
     _, status, ru = os.wait4(p.pid, 0)
     p.returncode = os.waitstatus_to_exitcode(status)
     return p.returncode, err, ru.ru_utime + ru.ru_stime
+
+
+def stage(yosys, script, log: Path, outputs, stamp: str, reuse: bool):
+    """Run one Yosys script unless --reuse finds its outputs from the same inputs; returns
+    (exit code, stderr). Its CPU seconds go to `<log>.cpu` (the WebAssembly build's own
+    figures in the log are wall-clock)."""
+    mark, cpu = log.with_suffix(".stamp"), log.with_suffix(".cpu")
+    if (reuse and mark.exists() and mark.read_text() == stamp and cpu.exists()
+            and all(o.exists() for o in outputs)):
+        return 0, ""
+    mark.unlink(missing_ok=True)
+    rc, err, c = run_yosys(yosys, script, log)
+    cpu.write_text(f"{c:.1f}\n")
+    if rc == 0:
+        mark.write_text(stamp)
+    return rc, err
+
+
+def stage_cpu(work: Path):
+    total = 0.0
+    for f in ("coarse.cpu", "fine.cpu"):
+        if (work / f).exists():
+            total += float((work / f).read_text())
+    return total
 
 
 def first_error(log: Path, stderr: str):
@@ -208,24 +241,27 @@ def first_error(log: Path, stderr: str):
     return (located or lines or ["yosys failed without a message"])[0]
 
 
-def synth_one(yosys, files, top, work: Path):
-    """Synthesize `top`; returns its result record."""
+def synth_one(yosys, files, top, work: Path, reuse=False):
+    """Synthesize `top`; returns its result record. With `reuse`, a stage whose inputs (the RTL,
+    the Yosys script and version) are those of its last finished run is not run again."""
     work.mkdir(parents=True, exist_ok=True)
     rel = " ".join(str(f) for f in files)
     coarse = work / "coarse.il"
     t0 = time.time()
-    cpu = [0.0]
+    h = hashlib.sha256(os.environ.get("PM_SYNTH_YOSYS_VERSION", "").encode())
+    for f in files:
+        h.update(f.read_bytes())
     # The constant-table reads become ROMs (memory_bmux2rom) before `synth` runs `check`, which
     # takes many minutes on the wide $bmux cells of pm_pg_pkg's sine table otherwise.
     s1 = (f"read_slang --threads 1 -D SYNTHESIS {rel} --top {top}; hierarchy -check -top {top}; "
           f"proc; opt_expr; opt_clean; memory_bmux2rom; synth -top {top} -run coarse:fine; "
           f"write_rtlil {coarse}")
-    rc, err, c = run_yosys(yosys, s1, work / "coarse.log")
-    cpu[0] += c
+    h.update(s1.encode())
+    rc, err = stage(yosys, s1, work / "coarse.log", [coarse], h.hexdigest(), reuse)
     res = {"module": top, "ok": False}
     if rc != 0:
         res["error"] = first_error(work / "coarse.log", err)
-        return finish(res, t0, cpu[0])
+        return finish(res, t0, work)
     mods = parse_rtlil(coarse)
     mems, regs = [], []
     for m in mods.values():
@@ -253,11 +289,11 @@ def synth_one(yosys, files, top, work: Path):
           f"memory_map -attr !pm_sram; opt -full; techmap; opt -fast; abc; opt -fast; "
           f"hierarchy -check; tee -q -o {final_json} stat -json; check; flatten; "
           f"tee -q -o {ltp_txt} ltp -noff")
-    rc, err, c = run_yosys(yosys, s2, work / "fine.log")
-    cpu[0] += c
+    h.update(s2.encode())
+    rc, err = stage(yosys, s2, work / "fine.log", [final_json, ltp_txt], h.hexdigest(), reuse)
     if rc != 0:
         res["error"] = first_error(work / "fine.log", err)
-        return finish(res, t0, cpu[0])
+        return finish(res, t0, work)
     stat = json.loads(final_json.read_text())
     design = stat.get("design") or next(iter(stat["modules"].values()))
     by_type = design["num_cells_by_type"]
@@ -275,12 +311,12 @@ def synth_one(yosys, files, top, work: Path):
         "big_registers": sorted(regs, key=lambda r: (-r["bits"], r["path"])),
         "cells_by_type": by_type,
     })
-    return finish(res, t0, cpu[0])
+    return finish(res, t0, work)
 
 
-def finish(res, t0, cpu):
+def finish(res, t0, work: Path):
     res["wall_s"] = round(time.time() - t0, 1)
-    res["cpu_s"] = round(cpu, 1)
+    res["cpu_s"] = round(stage_cpu(work), 1)
     return res
 
 
@@ -361,6 +397,10 @@ def main():
                     help="fail on a module that does not synthesize or on unwaived storage in "
                     "flip-flops; do not rewrite docs/")
     ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--reuse", action="store_true",
+                    help="reuse a module's netlists from out/synth/ when its RTL, the Yosys "
+                    "scripts and the Yosys version are unchanged (the times are then those of "
+                    "the run that made them)")
     ap.add_argument("--work", default="out/synth")
     ap.add_argument("--rtl", default="rtl")
     ap.add_argument("modules", nargs="*",
@@ -384,7 +424,9 @@ def main():
         if t in skip:
             results[t] = {"module": t, "ok": True, "skipped": skip[t]}
     with concurrent.futures.ThreadPoolExecutor(max_workers=max(1, a.jobs)) as ex:
-        futs = {ex.submit(synth_one, a.yosys, files, t, work / t): t for t in todo}
+        # Longest first (by the last run's CPU time, if any), so that both workers stay busy.
+        todo.sort(key=lambda t: -stage_cpu(work / t))
+        futs = {ex.submit(synth_one, a.yosys, files, t, work / t, a.reuse): t for t in todo}
         for fut in concurrent.futures.as_completed(futs):
             r = fut.result()
             results[r["module"]] = r
