@@ -18,6 +18,8 @@ const TOPS: &[&str] = &[
     "pm_photon_gatherer_double",
     "pm_pg_processor",
     "pm_fp16_pow2",
+    "pm_sram_1r1w",
+    "pm_sram_1rw",
 ];
 
 fn main() {

@@ -193,6 +193,40 @@ top_fns!(
     pm_photon_gatherer_double_got_error
 );
 
+extern "C" {
+    fn pm_sram_1r1w_cycle(p: *mut c_void, inp: *const u32, out: *mut u32);
+}
+
+top_fns!(
+    SRAM_1R1W,
+    "pm_sram_1r1w",
+    PM_SRAM_1R1W,
+    pm_sram_1r1w_new,
+    pm_sram_1r1w_free,
+    pm_sram_1r1w_eval,
+    Some(pm_sram_1r1w_cycle),
+    pm_sram_1r1w_vcd_open,
+    pm_sram_1r1w_vcd_close,
+    pm_sram_1r1w_got_error
+);
+
+extern "C" {
+    fn pm_sram_1rw_cycle(p: *mut c_void, inp: *const u32, out: *mut u32);
+}
+
+top_fns!(
+    SRAM_1RW,
+    "pm_sram_1rw",
+    PM_SRAM_1RW,
+    pm_sram_1rw_new,
+    pm_sram_1rw_free,
+    pm_sram_1rw_eval,
+    Some(pm_sram_1rw_cycle),
+    pm_sram_1rw_vcd_open,
+    pm_sram_1rw_vcd_close,
+    pm_sram_1rw_got_error
+);
+
 /// Errors from driving the RTL.
 #[derive(Debug, thiserror::Error)]
 pub enum RtlError {

@@ -14,3 +14,5 @@ pub mod pg_queues;
 pub mod photon_gatherer;
 pub mod rr_arbiter;
 pub mod selftest_top;
+pub mod sram_1r1w;
+pub mod sram_1rw;

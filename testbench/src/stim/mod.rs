@@ -9,3 +9,5 @@ pub mod pg_processor;
 pub mod pg_queues;
 pub mod photon_gatherer;
 pub mod selftest_top;
+pub mod sram_1r1w;
+pub mod sram_1rw;
