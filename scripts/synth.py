@@ -403,6 +403,8 @@ def main():
                     "the run that made them)")
     ap.add_argument("--work", default="out/synth")
     ap.add_argument("--rtl", default="rtl")
+    ap.add_argument("--skip", action="append", default=[], metavar="MODULE[=REASON]",
+                    help="do not synthesize MODULE (shown as such, with REASON, in the report)")
     ap.add_argument("modules", nargs="*",
                     help="only these modules (default: every one; docs/ is rewritten only then)")
     a = ap.parse_args()
@@ -415,7 +417,11 @@ def main():
             return 2
         tops = a.modules
     print_waivers(a.check)
-    skip = SKIP_IN_CHECK if a.check else {}
+    skip = dict(SKIP_IN_CHECK) if a.check else {}
+    for m in a.skip:
+        m, _, why = m.partition("=")
+        skip.setdefault(m, why or "not synthesized in this run (--skip)")
+        print(f"  NOT SYNTHESIZED: {m}: {skip[m]}")
     work = Path(a.work)
     t0 = time.time()
     results = {}
@@ -485,7 +491,8 @@ def write_docs(results, wall):
     text = tmpl.read_text() if tmpl.exists() else ""
     begin, end = "<!-- synth table begin -->", "<!-- synth table end -->"
     body = f"{begin}\n{table(results)}\n\n{storage_list(results)}\n\nYosys: {data['yosys']}; " \
-        f"{len(results)} modules in {wall} s wall, two at a time.\n{end}"
+        f"{sum(1 for r in results if r.get('ok') and not r.get('skipped'))} modules synthesized, " \
+        f"{round(sum(r.get('cpu_s', 0) for r in results), 1)} CPU s in all.\n{end}"
     if begin in text and end in text:
         text = text[: text.index(begin)] + body + text[text.index(end) + len(end):]
     else:
