@@ -16,12 +16,14 @@
 // - No reset of the contents or of rdata_o: a word never written reads as whatever the array
 //   holds (zero in this project's Verilator builds, --x-initial 0, and in the cycle model; no
 //   caller may rely on it). rst_ni only qualifies the assertions.
-// - Addresses must be below Depth whenever their enable is high (asserted); out of range a
+// - Addresses must be below Depth whenever their enable is high (an ASSUME); out of range a
 //   write is dropped and a read returns zero in simulation.
 //
 // The default parameters are those of the lockstep test: a depth that is not a power of two,
 // so that the address-range assertion can fire, and 10 kbit of storage, above the 1 kbit
 // limit that scripts/synth.sh --check enforces for arrays kept as memories.
+`include "pm_assert.svh"
+
 module pm_sram_1r1w #(
   parameter int unsigned Width = 32,
   parameter int unsigned Depth = 320,
@@ -55,12 +57,8 @@ module pm_sram_1r1w #(
 
   assign rdata_o = rdata_q;
 
-`ifndef SYNTHESIS
-  // Every access stays inside the array.
-  a_waddr_range : assert property (@(posedge clk_i) disable iff (!rst_ni)
-      we_i |-> (32'(waddr_i) < Depth));
-  a_raddr_range : assert property (@(posedge clk_i) disable iff (!rst_ni)
-      re_i |-> (32'(raddr_i) < Depth));
-`endif
+  // Every access stays inside the array (a rule for the caller).
+  `ASSUME(a_waddr_range, we_i |-> (32'(waddr_i) < Depth))
+  `ASSUME(a_raddr_range, re_i |-> (32'(raddr_i) < Depth))
 
 endmodule : pm_sram_1r1w

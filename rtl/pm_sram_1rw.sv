@@ -13,13 +13,15 @@
 // - No reset of the contents or of rdata_o: a word never written reads as whatever the array
 //   holds (zero in this project's Verilator builds, --x-initial 0, and in the cycle model; no
 //   caller may rely on it). rst_ni only qualifies the assertions.
-// - addr_i must be below Depth whenever req_i is high (asserted); out of range a write is
+// - addr_i must be below Depth whenever req_i is high (an ASSUME); out of range a write is
 //   dropped and a read returns zero in simulation.
 //
 // The default parameters are those of the lockstep test: a depth that is not a power of two,
 // so that the address-range assertion can fire, a word wider than 32 bits (two words on the
 // harness's buses), and 12 kbit of storage, above the 1 kbit limit that scripts/synth.sh
 // --check enforces for arrays kept as memories.
+`include "pm_assert.svh"
+
 module pm_sram_1rw #(
   parameter int unsigned Width = 48,
   parameter int unsigned Depth = 264,
@@ -49,10 +51,7 @@ module pm_sram_1rw #(
 
   assign rdata_o = rdata_q;
 
-`ifndef SYNTHESIS
-  // Every access stays inside the array.
-  a_addr_range : assert property (@(posedge clk_i) disable iff (!rst_ni)
-      req_i |-> (32'(addr_i) < Depth));
-`endif
+  // Every access stays inside the array (a rule for the caller).
+  `ASSUME(a_addr_range, req_i |-> (32'(addr_i) < Depth))
 
 endmodule : pm_sram_1rw

@@ -246,6 +246,7 @@ def synth_one(yosys, files, top, work: Path, reuse=False):
     the Yosys script and version) are those of its last finished run is not run again."""
     work.mkdir(parents=True, exist_ok=True)
     rel = " ".join(str(f) for f in files)
+    rtl_dir = files[0].parent if files else "rtl"
     coarse = work / "coarse.il"
     t0 = time.time()
     h = hashlib.sha256(os.environ.get("PM_SYNTH_YOSYS_VERSION", "").encode())
@@ -253,7 +254,8 @@ def synth_one(yosys, files, top, work: Path, reuse=False):
         h.update(f.read_bytes())
     # The constant-table reads become ROMs (memory_bmux2rom) before `synth` runs `check`, which
     # takes many minutes on the wide $bmux cells of pm_pg_pkg's sine table otherwise.
-    s1 = (f"read_slang --threads 1 -D SYNTHESIS {rel} --top {top}; hierarchy -check -top {top}; "
+    s1 = (f"read_slang --threads 1 -D SYNTHESIS -I {rtl_dir} {rel} --top {top}; "
+          f"hierarchy -check -top {top}; "
           f"proc; opt_expr; opt_clean; memory_bmux2rom; synth -top {top} -run coarse:fine; "
           f"write_rtlil {coarse}")
     h.update(s1.encode())

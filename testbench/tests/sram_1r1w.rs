@@ -8,7 +8,7 @@ use pm_model::hw::sram_1r1w::{Sram1r1w, Sram1r1wMutation};
 use pm_model::sim::CycleModel;
 use pm_testbench::harness::lockstep::{run, Options, Stimulus};
 use pm_testbench::stim::sram_1r1w::{Sram1r1wStim, Violation};
-use pm_testbench::verilated::SRAM_1R1W;
+use pm_testbench::verilated::PM_SRAM_1R1W;
 
 fn seed() -> u64 {
     pm_model::sampling::seed_from_env(module_path!(), 1)
@@ -34,7 +34,7 @@ fn sram_1r1w_passes_in_lockstep_over_every_corner() {
         repro: repro(seed),
         ..Options::default()
     };
-    let o = run(&mut m, &SRAM_1R1W, &make, &opts).unwrap();
+    let o = run(&mut m, &PM_SRAM_1R1W, &make, &opts).unwrap();
     if let Some(mm) = &o.mismatch {
         panic!("{mm}");
     }
@@ -113,7 +113,7 @@ fn sram_1r1w_write_first_model_is_caught_at_its_cycle() {
         repro: repro(seed),
         ..Options::default()
     };
-    let o = run(&mut m, &SRAM_1R1W, &make, &opts).unwrap();
+    let o = run(&mut m, &PM_SRAM_1R1W, &make, &opts).unwrap();
     let mm = o.mismatch.expect("the mutation must be caught");
     assert_eq!(mm.cycle, first, "{mm}");
     assert!(!mm.sva, "{mm}");
@@ -137,7 +137,7 @@ fn sram_1r1w_out_of_range_access_trips_the_assertion() {
             s.violate = Some((cycle, v));
             Box::new(s) as Box<dyn Stimulus>
         };
-        let o = run(&mut m, &SRAM_1R1W, &make, &Options::default()).unwrap();
+        let o = run(&mut m, &PM_SRAM_1R1W, &make, &Options::default()).unwrap();
         let mm = o.mismatch.expect("the assertion must fire");
         assert!(mm.sva, "{v:?}: {mm}");
         assert_eq!(mm.cycle, cycle, "{v:?}: {mm}");

@@ -9,7 +9,7 @@ use pm_model::hw::sram_1rw::{Sram1rw, Sram1rwMutation};
 use pm_model::sim::CycleModel;
 use pm_testbench::harness::lockstep::{run, Options, Stimulus};
 use pm_testbench::stim::sram_1rw::Sram1rwStim;
-use pm_testbench::verilated::SRAM_1RW;
+use pm_testbench::verilated::PM_SRAM_1RW;
 
 fn seed() -> u64 {
     pm_model::sampling::seed_from_env(module_path!(), 1)
@@ -35,7 +35,7 @@ fn sram_1rw_passes_in_lockstep_over_every_corner() {
         repro: repro(seed),
         ..Options::default()
     };
-    let o = run(&mut m, &SRAM_1RW, &make, &opts).unwrap();
+    let o = run(&mut m, &PM_SRAM_1RW, &make, &opts).unwrap();
     if let Some(mm) = &o.mismatch {
         panic!("{mm}");
     }
@@ -113,7 +113,7 @@ fn sram_1rw_write_through_model_is_caught_at_its_cycle() {
         repro: repro(seed),
         ..Options::default()
     };
-    let o = run(&mut m, &SRAM_1RW, &make, &opts).unwrap();
+    let o = run(&mut m, &PM_SRAM_1RW, &make, &opts).unwrap();
     let mm = o.mismatch.expect("the mutation must be caught");
     assert_eq!(mm.cycle, first, "{mm}");
     assert!(!mm.sva, "{mm}");
@@ -134,7 +134,7 @@ fn sram_1rw_out_of_range_request_trips_the_assertion() {
         s.violate_at = Some(cycle);
         Box::new(s) as Box<dyn Stimulus>
     };
-    let o = run(&mut m, &SRAM_1RW, &make, &Options::default()).unwrap();
+    let o = run(&mut m, &PM_SRAM_1RW, &make, &Options::default()).unwrap();
     let mm = o.mismatch.expect("the assertion must fire");
     assert!(mm.sva, "{mm}");
     assert_eq!(mm.cycle, cycle, "{mm}");
