@@ -23,6 +23,8 @@ const TOPS: &[&str] = &[
     "pm_fp16_add",
     "pm_fp16_mul",
     "pm_packet_loopback",
+    "pm_sram_1r1w",
+    "pm_sram_1rw",
 ];
 
 fn main() {

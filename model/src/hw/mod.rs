@@ -18,3 +18,5 @@ pub mod photon_gatherer;
 pub mod photon_gatherer_double;
 pub mod rr_arbiter;
 pub mod selftest_top;
+pub mod sram_1r1w;
+pub mod sram_1rw;
