@@ -5,7 +5,8 @@
 // registers per bank (several line fetches outstanding, misses to the same line merged, hits
 // under misses), a set-associative, tree-pseudo-LRU, allocate-on-miss policy, and a tagged
 // line-fetch port to the photon-map memory (responses in any order, no ready). Tags and lines
-// are registered-read arrays (SRAM, no reset of contents); valid and PLRU bits are flip-flops.
+// are in SRAM (pm_sram_1r1w: registered read, no reset of contents); valid and PLRU bits are
+// flip-flops.
 // Cycle model: pm_model::hw::pg_cache::PgCache (model/src/hw/pg_cache.rs); stimulus
 // testbench/src/stim/pg_cache.rs; lockstep test testbench/tests/pg_cache.rs.
 //
@@ -424,38 +425,29 @@ module pm_pg_cache
 
   // ---------------------------------------------------------------------------------------------
   // Arrays: per bank, one tag array per way (SetsPB x TagW) and one line array ({set, way} x
-  // LineW), each with one registered read port and one write port, read-first, no reset: the
-  // style of pm_sram_1r1w.
+  // LineW), each a pm_sram_1r1w (registered read, read-first, no reset of contents).
+  localparam int unsigned TAddrW = (SetsPB > 1) ? $clog2(SetsPB) : 1;
   for (genvar b = 0; b < Banks; b++) begin : g_mem
     logic              wr;
     logic [DAddrW-1:0] d_raddr, d_waddr;
+    logic [TAddrW-1:0] t_raddr, t_waddr;
     assign wr      = f1_valid_q && f1_bank_q == BankW'(b);
     assign d_raddr = DAddrW'(int'(s1_lset[b]) * Ways + int'(s1_way[b]));
     assign d_waddr = DAddrW'(int'(f1_lset) * Ways + int'(f1_way));
+    assign t_raddr = TAddrW'(lset_of(ent_byte_addr(op_addr[b])));
+    assign t_waddr = TAddrW'(f1_lset);
     for (genvar w = 0; w < Ways; w++) begin : g_tag
-      logic [TagW-1:0] mem_q [SetsPB];
-      logic [TagW-1:0] rdata_q;
-      always_ff @(posedge clk_i) begin
-        if (wr && f1_way == WayW'(w)) begin
-          mem_q[f1_lset] <= f1_tag;
-        end
-        if (op_valid[b]) begin
-          rdata_q <= mem_q[lset_of(ent_byte_addr(op_addr[b]))];
-        end
-      end
-      assign tag_rd[b][w] = rdata_q;
+      pm_sram_1r1w #(.Width(TagW), .Depth(SetsPB)) u_tag (
+        .clk_i, .rst_ni,
+        .we_i(wr && f1_way == WayW'(w)), .waddr_i(t_waddr), .wdata_i(f1_tag),
+        .re_i(op_valid[b]), .raddr_i(t_raddr), .rdata_o(tag_rd[b][w])
+      );
     end
-    logic [LineW-1:0] dmem_q [SetsPB * Ways];
-    logic [LineW-1:0] drdata_q;
-    always_ff @(posedge clk_i) begin
-      if (wr) begin
-        dmem_q[d_waddr] <= f1_data_q;
-      end
-      if (s1_hit[b]) begin
-        drdata_q <= dmem_q[d_raddr];
-      end
-    end
-    assign data_rd[b] = drdata_q;
+    pm_sram_1r1w #(.Width(LineW), .Depth(SetsPB * Ways)) u_data (
+      .clk_i, .rst_ni,
+      .we_i(wr), .waddr_i(d_waddr), .wdata_i(f1_data_q),
+      .re_i(s1_hit[b]), .raddr_i(d_raddr), .rdata_o(data_rd[b])
+    );
   end
 
   // ---------------------------------------------------------------------------------------------

@@ -44,10 +44,6 @@ WAIVERS = {
     "so no SRAM can hold it; it is the storage of pm_pg_queues' 17 hashed and 2 caustic/IS "
     "queues (~450 kbit) and of pm_selftest_top's FIFO. Issue 10 rebuilds the queues on "
     "pm_sram_1r1w.",
-    "pm_pg_cache.tag_q": "the blocking cache compares all ways' tags combinationally in S_LOOK; "
-    "issue 10 puts tags and lines in SRAM (pm_sram_1rw) with the set index a cycle early.",
-    "pm_pg_cache.data_q": "the cache lines (128 kbit) are read combinationally in S_LOOK; issue 10 "
-    "puts them in SRAM.",
     "pm_pg_processor.stk_node_q": "the kd-tree stack is popped combinationally in the processor's "
     "FSM; issue 10 pipelines the processor.",
     "pm_pg_processor.stk_b2_q": "as stk_node_q (the stack's split distances).",
