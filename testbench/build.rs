@@ -13,6 +13,7 @@ const TOPS: &[&str] = &[
     "pm_selftest_top",
     "pm_fp16_lanes",
     "pm_pg_queues",
+    "pm_pg_queues_legacy",
     "pm_pg_cache",
     "pm_photon_gatherer",
     "pm_photon_gatherer_double",

@@ -1,19 +1,23 @@
 //! Photon-map bandwidth under the request orders (`pm_model::bandwidth`, docs/bandwidth.md):
 //! properties that hold for any frame (every order reads the same records, no order fetches
 //! less than the distinct lines, a cache holding the whole image fetches each line once, the
-//! hashed queues serve every request once, in FIFO order per queue and tile by tile), a
+//! hashed queues serve every request once, in FIFO order per queue, tile by tile when a tile
+//! end flushes them), a
 //! constructed frame where the reordering effect is provable, and a small Cornell box frame
 //! whose figures are printed.
 //!
 //! Randomised tests print their seed; set `PM_SEED` (decimal or 0x hex) to replay one.
 
 use glam::DVec3;
-use pm_model::bandwidth::order::{binned_order, hashed_order, request_order, tiled_order};
+use pm_model::bandwidth::order::{
+    binned_order, hashed_order, request_order, through_queues_with_policy, tiled_order,
+};
 use pm_model::bandwidth::{
     analyse, analyse_with_slots, gather_trace, BandwidthError, BandwidthReport, CacheConfig,
     FgQuery, FrameLayout, HashedQueues, Order, Recorder,
 };
 use pm_model::gatherer::hash::queue_of;
+use pm_model::gatherer::queues::QueuePolicy;
 use pm_model::num::{Fp16, PositionFrame, QDir, QPos};
 use pm_model::params::FG_QUEUES;
 use pm_model::photon_map::knn::{gather, gather_with, Query};
@@ -279,40 +283,54 @@ fn grouping_two_regions_fetches_only_their_lines_and_alternating_fetches_more() 
 }
 
 #[test]
-fn hashed_queues_serve_every_request_once_fifo_per_queue_and_tile_by_tile() {
+fn hashed_queues_serve_every_request_once_fifo_per_queue_and_tile_by_tile_when_flushed() {
     let seed = seed_from_env("bandwidth_hashed_queues", 0xB4D0_0005);
     let mut rng = Pcg64::seed_from_u64(seed);
     let lay = layout(20, 5);
     let qs = random_frame(&mut rng, &lay, 10, 7);
+    let binned = binned_order(&qs, lay.direction_bins);
+    let rank: std::collections::HashMap<usize, usize> =
+        binned.iter().enumerate().map(|(r, &i)| (i, r)).collect();
+    let mut interleaved = 0;
     for slots in [1, 3, 16, 128] {
-        let (served, stats) = hashed_order(&qs, lay.direction_bins, slots);
-        let mut expect: Vec<usize> = (0..qs.len()).filter(|&i| qs[i].hit.is_some()).collect();
-        let mut got = served.clone();
-        got.sort_unstable();
-        expect.sort_unstable();
-        assert_eq!(got, expect, "slots {slots}: not a permutation of the hits");
-        assert_eq!(stats.requests as usize, expect.len());
-        assert!(stats.max_held <= (slots * FG_QUEUES) as u64);
-        // Tile by tile: tiles are never interleaved.
-        let tiles: Vec<u32> = served.iter().map(|&i| qs[i].tile).collect();
-        assert!(tiles.windows(2).all(|w| w[0] <= w[1]), "slots {slots}");
-        // FIFO per queue: within a tile and a queue, service follows the binned send order.
-        let binned = binned_order(&qs, lay.direction_bins);
-        let rank: std::collections::HashMap<usize, usize> =
-            binned.iter().enumerate().map(|(r, &i)| (i, r)).collect();
-        for t in 0..tiles.last().copied().unwrap_or(0) + 1 {
+        for policy in [QueuePolicy::CHAPTER, QueuePolicy::LEGACY] {
+            let (served, stats) = through_queues_with_policy(&qs, &binned, slots, policy);
+            if policy == QueuePolicy::CHAPTER {
+                let h = hashed_order(&qs, lay.direction_bins, slots);
+                assert_eq!(
+                    (&served, stats),
+                    (&h.0, h.1),
+                    "hashed is the chapter's policy"
+                );
+            }
+            let mut expect: Vec<usize> = (0..qs.len()).filter(|&i| qs[i].hit.is_some()).collect();
+            let mut got = served.clone();
+            got.sort_unstable();
+            expect.sort_unstable();
+            assert_eq!(got, expect, "slots {slots}: not a permutation of the hits");
+            assert_eq!(stats.requests as usize, expect.len());
+            assert!(stats.max_held <= (slots * FG_QUEUES) as u64);
+            // Tiles are never interleaved when a tile end flushes the queues; under the
+            // chapter's policy the next tile's requests join the queues at once.
+            let tiles: Vec<u32> = served.iter().map(|&i| qs[i].tile).collect();
+            let in_order = tiles.windows(2).all(|w| w[0] <= w[1]);
+            if policy.tile_flush {
+                assert!(in_order, "slots {slots}");
+            } else if !in_order {
+                interleaved += 1;
+            }
+            // FIFO per queue over the whole frame: service follows the binned send order.
             for qi in 0..FG_QUEUES {
                 let ranks: Vec<usize> = served
                     .iter()
-                    .filter(|&&i| {
-                        qs[i].tile == t && qs[i].hit.is_some_and(|(y, _)| queue_of(y) == qi)
-                    })
+                    .filter(|&&i| qs[i].hit.is_some_and(|(y, _)| queue_of(y) == qi))
                     .map(|i| rank[i])
                     .collect();
                 assert!(ranks.windows(2).all(|w| w[0] < w[1]), "slots {slots}");
             }
         }
     }
+    assert!(interleaved > 0, "the chapter's policy lets tiles mix");
     // One slot per queue: every arrival to a non-empty queue forces service.
     let mut h = HashedQueues::new(1);
     for i in 0..5 {

@@ -113,6 +113,23 @@ top_fns!(
 );
 
 extern "C" {
+    fn pm_pg_queues_legacy_cycle(p: *mut c_void, inp: *const u32, out: *mut u32);
+}
+
+top_fns!(
+    PG_QUEUES_LEGACY,
+    "pm_pg_queues_legacy",
+    PM_PG_QUEUES_LEGACY,
+    pm_pg_queues_legacy_new,
+    pm_pg_queues_legacy_free,
+    pm_pg_queues_legacy_eval,
+    Some(pm_pg_queues_legacy_cycle),
+    pm_pg_queues_legacy_vcd_open,
+    pm_pg_queues_legacy_vcd_close,
+    pm_pg_queues_legacy_got_error
+);
+
+extern "C" {
     fn pm_pg_cache_cycle(p: *mut c_void, inp: *const u32, out: *mut u32);
 }
 

@@ -158,7 +158,7 @@ fn gatherer_mutated_selector_is_caught_at_its_cycle() {
     let cfg = GathererCfg::new(s);
     let mut good = model();
     let mut bad = model();
-    bad.core.queues.mutation = Some(QueuesMutation::TieToHighest);
+    bad.core.queues.model.mutation = Some(QueuesMutation::TieToHighest);
     let p = good.ports().clone();
     let mut stim = GathererStim::new(
         &p,
@@ -188,7 +188,7 @@ fn gatherer_mutated_selector_is_caught_at_its_cycle() {
     }
     let first = first.expect("the stimulus must reach a tie");
     let mut m = model();
-    m.core.queues.mutation = Some(QueuesMutation::TieToHighest);
+    m.core.queues.model.mutation = Some(QueuesMutation::TieToHighest);
     let (o, _) = lockstep(&mut m, cfg.clone(), (*tiles).clone(), 500_000);
     let mm = o.mismatch.expect("the mutation must be caught");
     assert_eq!(mm.cycle, first, "{mm}");
@@ -198,7 +198,7 @@ fn gatherer_mutated_selector_is_caught_at_its_cycle() {
     // replay reports it.
     let mutated = || {
         let mut m = model();
-        m.core.queues.mutation = Some(QueuesMutation::TieToHighest);
+        m.core.queues.model.mutation = Some(QueuesMutation::TieToHighest);
         m
     };
     let ports = p.clone();

@@ -7,7 +7,8 @@
 use super::{BandwidthError, FgQuery, FrameLayout};
 use crate::controller::reorder::send_order;
 use crate::gatherer::hash::queue_of;
-use crate::gatherer::queues::{HashedQueues, QueueStats};
+use crate::gatherer::queues::{HashedQueues, QueuePolicy, QueueStats};
+use crate::params::CIS_QUEUE_SLOTS;
 use crate::scene::Reorder;
 use serde::Serialize;
 
@@ -100,7 +101,8 @@ pub fn binned_order(queries: &[FgQuery], direction_bins: u32) -> Vec<usize> {
 }
 
 /// `hashed`: the gathers of the binned stream (escaped rays do not enter the gatherer's queues)
-/// through [`HashedQueues`] with `slots` slots, drained at every tile end.
+/// through [`HashedQueues`] with `slots` slots under the chapter's policy (served lazily; tile
+/// ends leave the queues alone, as in `pm_pg_queues`).
 pub fn hashed_order(
     queries: &[FgQuery],
     direction_bins: u32,
@@ -110,18 +112,29 @@ pub fn hashed_order(
 }
 
 /// The gathers of `stream` (indices into `queries`, tile by tile) through [`HashedQueues`]
-/// with `slots` slots, drained at every tile end (`tiled_hashed` passes the tiled order).
+/// with `slots` slots, a tile end between tiles (`tiled_hashed` passes the tiled order).
 pub fn through_queues(
     queries: &[FgQuery],
     stream: &[usize],
     slots: usize,
 ) -> (Vec<usize>, QueueStats) {
-    let mut hq = HashedQueues::new(slots);
+    through_queues_with_policy(queries, stream, slots, QueuePolicy::CHAPTER)
+}
+
+/// [`through_queues`] under `policy` (`QueuePolicy::LEGACY` drains the queues at every tile
+/// end, as the gatherer did before issue 10).
+pub fn through_queues_with_policy(
+    queries: &[FgQuery],
+    stream: &[usize],
+    slots: usize,
+    policy: QueuePolicy,
+) -> (Vec<usize>, QueueStats) {
+    let mut hq = HashedQueues::with_policy(slots, CIS_QUEUE_SLOTS, policy);
     let mut tile = None;
     for &i in stream {
         let q = &queries[i];
         if tile.is_some_and(|t| t != q.tile) {
-            hq.drain_all();
+            hq.tile_end();
         }
         tile = Some(q.tile);
         if let Some((y, _)) = q.hit {

@@ -1,22 +1,19 @@
 //! Cycle model of `rtl/pm_photon_gatherer.sv` (seed section 7.3.4, Figure 7.3): the queues and
-//! selector ([`QueuesCore`]), round-robin dispatch to the processors, the shared cache
+//! selector ([`PgQueues`], an [`Instance`] wired as the RTL wires `u_queues`), round-robin dispatch to the processors, the shared cache
 //! ([`CacheCore`]) and the output arbiter, composed exactly as the RTL wires them. Generic over
 //! the processor model `P` ([`ProcModel`]); the RTL top's `ProcDouble` configuration pairs with
 //! `PhotonGatherer<ProcDouble>`, a test double, never reported as the processor.
 
 use super::pg_cache::{CacheCore, CacheIn};
 use super::pg_processor::{ProcIn, ProcModel, PG_RES_W, RES_WORDS};
-use super::pg_queues::{
-    sel_width, write_counts, QueueGeometry, QueuesCore, QueuesIn, COUNT_W, JOB_W, PG_REQ_W,
-    RC_FG_HIT_W,
-};
+use super::pg_queues::{sel_width, PgQueues, QueueGeometry, COUNT_W, JOB_W, PG_REQ_W, RC_FG_HIT_W};
 use crate::hw::rr_arbiter::RrArbiter;
 use crate::params::{CACHE_LINE_BYTES, PG_PROCESSORS};
 use crate::sim::{CycleModel, Instance, Port, PortHandle, PortKind, PortMap, TraceSignal};
 
 /// The gatherer's registers: its blocks' and the two arbiters'.
 pub struct GathererCore<P: ProcModel> {
-    pub queues: QueuesCore,
+    pub queues: Instance<PgQueues>,
     pub procs: Vec<P>,
     pub cache: CacheCore,
     dispatch: Instance<RrArbiter>,
@@ -46,7 +43,7 @@ impl<P: ProcModel> GathererCore<P> {
         let n = procs.len();
         assert_eq!(n, PG_PROCESSORS, "the RTL top has PG_PROCESSORS processors");
         GathererCore {
-            queues: QueuesCore::new(QueueGeometry::HARDWARE),
+            queues: Instance::new(PgQueues::new()),
             procs,
             cache: CacheCore::hardware(),
             dispatch: Instance::new(RrArbiter::new(n)),
@@ -56,8 +53,8 @@ impl<P: ProcModel> GathererCore<P> {
         }
     }
 
+    /// Reset every block but the queues, whose `rst_ni` is wired ([`GathererCore::drive_queues`]).
     pub fn reset(&mut self, cfg: &[u32]) {
-        self.queues.reset();
         self.procs.iter_mut().for_each(|p| p.reset(cfg));
         self.cache.reset();
         self.dispatch.reset();
@@ -71,10 +68,26 @@ impl<P: ProcModel> GathererCore<P> {
             .fold(0, |m, (k, p)| m | (f(p) as u32) << k)
     }
 
+    /// Drive the queues' inputs from the top's (`job_ready_i` from the dispatch, set again in
+    /// [`GathererCore::tick`]; no queue output depends on it).
+    #[inline]
+    pub fn drive_queues(&mut self, rst_ni: bool, i: &GathererIn, job_ready: bool) {
+        let q = &mut self.queues;
+        let p = &q.model.p;
+        p.rst_ni.set(&mut q.inp, rst_ni as u64);
+        p.cfg_reorder_i.set(&mut q.inp, i.reorder as u64);
+        p.fg_valid_i.set(&mut q.inp, i.fg_valid as u64);
+        p.fg_i.words_mut(&mut q.inp).copy_from_slice(i.fg);
+        p.req_valid_i.set(&mut q.inp, i.req_valid as u64);
+        p.req_i.words_mut(&mut q.inp).copy_from_slice(i.req);
+        p.tile_end_valid_i.set(&mut q.inp, i.tile_end_valid as u64);
+        p.job_ready_i.set(&mut q.inp, job_ready as u64);
+    }
+
     /// The dispatch request mask: ready processors while a job is offered.
     #[inline]
     fn dispatch_req(&self) -> u32 {
-        if self.queues.job_valid() {
+        if self.queues.model.job_valid() {
             self.mask(P::job_ready)
         } else {
             0
@@ -100,15 +113,16 @@ impl<P: ProcModel> GathererCore<P> {
         m
     }
 
-    /// The clock edge.
+    /// The clock edge (the queues' inputs driven by [`GathererCore::drive_queues`]).
     pub fn tick(&mut self, i: &GathererIn) {
         // Combinational values of this cycle, from the pre-edge state.
         let dreq = self.dispatch_req();
         let dgrant = self.dispatch.grant(dreq);
         let job_ready = dgrant.is_some();
-        let kind = self.queues.job_kind();
+        let q = &self.queues.model;
+        let kind = q.job_kind();
         let mut job = [0u32; super::pg_queues::JOB_WORDS];
-        job.copy_from_slice(self.queues.job_bits());
+        job.copy_from_slice(q.job_bits());
         let creq = self.cache_req();
         let c_ready = self.cache.req_ready(creq);
         let (c_rsp_valid, c_rsp_data) = self.cache.rsp();
@@ -119,15 +133,12 @@ impl<P: ProcModel> GathererCore<P> {
             _ => 0,
         };
         // Edges.
-        self.queues.tick(&QueuesIn {
-            reorder: i.reorder,
-            fg_valid: i.fg_valid,
-            fg: i.fg,
-            req_valid: i.req_valid,
-            req: i.req,
-            tile_end_valid: i.tile_end_valid,
-            job_ready,
-        });
+        self.queues
+            .model
+            .p
+            .job_ready_i
+            .set(&mut self.queues.inp, job_ready as u64);
+        self.queues.tick();
         self.dispatch.clock(dreq, job_ready);
         for (k, p) in self.procs.iter_mut().enumerate() {
             p.tick(&ProcIn {
@@ -153,7 +164,7 @@ impl<P: ProcModel> GathererCore<P> {
 
     /// Everything is empty and idle: no request anywhere in the gatherer.
     pub fn idle(&self) -> bool {
-        let q = &self.queues;
+        let q = &self.queues.model;
         (0..q.geometry().queues()).all(|k| q.count(k) == 0)
             && self.procs.iter().all(|p| !p.busy())
             && self.cache.state() == super::pg_cache::CacheState::Idle
@@ -161,7 +172,7 @@ impl<P: ProcModel> GathererCore<P> {
 
     /// A multi-line description of the state (the watchdog's stuck report).
     pub fn describe(&self) -> String {
-        let q = &self.queues;
+        let q = &self.queues.model;
         let fills: Vec<String> = (0..q.geometry().queues())
             .map(|k| q.count(k).to_string())
             .collect();
@@ -340,25 +351,19 @@ impl<P: ProcModel> CycleModel for PhotonGatherer<P> {
         &self.ports
     }
     fn eval(&mut self, inp: &[u32], out: &mut [u32]) {
-        if self.h.rst_ni.get(inp) == 0 {
+        let rst_ni = self.h.rst_ni.get(inp) != 0;
+        if !rst_ni {
             self.core.reset(self.h.cfg.words(inp));
         }
         let i = self.inputs(inp);
+        self.core.drive_queues(rst_ni, &i, false);
+        self.core.queues.eval();
         let h = &self.h;
         let c = &self.core;
-        let q = &c.queues;
-        let qi = QueuesIn {
-            reorder: i.reorder,
-            fg_valid: i.fg_valid,
-            fg: i.fg,
-            req_valid: i.req_valid,
-            req: i.req,
-            tile_end_valid: i.tile_end_valid,
-            job_ready: false,
-        };
-        h.fg_ready.set(out, q.fg_ready(&qi) as u64);
-        h.req_ready.set(out, q.req_ready(&qi) as u64);
-        h.te_ready.set(out, q.tile_end_ready() as u64);
+        let (q, qp) = (&c.queues, &c.queues.model.p);
+        h.fg_ready.wire(out, qp.fg_ready_o, &q.out);
+        h.req_ready.wire(out, qp.req_ready_o, &q.out);
+        h.te_ready.wire(out, qp.tile_end_ready_o, &q.out);
         let (rv, rw, _) = c.res();
         h.res_valid.set(out, rv as u64);
         h.res.words_mut(out).copy_from_slice(rw);
@@ -369,20 +374,22 @@ impl<P: ProcModel> CycleModel for PhotonGatherer<P> {
         h.hits.set(out, hi as u64);
         h.misses.set(out, mi as u64);
         h.bytes.set(out, by as u64);
-        write_counts(q, h.counts.words_mut(out));
-        let (sv, s) = q.sel();
-        h.sel_valid.set(out, sv as u64);
-        h.sel.set(out, s as u64);
-        h.flush.set(out, q.flushing() as u64);
+        h.counts.wire(out, qp.counts_o, &q.out);
+        h.sel_valid.wire(out, qp.sel_valid_o, &q.out);
+        h.sel.wire(out, qp.sel_o, &q.out);
+        h.flush.wire(out, qp.flush_o, &q.out);
         h.busy.set(out, c.mask(P::busy) as u64);
         h.cache_state.set(out, c.cache.state() as u64);
     }
     fn tick(&mut self, inp: &[u32]) {
-        if self.h.rst_ni.get(inp) == 0 {
+        let rst_ni = self.h.rst_ni.get(inp) != 0;
+        let i = self.inputs(inp);
+        self.core.drive_queues(rst_ni, &i, false);
+        if !rst_ni {
             self.core.reset(self.h.cfg.words(inp));
+            self.core.queues.tick();
             return;
         }
-        let i = self.inputs(inp);
         self.core.tick(&i);
     }
     fn trace_signals(&self) -> Vec<TraceSignal> {
@@ -399,7 +406,7 @@ impl<P: ProcModel> CycleModel for PhotonGatherer<P> {
     }
     fn trace_values(&self, values: &mut Vec<u64>) {
         values.clear();
-        values.push(self.core.queues.sel().1 as u64);
+        values.push(self.core.queues.model.sel().1 as u64);
         values.push(self.core.cache.state() as u64);
     }
 }

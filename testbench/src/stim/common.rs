@@ -34,6 +34,17 @@ impl Producer {
         }
     }
 
+    /// The same from a model's port handles (its `ports!` struct).
+    pub fn with_handles(valid: PortHandle, ready: PortHandle, data: Option<PortHandle>) -> Self {
+        Producer {
+            valid,
+            ready,
+            data,
+            held: None,
+            sent: 0,
+        }
+    }
+
     /// Account for the previous cycle's handshake.
     pub fn observe(&mut self, prev_out: &[u32]) {
         if self.held.is_some() && self.ready.get(prev_out) != 0 {
