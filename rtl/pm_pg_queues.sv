@@ -44,6 +44,8 @@
 // comparison (pm_pg_queues_legacy sets both): CisPreempt = 1 re-selects after every pop of a
 // caustic or IS/Ravg job while some hash queue holds a request; TileFlush = 1 makes a tile-end
 // marker close the fg input (flush_o) until every hash queue is empty, then accepts it.
+`include "pm_assert.svh"
+
 module pm_pg_queues
   import pm_pkg::*;
 #(
@@ -356,46 +358,35 @@ module pm_pg_queues
   assign sel_o       = sel_q;
   assign flush_o     = flush_q;
 
-`ifndef SYNTHESIS
   // Pushes only into queues with room, pops only from the selected non-empty queue.
-  a_fg_room : assert property (@(posedge clk_i) disable iff (!rst_ni)
-      fg_push |-> !q_full[fg_tgt]);
-  a_req_room : assert property (@(posedge clk_i) disable iff (!rst_ni)
-      req_push |-> !q_full[req_tgt]);
-  a_pop_nonempty : assert property (@(posedge clk_i) disable iff (!rst_ni)
-      job_hs |-> !q_empty[sel_q]);
-  a_one_pop : assert property (@(posedge clk_i) disable iff (!rst_ni)
-      $onehot0(q_pop));
-  a_sel_range : assert property (@(posedge clk_i) disable iff (!rst_ni)
-      sel_valid_q |-> (int'(sel_q) < NumQ));
+  `ASSERT(a_fg_room, fg_push |-> !q_full[fg_tgt])
+  `ASSERT(a_req_room, req_push |-> !q_full[req_tgt])
+  `ASSERT(a_pop_nonempty, job_hs |-> !q_empty[sel_q])
+  `ASSERT(a_one_pop, $onehot0(q_pop))
+  `ASSERT(a_sel_range, sel_valid_q |-> (int'(sel_q) < NumQ))
   // Drain until empty: an offered queue stays selected (without CisPreempt).
-  a_drain_until_empty : assert property (@(posedge clk_i) disable iff (!rst_ni)
-      (!CisPreempt && job_valid_o) |=> (sel_valid_q && $stable(sel_q)));
+  `ASSERT(a_drain_until_empty, (!CisPreempt && job_valid_o) |=> (sel_valid_q && $stable(sel_q)))
   // Final gathers first: a pick made while a hash queue holds a request is a hash queue.
-  a_fg_first : assert property (@(posedge clk_i) disable iff (!rst_ni)
-      fg_any |-> (pick_valid && int'(pick) < NumFg));
+  `ASSERT(a_fg_first, fg_any |-> (pick_valid && int'(pick) < NumFg))
   // Every read and write stays inside its array.
-  a_fg_addr : assert property (@(posedge clk_i) disable iff (!rst_ni)
-      (!fg_we || int'(fg_waddr) < FgDepth) && (!fg_re || int'(fg_raddr) < FgDepth));
-  a_cis_addr : assert property (@(posedge clk_i) disable iff (!rst_ni)
-      (!cis_we || int'(cis_waddr) < CisDepth) && (!cis_re || int'(cis_raddr) < CisDepth));
+  `ASSERT(a_fg_addr,
+          (!fg_we || int'(fg_waddr) < FgDepth) && (!fg_re || int'(fg_raddr) < FgDepth))
+  `ASSERT(a_cis_addr,
+          (!cis_we || int'(cis_waddr) < CisDepth) && (!cis_re || int'(cis_raddr) < CisDepth))
   // No final gather enters during a flush.
-  a_flush_closed : assert property (@(posedge clk_i) disable iff (!rst_ni)
-      flush_q |-> !fg_ready_o);
+  `ASSERT(a_flush_closed, flush_q |-> !fg_ready_o)
   // Handshake stability: an offered job stays offered and unchanged until taken; the
-  // producers' offers likewise.
-  a_job_stable : assert property (@(posedge clk_i) disable iff (!rst_ni)
-      (job_valid_o && !job_ready_i) |=> (job_valid_o && $stable(job_bits_o)
-                                         && $stable(job_kind_o)));
-  a_fg_stable : assert property (@(posedge clk_i) disable iff (!rst_ni)
-      (fg_valid_i && !fg_ready_o) |=> (fg_valid_i && $stable(fg_i)));
-  a_req_stable : assert property (@(posedge clk_i) disable iff (!rst_ni)
-      (req_valid_i && !req_ready_o) |=> (req_valid_i && $stable(req_i)));
-  a_tile_end_stable : assert property (@(posedge clk_i) disable iff (!rst_ni)
-      (tile_end_valid_i && !tile_end_ready_o) |=> tile_end_valid_i);
+  // producers hold their offers likewise.
+  `ASSERT(a_job_stable, (job_valid_o && !job_ready_i) |=>
+                        (job_valid_o && $stable(job_bits_o) && $stable(job_kind_o)))
+  `ASSUME(a_fg_stable, (fg_valid_i && !fg_ready_o) |=> (fg_valid_i && $stable(fg_i)))
+  `ASSUME(a_req_stable, (req_valid_i && !req_ready_o) |=> (req_valid_i && $stable(req_i)))
+  `ASSUME(a_tile_end_stable, (tile_end_valid_i && !tile_end_ready_o) |=> tile_end_valid_i)
   // The marker closes the fg stream: no fg offered alongside it.
-  a_tile_end_alone : assert property (@(posedge clk_i) disable iff (!rst_ni)
-      tile_end_valid_i |-> !fg_valid_i);
-`endif
+  `ASSUME(a_tile_end_alone, tile_end_valid_i |-> !fg_valid_i)
+  `ASSERT_KNOWN(a_known_job_valid, job_valid_o)
+  `ASSERT_KNOWN(a_known_ready, {fg_ready_o, req_ready_o, tile_end_ready_o})
+  // Slots fit the 8-bit fills and give pointers of at least one bit.
+  `ASSERT_INIT(a_slots, FgSlots >= 2 && FgSlots < 256 && CisSlots >= 2 && CisSlots < 256)
 
 endmodule : pm_pg_queues

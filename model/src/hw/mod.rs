@@ -14,6 +14,7 @@ pub mod pg_cache;
 pub mod pg_proc_double;
 pub mod pg_processor;
 pub mod pg_queues;
+pub mod pg_queues_legacy;
 pub mod photon_gatherer;
 pub mod photon_gatherer_double;
 pub mod rr_arbiter;

@@ -1,5 +1,5 @@
-//! Cycle model of `rtl/pm_pg_queues.sv` (and of `rtl/pm_pg_queues_legacy.sv`, the same block
-//! with the policy before issue 10): the photon gatherer's 17 hashed final-gather queues, its
+//! Cycle model of `rtl/pm_pg_queues.sv` (with parameters; `hw::pg_queues_legacy` is the
+//! same block with the policy before issue 10, `rtl/pm_pg_queues_legacy.sv`): the photon gatherer's 17 hashed final-gather queues, its
 //! caustic and IS/Ravg queues, and the queue selector (seed section 7.3.4, Figure 7.3; rules
 //! in docs/gatherer.md, "Queues" and "Selector"). Register for register: the two 1R1W arrays
 //! with their read registers ([`Ram`]), per-queue `rptr_q`/`wptr_q`/`cnt_q`, `sel_q`,
@@ -205,11 +205,6 @@ impl PgQueues {
     /// `pm_pg_queues` as built: params.rs geometry, the chapter's policy.
     pub fn new() -> Self {
         Self::with(QueueGeometry::HARDWARE, QueuePolicy::CHAPTER)
-    }
-
-    /// `pm_pg_queues_legacy`: params.rs geometry, the policy before issue 10.
-    pub fn legacy() -> Self {
-        Self::with(QueueGeometry::HARDWARE, QueuePolicy::LEGACY)
     }
 
     /// The block with parameters `geo` and `policy`. The hash (hash.rs) is defined for
