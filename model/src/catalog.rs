@@ -60,8 +60,23 @@ pub fn buses(params: &Params) -> Vec<BusLayout> {
     vec![bus::<GatherRequest>(params), bus::<GatherResult>(params)]
 }
 
+/// Why [`validate`] refused a word.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum CatalogError {
+    /// No packet or bus of the catalogue has this name.
+    #[error("unknown packet `{0}`")]
+    UnknownPacket(String),
+    /// The word breaks a rule of the packet's layout (the decoder's error, as it is).
+    #[error(transparent)]
+    Packet(#[from] PacketError),
+}
+
 /// Check `bits` as a packet called `name` with the typed decoder (every range rule).
-pub fn validate(params: &Params, name: &str, bits: &BitSlice<u32, Lsb0>) -> Result<(), String> {
+pub fn validate(
+    params: &Params,
+    name: &str,
+    bits: &BitSlice<u32, Lsb0>,
+) -> Result<(), CatalogError> {
     fn v<P: crate::packet::Packet>(
         params: &Params,
         bits: &BitSlice<u32, Lsb0>,
@@ -79,9 +94,9 @@ pub fn validate(params: &Params, name: &str, bits: &BitSlice<u32, Lsb0>) -> Resu
         "pg_res_is_ravg" => v::<IsRavgResult>(params, bits),
         "pg_req" => GatherRequest::decode(bits, params).map(|_| ()),
         "pg_res" => GatherResult::decode(bits, params).map(|_| ()),
-        other => return Err(format!("unknown packet `{other}`")),
+        other => return Err(CatalogError::UnknownPacket(other.to_string())),
     };
-    r.map_err(|e| e.to_string())
+    Ok(r?)
 }
 
 #[cfg(test)]
@@ -101,7 +116,7 @@ mod tests {
             // All-zero is not valid for variants with a non-zero type code, but the name must
             // be known either way.
             let r = validate(&p, l.name, &zeros);
-            assert!(r.is_ok() || !r.unwrap_err().contains("unknown packet"));
+            assert!(r.is_ok() || !r.unwrap_err().to_string().contains("unknown packet"));
         }
     }
 }

@@ -54,15 +54,13 @@ impl Params {
     };
 
     /// Check that a layout can be built: 1 to 256 energy-table cells.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), ParamsError> {
         let c = self.c_j_theta.saturating_mul(self.c_j_phi);
         if self.c_j_theta == 0 || self.c_j_phi == 0 || c > crate::packet::MAX_TABLE_CELLS {
-            return Err(format!(
-                "C_J = {} x {} energy-table cells: need 1 to {} cells",
-                self.c_j_theta,
-                self.c_j_phi,
-                crate::packet::MAX_TABLE_CELLS
-            ));
+            return Err(ParamsError::EnergyTable {
+                c_j_theta: self.c_j_theta,
+                c_j_phi: self.c_j_phi,
+            });
         }
         Ok(())
     }
@@ -71,6 +69,17 @@ impl Params {
     pub const fn c_j(&self) -> usize {
         self.c_j_theta * self.c_j_phi
     }
+}
+
+/// Parameters no layout can be built for.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum ParamsError {
+    /// An energy table of no cells or of more than [`crate::packet::MAX_TABLE_CELLS`].
+    #[error(
+        "C_J = {c_j_theta} x {c_j_phi} energy-table cells: need 1 to {} cells",
+        crate::packet::MAX_TABLE_CELLS
+    )]
+    EnergyTable { c_j_theta: usize, c_j_phi: usize },
 }
 
 impl Default for Params {
@@ -104,7 +113,8 @@ mod tests {
                 c_j_phi: p,
             }
             .validate()
-            .unwrap_err();
+            .unwrap_err()
+            .to_string();
             assert!(e.contains("energy-table cells"), "{e}");
         }
     }

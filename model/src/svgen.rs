@@ -9,9 +9,30 @@
 
 use crate::catalog::{buses, packets};
 use crate::packet::{FieldLayout, PacketLayout};
-use crate::params::{self, Params};
+use crate::params::{self, Params, ParamsError};
 use std::collections::BTreeSet;
 use std::fmt::Write;
+use std::path::PathBuf;
+
+/// Why the SystemVerilog could not be generated or written.
+#[derive(Debug, thiserror::Error)]
+pub enum SvgenError {
+    /// Parameters no layout can be built for.
+    #[error(transparent)]
+    Params(#[from] ParamsError),
+    /// Two instances of one composite type name with different shapes (a layout bug).
+    #[error("type {0} has two different shapes")]
+    Shape(String),
+    /// A generated file could not be written.
+    #[error("writing {}: {source}", path.display())]
+    Write {
+        /// The file.
+        path: PathBuf,
+        /// What went wrong.
+        #[source]
+        source: std::io::Error,
+    },
+}
 
 /// Path of the generated package, relative to the repository root.
 pub const PKG_PATH: &str = "rtl/pm_pkg.sv";
@@ -85,7 +106,7 @@ fn write_struct(out: &mut String, fields: &[FieldLayout], base: usize, indent: &
 fn collect_groups(
     fields: &[FieldLayout],
     seen: &mut Vec<(String, FieldLayout)>,
-) -> Result<(), String> {
+) -> Result<(), SvgenError> {
     for f in fields {
         if f.fields.is_empty() {
             continue;
@@ -97,7 +118,7 @@ fn collect_groups(
         let shape = strip_offsets(f);
         match seen.iter().find(|(t, _)| *t == f.sv_type) {
             Some((_, s)) if *s != shape => {
-                return Err(format!("type {} has two different shapes", f.sv_type));
+                return Err(SvgenError::Shape(f.sv_type.clone()));
             }
             Some(_) => {}
             None => seen.push((f.sv_type.clone(), shape)),
@@ -121,7 +142,7 @@ fn strip_offsets(f: &FieldLayout) -> FieldLayout {
 }
 
 /// The text of `rtl/pm_pkg.sv` for `params`.
-pub fn package(params: &Params) -> Result<String, String> {
+pub fn package(params: &Params) -> Result<String, SvgenError> {
     params.validate()?;
     let pkts = packets(params);
     let mut out = String::new();
@@ -336,7 +357,7 @@ module pm_packet_loopback
 }
 
 /// Every generated file: (path relative to the repository root, contents).
-pub fn generated_files(params: &Params) -> Result<Vec<(&'static str, String)>, String> {
+pub fn generated_files(params: &Params) -> Result<Vec<(&'static str, String)>, SvgenError> {
     Ok(vec![
         (PKG_PATH, package(params)?),
         (LOOPBACK_PATH, loopback(params)),
@@ -357,7 +378,7 @@ pub fn write_generated(
     root: &std::path::Path,
     params: &Params,
     check: bool,
-) -> Result<Vec<(&'static str, FileState)>, String> {
+) -> Result<Vec<(&'static str, FileState)>, SvgenError> {
     let mut out = Vec::new();
     for (rel, text) in generated_files(params)? {
         let path = root.join(rel);
@@ -367,7 +388,10 @@ pub fn write_generated(
         } else if check {
             FileState::Stale
         } else {
-            std::fs::write(&path, text).map_err(|e| format!("writing {}: {e}", path.display()))?;
+            std::fs::write(&path, text).map_err(|source| SvgenError::Write {
+                path: path.clone(),
+                source,
+            })?;
             FileState::Written
         };
         out.push((rel, state));

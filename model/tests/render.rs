@@ -486,7 +486,8 @@ fn recorded_streams_decode_and_add_up() {
                 "pg_to_ctrl" => pm_model::gatherer::packets::GatherResult::decode(&bits, &params)
                     .map(|_| ())
                     .map_err(|e| e.to_string()),
-                _ => pm_model::catalog::validate(&params, &line.packet, &bits),
+                _ => pm_model::catalog::validate(&params, &line.packet, &bits)
+                    .map_err(|e| e.to_string()),
             };
             assert!(ok.is_ok(), "{name}: {l}: {ok:?}");
             *counts.entry(name.clone()).or_insert(0u64) += 1;

@@ -300,23 +300,47 @@ pub fn mask_to(w: &mut [u32], width: usize) {
     }
 }
 
+/// The hard-coded offsets above disagree with the packet catalogue ([`check_layout`]).
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum QueuesLayoutError {
+    /// The catalogue lacks a packet, bus or field the queues read.
+    #[error("no {0} in the packet catalogue")]
+    Missing(&'static str),
+    /// A packet or bus whose width or field offset is not the queues' constant.
+    #[error("{packet}: {bits} bits, {field} at {offset}")]
+    Mismatch {
+        packet: &'static str,
+        bits: usize,
+        field: &'static str,
+        offset: usize,
+    },
+}
+
 /// Check, once, that the hard-coded offsets above agree with the packet catalogue.
-pub fn check_layout() -> Result<(), String> {
+pub fn check_layout() -> Result<(), QueuesLayoutError> {
+    use QueuesLayoutError::{Mismatch, Missing};
     let p = Params::HARDWARE;
-    let hit = catalog::find(&p, "rc_fg_hit").ok_or("no rc_fg_hit")?;
-    let y = hit.field("y").ok_or("rc_fg_hit has no y")?;
+    let hit = catalog::find(&p, "rc_fg_hit").ok_or(Missing("rc_fg_hit"))?;
+    let y = hit.field("y").ok_or(Missing("rc_fg_hit.y"))?;
     let req = catalog::buses(&p)
         .into_iter()
         .find(|b| b.name == "pg_req")
-        .ok_or("no pg_req bus")?;
+        .ok_or(Missing("pg_req bus"))?;
     if hit.bits != RC_FG_HIT_W || y.offset != FG_Y_OFFSET || y.width != 48 {
-        return Err(format!("rc_fg_hit: {} bits, y at {}", hit.bits, y.offset));
+        return Err(Mismatch {
+            packet: "rc_fg_hit",
+            bits: hit.bits,
+            field: "y",
+            offset: y.offset,
+        });
     }
     if req.bits != PG_REQ_W || req.type_offset != PG_REQ_TYPE_LSB || req.type_width != 1 {
-        return Err(format!(
-            "pg_req: {} bits, type at {}",
-            req.bits, req.type_offset
-        ));
+        return Err(Mismatch {
+            packet: "pg_req",
+            bits: req.bits,
+            field: "type",
+            offset: req.type_offset,
+        });
     }
     Ok(())
 }

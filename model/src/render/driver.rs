@@ -24,8 +24,16 @@ pub enum DriverError {
     Render(#[from] RenderError),
     #[error("gatherer datapath: {0}")]
     Datapath(#[from] crate::gatherer::datapath::DatapathError),
-    #[error("recording packet streams: {0}")]
-    Record(String),
+    #[error("recording packet streams: streams exist only as packets: use --numerics packet")]
+    RecordNeedsPackets,
+    #[error("recording packet streams in {}: {source}", dir.display())]
+    Record {
+        /// The stream directory.
+        dir: std::path::PathBuf,
+        /// What went wrong.
+        #[source]
+        source: std::io::Error,
+    },
     #[error("bandwidth study: {0}")]
     Bandwidth(#[from] crate::bandwidth::BandwidthError),
 }
@@ -221,9 +229,7 @@ pub fn run_with(
 ) -> Result<(Image, RunFigures), DriverError> {
     let (numerics, record) = (options.numerics, options.record);
     if record.is_some() && numerics != Numerics::Packet {
-        return Err(DriverError::Record(
-            "streams exist only as packets: use --numerics packet".into(),
-        ));
+        return Err(DriverError::RecordNeedsPackets);
     }
     let t0 = Instant::now();
     let run = scene.run();
@@ -290,8 +296,12 @@ pub fn run_with(
         None
     };
     if let Some(dir) = record {
-        super::streams::write(dir, scene, &logs, &g_img, c_img.as_deref())
-            .map_err(|e| DriverError::Record(e.to_string()))?;
+        super::streams::write(dir, scene, &logs, &g_img, c_img.as_deref()).map_err(|source| {
+            DriverError::Record {
+                dir: dir.to_path_buf(),
+                source,
+            }
+        })?;
     }
     let t_render = t2.elapsed().as_secs_f64();
 

@@ -3,6 +3,21 @@
 
 use std::fmt;
 
+/// A `KEY=VALUE` override of a `[run]` key that is not one
+/// ([`crate::scene::parse_override`]); each names the override as given.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum OverrideError {
+    /// No `=`.
+    #[error("override {0:?}: expected KEY=VALUE")]
+    NoEquals(String),
+    /// The part before `=` is empty or not a bare TOML key (letters, digits, `_`).
+    #[error("override {given:?}: {key:?} is not a key name")]
+    BadKey { given: String, key: String },
+    /// Nothing after `=`.
+    #[error("override {0:?}: empty value")]
+    EmptyValue(String),
+}
+
 /// What kind of problem a [`SceneError`] reports.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum SceneErrorKind {

@@ -6,7 +6,7 @@
 use std::path::Path;
 
 use super::builder::Builder;
-use super::error::{Ctx, SceneError, SceneErrorKind};
+use super::error::{Ctx, OverrideError, SceneError, SceneErrorKind};
 use super::raw::RawScene;
 use super::Scene;
 
@@ -65,16 +65,19 @@ pub fn override_run_text(
 
 /// A `KEY=VALUE` override as [`override_run_text`] takes it: the value is a TOML literal
 /// (`20`, `false`, `"none"`, `[8, 8]`) or a bare word taken as a string.
-pub fn parse_override(o: &str) -> Result<(String, toml_edit::Value), String> {
+pub fn parse_override(o: &str) -> Result<(String, toml_edit::Value), OverrideError> {
     let Some((k, v)) = o.split_once('=') else {
-        return Err(format!("override {o:?}: expected KEY=VALUE"));
+        return Err(OverrideError::NoEquals(o.to_string()));
     };
     let (k, v) = (k.trim(), v.trim());
     if k.is_empty() || !k.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') {
-        return Err(format!("override {o:?}: {k:?} is not a key name"));
+        return Err(OverrideError::BadKey {
+            given: o.to_string(),
+            key: k.to_string(),
+        });
     }
     if v.is_empty() {
-        return Err(format!("override {o:?}: empty value"));
+        return Err(OverrideError::EmptyValue(o.to_string()));
     }
     let value = v
         .parse::<toml_edit::Value>()
@@ -93,13 +96,13 @@ pub fn load_with_run_overrides(path: &Path, overrides: &[String]) -> Result<Scen
         .iter()
         .map(|o| parse_override(o))
         .collect::<Result<Vec<_>, _>>()
-        .map_err(|message| SceneError {
+        .map_err(|e| SceneError {
             file: file.clone(),
             key: "run".into(),
             line: None,
             column: None,
             kind: SceneErrorKind::Value,
-            message,
+            message: e.to_string(),
         })?;
     let text = override_run_text(&text, &file, &settings)?;
     parse(&text, &file)

@@ -24,7 +24,7 @@ mod raw;
 mod run;
 mod types;
 
-pub use error::{SceneError, SceneErrorKind};
+pub use error::{OverrideError, SceneError, SceneErrorKind};
 pub use load::{load, load_with_run_overrides, override_run_text, parse, parse_override};
 pub use run::{PixelFilter, Reorder, RunParams};
 pub use types::{Camera, Light, Material, MaterialKind, Object, ObjectShape, Quad, Scene};

@@ -172,7 +172,7 @@ impl Builder<'_> {
         let run = RunParams::from_raw(r);
         run.energy_table
             .validate()
-            .map_err(|e| self.value("run.c_j_theta", e))?;
+            .map_err(|e| self.value("run.c_j_theta", e.to_string()))?;
         Ok(run)
     }
 }

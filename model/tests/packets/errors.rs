@@ -183,7 +183,10 @@ fn invalid_bus_type_code() {
             }
         );
         assert!(e.to_string().contains("pg_res") && e.to_string().contains('3'));
-        assert_eq!(catalog::validate(&HW, "pg_res", &bits), Err(e.to_string()));
+        assert_eq!(
+            catalog::validate(&HW, "pg_res", &bits).map_err(|e| e.to_string()),
+            Err(e.to_string())
+        );
     }
     // Shorter than the bus (here too short even for the type code): refused as a whole.
     let bits = bitvec![u32, Lsb0; 1; 2];

@@ -221,7 +221,7 @@ pub(crate) fn check_decode<P: Packet>(bits: &BitSlice<u32, Lsb0>) -> Result<(), 
     let l = layout::<P>(&HW);
     let got = decode::<P>(bits, &HW);
     let want = oracle(&l, bits);
-    let validated = catalog::validate(&HW, P::NAME, bits);
+    let validated = catalog::validate(&HW, P::NAME, bits).map_err(|e| e.to_string());
     match &got {
         Ok(p) => {
             prop_assert_eq!(&want, &Expect::Ok, "{} decoded {:?}", P::NAME, p);
@@ -246,7 +246,7 @@ pub(crate) fn check_bus_decode<F: Family>(
     let width = F::bus_width(&HW);
     let got = F::decode(bits, &HW);
     let want = bus_oracle::<F>(bits);
-    let validated = catalog::validate(&HW, catalog_name, bits);
+    let validated = catalog::validate(&HW, catalog_name, bits).map_err(|e| e.to_string());
     match &got {
         Ok(f) => {
             prop_assert_eq!(&want, &Expect::Ok, "{} decoded {:?}", F::NAME, f);
