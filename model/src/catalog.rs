@@ -1,6 +1,9 @@
 //! The catalogue of every packet of the architecture (seed Tables 7.2-7.6) and the buses that
 //! carry several variants: what `pmsim packets` prints, the SystemVerilog generator emits and
-//! mismatch reports decode.
+//! mismatch reports decode. Partners: the packets in `ray_caster/packets.rs`,
+//! `controller/packets.rs` and `gatherer/packets.rs` (machinery in `packet.rs`), the generator
+//! `svgen.rs` (`rtl/pm_pkg.sv`), the reports in `testbench/src/harness/report.rs`, the notes in
+//! `docs/packets.md`.
 
 use crate::controller::packets::{CausticRequest, FgRay, GatherRequest, IsRavgRequest};
 use crate::gatherer::packets::{CausticResult, FgResult, GatherResult, IsRavgResult};

@@ -1,7 +1,10 @@
 //! Generates the SystemVerilog side of the single source of truth: the package `pm_pkg`
-//! (parameters, the packed structs of every packet of Tables 7.2-7.6, bus widths, type codes)
-//! and the packet loopback block that the lockstep harness uses to prove that the RTL and the
-//! Rust layouts agree on every bit position.
+//! (`rtl/pm_pkg.sv`: parameters, the packed structs of every packet of Tables 7.2-7.6, bus
+//! widths, type codes), the packet loopback block (`rtl/pm_packet_loopback.sv`, which the
+//! lockstep harness uses to prove that the RTL and the Rust layouts agree on every bit
+//! position; cycle model `hw/packet_loopback.rs`), and the photon processor's package
+//! (`rtl/pm_pg_pkg.sv`, written by `gatherer/config.rs`: the datapath's tables and the
+//! configuration types of section 7.3.4).
 //!
 //! SystemVerilog packed structs put their first member in the most significant bits, so members
 //! are written from the highest offset down. The committed files under `rtl/` must equal what

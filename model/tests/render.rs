@@ -1,5 +1,6 @@
-//! The photon-mapping render path (issue 3): packet numerics against f64, determinism across
-//! thread counts, and the places where the method or the 16-bit formats break down.
+//! The photon-mapping render path (seed section 7.3, `model/src/render/`): packet numerics
+//! against f64, determinism across thread counts, and the places where the method or the
+//! 16-bit formats break down.
 
 use pm_model::image_io::{psnr, Image};
 use pm_model::render::driver::{run, Quiet};

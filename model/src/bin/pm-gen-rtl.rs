@@ -1,6 +1,7 @@
-//! Regenerates the SystemVerilog derived from the Rust definitions (`rtl/pm_pkg.sv`,
-//! `rtl/pm_packet_loopback.sv`) without needing Verilator: `cargo run -p pm-model --bin
-//! pm-gen-rtl [-- --check]`. `pmsim gen-rtl` does the same.
+//! Regenerates the SystemVerilog derived from the Rust definitions (every file of
+//! `pm_model::svgen::generated_files`: `rtl/pm_pkg.sv`, `rtl/pm_packet_loopback.sv`,
+//! `rtl/pm_pg_pkg.sv`) without needing Verilator: `cargo run -p pm-model --bin pm-gen-rtl
+//! [-- --check]`. `pmsim gen-rtl` does the same.
 
 use pm_model::params::Params;
 use pm_model::svgen::{write_generated, FileState};

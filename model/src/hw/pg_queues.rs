@@ -4,7 +4,9 @@
 //! [`Fifo`] instance per `pm_fifo`, `sel_q`, `sel_valid_q`, `flush_q`.
 //!
 //! [`QueuesCore`] is the block itself, driven by plain values (the top's model composes it);
-//! [`PgQueues`] wraps it as a [`CycleModel`] with the RTL module's ports.
+//! [`PgQueues`] wraps it as a [`CycleModel`] with the RTL module's ports. Stimulus
+//! `testbench/src/stim/pg_queues.rs`, test `testbench/tests/pg_queues.rs`; the untimed queues
+//! are `model/src/gatherer/queues.rs`.
 
 use crate::catalog;
 use crate::gatherer::hash::queue_of;

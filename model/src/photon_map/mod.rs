@@ -1,4 +1,4 @@
-//! Photon maps (issue 3): the 16-byte photon record, the left-balanced kd-tree in its memory
+//! Photon maps: the 16-byte photon record, the left-balanced kd-tree in its memory
 //! image, and kNN gathers over that image (seed section 7.3.4). `docs/photon_map.md` is the
 //! written definition of the bits and bytes; this module is its executable form.
 //!

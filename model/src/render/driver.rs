@@ -1,6 +1,9 @@
-//! One whole render of a scene: photon tracing, the photon maps in their memory images (or
-//! unquantised for `--numerics f64`), the tile loop of [`super::render`], and the figures of
-//! `stats.json` (documented in docs/stats.md).
+//! One whole render of a scene through the untimed architecture (seed section 7.3): photon
+//! tracing, the photon maps in their memory images (or unquantised for `--numerics f64`), the
+//! tile loop of [`super::render`], and the figures of `stats.json` (documented in
+//! docs/stats.md), with the controller's storage of section 7.3.3.2. Partners: `tile.rs`,
+//! `streams.rs` (`--record`), `crate::bandwidth` (`--bandwidth`); callers `pmsim render`
+//! (`testbench/src/cli/render.rs`) and the sweep (`testbench/src/study/sweep.rs`).
 
 use super::{render, Maps, Numerics, RenderError, RenderOptions, RenderStats};
 use crate::gatherer::functional::{FloatMap, Gatherer, ImageMap};

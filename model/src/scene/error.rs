@@ -1,5 +1,7 @@
-//! [`SceneError`] and the locator that turns byte offsets into key paths and key paths into
-//! line/column positions of a scene file.
+//! The scene loader's errors (`docs/scenes.md`; not a seed concept): [`SceneError`], which
+//! names the file, the key path and the line, with the locator that turns byte offsets into key
+//! paths and key paths into line/column positions of a scene file; and [`OverrideError`] for a
+//! malformed `KEY=VALUE` override. Partners: `load.rs`, `builder.rs`, `run.rs` raise them.
 
 use std::fmt;
 
