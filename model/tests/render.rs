@@ -1,5 +1,6 @@
-//! The photon-mapping render path (issue 3): packet numerics against f64, determinism across
-//! thread counts, and the places where the method or the 16-bit formats break down.
+//! The photon-mapping render path (seed section 7.3, `model/src/render/`): packet numerics
+//! against f64, determinism across thread counts, and the places where the method or the
+//! 16-bit formats break down.
 
 use pm_model::image_io::{psnr, Image};
 use pm_model::render::driver::{run, Quiet};
@@ -486,7 +487,8 @@ fn recorded_streams_decode_and_add_up() {
                 "pg_to_ctrl" => pm_model::gatherer::packets::GatherResult::decode(&bits, &params)
                     .map(|_| ())
                     .map_err(|e| e.to_string()),
-                _ => pm_model::catalog::validate(&params, &line.packet, &bits),
+                _ => pm_model::catalog::validate(&params, &line.packet, &bits)
+                    .map_err(|e| e.to_string()),
             };
             assert!(ok.is_ok(), "{name}: {l}: {ok:?}");
             *counts.entry(name.clone()).or_insert(0u64) += 1;
