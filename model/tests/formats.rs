@@ -2,9 +2,12 @@
 //!
 //! fp16 is checked against Berkeley SoftFloat (softfloat-wrapper), an implementation independent
 //! of the model's f32-then-round definition; positions and directions against their documented
-//! error bounds. Hand-rolled random loops print their seed and take one from `PM_SEED`.
+//! error bounds. Hand-rolled random loops and the proptest properties print their seed and take
+//! one from `PM_SEED` (tests/common/mod.rs).
 //! The exhaustive 2^32-pair fp16 checks are `#[ignore]`d: run them with
 //! `cargo test -p pm-model --test formats -- --ignored` (about 100 s in all).
+
+mod common;
 
 use glam::DVec3;
 use pm_model::num::{FormatError, Fp16, PositionFrame, QDir, QPos};
@@ -439,12 +442,7 @@ fn frame_strategy() -> impl Strategy<Value = PositionFrame> {
 }
 
 fn config(cases: u32) -> ProptestConfig {
-    // No regression files: this crate's tree is shared, and a failure prints its input anyway.
-    ProptestConfig {
-        cases,
-        failure_persistence: None,
-        ..ProptestConfig::default()
-    }
+    common::proptest_config("formats proptest", cases)
 }
 
 proptest! {

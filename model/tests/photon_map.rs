@@ -1,7 +1,10 @@
 //! Photon map: record round trips, kd-tree validity and determinism, image decoding robustness,
 //! kNN gather against brute force, counters, and the estimate helpers.
 //!
-//! Randomised tests print their seed; set `PM_SEED` (decimal or 0x hex) to replay one.
+//! Randomised tests, proptest properties included, print their seed; set `PM_SEED` (decimal or
+//! 0x hex) to replay one (tests/common/mod.rs).
+
+mod common;
 
 use std::cell::Cell;
 
@@ -598,7 +601,7 @@ fn valid_photon() -> impl Strategy<Value = Photon> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(2000))]
+    #![proptest_config(common::proptest_config("photon_map records proptest", 2000))]
 
     #[test]
     fn record_round_trip(photon in valid_photon(), axis in 0u8..4) {
@@ -616,7 +619,7 @@ proptest! {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(500))]
+    #![proptest_config(common::proptest_config("photon_map images proptest", 500))]
 
     #[test]
     fn arbitrary_bytes_never_panic(bytes in proptest::collection::vec(any::<u8>(), 0..400)) {
@@ -895,14 +898,16 @@ fn energy_table_cells() {
     }
 }
 
-fn stats(name: &str, view: &MapView<'_>, queries: &[Query]) {
-    for pruning in [Pruning::Plane, Pruning::Cell] {
+/// Per pruning mode (plane, cell): (mean photons examined, most examined, mean found).
+fn stats(name: &str, view: &MapView<'_>, queries: &[Query]) -> [(f64, u64, f64); 2] {
+    [Pruning::Plane, Pruning::Cell].map(|pruning| {
         let qs: Vec<Query> = queries.iter().map(|q| Query { pruning, ..*q }).collect();
-        stats_one(&format!("{name}, {pruning:?} pruning"), view, &qs);
-    }
+        stats_one(&format!("{name}, {pruning:?} pruning"), view, &qs)
+    })
 }
 
-fn stats_one(name: &str, view: &MapView<'_>, queries: &[Query]) {
+fn stats_one(name: &str, view: &MapView<'_>, queries: &[Query]) -> (f64, u64, f64) {
+    assert!(!queries.is_empty());
     let counting = Counting {
         view: *view,
         reads: Cell::new(0),
@@ -942,6 +947,7 @@ fn stats_one(name: &str, view: &MapView<'_>, queries: &[Query]) {
         found as f64 / m,
         sum.max_stack_depth
     );
+    (sum.photons_examined as f64 / m, hi, found as f64 / m)
 }
 
 #[test]
@@ -1029,7 +1035,7 @@ fn photons_examined_on_large_maps() {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(300))]
+    #![proptest_config(common::proptest_config("photon_map ties proptest", 300))]
 
     /// Tiny coordinate ranges: nearly every distance ties, so the `(d2, node)` rule decides.
     #[test]

@@ -140,18 +140,32 @@ fn same_bits_for_any_thread_count() {
 #[test]
 fn fewer_photons_than_k() {
     // 20 photons, k = 50: every gather comes back short; the estimate uses the maximum radius.
+    // The photons must reach the image (not only the direct light): gathers find some of the
+    // 20, never more, and the packet estimate agrees with the f64 one on the mean, which it
+    // would not if a short list's radius were taken from a missing k-th entry.
     let s = with_run(
         &scene_text("tiny.toml"),
         &[("global_photons", "20"), ("k", "50")],
     );
+    let mut means = Vec::new();
     for n in [Numerics::Packet, Numerics::F64] {
-        let img = render(&s, n);
-        assert!(
-            img.pixels.iter().flatten().any(|&v| v > 0.0),
-            "direct light remains"
-        );
+        let (img, figs) = run(&s, n, None, &Quiet).unwrap_or_else(|e| panic!("{e}"));
+        let fg = figs.render.final_gather;
+        println!("{n:?}: {fg:?}");
+        assert!(fg.gathers > 0 && fg.photons_used > 0, "{n:?}: {fg:?}");
+        assert!(fg.photons_used <= 20 * fg.gathers, "{n:?}: more than 20 per gather");
+        let mean = img.pixels.iter().flatten().map(|&v| f64::from(v)).sum::<f64>()
+            / img.pixels.len() as f64;
+        means.push(mean);
     }
+    let rel = (means[0] - means[1]).abs() / means[1];
+    println!("mean pixel: packet {}, f64 {}, relative {rel:.2e}", means[0], means[1]);
+    assert!(rel < FEWER_THAN_K_MEAN_REL, "{rel}");
 }
+
+/// Measured 0 (TODO: measured value) on the tiny scene; the packet formats round each result,
+/// so a margin of ... TODO.
+const FEWER_THAN_K_MEAN_REL: f64 = 0.05;
 
 #[test]
 fn empty_caustic_map_and_no_caustic_map() {
@@ -213,9 +227,12 @@ fn lights_too_bright_for_fp16_saturate() {
     let f = render(&s, Numerics::F64);
     let pmax = p.pixels.iter().flatten().fold(0f32, |m, &v| m.max(v));
     let fmax = f.pixels.iter().flatten().fold(0f32, |m, &v| m.max(v));
-    println!("bright light: packet max {pmax}, f64 max {fmax}");
+    let saturated = p.pixels.iter().flatten().filter(|&&v| v == 65504.0).count();
+    println!("bright light: packet max {pmax}, f64 max {fmax}, {saturated} channels at 65504");
     assert!(fmax > 65504.0);
-    assert!(pmax.is_finite() && pmax < fmax);
+    // The packet image clips at binary16's largest finite value, exactly.
+    assert_eq!(pmax, 65504.0);
+    assert!(saturated > 0);
 }
 
 #[test]
@@ -403,6 +420,7 @@ mod gatherer_edges {
         let mut rng = Stream::new(1, Domain::Pixel, 0);
         let mut counts = Default::default();
         let mut stats = GatherStats::default();
+        let mut hits = 0;
         for (i, eps) in [1e-2, 1e-4, 1e-6, 1e-9, 0.0].into_iter().enumerate() {
             let a = i as f64 * 1.3;
             let d = glam::DVec3::new(a.cos(), eps, a.sin()).normalize();
@@ -416,8 +434,11 @@ mod gatherer_edges {
                 );
                 let l = map.radiance(y.x, y.n, y.f_d, &mut stats);
                 assert!(l.is_finite() && l.min_element() >= 0.0, "{l}");
+                hits += 1;
             }
         }
+        println!("grazing rays: {hits} of 5 hit");
+        assert!(hits >= 3, "the grazing rays must hit something to test it: {hits}");
     }
 
     /// The importance-sampling/Ravg request kind answers with an energy table of C_J cells

@@ -1,11 +1,13 @@
 //! Lockstep of `pm_pg_cache` (the photon gatherer's shared cache, seed section 7.3.4) against
 //! `pm_model::hw::pg_cache::PgCache`: four processors with one outstanding record read
 //! each, address patterns from all-hits to one-set thrashing, memory latencies with stalls of
-//! thousands of cycles; every answered record checked against the memory's contents, and the
-//! counters against the functional `SetAssocCache` replaying the accepted addresses.
+//! thousands of cycles; every answered record checked against the memory's contents, and every
+//! request's hit or miss and the hit and miss counts against an independent tree-PLRU
+//! reference (`tests/oracle/plru.rs`; the cycle model decides through `SetAssocCache`).
 //! Seeds from `PM_SEED` (printed).
 
-use pm_model::gatherer::cache::SetAssocCache;
+mod oracle;
+
 use pm_model::hw::pg_cache::PgCache;
 use pm_model::params::{CACHE_LINE_BYTES, PG_PROCESSORS};
 use pm_model::sim::CycleModel;
@@ -37,9 +39,24 @@ fn lockstep(cfg: CacheStimCfg, cycles: u64, inject: Option<Injection>) -> Outcom
     run(&mut m, &PG_CACHE, &make, &opts).unwrap()
 }
 
-/// Model alone: (records answered, longest memory latency, hits, misses), and the functional
-/// cache fed the accepted addresses in acceptance order must agree on hits and misses.
-fn replay(cfg: CacheStimCfg, cycles: u64) -> (u64, u64, u64, u64) {
+/// Model alone, drained: (records answered, hits, misses). Each accepted request's hit or miss
+/// on the ports is checked against the independent tree-PLRU reference (`tests/oracle/plru.rs`),
+/// and the model's hit and miss counts, and its `hits_o`/`misses_o`, must equal the
+/// reference's exactly, each on its own.
+fn replay(cfg: CacheStimCfg, cycles: u64) -> (u64, u64, u64) {
+    let p = PgCache::new().ports().clone();
+    let mut dut = oracle::ModelDut(PgCache::new());
+    let mon = oracle::plru::monitored(&mut dut, &p, cfg, cycles);
+    assert!(mon.errors.is_empty(), "{}", mon.errors.join("\n"));
+    let s = dut.0.core().stats();
+    assert_eq!(s.hits, mon.plru.hits, "hits: model {s:?}");
+    assert_eq!(s.misses, mon.plru.misses, "misses: model {s:?}");
+    assert_eq!(s.evictions, mon.evictions, "evictions: model {s:?}");
+    (mon.hits + mon.misses, mon.hits, mon.misses)
+}
+
+/// The longest memory latency the stimulus produced (model alone).
+fn longest_latency(cfg: CacheStimCfg, cycles: u64) -> u64 {
     let mut m = PgCache::new();
     let p = m.ports().clone();
     let mut stim = CacheStim::new(&p, PG_PROCESSORS, CACHE_LINE_BYTES, cfg);
@@ -48,32 +65,13 @@ fn replay(cfg: CacheStimCfg, cycles: u64) -> (u64, u64, u64, u64) {
         vec![0; p.out_words()],
         vec![0; p.out_words()],
     );
-    let (rv, rr, ra) = (
-        p.handle("req_valid_i"),
-        p.handle("req_ready_o"),
-        p.handle("req_addr_i"),
-    );
-    let mut f = SetAssocCache::hardware();
     for c in 0..cycles {
         stim.drive(c, &prev, &mut inp);
         m.eval(&inp, &mut out);
-        let acc = rv.get(&inp) & rr.get(&out);
-        for q in 0..PG_PROCESSORS {
-            if acc >> q & 1 == 1 {
-                f.access(ra.words(&inp)[q] as u64);
-            }
-        }
         m.tick(&inp);
         std::mem::swap(&mut prev, &mut out);
     }
-    let s = m.core().stats();
-    let fs = f.stats();
-    // The last accepted request may still be in flight.
-    assert!(
-        fs.hits + fs.misses - (s.hits + s.misses) <= 1,
-        "{fs:?} vs {s:?}"
-    );
-    (stim.answered, stim.longest_latency(), s.hits, s.misses)
+    stim.longest_latency()
 }
 
 fn must_pass(o: &Outcome) {
@@ -87,7 +85,8 @@ fn cache_mixed_traffic_with_long_memory_stalls() {
     let cfg = CacheStimCfg::new(seed());
     let o = lockstep(cfg.clone(), 300_000, None);
     must_pass(&o);
-    let (answered, longest, hits, misses) = replay(cfg, 300_000);
+    let longest = longest_latency(cfg.clone(), 300_000);
+    let (answered, hits, misses) = replay(cfg, 300_000);
     println!("answered {answered}, longest latency {longest}, hits {hits}, misses {misses}");
     assert!(answered > 10_000, "answered {answered}");
     assert!(longest >= 1000, "longest memory latency {longest}");
@@ -106,7 +105,7 @@ fn cache_patterns_in_lockstep() {
         cfg.long_every = 0;
         let o = lockstep(cfg.clone(), 60_000, None);
         must_pass(&o);
-        let (_, _, hits, misses) = replay(cfg, 60_000);
+        let (_, hits, misses) = replay(cfg, 60_000);
         match pat {
             AddrPattern::Small => assert!(hits > 10 * misses, "{hits} {misses}"),
             AddrPattern::Large => assert!(misses > 10 * hits, "{hits} {misses}"),

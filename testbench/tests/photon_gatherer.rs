@@ -108,5 +108,127 @@ fn recorded_scene(name: &str, fg_cap: usize, req_cap: usize) {
             .expect("a recorded result is missing from the gatherer's results");
         pool.swap_remove(i);
     }
+    // The recorded results come from the same functional gatherer as the scoreboard's oracle,
+    // so check them against one that shares nothing with it but the ROM (checked on its own in
+    // model/tests/datapath_oracle.rs).
+    recorded_fg_against_an_independent_oracle(&dir, fg_cap);
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+fn lines(path: &Path) -> Vec<pm_model::render::streams::Line> {
+    std::fs::read_to_string(path)
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect()
+}
+
+/// The first `n` recorded final gathers (`rc_to_pg`) and their recorded results (`pg_to_ctrl`,
+/// same order): a brute-force kNN over the recorded image with the integer checks of
+/// docs/gatherer.md "kNN checks" (radius, front-facing, disc of a quarter of the radius; the k
+/// smallest by `(dist2, node)`), then the finish in f64 (`L = S / max(r^2, 1) x power_scale /
+/// (pi step^2) x f_d`, times `w_acc` and `w_ic`). Each result channel in binary16's normal range
+/// is within the radiance bound of docs/formats.md plus one rounding for the weight.
+fn recorded_fg_against_an_independent_oracle(dir: &Path, n: usize) {
+    use pm_model::gatherer::datapath::{dir_q14, photon_dir_q14};
+    use pm_model::gatherer::packets::GatherResult;
+    use pm_model::packet::{decode, Family, PacketBits};
+    use pm_model::ray_caster::packets::FgHit;
+    use pm_model::render::streams::{from_hex, Manifest};
+    let params = pm_model::params::Params::HARDWARE;
+    let m: Manifest =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("manifest.json")).unwrap())
+            .unwrap();
+    let img = std::fs::read(dir.join("global.pmkd")).unwrap();
+    let view = pm_model::photon_map::MapView::parse(&img).unwrap();
+    let records = view.records().unwrap();
+    let step = view.frame().step();
+    let rmax = (m.max_radius / step).ceil().clamp(1.0, f64::from(u32::MAX)) as i64;
+    let c = f64::from(view.power_scale()) / (std::f64::consts::PI * step * step);
+    let k = m.k as usize;
+    let bits = |l: &pm_model::render::streams::Line| -> PacketBits {
+        from_hex(&l.hex, l.width).unwrap()
+    };
+    let hits: Vec<FgHit> = lines(&dir.join("rc_to_pg.jsonl"))
+        .iter()
+        .map(|l| decode(&bits(l), &params).unwrap())
+        .collect();
+    let results: Vec<_> = lines(&dir.join("pg_to_ctrl.jsonl"))
+        .iter()
+        .filter_map(|l| match GatherResult::decode(&bits(l), &params).unwrap() {
+            GatherResult::FinalGather(r) => Some(r),
+            _ => None,
+        })
+        .collect();
+    let u = 1.0 / 2048.0;
+    let bound = (1.0f64 + u).powi(k as i32 + 4) * (1.0 + 1.5 * u) - 1.0;
+    let v16 = |x: pm_model::num::Fp16| x.to_f64();
+    let (mut checked, mut worst, mut full_lists) = (0, 0f64, 0);
+    for (hit, res) in hits.iter().zip(&results).take(n) {
+        assert_eq!((hit.tag, hit.ofs), (res.tag, res.ofs), "results in request order");
+        if !hit.hit {
+            continue;
+        }
+        let nq = dir_q14(hit.f_p.n).map(i64::from);
+        let x = [hit.y.x, hit.y.y, hit.y.z].map(i64::from);
+        let mut found: Vec<(i64, usize)> = Vec::new();
+        for (i, r) in records.iter().enumerate() {
+            let p = r.photon.pos();
+            let d = [i64::from(p.x) - x[0], i64::from(p.y) - x[1], i64::from(p.z) - x[2]];
+            let d2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+            let dir = r.photon.dir();
+            let w = photon_dir_q14(dir.theta_code(), dir.phi_code()).map(i64::from);
+            let facing = w[0] * nq[0] + w[1] * nq[1] + w[2] * nq[2] < 0;
+            let plane = (d[0] * nq[0] + d[1] * nq[1] + d[2] * nq[2]).abs();
+            if d2 <= rmax * rmax && facing && 256 * plane <= 64 * rmax * 16384 {
+                found.push((d2, i + 1));
+            }
+        }
+        found.sort_unstable();
+        found.truncate(k);
+        let r2 = if found.len() == k {
+            full_lists += 1;
+            found[k - 1].0
+        } else {
+            rmax * rmax
+        }
+        .max(1) as f64;
+        let f_d = [hit.f_p.f_d.r, hit.f_p.f_d.g, hit.f_p.f_d.b].map(v16);
+        let w_acc = [hit.w_acc.r, hit.w_acc.g, hit.w_acc.b].map(v16);
+        let got = [
+            [res.fp_part.r, res.fp_part.g, res.fp_part.b],
+            [res.e_part.r, res.e_part.g, res.e_part.b],
+        ];
+        for ch in 0..3 {
+            let s: f64 = found
+                .iter()
+                .map(|&(_, node)| v16(records[node - 1].photon.power()[ch]))
+                .sum();
+            let l = s / r2 * c * f_d[ch];
+            for (part, w) in [(0, w_acc[ch]), (1, v16(hit.w_ic))] {
+                let want = l * w;
+                let g = v16(got[part][ch]);
+                if !(want > 2f64.powi(-12) && want < 30000.0 && l > 2f64.powi(-12) && s < 30000.0)
+                {
+                    continue;
+                }
+                let rel = (g - want).abs() / want;
+                assert!(
+                    rel <= bound,
+                    "final gather at {:?}: part {part} channel {ch}: recorded {g}, oracle {want} \
+                     ({} photons, r2 {r2}): relative {rel:.3e} > {bound:.3e}",
+                    hit.y,
+                    found.len()
+                );
+                worst = worst.max(rel / bound);
+                checked += 1;
+            }
+        }
+    }
+    println!(
+        "independent oracle: {checked} result channels checked, {full_lists} full lists, worst \
+         {worst:.3} of the bound"
+    );
+    assert!(checked > n, "{checked} channels checked of {n} gathers");
+    assert!(full_lists > 0, "no gather found k photons");
 }

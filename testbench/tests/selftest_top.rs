@@ -37,6 +37,11 @@ fn selftest_passes_in_lockstep() {
         panic!("{mm}");
     }
     assert_eq!(o.cycles, 300_000);
+    // Both handshakes of the FIFO path are counted (the loop below would pass on none).
+    let labels: Vec<&str> = o.transactions.iter().map(|(l, _)| l.as_str()).collect();
+    for want in ["in_valid_i/in_ready_o", "out_valid_o/out_ready_i"] {
+        assert!(labels.contains(&want), "no {want} transfers: {labels:?}");
+    }
     for (hs, n) in &o.transactions {
         assert!(*n > 10_000, "too little traffic on {hs}: {n}");
     }

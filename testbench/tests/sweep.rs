@@ -40,7 +40,16 @@ fn a_tiny_sweep_writes_a_csv_and_a_png_and_caches_the_reference() {
     // More final-gather rays: more gathers and more photons examined.
     assert!(o.rows[1].fg_gathers > o.rows[0].fg_gathers);
     assert!(o.rows[1].photons_examined > o.rows[0].photons_examined);
-    assert!(o.rows.iter().any(|r| r.pareto), "a front is never empty");
+    // The front recomputed from its definition (docs/sweep.md): a row is on it iff no other
+    // row is at least as good in photons examined and clamped relative RMSE and better in one.
+    for r in &o.rows {
+        let (c, e) = (r.photons_examined, r.relative_rmse_clamped);
+        let dominated = o.rows.iter().any(|s| {
+            let (c2, e2) = (s.photons_examined, s.relative_rmse_clamped);
+            c2 <= c && e2 <= e && (c2 < c || e2 < e)
+        });
+        assert_eq!(r.pareto, !dominated, "row {}: {r:?}", r.index);
+    }
 
     let text = std::fs::read_to_string(&o.csv).unwrap_or_else(|e| panic!("{e}"));
     let lines: Vec<&str> = text.lines().collect();
