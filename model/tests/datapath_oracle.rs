@@ -166,7 +166,10 @@ fn sine_rom_is_the_correctly_rounded_quarter_wave() {
     for i in 0..=2048usize {
         let x = (i as f64 * PI / 4096.0).sin() * 16384.0;
         let frac = (x - x.floor() - 0.5).abs();
-        assert!(frac > 1e-6 || i == 0 || i == 2048, "entry {i} is near a tie");
+        assert!(
+            frac > 1e-6 || i == 0 || i == 2048,
+            "entry {i} is near a tie"
+        );
         let want = x.round() as i64;
         assert_eq!(i64::from(rust[i]), want, "sin_rom()[{i}]: sin {x}");
         assert_eq!(sv[i], want, "rtl/pm_pg_pkg.sv SIN_ROM[{i}]: sin {x}");
@@ -202,7 +205,11 @@ fn reciprocal_lut_is_the_correctly_rounded_midpoint_reciprocal() {
         let want = f16_round(y);
         // The nearest binary16: no neighbour is closer.
         assert!((want - y).abs() <= f16_ulp(y) / 2.0);
-        assert_eq!(f16_value(rust[i].to_bits()), want, "recip_lut()[{i}]: 1/{y}");
+        assert_eq!(
+            f16_value(rust[i].to_bits()),
+            want,
+            "recip_lut()[{i}]: 1/{y}"
+        );
         assert_eq!(
             f16_value(sv[i] as u16),
             want,
@@ -280,7 +287,11 @@ fn phi_boundaries_and_luminance_weights() {
     ] {
         let want = f16_round(w);
         assert_eq!(f16_value(sv_scalar(&pkg, name) as u16), want, "{name}");
-        assert_eq!(f16_value(datapath::luma16()[k].to_bits()), want, "luma16 {k}");
+        assert_eq!(
+            f16_value(datapath::luma16()[k].to_bits()),
+            want,
+            "luma16 {k}"
+        );
     }
 }
 
@@ -293,7 +304,9 @@ fn phi_boundaries_and_luminance_weights() {
 /// exact, 0 ulps (a single correctly rounded operation).
 #[test]
 fn pow2_is_one_rounding_of_x_times_2_to_the_s() {
-    let shifts: Vec<i32> = (-45..=45).chain([-600, -512, -100, 100, 511, 600]).collect();
+    let shifts: Vec<i32> = (-45..=45)
+        .chain([-600, -512, -100, 100, 511, 600])
+        .collect();
     let mut saturated = 0;
     let mut subnormal = 0;
     for s in shifts {
@@ -312,7 +325,10 @@ fn pow2_is_one_rounding_of_x_times_2_to_the_s() {
             subnormal += usize::from(want > 0.0 && want < 2f64.powi(-14));
         }
     }
-    assert!(saturated > 1000 && subnormal > 1000, "{saturated} {subnormal}");
+    assert!(
+        saturated > 1000 && subnormal > 1000,
+        "{saturated} {subnormal}"
+    );
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -392,12 +408,7 @@ fn radiance_finish_within_its_bound() {
         });
         let c_scale = f64::from(power_scale) / (PI * step * step);
         let r2f = r2.max(1) as f64;
-        let got = datapath::radiance(
-            datapath::power_sum(&list),
-            f_d.map(Fp16::from_bits),
-            r2,
-            sc,
-        );
+        let got = datapath::radiance(datapath::power_sum(&list), f_d.map(Fp16::from_bits), r2, sc);
         let b = radiance_bound(k);
         for c in 0..3 {
             let got_c = f16_value(got[c].to_bits());
@@ -479,7 +490,11 @@ fn power_sum_within_its_bound_and_saturates() {
 
 /// A unit vector from polar angle `theta` (from +z) and azimuth `phi` (from +x towards +y).
 fn unit(theta: f64, phi: f64) -> [f64; 3] {
-    [theta.sin() * phi.cos(), theta.sin() * phi.sin(), theta.cos()]
+    [
+        theta.sin() * phi.cos(),
+        theta.sin() * phi.sin(),
+        theta.cos(),
+    ]
 }
 
 fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
@@ -531,7 +546,11 @@ fn ref_frame(n: QDir) -> [[f64; 3]; 3] {
     let th = f64::from(n.theta >> 4) * PI / 4096.0;
     let ph = f64::from(n.phi >> 3) * PI / 4096.0;
     let (st, ct, sp, cp) = (th.sin(), th.cos(), ph.sin(), ph.cos());
-    [[ct * cp, ct * sp, -st], [-sp, cp, 0.0], [st * cp, st * sp, ct]]
+    [
+        [ct * cp, ct * sp, -st],
+        [-sp, cp, 0.0],
+        [st * cp, st * sp, ct],
+    ]
 }
 
 /// A photon's arrival direction: minus its direction of travel at `theta = t pi / 128`,
@@ -580,12 +599,12 @@ fn energy_table_cells_and_values_within_their_bounds() {
         for nb in &list {
             let d = nb.photon.dir();
             let v = datapath::photon_dir_q14(d.theta_code(), d.phi_code());
-            let dp_cell =
-                datapath::energy_cell(v.map(|c| -c), &frame_q, p.c_j_theta, &bounds);
+            let dp_cell = datapath::energy_cell(v.map(|c| -c), &frame_q, p.c_j_theta, &bounds);
             match ref_cell(ref_arrival(&nb.photon), &frame, &p) {
                 Ok(want) => {
                     assert_eq!(
-                        dp_cell, want,
+                        dp_cell,
+                        want,
                         "photon ({}, {}) at normal {n:?}",
                         d.theta_code(),
                         d.phi_code()

@@ -153,13 +153,24 @@ fn fewer_photons_than_k() {
         let fg = figs.render.final_gather;
         println!("{n:?}: {fg:?}");
         assert!(fg.gathers > 0 && fg.photons_used > 0, "{n:?}: {fg:?}");
-        assert!(fg.photons_used <= 20 * fg.gathers, "{n:?}: more than 20 per gather");
-        let mean = img.pixels.iter().flatten().map(|&v| f64::from(v)).sum::<f64>()
+        assert!(
+            fg.photons_used <= 20 * fg.gathers,
+            "{n:?}: more than 20 per gather"
+        );
+        let mean = img
+            .pixels
+            .iter()
+            .flatten()
+            .map(|&v| f64::from(v))
+            .sum::<f64>()
             / img.pixels.len() as f64;
         means.push(mean);
     }
     let rel = (means[0] - means[1]).abs() / means[1];
-    println!("mean pixel: packet {}, f64 {}, relative {rel:.2e}", means[0], means[1]);
+    println!(
+        "mean pixel: packet {}, f64 {}, relative {rel:.2e}",
+        means[0], means[1]
+    );
     assert!(rel < FEWER_THAN_K_MEAN_REL, "{rel}");
 }
 
@@ -438,7 +449,10 @@ mod gatherer_edges {
             }
         }
         println!("grazing rays: {hits} of 5 hit");
-        assert!(hits >= 3, "the grazing rays must hit something to test it: {hits}");
+        assert!(
+            hits >= 3,
+            "the grazing rays must hit something to test it: {hits}"
+        );
     }
 
     /// The importance-sampling/Ravg request kind answers with an energy table of C_J cells

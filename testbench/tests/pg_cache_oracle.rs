@@ -60,7 +60,11 @@ fn functional_cache_equals_the_tree_plru_reference() {
                 hit,
                 "{ways}-way, access {i} to {a:#x} (set {set}): hit/miss differs"
             );
-            assert_eq!(f.probe(a), Some(way), "{ways}-way, access {i} to {a:#x}: way");
+            assert_eq!(
+                f.probe(a),
+                Some(way),
+                "{ways}-way, access {i} to {a:#x}: way"
+            );
             evictions += u64::from(full && !hit);
         }
         let s = f.stats();
@@ -111,8 +115,15 @@ fn check(dut: &mut dyn Dut, ports: &PortMap, label: &str) {
             "{label} {pat:?}: hits {}, misses {}, evictions {}",
             m.hits, m.misses, m.evictions
         );
-        assert!(m.errors.is_empty(), "{label} {pat:?}:\n{}", m.errors.join("\n"));
-        assert!(m.hits + m.misses > 1000, "{label} {pat:?}: requests answered");
+        assert!(
+            m.errors.is_empty(),
+            "{label} {pat:?}:\n{}",
+            m.errors.join("\n")
+        );
+        assert!(
+            m.hits + m.misses > 1000,
+            "{label} {pat:?}: requests answered"
+        );
         match pat {
             AddrPattern::Small => assert!(m.hits > 10 * m.misses),
             AddrPattern::Large => assert!(m.misses > 10 * m.hits),
@@ -153,6 +164,9 @@ fn the_monitor_reports_a_different_policy() {
         mon.observe(c, i, o);
         true
     });
-    assert!(!mon.errors.is_empty(), "a flipped PLRU bit must be reported");
+    assert!(
+        !mon.errors.is_empty(),
+        "a flipped PLRU bit must be reported"
+    );
     println!("{}", mon.errors[0]);
 }

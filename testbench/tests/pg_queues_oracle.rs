@@ -82,8 +82,13 @@ fn random_streams(mk: &dyn Fn() -> Box<dyn Dut>, label: &str) {
         let mut stim = QueuesStim::new(&p, cfg);
         let m = monitored(mk().as_mut(), &mut stim, Policy::RTL, cycles);
         must_pass(&format!("{label}, {name}"), &m);
-        assert!(m.cov.jobs.iter().sum::<u64>() > 5_000, "{name}: jobs {:?}", m.cov.jobs);
-        assert!(m.cov.tile_ends > 20, "{name}: tile ends");
+        assert!(
+            m.cov.jobs.iter().sum::<u64>() > 5_000,
+            "{name}: jobs {:?}",
+            m.cov.jobs
+        );
+        assert!(m.cov.tile_ends > 5, "{name}: tile ends {}", m.cov.tile_ends);
+        total.tile_ends += m.cov.tile_ends;
         total.tied_picks += m.cov.tied_picks;
         total.full_refusals += m.cov.full_refusals;
         total.preemptions += m.cov.preemptions;
@@ -95,20 +100,30 @@ fn random_streams(mk: &dyn Fn() -> Box<dyn Dut>, label: &str) {
     }
     assert!(total.tied_picks > 100, "ties: {total:?}");
     assert!(total.full_refusals > 100, "full queues: {total:?}");
-    assert!(total.preemptions > 100, "caustic/IS pre-emptions: {total:?}");
+    assert!(
+        total.preemptions > 100,
+        "caustic/IS pre-emptions: {total:?}"
+    );
     assert_eq!(total.max_fill, 128, "a hash queue fills to the brim");
+    assert!(total.tile_ends > 50, "tile ends: {total:?}");
     assert!(total.jobs.iter().all(|&j| j > 1000), "{total:?}");
 }
 
 #[test]
 fn queue_model_follows_the_policy_on_random_streams() {
-    random_streams(&|| -> Box<dyn Dut> { Box::new(ModelDut(PgQueues::new())) }, "model");
+    random_streams(
+        &|| -> Box<dyn Dut> { Box::new(ModelDut(PgQueues::new())) },
+        "model",
+    );
 }
 
 #[test]
 fn queue_rtl_follows_the_policy_on_random_streams() {
     let p = ports();
-    random_streams(&|| -> Box<dyn Dut> { Box::new(RtlDut::new(&PG_QUEUES, &p)) }, "RTL");
+    random_streams(
+        &|| -> Box<dyn Dut> { Box::new(RtlDut::new(&PG_QUEUES, &p)) },
+        "RTL",
+    );
 }
 
 /// A selector whose ties go to the highest index (the cycle model's mutation) is reported, and
@@ -120,7 +135,10 @@ fn a_flipped_tie_break_is_reported() {
     bad.core_mut().mutation = Some(QueuesMutation::TieToHighest);
     let mut stim = QueuesStim::new(&p, QueuesStimCfg::new(seed()));
     let m = monitored(&mut ModelDut(bad), &mut stim, Policy::RTL, 50_000);
-    assert!(!m.errors.is_empty(), "the mutated selector must be reported");
+    assert!(
+        !m.errors.is_empty(),
+        "the mutated selector must be reported"
+    );
     println!("mutated model: {}", m.errors[0]);
     let mut stim = QueuesStim::new(&p, QueuesStimCfg::new(seed()));
     let policy = Policy {
@@ -128,7 +146,10 @@ fn a_flipped_tie_break_is_reported() {
         ..Policy::RTL
     };
     let m = monitored(&mut ModelDut(PgQueues::new()), &mut stim, policy, 50_000);
-    assert!(!m.errors.is_empty(), "a reference with another tie-break must disagree");
+    assert!(
+        !m.errors.is_empty(),
+        "a reference with another tie-break must disagree"
+    );
     println!("mutated reference: {}", m.errors[0]);
 }
 
@@ -143,7 +164,10 @@ fn the_preemption_rule_is_observable() {
         ..Policy::RTL
     };
     let m = monitored(&mut ModelDut(PgQueues::new()), &mut stim, policy, 100_000);
-    assert!(!m.errors.is_empty(), "today's selector pre-empts caustic/IS queues");
+    assert!(
+        !m.errors.is_empty(),
+        "today's selector pre-empts caustic/IS queues"
+    );
 }
 
 /// Recorded request streams: each tile's final gathers (`rc_to_pg`) and controller requests
@@ -249,7 +273,10 @@ fn recorded(mk: &dyn Fn() -> Box<dyn Dut>, label: &str, tiles: &[Tile]) {
     let p = ports();
     let n_fg: usize = tiles.iter().map(|t| t.fg.len()).sum();
     let n_req: usize = tiles.iter().map(|t| t.req.len()).sum();
-    assert!(tiles.len() >= 2 && n_fg > 1000 && n_req > 100, "{n_fg} {n_req}");
+    assert!(
+        tiles.len() >= 2 && n_fg > 1000 && n_req > 100,
+        "{n_fg} {n_req}"
+    );
     let mut stim = Recorded::new(&p, tiles.to_vec(), seed());
     let mut mon = SelectorMonitor::new(&p, Policy::RTL);
     let mut dut = mk();
@@ -266,16 +293,32 @@ fn recorded(mk: &dyn Fn() -> Box<dyn Dut>, label: &str, tiles: &[Tile]) {
     must_pass(&format!("{label}, recorded"), &mon);
     assert!(done_at.is_some(), "{label}: every recorded request served");
     assert_eq!(mon.cov.jobs[0] as usize, n_fg);
-    assert!(mon.cov.jobs[1] > 0 && mon.cov.jobs[2] > 0, "{:?}", mon.cov.jobs);
-    assert!(mon.cov.tied_picks > 10 && mon.cov.switches > 100, "{:?}", mon.cov);
+    assert!(
+        mon.cov.jobs[1] > 0 && mon.cov.jobs[2] > 0,
+        "{:?}",
+        mon.cov.jobs
+    );
+    assert!(
+        mon.cov.tied_picks > 10 && mon.cov.switches > 100,
+        "{:?}",
+        mon.cov
+    );
 }
 
 #[test]
 fn queue_model_and_rtl_follow_the_policy_on_recorded_streams() {
     let tiles = recorded_tiles();
-    recorded(&|| -> Box<dyn Dut> { Box::new(ModelDut(PgQueues::new())) }, "model", &tiles);
+    recorded(
+        &|| -> Box<dyn Dut> { Box::new(ModelDut(PgQueues::new())) },
+        "model",
+        &tiles,
+    );
     let p = ports();
-    recorded(&|| -> Box<dyn Dut> { Box::new(RtlDut::new(&PG_QUEUES, &p)) }, "RTL", &tiles);
+    recorded(
+        &|| -> Box<dyn Dut> { Box::new(RtlDut::new(&PG_QUEUES, &p)) },
+        "RTL",
+        &tiles,
+    );
 }
 
 /// `HashedQueues` (the bandwidth study's lazy queues) serves in the order the documented rule
@@ -306,7 +349,11 @@ fn hashed_queues_serve_in_the_documented_order() {
         };
         for r in 0..20_000usize {
             // A few queues, so that fills tie.
-            let y = [g.random_range(0..3u16) << 12, g.random_range(0..2u16) << 12, 0];
+            let y = [
+                g.random_range(0..3u16) << 12,
+                g.random_range(0..2u16) << 12,
+                0,
+            ];
             let t = hash(y);
             while q[t].len() >= slots {
                 serve(&mut q, &mut sel);
@@ -318,7 +365,10 @@ fn hashed_queues_serve_in_the_documented_order() {
         let (got, stats) = h.finish();
         assert_eq!(got.len(), served.len());
         let first = got.iter().zip(&served).position(|(a, b)| a != b);
-        assert_eq!(first, None, "{slots} slots: orders part at request {first:?}");
+        assert_eq!(
+            first, None,
+            "{slots} slots: orders part at request {first:?}"
+        );
         assert!(stats.full_arrivals > 1000, "{stats:?}");
     }
 }

@@ -137,8 +137,7 @@ fn recorded_fg_against_an_independent_oracle(dir: &Path, n: usize) {
     use pm_model::render::streams::{from_hex, Manifest};
     let params = pm_model::params::Params::HARDWARE;
     let m: Manifest =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("manifest.json")).unwrap())
-            .unwrap();
+        serde_json::from_str(&std::fs::read_to_string(dir.join("manifest.json")).unwrap()).unwrap();
     let img = std::fs::read(dir.join("global.pmkd")).unwrap();
     let view = pm_model::photon_map::MapView::parse(&img).unwrap();
     let records = view.records().unwrap();
@@ -146,9 +145,8 @@ fn recorded_fg_against_an_independent_oracle(dir: &Path, n: usize) {
     let rmax = (m.max_radius / step).ceil().clamp(1.0, f64::from(u32::MAX)) as i64;
     let c = f64::from(view.power_scale()) / (std::f64::consts::PI * step * step);
     let k = m.k as usize;
-    let bits = |l: &pm_model::render::streams::Line| -> PacketBits {
-        from_hex(&l.hex, l.width).unwrap()
-    };
+    let bits =
+        |l: &pm_model::render::streams::Line| -> PacketBits { from_hex(&l.hex, l.width).unwrap() };
     let hits: Vec<FgHit> = lines(&dir.join("rc_to_pg.jsonl"))
         .iter()
         .map(|l| decode(&bits(l), &params).unwrap())
@@ -165,7 +163,11 @@ fn recorded_fg_against_an_independent_oracle(dir: &Path, n: usize) {
     let v16 = |x: pm_model::num::Fp16| x.to_f64();
     let (mut checked, mut worst, mut full_lists) = (0, 0f64, 0);
     for (hit, res) in hits.iter().zip(&results).take(n) {
-        assert_eq!((hit.tag, hit.ofs), (res.tag, res.ofs), "results in request order");
+        assert_eq!(
+            (hit.tag, hit.ofs),
+            (res.tag, res.ofs),
+            "results in request order"
+        );
         if !hit.hit {
             continue;
         }
@@ -174,7 +176,11 @@ fn recorded_fg_against_an_independent_oracle(dir: &Path, n: usize) {
         let mut found: Vec<(i64, usize)> = Vec::new();
         for (i, r) in records.iter().enumerate() {
             let p = r.photon.pos();
-            let d = [i64::from(p.x) - x[0], i64::from(p.y) - x[1], i64::from(p.z) - x[2]];
+            let d = [
+                i64::from(p.x) - x[0],
+                i64::from(p.y) - x[1],
+                i64::from(p.z) - x[2],
+            ];
             let d2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
             let dir = r.photon.dir();
             let w = photon_dir_q14(dir.theta_code(), dir.phi_code()).map(i64::from);
@@ -208,8 +214,7 @@ fn recorded_fg_against_an_independent_oracle(dir: &Path, n: usize) {
             for (part, w) in [(0, w_acc[ch]), (1, v16(hit.w_ic))] {
                 let want = l * w;
                 let g = v16(got[part][ch]);
-                if !(want > 2f64.powi(-12) && want < 30000.0 && l > 2f64.powi(-12) && s < 30000.0)
-                {
+                if !(want > 2f64.powi(-12) && want < 30000.0 && l > 2f64.powi(-12) && s < 30000.0) {
                     continue;
                 }
                 let rel = (g - want).abs() / want;

@@ -76,7 +76,11 @@ pub fn run(
     for c in 0..cycles {
         stim.drive(c, &prev, &mut inp);
         dut.cycle(&inp, &mut out);
-        assert!(!dut.failed(), "{}: an assertion fired at cycle {c}", dut.name());
+        assert!(
+            !dut.failed(),
+            "{}: an assertion fired at cycle {c}",
+            dut.name()
+        );
         if !watch(c, &inp, &out) {
             return c + 1;
         }

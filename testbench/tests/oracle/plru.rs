@@ -267,36 +267,52 @@ impl CacheMonitor {
     }
 }
 
-/// Stops offering new requests from `stop` on, so that the block drains.
+/// Stops offering new requests from `stop` on, so that the block drains. A request already on
+/// offer stays until it is taken (valid/ready: withdrawing it is a protocol violation).
 struct Drain<S> {
     inner: S,
     stop: u64,
     req_valid: PortHandle,
+    req_ready: PortHandle,
+    driven: u64,
 }
 
 impl<S: Stimulus> Stimulus for Drain<S> {
     fn drive(&mut self, cycle: u64, prev: &[u32], inp: &mut [u32]) {
         self.inner.drive(cycle, prev, inp);
+        let held = self.driven & !self.req_ready.get(prev);
         if cycle >= self.stop {
-            self.req_valid.set(inp, 0);
+            self.req_valid.set(inp, self.req_valid.get(inp) & held);
         }
+        self.driven = self.req_valid.get(inp);
     }
 }
 
 /// Runs `dut` under the cache stimulus with the monitor; returns the monitor (drained, counters
 /// checked).
-pub fn monitored(dut: &mut dyn Dut, ports: &PortMap, cfg: CacheStimCfg, cycles: u64) -> CacheMonitor {
+pub fn monitored(
+    dut: &mut dyn Dut,
+    ports: &PortMap,
+    cfg: CacheStimCfg,
+    cycles: u64,
+) -> CacheMonitor {
     let mut stim = Drain {
         inner: CacheStim::new(ports, PG_PROCESSORS, CACHE_LINE_BYTES, cfg),
         stop: cycles,
         req_valid: ports.handle("req_valid_i"),
+        req_ready: ports.handle("req_ready_o"),
+        driven: 0,
     };
     let mut mon = CacheMonitor::new(ports, PG_PROCESSORS, TreePlru::hardware());
     let mut idle_for = 0;
     let mut last = vec![0; ports.out_words()];
     let ran = run(dut, ports, &mut stim, cycles + 100_000, |c, inp, out| {
         mon.observe(c, inp, out);
-        idle_for = if c >= cycles && mon.idle() { idle_for + 1 } else { 0 };
+        idle_for = if c >= cycles && mon.idle() {
+            idle_for + 1
+        } else {
+            0
+        };
         last.copy_from_slice(out);
         idle_for < 4
     });
@@ -304,4 +320,3 @@ pub fn monitored(dut: &mut dyn Dut, ports: &PortMap, cfg: CacheStimCfg, cycles: 
     mon.check_counters(&last);
     mon
 }
-

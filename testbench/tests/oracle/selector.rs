@@ -329,14 +329,19 @@ impl SelectorMonitor {
             tied |= t;
         }
         let mut kept = !preempt && p.is_some();
+        // Free once its queue was seen empty; still free after a pick that found every queue
+        // empty (nothing is selected then, whatever arrives later).
+        let mut idle = false;
         for s in &self.window {
-            let free = match p {
-                None => true,
-                Some(p) => s[p] == 0,
-            };
+            let free = idle
+                || match p {
+                    None => true,
+                    Some(p) => s[p] == 0,
+                };
             if free {
                 kept = false;
                 let (pk, t) = self.pick(s);
+                idle = pk.is_none();
                 legal.extend(pk);
                 tied |= t;
             }
@@ -345,6 +350,8 @@ impl SelectorMonitor {
             legal.push(p.unwrap());
         }
         if !legal.contains(&q) {
+            legal.sort_unstable();
+            legal.dedup();
             let first = self.window.first().cloned().unwrap_or_default();
             self.err(format!(
                 "cycle {cycle}: served queue {q} (kind {kind}); previous queue {p:?}; the policy \
