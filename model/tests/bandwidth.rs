@@ -193,9 +193,12 @@ fn orders_that_coincide_give_identical_counts() {
     assert_eq!(b.map(|o| o.fetched_vs_request), Some(1.0));
 }
 
+const DEFAULT_TWO_REGIONS_SEED: u64 = 0xB4D0_0004;
+
 #[test]
 fn grouping_two_regions_fetches_only_their_lines_and_alternating_fetches_more() {
-    let mut rng = Pcg64::seed_from_u64(seed_from_env("bandwidth_two_regions", 0xB4D0_0004));
+    let seed = seed_from_env("bandwidth_two_regions", DEFAULT_TWO_REGIONS_SEED);
+    let mut rng = Pcg64::seed_from_u64(seed);
     let img = floor_map(&mut rng, 4000);
     let map = MapView::parse(&img).unwrap_or_else(|e| panic!("{e}"));
     let (a, b) = (floor_point(-0.6, -0.6), floor_point(0.6, 0.5));
@@ -266,6 +269,11 @@ fn grouping_two_regions_fetches_only_their_lines_and_alternating_fetches_more() 
     // ten times the grouped order's misses.
     let request = r.order(Order::Request).map_or(0, |o| o.cache.misses);
     assert!(request >= 10 * hashed, "request {request}, hashed {hashed}");
+    // With the default seed the figures are exact (deterministic map, queries and cache): 37
+    // distinct lines, 41 misses grouped, 1438 alternating.
+    if seed == DEFAULT_TWO_REGIONS_SEED {
+        assert_eq!((union, hashed, request), (37, 41, 1438));
+    }
     assert!(
         sum - union < u64::from(n) - 2,
         "the regions share too many lines"
@@ -449,13 +457,24 @@ fn cornell_box_frame_figures() {
         .unwrap_or_else(|e| panic!("{e}"));
     check_invariants(&r, &qs);
     assert!(r.rays > 0 && r.escaped < r.rays);
-    // The chapter's point: direction binning makes the gathers share cache lines (measured
-    // 0.71 of the request order's bytes, docs/bandwidth.md). Deterministic: fixed seeds.
+    // The chapter's point: direction binning makes the gathers share cache lines (0.711 of the
+    // request order's bytes, docs/bandwidth.md). Deterministic (the scene's fixed seeds, the
+    // cache's fixed policy): the bytes of every order are asserted exactly.
     let fetched = |o| r.order(o).map_or(0, |x| x.bytes_fetched);
-    assert!(
-        fetched(Order::Binned) < fetched(Order::Tiled)
-            && fetched(Order::Binned) < fetched(Order::Request),
-        "binning saved nothing"
+    let want = [
+        (Order::Request, 6_120_832u64),
+        (Order::Tiled, 6_110_912),
+        (Order::Binned, 4_354_816),
+        (Order::Hashed, 6_110_912),
+        (Order::TiledHashed, 6_237_120),
+    ];
+    for (o, bytes) in want {
+        assert_eq!(fetched(o), bytes, "{o:?}: bytes fetched");
+    }
+    // Binned / request = 4 354 816 / 6 120 832 = 0.7115 exactly as measured.
+    assert_eq!(
+        r.order(Order::Binned).map(|o| o.fetched_vs_request),
+        Some(4_354_816.0 / 6_120_832.0)
     );
     println!(
         "Cornell box 32x32, N_FG 8, {} photons ({} KiB image), k 50, cache {} KiB / {} B lines / {} ways: {} rays, {} escaped, {} distinct lines",

@@ -221,7 +221,8 @@ fn irradiance_cache_error_is_bounded_at_corners_and_contact_shadows() {
         f.r_fg
     );
     assert_eq!(f.irradiance_cache.ravg_unknown, 0);
-    assert!(mean < IC_MEAN_BLOCK_CHANGE && worst < IC_CORNER_WORST_BLOCK_CHANGE);
+    assert!(mean < IC_CORNER_MEAN_BLOCK_CHANGE, "{mean}");
+    assert!(worst < IC_CORNER_WORST_BLOCK_CHANGE, "{worst}");
 
     let base = [
         "global_photons=40000",
@@ -237,16 +238,19 @@ fn irradiance_cache_error_is_bounded_at_corners_and_contact_shadows() {
         "Cornell box: R_FG {:.3}; block change mean {mean:.3}, worst {worst:.3}",
         f.r_fg
     );
-    assert!(mean < IC_MEAN_BLOCK_CHANGE && worst < IC_CORNELL_WORST_BLOCK_CHANGE);
+    assert!(mean < IC_CORNELL_MEAN_BLOCK_CHANGE, "{mean}");
+    assert!(worst < IC_CORNELL_WORST_BLOCK_CHANGE, "{worst}");
 }
 
-/// docs/controller.md: caching with `eps_max = 0.2` changes 4 x 4 block means by this fraction
-/// on average (measured 0.08 at the corner, 0.06 in the Cornell box, 32 x 32, N_FG 16)...
-const IC_MEAN_BLOCK_CHANGE: f64 = 0.15;
-/// ... and by at most these at the bare corner (measured 0.26) and in the Cornell box
-/// (measured 0.40, the small block's contact shadow).
-const IC_CORNER_WORST_BLOCK_CHANGE: f64 = 0.4;
-const IC_CORNELL_WORST_BLOCK_CHANGE: f64 = 0.8;
+/// docs/controller.md: caching with `eps_max = 0.2` changes 4 x 4 block means by these fractions
+/// (32 x 32, N_FG 16, deterministic): on average 0.083 at the corner and 0.062 in the Cornell
+/// box; at worst 0.255 at the bare corner and 0.396 in the Cornell box (the small block's
+/// contact shadow). The bounds are the measured values plus about 15 %, room for a change of
+/// sampling; a broken weight, radius or link changes them several times over.
+const IC_CORNER_MEAN_BLOCK_CHANGE: f64 = 0.095;
+const IC_CORNELL_MEAN_BLOCK_CHANGE: f64 = 0.072;
+const IC_CORNER_WORST_BLOCK_CHANGE: f64 = 0.295;
+const IC_CORNELL_WORST_BLOCK_CHANGE: f64 = 0.455;
 
 /// Importance sampling with few photons: most energy-table cells are empty, the floor and
 /// the BRDF half of the combined p.d.f. keep every direction possible, and the image agrees
@@ -268,8 +272,10 @@ fn importance_sampling_with_few_photons_stays_unbiased() {
         "300 photons: mean luminance IS {m_is:.4}, cosine {m_cos:.4}; {} photons per IS gather",
         f.importance_sampling.photons_examined_per_is_gather
     );
+    // Measured 0.24 % (0.1262 against 0.1265, deterministic); the two estimators' Monte-Carlo
+    // noise at 32 rays per pixel is of that order, so the bound leaves it twice that.
     assert!(
-        (m_is - m_cos).abs() / m_cos < 0.05,
+        (m_is - m_cos).abs() / m_cos < 0.005,
         "{m_is} against {m_cos}"
     );
 }

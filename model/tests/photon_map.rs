@@ -966,7 +966,7 @@ fn photons_examined_on_large_maps() {
             ..ok(Query::new(rpos(&mut rng), Vec3::Z, k, 113_512))
         })
         .collect();
-    stats("uniform volume, unbounded radius", &view, &queries);
+    let unbounded = stats("uniform volume, unbounded radius", &view, &queries);
     // Max radius of the ball expected to hold 2k photons: r^3 = 2k * 3 / (4 pi) * 65536^3 / n.
     let r = (2.0 * k as f64 * 3.0 / (4.0 * std::f64::consts::PI) / n as f64).cbrt() * 65536.0;
     let bounded: Vec<Query> = queries
@@ -976,7 +976,7 @@ fn photons_examined_on_large_maps() {
             ..*q
         })
         .collect();
-    stats("uniform volume, radius ~2k photons", &view, &bounded);
+    let bounded = stats("uniform volume, radius ~2k photons", &view, &bounded);
     // Photons on the six faces of the box, queries on the faces with the inward normal and the
     // default checks, max radius chosen so that about 2k photons fall inside.
     let face_normals = [Vec3::X, -Vec3::X, Vec3::Y, -Vec3::Y, Vec3::Z, -Vec3::Z];
@@ -1027,11 +1027,40 @@ fn photons_examined_on_large_maps() {
             ))
         })
         .collect();
-    stats(
+    let faces = stats(
         "box faces, radius ~2k photons, default checks",
         &view,
         &queries,
     );
+    // Records examined per gather against the chapter's rule of thumb, 1.2 k (section 7.3.4:
+    // "1.2k photons must be examined", 60 here), and a brute force (n = 100 000). Measured
+    // means, plane / cell pruning (deterministic): unbounded 314 / 241, bounded 293 / 222,
+    // faces 164 / 145, i.e. 2.4 to 5.2 times the rule of thumb and 0.15 to 0.3 % of a brute
+    // force. The bounds are the measured means plus about 10 %, as multiples of 1.2 k; a search
+    // that prunes less (or degrades towards a brute force) exceeds them.
+    let rule = 1.2 * k as f64;
+    for (name, got, bound, found) in [
+        ("unbounded", unbounded, [5.75, 4.4], 50.0),
+        ("bounded", bounded, [5.4, 4.1], 49.0),
+        ("faces", faces, [3.0, 2.7], 49.9),
+    ] {
+        for (mode, (mean, max, mean_found)) in ["plane", "cell"].into_iter().zip(got) {
+            println!(
+                "{name}, {mode}: {:.2} x 1.2k examined (bound {:.2}), max {max}",
+                mean / rule,
+                bound[usize::from(mode == "cell")]
+            );
+            assert!(
+                mean <= bound[usize::from(mode == "cell")] * rule,
+                "{name}, {mode} pruning: {mean} records per gather"
+            );
+            assert!(
+                max < n as u64 / 100,
+                "{name}, {mode}: {max} records in one gather"
+            );
+            assert!(mean_found >= found, "{name}, {mode}: {mean_found} found");
+        }
+    }
 }
 
 proptest! {

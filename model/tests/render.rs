@@ -68,8 +68,10 @@ fn render(s: &Scene, n: Numerics) -> Image {
 /// by far less than the method's own noise. It holds where the two modes take the same
 /// decisions: without irradiance caching and importance sampling, whose discrete choices (a
 /// record used or not, a table cell picked) turn a last-bit difference into a different
-/// sample.
-const PACKET_VS_F64_MIN_PSNR_DB: f64 = 80.0;
+/// sample. Measured 96.62 dB (deterministic); the margin of 1.6 dB (20 % more RMS error) is
+/// for legitimate changes of sampling; a datapath error of one binary16 rounding per result
+/// costs about 30 dB (docs/formats.md, "Datapath error bounds", bounds each function).
+const PACKET_VS_F64_MIN_PSNR_DB: f64 = 95.0;
 
 #[test]
 fn packet_numerics_stay_close_to_f64_on_the_cornell_box() {
@@ -174,9 +176,10 @@ fn fewer_photons_than_k() {
     assert!(rel < FEWER_THAN_K_MEAN_REL, "{rel}");
 }
 
-/// Measured 0 (TODO: measured value) on the tiny scene; the packet formats round each result,
-/// so a margin of ... TODO.
-const FEWER_THAN_K_MEAN_REL: f64 = 0.05;
+/// Measured 0.56 % on the tiny scene (the f64 path searches unquantised photons, so its short
+/// lists differ a little); a short list's radius taken from a missing entry would change the
+/// mean by orders of magnitude.
+const FEWER_THAN_K_MEAN_REL: f64 = 0.01;
 
 #[test]
 fn empty_caustic_map_and_no_caustic_map() {
@@ -275,9 +278,11 @@ fn lights_too_dim_for_fp16_underflow_to_subnormals_and_zero() {
         assert!(sum(&p) > 0.0, "subnormals are kept, not flushed to zero");
         rel.push(r);
     }
-    assert!(rel[0].abs() < 0.05, "normal range: {}", rel[0]);
+    // Measured -0.04 % in the normal range (each result rounded once or twice: up to 2^-11
+    // each, averaging out), and -67.2 % deep in the subnormals.
+    assert!(rel[0].abs() < 0.001, "normal range: {}", rel[0]);
     assert!(
-        rel[1] < -0.2,
+        (-0.75..-0.6).contains(&rel[1]),
         "deep in the subnormals energy is lost: {}",
         rel[1]
     );
