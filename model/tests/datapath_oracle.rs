@@ -424,9 +424,12 @@ fn radiance_finish_within_its_bound() {
                 continue;
             }
             // Keep to binary16's normal range for every intermediate (relative bound).
-            if !(sum[c] / 2.0 > 2f64.powi(-13) && 2.0 * sum[c] < 30000.0)
-                || !(u > 2f64.powi(-13) && u < 30000.0 && l_ref > 2f64.powi(-13))
-            {
+            let normal = sum[c] / 2.0 > 2f64.powi(-13)
+                && 2.0 * sum[c] < 30000.0
+                && u > 2f64.powi(-13)
+                && u < 30000.0
+                && l_ref > 2f64.powi(-13);
+            if !normal {
                 continue;
             }
             let rel = (got_c - l_ref).abs() / l_ref;
@@ -463,12 +466,12 @@ fn power_sum_within_its_bound_and_saturates() {
         let k = g.random_range(0..=64usize);
         let list = random_list(&mut g, k, -10, 16);
         let got = datapath::power_sum(&list);
-        for c in 0..3 {
+        for (c, got_c) in got.iter().enumerate() {
+            let got_c = f16_value(got_c.to_bits());
             let exact: f64 = list
                 .iter()
                 .map(|n| f16_value(n.photon.power()[c].to_bits()))
                 .sum();
-            let got_c = f16_value(got[c].to_bits());
             let b = (1.0 + U).powi(k.max(1) as i32 - 1) - 1.0;
             if exact >= 65520.0 * (1.0 + b) {
                 assert_eq!(got_c, 65504.0, "saturated sum of {exact}");
