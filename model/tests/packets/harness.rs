@@ -9,12 +9,9 @@ use std::fmt::Debug;
 
 pub(crate) const HW: Params = Params::HARDWARE;
 
+/// `cases` cases seeded from `PM_SEED` (printed; `model/tests/common`), no regression files.
 pub(crate) fn config(cases: u32) -> Config {
-    Config {
-        cases,
-        failure_persistence: None,
-        ..Config::default()
-    }
+    crate::common::proptest_config("packets", cases)
 }
 
 /// Run a property over `cases` values of `strategy`; panics with the shrunk counterexample.

@@ -11,12 +11,15 @@
 //! - exhaustive sweeps of one binary16 field, of 16-bit codes and of all pixel offsets;
 //! - the JSON form of the catalogue (`pmsim packets --json`).
 //!
-//! Randomised parts use proptest's own seeding (set `PROPTEST_RNG_SEED` to replay) and write
-//! no regression files.
+//! Randomised parts are seeded from `PM_SEED` (printed at the start of each property; set it to
+//! replay, `model/tests/common`) and write no regression files.
 //!
 //! One module per concern: [`oracle`] (the independent reading of a layout), [`strategies`]
 //! (valid values and expected leaves), then the tests: [`round_trip`], [`decode`], [`errors`],
 //! [`layout`], [`sweeps`], [`json`]; [`harness`] holds the runner and bit helpers.
+
+#[path = "../common/mod.rs"]
+mod common;
 
 mod decode;
 mod errors;
