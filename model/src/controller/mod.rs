@@ -3,6 +3,7 @@
 //! counter-based random source ([`rng`]), final-gather reordering ([`reorder`]) and the
 //! storage it needs ([`storage`]). Its output packets (Tables 7.4 and 7.5) are in [`packets`].
 
+pub mod datapath;
 pub mod importance;
 pub mod irradiance_cache;
 pub mod packets;
