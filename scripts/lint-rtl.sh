@@ -2,7 +2,7 @@
 # Lint every RTL module with Verilator -Wall, each as its own top (the package first).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-pkg="rtl/pm_pkg.sv rtl/pm_pg_pkg.sv"
+pkg="rtl/pm_pkg.sv rtl/pm_pg_pkg.sv rtl/pm_ctrl_pkg.sv"
 status=0
 for f in rtl/*.sv; do
   case "$f" in *_pkg.sv) continue ;; esac

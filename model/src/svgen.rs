@@ -341,6 +341,10 @@ pub fn generated_files(params: &Params) -> Result<Vec<(&'static str, String)>, S
         (PKG_PATH, package(params)?),
         (LOOPBACK_PATH, loopback(params)),
         (PG_PKG_PATH, crate::gatherer::config::sv_package(params)),
+        (
+            crate::controller::rtl_pkg::CTRL_PKG_PATH,
+            crate::controller::rtl_pkg::sv_package(),
+        ),
     ])
 }
 

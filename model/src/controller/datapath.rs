@@ -547,6 +547,26 @@ pub fn fg_origin(x: QPos, n: QDir) -> QPos {
     }
 }
 
+/// Final-gather ray `ray` of the pixel at `ofs` of tile `tile` with normal code `n`: the
+/// random source ([`super::rng::hash24`]: cell, then `U`, `V`), the cell picked from `table`
+/// (combined importance sampling) if given, the direction code and `W_IC`.
+pub fn fg_ray(
+    seed: u64,
+    tile: u32,
+    ofs: crate::packet::PixelOffset,
+    ray: u16,
+    n: QDir,
+    table: Option<&HwTable>,
+    cfg: &CtrlConfig,
+) -> (QDir, Fp16) {
+    use super::rng::{hash24, Dim};
+    let cell = table.map(|t| t.pick(hash24(seed, tile, ofs, ray, Dim::Cell)));
+    let u1 = hash24(seed, tile, ofs, ray, Dim::U);
+    let u2 = hash24(seed, tile, ofs, ray, Dim::V);
+    let (u, v) = cell_uv(cell, u1, u2, cfg);
+    (fg_direction(n, u, v), w_ic(table.zip(cell), cfg))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -9,4 +9,5 @@ pub mod irradiance_cache;
 pub mod packets;
 pub mod reorder;
 pub mod rng;
+pub mod rtl_pkg;
 pub mod storage;

@@ -4,6 +4,9 @@
 //! (see each block's header comment); the untimed models stay with their unit
 //! ([`crate::gatherer`], [`crate::photon_map`], [`crate::controller`]).
 
+pub mod ctrl_fg_dir;
+pub mod ctrl_irr_cache;
+pub mod ctrl_is_table;
 pub mod fifo;
 pub mod fp16_lanes;
 pub mod packet_loopback;

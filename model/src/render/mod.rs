@@ -17,6 +17,7 @@ pub mod streams;
 
 pub mod accum;
 
+use crate::controller::datapath::{self as cdp, CtrlConfig, HwRecord, HwTable};
 use crate::controller::importance::{self, CombinedTable};
 use crate::controller::irradiance_cache::{self, IrradianceCache};
 use crate::controller::packets::{CausticRequest, FgRay, IsRavgRequest};
@@ -103,6 +104,8 @@ pub enum RenderError {
     Packet(#[from] PacketError),
     #[error("number format: {0}")]
     Format(#[from] FormatError),
+    #[error("controller configuration: {0}")]
+    Ctrl(#[from] cdp::CtrlConfigError),
 }
 
 /// The photon maps the gatherer searches: the hardware's gatherer on memory images, or
@@ -207,6 +210,8 @@ struct Link {
     numerics: Numerics,
     frame: PositionFrame,
     params: Params,
+    /// The controller's hardware datapath configuration (packet numerics).
+    ctrl: Option<CtrlConfig>,
 }
 
 /// A weight or colour into binary16 for a packet. Values beyond the largest finite binary16
@@ -265,6 +270,9 @@ struct PixelState {
     /// Irradiance-cache radius in scene units (from the IS/Ravg answer).
     r_avg: f32,
     table: Option<CombinedTable>,
+    /// Packet numerics: the record radius and the combined table of the hardware datapath.
+    r_hw: Fp16,
+    table_hw: Option<HwTable>,
 }
 
 /// One stored final-gather ray awaiting its send pass.
@@ -274,6 +282,8 @@ struct StoredRay {
     dir: DVec3,
     code: QDir,
     w_ic: f32,
+    /// Packet numerics: `W_IC` as the hardware computes it.
+    w_ic16: Fp16,
 }
 
 impl Link {
@@ -311,6 +321,8 @@ impl Link {
             irr: Accum::default(),
             r_avg: 0.0,
             table: None,
+            r_hw: Fp16::ZERO,
+            table_hw: None,
         };
         if self.numerics == Numerics::F64 {
             st.fb.add_f64(e.l_direct);
@@ -407,7 +419,7 @@ impl Link {
         max_radius: f64,
         stats: &mut RenderStats,
         log: &mut Log,
-    ) -> Result<(f32, Vec<f32>, bool), RenderError> {
+    ) -> Result<IsRavgAnswer, RenderError> {
         stats.packets_7_4 += 1;
         stats.packets_7_6 += 1;
         let extent = self.frame.extent();
@@ -421,6 +433,7 @@ impl Link {
                     irradiance_cache::record_radius(res.r_avg.to_f32(), extent, max_radius),
                     importance::energy_of(&res.p_li),
                     known,
+                    Some((res.r_avg, res.p_li)),
                 ))
             }
             (Maps::F64 { global, .. }, _) => {
@@ -431,6 +444,7 @@ impl Link {
                     irradiance_cache::record_radius(frac, extent, max_radius),
                     table.iter().map(|&v| v as f32).collect(),
                     ravg.is_some(),
+                    None,
                 ))
             }
             (Maps::Packet(_), None) => unreachable!("packet numerics always carry codes"),
@@ -461,11 +475,11 @@ impl Link {
         stats.packets_7_3 += 1;
         stats.packets_7_5 += 1;
         stats.packets_7_6 += 1;
-        let origin = fg_origin(&self.frame, hit.x, hit.n);
-        let w_ic = f64::from(ray.w_ic);
-        let w_acc = n_fg_weight * w_ic;
         match maps {
             Maps::F64 { global, .. } => {
+                let origin = fg_origin(&self.frame, hit.x, hit.n);
+                let w_ic = f64::from(ray.w_ic);
+                let w_acc = n_fg_weight * w_ic;
                 // The ray caster's random choices (glass) are keyed by the ray, not by the order
                 // rays arrive in.
                 let key = u64::from(tile) << 24 | (ray.pixel as u64) << 16 | u64::from(ray.ray);
@@ -478,13 +492,16 @@ impl Link {
                 }
             }
             Maps::Packet(g) => {
+                // The hardware datapath: origin one step along the normal code, the weights
+                // as binary16 products.
+                let (x, n, f_p) = hit.codes.expect("packet numerics carry codes");
                 let pkt = FgRay {
                     tag,
                     ofs: st.ofs,
-                    x: self.frame.quantize(origin)?,
+                    x: cdp::fg_origin(x, n),
                     omega_i: ray.code,
-                    w_acc: rgb16(w_acc),
-                    w_ic: fp16_sat(w_ic),
+                    w_acc: cdp::rgb_scale(cdp::pixel_weight(rgb16(st.w_acc), f_p.f_d), ray.w_ic16),
+                    w_ic: ray.w_ic16,
                 };
                 let bits = encode(&pkt, &self.params)?;
                 let ray_pkt: FgRay = self.cross(&pkt, Stream::CtrlRc, log)?;
@@ -529,6 +546,10 @@ impl Link {
     }
 }
 
+/// An IS/Ravg answer: the record radius (scene units), the energy table, whether `R_avg` was
+/// known, and in packet numerics the packet's `R_avg` and cells.
+type IsRavgAnswer = (f32, Vec<f32>, bool, Option<(Fp16, Vec<Fp16>)>);
+
 /// A 64-bit key of a packet's bits (the ray caster's random choices for a final-gather ray).
 fn bits_key(bits: &crate::packet::PacketBits) -> u64 {
     bits.as_raw_slice()
@@ -553,10 +574,23 @@ pub fn render(
     let (tw, th) = (run.tile_width.max(1), run.tile_height.max(1));
     let tiles_x = w.div_ceil(tw);
     let tiles_y = h.div_ceil(th);
+    let frame = scene.position_frame();
+    let ctrl = match numerics {
+        Numerics::Packet => Some(CtrlConfig::new(
+            run.eps_max,
+            run.max_radius,
+            frame.extent(),
+            run.is_floor,
+            run.final_gather_rays.max(1),
+            &run.energy_table,
+        )?),
+        Numerics::F64 => None,
+    };
     let link = Link {
         numerics,
-        frame: scene.position_frame(),
+        frame,
         params: run.energy_table,
+        ctrl,
     };
     let rc = RayCaster::new(scene, bvh);
     let done = std::sync::atomic::AtomicU64::new(0);
@@ -740,14 +774,24 @@ fn tile_pass(
             link.caustic(tag, st, &hit, maps, stats, log)?;
         }
         if need_is {
-            let (r, table, known) =
+            let (r, table, known, raw) =
                 link.is_ravg(tag, st.ofs, &hit, maps, run.max_radius, stats, log)?;
             st.r_avg = r;
             if !known {
                 ctl.ravg_unknown += 1;
             }
-            if run.importance_sampling {
-                st.table = Some(CombinedTable::new(&table, run.is_floor as f32));
+            match (raw, &link.ctrl) {
+                (Some((r_avg, cells)), Some(cfg)) => {
+                    st.r_hw = cdp::record_radius(r_avg, cfg).0;
+                    if run.importance_sampling {
+                        st.table_hw = Some(HwTable::new(&cells, cfg.floor_q8));
+                    }
+                }
+                _ => {
+                    if run.importance_sampling {
+                        st.table = Some(CombinedTable::new(&table, run.is_floor as f32));
+                    }
+                }
             }
         }
     }
@@ -755,10 +799,36 @@ fn tile_pass(
     // 3. Irradiance caching in arrival order: a pixel with usable records links to them;
     //    one without becomes a record and final-gathers.
     let mut ic = IrradianceCache::default();
+    let mut hw_records: Vec<HwRecord> = Vec::new();
     let mut links: Vec<Vec<(usize, Rgb16, DVec3)>> = vec![Vec::new(); px.len()];
     let mut fg_pixels: Vec<usize> = Vec::new();
     for (i, st) in px.iter().enumerate() {
         let Some(hit) = st.hit else { continue };
+        if let (Some(cfg), Some((x, n, f_p))) = (&link.ctrl, hit.codes) {
+            // Packet numerics: the hardware datapath's record list.
+            if run.irradiance_cache {
+                ctl.records_considered += hw_records.len() as u64;
+                let uses = cdp::ic_lookup(x, n, &hw_records, cfg);
+                if !uses.is_empty() {
+                    ctl.ic_pixels += 1;
+                    let wf = cdp::pixel_weight(rgb16(st.w_acc), f_p.f_d);
+                    for (r, w) in uses {
+                        let rec = hw_records[r].pixel as usize;
+                        links[rec].push((i, cdp::rgb_scale(wf, w), DVec3::ZERO));
+                        ctl.links += 1;
+                    }
+                    continue;
+                }
+                hw_records.push(HwRecord {
+                    pixel: i as u8,
+                    x,
+                    n,
+                    r: st.r_hw,
+                });
+            }
+            fg_pixels.push(i);
+            continue;
+        }
         let n32 = [hit.n.x as f32, hit.n.y as f32, hit.n.z as f32];
         if run.irradiance_cache {
             let uses = ic.lookup(hit.x, n32, run.eps_max as f32);
@@ -783,7 +853,7 @@ fn tile_pass(
         }
         fg_pixels.push(i);
     }
-    ctl.records_considered = ic.records_considered;
+    ctl.records_considered += ic.records_considered;
     ctl.fg_pixels = fg_pixels.len() as u64;
 
     // 4. Generate and store all of the tile's final-gather rays.
@@ -791,6 +861,28 @@ fn tile_pass(
     for &i in &fg_pixels {
         let st = &px[i];
         let hit = st.hit.expect("final-gather pixels have hits");
+        if let (Some(cfg), Some((_, n, _))) = (&link.ctrl, hit.codes) {
+            for r in 0..n_fg {
+                let (code, w_ic16) = cdp::fg_ray(
+                    ctrl_seed,
+                    tile,
+                    st.ofs,
+                    r as u16,
+                    n,
+                    st.table_hw.as_ref(),
+                    cfg,
+                );
+                store.push(StoredRay {
+                    pixel: i,
+                    ray: r as u16,
+                    dir: DVec3::ZERO,
+                    code,
+                    w_ic: w_ic16.to_f32(),
+                    w_ic16,
+                });
+            }
+            continue;
+        }
         for r in 0..n_fg {
             let d = importance::direction(
                 ctrl_seed,
@@ -808,6 +900,7 @@ fn tile_pass(
                 dir: d.dir,
                 code: dir(d.dir)?,
                 w_ic: d.w_ic,
+                w_ic16: Fp16::ZERO,
             });
         }
     }
@@ -840,11 +933,7 @@ fn tile_pass(
         let e64 = px[rec].irr.f64();
         for &(dep, w16, w64) in list {
             match link.numerics {
-                Numerics::Packet => px[dep].fb.add_fp16(Rgb16 {
-                    r: w16.r.mul(e16.r),
-                    g: w16.g.mul(e16.g),
-                    b: w16.b.mul(e16.b),
-                }),
+                Numerics::Packet => px[dep].fb.add_fp16(cdp::rgb_mul(w16, e16)),
                 Numerics::F64 => px[dep].fb.add_f64(w64 * e64),
             }
         }
