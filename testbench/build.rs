@@ -18,6 +18,9 @@ const TOPS: &[&str] = &[
     "pm_photon_gatherer_double",
     "pm_pg_processor",
     "pm_fp16_pow2",
+    "pm_ctrl_fg_dir",
+    "pm_ctrl_is_table",
+    "pm_ctrl_irr_cache",
 ];
 
 fn main() {

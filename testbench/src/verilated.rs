@@ -177,6 +177,57 @@ top_fns!(
 );
 
 extern "C" {
+    fn pm_ctrl_fg_dir_cycle(p: *mut c_void, inp: *const u32, out: *mut u32);
+}
+
+top_fns!(
+    CTRL_FG_DIR,
+    "pm_ctrl_fg_dir",
+    PM_CTRL_FG_DIR,
+    pm_ctrl_fg_dir_new,
+    pm_ctrl_fg_dir_free,
+    pm_ctrl_fg_dir_eval,
+    Some(pm_ctrl_fg_dir_cycle),
+    pm_ctrl_fg_dir_vcd_open,
+    pm_ctrl_fg_dir_vcd_close,
+    pm_ctrl_fg_dir_got_error
+);
+
+extern "C" {
+    fn pm_ctrl_is_table_cycle(p: *mut c_void, inp: *const u32, out: *mut u32);
+}
+
+top_fns!(
+    CTRL_IS_TABLE,
+    "pm_ctrl_is_table",
+    PM_CTRL_IS_TABLE,
+    pm_ctrl_is_table_new,
+    pm_ctrl_is_table_free,
+    pm_ctrl_is_table_eval,
+    Some(pm_ctrl_is_table_cycle),
+    pm_ctrl_is_table_vcd_open,
+    pm_ctrl_is_table_vcd_close,
+    pm_ctrl_is_table_got_error
+);
+
+extern "C" {
+    fn pm_ctrl_irr_cache_cycle(p: *mut c_void, inp: *const u32, out: *mut u32);
+}
+
+top_fns!(
+    CTRL_IRR_CACHE,
+    "pm_ctrl_irr_cache",
+    PM_CTRL_IRR_CACHE,
+    pm_ctrl_irr_cache_new,
+    pm_ctrl_irr_cache_free,
+    pm_ctrl_irr_cache_eval,
+    Some(pm_ctrl_irr_cache_cycle),
+    pm_ctrl_irr_cache_vcd_open,
+    pm_ctrl_irr_cache_vcd_close,
+    pm_ctrl_irr_cache_got_error
+);
+
+extern "C" {
     fn pm_photon_gatherer_double_cycle(p: *mut c_void, inp: *const u32, out: *mut u32);
 }
 

@@ -45,9 +45,20 @@ pub struct Slot {
     pub pixel: u8,
 }
 
+/// A deliberate model fault, for proving that the lockstep catches it where it first shows.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum IrrMutation {
+    /// The first usable record of the run's pass 2 gives no link.
+    DropLink,
+    /// Bit `b` of the first link's weight is flipped.
+    FlipWeightBit(u32),
+}
+
 /// The block's registers and memory.
 #[derive(Clone, Debug)]
 pub struct IrrCache {
+    pub mutation: Option<IrrMutation>,
+    mutated: bool,
     pub state: State,
     mem: Vec<Slot>,
     rdata: Slot,
@@ -104,6 +115,8 @@ impl Default for IrrCache {
 impl IrrCache {
     pub fn new() -> Self {
         IrrCache {
+            mutation: None,
+            mutated: false,
             state: State::Idle,
             mem: vec![Slot::default(); RECORDS],
             rdata: Slot::default(),
@@ -128,8 +141,11 @@ impl IrrCache {
     /// Reset: the registers; the memory keeps its contents (the RTL does not reset it).
     pub fn reset(&mut self) {
         let mem = std::mem::take(&mut self.mem);
+        let (m, done) = (self.mutation, self.mutated);
         *self = IrrCache::new();
         self.mem = mem;
+        self.mutation = m;
+        self.mutated = done;
     }
 
     pub fn q_ready(&self) -> bool {
@@ -215,9 +231,24 @@ impl IrrCache {
             State::LinkEv => {
                 let e = eps(self.qx, self.qn, &self.rdata);
                 let last = self.idx + 1 == self.count;
-                if e < emax {
+                let mut usable = e < emax;
+                let mut flip = 0;
+                if usable && !self.mutated {
+                    match self.mutation {
+                        Some(IrrMutation::DropLink) => {
+                            usable = false;
+                            self.mutated = true;
+                        }
+                        Some(IrrMutation::FlipWeightBit(b)) => {
+                            flip = 1 << b;
+                            self.mutated = true;
+                        }
+                        None => {}
+                    }
+                }
+                if usable {
                     self.out_rec = self.rdata.pixel;
-                    self.out_w = link_weight(weight(e, kinv), self.inv).to_bits();
+                    self.out_w = link_weight(weight(e, kinv), self.inv).to_bits() ^ flip;
                     self.out_last = false;
                     self.state = State::Link;
                 } else {

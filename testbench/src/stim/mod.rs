@@ -3,6 +3,9 @@
 //! the producers, consumers and memories they share.
 
 pub mod common;
+pub mod ctrl_fg_dir;
+pub mod ctrl_irr_cache;
+pub mod ctrl_is_table;
 pub mod fp16_lanes;
 pub mod pg_cache;
 pub mod pg_processor;

@@ -1,0 +1,173 @@
+//! Lockstep of `pm_ctrl_irr_cache` (the controller's irradiance cache, seed section 7.3.3)
+//! against `pm_model::hw::ctrl_irr_cache::CtrlIrrCache`, every output every cycle, with a
+//! scoreboard against `controller::datapath::ic_lookup`: mixed tiles, every pixel linked,
+//! every pixel a record (the list filled to 256), caching off, consumer stalls, the port list
+//! against the Verilated header, and a flipped output bit caught at its cycle. Seeds from
+//! `PM_SEED` (printed).
+
+use pm_model::controller::datapath::CtrlConfig;
+use pm_model::hw::ctrl_irr_cache::{port_map, CtrlIrrCache, IrrMutation};
+use pm_model::params::Params;
+use pm_model::sim::CycleModel;
+use pm_testbench::harness::lockstep::{run, Injection, Options, Outcome, Stimulus};
+use pm_testbench::stim::common::ReadyPattern;
+use pm_testbench::stim::ctrl_irr_cache::{IrrCacheStim, IrrCacheStimCfg, Pattern};
+use pm_testbench::verilated::{Rtl, CTRL_IRR_CACHE};
+use std::sync::{Arc, Mutex};
+
+fn seed() -> u64 {
+    pm_model::sampling::seed_from_env(module_path!(), 1)
+}
+
+fn cfg() -> CtrlConfig {
+    CtrlConfig::new(0.2, 0.1, 2.0, 0.1, 64, &Params::HARDWARE).unwrap()
+}
+
+/// (queries, links, final-gathering pixels, wrong results).
+type Counts = (u64, u64, u64, Vec<String>);
+
+fn lockstep(c: IrrCacheStimCfg, inject: Option<Injection>) -> (Outcome, Counts) {
+    lockstep_mutated(c, inject, None)
+}
+
+fn lockstep_mutated(
+    c: IrrCacheStimCfg,
+    inject: Option<Injection>,
+    mutation: Option<IrrMutation>,
+) -> (Outcome, Counts) {
+    let mut m = CtrlIrrCache::new();
+    m.unit.mutation = mutation;
+    let ports = m.ports().clone();
+    let last = Arc::new(Mutex::new((0, 0, 0, Vec::new())));
+    let l2 = last.clone();
+    struct Report(IrrCacheStim, Arc<Mutex<Counts>>);
+    impl Stimulus for Report {
+        fn drive(&mut self, cy: u64, p: &[u32], i: &mut [u32]) {
+            self.0.drive(cy, p, i);
+            let s = &self.0;
+            *self.1.lock().unwrap() = (s.queries, s.links, s.fg, s.wrong.clone());
+        }
+        fn finished(&self) -> Option<String> {
+            self.0.finished()
+        }
+    }
+    let make = move || {
+        Box::new(Report(IrrCacheStim::new(&ports, c.clone()), l2.clone())) as Box<dyn Stimulus>
+    };
+    let opts = Options {
+        cycles: 20_000_000,
+        inject,
+        repro: "cargo test --release -p pm-testbench --test ctrl_irr_cache".into(),
+        ..Options::default()
+    };
+    let o = run(&mut m, &CTRL_IRR_CACHE, &make, &opts).unwrap();
+    let r = last.lock().unwrap().clone();
+    (o, r)
+}
+
+fn must_pass(o: &Outcome, c: &Counts, queries: u64) {
+    if let Some(mm) = &o.mismatch {
+        panic!("{mm}");
+    }
+    assert!(c.3.is_empty(), "results differ from the datapath: {:?}", c.3);
+    assert_eq!(c.0, queries, "stopped: {:?}", o.stopped);
+    assert!(o.stopped.as_deref().is_some_and(|s| !s.contains("watchdog")), "{:?}", o.stopped);
+}
+
+#[test]
+fn ports_match_the_verilated_header() {
+    Rtl::check_ports(&CTRL_IRR_CACHE, &port_map()).unwrap();
+}
+
+#[test]
+fn mixed_tiles_in_lockstep() {
+    let s = seed();
+    println!("seed {s}");
+    let (o, c) = lockstep(IrrCacheStimCfg::new(s, 6, cfg()), None);
+    must_pass(&o, &c, 6 * 256);
+    assert!(c.1 > 500 && c.2 > 50, "{} links, {} records", c.1, c.2);
+}
+
+#[test]
+fn every_pixel_linked_and_every_pixel_a_record() {
+    let s = seed();
+    let mut a = IrrCacheStimCfg::new(s ^ 1, 2, cfg());
+    a.pattern = Pattern::AllLinked;
+    a.drain = ReadyPattern::new(2000, 6);
+    let (o, c) = lockstep(a, None);
+    must_pass(&o, &c, 512);
+    // One record per tile; every other pixel links to it alone.
+    assert_eq!((c.1, c.2), (510, 2));
+    let mut b = IrrCacheStimCfg::new(s ^ 2, 2, cfg());
+    b.pattern = Pattern::AllRecords;
+    let (o, c) = lockstep(b, None);
+    must_pass(&o, &c, 512);
+    assert_eq!((c.1, c.2), (0, 512));
+}
+
+#[test]
+fn caching_off_makes_every_pixel_gather() {
+    let mut a = IrrCacheStimCfg::new(seed() ^ 3, 1, cfg());
+    a.enable = false;
+    let (o, c) = lockstep(a, None);
+    must_pass(&o, &c, 256);
+    assert_eq!((c.1, c.2), (0, 256));
+}
+
+#[test]
+fn a_flipped_output_bit_is_caught_at_its_cycle() {
+    for (cycle, port, bit) in [(5000u64, "out_w_o", 4usize), (3001, "out_fg_o", 0), (77, "q_ready_o", 0)] {
+        let (o, _) = lockstep(
+            IrrCacheStimCfg::new(seed(), 1, cfg()),
+            Some(Injection {
+                cycle,
+                port: port.into(),
+                bit,
+            }),
+        );
+        let mm = o.mismatch.expect("the flipped bit must be caught");
+        assert_eq!(mm.cycle, cycle, "{mm}");
+        assert_eq!(mm.ports.len(), 1, "{mm}");
+        assert_eq!(mm.ports[0].port, port);
+    }
+}
+
+/// The first cycle at which the mutated model's outputs differ from the clean model's, both
+/// driven by the same stimulus (which sees the clean outputs, as it sees the RTL's in lockstep).
+fn first_difference(c: &IrrCacheStimCfg, mutation: IrrMutation) -> u64 {
+    let (mut a, mut b) = (CtrlIrrCache::new(), CtrlIrrCache::new());
+    b.unit.mutation = Some(mutation);
+    let p = a.ports().clone();
+    let mut stim = IrrCacheStim::new(&p, c.clone());
+    let mut inp = vec![0; p.in_words()];
+    let (mut oa, mut ob, mut prev) = (
+        vec![0; p.out_words()],
+        vec![0; p.out_words()],
+        vec![0; p.out_words()],
+    );
+    for cy in 0..5_000_000 {
+        stim.drive(cy, &prev, &mut inp);
+        a.eval(&inp, &mut oa);
+        b.eval(&inp, &mut ob);
+        if oa != ob {
+            return cy;
+        }
+        a.tick(&inp);
+        b.tick(&inp);
+        prev.copy_from_slice(&oa);
+    }
+    panic!("the mutation never showed");
+}
+
+/// A dropped link and a flipped weight bit in the model are caught at the first cycle where
+/// they show on a port.
+#[test]
+fn a_dropped_link_and_a_flipped_weight_bit_are_caught_where_they_show() {
+    for m in [IrrMutation::DropLink, IrrMutation::FlipWeightBit(3)] {
+        let c = IrrCacheStimCfg::new(seed() ^ 9, 1, cfg());
+        let want = first_difference(&c, m);
+        let (o, _) = lockstep_mutated(c, None, Some(m));
+        let mm = o.mismatch.expect("the mutation must be caught");
+        assert_eq!(mm.cycle, want, "{m:?}: {mm}");
+    }
+}

@@ -1,0 +1,121 @@
+//! Lockstep of `pm_ctrl_is_table` (the controller's combined importance-sampling table, seed
+//! section 7.3.3) against `pm_model::hw::ctrl_is_table::CtrlIsTable`, every output every
+//! cycle, with a scoreboard against `controller::datapath::{HwTable, w_ic}`: random tables,
+//! adversarial tables (empty, one hot, NaN / inf / negative / subnormal / 65504 cells, loads
+//! racing samples) under consumer stalls, the port list against the Verilated header, and a
+//! flipped output bit caught at its cycle. Seeds from `PM_SEED` (printed).
+
+use pm_model::controller::datapath::CtrlConfig;
+use pm_model::hw::ctrl_is_table::{port_map, CtrlIsTable};
+use pm_model::params::Params;
+use pm_model::sim::CycleModel;
+use pm_testbench::harness::lockstep::{run, Injection, Options, Outcome, Stimulus};
+use pm_testbench::stim::common::ReadyPattern;
+use pm_testbench::stim::ctrl_is_table::{IsTableStim, IsTableStimCfg};
+use pm_testbench::verilated::{Rtl, CTRL_IS_TABLE};
+use std::sync::{Arc, Mutex};
+
+fn seed() -> u64 {
+    pm_model::sampling::seed_from_env(module_path!(), 1)
+}
+
+fn cfg() -> CtrlConfig {
+    CtrlConfig::new(0.05, 0.1, 2.0, 0.1, 64, &Params::HARDWARE).unwrap()
+}
+
+type Counts = (u64, u64, Vec<String>);
+
+fn lockstep(c: IsTableStimCfg, inject: Option<Injection>) -> (Outcome, Counts) {
+    let p = Params::HARDWARE;
+    let mut m = CtrlIsTable::new(&p);
+    let ports = m.ports().clone();
+    let last = Arc::new(Mutex::new((0, 0, Vec::new())));
+    let l2 = last.clone();
+    struct Report(IsTableStim, Arc<Mutex<Counts>>);
+    impl Stimulus for Report {
+        fn drive(&mut self, cy: u64, p: &[u32], i: &mut [u32]) {
+            self.0.drive(cy, p, i);
+            *self.1.lock().unwrap() = (self.0.samples_sent, self.0.received, self.0.wrong.clone());
+        }
+        fn finished(&self) -> Option<String> {
+            self.0.finished()
+        }
+    }
+    let make = move || {
+        Box::new(Report(
+            IsTableStim::new(&ports, p.c_j(), c.clone()),
+            l2.clone(),
+        )) as Box<dyn Stimulus>
+    };
+    let opts = Options {
+        cycles: 2_000_000,
+        inject,
+        repro: "cargo test --release -p pm-testbench --test ctrl_is_table".into(),
+        ..Options::default()
+    };
+    let o = run(&mut m, &CTRL_IS_TABLE, &make, &opts).unwrap();
+    let r = last.lock().unwrap().clone();
+    (o, r)
+}
+
+fn must_pass(o: &Outcome, c: &Counts, min_samples: u64) {
+    if let Some(mm) = &o.mismatch {
+        panic!("{mm}");
+    }
+    assert!(
+        c.2.is_empty(),
+        "answers differ from the datapath: {:?}",
+        c.2
+    );
+    assert_eq!(c.0, c.1, "stopped: {:?}", o.stopped);
+    assert!(c.1 >= min_samples, "{} samples", c.1);
+    assert!(o
+        .stopped
+        .as_deref()
+        .is_some_and(|s| s.contains("answered") && !s.contains("watchdog")));
+}
+
+#[test]
+fn ports_match_the_verilated_header() {
+    Rtl::check_ports(&CTRL_IS_TABLE, &port_map(&Params::HARDWARE)).unwrap();
+}
+
+#[test]
+fn random_tables_in_lockstep() {
+    let s = seed();
+    println!("seed {s}");
+    let (o, c) = lockstep(IsTableStimCfg::new(s, 400, cfg()), None);
+    must_pass(&o, &c, 400 * 6);
+}
+
+#[test]
+fn adversarial_tables_under_stalls() {
+    let s = seed();
+    let mut c = IsTableStimCfg::new(s ^ 0x15, 600, cfg());
+    c.adversarial = true;
+    c.drain = ReadyPattern::new(3000, 6);
+    let (o, n) = lockstep(c, None);
+    must_pass(&o, &n, 600);
+}
+
+#[test]
+fn a_flipped_output_bit_is_caught_at_its_cycle() {
+    for (cycle, port, bit) in [
+        (700u64, "w_ic_o", 9usize),
+        (901, "cell_o", 2),
+        (50, "load_ready_o", 0),
+    ] {
+        let (o, _) = lockstep(
+            IsTableStimCfg::new(seed(), 20, cfg()),
+            Some(Injection {
+                cycle,
+                port: port.into(),
+                bit,
+            }),
+        );
+        let mm = o.mismatch.expect("the flipped bit must be caught");
+        assert_eq!(mm.cycle, cycle, "{mm}");
+        assert_eq!(mm.ports.len(), 1, "{mm}");
+        assert_eq!(mm.ports[0].port, port);
+    }
+}
