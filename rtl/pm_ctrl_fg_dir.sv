@@ -18,6 +18,8 @@
 //
 // Timing: in_ready_o = StIdle; a job accepted in cycle c shows out_valid_o from cycle c + 58
 // until out_ready_i; the unit returns to StIdle the cycle after the output handshake.
+`include "pm_assert.svh"
+
 module pm_ctrl_fg_dir
   import pm_pg_pkg::*;
   import pm_ctrl_pkg::*;
@@ -348,11 +350,12 @@ module pm_ctrl_fg_dir
     end
   end
 
-`ifndef SYNTHESIS
-  // The environment holds a job stable until accepted and a result is held until taken.
-  a_out_stable : assert property (@(posedge clk_i) disable iff (!rst_ni)
-    out_valid_o && !out_ready_i |=> out_valid_o && $stable(theta_o) && $stable(phi_o));
-  a_state_known : assert property (@(posedge clk_i) disable iff (!rst_ni) !$isunknown(state_q));
-`endif
+  // The environment holds a job stable until it is taken; a result is held until taken.
+  `ASSUME(m_in_stable, in_valid_i && !in_ready_o |=> in_valid_i
+    && $stable(n_theta_i) && $stable(n_phi_i) && $stable(u_i) && $stable(v_i))
+  `ASSERT(a_out_stable, out_valid_o && !out_ready_i |=> out_valid_o && $stable(theta_o)
+    && $stable(phi_o))
+  `ASSERT_KNOWN(a_known_in_ready, in_ready_o)
+  `ASSERT_KNOWN(a_known_out_valid, out_valid_o)
 
 endmodule : pm_ctrl_fg_dir

@@ -20,6 +20,8 @@
 //   until out_ready_i; then the end marker with out_fg_o = 0.
 // clear_i (in StIdle) empties the list for a new tile. The list holds 256 records (a tile's
 // pixels); a record beyond that is not stored (the pixel still final-gathers).
+`include "pm_assert.svh"
+
 module pm_ctrl_irr_cache
   import pm_pg_pkg::*;
   import pm_ctrl_pkg::*;
@@ -321,15 +323,14 @@ module pm_ctrl_irr_cache
     end
   end
 
-`ifndef SYNTHESIS
-  a_out_stable : assert property (@(posedge clk_i) disable iff (!rst_ni)
-    out_valid_o && !out_ready_i |=> out_valid_o && $stable(out_last_o) && $stable(out_fg_o)
-      && $stable(out_rec_o) && $stable(out_w_o));
-  a_count_range : assert property (@(posedge clk_i) disable iff (!rst_ni)
-    count_q <= 9'(Records));
-  a_radius_normal : assert property (@(posedge clk_i) disable iff (!rst_ni)
-    q_valid_i && q_ready_o && cfg_enable_i |-> q_r_i[14:10] != '0 && q_r_i[14:10] != 5'h1f
-      && !q_r_i[15]);
-`endif
+  `ASSUME(m_q_stable, q_valid_i && !q_ready_o |=> q_valid_i && $stable(q_pixel_i)
+    && $stable(q_x_i) && $stable(q_n_i) && $stable(q_r_i))
+  // The record radius arrives with the fallback applied: a positive normal binary16.
+  `ASSUME(m_radius_normal, q_valid_i && q_ready_o && cfg_enable_i |-> q_r_i[14:10] != '0
+    && q_r_i[14:10] != 5'h1f && !q_r_i[15])
+  `ASSERT(a_out_stable, out_valid_o && !out_ready_i |=> out_valid_o && $stable(out_last_o)
+    && $stable(out_fg_o) && $stable(out_rec_o) && $stable(out_w_o))
+  `ASSERT(a_count_range, count_q <= 9'(Records))
+  `ASSERT_KNOWN(a_known_out_valid, out_valid_o)
 
 endmodule : pm_ctrl_irr_cache

@@ -16,6 +16,8 @@
 // Timing: load_ready_o in StEmpty and StReady (a load replaces the table); smp_ready_o in
 // StReady while no load is offered (a load has priority over a sample in the same cycle); a load takes 3 C_J cycles; a sample accepted in cycle s
 // gives res_valid_o in cycle s + 1 + (c + 1) + 26 for picked cell c.
+`include "pm_assert.svh"
+
 module pm_ctrl_is_table
   import pm_pg_pkg::*;
   import pm_ctrl_pkg::*;
@@ -257,13 +259,16 @@ module pm_ctrl_is_table
   end
 
 `ifndef SYNTHESIS
-  initial begin
-    a_cells_fit : assert (Cells >= 1 && Cells <= 256);
-  end
-  a_res_stable : assert property (@(posedge clk_i) disable iff (!rst_ni)
-    res_valid_o && !res_ready_i |=> res_valid_o && $stable(cell_o) && $stable(w_ic_o));
-  a_quotient_fits : assert property (@(posedge clk_i) disable iff (!rst_ni)
-    state_q == StDiv |-> 72'(rem_q) < (72'(q_q[pick_q]) << dbit_q));
+  logic [71:0] div_limit;  // the divider's invariant: the remainder stays below q_c 2^bit
+  assign div_limit = {24'b0, q_q[pick_q]} << dbit_q;
 `endif
+  `ASSERT_INIT(a_cells_fit, Cells >= 1 && Cells <= 256)
+  `ASSUME(m_load_stable, load_valid_i && !load_ready_o |=> load_valid_i && $stable(cells_i))
+  `ASSUME(m_smp_stable, smp_valid_i && !smp_ready_o && !load_valid_i |=> smp_valid_i
+    && $stable(u_i))
+  `ASSERT(a_res_stable, res_valid_o && !res_ready_i |=> res_valid_o && $stable(cell_o)
+    && $stable(w_ic_o))
+  `ASSERT(a_quotient_fits, state_q == StDiv |-> {8'b0, rem_q} < div_limit)
+  `ASSERT_KNOWN(a_known_res_valid, res_valid_o)
 
 endmodule : pm_ctrl_is_table
