@@ -69,9 +69,19 @@ fn must_pass(o: &Outcome, c: &Counts, queries: u64) {
     if let Some(mm) = &o.mismatch {
         panic!("{mm}");
     }
-    assert!(c.3.is_empty(), "results differ from the datapath: {:?}", c.3);
+    assert!(
+        c.3.is_empty(),
+        "results differ from the datapath: {:?}",
+        c.3
+    );
     assert_eq!(c.0, queries, "stopped: {:?}", o.stopped);
-    assert!(o.stopped.as_deref().is_some_and(|s| !s.contains("watchdog")), "{:?}", o.stopped);
+    assert!(
+        o.stopped
+            .as_deref()
+            .is_some_and(|s| !s.contains("watchdog")),
+        "{:?}",
+        o.stopped
+    );
 }
 
 #[test]
@@ -116,7 +126,11 @@ fn caching_off_makes_every_pixel_gather() {
 
 #[test]
 fn a_flipped_output_bit_is_caught_at_its_cycle() {
-    for (cycle, port, bit) in [(5000u64, "out_w_o", 4usize), (3001, "out_fg_o", 0), (77, "q_ready_o", 0)] {
+    for (cycle, port, bit) in [
+        (5000u64, "out_w_o", 4usize),
+        (3001, "out_fg_o", 0),
+        (77, "q_ready_o", 0),
+    ] {
         let (o, _) = lockstep(
             IrrCacheStimCfg::new(seed(), 1, cfg()),
             Some(Injection {

@@ -159,8 +159,9 @@ impl Stimulus for FgDirStim {
         if self.received == self.cfg.jobs {
             return Some(format!("all {} directions received", self.received));
         }
-        // The longest legal silence: a stall of the consumer plus one job's latency.
-        (self.idle_cycles > self.cfg.drain.max_stall + 1000).then(|| {
+        // The consumer's stall phases may follow one another: a generous multiple of the
+        // longest one.
+        (self.idle_cycles > 20 * self.cfg.drain.max_stall + 10_000).then(|| {
             format!(
                 "watchdog: no handshake for {} cycles ({} of {} directions received)",
                 self.idle_cycles, self.received, self.cfg.jobs

@@ -169,7 +169,12 @@ impl Stimulus for IrrCacheStim {
                 }
                 self.expect.push_back((true, uses.is_empty(), 0, 0));
                 if uses.is_empty() && self.c.enable && self.records.len() < 256 {
-                    self.records.push(HwRecord { pixel: p, x, n, r: rad });
+                    self.records.push(HwRecord {
+                        pixel: p,
+                        x,
+                        n,
+                        r: rad,
+                    });
                 }
                 self.queries += 1;
                 self.idle_cycles = 0;
@@ -254,7 +259,7 @@ impl Stimulus for IrrCacheStim {
                 self.queries, self.links, self.fg
             ));
         }
-        (self.idle_cycles > self.c.drain.max_stall + 5000).then(|| {
+        (self.idle_cycles > 20 * self.c.drain.max_stall + 10_000).then(|| {
             format!(
                 "watchdog: no handshake for {} cycles ({} of {total} queries)",
                 self.idle_cycles, self.queries

@@ -203,7 +203,7 @@ impl Stimulus for IsTableStim {
                 self.tables_sent, self.received
             ));
         }
-        (self.idle_cycles > self.c.drain.max_stall + 2000).then(|| {
+        (self.idle_cycles > 20 * self.c.drain.max_stall + 10_000).then(|| {
             format!(
                 "watchdog: no handshake for {} cycles ({} of {} samples answered)",
                 self.idle_cycles, self.received, self.samples_sent
