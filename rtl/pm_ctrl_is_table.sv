@@ -27,10 +27,11 @@ module pm_ctrl_is_table
   input  logic                  clk_i,
   input  logic                  rst_ni,
   input  logic [11:0]           cfg_floor_i,
-  input  logic [33:0]           cfg_kw_i,
   input  logic                  load_valid_i,
   output logic                  load_ready_o,
   input  logic [16*Cells-1:0]   cells_i,
+  // After cells_i: Verilator 5.006 lists this wide port before a 64-bit one declared earlier.
+  input  logic [33:0]           cfg_kw_i,
   input  logic                  smp_valid_i,
   output logic                  smp_ready_o,
   input  logic [23:0]           u_i,

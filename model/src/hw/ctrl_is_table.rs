@@ -225,12 +225,12 @@ pub fn port_map(params: &Params) -> PortMap {
     PortMap::new(vec![
         Port::input("rst_ni", 1),
         Port::input("cfg_floor_i", 12),
-        Port::input("cfg_kw_i", 34),
         Port::input("load_valid_i", 1),
         Port::output("load_ready_o", 1),
         Port::input("cells_i", 16 * params.c_j())
             .kind(PortKind::Fp16)
             .handshake("load_valid_i", Some("load_ready_o")),
+        Port::input("cfg_kw_i", 34),
         Port::input("smp_valid_i", 1),
         Port::output("smp_ready_o", 1),
         Port::input("u_i", 24).handshake("smp_valid_i", Some("smp_ready_o")),
