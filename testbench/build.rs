@@ -25,6 +25,9 @@ const TOPS: &[&str] = &[
     "pm_packet_loopback",
     "pm_sram_1r1w",
     "pm_sram_1rw",
+    "pm_ctrl_fg_dir",
+    "pm_ctrl_is_table",
+    "pm_ctrl_irr_cache",
 ];
 
 fn main() {

@@ -9,6 +9,7 @@ use super::accum::Accum;
 use super::streams::{Log, Recorded, Stream};
 use super::tile::{Hit, Pass, PixelState, StoredRay, TileAcc, TileLoop};
 use super::{Maps, Numerics, RenderError};
+use crate::controller::datapath::{self as cdp, CtrlConfig};
 use crate::controller::importance;
 use crate::controller::irradiance_cache;
 use crate::controller::packets::{CausticRequest, FgRay, IsRavgRequest};
@@ -26,6 +27,8 @@ pub(super) struct Link {
     pub(super) numerics: Numerics,
     pub(super) frame: PositionFrame,
     pub(super) params: Params,
+    /// The controller's hardware datapath configuration (packet numerics).
+    pub(super) ctrl: Option<CtrlConfig>,
 }
 
 /// A weight or colour into binary16 for a packet. Values beyond the largest finite binary16
@@ -95,6 +98,8 @@ impl Link {
             irr: Accum::default(),
             r_avg: 0.0,
             table: None,
+            r_hw: Fp16::ZERO,
+            table_hw: None,
         };
         if self.numerics == Numerics::F64 {
             st.fb.add_f64(e.l_direct);
@@ -189,7 +194,7 @@ impl Link {
         maps: &Maps<'_>,
         max_radius: f64,
         acc: &mut TileAcc,
-    ) -> Result<(f32, Vec<f32>, bool), RenderError> {
+    ) -> Result<IsRavgAnswer, RenderError> {
         let TileAcc { stats, log, .. } = acc;
         stats.packets_7_4 += 1;
         stats.packets_7_6 += 1;
@@ -204,6 +209,7 @@ impl Link {
                     irradiance_cache::record_radius(res.r_avg.to_f32(), extent, max_radius),
                     importance::energy_of(&res.p_li),
                     known,
+                    Some((res.r_avg, res.p_li)),
                 ))
             }
             (Maps::F64 { global, .. }, _) => {
@@ -214,6 +220,7 @@ impl Link {
                     irradiance_cache::record_radius(frac, extent, max_radius),
                     table.iter().map(|&v| v as f32).collect(),
                     ravg.is_some(),
+                    None,
                 ))
             }
             (Maps::Packet(_), None) => unreachable!("packet numerics always carry codes"),
@@ -253,11 +260,11 @@ impl Link {
         stats.packets_7_3 += 1;
         stats.packets_7_5 += 1;
         stats.packets_7_6 += 1;
-        let origin = fg_origin(&self.frame, hit.x, hit.n);
-        let w_ic = f64::from(ray.w_ic);
-        let w_acc = n_fg_weight * w_ic;
         match maps {
             Maps::F64 { global, .. } => {
+                let origin = fg_origin(&self.frame, hit.x, hit.n);
+                let w_ic = f64::from(ray.w_ic);
+                let w_acc = n_fg_weight * w_ic;
                 // The ray caster's random choices (glass) are keyed by the ray, not by the order
                 // rays arrive in.
                 let key = u64::from(tile) << 24 | (ray.pixel as u64) << 16 | u64::from(ray.ray);
@@ -270,13 +277,16 @@ impl Link {
                 }
             }
             Maps::Packet(g) => {
+                // The hardware datapath: origin one step along the normal code, the weights
+                // as binary16 products.
+                let (x, n, f_p) = hit.codes.expect("packet numerics carry codes");
                 let pkt = FgRay {
                     tag,
                     ofs: st.ofs,
-                    x: self.frame.quantize(origin)?,
+                    x: cdp::fg_origin(x, n),
                     omega_i: ray.code,
-                    w_acc: rgb16(w_acc),
-                    w_ic: fp16_sat(w_ic),
+                    w_acc: cdp::rgb_scale(cdp::pixel_weight(rgb16(st.w_acc), f_p.f_d), ray.w_ic16),
+                    w_ic: ray.w_ic16,
                 };
                 let bits = encode(&pkt, &self.params)?;
                 let ray_pkt: FgRay = self.cross(&pkt, Stream::CtrlRc, log)?;
@@ -320,6 +330,10 @@ impl Link {
         Ok(())
     }
 }
+
+/// An IS/Ravg answer: the record radius (scene units), the energy table, whether `R_avg` was
+/// known, and in packet numerics the packet's `R_avg` and cells.
+pub(super) type IsRavgAnswer = (f32, Vec<f32>, bool, Option<(Fp16, Vec<Fp16>)>);
 
 /// A 64-bit key of a packet's bits (the ray caster's random choices for a final-gather ray).
 fn bits_key(bits: &crate::packet::PacketBits) -> u64 {
