@@ -1,29 +1,62 @@
-//! Builds the RTL tops with Verilator (`--cc --build`), generates a port table for each from
-//! the Verilated header, and compiles the `extern "C"` shim and the Verilator runtime with `cc`.
-//! See ../shared/notes/verilator-debian-5.006.md for why no Verilator crate is used.
+//! Builds every RTL top with Verilator and generates the whole Rust binding to them, so adding
+//! a block to the harness is adding its `.sv` file to `rtl/` and nothing else here.
+//!
+//! - The tops are derived from `rtl/`: every `rtl/pm_*.sv` that is not a `_pkg.sv` package is a
+//!   top of the same name, Verilated with its default parameters. A module that cannot be a top
+//!   opts out with a line comment `// pmsim: not-a-top: <reason>` in its file (the reason is
+//!   required).
+//! - For each top: `verilator --cc` (all of `rtl/` on the command line, the packages first),
+//!   then the generated makefile builds `V<top>__ALL.a`. One generated makefile runs all of
+//!   these under cargo's jobserver (or `-j NUM_JOBS`), so the frontends and the C++ compiles of
+//!   all tops share the cores without oversubscribing them.
+//! - From each Verilated header: the port table, the C++ port copy code (`pmsim_ports.h`) for
+//!   the shim `csrc/shim.cpp` (compiled once per top, with `PMSIM_HAS_CLK` set when the top has
+//!   a `clk_i`), and `verilated_tops.rs`: the `extern "C"` declarations, one `TopFns` static per
+//!   top named after the module (`pm_pg_queues` -> `PM_PG_QUEUES`) and the table `TOPS`;
+//!   `src/verilated.rs` includes it.
+//! - The Verilator runtime objects named by the generated `_classes.mk` files, once.
+//! - Under `cargo clippy` (which links nothing) only the frontends run: the bindings need the
+//!   headers, not the compiled models.
+//!
+//!
+//! No Verilator crate is used: the published ones do not work with Verilator 5 as Debian ships
+//! it (5.006); this script and the shim are the whole glue.
 
 use std::env;
 use std::fmt::Write as _;
 use std::fs;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::Command;
 
-/// The Verilated tops (each is a module of the same name in rtl/).
-const TOPS: &[&str] = &[
-    "pm_selftest_top",
-    "pm_fp16_lanes",
-    "pm_pg_queues",
-    "pm_pg_cache",
-    "pm_photon_gatherer",
-    "pm_photon_gatherer_double",
-    "pm_pg_processor",
-    "pm_fp16_pow2",
+/// The marker comment with which a module in `rtl/` opts out of being a Verilated top.
+const NOT_A_TOP: &str = "// pmsim: not-a-top:";
+
+/// Verilator's frontend flags (unchanged since the first harness: speed depends on them).
+const VERILATOR_FLAGS: &[&str] = &[
+    "--cc",
+    "--trace",
+    "--assert",
+    "-O3",
+    "--x-assign",
+    "0",
+    "--x-initial",
+    "0",
+    "-CFLAGS",
+    "-fPIC",
 ];
+
+/// The optimisation of the generated C++ (Verilator's default is -Os).
+const MAKE_OPT: &str = "OPT_FAST=-O2 OPT_SLOW=-O1 OPT_GLOBAL=-O2";
 
 fn main() {
     let manifest = PathBuf::from(env::var("CARGO_MANIFEST_DIR").unwrap());
     let rtl = manifest.join("../rtl");
     let out = PathBuf::from(env::var("OUT_DIR").unwrap());
+
+    println!("cargo::rustc-check-cfg=cfg(pm_rtl)");
+    println!("cargo:rerun-if-changed=build.rs");
+    println!("cargo:rerun-if-changed=csrc/shim.cpp");
+    println!("cargo:rerun-if-changed={}", rtl.display());
 
     let version = match Command::new("verilator").arg("--version").output() {
         Ok(o) if o.status.success() => String::from_utf8_lossy(&o.stdout).trim().to_string(),
@@ -33,45 +66,33 @@ fn main() {
              or build only the golden model with `cargo build -p pm-model`.",
         ),
     };
+    println!("cargo:rustc-cfg=pm_rtl");
     println!("cargo:rustc-env=PMSIM_VERILATOR_VERSION={version}");
     let root = run_text(Command::new("verilator").args(["--getenv", "VERILATOR_ROOT"]));
     let include = PathBuf::from(root.trim()).join("include");
 
-    // The package first, then every other module (one per file).
-    let mut files: Vec<PathBuf> = fs::read_dir(&rtl)
-        .unwrap_or_else(|e| fail(&format!("cannot read {}: {e}", rtl.display())))
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|x| x == "sv"))
-        .collect();
-    files.sort_by_key(|p| {
-        let n = p.file_name().unwrap().to_string_lossy().to_string();
-        (!n.ends_with("_pkg.sv"), n)
-    });
-    println!("cargo:rerun-if-changed={}", rtl.display());
+    let files = rtl_files(&rtl);
     for f in &files {
         println!("cargo:rerun-if-changed={}", f.display());
     }
-    println!("cargo:rerun-if-changed=csrc/shim.cpp");
-    println!("cargo:rerun-if-changed=build.rs");
+    let tops = tops(&files);
+    if tops.is_empty() {
+        fail(&format!("no RTL tops found in {}", rtl.display()));
+    }
 
-    let jobs = env::var("NUM_JOBS").unwrap_or_else(|_| "2".into());
+    // Under clippy nothing is linked: the headers (for the bindings) are enough, and the C++
+    // compiles, most of this script's time, are skipped.
+    let check_only = env::var_os("RUSTC_WORKSPACE_WRAPPER").is_some_and(|w| {
+        Path::new(&w)
+            .file_stem()
+            .is_some_and(|s| s.to_string_lossy().starts_with("clippy-driver"))
+    });
+    verilate(&tops, &files, &out, check_only);
+
     let mut runtime: Vec<String> = Vec::new();
-    let mut rust_ports = String::new();
-    for top in TOPS {
-        let mdir = out.join(format!("obj_{top}"));
-        let _ = fs::remove_dir_all(&mdir);
-        let mut cmd = Command::new("verilator");
-        cmd.args(["--cc", "--build", "-j", &jobs, "--trace", "--assert", "-O3"])
-            .args(["--x-assign", "0", "--x-initial", "0"])
-            .args(["-MAKEFLAGS", "OPT_FAST=-O2 OPT_SLOW=-O1 OPT_GLOBAL=-O2"])
-            .args(["-CFLAGS", "-fPIC"])
-            .arg("--top-module")
-            .arg(top)
-            .arg("--Mdir")
-            .arg(&mdir)
-            .args(&files);
-        run_text(&mut cmd);
-
+    let mut built = Vec::new();
+    for top in &tops {
+        let mdir = mdir(&out, top);
         let header = fs::read_to_string(mdir.join(format!("V{top}.h")))
             .unwrap_or_else(|e| fail(&format!("Verilator wrote no header for {top}: {e}")));
         let mut ports = parse_ports(&header);
@@ -81,10 +102,7 @@ fn main() {
         if ports.is_empty() {
             fail(&format!("no ports found in the Verilated header of {top}"));
         }
-        fs::write(mdir.join("pmsim_ports.h"), cpp_ports(&ports))
-            .unwrap_or_else(|e| fail(&format!("{e}")));
-        rust_ports.push_str(&rust_port_table(top, &ports));
-
+        write(&mdir.join("pmsim_ports.h"), &cpp_ports(&ports));
         let classes = fs::read_to_string(mdir.join(format!("V{top}_classes.mk")))
             .unwrap_or_else(|e| fail(&format!("{e}")));
         for g in globals(&classes) {
@@ -92,55 +110,49 @@ fn main() {
                 runtime.push(g);
             }
         }
-
-        let has_clk = ports.iter().any(|p| p.name == "clk_i");
-        let mut b = cc::Build::new();
-        b.cpp(true)
-            .file(manifest.join("csrc/shim.cpp"))
-            .include(&mdir)
-            .include(&include)
-            .include(include.join("vltstd"))
-            .define("PMSIM_TOP", format!("V{top}").as_str())
-            .define("PMSIM_HEADER", format!("\"V{top}.h\"").as_str())
-            .define("PMSIM_PREFIX", *top)
-            .define("PMSIM_HAS_CLK", if has_clk { "1" } else { "0" })
-            .define("VM_TRACE", "1")
-            .flag("-std=gnu++17")
-            .flag("-faligned-new")
-            .flag("-Wno-unused-parameter")
-            .opt_level(2)
-            .compile(&format!("pmsim_shim_{top}"));
-
-        // Verilator names the archive V<top>__ALL.a; the linker wants lib<name>.a.
-        let lib = out.join(format!("libV{top}.a"));
-        fs::copy(mdir.join(format!("V{top}__ALL.a")), &lib)
-            .unwrap_or_else(|e| fail(&format!("{e}")));
-        println!("cargo:rustc-link-search=native={}", out.display());
-        println!("cargo:rustc-link-lib=static=V{top}");
+        if !check_only {
+            // Verilator names the archive V<top>__ALL.a; the linker wants lib<name>.a.
+            let lib = out.join(format!("libV{top}.a"));
+            fs::copy(mdir.join(format!("V{top}__ALL.a")), &lib)
+                .unwrap_or_else(|e| fail(&format!("{}: {e}", lib.display())));
+        }
+        built.push(Top {
+            name: top.clone(),
+            has_clk: ports.iter().any(|p| p.name == "clk_i"),
+            ports,
+        });
     }
-
-    let mut rt = cc::Build::new();
-    rt.cpp(true)
-        .include(&include)
-        .include(include.join("vltstd"))
-        .define("VM_TRACE", "1")
-        .define("VM_TRACE_VCD", "1")
-        .flag("-std=gnu++17")
-        .flag("-faligned-new")
-        .flag("-w")
-        .opt_level(2);
-    for g in &runtime {
-        rt.file(include.join(format!("{g}.cpp")));
+    write(&out.join("verilated_tops.rs"), &rust_bindings(&built));
+    if check_only {
+        return;
     }
-    rt.compile("pmsim_verilated_rt");
+    compile_shims(&built, &manifest, &out, &include, &runtime);
+    // In dependency order (a static archive is scanned once): each shim before its model, the
+    // runtime after all models.
+    println!("cargo:rustc-link-search=native={}", out.display());
+    for t in &built {
+        println!("cargo:rustc-link-lib=static=pmsim_shim_{}", t.name);
+        println!("cargo:rustc-link-lib=static=V{}", t.name);
+    }
+    println!("cargo:rustc-link-lib=static=pmsim_verilated_rt");
+    println!("cargo:rustc-link-lib=stdc++");
     println!("cargo:rustc-link-lib=pthread");
+}
 
-    fs::write(out.join("rtl_ports.rs"), rust_ports).unwrap_or_else(|e| fail(&format!("{e}")));
+/// A Verilated top as the bindings need it.
+struct Top {
+    name: String,
+    has_clk: bool,
+    ports: Vec<VPort>,
 }
 
 fn fail(msg: &str) -> ! {
     // A build-script panic shows its message; keep it the only line that matters.
     panic!("\n\npm-testbench: {msg}\n\n");
+}
+
+fn write(path: &Path, text: &str) {
+    fs::write(path, text).unwrap_or_else(|e| fail(&format!("{}: {e}", path.display())));
 }
 
 fn run_text(cmd: &mut Command) -> String {
@@ -155,6 +167,197 @@ fn run_text(cmd: &mut Command) -> String {
         ));
     }
     String::from_utf8_lossy(&o.stdout).to_string()
+}
+
+/// Every `.sv` file of `rtl/`: the packages first, then the modules, each group by name.
+fn rtl_files(rtl: &Path) -> Vec<PathBuf> {
+    let mut files: Vec<PathBuf> = fs::read_dir(rtl)
+        .unwrap_or_else(|e| fail(&format!("cannot read {}: {e}", rtl.display())))
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "sv"))
+        .collect();
+    files.sort_by_key(|p| {
+        let n = stem(p);
+        (!n.ends_with("_pkg"), n)
+    });
+    files
+}
+
+fn stem(p: &Path) -> String {
+    p.file_stem()
+        .unwrap_or_default()
+        .to_string_lossy()
+        .to_string()
+}
+
+/// The tops: every `pm_*.sv` module without the opt-out marker. The file must declare the
+/// module of its name (one module per file).
+fn tops(files: &[PathBuf]) -> Vec<String> {
+    let mut tops = Vec::new();
+    for f in files {
+        let name = stem(f);
+        if !name.starts_with("pm_") || name.ends_with("_pkg") {
+            continue;
+        }
+        let text = fs::read_to_string(f)
+            .unwrap_or_else(|e| fail(&format!("cannot read {}: {e}", f.display())));
+        if let Some(l) = text.lines().find(|l| l.trim_start().starts_with(NOT_A_TOP)) {
+            if l.trim_start()[NOT_A_TOP.len()..].trim().is_empty() {
+                fail(&format!(
+                    "{}: `{NOT_A_TOP}` needs a reason after it",
+                    f.display()
+                ));
+            }
+            continue;
+        }
+        let declares = text.lines().any(|l| {
+            l.trim_start()
+                .strip_prefix("module ")
+                .is_some_and(|r| r.trim_start().starts_with(&name) && !is_ident_char(r, &name))
+        });
+        if !declares {
+            fail(&format!(
+                "{} does not declare `module {name}` (one module per file, named as the file; \
+                 or opt out with `{NOT_A_TOP} <reason>`)",
+                f.display()
+            ));
+        }
+        tops.push(name);
+    }
+    tops
+}
+
+/// Whether the module name in `rest` (after `module `) continues past `name`.
+fn is_ident_char(rest: &str, name: &str) -> bool {
+    rest.trim_start()[name.len()..]
+        .chars()
+        .next()
+        .is_some_and(|c| c.is_ascii_alphanumeric() || c == '_')
+}
+
+fn mdir(out: &Path, top: &str) -> PathBuf {
+    out.join(format!("obj_{top}"))
+}
+
+/// Verilate and compile every top through one generated makefile, so that make's jobserver
+/// (cargo's, when the build script runs under cargo) spreads all frontends and C++ compiles
+/// over the cores the build may use.
+fn verilate(tops: &[String], files: &[PathBuf], out: &Path, frontend_only: bool) {
+    let q = |s: &str| format!("'{}'", s.replace('\'', r"'\''"));
+    let sources: Vec<String> = files.iter().map(|f| q(&f.to_string_lossy())).collect();
+    let flags: Vec<String> = VERILATOR_FLAGS.iter().map(|f| q(f)).collect();
+    let mut mk =
+        String::from("# Generated by pm-testbench's build.rs: one rule pair per RTL top.\n");
+    let _ = writeln!(mk, ".PHONY: all");
+    let goal = if frontend_only { ".mk" } else { "__ALL.a" };
+    let libs: Vec<String> = tops.iter().map(|t| format!("obj_{t}/V{t}{goal}")).collect();
+    let _ = writeln!(mk, "all: {}", libs.join(" "));
+    for t in tops {
+        let mdir = mdir(out, t);
+        let _ = fs::remove_dir_all(&mdir);
+        let _ = writeln!(
+            mk,
+            "obj_{t}/V{t}.mk:\n\tverilator {} --top-module {t} --Mdir obj_{t} {}",
+            flags.join(" "),
+            sources.join(" ")
+        );
+        let _ = writeln!(
+            mk,
+            "obj_{t}/V{t}__ALL.a: obj_{t}/V{t}.mk\n\t+$(MAKE) -s -C obj_{t} -f V{t}.mk {MAKE_OPT}"
+        );
+    }
+    let path = out.join("pmsim_verilate.mk");
+    write(&path, &mk);
+    let mut cmd = Command::new("make");
+    cmd.arg("-f").arg(&path).arg("-C").arg(out);
+    match env::var("CARGO_MAKEFLAGS") {
+        // cargo's jobserver: make takes its job slots from the same pool as rustc.
+        Ok(f) => {
+            cmd.env("MAKEFLAGS", f);
+        }
+        Err(_) => {
+            cmd.arg(format!(
+                "-j{}",
+                env::var("NUM_JOBS").unwrap_or_else(|_| "2".into())
+            ));
+        }
+    }
+    cmd.env_remove("MFLAGS");
+    run_text(&mut cmd);
+}
+
+/// The shim once per top and the Verilator runtime once, on `NUM_JOBS` threads.
+fn compile_shims(tops: &[Top], manifest: &Path, out: &Path, include: &Path, runtime: &[String]) {
+    let jobs: usize = env::var("NUM_JOBS")
+        .ok()
+        .and_then(|j| j.parse().ok())
+        .unwrap_or(2)
+        .max(1);
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    // Job 0 is the runtime (the largest), then the shims.
+    let n = tops.len() + 1;
+    std::thread::scope(|s| {
+        for _ in 0..jobs.min(n) {
+            s.spawn(|| loop {
+                let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                if i >= n {
+                    break;
+                }
+                if i == 0 {
+                    compile_runtime(include, runtime);
+                } else {
+                    compile_shim(&tops[i - 1], manifest, out, include);
+                }
+            });
+        }
+    });
+}
+
+fn compile_shim(top: &Top, manifest: &Path, out: &Path, include: &Path) {
+    let t = &top.name;
+    let mut b = cc::Build::new();
+    b.cpp(true)
+        .file(manifest.join("csrc/shim.cpp"))
+        .include(mdir(out, t))
+        .include(include)
+        .include(include.join("vltstd"))
+        .define("PMSIM_TOP", format!("V{t}").as_str())
+        .define("PMSIM_HEADER", format!("\"V{t}.h\"").as_str())
+        .define("PMSIM_PREFIX", t.as_str())
+        .define("PMSIM_HAS_CLK", if top.has_clk { "1" } else { "0" })
+        .define("VM_TRACE", "1")
+        .flag("-std=gnu++17")
+        .flag("-faligned-new")
+        .flag("-Wno-unused-parameter")
+        .opt_level(2)
+        .cargo_metadata(false)
+        // Its own directory: cc names the object after the source, the same for every top.
+        .out_dir(mdir(out, t).join("shim"));
+    let lib = format!("pmsim_shim_{t}");
+    b.try_compile(&lib)
+        .unwrap_or_else(|e| fail(&format!("compiling the shim of {t}: {e}")));
+    let a = format!("lib{lib}.a");
+    fs::copy(mdir(out, t).join("shim").join(&a), out.join(&a))
+        .unwrap_or_else(|e| fail(&format!("{a}: {e}")));
+}
+
+fn compile_runtime(include: &Path, runtime: &[String]) {
+    let mut rt = cc::Build::new();
+    rt.cpp(true)
+        .include(include)
+        .include(include.join("vltstd"))
+        .define("VM_TRACE", "1")
+        .define("VM_TRACE_VCD", "1")
+        .flag("-std=gnu++17")
+        .flag("-faligned-new")
+        .flag("-w")
+        .opt_level(2)
+        .cargo_metadata(false);
+    for g in runtime {
+        rt.file(include.join(format!("{g}.cpp")));
+    }
+    rt.try_compile("pmsim_verilated_rt")
+        .unwrap_or_else(|e| fail(&format!("compiling the Verilator runtime: {e}")));
 }
 
 /// Copy of `pm_model::sim::storage_class` (a build script cannot use the crate it builds for).
@@ -278,17 +481,79 @@ fn cpp_ports(ports: &[VPort]) -> String {
     s
 }
 
-fn rust_port_table(top: &str, ports: &[VPort]) -> String {
-    let mut s = format!(
-        "/// Ports of the Verilated `{top}` (from its header), clock included.\npub const {}: &[RtlPort] = &[\n",
-        top.to_ascii_uppercase()
+/// `verilated_tops.rs`: the shim's entry points of every top, a `TopFns` per top and `TOPS`.
+fn rust_bindings(tops: &[Top]) -> String {
+    let mut s = String::from(
+        "// Generated by pm-testbench's build.rs from rtl/ and the Verilated headers.\n\n",
     );
-    for p in ports {
+    s.push_str("extern \"C\" {\n");
+    for t in tops {
+        let n = &t.name;
+        let _ = writeln!(s, "    fn {n}_new(traceable: c_int) -> *mut c_void;");
+        let _ = writeln!(s, "    fn {n}_free(p: *mut c_void);");
         let _ = writeln!(
             s,
-            "    RtlPort {{ name: {:?}, width: {}, input: {} }},",
-            p.name, p.width, p.input
+            "    fn {n}_eval(p: *mut c_void, inp: *const u32, out: *mut u32);"
         );
+        if t.has_clk {
+            let _ = writeln!(
+                s,
+                "    fn {n}_cycle(p: *mut c_void, inp: *const u32, out: *mut u32);"
+            );
+        }
+        let _ = writeln!(
+            s,
+            "    fn {n}_vcd_open(p: *mut c_void, path: *const c_char) -> c_int;"
+        );
+        let _ = writeln!(s, "    fn {n}_vcd_close(p: *mut c_void);");
+        let _ = writeln!(s, "    fn {n}_got_error(p: *mut c_void) -> c_int;");
+    }
+    s.push_str("}\n");
+    for t in tops {
+        let n = &t.name;
+        let _ = writeln!(
+            s,
+            "\n/// The Verilated `{n}` (`rtl/{n}.sv`){}.",
+            if t.has_clk {
+                ""
+            } else {
+                ", combinational (no `clk_i`)"
+            }
+        );
+        let _ = writeln!(
+            s,
+            "pub static {}: TopFns = TopFns {{",
+            n.to_ascii_uppercase()
+        );
+        let _ = writeln!(s, "    name: {n:?},\n    ports: &[");
+        for p in &t.ports {
+            let _ = writeln!(
+                s,
+                "        RtlPort {{ name: {:?}, width: {}, input: {} }},",
+                p.name, p.width, p.input
+            );
+        }
+        let _ = writeln!(s, "    ],");
+        let _ = writeln!(
+            s,
+            "    new: {n}_new,\n    free: {n}_free,\n    eval: {n}_eval,"
+        );
+        if t.has_clk {
+            let _ = writeln!(s, "    cycle: Some({n}_cycle),");
+        } else {
+            let _ = writeln!(s, "    cycle: None,");
+        }
+        let _ = writeln!(
+            s,
+            "    vcd_open: {n}_vcd_open,\n    vcd_close: {n}_vcd_close,\n    got_error: {n}_got_error,\n}};"
+        );
+    }
+    let _ = writeln!(
+        s,
+        "\n/// Every Verilated top, in the order of their file names.\npub static TOPS: &[&TopFns] = &["
+    );
+    for t in tops {
+        let _ = writeln!(s, "    &{},", t.name.to_ascii_uppercase());
     }
     s.push_str("];\n");
     s

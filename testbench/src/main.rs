@@ -9,7 +9,7 @@ use pm_model::sim::CycleModel;
 use pm_testbench::harness::lockstep::{self, Injection, Options, Stimulus, VcdMode};
 use pm_testbench::stim::fp16_lanes::{self, Op};
 use pm_testbench::stim::selftest_top::SelftestStim;
-use pm_testbench::verilated::{SELFTEST_TOP, VERILATOR_VERSION};
+use pm_testbench::verilated::{PM_SELFTEST_TOP, VERILATOR_VERSION};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -551,7 +551,7 @@ fn selftest(
         catalog::packets(&params).len()
     );
     let t = std::time::Instant::now();
-    let o = lockstep::run(&mut model, &SELFTEST_TOP, &make, &opts)?;
+    let o = lockstep::run(&mut model, &PM_SELFTEST_TOP, &make, &opts)?;
     let secs = t.elapsed().as_secs_f64();
     for f in &o.files {
         println!("wrote {}", f.display());
@@ -636,7 +636,7 @@ fn bench(cycles: u64, seed: u64) -> Result<ExitCode> {
     let make_stim = move || Box::new(SelftestStim::new(&ports, &params, seed)) as Box<dyn Stimulus>;
     let make_model = move || Box::new(SelftestTop::new(&params)) as Box<dyn CycleModel>;
     println!("bench: pm_selftest_top, {cycles} cycles per configuration, seed {seed}");
-    let s = lockstep::measure(&make_model, &SELFTEST_TOP, &make_stim, cycles)?;
+    let s = lockstep::measure(&make_model, &PM_SELFTEST_TOP, &make_stim, cycles)?;
     println!(
         "  RTL alone (Verilated, one FFI call per cycle): {:>8.2} M cycles/s",
         s.rtl / 1e6

@@ -6,7 +6,7 @@
 use pm_model::gatherer::datapath::pow2;
 use pm_model::num::Fp16;
 use pm_model::sim::{Port, PortMap};
-use pm_testbench::verilated::{Rtl, FP16_POW2};
+use pm_testbench::verilated::{Rtl, PM_FP16_POW2};
 
 #[test]
 fn rtl_pow2_equals_the_datapath_on_every_input() {
@@ -15,13 +15,13 @@ fn rtl_pow2_equals_the_datapath_on_every_input() {
         Port::input("s_i", 10),
         Port::output("y_o", 16),
     ]);
-    Rtl::check_ports(&FP16_POW2, &ports).unwrap();
+    Rtl::check_ports(&PM_FP16_POW2, &ports).unwrap();
     let (x, s, y) = (
         ports.handle("x_i"),
         ports.handle("s_i"),
         ports.handle("y_o"),
     );
-    let mut rtl = Rtl::new(&FP16_POW2, false);
+    let mut rtl = Rtl::new(&PM_FP16_POW2, false);
     let mut inp = vec![0u32; ports.in_words()];
     let mut out = vec![0u32; ports.out_words()];
     let shifts: Vec<i32> = (-70..=40)

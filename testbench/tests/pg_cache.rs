@@ -11,7 +11,7 @@ use pm_model::params::{CACHE_LINE_BYTES, PG_PROCESSORS};
 use pm_model::sim::CycleModel;
 use pm_testbench::harness::lockstep::{run, Injection, Options, Outcome, Stimulus};
 use pm_testbench::stim::pg_cache::{AddrPattern, CacheStim, CacheStimCfg};
-use pm_testbench::verilated::PG_CACHE;
+use pm_testbench::verilated::PM_PG_CACHE;
 
 fn seed() -> u64 {
     pm_model::sampling::seed_from_env(module_path!(), 1)
@@ -34,7 +34,7 @@ fn lockstep(cfg: CacheStimCfg, cycles: u64, inject: Option<Injection>) -> Outcom
         repro: "cargo test --release -p pm-testbench --test pg_cache".into(),
         ..Options::default()
     };
-    run(&mut m, &PG_CACHE, &make, &opts).unwrap()
+    run(&mut m, &PM_PG_CACHE, &make, &opts).unwrap()
 }
 
 /// Model alone: (records answered, longest memory latency, hits, misses), and the functional

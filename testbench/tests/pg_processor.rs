@@ -22,7 +22,7 @@ use pm_model::scene::{self, Scene};
 use pm_model::sim::CycleModel;
 use pm_testbench::harness::lockstep::{run, Injection, Options, Stimulus};
 use pm_testbench::stim::pg_processor::{PgJob, PgLog, PgStim, ResPressure, RESET_CYCLES};
-use pm_testbench::verilated::PG_PROCESSOR;
+use pm_testbench::verilated::PM_PG_PROCESSOR;
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
 use std::cell::RefCell;
@@ -321,7 +321,7 @@ fn lockstep(what: &str, s: &Setup, lat: Latency, res: ResPressure, seed: u64) ->
         ..Options::default()
     };
     let t = std::time::Instant::now();
-    let o = run(&mut m, &PG_PROCESSOR, &make, &opts).unwrap();
+    let o = run(&mut m, &PM_PG_PROCESSOR, &make, &opts).unwrap();
     let secs = t.elapsed().as_secs_f64();
     if let Some(mm) = &o.mismatch {
         panic!("{what}: {mm}");
@@ -529,7 +529,7 @@ fn a_flipped_address_bit_is_caught() {
         }),
         ..Options::default()
     };
-    let o = run(&mut m, &PG_PROCESSOR, &make, &opts).unwrap();
+    let o = run(&mut m, &PM_PG_PROCESSOR, &make, &opts).unwrap();
     let mm = o.mismatch.expect("the flipped bit must be caught");
     assert_eq!(mm.cycle, at);
     assert_eq!(mm.ports.len(), 1);
@@ -640,7 +640,7 @@ fn an_unrequested_response_trips_the_sva() {
         cycles: 200,
         ..Options::default()
     };
-    let o = run(&mut m, &PG_PROCESSOR, &make, &opts).unwrap();
+    let o = run(&mut m, &PM_PG_PROCESSOR, &make, &opts).unwrap();
     let mm = o.mismatch.expect("the SVA must fire");
     assert!(mm.sva, "{mm}");
     assert_eq!(mm.cycle, RESET_CYCLES);

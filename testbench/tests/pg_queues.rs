@@ -10,7 +10,7 @@ use pm_model::sim::{get_bits, CycleModel};
 use pm_testbench::harness::lockstep::{run, Injection, Options, Outcome, Stimulus};
 use pm_testbench::stim::common::{HitPattern, ReadyPattern};
 use pm_testbench::stim::pg_queues::{QueuesStim, QueuesStimCfg};
-use pm_testbench::verilated::PG_QUEUES;
+use pm_testbench::verilated::PM_PG_QUEUES;
 
 fn seed() -> u64 {
     pm_model::sampling::seed_from_env(module_path!(), 1)
@@ -26,7 +26,7 @@ fn lockstep(cfg: QueuesStimCfg, cycles: u64, inject: Option<Injection>) -> Outco
         repro: "cargo test --release -p pm-testbench --test pg_queues".into(),
         ..Options::default()
     };
-    run(&mut m, &PG_QUEUES, &make, &opts).unwrap()
+    run(&mut m, &PM_PG_QUEUES, &make, &opts).unwrap()
 }
 
 fn transfers(o: &Outcome, label: &str) -> u64 {
@@ -199,7 +199,7 @@ fn queues_mutated_tie_break_is_caught_at_its_cycle() {
         cycles: 100_000,
         ..Options::default()
     };
-    let o = run(&mut m, &PG_QUEUES, &make, &opts).unwrap();
+    let o = run(&mut m, &PM_PG_QUEUES, &make, &opts).unwrap();
     let mm = o.mismatch.expect("the mutation must be caught");
     assert_eq!(mm.cycle, first, "{mm}");
     assert!(mm.ports.iter().any(|d| d.port == "sel_o"), "{mm}");

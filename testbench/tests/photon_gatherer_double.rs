@@ -15,7 +15,7 @@ use pm_testbench::stim::common::{HitPattern, ReadyPattern};
 use pm_testbench::stim::photon_gatherer::{
     double_oracle, synthetic_image, synthetic_tiles, GathererCfg, GathererStim, Scoreboard, Tile,
 };
-use pm_testbench::verilated::PHOTON_GATHERER_DOUBLE;
+use pm_testbench::verilated::PM_PHOTON_GATHERER_DOUBLE;
 use std::cell::RefCell;
 use std::rc::Rc;
 
@@ -58,7 +58,7 @@ fn lockstep(
         repro: "cargo test --release -p pm-testbench --test photon_gatherer_double".into(),
         ..Options::default()
     };
-    let o = run(m, &PHOTON_GATHERER_DOUBLE, &make, &opts).unwrap();
+    let o = run(m, &PM_PHOTON_GATHERER_DOUBLE, &make, &opts).unwrap();
     let b = last.borrow().clone().unwrap();
     (o, b)
 }
@@ -218,7 +218,7 @@ fn gatherer_mutated_selector_is_caught_at_its_cycle() {
     let (_, o) = pm_testbench::harness::threaded::run(
         mutated(),
         &mutated,
-        &PHOTON_GATHERER_DOUBLE,
+        &PM_PHOTON_GATHERER_DOUBLE,
         &make,
         &opts,
     )
@@ -231,7 +231,7 @@ fn gatherer_mutated_selector_is_caught_at_its_cycle() {
     let (_, o) = pm_testbench::harness::threaded::run(
         model(),
         &model,
-        &PHOTON_GATHERER_DOUBLE,
+        &PM_PHOTON_GATHERER_DOUBLE,
         &make,
         &opts,
     )

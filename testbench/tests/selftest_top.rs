@@ -7,7 +7,7 @@ use pm_model::params::Params;
 use pm_model::sim::{CycleModel, PortMap};
 use pm_testbench::harness::lockstep::{run, Injection, Options, Stimulus, VcdMode};
 use pm_testbench::stim::selftest_top::SelftestStim;
-use pm_testbench::verilated::SELFTEST_TOP;
+use pm_testbench::verilated::PM_SELFTEST_TOP;
 use std::collections::BTreeSet;
 
 fn seed() -> u64 {
@@ -32,7 +32,7 @@ fn selftest_passes_in_lockstep() {
         repro: format!("PM_SEED={seed} cargo test --release --test selftest_top"),
         ..Options::default()
     };
-    let o = run(&mut m, &SELFTEST_TOP, &make, &opts).unwrap();
+    let o = run(&mut m, &PM_SELFTEST_TOP, &make, &opts).unwrap();
     if let Some(mm) = &o.mismatch {
         panic!("{mm}");
     }
@@ -95,7 +95,7 @@ fn a_flipped_bit_is_caught_at_its_cycle_and_port() {
             }),
             ..Options::default()
         };
-        let o = run(&mut m, &SELFTEST_TOP, &make, &opts).unwrap();
+        let o = run(&mut m, &PM_SELFTEST_TOP, &make, &opts).unwrap();
         let mm = o.mismatch.expect("the flipped bit must be caught");
         assert_eq!(mm.cycle, cycle, "{mm}");
         assert!(!mm.sva);
@@ -155,7 +155,7 @@ fn sva_failure_stops_the_run() {
     };
     let o = run(
         &mut m,
-        &SELFTEST_TOP,
+        &PM_SELFTEST_TOP,
         &make,
         &Options {
             cycles: 1000,
@@ -218,7 +218,7 @@ fn window_waveforms_cover_the_cycles_before_a_mismatch() {
         }),
         ..Options::default()
     };
-    let o = run(&mut m, &SELFTEST_TOP, &make, &opts).unwrap();
+    let o = run(&mut m, &PM_SELFTEST_TOP, &make, &opts).unwrap();
     assert_eq!(o.mismatch.as_ref().map(|m| m.cycle), Some(3000));
     let (rtl, r0, r1) = vcd_vars(&dir.join("rtl.vcd"));
     let (model, m0, m1) = vcd_vars(&dir.join("model.vcd"));
@@ -250,7 +250,7 @@ fn full_waveforms_of_a_passing_run() {
         vcd: VcdMode::Full(dir.clone()),
         ..Options::default()
     };
-    let o = run(&mut m, &SELFTEST_TOP, &make, &opts).unwrap();
+    let o = run(&mut m, &PM_SELFTEST_TOP, &make, &opts).unwrap();
     assert!(o.passed());
     let (rtl, r0, r1) = vcd_vars(&dir.join("rtl.vcd"));
     let (model, m0, m1) = vcd_vars(&dir.join("model.vcd"));
@@ -264,10 +264,10 @@ fn full_waveforms_of_a_passing_run() {
 fn port_lists_are_checked_against_the_rtl() {
     use pm_model::sim::Port;
     use pm_testbench::verilated::Rtl;
-    assert!(Rtl::check_ports(&SELFTEST_TOP, model().ports()).is_ok());
+    assert!(Rtl::check_ports(&PM_SELFTEST_TOP, model().ports()).is_ok());
     let mut ports: Vec<Port> = model().ports().ports().to_vec();
     ports[2].name = "in_ready_q".into();
-    let err = Rtl::check_ports(&SELFTEST_TOP, &PortMap::new(ports))
+    let err = Rtl::check_ports(&PM_SELFTEST_TOP, &PortMap::new(ports))
         .unwrap_err()
         .to_string();
     assert!(
@@ -284,9 +284,9 @@ fn models_in_one_thread_keep_their_own_context() {
     use pm_testbench::verilated::Rtl;
     let m = model();
     let p = m.ports().clone();
-    let idle = Rtl::new(&SELFTEST_TOP, false);
-    let mut dut = Rtl::new(&SELFTEST_TOP, false);
-    let younger = Rtl::new(&SELFTEST_TOP, false);
+    let idle = Rtl::new(&PM_SELFTEST_TOP, false);
+    let mut dut = Rtl::new(&PM_SELFTEST_TOP, false);
+    let younger = Rtl::new(&PM_SELFTEST_TOP, false);
     drop(younger);
     let mut v = Violator {
         rst: p.handle("rst_ni"),

@@ -15,7 +15,7 @@ use crate::stim::photon_gatherer::{
     double_oracle, job_word, real_setup, synthetic_image, GathererCfg, GathererStim, Image, Oracle,
     RealSetup, Scoreboard, Tile,
 };
-use crate::verilated::{TopFns, PHOTON_GATHERER, PHOTON_GATHERER_DOUBLE};
+use crate::verilated::{TopFns, PM_PHOTON_GATHERER, PM_PHOTON_GATHERER_DOUBLE};
 use anyhow::{bail, Context, Result};
 use pm_model::hw::pg_proc_double::ProcDouble;
 use pm_model::hw::pg_processor::PgProcPort;
@@ -190,7 +190,7 @@ pub fn run_tiles(
     match procs {
         Procs::Double => run_with(
             &double_model,
-            &PHOTON_GATHERER_DOUBLE,
+            &PM_PHOTON_GATHERER_DOUBLE,
             tiles,
             cfg,
             vcd,
@@ -201,7 +201,7 @@ pub fn run_tiles(
             cfg.pg_cfg = s.pg_cfg.clone();
             run_with(
                 &real_model,
-                &PHOTON_GATHERER,
+                &PM_PHOTON_GATHERER,
                 tiles,
                 cfg,
                 vcd,
@@ -420,11 +420,11 @@ pub fn bench_gatherer(cycles: u64, seed: u64) -> Result<()> {
         )) as Box<dyn Stimulus>
     };
     let make_model = || Box::new(double_model()) as Box<dyn CycleModel>;
-    let s = lockstep::measure(&make_model, &PHOTON_GATHERER_DOUBLE, &make_stim, cycles)?;
+    let s = lockstep::measure(&make_model, &PM_PHOTON_GATHERER_DOUBLE, &make_stim, cycles)?;
     let t = std::time::Instant::now();
     let (_, f) = crate::harness::threaded::run_fast(
         double_model(),
-        &PHOTON_GATHERER_DOUBLE,
+        &PM_PHOTON_GATHERER_DOUBLE,
         &make_stim,
         cycles,
     )?;

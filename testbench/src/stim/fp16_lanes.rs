@@ -2,7 +2,7 @@
 //! TestFloat's `testfloat_gen` format, random pairs and the exhaustive 2^32 sweep, checked
 //! against SoftFloat (an independent reference, through `softfloat-wrapper`).
 
-use crate::verilated::{Rtl, FP16_LANES};
+use crate::verilated::{Rtl, PM_FP16_LANES};
 use pm_model::hw::fp16_lanes::{lane, set_lane, LANES};
 use pm_model::num::Fp16;
 use softfloat_wrapper::{Float, RoundingMode, F16};
@@ -127,7 +127,7 @@ impl Default for LaneRunner {
 
 impl LaneRunner {
     pub fn new() -> Self {
-        let rtl = Rtl::new(&FP16_LANES, false);
+        let rtl = Rtl::new(&PM_FP16_LANES, false);
         let (i, o) = (rtl.in_words(), rtl.out_words());
         LaneRunner {
             rtl,
