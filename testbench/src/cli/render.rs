@@ -1,4 +1,7 @@
-//! `pmsim render` and `pmsim reference`.
+//! `pmsim render`: a photon-mapped render of a scene through the model's render driver
+//! (`pm_model::render::driver`; docs/render.md), its images and `stats.json`, optionally
+//! compared with a reference EXR (the figures of `pm_testbench::study::metrics`). The scene
+//! loading and image writing here are shared with `pmsim reference` (`cli/reference.rs`).
 
 use anyhow::{bail, Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -7,10 +10,62 @@ use pm_model::render::driver::{self, Progress};
 use pm_model::render::Numerics;
 use pm_model::scene::{self, Scene};
 use pm_testbench::study::metrics::{clamp01, downsample};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::Mutex;
 
+/// `--numerics`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum NumericsArg {
+    Packet,
+    F64,
+}
+
+impl From<NumericsArg> for Numerics {
+    fn from(n: NumericsArg) -> Self {
+        match n {
+            NumericsArg::Packet => Numerics::Packet,
+            NumericsArg::F64 => Numerics::F64,
+        }
+    }
+}
+
+/// Render a scene with photon mapping: photon tracing, eye rays, direct light, caustics
+/// from the caustic map, final gathering into the indirect map. Writes DIR/image.exr
+/// (linear), DIR/image.png (sRGB) and DIR/stats.json.
+#[derive(clap::Args)]
+pub struct Args {
+    /// Scene file (TOML, see docs/scenes.md).
+    pub scene: PathBuf,
+    /// Output directory.
+    #[arg(long, default_value = "out/render")]
+    pub out: PathBuf,
+    /// packet: every unit boundary through its 16-bit packet fields and the hardware kNN;
+    /// f64: no quantisation.
+    #[arg(long, value_enum, default_value_t = NumericsArg::Packet)]
+    pub numerics: NumericsArg,
+    /// Override the image size: WIDTHxHEIGHT.
+    #[arg(long, value_name = "WxH")]
+    pub size: Option<String>,
+    /// Compare with a reference image (EXR) and report RMSE, relative RMSE and PSNR.
+    #[arg(long, value_name = "EXR")]
+    pub compare: Option<PathBuf>,
+    /// Record every unit's packet streams per tile, and the photon-map images, into DIR
+    /// (docs/streams.md; needs --numerics packet).
+    #[arg(long, value_name = "DIR")]
+    pub record: Option<PathBuf>,
+    /// Override a [run] key of the scene, e.g. `--set irradiance_cache=false --set k=20`
+    /// (repeatable; values are TOML; docs/scenes.md lists the keys).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Also measure the photon-map traffic of the frame's final gathers in every request
+    /// order through the cache model (docs/bandwidth.md) into stats.json. It re-runs the
+    /// frame's gathers once per order: about 15 times the render's time on the Cornell box.
+    #[arg(long)]
+    pub bandwidth: bool,
+}
+
+/// The scene at `path` with its `[run]` overrides and image size applied; warnings printed.
 pub fn load(path: &Path, size: Option<&str>, overrides: &[String]) -> Result<Scene> {
     let mut s =
         scene::load_with_run_overrides(path, overrides).map_err(|e| anyhow::anyhow!("{e}"))?;
@@ -69,7 +124,8 @@ impl Bars {
     }
 }
 
-fn write_images(img: &Image, out: &Path) -> Result<()> {
+/// DIR/image.exr and DIR/image.png.
+pub fn write_images(img: &Image, out: &Path) -> Result<()> {
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     image_io::write_exr(img, &out.join("image.exr")).map_err(|e| anyhow::anyhow!("{e}"))?;
     image_io::write_png(img, &out.join("image.png")).map_err(|e| anyhow::anyhow!("{e}"))?;
@@ -109,23 +165,22 @@ fn compare(img: &Image, reference: &Path) -> Result<serde_json::Value> {
     }))
 }
 
-#[allow(clippy::too_many_arguments)]
-pub fn render(
-    path: &Path,
-    out: &Path,
-    numerics: Numerics,
-    size: Option<&str>,
-    reference: Option<&Path>,
-    record: Option<&Path>,
-    overrides: &[String],
-    bandwidth: bool,
-) -> Result<ExitCode> {
-    let s = load(path, size, overrides)?;
+pub fn run(a: &Args) -> Result<ExitCode> {
+    let (path, out, numerics) = (
+        a.scene.as_path(),
+        a.out.as_path(),
+        Numerics::from(a.numerics),
+    );
+    let record = a.record.as_deref();
+    let s = load(path, a.size.as_deref(), &a.set)?;
     let bars = Bars(Mutex::new(None));
     let (img, figs) = driver::run_with(
         &s,
         numerics,
-        &driver::RunOptions { record, bandwidth },
+        &driver::RunOptions {
+            record,
+            bandwidth: a.bandwidth,
+        },
         &bars,
     )
     .map_err(|e| anyhow::anyhow!("{e}"))?;
@@ -138,7 +193,7 @@ pub fn render(
     }
     write_images(&img, out)?;
     let mut json = serde_json::to_value(&figs)?;
-    if let Some(r) = reference {
+    if let Some(r) = &a.compare {
         json["error"] = compare(&img, r)?;
     }
     std::fs::write(out.join("stats.json"), serde_json::to_string_pretty(&json)?)
@@ -211,41 +266,5 @@ pub fn render(
         );
     }
     println!("wrote {}/image.exr, image.png, stats.json", out.display());
-    Ok(ExitCode::SUCCESS)
-}
-
-pub fn reference(
-    path: &Path,
-    spp: u32,
-    out: &Path,
-    size: Option<&str>,
-    seed: Option<u64>,
-) -> Result<ExitCode> {
-    if spp == 0 {
-        bail!("--spp must be at least 1");
-    }
-    let s = load(path, size, &[])?;
-    let seed = seed.unwrap_or(s.run().render_seed);
-    let cam = s.camera();
-    let total = u64::from(cam.width) * u64::from(cam.height) * u64::from(spp);
-    let bar = ProgressBar::new(total);
-    bar.set_style(
-        ProgressStyle::with_template("reference [{bar:40}] {percent}% ({eta})")
-            .unwrap_or_else(|_| ProgressStyle::default_bar())
-            .progress_chars("=> "),
-    );
-    let t = std::time::Instant::now();
-    let cb = |done: u64, _total: u64| bar.set_position(done);
-    let img = pm_model::reference::render_reference(&s, spp, seed, Some(&cb));
-    bar.finish_and_clear();
-    write_images(&img, out)?;
-    println!(
-        "reference {}: {}x{}, {spp} spp, seed {seed}, {:.1} s; wrote {}/image.exr, image.png",
-        path.display(),
-        cam.width,
-        cam.height,
-        t.elapsed().as_secs_f64(),
-        out.display()
-    );
     Ok(ExitCode::SUCCESS)
 }

@@ -1,0 +1,103 @@
+//! `pmsim bench`: benchmarks (measured, never asserted). `lockstep`: the selftest top
+//! (`rtl/pm_selftest_top.sv`) as RTL alone, model alone and in lockstep
+//! (`pm_testbench::harness::lockstep::measure`); `gatherer`: the same for the gatherer top with
+//! the processor test double (`pm_testbench::cosim::gatherer`); `knn`: the photon-map search
+//! against kiddo (`pm_testbench::study::knn_bench`).
+
+use anyhow::Result;
+use pm_model::hw::selftest_top::SelftestTop;
+use pm_model::params::Params;
+use pm_model::sim::CycleModel;
+use pm_testbench::harness::lockstep::{self, Stimulus};
+use pm_testbench::stim::selftest_top::SelftestStim;
+use pm_testbench::verilated::PM_SELFTEST_TOP;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// What `pmsim bench` measures.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Kind {
+    Lockstep,
+    Knn,
+    Gatherer,
+}
+
+/// Benchmarks. `lockstep`: cycles/s of RTL alone, model alone and lockstep on the
+/// selftest; `knn`: kNN gathers/s of the photon-map image search against kiddo.
+#[derive(clap::Args)]
+pub struct Args {
+    #[arg(value_enum, default_value_t = Kind::Lockstep)]
+    pub kind: Kind,
+    #[arg(long, default_value_t = 2_000_000)]
+    pub cycles: u64,
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Scene for `knn`.
+    #[arg(long, default_value = "scenes/cornell_box.toml")]
+    pub scene: PathBuf,
+    /// Queries for `knn`.
+    #[arg(long, default_value_t = 50_000)]
+    pub queries: usize,
+}
+
+pub fn run(a: &Args) -> Result<ExitCode> {
+    match a.kind {
+        Kind::Lockstep => lockstep_bench(a.cycles, a.seed),
+        Kind::Gatherer => pm_testbench::cosim::gatherer::bench_gatherer(a.cycles, a.seed)
+            .map(|_| ExitCode::SUCCESS),
+        Kind::Knn => knn(a),
+    }
+}
+
+fn lockstep_bench(cycles: u64, seed: u64) -> Result<ExitCode> {
+    let params = Params::HARDWARE;
+    let ports = SelftestTop::new(&params).ports().clone();
+    let make_stim = move || Box::new(SelftestStim::new(&ports, &params, seed)) as Box<dyn Stimulus>;
+    let make_model = move || Box::new(SelftestTop::new(&params)) as Box<dyn CycleModel>;
+    println!("bench: pm_selftest_top, {cycles} cycles per configuration, seed {seed}");
+    let s = lockstep::measure(&make_model, &PM_SELFTEST_TOP, &make_stim, cycles)?;
+    println!(
+        "  RTL alone (Verilated, one FFI call per cycle): {:>8.2} M cycles/s",
+        s.rtl / 1e6
+    );
+    println!(
+        "  model alone:                                  {:>8.2} M cycles/s",
+        s.model / 1e6
+    );
+    println!(
+        "  lockstep (RTL + model + compare):             {:>8.2} M cycles/s",
+        s.lockstep / 1e6
+    );
+    println!(
+        "  ratios: lockstep/RTL {:.2}, model/RTL {:.2}",
+        s.lockstep / s.rtl,
+        s.model / s.rtl
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+fn knn(a: &Args) -> Result<ExitCode> {
+    let b = pm_testbench::study::knn_bench::run(&a.scene, a.queries)?;
+    println!(
+        "bench knn: {} ({} photons, k = {}, {} queries, single thread)",
+        a.scene.display(),
+        b.photons,
+        b.k,
+        b.queries
+    );
+    println!(
+        "  image search (16-bit integer, hardware order): {:>10.0} gathers/s, {:.0} photons examined each",
+        b.ours_per_s, b.examined_per_gather
+    );
+    println!(
+        "  kiddo ImmutableKdTree (f64):                  {:>10.0} gathers/s",
+        b.kiddo_per_s
+    );
+    println!(
+        "  ratio image/kiddo {:.2}; same photon count in {} of {} queries",
+        b.ours_per_s / b.kiddo_per_s,
+        b.same_count,
+        b.queries
+    );
+    Ok(ExitCode::SUCCESS)
+}

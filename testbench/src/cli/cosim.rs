@@ -1,0 +1,74 @@
+//! `pmsim cosim`: a unit's RTL and cycle model in lockstep on a render's recorded packet
+//! streams; `gatherer` is the photon gatherer top (`rtl/pm_photon_gatherer.sv`, or
+//! `rtl/pm_photon_gatherer_double.sv` with `--double`), run by `pm_testbench::cosim::gatherer`.
+
+use anyhow::Result;
+use pm_testbench::cosim::gatherer::{cosim_gatherer, CosimArgs};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// What `pmsim cosim` runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Unit {
+    Gatherer,
+}
+
+/// Co-simulate a unit's RTL and model in lockstep on a render's recorded packet streams.
+/// `gatherer`: the photon gatherer top on `rc_to_pg` and `ctrl_to_pg`, a tile end after each
+/// tile; prints per-tile cycles, hit rate, bytes per gather, queue occupancy, a summary,
+/// and the reordering-vs-one-FIFO figures.
+#[derive(clap::Args)]
+pub struct Args {
+    #[arg(value_enum)]
+    pub unit: Unit,
+    /// The scene to render (with --record) for its streams.
+    pub scene: PathBuf,
+    /// Use an existing recording instead of rendering.
+    #[arg(long, value_name = "DIR")]
+    pub streams: Option<PathBuf>,
+    /// Image size of the render (16x16 is one tile: a few minutes per queue configuration
+    /// with the scene's N_FG, about 1 minute with `--set final_gather_rays=16`).
+    #[arg(long, default_value = "16x16")]
+    pub size: String,
+    /// Override a [run] key of the render that records the streams (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Only the first N tiles.
+    #[arg(long)]
+    pub tiles: Option<usize>,
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Waveforms of the last 2000 cycles before a mismatch in DIR.
+    #[arg(long, value_name = "DIR")]
+    pub vcd: Option<PathBuf>,
+    /// Cycles without progress before the watchdog stops the run.
+    #[arg(long, default_value_t = 50_000)]
+    pub watchdog: u64,
+    /// Skip the second run with one FIFO instead of the hashed queues.
+    #[arg(long)]
+    pub no_fifo_compare: bool,
+    /// Use the processor test double (pm_pg_proc_double) instead of pm_pg_processor.
+    #[arg(long)]
+    pub double: bool,
+    /// At most N final gathers and N controller requests per tile.
+    #[arg(long, value_name = "N")]
+    pub max_requests: Option<usize>,
+}
+
+pub fn run(a: &Args) -> Result<ExitCode> {
+    match a.unit {
+        Unit::Gatherer => cosim_gatherer(&CosimArgs {
+            scene: a.scene.clone(),
+            set: a.set.clone(),
+            streams: a.streams.clone(),
+            size: a.size.clone(),
+            tiles: a.tiles,
+            seed: a.seed,
+            vcd: a.vcd.clone(),
+            watchdog: a.watchdog,
+            compare_fifo: !a.no_fifo_compare,
+            double: a.double,
+            max_requests: a.max_requests,
+        }),
+    }
+}

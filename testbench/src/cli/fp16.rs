@@ -1,0 +1,73 @@
+//! `pmsim fp16`: binary16 vectors through the RTL unit (`rtl/pm_fp16_lanes.sv`) and the model,
+//! from a Berkeley TestFloat file, exhaustively, or generated; the work is in
+//! `pm_testbench::stim::fp16_lanes` (its test: `testbench/tests/fp16_lanes.rs`).
+
+use anyhow::{bail, Result};
+use pm_testbench::stim::fp16_lanes::{self, Op};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// Run fp16 vectors through the RTL unit and the model.
+#[derive(clap::Args)]
+pub struct Args {
+    /// The unit: add or mul.
+    #[arg(value_enum)]
+    pub op: Op,
+    /// A file in Berkeley TestFloat's testfloat_gen format (`a b result flags`, hex).
+    pub file: Option<PathBuf>,
+    /// Check all 2^32 operand pairs against SoftFloat instead of a file.
+    #[arg(long, conflicts_with = "file")]
+    pub exhaustive: bool,
+    /// Threads for --exhaustive.
+    #[arg(long, default_value_t = 2)]
+    pub threads: u32,
+    /// Print N vectors in testfloat_gen's format (SoftFloat as oracle) instead of checking.
+    #[arg(long, value_name = "N", conflicts_with_all = ["file", "exhaustive"])]
+    pub generate: Option<u64>,
+    /// Seed for --generate.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+}
+
+pub fn run(a: &Args) -> Result<ExitCode> {
+    let op = a.op;
+    if let Some(n) = a.generate {
+        print!("{}", fp16_lanes::generate(op, n, a.seed));
+        return Ok(ExitCode::SUCCESS);
+    }
+    let tally = if a.exhaustive {
+        eprintln!(
+            "fp16 {op:?}: all 2^32 operand pairs on {} threads (RTL, model, SoftFloat)...",
+            a.threads
+        );
+        fp16_lanes::exhaustive(op, a.threads)
+    } else {
+        let Some(f) = &a.file else {
+            bail!("give a vector FILE (testfloat_gen format), --exhaustive or --generate N");
+        };
+        fp16_lanes::check_file(op, f)?
+    };
+    for f in &tally.failures {
+        let line = if f.line > 0 {
+            format!("line {}: ", f.line)
+        } else {
+            String::new()
+        };
+        let show = |x: u16| pm_model::num::Fp16::from_bits(x).describe();
+        println!(
+            "{line}{} {op:?} {}: expected {}, RTL {}, model {}",
+            show(f.a),
+            show(f.b),
+            show(f.expected),
+            show(f.rtl),
+            show(f.model)
+        );
+    }
+    println!("{} passed, {} failed", tally.passed, tally.failed);
+    println!("(any NaN matches any NaN, but the units' NaN must be 0x7e00; exception flags are not checked: the units have no flag outputs)");
+    Ok(if tally.failed == 0 {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
+}

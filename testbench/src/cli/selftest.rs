@@ -1,0 +1,123 @@
+//! `pmsim selftest`: the selftest top (`rtl/pm_selftest_top.sv`: FIFO, fp16 units, packet
+//! loopback) in lockstep with its cycle model (`pm_model::hw::selftest_top`) under the random
+//! traffic of `pm_testbench::stim::selftest_top`, through the harness
+//! (`pm_testbench::harness::lockstep`); its test is `testbench/tests/selftest_top.rs`.
+
+use anyhow::{bail, Context, Result};
+use pm_model::catalog;
+use pm_model::hw::selftest_top::SelftestTop;
+use pm_model::params::Params;
+use pm_model::sim::CycleModel;
+use pm_testbench::harness::lockstep::{self, Injection, Options, Stimulus, VcdMode};
+use pm_testbench::stim::selftest_top::SelftestStim;
+use pm_testbench::verilated::{PM_SELFTEST_TOP, VERILATOR_VERSION};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// Run the FIFO, fp16 units and packet loopback RTL in lockstep with their models.
+#[derive(clap::Args)]
+pub struct Args {
+    /// Cycles to run.
+    #[arg(long, default_value_t = 200_000)]
+    pub cycles: u64,
+    /// Seed of the random traffic.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Write DIR/rtl.vcd and DIR/model.vcd.
+    #[arg(long, value_name = "DIR")]
+    pub vcd: Option<PathBuf>,
+    /// With --vcd: record only the last N cycles before a mismatch (nothing if none).
+    #[arg(long, value_name = "N", requires = "vcd")]
+    pub vcd_window: Option<u64>,
+    /// Flip one bit of a model output to prove the checker: CYCLE:PORT:BIT.
+    #[arg(long, value_name = "CYCLE:PORT:BIT")]
+    pub inject_flip: Option<String>,
+    /// Transactions listed in a mismatch report.
+    #[arg(long, default_value_t = 16)]
+    pub history: usize,
+}
+
+fn parse_injection(s: &str) -> Result<Injection> {
+    let parts: Vec<&str> = s.split(':').collect();
+    if parts.len() != 3 {
+        bail!("--inject-flip takes CYCLE:PORT:BIT, got `{s}`");
+    }
+    Ok(Injection {
+        cycle: parts[0].parse().context("--inject-flip: CYCLE")?,
+        port: parts[1].to_string(),
+        bit: parts[2].parse().context("--inject-flip: BIT")?,
+    })
+}
+
+pub fn run(a: &Args) -> Result<ExitCode> {
+    let (cycles, seed) = (a.cycles, a.seed);
+    let params = Params::HARDWARE;
+    let mut model = SelftestTop::new(&params);
+    let inject = a.inject_flip.as_deref().map(parse_injection).transpose()?;
+    if let Some(i) = &inject {
+        let Some(idx) = model.ports().index(&i.port) else {
+            bail!("--inject-flip: pm_selftest_top has no port `{}`", i.port);
+        };
+        let w = model.ports().ports()[idx].width;
+        if i.bit >= w {
+            bail!(
+                "--inject-flip: port {} has {w} bits, bit {} does not exist",
+                i.port,
+                i.bit
+            );
+        }
+    }
+    let vcd_mode = match (&a.vcd, a.vcd_window) {
+        (None, _) => VcdMode::Off,
+        (Some(d), None) => VcdMode::Full(d.clone()),
+        (Some(d), Some(n)) => VcdMode::Window(d.clone(), n.max(1)),
+    };
+    let mut repro = format!("pmsim selftest --cycles {cycles} --seed {seed}");
+    if let Some(s) = &a.inject_flip {
+        repro.push_str(&format!(" --inject-flip {s}"));
+    }
+    let ports = model.ports().clone();
+    let make = move || Box::new(SelftestStim::new(&ports, &params, seed)) as Box<dyn Stimulus>;
+    let opts = Options {
+        cycles,
+        history: a.history,
+        vcd: vcd_mode,
+        inject,
+        repro: repro.clone(),
+    };
+    println!(
+        "selftest: pm_selftest_top (FIFO {} slots -> fp16 add/mul, loopback of {} packets), {cycles} cycles, seed {seed}, {VERILATOR_VERSION}",
+        pm_model::params::QUEUE_SLOTS,
+        catalog::packets(&params).len()
+    );
+    let t = std::time::Instant::now();
+    let o = lockstep::run(&mut model, &PM_SELFTEST_TOP, &make, &opts)?;
+    let secs = t.elapsed().as_secs_f64();
+    for f in &o.files {
+        println!("wrote {}", f.display());
+    }
+    for (port, n) in &o.transactions {
+        println!("  {port}: {n} transactions");
+    }
+    match &o.mismatch {
+        None => {
+            println!(
+                "selftest passed: {} cycles in lockstep, 0 mismatches ({:.2} M cycles/s)",
+                o.cycles,
+                o.cycles as f64 / secs / 1e6
+            );
+            Ok(ExitCode::SUCCESS)
+        }
+        Some(m) => {
+            println!("{m}");
+            println!(
+                "selftest FAILED at cycle {} (1 mismatch; the run stops at the first)",
+                m.cycle
+            );
+            if matches!(opts.vcd, VcdMode::Off) {
+                println!("  waveforms: {repro} --vcd out/selftest-vcd --vcd-window 200");
+            }
+            Ok(ExitCode::from(1))
+        }
+    }
+}
