@@ -18,6 +18,11 @@
 //! - Under `cargo clippy` (which links nothing) only the frontends run: the bindings need the
 //!   headers, not the compiled models.
 //!
+//! Without `verilator` on `PATH` nothing of this is built and the `pm_rtl` cfg is not set: the
+//! crate is then the model-only `pmsim` (render, reference, sweep, packets, bench knn, gen-rtl),
+//! whose RTL commands exit with a line saying they need Verilator. `PMSIM_REQUIRE_VERILATOR=1`
+//! (set by `.ci/run`) makes a missing Verilator a build error instead, so CI cannot silently
+//! skip the RTL tests.
 //!
 //! No Verilator crate is used: the published ones do not work with Verilator 5 as Debian ships
 //! it (5.006); this script and the shim are the whole glue.
@@ -27,6 +32,9 @@ use std::fmt::Write as _;
 use std::fs;
 use std::path::{Path, PathBuf};
 use std::process::Command;
+
+/// `PMSIM_REQUIRE_VERILATOR=1`: a missing Verilator is a build error, not a model-only build.
+const REQUIRE: &str = "PMSIM_REQUIRE_VERILATOR";
 
 /// The marker comment with which a module in `rtl/` opts out of being a Verilated top.
 const NOT_A_TOP: &str = "// pmsim: not-a-top:";
@@ -57,14 +65,30 @@ fn main() {
     println!("cargo:rerun-if-changed=build.rs");
     println!("cargo:rerun-if-changed=csrc/shim.cpp");
     println!("cargo:rerun-if-changed={}", rtl.display());
+    println!("cargo:rerun-if-env-changed={REQUIRE}");
 
     let version = match Command::new("verilator").arg("--version").output() {
         Ok(o) if o.status.success() => String::from_utf8_lossy(&o.stdout).trim().to_string(),
-        _ => fail(
-            "Verilator was not found on PATH. The testbench builds the RTL with it: install \
-             Debian's package with `sudo apt-get install -y verilator` (5.006 is supported), \
-             or build only the golden model with `cargo build -p pm-model`.",
-        ),
+        _ if env::var_os(REQUIRE).is_some_and(|v| v == "1") => fail(&format!(
+            "Verilator was not found on PATH and {REQUIRE}=1: install Debian's package with \
+             `sudo apt-get install -y verilator` (5.006 is supported)."
+        )),
+        _ => {
+            // Look again once Verilator may have been installed: when PATH or one of its
+            // directories changes (cheap, and only in this model-only case).
+            println!("cargo:rerun-if-env-changed=PATH");
+            for d in env::split_paths(&env::var_os("PATH").unwrap_or_default()) {
+                if d.is_dir() {
+                    println!("cargo:rerun-if-changed={}", d.display());
+                }
+            }
+            println!(
+                "cargo:warning=Verilator not found on PATH: pmsim is built without the RTL \
+                 (selftest, fp16, cosim and bench lockstep/gatherer need it: \
+                 sudo apt-get install -y verilator)"
+            );
+            return;
+        }
     };
     println!("cargo:rustc-cfg=pm_rtl");
     println!("cargo:rustc-env=PMSIM_VERILATOR_VERSION={version}");

@@ -1,6 +1,8 @@
 //! The RTL fp16 units (`pm_fp16_add`, `pm_fp16_mul` in `pm_fp16_lanes`) against Berkeley
 //! SoftFloat and the model: 10^7 random pairs per unit, every special-class pair, the
 //! testfloat_gen vector runner, and (ignored) all 2^32 pairs. Seeds from `PM_SEED`.
+// The RTL exists only when build.rs found Verilator.
+#![cfg(pm_rtl)]
 
 use pm_testbench::stim::fp16_lanes::{self, check, generate, parse, same, LaneRunner, Op};
 use pm_testbench::stim::selftest_top::FP16_SPECIALS;

@@ -2,6 +2,8 @@
 //! "Datapath") against its definition `pm_model::gatherer::datapath::pow2`: every one of the
 //! 2^16 inputs (NaNs, infinities, negatives, subnormals included) for every shift the finish
 //! can produce and the ends of the port's range.
+// The RTL exists only when build.rs found Verilator.
+#![cfg(pm_rtl)]
 
 use pm_model::gatherer::datapath::pow2;
 use pm_model::num::Fp16;

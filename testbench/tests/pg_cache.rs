@@ -4,6 +4,8 @@
 //! thousands of cycles; every answered record checked against the memory's contents, and the
 //! counters against the functional `SetAssocCache` replaying the accepted addresses.
 //! Seeds from `PM_SEED` (printed).
+// The RTL exists only when build.rs found Verilator.
+#![cfg(pm_rtl)]
 
 use pm_model::gatherer::cache::SetAssocCache;
 use pm_model::hw::pg_cache::PgCache;

@@ -4,6 +4,8 @@
 //! port under random backpressure; every result is also compared with the functional
 //! gatherer (`Gatherer::fg/caustic/is_ravg`) bit for bit, independently of timing. Seeds come
 //! from `PM_SEED` (printed).
+// The RTL exists only when build.rs found Verilator.
+#![cfg(pm_rtl)]
 
 use glam::DVec3;
 use pm_model::controller::packets::{CausticRequest, GatherRequest, IsRavgRequest};

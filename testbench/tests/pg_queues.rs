@@ -3,6 +3,8 @@
 //! in one queue, queues filled to the brim by stalls of thousands of cycles, tile-end flushes,
 //! the one-FIFO configuration), a flipped selector decision caught at its cycle and port.
 //! Seeds from `PM_SEED` (printed).
+// The RTL exists only when build.rs found Verilator.
+#![cfg(pm_rtl)]
 
 use pm_model::hw::pg_queues::{PgQueues, QueuesMutation, COUNT_W};
 use pm_model::params::{FG_QUEUES, QUEUE_SLOTS};

@@ -5,6 +5,8 @@
 //! conservation and values) and the render's own recorded results (`pg_to_ctrl`); hashed
 //! reordering and one FIFO must give the same results. Requests per tile are capped to keep the
 //! run short. Seeds from `PM_SEED` (printed).
+// The RTL exists only when build.rs found Verilator.
+#![cfg(pm_rtl)]
 
 use pm_model::render::driver::{self, Quiet};
 use pm_model::render::Numerics;

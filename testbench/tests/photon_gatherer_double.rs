@@ -4,6 +4,8 @@
 //! result is checked by the scoreboard against the double's answers (conservation and values);
 //! long memory stalls, long result backpressure, every request in one queue, the one-FIFO
 //! configuration, the watchdog, a mutated selector. Seeds from `PM_SEED` (printed).
+// The RTL exists only when build.rs found Verilator.
+#![cfg(pm_rtl)]
 
 use pm_model::hw::pg_proc_double::ProcDouble;
 use pm_model::hw::pg_queues::QueuesMutation;

@@ -1,6 +1,8 @@
 //! Lockstep of `pm_selftest_top` against its cycle model: passes on random traffic, catches a
 //! single flipped bit at the right cycle and port, stops on an SVA failure, writes waveforms.
 //! Seeds come from `PM_SEED` (default 1) and are printed.
+// The RTL exists only when build.rs found Verilator.
+#![cfg(pm_rtl)]
 
 use pm_model::hw::selftest_top::SelftestTop;
 use pm_model::params::Params;

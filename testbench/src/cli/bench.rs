@@ -5,12 +5,14 @@
 //! against kiddo (`pm_testbench::study::knn_bench`).
 
 use anyhow::Result;
-use pm_model::hw::selftest_top::SelftestTop;
-use pm_model::params::Params;
-use pm_model::sim::CycleModel;
-use pm_testbench::harness::lockstep::{self, Stimulus};
-use pm_testbench::stim::selftest_top::SelftestStim;
-use pm_testbench::verilated::PM_SELFTEST_TOP;
+#[cfg(pm_rtl)]
+use pm_model::{hw::selftest_top::SelftestTop, params::Params, sim::CycleModel};
+#[cfg(pm_rtl)]
+use pm_testbench::{
+    harness::lockstep::{self, Stimulus},
+    stim::selftest_top::SelftestStim,
+    verilated::PM_SELFTEST_TOP,
+};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -42,13 +44,20 @@ pub struct Args {
 
 pub fn run(a: &Args) -> Result<ExitCode> {
     match a.kind {
+        #[cfg(pm_rtl)]
         Kind::Lockstep => lockstep_bench(a.cycles, a.seed),
+        #[cfg(pm_rtl)]
         Kind::Gatherer => pm_testbench::cosim::gatherer::bench_gatherer(a.cycles, a.seed)
             .map(|_| ExitCode::SUCCESS),
+        #[cfg(not(pm_rtl))]
+        Kind::Lockstep => Err(super::needs_verilator("bench lockstep")),
+        #[cfg(not(pm_rtl))]
+        Kind::Gatherer => Err(super::needs_verilator("bench gatherer")),
         Kind::Knn => knn(a),
     }
 }
 
+#[cfg(pm_rtl)]
 fn lockstep_bench(cycles: u64, seed: u64) -> Result<ExitCode> {
     let params = Params::HARDWARE;
     let ports = SelftestTop::new(&params).ports().clone();

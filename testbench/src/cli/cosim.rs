@@ -3,6 +3,7 @@
 //! `rtl/pm_photon_gatherer_double.sv` with `--double`), run by `pm_testbench::cosim::gatherer`.
 
 use anyhow::Result;
+#[cfg(pm_rtl)]
 use pm_testbench::cosim::gatherer::{cosim_gatherer, CosimArgs};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -55,6 +56,12 @@ pub struct Args {
     pub max_requests: Option<usize>,
 }
 
+#[cfg(not(pm_rtl))]
+pub fn run(_: &Args) -> Result<ExitCode> {
+    Err(super::needs_verilator("cosim"))
+}
+
+#[cfg(pm_rtl)]
 pub fn run(a: &Args) -> Result<ExitCode> {
     match a.unit {
         Unit::Gatherer => cosim_gatherer(&CosimArgs {

@@ -2,17 +2,37 @@
 //! from a Berkeley TestFloat file, exhaustively, or generated; the work is in
 //! `pm_testbench::stim::fp16_lanes` (its test: `testbench/tests/fp16_lanes.rs`).
 
-use anyhow::{bail, Result};
+#[cfg(pm_rtl)]
+use anyhow::bail;
+use anyhow::Result;
+#[cfg(pm_rtl)]
 use pm_testbench::stim::fp16_lanes::{self, Op};
 use std::path::PathBuf;
 use std::process::ExitCode;
+
+/// The unit (`pm_testbench::stim::fp16_lanes::Op`, which exists only with the RTL).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Unit {
+    Add,
+    Mul,
+}
+
+#[cfg(pm_rtl)]
+impl From<Unit> for Op {
+    fn from(u: Unit) -> Op {
+        match u {
+            Unit::Add => Op::Add,
+            Unit::Mul => Op::Mul,
+        }
+    }
+}
 
 /// Run fp16 vectors through the RTL unit and the model.
 #[derive(clap::Args)]
 pub struct Args {
     /// The unit: add or mul.
     #[arg(value_enum)]
-    pub op: Op,
+    pub op: Unit,
     /// A file in Berkeley TestFloat's testfloat_gen format (`a b result flags`, hex).
     pub file: Option<PathBuf>,
     /// Check all 2^32 operand pairs against SoftFloat instead of a file.
@@ -29,8 +49,14 @@ pub struct Args {
     pub seed: u64,
 }
 
+#[cfg(not(pm_rtl))]
+pub fn run(_: &Args) -> Result<ExitCode> {
+    Err(super::needs_verilator("fp16"))
+}
+
+#[cfg(pm_rtl)]
 pub fn run(a: &Args) -> Result<ExitCode> {
-    let op = a.op;
+    let op = Op::from(a.op);
     if let Some(n) = a.generate {
         print!("{}", fp16_lanes::generate(op, n, a.seed));
         return Ok(ExitCode::SUCCESS);

@@ -3,14 +3,17 @@
 //! traffic of `pm_testbench::stim::selftest_top`, through the harness
 //! (`pm_testbench::harness::lockstep`); its test is `testbench/tests/selftest_top.rs`.
 
-use anyhow::{bail, Context, Result};
-use pm_model::catalog;
-use pm_model::hw::selftest_top::SelftestTop;
-use pm_model::params::Params;
-use pm_model::sim::CycleModel;
-use pm_testbench::harness::lockstep::{self, Injection, Options, Stimulus, VcdMode};
-use pm_testbench::stim::selftest_top::SelftestStim;
-use pm_testbench::verilated::{PM_SELFTEST_TOP, VERILATOR_VERSION};
+use anyhow::Result;
+#[cfg(pm_rtl)]
+use anyhow::{bail, Context};
+#[cfg(pm_rtl)]
+use pm_model::{catalog, hw::selftest_top::SelftestTop, params::Params, sim::CycleModel};
+#[cfg(pm_rtl)]
+use pm_testbench::{
+    harness::lockstep::{self, Injection, Options, Stimulus, VcdMode},
+    stim::selftest_top::SelftestStim,
+    verilated::{PM_SELFTEST_TOP, VERILATOR_VERSION},
+};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -37,6 +40,7 @@ pub struct Args {
     pub history: usize,
 }
 
+#[cfg(pm_rtl)]
 fn parse_injection(s: &str) -> Result<Injection> {
     let parts: Vec<&str> = s.split(':').collect();
     if parts.len() != 3 {
@@ -49,6 +53,12 @@ fn parse_injection(s: &str) -> Result<Injection> {
     })
 }
 
+#[cfg(not(pm_rtl))]
+pub fn run(_: &Args) -> Result<ExitCode> {
+    Err(super::needs_verilator("selftest"))
+}
+
+#[cfg(pm_rtl)]
 pub fn run(a: &Args) -> Result<ExitCode> {
     let (cycles, seed) = (a.cycles, a.seed);
     let params = Params::HARDWARE;
