@@ -60,8 +60,7 @@ pub fn run(a: &Args) -> Result<ExitCode> {
 #[cfg(pm_rtl)]
 fn lockstep_bench(cycles: u64, seed: u64) -> Result<ExitCode> {
     let params = Params::HARDWARE;
-    let ports = SelftestTop::new(&params).ports().clone();
-    let make_stim = move || Box::new(SelftestStim::new(&ports, &params, seed)) as Box<dyn Stimulus>;
+    let make_stim = move || Box::new(SelftestStim::new(&params, seed)) as Box<dyn Stimulus>;
     let make_model = move || Box::new(SelftestTop::new(&params)) as Box<dyn CycleModel>;
     println!("bench: pm_selftest_top, {cycles} cycles per configuration, seed {seed}");
     let s = lockstep::measure(&make_model, &PM_SELFTEST_TOP, &make_stim, cycles)?;

@@ -86,8 +86,7 @@ pub fn run(a: &Args) -> Result<ExitCode> {
     if let Some(s) = &a.inject_flip {
         repro.push_str(&format!(" --inject-flip {s}"));
     }
-    let ports = model.ports().clone();
-    let make = move || Box::new(SelftestStim::new(&ports, &params, seed)) as Box<dyn Stimulus>;
+    let make = move || Box::new(SelftestStim::new(&params, seed)) as Box<dyn Stimulus>;
     let opts = Options {
         cycles,
         history: a.history,
