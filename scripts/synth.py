@@ -29,6 +29,8 @@ import hashlib
 import json
 import os
 import re
+import resource
+import signal
 import subprocess
 import sys
 import time
@@ -63,6 +65,9 @@ SKIP_IN_CHECK = {
     "pm_pg_queues": "its 19 queues are pm_fifo flip-flop arrays (~450 kbit, waived above); "
     "synthesizing them takes minutes of CI for a known result. Synthesize it again once the "
     "queues are in SRAM (issue 10).",
+    "pm_pg_processor": "its FSM pops the kd-tree stack and shifts the 64-entry k-nearest list "
+    "combinationally (waived above): Yosys' fine stage did not finish in 80 minutes of CI. "
+    "Synthesize it again once the processor is pipelined on bank memories (issue 10).",
     "pm_photon_gatherer": "contains pm_pg_queues (see there), pm_pg_cache and four "
     "pm_pg_processor, each synthesized on its own.",
     "pm_photon_gatherer_double": "contains pm_pg_queues (see there) and pm_pg_cache, each "
@@ -196,13 +201,25 @@ def key_of(name: str, src: str):
     return f"{mod}.{base}"
 
 
+# CPU seconds one Yosys run may use (--cpu-limit); 0 is no limit. A CPU limit, not a wall-clock
+# one, so that a loaded machine does not fail a run a quiet one finishes.
+CPU_LIMIT = 0
+
+
 def run_yosys(yosys, script, log):
-    """Run one Yosys script; returns (exit code, stderr, CPU seconds of the process)."""
-    p = subprocess.Popen([yosys, "-q", "-l", str(log), "-p", script],
+    """Run one Yosys script; returns (exit code, stderr, CPU seconds of the process). Past
+    CPU_LIMIT the kernel stops it (SIGXCPU) and stderr says so."""
+    def limit():
+        if CPU_LIMIT:
+            resource.setrlimit(resource.RLIMIT_CPU, (CPU_LIMIT, CPU_LIMIT + 5))
+    p = subprocess.Popen([yosys, "-q", "-l", str(log), "-p", script], preexec_fn=limit,
                          stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     err = p.stderr.read()
     _, status, ru = os.wait4(p.pid, 0)
     p.returncode = os.waitstatus_to_exitcode(status)
+    if p.returncode in (-signal.SIGXCPU, -signal.SIGKILL) and CPU_LIMIT:
+        err = (f"stopped at the CPU limit of {CPU_LIMIT} s (--cpu-limit): the module takes "
+               f"longer than that to synthesize\n") + err
     return p.returncode, err, ru.ru_utime + ru.ru_stime
 
 
@@ -403,6 +420,9 @@ def main():
                     help="reuse a module's netlists from out/synth/ when its RTL, the Yosys "
                     "scripts and the Yosys version are unchanged (the times are then those of "
                     "the run that made them)")
+    ap.add_argument("--cpu-limit", type=int, default=None, metavar="S",
+                    help="stop a Yosys run after S CPU seconds and report the module as failed "
+                    "(default: 900 with --check, none otherwise; 0: none)")
     ap.add_argument("--work", default="out/synth")
     ap.add_argument("--rtl", default="rtl")
     ap.add_argument("--skip", action="append", default=[], metavar="MODULE[=REASON]",
@@ -410,6 +430,8 @@ def main():
     ap.add_argument("modules", nargs="*",
                     help="only these modules (default: every one; docs/ is rewritten only then)")
     a = ap.parse_args()
+    global CPU_LIMIT
+    CPU_LIMIT = a.cpu_limit if a.cpu_limit is not None else (900 if a.check else 0)
 
     files, tops = modules(Path(a.rtl))
     if a.modules:

@@ -279,9 +279,13 @@ fn lights_too_dim_for_fp16_underflow_to_subnormals_and_zero() {
         assert!(sum(&p) > 0.0, "subnormals are kept, not flushed to zero");
         rel.push(r);
     }
-    // Measured -0.04 % in the normal range (each result rounded once or twice: up to 2^-11
-    // each, averaging out), and -67.2 % deep in the subnormals.
-    assert!(rel[0].abs() < 0.001, "normal range: {}", rel[0]);
+    // Measured -0.13 % in the normal range and -67.2 % deep in the subnormals. In the normal
+    // range each fp16 result is rounded once or twice (up to 2^-11 each, averaging out); since
+    // the controller's hardware datapath (controller/datapath.rs) decides the packet render's
+    // irradiance-cache links, record radii and final-gather directions on quantized codes, the
+    // packet image also gathers along slightly different rays than the f64 one (it was -0.04 %
+    // before that datapath).
+    assert!(rel[0].abs() < 0.002, "normal range: {}", rel[0]);
     assert!(
         (-0.75..-0.6).contains(&rel[1]),
         "deep in the subnormals energy is lost: {}",

@@ -4,13 +4,14 @@
 //! (poles, axes, ROM-entry and quadrant boundaries) under long consumer stalls, the port list
 //! against the Verilated header, and a flipped output bit caught at its cycle. Seeds from
 //! `PM_SEED` (printed).
+#![cfg(pm_rtl)]
 
 use pm_model::hw::ctrl_fg_dir::{port_map, CtrlFgDir, LATENCY};
 use pm_model::sim::CycleModel;
 use pm_testbench::harness::lockstep::{run, Injection, Options, Outcome, Stimulus};
 use pm_testbench::stim::common::ReadyPattern;
 use pm_testbench::stim::ctrl_fg_dir::{FgDirStim, FgDirStimCfg};
-use pm_testbench::verilated::{Rtl, CTRL_FG_DIR};
+use pm_testbench::verilated::{Rtl, PM_CTRL_FG_DIR};
 use std::sync::{Arc, Mutex};
 
 fn seed() -> u64 {
@@ -44,7 +45,7 @@ fn lockstep(cfg: FgDirStimCfg, inject: Option<Injection>) -> (Outcome, (u64, u64
         repro: "cargo test --release -p pm-testbench --test ctrl_fg_dir".into(),
         ..Options::default()
     };
-    let o = run(&mut m, &CTRL_FG_DIR, &make, &opts).unwrap();
+    let o = run(&mut m, &PM_CTRL_FG_DIR, &make, &opts).unwrap();
     let r = last.lock().unwrap().clone();
     (o, r)
 }
@@ -68,7 +69,7 @@ fn must_pass(o: &Outcome, counts: &(u64, u64, Vec<String>), jobs: u64) {
 
 #[test]
 fn ports_match_the_verilated_header() {
-    Rtl::check_ports(&CTRL_FG_DIR, &port_map()).unwrap();
+    Rtl::check_ports(&PM_CTRL_FG_DIR, &port_map()).unwrap();
 }
 
 #[test]

@@ -4,6 +4,7 @@
 //! every pixel a record (the list filled to 256), caching off, consumer stalls, the port list
 //! against the Verilated header, and a flipped output bit caught at its cycle. Seeds from
 //! `PM_SEED` (printed).
+#![cfg(pm_rtl)]
 
 use pm_model::controller::datapath::CtrlConfig;
 use pm_model::hw::ctrl_irr_cache::{port_map, CtrlIrrCache, IrrMutation};
@@ -12,7 +13,7 @@ use pm_model::sim::CycleModel;
 use pm_testbench::harness::lockstep::{run, Injection, Options, Outcome, Stimulus};
 use pm_testbench::stim::common::ReadyPattern;
 use pm_testbench::stim::ctrl_irr_cache::{IrrCacheStim, IrrCacheStimCfg, Pattern};
-use pm_testbench::verilated::{Rtl, CTRL_IRR_CACHE};
+use pm_testbench::verilated::{Rtl, PM_CTRL_IRR_CACHE};
 use std::sync::{Arc, Mutex};
 
 fn seed() -> u64 {
@@ -60,7 +61,7 @@ fn lockstep_mutated(
         repro: "cargo test --release -p pm-testbench --test ctrl_irr_cache".into(),
         ..Options::default()
     };
-    let o = run(&mut m, &CTRL_IRR_CACHE, &make, &opts).unwrap();
+    let o = run(&mut m, &PM_CTRL_IRR_CACHE, &make, &opts).unwrap();
     let r = last.lock().unwrap().clone();
     (o, r)
 }
@@ -86,7 +87,7 @@ fn must_pass(o: &Outcome, c: &Counts, queries: u64) {
 
 #[test]
 fn ports_match_the_verilated_header() {
-    Rtl::check_ports(&CTRL_IRR_CACHE, &port_map()).unwrap();
+    Rtl::check_ports(&PM_CTRL_IRR_CACHE, &port_map()).unwrap();
 }
 
 #[test]

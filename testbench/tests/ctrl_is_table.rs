@@ -4,6 +4,7 @@
 //! adversarial tables (empty, one hot, NaN / inf / negative / subnormal / 65504 cells, loads
 //! racing samples) under consumer stalls, the port list against the Verilated header, and a
 //! flipped output bit caught at its cycle. Seeds from `PM_SEED` (printed).
+#![cfg(pm_rtl)]
 
 use pm_model::controller::datapath::CtrlConfig;
 use pm_model::hw::ctrl_is_table::{port_map, CtrlIsTable};
@@ -12,7 +13,7 @@ use pm_model::sim::CycleModel;
 use pm_testbench::harness::lockstep::{run, Injection, Options, Outcome, Stimulus};
 use pm_testbench::stim::common::ReadyPattern;
 use pm_testbench::stim::ctrl_is_table::{IsTableStim, IsTableStimCfg};
-use pm_testbench::verilated::{Rtl, CTRL_IS_TABLE};
+use pm_testbench::verilated::{Rtl, PM_CTRL_IS_TABLE};
 use std::sync::{Arc, Mutex};
 
 fn seed() -> u64 {
@@ -53,7 +54,7 @@ fn lockstep(c: IsTableStimCfg, inject: Option<Injection>) -> (Outcome, Counts) {
         repro: "cargo test --release -p pm-testbench --test ctrl_is_table".into(),
         ..Options::default()
     };
-    let o = run(&mut m, &CTRL_IS_TABLE, &make, &opts).unwrap();
+    let o = run(&mut m, &PM_CTRL_IS_TABLE, &make, &opts).unwrap();
     let r = last.lock().unwrap().clone();
     (o, r)
 }
@@ -77,7 +78,7 @@ fn must_pass(o: &Outcome, c: &Counts, min_samples: u64) {
 
 #[test]
 fn ports_match_the_verilated_header() {
-    Rtl::check_ports(&CTRL_IS_TABLE, &port_map(&Params::HARDWARE)).unwrap();
+    Rtl::check_ports(&PM_CTRL_IS_TABLE, &port_map(&Params::HARDWARE)).unwrap();
 }
 
 #[test]

@@ -1,6 +1,8 @@
 //! `rtl/pm_fifo.sv` (default parameters) in lockstep with `pm_model::hw::fifo::Fifo`
 //! (stimulus `pm_testbench::stim::fifo`): every output every cycle, offers during reset, full
 //! and empty reached.
+// The RTL exists only when build.rs found Verilator.
+#![cfg(pm_rtl)]
 
 use pm_model::hw::fifo::Fifo;
 use pm_model::sim::CycleModel;

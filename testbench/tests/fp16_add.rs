@@ -2,6 +2,8 @@
 //! `Fp16::add`; stimulus `pm_testbench::stim::fp16_add`), every cycle a new operand pair with
 //! specials. The exhaustive check against SoftFloat runs through `pm_fp16_lanes`
 //! (`tests/fp16_lanes.rs`).
+// The RTL exists only when build.rs found Verilator.
+#![cfg(pm_rtl)]
 
 use pm_model::hw::fp16_add::Fp16Add;
 use pm_model::sim::CycleModel;

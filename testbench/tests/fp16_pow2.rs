@@ -2,6 +2,8 @@
 //! "Datapath") against its definition `pm_model::gatherer::datapath::pow2`: every one of the
 //! 2^16 inputs (NaNs, infinities, negatives, subnormals included) for every shift the finish
 //! can produce and the ends of the port's range.
+// The RTL exists only when build.rs found Verilator.
+#![cfg(pm_rtl)]
 
 use pm_model::gatherer::datapath::pow2;
 use pm_model::hw::fp16_pow2::{Fp16Pow2, Fp16Pow2Ports};
@@ -9,15 +11,15 @@ use pm_model::num::Fp16;
 use pm_model::sim::CycleModel;
 use pm_testbench::harness::lockstep::{run, Options, Stimulus};
 use pm_testbench::stim::fp16_pow2::{shifts, Pow2Sweep};
-use pm_testbench::verilated::{Rtl, FP16_POW2};
+use pm_testbench::verilated::{Rtl, PM_FP16_POW2};
 
 #[test]
 fn rtl_pow2_equals_the_datapath_on_every_input() {
     let p = Fp16Pow2Ports::new();
     let ports = &p.map;
-    Rtl::check_ports(&FP16_POW2, ports).unwrap();
+    Rtl::check_ports(&PM_FP16_POW2, ports).unwrap();
     let (x, s, y) = (p.x_i, p.s_i, p.y_o);
-    let mut rtl = Rtl::new(&FP16_POW2, false);
+    let mut rtl = Rtl::new(&PM_FP16_POW2, false);
     let mut inp = vec![0u32; ports.in_words()];
     let mut out = vec![0u32; ports.out_words()];
     let shifts = shifts();
@@ -51,7 +53,7 @@ fn pow2_in_lockstep_with_its_cycle_model() {
         repro: "cargo test --release --test fp16_pow2".into(),
         ..Options::default()
     };
-    let o = run(&mut m, &FP16_POW2, &make, &opts).unwrap();
+    let o = run(&mut m, &PM_FP16_POW2, &make, &opts).unwrap();
     if let Some(mm) = &o.mismatch {
         panic!("{mm}");
     }

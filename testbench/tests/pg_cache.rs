@@ -5,6 +5,8 @@
 //! request's hit or miss and the hit and miss counts against an independent tree-PLRU
 //! reference (`tests/oracle/plru.rs`; the cycle model decides through `SetAssocCache`).
 //! Seeds from `PM_SEED` (printed).
+// The RTL exists only when build.rs found Verilator.
+#![cfg(pm_rtl)]
 
 mod oracle;
 
@@ -13,7 +15,7 @@ use pm_model::params::{CACHE_LINE_BYTES, PG_PROCESSORS};
 use pm_model::sim::CycleModel;
 use pm_testbench::harness::lockstep::{run, Injection, Options, Outcome, Stimulus};
 use pm_testbench::stim::pg_cache::{AddrPattern, CacheStim, CacheStimCfg};
-use pm_testbench::verilated::PG_CACHE;
+use pm_testbench::verilated::PM_PG_CACHE;
 
 fn seed() -> u64 {
     pm_model::sampling::seed_from_env(module_path!(), 1)
@@ -36,7 +38,7 @@ fn lockstep(cfg: CacheStimCfg, cycles: u64, inject: Option<Injection>) -> Outcom
         repro: "cargo test --release -p pm-testbench --test pg_cache".into(),
         ..Options::default()
     };
-    run(&mut m, &PG_CACHE, &make, &opts).unwrap()
+    run(&mut m, &PM_PG_CACHE, &make, &opts).unwrap()
 }
 
 /// Model alone, drained: (records answered, hits, misses). Each accepted request's hit or miss

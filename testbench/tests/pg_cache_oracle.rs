@@ -4,6 +4,7 @@
 //! way a line lands in, over random address streams (the functional cache), and every accepted
 //! request's hit or miss as seen on the block's ports plus its counters (the cycle model and the
 //! RTL). Seeds from `PM_SEED` (printed).
+#![cfg(pm_rtl)]
 
 mod oracle;
 
@@ -14,7 +15,7 @@ use pm_model::hw::pg_cache::PgCache;
 use pm_model::params::{CACHE_LINE_BYTES, PG_PROCESSORS};
 use pm_model::sim::{CycleModel, PortMap};
 use pm_testbench::stim::pg_cache::{AddrPattern, CacheStim, CacheStimCfg};
-use pm_testbench::verilated::PG_CACHE;
+use pm_testbench::verilated::PM_PG_CACHE;
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
 
@@ -144,7 +145,7 @@ fn cache_model_agrees_with_the_reference_request_by_request() {
 #[test]
 fn cache_rtl_agrees_with_the_reference_request_by_request() {
     let ports = PgCache::new().ports().clone();
-    let mut dut = RtlDut::new(&PG_CACHE, &ports);
+    let mut dut = RtlDut::new(&PM_PG_CACHE, &ports);
     check(&mut dut, &ports, "RTL");
 }
 

@@ -4,6 +4,7 @@
 //! request, on random streams (ties, queues filled to the brim, tile ends, one FIFO) and on the
 //! recorded request streams of a render; and the untimed `HashedQueues` of the bandwidth study
 //! against the same pick rule. Seeds from `PM_SEED` (printed).
+#![cfg(pm_rtl)]
 
 mod oracle;
 
@@ -19,7 +20,7 @@ use pm_testbench::harness::lockstep::Stimulus;
 use pm_testbench::stim::common::{HitPattern, Producer, ReadyPattern, RESET_CYCLES};
 use pm_testbench::stim::pg_queues::{QueuesStim, QueuesStimCfg};
 use pm_testbench::stim::photon_gatherer::Tile;
-use pm_testbench::verilated::PG_QUEUES;
+use pm_testbench::verilated::PM_PG_QUEUES;
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
 use std::collections::VecDeque;
@@ -121,7 +122,7 @@ fn queue_model_follows_the_policy_on_random_streams() {
 fn queue_rtl_follows_the_policy_on_random_streams() {
     let p = ports();
     random_streams(
-        &|| -> Box<dyn Dut> { Box::new(RtlDut::new(&PG_QUEUES, &p)) },
+        &|| -> Box<dyn Dut> { Box::new(RtlDut::new(&PM_PG_QUEUES, &p)) },
         "RTL",
     );
 }
@@ -315,7 +316,7 @@ fn queue_model_and_rtl_follow_the_policy_on_recorded_streams() {
     );
     let p = ports();
     recorded(
-        &|| -> Box<dyn Dut> { Box::new(RtlDut::new(&PG_QUEUES, &p)) },
+        &|| -> Box<dyn Dut> { Box::new(RtlDut::new(&PM_PG_QUEUES, &p)) },
         "RTL",
         &tiles,
     );

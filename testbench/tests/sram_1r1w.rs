@@ -3,6 +3,8 @@
 //! writes, back-to-back streams and idle garbage; a model with the opposite read-during-write
 //! rule caught at the first cycle where it differs; out-of-range accesses stopped by the RTL's
 //! assertions exactly at the address `Depth`. Seeds from `PM_SEED` (default 1).
+// The RTL exists only when build.rs found Verilator.
+#![cfg(pm_rtl)]
 
 use pm_model::hw::sram_1r1w::{Sram1r1w, Sram1r1wMutation};
 use pm_model::sim::CycleModel;

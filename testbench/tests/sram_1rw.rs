@@ -4,6 +4,8 @@
 //! writes show on `rdata_o` caught at the first cycle where it differs; an out-of-range request
 //! stopped by the RTL's assertion exactly at the address `Depth`. Seeds from `PM_SEED`
 //! (default 1).
+// The RTL exists only when build.rs found Verilator.
+#![cfg(pm_rtl)]
 
 use pm_model::hw::sram_1rw::{Sram1rw, Sram1rwMutation};
 use pm_model::sim::CycleModel;

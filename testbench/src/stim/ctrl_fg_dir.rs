@@ -95,7 +95,11 @@ impl FgDirStim {
                 0 => 0,
                 1 => (1 << 24) - 1,
                 2 => r.random_range(0..8192) << 11,
-                3 => (r.random_range(0..4) << 22) + r.random_range(0..3) - 1,
+                // Either side of a quadrant boundary (0 - 1 wraps to the top of the range).
+                3 => {
+                    ((r.random_range(0..4u32) << 22) + r.random_range(0..3u32)).wrapping_sub(1)
+                        & 0xff_ffff
+                }
                 4 => r.random_range(0..16),
                 _ => (1 << 24) - 1 - r.random_range(0..16),
             }
