@@ -1,7 +1,10 @@
 //! Generates the SystemVerilog side of the single source of truth: the package `pm_pkg`
-//! (parameters, the packed structs of every packet of Tables 7.2-7.6, bus widths, type codes)
-//! and the packet loopback block that the lockstep harness uses to prove that the RTL and the
-//! Rust layouts agree on every bit position.
+//! (`rtl/pm_pkg.sv`: parameters, the packed structs of every packet of Tables 7.2-7.6, bus
+//! widths, type codes), the packet loopback block (`rtl/pm_packet_loopback.sv`, which the
+//! lockstep harness uses to prove that the RTL and the Rust layouts agree on every bit
+//! position; cycle model `hw/packet_loopback.rs`), and the photon processor's package
+//! (`rtl/pm_pg_pkg.sv`, written by `gatherer/config.rs`: the datapath's tables and the
+//! configuration types of section 7.3.4).
 //!
 //! SystemVerilog packed structs put their first member in the most significant bits, so members
 //! are written from the highest offset down. The committed files under `rtl/` must equal what
@@ -9,9 +12,30 @@
 
 use crate::catalog::{buses, packets};
 use crate::packet::{FieldLayout, PacketLayout};
-use crate::params::{self, Params};
+use crate::params::{self, Params, ParamsError};
 use std::collections::BTreeSet;
 use std::fmt::Write;
+use std::path::PathBuf;
+
+/// Why the SystemVerilog could not be generated or written.
+#[derive(Debug, thiserror::Error)]
+pub enum SvgenError {
+    /// Parameters no layout can be built for.
+    #[error(transparent)]
+    Params(#[from] ParamsError),
+    /// Two instances of one composite type name with different shapes (a layout bug).
+    #[error("type {0} has two different shapes")]
+    Shape(String),
+    /// A generated file could not be written.
+    #[error("writing {}: {source}", path.display())]
+    Write {
+        /// The file.
+        path: PathBuf,
+        /// What went wrong.
+        #[source]
+        source: std::io::Error,
+    },
+}
 
 /// Path of the generated package, relative to the repository root.
 pub const PKG_PATH: &str = "rtl/pm_pkg.sv";
@@ -85,7 +109,7 @@ fn write_struct(out: &mut String, fields: &[FieldLayout], base: usize, indent: &
 fn collect_groups(
     fields: &[FieldLayout],
     seen: &mut Vec<(String, FieldLayout)>,
-) -> Result<(), String> {
+) -> Result<(), SvgenError> {
     for f in fields {
         if f.fields.is_empty() {
             continue;
@@ -97,7 +121,7 @@ fn collect_groups(
         let shape = strip_offsets(f);
         match seen.iter().find(|(t, _)| *t == f.sv_type) {
             Some((_, s)) if *s != shape => {
-                return Err(format!("type {} has two different shapes", f.sv_type));
+                return Err(SvgenError::Shape(f.sv_type.clone()));
             }
             Some(_) => {}
             None => seen.push((f.sv_type.clone(), shape)),
@@ -121,7 +145,7 @@ fn strip_offsets(f: &FieldLayout) -> FieldLayout {
 }
 
 /// The text of `rtl/pm_pkg.sv` for `params`.
-pub fn package(params: &Params) -> Result<String, String> {
+pub fn package(params: &Params) -> Result<String, SvgenError> {
     params.validate()?;
     let pkts = packets(params);
     let mut out = String::new();
@@ -315,9 +339,12 @@ module pm_packet_loopback
         for (i, leaf) in p.leaves().iter().enumerate() {
             let path = sv_path(&leaf.path);
             let k = loopback_constant(i, leaf.width);
+            // A streaming concatenation may only be the source of an assignment (IEEE
+            // 1800-2017 11.4.14; slang enforces it), so reverse first, then add.
+            let _ = writeln!(out, "    {n}_d.{path} = {{<<{{{n}_i.{path}}}}};");
             let _ = writeln!(
                 out,
-                "    {n}_d.{path} = {{<<{{{n}_i.{path}}}}} + {}'h{k:x};",
+                "    {n}_d.{path} = {n}_d.{path} + {}'h{k:x};",
                 leaf.width
             );
         }
@@ -336,11 +363,15 @@ module pm_packet_loopback
 }
 
 /// Every generated file: (path relative to the repository root, contents).
-pub fn generated_files(params: &Params) -> Result<Vec<(&'static str, String)>, String> {
+pub fn generated_files(params: &Params) -> Result<Vec<(&'static str, String)>, SvgenError> {
     Ok(vec![
         (PKG_PATH, package(params)?),
         (LOOPBACK_PATH, loopback(params)),
         (PG_PKG_PATH, crate::gatherer::config::sv_package(params)),
+        (
+            crate::controller::rtl_pkg::CTRL_PKG_PATH,
+            crate::controller::rtl_pkg::sv_package(),
+        ),
     ])
 }
 
@@ -357,7 +388,7 @@ pub fn write_generated(
     root: &std::path::Path,
     params: &Params,
     check: bool,
-) -> Result<Vec<(&'static str, FileState)>, String> {
+) -> Result<Vec<(&'static str, FileState)>, SvgenError> {
     let mut out = Vec::new();
     for (rel, text) in generated_files(params)? {
         let path = root.join(rel);
@@ -367,7 +398,10 @@ pub fn write_generated(
         } else if check {
             FileState::Stale
         } else {
-            std::fs::write(&path, text).map_err(|e| format!("writing {}: {e}", path.display()))?;
+            std::fs::write(&path, text).map_err(|source| SvgenError::Write {
+                path: path.clone(),
+                source,
+            })?;
             FileState::Written
         };
         out.push((rel, state));

@@ -2,6 +2,8 @@
 //! `pm_model::hw::packet_loopback` (stimulus `pm_testbench::stim::packet_loopback`): every bit
 //! of every packet's fields, reached by struct member names in the RTL and by bit offsets in the
 //! model, agrees.
+// The RTL exists only when build.rs found Verilator.
+#![cfg(pm_rtl)]
 
 use pm_model::hw::packet_loopback::PacketLoopback;
 use pm_model::params::Params;

@@ -12,6 +12,8 @@
 //! serves, that the input readies are the reference's "queue not full", and that a job is
 //! offered exactly when the reference has one (one bubble per selection). Seeds from `PM_SEED`
 //! (printed).
+// The RTL exists only when build.rs found Verilator.
+#![cfg(pm_rtl)]
 
 use pm_model::hw::pg_queues::{PgQueues, QueuesMutation};
 use pm_model::params::{CIS_QUEUE_SLOTS, QUEUE_SLOTS};
@@ -19,7 +21,7 @@ use pm_model::sim::CycleModel;
 use pm_testbench::harness::lockstep::{run, Injection, Options, Outcome, Stimulus};
 use pm_testbench::stim::common::{HitPattern, ReadyPattern, RESET_CYCLES};
 use pm_testbench::stim::pg_queues::{replay, Coverage, QueuesStim, QueuesStimCfg};
-use pm_testbench::verilated::{TopFns, PG_QUEUES};
+use pm_testbench::verilated::{TopFns, PM_PG_QUEUES};
 
 fn seed() -> u64 {
     pm_model::sampling::seed_from_env(module_path!(), 1)
@@ -44,7 +46,7 @@ fn lockstep_with(
 }
 
 fn lockstep(cfg: QueuesStimCfg, cycles: u64, inject: Option<Injection>) -> Outcome {
-    lockstep_with(PgQueues::new(), &PG_QUEUES, cfg, cycles, inject)
+    lockstep_with(PgQueues::new(), &PM_PG_QUEUES, cfg, cycles, inject)
 }
 
 fn must_pass(o: &Outcome) {
@@ -253,7 +255,7 @@ fn queues_mutated_tie_break_is_caught_at_its_cycle() {
         std::mem::swap(&mut prev, &mut og);
     }
     let first = first.expect("the stimulus must reach a tie");
-    let o = lockstep_with(mutated(), &PG_QUEUES, cfg.clone(), 100_000, None);
+    let o = lockstep_with(mutated(), &PM_PG_QUEUES, cfg.clone(), 100_000, None);
     let mm = o.mismatch.expect("the mutation must be caught");
     assert_eq!(mm.cycle, first, "{mm}");
     assert!(mm.ports.iter().any(|d| d.port == "sel_o"), "{mm}");

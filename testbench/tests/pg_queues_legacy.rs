@@ -5,6 +5,8 @@
 //! (`stim::pg_queues::RefCheck`): random traffic with tile ends, long output backpressure,
 //! recorded request streams. `tests/pg_queues.rs` tests the chapter's policy. Seeds from
 //! `PM_SEED` (printed).
+// The RTL exists only when build.rs found Verilator.
+#![cfg(pm_rtl)]
 
 use pm_model::gatherer::queues::QueuePolicy;
 use pm_model::hw::pg_queues_legacy::pg_queues_legacy;
@@ -12,7 +14,7 @@ use pm_model::params::{CIS_QUEUE_SLOTS, QUEUE_SLOTS};
 use pm_testbench::harness::lockstep::{run, Options, Outcome, Stimulus};
 use pm_testbench::stim::common::RESET_CYCLES;
 use pm_testbench::stim::pg_queues::{replay, Coverage, QueuesStim, QueuesStimCfg};
-use pm_testbench::verilated::PG_QUEUES_LEGACY;
+use pm_testbench::verilated::PM_PG_QUEUES_LEGACY;
 
 fn seed() -> u64 {
     pm_model::sampling::seed_from_env(module_path!(), 1)
@@ -28,7 +30,7 @@ fn lockstep(cfg: QueuesStimCfg, cycles: u64) -> Outcome {
         repro: "cargo test --release -p pm-testbench --test pg_queues_legacy".into(),
         ..Options::default()
     };
-    let o = run(&mut m, &PG_QUEUES_LEGACY, &make, &opts).unwrap();
+    let o = run(&mut m, &PM_PG_QUEUES_LEGACY, &make, &opts).unwrap();
     if let Some(mm) = &o.mismatch {
         panic!("{mm}");
     }

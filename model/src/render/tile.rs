@@ -11,11 +11,12 @@ use super::link::{dir, rgb16, rgb64, Link};
 use super::stats::{ControllerStats, RenderStats};
 use super::streams::{Log, Recorded};
 use super::{Maps, Numerics, RenderError, RenderOptions};
+use crate::controller::datapath::{self as cdp, CtrlConfig, HwRecord, HwTable};
 use crate::controller::importance::{self, CombinedTable};
 use crate::controller::irradiance_cache::{self, IrradianceCache};
 use crate::controller::reorder::send_order;
 use crate::image_io::Image;
-use crate::num::{QDir, QPos};
+use crate::num::{Fp16, QDir, QPos};
 use crate::packet::{PartialBrdf, PixelOffset, Rgb16};
 use crate::ray_caster::bvh::Bvh;
 use crate::ray_caster::trace::RayCaster;
@@ -51,6 +52,9 @@ pub(super) struct PixelState {
     /// Irradiance-cache radius in scene units (from the IS/Ravg answer).
     pub(super) r_avg: f32,
     pub(super) table: Option<CombinedTable>,
+    /// Packet numerics: the record radius and the combined table of the hardware datapath.
+    pub(super) r_hw: Fp16,
+    pub(super) table_hw: Option<HwTable>,
 }
 
 /// One stored final-gather ray awaiting its send pass.
@@ -60,6 +64,8 @@ pub(super) struct StoredRay {
     pub(super) dir: DVec3,
     pub(super) code: QDir,
     pub(super) w_ic: f32,
+    /// Packet numerics: `W_IC` as the hardware computes it.
+    pub(super) w_ic16: Fp16,
 }
 
 /// Render `scene` with `maps`. `progress` is called once per finished tile with the number of
@@ -77,10 +83,23 @@ pub fn render(
     let (tw, th) = (run.tile_width.max(1), run.tile_height.max(1));
     let tiles_x = w.div_ceil(tw);
     let tiles_y = h.div_ceil(th);
+    let frame = scene.position_frame();
+    let ctrl = match options.numerics {
+        Numerics::Packet => Some(CtrlConfig::new(
+            run.eps_max,
+            run.max_radius,
+            frame.extent(),
+            run.is_floor,
+            run.final_gather_rays.max(1),
+            &run.energy_table,
+        )?),
+        Numerics::F64 => None,
+    };
     let link = Link {
         numerics: options.numerics,
-        frame: scene.position_frame(),
+        frame,
         params: run.energy_table,
+        ctrl,
     };
     let rc = RayCaster::new(scene, bvh);
     let lp = TileLoop {
@@ -286,14 +305,24 @@ impl TileLoop<'_> {
                 link.caustic(tag, st, &hit, maps, acc)?;
             }
             if need_is {
-                let (r, table, known) =
+                let (r, table, known, raw) =
                     link.is_ravg(tag, st.ofs, &hit, maps, run.max_radius, acc)?;
                 st.r_avg = r;
                 if !known {
                     ctl.ravg_unknown += 1;
                 }
-                if run.importance_sampling {
-                    st.table = Some(CombinedTable::new(&table, run.is_floor as f32));
+                match (raw, &link.ctrl) {
+                    (Some((r_avg, cells)), Some(cfg)) => {
+                        st.r_hw = cdp::record_radius(r_avg, cfg).0;
+                        if run.importance_sampling {
+                            st.table_hw = Some(HwTable::new(&cells, cfg.floor_q8));
+                        }
+                    }
+                    _ => {
+                        if run.importance_sampling {
+                            st.table = Some(CombinedTable::new(&table, run.is_floor as f32));
+                        }
+                    }
                 }
             }
         }
@@ -301,10 +330,36 @@ impl TileLoop<'_> {
         // 3. Irradiance caching in arrival order: a pixel with usable records links to them;
         //    one without becomes a record and final-gathers.
         let mut ic = IrradianceCache::default();
+        let mut hw_records: Vec<HwRecord> = Vec::new();
         let mut links: Vec<Vec<(usize, Rgb16, DVec3)>> = vec![Vec::new(); px.len()];
         let mut fg_pixels: Vec<usize> = Vec::new();
         for (i, st) in px.iter().enumerate() {
             let Some(hit) = st.hit else { continue };
+            if let (Some(cfg), Some((x, n, f_p))) = (&link.ctrl, hit.codes) {
+                // Packet numerics: the hardware datapath's record list.
+                if run.irradiance_cache {
+                    ctl.records_considered += hw_records.len() as u64;
+                    let uses = cdp::ic_lookup(x, n, &hw_records, cfg);
+                    if !uses.is_empty() {
+                        ctl.ic_pixels += 1;
+                        let wf = cdp::pixel_weight(rgb16(st.w_acc), f_p.f_d);
+                        for (r, w) in uses {
+                            let rec = hw_records[r].pixel as usize;
+                            links[rec].push((i, cdp::rgb_scale(wf, w), DVec3::ZERO));
+                            ctl.links += 1;
+                        }
+                        continue;
+                    }
+                    hw_records.push(HwRecord {
+                        pixel: i as u8,
+                        x,
+                        n,
+                        r: st.r_hw,
+                    });
+                }
+                fg_pixels.push(i);
+                continue;
+            }
             let n32 = [hit.n.x as f32, hit.n.y as f32, hit.n.z as f32];
             if run.irradiance_cache {
                 let uses = ic.lookup(hit.x, n32, run.eps_max as f32);
@@ -329,7 +384,7 @@ impl TileLoop<'_> {
             }
             fg_pixels.push(i);
         }
-        ctl.records_considered = ic.records_considered;
+        ctl.records_considered += ic.records_considered;
         ctl.fg_pixels = fg_pixels.len() as u64;
 
         // 4. Generate and store all of the tile's final-gather rays.
@@ -337,6 +392,28 @@ impl TileLoop<'_> {
         for &i in &fg_pixels {
             let st = &px[i];
             let hit = st.hit.expect("final-gather pixels have hits");
+            if let (Some(cfg), Some((_, n, _))) = (&link.ctrl, hit.codes) {
+                for r in 0..n_fg {
+                    let (code, w_ic16) = cdp::fg_ray(
+                        ctrl_seed,
+                        tile,
+                        st.ofs,
+                        r as u16,
+                        n,
+                        st.table_hw.as_ref(),
+                        cfg,
+                    );
+                    store.push(StoredRay {
+                        pixel: i,
+                        ray: r as u16,
+                        dir: DVec3::ZERO,
+                        code,
+                        w_ic: w_ic16.to_f32(),
+                        w_ic16,
+                    });
+                }
+                continue;
+            }
             for r in 0..n_fg {
                 let d = importance::direction(
                     ctrl_seed,
@@ -354,6 +431,7 @@ impl TileLoop<'_> {
                     dir: d.dir,
                     code: dir(d.dir)?,
                     w_ic: d.w_ic,
+                    w_ic16: Fp16::ZERO,
                 });
             }
         }
@@ -377,11 +455,7 @@ impl TileLoop<'_> {
             let e64 = px[rec].irr.f64();
             for &(dep, w16, w64) in list {
                 match link.numerics {
-                    Numerics::Packet => px[dep].fb.add_fp16(Rgb16 {
-                        r: w16.r.mul(e16.r),
-                        g: w16.g.mul(e16.g),
-                        b: w16.b.mul(e16.b),
-                    }),
+                    Numerics::Packet => px[dep].fb.add_fp16(cdp::rgb_mul(w16, e16)),
                     Numerics::F64 => px[dep].fb.add_f64(w64 * e64),
                 }
             }
