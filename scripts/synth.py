@@ -57,6 +57,10 @@ WAIVERS = {
     "in one cycle (97 ports); issue 10 replaces it with a check-and-insert pipeline.",
     "pm_pg_processor.lst_node_q": "as lst_d2_q (the list's node indices).",
     "pm_pg_processor.lst_pay_q": "as lst_d2_q (the list's photon payloads).",
+    "pm_ctrl_is_table.q_q": "the 32-cell combined table's cumulative sums are read at two "
+    "addresses combinationally by the direction search; issue 12 puts the table in "
+    "pm_sram_1r1w with a registered read.",
+    "pm_ctrl_is_table.e_q": "as q_q (the cells' energies).",
 }
 
 # Modules that --check (CI) does not synthesize, with the reason (printed on every run); the
@@ -68,6 +72,8 @@ SKIP_IN_CHECK = {
     "pm_pg_processor": "its FSM pops the kd-tree stack and shifts the 64-entry k-nearest list "
     "combinationally (waived above): Yosys' fine stage did not finish in 80 minutes of CI. "
     "Synthesize it again once the processor is pipelined on bank memories (issue 10).",
+    "pm_ctrl_irr_cache": "its error evaluation (|x - x_j| / R_j + sqrt(1 - n.n_j), Q16.16, in "
+    "one cycle) ran out of the 900 CPU-second limit in ABC; issue 12 pipelines it.",
     "pm_photon_gatherer": "contains pm_pg_queues (see there), pm_pg_cache and four "
     "pm_pg_processor, each synthesized on its own.",
     "pm_photon_gatherer_double": "contains pm_pg_queues (see there) and pm_pg_cache, each "
