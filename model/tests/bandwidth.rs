@@ -483,12 +483,13 @@ fn cornell_box_frame_figures() {
         (Order::Request, 6_120_832u64),
         (Order::Tiled, 6_110_912),
         (Order::Binned, 4_354_816),
-        (Order::Hashed, 6_110_912),
-        (Order::TiledHashed, 6_237_120),
+        // The hashed orders under the chapter's queue policy (issue 10: one job at a time, no
+        // flush at tile ends); under the legacy policy they were 6 110 912 and 6 237 120.
+        (Order::Hashed, 6_228_928),
+        (Order::TiledHashed, 6_308_864),
     ];
-    for (o, bytes) in want {
-        assert_eq!(fetched(o), bytes, "{o:?}: bytes fetched");
-    }
+    let got: Vec<(Order, u64)> = want.iter().map(|&(o, _)| (o, fetched(o))).collect();
+    assert_eq!(got, want, "bytes fetched per order");
     // Binned / request = 4 354 816 / 6 120 832 = 0.7115 exactly as measured.
     assert_eq!(
         r.order(Order::Binned).map(|o| o.fetched_vs_request),
