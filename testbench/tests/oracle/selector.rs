@@ -12,16 +12,17 @@
 //! 2. when the selector is free (its queue is empty), it picks the hash queue with the most
 //!    requests, ties to the lowest index; if all are empty, the fuller of caustic and IS/Ravg,
 //!    ties to caustic;
-//! 3. with `preempt_cis` (today's RTL), a caustic or IS/Ravg queue is left right after one of
-//!    its jobs if some hash queue held a request at that job.
+//! 3. with `preempt_cis` (`pm_pg_queues_legacy`), a caustic or IS/Ravg queue is left right
+//!    after one of its jobs if some hash queue held a request at that job.
 //!
 //! Timing is left open on purpose, so the monitor also fits a re-timed block: a pick may have
 //! been made from the fills at any cycle from the one after the previous job to this job's
 //! cycle, as long as the selector was free then. Capacity (`fg_slots`, `cis_slots`) is exact:
 //! an offer into a queue with room is taken unless a tile end is being flushed, one into a full
 //! queue never is. Tile ends: with `tile_end_flushes`, the marker is accepted only once every
-//! hash queue is empty, and then at the first such cycle; in any case every final gather that
-//! entered before the marker was offered has been served when it is accepted.
+//! hash queue is empty, and then at the first such cycle, and every final gather that entered
+//! before the marker was offered has been served when it is accepted; without, it is accepted
+//! in the cycle it is offered and leaves the queues alone (docs/gatherer.md, "Tile end").
 
 use pm_model::catalog;
 use pm_model::params::Params;
@@ -45,13 +46,21 @@ pub struct Policy {
 }
 
 impl Policy {
-    /// The policy `pm_pg_queues` implements today.
-    pub const RTL: Policy = Policy {
+    /// The chapter's policy, `pm_pg_queues`: every queue drained until empty, tile ends leave
+    /// the queues alone.
+    pub const CHAPTER: Policy = Policy {
         fg_slots: 128,
         cis_slots: 32,
+        preempt_cis: false,
+        tile_end_flushes: false,
+        ties_to_highest: false,
+    };
+    /// The policy before issue 10, `pm_pg_queues_legacy`: caustic/IS pre-emption and a flush at
+    /// every tile end.
+    pub const LEGACY: Policy = Policy {
         preempt_cis: true,
         tile_end_flushes: true,
-        ties_to_highest: false,
+        ..Policy::CHAPTER
     };
 }
 
@@ -242,6 +251,11 @@ impl SelectorMonitor {
             self.te_serial = self.fg_serial_in;
         }
         let hash_empty = f[..FG].iter().all(|&n| n == 0);
+        if te_v && !self.policy.tile_end_flushes && !te_r {
+            self.err(format!(
+                "cycle {cycle}: tile end refused, the policy accepts it at once"
+            ));
+        }
         if te_v && self.policy.tile_end_flushes {
             let want = flushing && hash_empty;
             if te_r != want {
@@ -252,7 +266,7 @@ impl SelectorMonitor {
             }
         }
         if te_v && te_r {
-            if self.fg_serial_out < self.te_serial {
+            if self.policy.tile_end_flushes && self.fg_serial_out < self.te_serial {
                 self.err(format!(
                     "cycle {cycle}: tile end accepted with {} of its final gathers unserved",
                     self.te_serial - self.fg_serial_out
