@@ -1,6 +1,9 @@
 //! The catalogue of every packet of the architecture (seed Tables 7.2-7.6) and the buses that
 //! carry several variants: what `pmsim packets` prints, the SystemVerilog generator emits and
-//! mismatch reports decode.
+//! mismatch reports decode. Partners: the packets in `ray_caster/packets.rs`,
+//! `controller/packets.rs` and `gatherer/packets.rs` (machinery in `packet.rs`), the generator
+//! `svgen.rs` (`rtl/pm_pkg.sv`), the reports in `testbench/src/harness/report.rs`, the notes in
+//! `docs/packets.md`.
 
 use crate::controller::packets::{CausticRequest, FgRay, GatherRequest, IsRavgRequest};
 use crate::gatherer::packets::{CausticResult, FgResult, GatherResult, IsRavgResult};
@@ -60,8 +63,23 @@ pub fn buses(params: &Params) -> Vec<BusLayout> {
     vec![bus::<GatherRequest>(params), bus::<GatherResult>(params)]
 }
 
+/// Why [`validate`] refused a word.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum CatalogError {
+    /// No packet or bus of the catalogue has this name.
+    #[error("unknown packet `{0}`")]
+    UnknownPacket(String),
+    /// The word breaks a rule of the packet's layout (the decoder's error, as it is).
+    #[error(transparent)]
+    Packet(#[from] PacketError),
+}
+
 /// Check `bits` as a packet called `name` with the typed decoder (every range rule).
-pub fn validate(params: &Params, name: &str, bits: &BitSlice<u32, Lsb0>) -> Result<(), String> {
+pub fn validate(
+    params: &Params,
+    name: &str,
+    bits: &BitSlice<u32, Lsb0>,
+) -> Result<(), CatalogError> {
     fn v<P: crate::packet::Packet>(
         params: &Params,
         bits: &BitSlice<u32, Lsb0>,
@@ -79,9 +97,9 @@ pub fn validate(params: &Params, name: &str, bits: &BitSlice<u32, Lsb0>) -> Resu
         "pg_res_is_ravg" => v::<IsRavgResult>(params, bits),
         "pg_req" => GatherRequest::decode(bits, params).map(|_| ()),
         "pg_res" => GatherResult::decode(bits, params).map(|_| ()),
-        other => return Err(format!("unknown packet `{other}`")),
+        other => return Err(CatalogError::UnknownPacket(other.to_string())),
     };
-    r.map_err(|e| e.to_string())
+    Ok(r?)
 }
 
 #[cfg(test)]
@@ -101,7 +119,7 @@ mod tests {
             // All-zero is not valid for variants with a non-zero type code, but the name must
             // be known either way.
             let r = validate(&p, l.name, &zeros);
-            assert!(r.is_ok() || !r.unwrap_err().contains("unknown packet"));
+            assert!(r.is_ok() || !r.unwrap_err().to_string().contains("unknown packet"));
         }
     }
 }

@@ -1,5 +1,6 @@
-//! The photon-mapping render path (issue 3): packet numerics against f64, determinism across
-//! thread counts, and the places where the method or the 16-bit formats break down.
+//! The photon-mapping render path (seed section 7.3, `model/src/render/`): packet numerics
+//! against f64, determinism across thread counts, and the places where the method or the
+//! 16-bit formats break down.
 
 use pm_model::image_io::{psnr, Image};
 use pm_model::render::driver::{run, Quiet};
@@ -68,8 +69,10 @@ fn render(s: &Scene, n: Numerics) -> Image {
 /// by far less than the method's own noise. It holds where the two modes take the same
 /// decisions: without irradiance caching and importance sampling, whose discrete choices (a
 /// record used or not, a table cell picked) turn a last-bit difference into a different
-/// sample.
-const PACKET_VS_F64_MIN_PSNR_DB: f64 = 80.0;
+/// sample. Measured 96.62 dB (deterministic); the margin of 1.6 dB (20 % more RMS error) is
+/// for legitimate changes of sampling; a datapath error of one binary16 rounding per result
+/// costs about 30 dB (docs/formats.md, "Datapath error bounds", bounds each function).
+const PACKET_VS_F64_MIN_PSNR_DB: f64 = 95.0;
 
 #[test]
 fn packet_numerics_stay_close_to_f64_on_the_cornell_box() {
@@ -140,18 +143,44 @@ fn same_bits_for_any_thread_count() {
 #[test]
 fn fewer_photons_than_k() {
     // 20 photons, k = 50: every gather comes back short; the estimate uses the maximum radius.
+    // The photons must reach the image (not only the direct light): gathers find some of the
+    // 20, never more, and the packet estimate agrees with the f64 one on the mean, which it
+    // would not if a short list's radius were taken from a missing k-th entry.
     let s = with_run(
         &scene_text("tiny.toml"),
         &[("global_photons", "20"), ("k", "50")],
     );
+    let mut means = Vec::new();
     for n in [Numerics::Packet, Numerics::F64] {
-        let img = render(&s, n);
+        let (img, figs) = run(&s, n, None, &Quiet).unwrap_or_else(|e| panic!("{e}"));
+        let fg = figs.render.final_gather;
+        println!("{n:?}: {fg:?}");
+        assert!(fg.gathers > 0 && fg.photons_used > 0, "{n:?}: {fg:?}");
         assert!(
-            img.pixels.iter().flatten().any(|&v| v > 0.0),
-            "direct light remains"
+            fg.photons_used <= 20 * fg.gathers,
+            "{n:?}: more than 20 per gather"
         );
+        let mean = img
+            .pixels
+            .iter()
+            .flatten()
+            .map(|&v| f64::from(v))
+            .sum::<f64>()
+            / img.pixels.len() as f64;
+        means.push(mean);
     }
+    let rel = (means[0] - means[1]).abs() / means[1];
+    println!(
+        "mean pixel: packet {}, f64 {}, relative {rel:.2e}",
+        means[0], means[1]
+    );
+    assert!(rel < FEWER_THAN_K_MEAN_REL, "{rel}");
 }
+
+/// Measured 0.56 % on the tiny scene (the f64 path searches unquantised photons, so its short
+/// lists differ a little); a short list's radius taken from a missing entry would change the
+/// mean by orders of magnitude.
+const FEWER_THAN_K_MEAN_REL: f64 = 0.01;
 
 #[test]
 fn empty_caustic_map_and_no_caustic_map() {
@@ -213,9 +242,12 @@ fn lights_too_bright_for_fp16_saturate() {
     let f = render(&s, Numerics::F64);
     let pmax = p.pixels.iter().flatten().fold(0f32, |m, &v| m.max(v));
     let fmax = f.pixels.iter().flatten().fold(0f32, |m, &v| m.max(v));
-    println!("bright light: packet max {pmax}, f64 max {fmax}");
+    let saturated = p.pixels.iter().flatten().filter(|&&v| v == 65504.0).count();
+    println!("bright light: packet max {pmax}, f64 max {fmax}, {saturated} channels at 65504");
     assert!(fmax > 65504.0);
-    assert!(pmax.is_finite() && pmax < fmax);
+    // The packet image clips at binary16's largest finite value, exactly.
+    assert_eq!(pmax, 65504.0);
+    assert!(saturated > 0);
 }
 
 #[test]
@@ -247,9 +279,15 @@ fn lights_too_dim_for_fp16_underflow_to_subnormals_and_zero() {
         assert!(sum(&p) > 0.0, "subnormals are kept, not flushed to zero");
         rel.push(r);
     }
-    assert!(rel[0].abs() < 0.05, "normal range: {}", rel[0]);
+    // Measured -0.13 % in the normal range and -67.2 % deep in the subnormals. In the normal
+    // range each fp16 result is rounded once or twice (up to 2^-11 each, averaging out); since
+    // the controller's hardware datapath (controller/datapath.rs) decides the packet render's
+    // irradiance-cache links, record radii and final-gather directions on quantized codes, the
+    // packet image also gathers along slightly different rays than the f64 one (it was -0.04 %
+    // before that datapath).
+    assert!(rel[0].abs() < 0.002, "normal range: {}", rel[0]);
     assert!(
-        rel[1] < -0.2,
+        (-0.75..-0.6).contains(&rel[1]),
         "deep in the subnormals energy is lost: {}",
         rel[1]
     );
@@ -403,6 +441,7 @@ mod gatherer_edges {
         let mut rng = Stream::new(1, Domain::Pixel, 0);
         let mut counts = Default::default();
         let mut stats = GatherStats::default();
+        let mut hits = 0;
         for (i, eps) in [1e-2, 1e-4, 1e-6, 1e-9, 0.0].into_iter().enumerate() {
             let a = i as f64 * 1.3;
             let d = glam::DVec3::new(a.cos(), eps, a.sin()).normalize();
@@ -416,8 +455,14 @@ mod gatherer_edges {
                 );
                 let l = map.radiance(y.x, y.n, y.f_d, &mut stats);
                 assert!(l.is_finite() && l.min_element() >= 0.0, "{l}");
+                hits += 1;
             }
         }
+        println!("grazing rays: {hits} of 5 hit");
+        assert!(
+            hits >= 3,
+            "the grazing rays must hit something to test it: {hits}"
+        );
     }
 
     /// The importance-sampling/Ravg request kind answers with an energy table of C_J cells
@@ -486,7 +531,8 @@ fn recorded_streams_decode_and_add_up() {
                 "pg_to_ctrl" => pm_model::gatherer::packets::GatherResult::decode(&bits, &params)
                     .map(|_| ())
                     .map_err(|e| e.to_string()),
-                _ => pm_model::catalog::validate(&params, &line.packet, &bits),
+                _ => pm_model::catalog::validate(&params, &line.packet, &bits)
+                    .map_err(|e| e.to_string()),
             };
             assert!(ok.is_ok(), "{name}: {l}: {ok:?}");
             *counts.entry(name.clone()).or_insert(0u64) += 1;

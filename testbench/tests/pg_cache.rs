@@ -5,6 +5,8 @@
 //! checked against the memory's contents by the stimulus; the model's decisions are replayed
 //! into the functional `SetAssocCache`: every lookup's hit or miss, and every line's way, must
 //! agree (hits and misses compared separately). Seeds from `PM_SEED` (printed).
+// The RTL exists only when build.rs found Verilator.
+#![cfg(pm_rtl)]
 
 use pm_model::gatherer::cache::SetAssocCache;
 use pm_model::gatherer::memory::DramStalls;
@@ -12,7 +14,7 @@ use pm_model::hw::pg_cache::{CacheEvent, CacheGeometry, PgCache};
 use pm_model::sim::CycleModel;
 use pm_testbench::harness::lockstep::{run, Injection, Options, Outcome, Stimulus};
 use pm_testbench::stim::pg_cache::{AddrPattern, CacheStim, CacheStimCfg, CacheTally};
-use pm_testbench::verilated::PG_CACHE;
+use pm_testbench::verilated::PM_PG_CACHE;
 
 fn seed() -> u64 {
     pm_model::sampling::seed_from_env(module_path!(), 1)
@@ -29,7 +31,7 @@ fn lockstep(cfg: CacheStimCfg, cycles: u64, inject: Option<Injection>) -> Outcom
         repro: "cargo test --release -p pm-testbench --test pg_cache".into(),
         ..Options::default()
     };
-    run(&mut m, &PG_CACHE, &make, &opts).unwrap()
+    run(&mut m, &PM_PG_CACHE, &make, &opts).unwrap()
 }
 
 /// Hits, misses of the functional replay.

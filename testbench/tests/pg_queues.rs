@@ -1,24 +1,40 @@
 //! Lockstep of `pm_pg_queues` (the photon gatherer's queues and selector, seed section 7.3.4)
-//! against `pm_model::hw::pg_queues::PgQueues`: random and adversarial traffic (every request
-//! in one queue, queues filled to the brim by stalls of thousands of cycles, tile-end flushes,
-//! the one-FIFO configuration), a flipped selector decision caught at its cycle and port.
-//! Seeds from `PM_SEED` (printed).
+//! against `pm_model::hw::pg_queues::PgQueues` (`tests/pg_queues_legacy.rs` does the same for
+//! the policy before issue 10): random and adversarial traffic (every request
+//! in one queue, queues filled to the brim, long output backpressure, tile ends, the one-FIFO
+//! configuration, recorded request streams), flipped output bits and a mutated selector caught
+//! at their cycle, a handshake violation caught by the SVA.
+//!
+//! The service order is also checked against an independent statement of the chapter's
+//! policy, `pm_model::gatherer::queues::HashedQueues` (plain queues of request ids, no pointers,
+//! arrays or prefetch): `stim::pg_queues::RefCheck` tells it each cycle's handshakes of the
+//! cycle model and requires, request by request, that every job the model offers is the one the reference
+//! serves, that the input readies are the reference's "queue not full", and that a job is
+//! offered exactly when the reference has one (one bubble per selection). Seeds from `PM_SEED`
+//! (printed).
+// The RTL exists only when build.rs found Verilator.
+#![cfg(pm_rtl)]
 
-use pm_model::hw::pg_queues::{PgQueues, QueuesMutation, COUNT_W};
-use pm_model::params::{FG_QUEUES, QUEUE_SLOTS};
-use pm_model::sim::{get_bits, CycleModel};
+use pm_model::hw::pg_queues::{PgQueues, QueuesMutation};
+use pm_model::params::{CIS_QUEUE_SLOTS, QUEUE_SLOTS};
+use pm_model::sim::CycleModel;
 use pm_testbench::harness::lockstep::{run, Injection, Options, Outcome, Stimulus};
-use pm_testbench::stim::common::{HitPattern, ReadyPattern};
-use pm_testbench::stim::pg_queues::{QueuesStim, QueuesStimCfg};
-use pm_testbench::verilated::PG_QUEUES;
+use pm_testbench::stim::common::{HitPattern, ReadyPattern, RESET_CYCLES};
+use pm_testbench::stim::pg_queues::{replay, Coverage, QueuesStim, QueuesStimCfg};
+use pm_testbench::verilated::{TopFns, PM_PG_QUEUES};
 
 fn seed() -> u64 {
     pm_model::sampling::seed_from_env(module_path!(), 1)
 }
 
-fn lockstep(cfg: QueuesStimCfg, cycles: u64, inject: Option<Injection>) -> Outcome {
-    let mut m = PgQueues::new();
-    let ports = m.ports().clone();
+fn lockstep_with(
+    mut m: PgQueues,
+    top: &'static TopFns,
+    cfg: QueuesStimCfg,
+    cycles: u64,
+    inject: Option<Injection>,
+) -> Outcome {
+    let ports = m.p.clone();
     let make = move || Box::new(QueuesStim::new(&ports, cfg.clone())) as Box<dyn Stimulus>;
     let opts = Options {
         cycles,
@@ -26,7 +42,17 @@ fn lockstep(cfg: QueuesStimCfg, cycles: u64, inject: Option<Injection>) -> Outco
         repro: "cargo test --release -p pm-testbench --test pg_queues".into(),
         ..Options::default()
     };
-    run(&mut m, &PG_QUEUES, &make, &opts).unwrap()
+    run(&mut m, top, &make, &opts).unwrap()
+}
+
+fn lockstep(cfg: QueuesStimCfg, cycles: u64, inject: Option<Injection>) -> Outcome {
+    lockstep_with(PgQueues::new(), &PM_PG_QUEUES, cfg, cycles, inject)
+}
+
+fn must_pass(o: &Outcome) {
+    if let Some(mm) = &o.mismatch {
+        panic!("{mm}");
+    }
 }
 
 fn transfers(o: &Outcome, label: &str) -> u64 {
@@ -36,50 +62,15 @@ fn transfers(o: &Outcome, label: &str) -> u64 {
         .map_or(0, |t| t.1)
 }
 
-/// Replays the stimulus on the model alone and returns (max fill of any hash queue, cycles with
-/// a flush in progress, jobs per kind, tile ends).
-fn coverage(cfg: QueuesStimCfg, cycles: u64) -> (usize, u64, [u64; 3], u64) {
-    let mut m = PgQueues::new();
-    let p = m.ports().clone();
-    let mut stim = QueuesStim::new(&p, cfg);
-    let (mut inp, mut out, mut prev) = (
-        vec![0; p.in_words()],
-        vec![0; p.out_words()],
-        vec![0; p.out_words()],
-    );
-    let (counts, flush, jv, jr, jk) = (
-        p.handle("counts_o"),
-        p.handle("flush_o"),
-        p.handle("job_valid_o"),
-        p.handle("job_ready_i"),
-        p.handle("job_kind_o"),
-    );
-    let (mut max_fill, mut flushing, mut kinds) = (0, 0, [0u64; 3]);
-    for c in 0..cycles {
-        stim.drive(c, &prev, &mut inp);
-        m.eval(&inp, &mut out);
-        let w = counts.words(&out);
-        for q in 0..FG_QUEUES {
-            max_fill = max_fill.max(get_bits(w, q * COUNT_W, COUNT_W) as usize);
-        }
-        flushing += flush.get(&out);
-        if jv.get(&out) != 0 && jr.get(&inp) != 0 {
-            kinds[jk.get(&out) as usize] += 1;
-        }
-        m.tick(&inp);
-        std::mem::swap(&mut prev, &mut out);
-    }
-    (max_fill, flushing, kinds, stim.tile_ends)
-}
-
-fn must_pass(o: &Outcome) {
-    if let Some(mm) = &o.mismatch {
-        panic!("{mm}");
-    }
+/// The reference agrees with the model over the whole run.
+fn replay_ok(cfg: QueuesStimCfg, cycles: u64) -> Coverage {
+    let cov = replay(&mut PgQueues::new(), cfg, cycles).unwrap_or_else(|e| panic!("{e}"));
+    println!("{cov:?}");
+    cov
 }
 
 #[test]
-fn queues_random_traffic_in_lockstep() {
+fn queues_random_traffic_in_lockstep_and_in_reference_order() {
     let cfg = QueuesStimCfg::new(seed());
     let o = lockstep(cfg.clone(), 400_000, None);
     must_pass(&o);
@@ -88,20 +79,43 @@ fn queues_random_traffic_in_lockstep() {
         "{:?}",
         o.transactions
     );
+    // Controller requests are served only while every hash queue is empty (final gathers
+    // first, no flush at tile ends), so the req port moves less than the fg port: 3 604 at
+    // seed 1.
     assert!(
-        transfers(&o, "req_valid_i/req_ready_o") > 5_000,
+        transfers(&o, "req_valid_i/req_ready_o") > 2_000,
         "{:?}",
         o.transactions
     );
     assert!(transfers(&o, "job_valid_o/job_ready_i") > 20_000);
-    let (max_fill, flushing, kinds, ends) = coverage(cfg, 400_000);
-    assert!(ends > 50, "tile ends: {ends}");
+    let c = replay_ok(cfg, 400_000);
+    assert!(c.tile_ends > 50, "tile ends: {}", c.tile_ends);
     assert_eq!(
-        max_fill, QUEUE_SLOTS,
+        c.max_fill, QUEUE_SLOTS,
         "some hash queue must fill to the brim"
     );
-    assert!(flushing > 1_000, "tile-end flushes: {flushing} cycles");
-    assert!(kinds.iter().all(|&k| k > 1_000), "jobs per kind {kinds:?}");
+    assert_eq!(
+        c.max_cis_fill, CIS_QUEUE_SLOTS,
+        "a controller queue must fill"
+    );
+    assert!(
+        c.jobs.iter().all(|&k| k > 1_000),
+        "jobs per kind {:?}",
+        c.jobs
+    );
+    assert!(
+        c.tied_selections > 100,
+        "ties decided: {}",
+        c.tied_selections
+    );
+    assert!(c.full_refusals > 1_000);
+    assert!(c.bypass_cycles > 100, "bypass: {}", c.bypass_cycles);
+    // Two tiles in flight: the next tile's final gathers enter while the last tile's wait.
+    assert!(c.overlapping_pushes > 1_000, "{}", c.overlapping_pushes);
+    // Drain until empty: a selected caustic or IS/Ravg queue is not left for waiting final
+    // gathers.
+    assert!(c.cis_jobs_with_fg_waiting > 100);
+    assert_eq!(c.flush_cycles, 0);
 }
 
 #[test]
@@ -112,8 +126,27 @@ fn queues_every_request_in_one_queue() {
     cfg.drain = ReadyPattern::new(5000, 4);
     let o = lockstep(cfg.clone(), 150_000, None);
     must_pass(&o);
-    let (max_fill, _, _, _) = coverage(cfg, 150_000);
-    assert_eq!(max_fill, QUEUE_SLOTS);
+    let c = replay_ok(cfg, 150_000);
+    assert_eq!(c.max_fill, QUEUE_SLOTS);
+    assert!(c.full_refusals > 10_000, "{}", c.full_refusals);
+}
+
+/// The consumer stalls for up to 20 000 cycles at a time: every queue fills to the brim and
+/// stays there; offers are held for thousands of cycles.
+#[test]
+fn queues_under_long_output_backpressure() {
+    let cfg = QueuesStimCfg::backpressure(seed() ^ 0x66);
+    let o = lockstep(cfg.clone(), 500_000, None);
+    must_pass(&o);
+    let c = replay_ok(cfg, 500_000);
+    assert!(c.longest_refusal > 5_000, "{}", c.longest_refusal);
+    assert_eq!(c.max_cis_fill, CIS_QUEUE_SLOTS);
+    assert_eq!(c.max_fill, QUEUE_SLOTS);
+    assert!(
+        c.jobs.iter().all(|&k| k > 300),
+        "jobs per kind {:?}",
+        c.jobs
+    );
 }
 
 #[test]
@@ -125,12 +158,37 @@ fn queues_one_fifo_configuration_and_spread_hits() {
         cfg.tile_len = 300;
         let o = lockstep(cfg.clone(), 250_000, None);
         must_pass(&o);
-        let (max_fill, _, kinds, ends) = coverage(cfg, 250_000);
-        assert!(ends > 50, "tile ends: {ends}");
-        assert!(kinds.iter().all(|&k| k > 500), "jobs per kind {kinds:?}");
+        let c = replay_ok(cfg, 250_000);
+        assert!(c.tile_ends > 50, "tile ends: {}", c.tile_ends);
+        // Controller requests are served only while every hash queue is empty: with spread
+        // hits that is rare (110 and 115 jobs at seed 1).
+        assert!(
+            c.jobs[0] > 10_000 && c.jobs[1] > 50 && c.jobs[2] > 50,
+            "jobs per kind {:?}",
+            c.jobs
+        );
         if !reorder {
-            assert_eq!(max_fill, QUEUE_SLOTS, "the one FIFO fills");
+            assert_eq!(c.max_fill, QUEUE_SLOTS, "the one FIFO fills");
         }
+    }
+}
+
+/// A small render's recorded request streams (`render --record`, 4 tiles of 16 x 16), tile by
+/// tile with tile ends, in lockstep and in reference order.
+#[test]
+fn queues_on_recorded_streams() {
+    for name in ["cornell_box.toml", "cornell_caustics.toml"] {
+        let (cfg, n) = QueuesStimCfg::recorded(name, seed() ^ 0x77);
+        let c = replay_ok(cfg.clone(), 40 * n as u64 + 100_000);
+        assert_eq!(
+            c.jobs.iter().sum::<u64>() as usize,
+            n,
+            "{name}: every request served"
+        );
+        assert!(c.tile_ends >= 4 && c.max_fill == QUEUE_SLOTS, "{name}");
+        assert!(c.overlapping_pushes > 0, "{name}: tiles overlap");
+        let o = lockstep(cfg, c.cycles + RESET_CYCLES + 10, None);
+        must_pass(&o);
     }
 }
 
@@ -160,22 +218,28 @@ fn queues_flipped_selector_or_data_bit_is_caught() {
     }
 }
 
-/// A mutated selector (ties to the highest index instead of the lowest) is caught at the first
-/// cycle where its outputs differ from the faithful model's, on `sel_o`.
+fn mutated() -> PgQueues {
+    let mut m = PgQueues::new();
+    m.mutation = Some(QueuesMutation::TieToHighest);
+    m
+}
+
+/// A mutated selector (ties to the highest index instead of the lowest) is caught by lockstep
+/// at the first cycle where its outputs differ from the faithful model's, on `sel_o`; and the
+/// reference rejects the mutated model's service order.
 #[test]
 fn queues_mutated_tie_break_is_caught_at_its_cycle() {
     let cfg = QueuesStimCfg::new(seed() ^ 0x33);
     // Where the two models first part, found by running them side by side.
     let mut good = PgQueues::new();
-    let mut bad = PgQueues::new();
-    bad.core_mut().mutation = Some(QueuesMutation::TieToHighest);
-    let p = good.ports().clone();
+    let mut bad = mutated();
+    let p = good.p.clone();
     let mut stim = QueuesStim::new(&p, cfg.clone());
     let (mut inp, mut og, mut ob, mut prev) = (
-        vec![0; p.in_words()],
-        vec![0; p.out_words()],
-        vec![0; p.out_words()],
-        vec![0; p.out_words()],
+        vec![0; p.map.in_words()],
+        vec![0; p.map.out_words()],
+        vec![0; p.map.out_words()],
+        vec![0; p.map.out_words()],
     );
     let mut first = None;
     for c in 0..100_000 {
@@ -191,18 +255,20 @@ fn queues_mutated_tie_break_is_caught_at_its_cycle() {
         std::mem::swap(&mut prev, &mut og);
     }
     let first = first.expect("the stimulus must reach a tie");
-    let mut m = PgQueues::new();
-    m.core_mut().mutation = Some(QueuesMutation::TieToHighest);
-    let ports = m.ports().clone();
-    let make = move || Box::new(QueuesStim::new(&ports, cfg.clone())) as Box<dyn Stimulus>;
-    let opts = Options {
-        cycles: 100_000,
-        ..Options::default()
-    };
-    let o = run(&mut m, &PG_QUEUES, &make, &opts).unwrap();
+    let o = lockstep_with(mutated(), &PM_PG_QUEUES, cfg.clone(), 100_000, None);
     let mm = o.mismatch.expect("the mutation must be caught");
     assert_eq!(mm.cycle, first, "{mm}");
     assert!(mm.ports.iter().any(|d| d.port == "sel_o"), "{mm}");
+    // The reference: the mutated model offers the wrong queue's head in the cycle its wrong
+    // pick takes effect, the same cycle.
+    let e = replay(&mut mutated(), cfg, 100_000).expect_err("the reference must reject it");
+    println!("reference: {e}");
+    let at: u64 = e
+        .strip_prefix("cycle ")
+        .and_then(|s| s.split(':').next())
+        .and_then(|s| s.parse().ok())
+        .unwrap();
+    assert_eq!(at, first, "{e}");
 }
 
 /// A producer that changes its word while it is refused breaks the handshake: the RTL's SVA
@@ -215,12 +281,12 @@ fn queues_handshake_violation_trips_the_sva() {
     cfg.violate_from = Some(20_000);
     // Where the stimulus makes the violation (model alone).
     let mut m = PgQueues::new();
-    let p = m.ports().clone();
+    let p = m.p.clone();
     let mut stim = QueuesStim::new(&p, cfg.clone());
     let (mut inp, mut out, mut prev) = (
-        vec![0; p.in_words()],
-        vec![0; p.out_words()],
-        vec![0; p.out_words()],
+        vec![0; p.map.in_words()],
+        vec![0; p.map.out_words()],
+        vec![0; p.map.out_words()],
     );
     for c in 0..200_000 {
         stim.drive(c, &prev, &mut inp);

@@ -1,6 +1,8 @@
 //! `rtl/pm_rr_arbiter.sv` (default N) in lockstep with `pm_model::hw::rr_arbiter::RrArbiter`
 //! (stimulus `pm_testbench::stim::rr_arbiter`): grants, lock-in under unacknowledged grants, the
 //! pointer's rotation, every output every cycle.
+// The RTL exists only when build.rs found Verilator.
+#![cfg(pm_rtl)]
 
 use pm_model::hw::rr_arbiter::RrArbiter;
 use pm_model::sim::CycleModel;

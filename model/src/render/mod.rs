@@ -56,6 +56,8 @@ pub enum RenderError {
     Packet(#[from] PacketError),
     #[error("number format: {0}")]
     Format(#[from] FormatError),
+    #[error("controller configuration: {0}")]
+    Ctrl(#[from] crate::controller::datapath::CtrlConfigError),
 }
 
 /// What a render does besides the image.

@@ -1,7 +1,24 @@
-//! [`SceneError`] and the locator that turns byte offsets into key paths and key paths into
-//! line/column positions of a scene file.
+//! The scene loader's errors (`docs/scenes.md`; not a seed concept): [`SceneError`], which
+//! names the file, the key path and the line, with the locator that turns byte offsets into key
+//! paths and key paths into line/column positions of a scene file; and [`OverrideError`] for a
+//! malformed `KEY=VALUE` override. Partners: `load.rs`, `builder.rs`, `run.rs` raise them.
 
 use std::fmt;
+
+/// A `KEY=VALUE` override of a `[run]` key that is not one
+/// ([`crate::scene::parse_override`]); each names the override as given.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum OverrideError {
+    /// No `=`.
+    #[error("override {0:?}: expected KEY=VALUE")]
+    NoEquals(String),
+    /// The part before `=` is empty or not a bare TOML key (letters, digits, `_`).
+    #[error("override {given:?}: {key:?} is not a key name")]
+    BadKey { given: String, key: String },
+    /// Nothing after `=`.
+    #[error("override {0:?}: empty value")]
+    EmptyValue(String),
+}
 
 /// What kind of problem a [`SceneError`] reports.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

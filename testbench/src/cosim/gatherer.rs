@@ -16,7 +16,7 @@ use crate::stim::photon_gatherer::{
     double_oracle, job_word, real_setup, synthetic_image, GathererCfg, GathererStim, Image, Oracle,
     RealSetup, Scoreboard, Tile,
 };
-use crate::verilated::{TopFns, PHOTON_GATHERER, PHOTON_GATHERER_DOUBLE};
+use crate::verilated::{TopFns, PM_PHOTON_GATHERER, PM_PHOTON_GATHERER_DOUBLE};
 use anyhow::{bail, Context, Result};
 use pm_model::hw::pg_proc_double::ProcDouble;
 use pm_model::hw::pg_processor::PgProcPort;
@@ -282,7 +282,7 @@ pub fn run_tiles(
     match procs {
         Procs::Double => run_with(
             &double_model,
-            &PHOTON_GATHERER_DOUBLE,
+            &PM_PHOTON_GATHERER_DOUBLE,
             tiles,
             cfg,
             vcd,
@@ -293,7 +293,7 @@ pub fn run_tiles(
             cfg.pg_cfg = s.pg_cfg.clone();
             run_with(
                 &real_model,
-                &PHOTON_GATHERER,
+                &PM_PHOTON_GATHERER,
                 tiles,
                 cfg,
                 vcd,
@@ -535,10 +535,10 @@ pub fn bench_gatherer(scene: &Path, streams: Option<&Path>, cycles: u64, seed: u
         )) as Box<dyn Stimulus>
     };
     let make_model = || Box::new(real_model()) as Box<dyn CycleModel>;
-    let s = lockstep::measure(&make_model, &PHOTON_GATHERER, &make_stim, cycles)?;
+    let s = lockstep::measure(&make_model, &PM_PHOTON_GATHERER, &make_stim, cycles)?;
     let t = std::time::Instant::now();
     let (_, f) =
-        crate::harness::threaded::run_fast(real_model(), &PHOTON_GATHERER, &make_stim, cycles)?;
+        crate::harness::threaded::run_fast(real_model(), &PM_PHOTON_GATHERER, &make_stim, cycles)?;
     let threaded = f.cycles as f64 / t.elapsed().as_secs_f64();
     if let Some(c) = f.first_mismatch {
         bail!("threaded lockstep mismatch at cycle {c} during the benchmark");

@@ -3,6 +3,9 @@
 //! the producers, consumers and memories they share.
 
 pub mod common;
+pub mod ctrl_fg_dir;
+pub mod ctrl_irr_cache;
+pub mod ctrl_is_table;
 pub mod fifo;
 pub mod fp16_add;
 pub mod fp16_lanes;
