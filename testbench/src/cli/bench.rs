@@ -1,7 +1,7 @@
 //! `pmsim bench`: benchmarks (measured, never asserted). `lockstep`: the selftest top
 //! (`rtl/pm_selftest_top.sv`) as RTL alone, model alone and in lockstep
 //! (`pm_testbench::harness::lockstep::measure`); `gatherer`: the same for the gatherer top with
-//! the processor test double (`pm_testbench::cosim::gatherer`); `knn`: the photon-map search
+//! the real processors on a recorded tile (`pm_testbench::cosim::gatherer`); `knn`: the photon-map search
 //! against kiddo (`pm_testbench::study::knn_bench`).
 
 use anyhow::Result;
@@ -34,9 +34,12 @@ pub struct Args {
     pub cycles: u64,
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Scene for `knn`.
+    /// Scene for `knn` and `gatherer`.
     #[arg(long, default_value = "scenes/cornell_box.toml")]
     pub scene: PathBuf,
+    /// `gatherer`: an existing recording instead of a fresh 16x16 render of the scene.
+    #[arg(long, value_name = "DIR")]
+    pub streams: Option<PathBuf>,
     /// Queries for `knn`.
     #[arg(long, default_value_t = 50_000)]
     pub queries: usize,
@@ -47,8 +50,13 @@ pub fn run(a: &Args) -> Result<ExitCode> {
         #[cfg(pm_rtl)]
         Kind::Lockstep => lockstep_bench(a.cycles, a.seed),
         #[cfg(pm_rtl)]
-        Kind::Gatherer => pm_testbench::cosim::gatherer::bench_gatherer(a.cycles, a.seed)
-            .map(|_| ExitCode::SUCCESS),
+        Kind::Gatherer => pm_testbench::cosim::gatherer::bench_gatherer(
+            &a.scene,
+            a.streams.as_deref(),
+            a.cycles,
+            a.seed,
+        )
+        .map(|_| ExitCode::SUCCESS),
         #[cfg(not(pm_rtl))]
         Kind::Lockstep => Err(super::needs_verilator("bench lockstep")),
         #[cfg(not(pm_rtl))]

@@ -1,8 +1,8 @@
 //! Independent references for the photon gatherer's blocks, written from the policies of
 //! docs/gatherer.md and not from the models: a tree-PLRU cache ([`plru`]) and the queue
-//! selector ([`selector`]). Each is a monitor of a block's ports, so it checks the cycle model
-//! (`pm_model::hw::*`) and the Verilated RTL alike, and can be pointed at a replacement block
-//! with the same ports (issue 10). Shared by `pg_cache.rs`, `pg_cache_oracle.rs` and
+//! selector ([`selector`], a monitor of a block's ports, so it checks the cycle model
+//! (`pm_model::hw::*`) and the Verilated RTL alike and can be pointed at a replacement block
+//! with the same ports). Shared by `pg_cache_oracle.rs` and
 //! `pg_queues_oracle.rs`.
 #![allow(dead_code)] // each test crate uses part of it
 
