@@ -43,9 +43,8 @@ LIMIT_BITS = 1024
 # with the reason. Remove an entry once its storage is in SRAM; the check then guards it.
 WAIVERS = {
     "pm_fifo.mem_q": "pm_fifo's contract is a combinational head read (data_o = mem_q[rptr_q]), "
-    "so no SRAM can hold it; it is the storage of pm_pg_queues' 17 hashed and 2 caustic/IS "
-    "queues (~450 kbit) and of pm_selftest_top's FIFO. Issue 10 rebuilds the queues on "
-    "pm_sram_1r1w.",
+    "so no SRAM can hold it; it is only pm_selftest_top's 4 kbit FIFO (the gatherer's queues are "
+    "on pm_sram_1r1w since issue 10).",
     "pm_pg_processor.stk_node_q": "the kd-tree stack is popped combinationally in the processor's "
     "FSM; issue 10 pipelines the processor.",
     "pm_pg_processor.stk_b2_q": "as stk_node_q (the stack's split distances).",
@@ -62,18 +61,13 @@ WAIVERS = {
 # Modules that --check (CI) does not synthesize, with the reason (printed on every run); the
 # report (no --check) synthesizes them all the same.
 SKIP_IN_CHECK = {
-    "pm_pg_queues": "its 19 queues are pm_fifo flip-flop arrays (~450 kbit, waived above); "
-    "synthesizing them takes minutes of CI for a known result. Synthesize it again once the "
-    "queues are in SRAM (issue 10).",
     "pm_pg_processor": "its FSM pops the kd-tree stack and shifts the 64-entry k-nearest list "
     "combinationally (waived above): Yosys' fine stage did not finish in 80 minutes of CI. "
     "Synthesize it again once the processor is pipelined on bank memories (issue 10).",
     "pm_ctrl_irr_cache": "its error evaluation (|x - x_j| / R_j + sqrt(1 - n.n_j), Q16.16, in "
     "one cycle) ran out of the 900 CPU-second limit in ABC; issue 12 pipelines it.",
-    "pm_photon_gatherer": "contains pm_pg_queues (see there), pm_pg_cache and four "
-    "pm_pg_processor, each synthesized on its own.",
-    "pm_photon_gatherer_double": "contains pm_pg_queues (see there) and pm_pg_cache, each "
-    "synthesized on its own.",
+    "pm_photon_gatherer": "contains four pm_pg_processor (see there), pm_pg_queues and "
+    "pm_pg_cache, each synthesized on its own.",
 }
 
 FF_TYPES = {
