@@ -1,61 +1,76 @@
 // Photon processor of the photon gatherer (seed section 7.3.4, Figure 7.3; results of Table
-// 7.6): takes one gather job (final-gather hit of Table 7.3, caustic or IS/Ravg request of
-// Table 7.4), traverses the map's kd-tree heap over a memory port (one 16-byte record per
-// read, at most one read outstanding), keeps the k nearest accepted photons in an
-// insertion-sorted list, and finishes the result packet with the bit-exact datapath of
-// docs/gatherer.md ("Datapath"). Micro-architecture in docs/gatherer.md ("Processor"); the
-// cycle model pm_model::gatherer::processor mirrors it register for register.
+// 7.6), pipelined and multithreaded: up to Threads gather jobs (final-gather hit of Table 7.3,
+// caustic or IS/Ravg request of Table 7.4) in flight, each a hardware thread that walks the
+// map's kd-tree heap depth first with at most one record read outstanding (the thread number
+// is the read's tag on the memory port of PG_INTERFACES.md; responses may return in any order);
+// the records of all threads share one check pipeline and one k-list insertion pipeline that
+// accept one record per cycle, and one finish unit that turns a finished thread's sorted list
+// into its result with the bit-exact datapath of docs/gatherer.md ("Datapath"). The
+// micro-architecture, its timing and the figures are in docs/gatherer.md ("Processor"); the
+// cycle model pm_model::hw::pg_processor::PgProcessor mirrors it register for register.
 //
-// One FSM:
-//   IDLE  job_ready_o; a job is latched                          -> START
-//   START zero-answer jobs (hit = 0, empty map, k = 0)           -> LOOP, else node 1 -> REQ
-//   REQ   mem_req_valid_o with the node's record address          -> WAIT on mem_req_ready_i
-//   WAIT  the response is latched                                 -> EXAM
-//   EXAM  distance/normal checks, list insertion, far child pushed
-//                                                   -> REQ (near child) or POP
-//   POP   stack empty -> LOOP; a popped subtree beyond the bound is culled (stay); else -> REQ
-//   LOOP  one list entry per cycle: power sums, or energy-table cell_ix and Ravg
-//                                                   -> FIN (final-gather, caustic) or RES
-//   FIN   six steps of the radiance finish (three fp16 multipliers, three pow2 units) -> RES
-//   RES   res_valid_o until res_ready_i                           -> IDLE
-// Every output is a function of registers only (and of the static cfg_i: the map's base).
+// Timing contract:
+// - Every output is a function of registers only (no combinational path from any input).
+// - Jobs: job_ready_o while some thread is free; a job is taken at a handshake edge by the
+//   lowest free thread. The job word is stable until taken (SVA).
+// - Memory: mem_req_valid_o/addr/id from a register, held until mem_req_ready_i. A response
+//   (mem_rsp_valid_i, id, data) is always accepted, in any cycle after its request's handshake,
+//   in any order across ids; at most one per cycle. Its id must be a thread whose read is
+//   outstanding (SVA).
+// - Results: res_valid_o/res_o from registers, held until res_ready_i; res_o is zero while not
+//   valid. busy_o: some thread holds a job or the finish unit is working.
+//
+// Pipeline (one record or one list read-out op enters S0 per cycle; stages move every cycle):
+//   S0  scheduler: a read-out op of the finish unit, else a thread whose response is buffered
+//       (round robin); the record is read from the response buffer
+//   S1  position differences and their squares, photon-direction sines and cosines (tables)
+//   S2  dist2, photon direction, disc dot product; the splitting plane's delta^2
+//   S3  front-facing dot product and the acceptance checks; the traversal step of the thread
+//       (far child pushed unless already beyond the bound, near child -> REQ, else -> POP);
+//       an accepted record enters the insertion pipeline with the thread's list count
+//   I0..I7  the k-list in PG_LIST_BANKS bank memories of one PG_LIST_ROW-entry row per
+//       thread: at bank b the row is read (issued one stage earlier), the new entry merged by a
+//       row-wide compare, the row written back and its largest entry carried to bank b + 1;
+//       the bank holding position k - 1 updates the thread's bound. A read-out op returns
+//       bank b's row to the finish unit at stage I_b.
+// Stack pops (one stack-memory read per cycle, round robin over popping threads) and the
+// request register (round robin over threads with a node to read) work beside the pipeline.
 module pm_pg_processor
   import pm_pkg::*;
   import pm_pg_pkg::*;
-(
-  input  logic                clk_i,
-  input  logic                rst_ni,
-  input  pg_cfg_t             cfg_i,
-  input  logic                job_valid_i,
-  output logic                job_ready_o,
-  input  logic [1:0]          job_kind_i,
-  input  logic [JOB_W-1:0]    job_bits_i,
-  output logic                mem_req_valid_o,
-  input  logic                mem_req_ready_i,
-  output logic [31:0]         mem_req_addr_o,
-  input  logic                mem_rsp_valid_i,
-  input  logic [127:0]        mem_rsp_data_i,
-  output logic                res_valid_o,
-  input  logic                res_ready_i,
-  output logic [PG_RES_W-1:0] res_o,
-  output logic                busy_o
+#(
+  parameter int unsigned Threads = PG_THREADS,
+  localparam int unsigned ThW    = (Threads > 1) ? $clog2(Threads) : 1
+) (
+  input  logic                   clk_i,
+  input  logic                   rst_ni,
+  input  pg_cfg_t                cfg_i,
+  input  logic                   job_valid_i,
+  output logic                   job_ready_o,
+  input  logic [1:0]             job_kind_i,
+  input  logic [JOB_W-1:0]       job_bits_i,
+  output logic                   mem_req_valid_o,
+  input  logic                   mem_req_ready_i,
+  output logic [31:0]            mem_req_addr_o,
+  output logic [PG_MEM_ID_W-1:0] mem_req_id_o,
+  input  logic                   mem_rsp_valid_i,
+  input  logic [PG_MEM_ID_W-1:0] mem_rsp_id_i,
+  input  logic [127:0]           mem_rsp_data_i,
+  output logic                   res_valid_o,
+  input  logic                   res_ready_i,
+  output logic [PG_RES_W-1:0]    res_o,
+  output logic                   busy_o
 );
 
-  typedef enum logic [3:0] {
-    StIdle  = 4'd0,
-    StStart = 4'd1,
-    StReq   = 4'd2,
-    StWait  = 4'd3,
-    StExam  = 4'd4,
-    StPop   = 4'd5,
-    StLoop  = 4'd6,
-    StFin   = 4'd7,
-    StRes   = 4'd8
-  } state_e;
-
-  localparam int unsigned SpW  = $clog2(STACK_DEPTH + 1);
-  localparam int unsigned CntW = $clog2(K_MAX + 1);
-  localparam int unsigned CellW = (PG_CJ > 1) ? $clog2(PG_CJ) : 1;
+  localparam int unsigned Row     = PG_LIST_ROW;
+  localparam int unsigned RowIW   = $clog2(PG_LIST_ROW);
+  localparam int unsigned Banks   = PG_LIST_BANKS;
+  localparam int unsigned SpW     = $clog2(STACK_DEPTH + 1);
+  localparam int unsigned SIdxW   = $clog2(STACK_DEPTH);
+  localparam int unsigned StkAW   = ThW + SIdxW;
+  localparam int unsigned CntW    = $clog2(K_MAX + 1);
+  localparam int unsigned RowW    = $clog2(Banks + 1);
+  localparam int unsigned CellW   = (PG_CJ > 1) ? $clog2(PG_CJ) : 1;
 
   // List entry payload: {phi7, theta7, ravg, power.b, power.g, power.r}.
   typedef struct packed {
@@ -67,581 +82,1379 @@ module pm_pg_processor
     logic [15:0] pr;
   } pay_t;
 
-  ///////////////
-  // Registers //
-  ///////////////
-  state_e            state_q, state_d;
-  logic [1:0]        kind_q, kind_d;
-  logic [JOB_W-1:0]  job_q, job_d;
-  logic [31:0]       node_q, node_d;
-  logic [127:0]      rec_q, rec_d;
-  logic [31:0]       stk_node_q [STACK_DEPTH];
-  logic [31:0]       stk_b2_q [STACK_DEPTH];
-  logic [SpW-1:0]    sp_q, sp_d;
-  logic [33:0]       lst_d2_q [K_MAX];
-  logic [31:0]       lst_node_q [K_MAX];
-  pay_t              lst_pay_q [K_MAX];
-  logic [CntW-1:0]   cnt_q, cnt_d;
-  logic [CntW-1:0]   idx_q, idx_d;
-  logic [15:0]       sum_q [3];
-  logic [15:0]       sum_d [3];
-  logic [15:0]       cell_q [PG_CJ];
-  logic [15:0]       cell_d [PG_CJ];
-  logic [15:0]       ravg_q, ravg_d;
-  logic              found_q, found_d;
-  logic [2:0]        fstep_q, fstep_d;
-  logic [15:0]       p_q, p_d;
-  logic signed [9:0] s_q, s_d;
-  logic [15:0]       v_q [3];
-  logic [15:0]       v_d [3];
-  logic [15:0]       fp_q [3];
-  logic [15:0]       fp_d [3];
-  logic [15:0]       ep_q [3];
-  logic [15:0]       ep_d [3];
+  // List entry: the key (dist2, node) and the payload.
+  typedef struct packed {
+    logic [33:0] d2;
+    logic [31:0] node;
+    pay_t        pay;
+  } ent_t;
+  localparam int unsigned EntW = $bits(ent_t);
 
-  // Stack and list write controls (the arrays are written in always_ff).
-  logic              push, insert;
-  logic [31:0]       push_node, push_b2;
-  logic [CntW-1:0]   ins_pos;
+  // Thread states.
+  typedef enum logic [2:0] {
+    ThFree  = 3'd0,  // no job
+    ThSetup = 3'd1,  // query normal being computed
+    ThReq   = 3'd2,  // th_node_q is to be read
+    ThWait  = 3'd3,  // its read is outstanding, buffered or in S1..S3
+    ThPop   = 3'd4,  // the next node comes from the stack
+    ThPopW  = 3'd5,  // its stack read is in flight
+    ThDone  = 3'd6,  // traversal over, waiting for the finish unit
+    ThFin   = 3'd7   // the finish unit reads its list
+  } th_e;
 
-  ////////////////////////
-  // The job's fields    //
-  ////////////////////////
-  rc_fg_hit_t        j_fg;
-  /* verilator lint_off UNUSEDSIGNAL */
-  ctrl_pg_caustic_t  j_ca;  // omega_o and the type bit are not needed
-  ctrl_pg_is_ravg_t  j_is;
-  /* verilator lint_on UNUSEDSIGNAL */
-  pg_map_cfg_t       mc;
-  logic [15:0]       qx [3];
-  dir2_t             qdir;
-  logic              j_tag;
-  pix_ofs_t          j_ofs;
-  logic [15:0]       w_acc [3];
-  logic [15:0]       f_d [3];
+  // Finish unit states.
+  typedef enum logic [3:0] {
+    FIdle  = 4'd0,
+    FWait  = 4'd1,   // until no op of the thread is left in the pipeline
+    FLoad  = 4'd2,   // job word read from the job memory
+    FFrame = 4'd3,   // IS/Ravg: the hemisphere frame
+    FList  = 4'd4,   // read-out ops every 7 cycles, one list entry consumed per cycle
+    FDrain = 4'd5,   // IS/Ravg: the energy-cell pipeline empties
+    FR0    = 4'd6,   // radiance: leading one of r^2
+    FR1    = 4'd7,   // reciprocal LUT, shift
+    FR2    = 4'd8,   // P
+    FR3    = 4'd9,   // T = S P
+    FR4    = 4'd10,  // U = pow2(T, s)
+    FR5    = 4'd11,  // L = U f_d
+    FR6    = 4'd12,  // fp_part
+    FR7    = 4'd13,  // e_part (final gather)
+    FRes   = 4'd14
+  } f_e;
 
-  always_comb begin
-    j_fg = rc_fg_hit_t'(job_q[RC_FG_HIT_W-1:0]);
-    j_ca = ctrl_pg_caustic_t'(job_q[CTRL_PG_CAUSTIC_W-1:0]);
-    j_is = ctrl_pg_is_ravg_t'(job_q[CTRL_PG_IS_RAVG_W-1:0]);
-    mc   = (kind_q == PG_JOB_CAUSTIC) ? cfg_i.caustic : cfg_i.indirect;
-    case (kind_q)
+  // The fields of a job word.
+  typedef struct packed {
+    logic        hit;
+    logic        tag;
+    pix_ofs_t    ofs;
+    logic [47:0] x;      // {z, y, x}
+    dir2_t       dir;
+    logic [47:0] w_acc;  // {b, g, r}
+    logic [47:0] f_d;    // {b, g, r}
+    logic [15:0] w_ic;
+  } job_t;
+
+  function automatic job_t decode_job(input logic [JOB_W-1:0] bits, input logic [1:0] kind);
+    rc_fg_hit_t       fg;
+    /* verilator lint_off UNUSEDSIGNAL */
+    ctrl_pg_caustic_t ca;  // omega_o and the type bits are not needed
+    ctrl_pg_is_ravg_t is;
+    /* verilator lint_on UNUSEDSIGNAL */
+    job_t             j;
+    fg = rc_fg_hit_t'(bits[RC_FG_HIT_W-1:0]);
+    ca = ctrl_pg_caustic_t'(bits[CTRL_PG_CAUSTIC_W-1:0]);
+    is = ctrl_pg_is_ravg_t'(bits[CTRL_PG_IS_RAVG_W-1:0]);
+    j  = '0;
+    case (kind)
       PG_JOB_FG: begin
-        qx    = '{j_fg.y.x, j_fg.y.y, j_fg.y.z};
-        qdir  = j_fg.f_p.n;
-        j_tag = j_fg.tag;
-        j_ofs = j_fg.xo_yo;
-        w_acc = '{j_fg.w_acc.r, j_fg.w_acc.g, j_fg.w_acc.b};
-        f_d   = '{j_fg.f_p.f_d.r, j_fg.f_p.f_d.g, j_fg.f_p.f_d.b};
+        j.hit   = fg.hit;
+        j.tag   = fg.tag;
+        j.ofs   = fg.xo_yo;
+        j.x     = {fg.y.z, fg.y.y, fg.y.x};
+        j.dir   = fg.f_p.n;
+        j.w_acc = {fg.w_acc.b, fg.w_acc.g, fg.w_acc.r};
+        j.f_d   = {fg.f_p.f_d.b, fg.f_p.f_d.g, fg.f_p.f_d.r};
+        j.w_ic  = fg.w_ic;
       end
       PG_JOB_CAUSTIC: begin
-        qx    = '{j_ca.x.x, j_ca.x.y, j_ca.x.z};
-        qdir  = j_ca.f_p.n;
-        j_tag = j_ca.tag;
-        j_ofs = j_ca.xo_yo;
-        w_acc = '{j_ca.w_acc.r, j_ca.w_acc.g, j_ca.w_acc.b};
-        f_d   = '{j_ca.f_p.f_d.r, j_ca.f_p.f_d.g, j_ca.f_p.f_d.b};
+        j.hit   = 1'b1;
+        j.tag   = ca.tag;
+        j.ofs   = ca.xo_yo;
+        j.x     = {ca.x.z, ca.x.y, ca.x.x};
+        j.dir   = ca.f_p.n;
+        j.w_acc = {ca.w_acc.b, ca.w_acc.g, ca.w_acc.r};
+        j.f_d   = {ca.f_p.f_d.b, ca.f_p.f_d.g, ca.f_p.f_d.r};
       end
       default: begin
-        qx    = '{j_is.x.x, j_is.x.y, j_is.x.z};
-        qdir  = j_is.n;
-        j_tag = j_is.tag;
-        j_ofs = j_is.xo_yo;
-        w_acc = '{16'h0, 16'h0, 16'h0};
-        f_d   = '{16'h0, 16'h0, 16'h0};
+        j.hit = 1'b1;
+        j.tag = is.tag;
+        j.ofs = is.xo_yo;
+        j.x   = {is.x.z, is.x.y, is.x.x};
+        j.dir = is.n;
       end
     endcase
-  end
+    return j;
+  endfunction
 
-  ////////////////////////////////////////////
-  // Query normal and hemisphere frame (ROM) //
-  ////////////////////////////////////////////
-  logic signed [15:0] q_st, q_ct, q_sp, q_cp;
-  logic signed [15:0] nrm [3];
-  logic signed [15:0] ft [3];
-  logic signed [15:0] fb [3];
+  function automatic pg_map_cfg_t map_of(input pg_cfg_t c, input logic [1:0] kind);
+    return (kind == PG_JOB_CAUSTIC) ? c.caustic : c.indirect;
+  endfunction
 
-  always_comb begin
-    q_st   = sin_q14({1'b0, qdir.theta[15:4]});
-    q_ct   = cos_q14({1'b0, qdir.theta[15:4]});
-    q_sp   = sin_q14(qdir.phi[15:3]);
-    q_cp   = cos_q14(qdir.phi[15:3]);
-    nrm[0] = mul_q14(q_st, q_cp);
-    nrm[1] = mul_q14(q_st, q_sp);
-    nrm[2] = q_ct;
-    ft[0]  = mul_q14(q_ct, q_cp);
-    ft[1]  = mul_q14(q_ct, q_sp);
-    ft[2]  = -q_st;
-    fb[0]  = -q_sp;
-    fb[1]  = q_cp;
-    fb[2]  = 16'sd0;
-  end
+  // Round robin: the first requester at or after ptr (0 if none).
+  function automatic logic [ThW-1:0] rr_pick(input logic [Threads-1:0] req,
+                                             input logic [ThW-1:0] ptr);
+    logic [ThW-1:0] w;
+    logic           found;
+    int unsigned    j;
+    w     = '0;
+    found = 1'b0;
+    for (int unsigned k = 0; k < Threads; k++) begin
+      j = 32'(ptr) + k;
+      if (j >= Threads) begin
+        j = j - Threads;
+      end
+      if (!found && req[j]) begin
+        w     = ThW'(j);
+        found = 1'b1;
+      end
+    end
+    return w;
+  endfunction
 
-  // Index of the last list entry (cnt_q - 1; unused while the list is empty).
-  logic [CntW-2:0] cnt_m1;
-  assign cnt_m1 = cnt_q[CntW-2:0] - 1'b1;
+  function automatic logic [ThW-1:0] rr_next(input logic [ThW-1:0] w);
+    return (32'(w) == Threads - 1) ? '0 : w + 1'b1;
+  endfunction
 
-  // Current bound: the k-th dist2 once k photons are held, max_radius^2 before.
-  logic        full;
-  logic [63:0] bound;
-  logic [33:0] last_d2;
-
-  always_comb begin
-    full    = (cnt_q == CntW'(mc.k)) && (mc.k != 8'd0);
-    last_d2 = (cnt_q == '0) ? '0 : lst_d2_q[cnt_m1];
-    bound   = full ? {30'b0, last_d2} : mc.max_radius2;
-  end
+  // A list key (dist2, node) below another.
+  function automatic logic key_lt(input logic [33:0] ad2, input logic [31:0] anode,
+                                  input logic [33:0] bd2, input logic [31:0] bnode);
+    return (ad2 < bd2) || (ad2 == bd2 && anode < bnode);
+  endfunction
 
   ////////////////////////
-  // Record examination //
+  // Per-thread state   //
   ////////////////////////
-  logic [15:0]        rp [3];
-  logic [15:0]        r_ravg;
-  logic [1:0]         r_axis;
-  logic [6:0]         r_theta, r_phi;
-  logic signed [16:0] dd [3];
-  logic signed [33:0] dd34;
-  logic signed [33:0] delta34;
-  logic [33:0]        d2;
-  logic signed [15:0] w_st, w_ct, w_sp, w_cp;
-  logic signed [15:0] wq [3];
-  logic signed [35:0] ff_dot;
-  logic signed [35:0] disc_dot;
-  logic [35:0]        disc_abs;
-  logic               acc_ok;
-  logic               key_lt_last;
-  logic [CntW-1:0]    pos_cnt;
-  logic signed [16:0] delta;
-  logic [32:0]        near_c, far_c;
-  logic               has_kids;
+  th_e                th_state_q [Threads];
+  th_e                th_state_d [Threads];
+  logic [1:0]         th_kind_q  [Threads];
+  logic [1:0]         th_kind_d  [Threads];
+  logic [15:0]        th_qx_q    [Threads][3];
+  logic [15:0]        th_qx_d    [Threads][3];
+  logic signed [15:0] th_qn_q    [Threads][3];
+  logic signed [15:0] th_qn_d    [Threads][3];
+  logic [31:0]        th_node_q  [Threads];
+  logic [31:0]        th_node_d  [Threads];
+  logic [SpW-1:0]     th_sp_q    [Threads];
+  logic [SpW-1:0]     th_sp_d    [Threads];
+  logic [CntW-1:0]    th_cnt_q   [Threads];
+  logic [CntW-1:0]    th_cnt_d   [Threads];
+  logic               th_full_q  [Threads];
+  logic               th_full_d  [Threads];
+  logic [33:0]        th_bd2_q   [Threads];
+  logic [33:0]        th_bd2_d   [Threads];
+
+  // Per-thread bound: the k-th dist2 once k entries are held, else max_radius^2.
+  function automatic logic [63:0] bound_of(input logic full, input logic [33:0] bd2,
+                                           input logic [63:0] max_radius2);
+    return full ? {30'b0, bd2} : max_radius2;
+  endfunction
+
+  //////////////
+  // Memories //
+  //////////////
+  // Registered-read arrays in the style of pm_sram_1r1w (one write and one read per cycle,
+  // read-first, contents without reset); written inline until that primitive is on main.
+  logic             job_we, job_re;
+  logic [ThW-1:0]   job_waddr, job_raddr;
+  logic [JOB_W-1:0] job_mem_q [Threads];
+  /* verilator lint_off UNUSEDSIGNAL */
+  logic [JOB_W-1:0] job_rdata_q;  // fields outside the decoded ones are not needed
+  /* verilator lint_on UNUSEDSIGNAL */
+
+  logic             rsp_we, rsp_re;
+  logic [ThW-1:0]   rsp_waddr, rsp_raddr;
+  logic [127:0]     rsp_mem_q [Threads];
+  logic [127:0]     rsp_rdata_q;
+
+  logic             stk_we, stk_re;
+  logic [StkAW-1:0] stk_waddr, stk_raddr;
+  logic [63:0]      stk_wdata;
+  logic [63:0]      stk_mem_q [Threads * STACK_DEPTH];
+  logic [63:0]      stk_rdata_q;
+
+  always_ff @(posedge clk_i) begin
+    if (job_we) begin
+      job_mem_q[job_waddr] <= job_bits_i;
+    end
+    if (job_re) begin
+      job_rdata_q <= job_mem_q[job_raddr];
+    end
+  end
+
+  always_ff @(posedge clk_i) begin
+    if (rsp_we) begin
+      rsp_mem_q[rsp_waddr] <= mem_rsp_data_i;
+    end
+    if (rsp_re) begin
+      rsp_rdata_q <= rsp_mem_q[rsp_raddr];
+    end
+  end
+
+  always_ff @(posedge clk_i) begin
+    if (stk_we) begin
+      stk_mem_q[stk_waddr] <= stk_wdata;
+    end
+    if (stk_re) begin
+      stk_rdata_q <= stk_mem_q[stk_raddr];
+    end
+  end
+
+  ///////////////////////
+  // Job acceptance    //
+  ///////////////////////
+  logic [Threads-1:0] th_free;
+  logic [ThW-1:0]     jsel;
+  logic               job_take;
+  // Partly used (the finish reads its fields again from the job memory; nodes and k of the
+  // map config).
+  /* verilator lint_off UNUSEDSIGNAL */
+  job_t               jin;
+  pg_map_cfg_t        jmc;
+  /* verilator lint_on UNUSEDSIGNAL */
+  logic               jzero;
 
   always_comb begin
-    rp[0]   = rec_q[15:0];
-    rp[1]   = rec_q[31:16];
-    rp[2]   = rec_q[47:32];
-    r_ravg  = rec_q[111:96];
-    r_axis  = rec_q[113:112];
-    r_theta = rec_q[120:114];
-    r_phi   = rec_q[127:121];
-    d2 = '0;
+    for (int t = 0; t < Threads; t++) begin
+      th_free[t] = (th_state_q[t] == ThFree);
+    end
+    // The lowest free thread.
+    jsel = '0;
+    for (int t = Threads - 1; t >= 0; t--) begin
+      if (th_free[t]) begin
+        jsel = ThW'(t);
+      end
+    end
+  end
+
+  // (A separate process: job_ready_o must not appear to depend on job_valid_i.)
+  always_comb begin
+    job_take = job_valid_i && (th_free != '0);
+    jin      = decode_job(job_bits_i, job_kind_i);
+    jmc      = map_of(cfg_i, job_kind_i);
+    jzero    = (job_kind_i == PG_JOB_FG && !jin.hit) || jmc.nodes == '0 || jmc.k == '0;
+  end
+
+  // Setup: the query normal from the sine ROM, once per job (two stages).
+  logic               su1_v_q;
+  logic [ThW-1:0]     su1_th_q;
+  dir2_t              su1_dir_q;
+  logic               su2_v_q;
+  logic [ThW-1:0]     su2_th_q;
+  logic signed [15:0] su2_sc_q [4];  // sin theta, cos theta, sin phi, cos phi
+  logic signed [15:0] su1_sc [4];
+
+  always_comb begin
+    su1_sc[0] = sin_q14({1'b0, su1_dir_q.theta[15:4]});
+    su1_sc[1] = cos_q14({1'b0, su1_dir_q.theta[15:4]});
+    su1_sc[2] = sin_q14(su1_dir_q.phi[15:3]);
+    su1_sc[3] = cos_q14(su1_dir_q.phi[15:3]);
+  end
+
+  //////////////////////
+  // Request register //
+  //////////////////////
+  logic               rq_v_q, rq_v_d;
+  logic [31:0]        rq_addr_q, rq_addr_d;
+  logic [ThW-1:0]     rq_id_q, rq_id_d;
+  logic [ThW-1:0]     rq_ptr_q, rq_ptr_d;
+  logic [Threads-1:0] th_req;
+  logic [ThW-1:0]     rq_w;
+  logic               rq_load;
+  /* verilator lint_off UNUSEDSIGNAL */
+  pg_map_cfg_t        rq_mc;  // its base
+  /* verilator lint_on UNUSEDSIGNAL */
+
+  ///////////////////////////////
+  // Response buffer, scheduler //
+  ///////////////////////////////
+  logic [Threads-1:0] rsp_full_q, rsp_full_d;
+  logic [ThW-1:0]     sc_ptr_q, sc_ptr_d;
+  logic [ThW-1:0]     sc_w;
+  logic               sc_rec;
+
+  // Read-out request of the finish unit (combinational from its registers).
+  logic               ro_v;
+  logic [RowW-1:0]    ro_row;
+
+  ////////////////////
+  // Check pipeline //
+  ////////////////////
+  logic               s1_v_q, s1_ro_q;
+  logic [ThW-1:0]     s1_th_q;
+  logic [RowW-1:0]    s1_row_q;
+
+  logic               s2_v_q, s2_ro_q;
+  logic [ThW-1:0]     s2_th_q;
+  logic [RowW-1:0]    s2_row_q;
+  logic [31:0]        s2_node_q;
+  logic signed [16:0] s2_dd_q [3];
+  logic [31:0]        s2_sq_q [3];
+  logic signed [15:0] s2_psc_q [4];
+  pay_t               s2_pay_q;
+  logic [1:0]         s2_axis_q;
+
+  logic               s3_v_q, s3_ro_q;
+  logic [ThW-1:0]     s3_th_q;
+  logic [RowW-1:0]    s3_row_q;
+  logic [31:0]        s3_node_q;
+  logic [33:0]        s3_d2_q;
+  logic signed [15:0] s3_wq_q [3];
+  logic [35:0]        s3_disc_q;
+  logic [31:0]        s3_b2_q;
+  logic               s3_nbit_q;
+  logic [1:0]         s3_axis_q;
+  pay_t               s3_pay_q;
+
+  // S1: the buffered record against the thread's query position.
+  logic [15:0]        s1_rp [3];
+  logic signed [16:0] s1_dd [3];
+  logic [31:0]        s1_sq [3];
+  logic signed [15:0] s1_psc [4];
+  pay_t               s1_pay;
+  logic [31:0]        s1_node;
+  logic [1:0]         s1_axis;
+
+  always_comb begin
+    s1_rp[0] = rsp_rdata_q[15:0];
+    s1_rp[1] = rsp_rdata_q[31:16];
+    s1_rp[2] = rsp_rdata_q[47:32];
     for (int a = 0; a < 3; a++) begin
-      dd[a]  = $signed({1'b0, rp[a]}) - $signed({1'b0, qx[a]});
-      dd34   = 34'(dd[a]);
-      d2     = d2 + 34'(dd34 * dd34);
+      s1_dd[a] = $signed({1'b0, s1_rp[a]}) - $signed({1'b0, th_qx_q[s1_th_q][a]});
+      s1_sq[a] = 32'($signed(34'(s1_dd[a])) * $signed(34'(s1_dd[a])));
     end
-    // Photon direction from the same ROM: theta = 32 t, phi = 64 p (units pi / 4096).
-    w_st  = sin_q14({1'b0, r_theta, 5'b0});
-    w_ct  = cos_q14({1'b0, r_theta, 5'b0});
-    w_sp  = sin_q14({r_phi, 6'b0});
-    w_cp  = cos_q14({r_phi, 6'b0});
-    wq[0] = mul_q14(w_st, w_cp);
-    wq[1] = mul_q14(w_st, w_sp);
-    wq[2] = w_ct;
-    ff_dot = 36'(wq[0]) * 36'(nrm[0]) + 36'(wq[1]) * 36'(nrm[1]) + 36'(wq[2]) * 36'(nrm[2]);
-    disc_dot = 36'(dd[0]) * 36'(nrm[0]) + 36'(dd[1]) * 36'(nrm[1])
-             + 36'(dd[2]) * 36'(nrm[2]);
-    disc_abs = disc_dot[35] ? 36'(-disc_dot) : 36'(disc_dot);
-    acc_ok = ({30'b0, d2} <= mc.max_radius2)
-          && (!mc.ff_en || ff_dot < 0)
-          && ({20'b0, disc_abs, 8'b0} <= mc.disc_lim);
-    // Insertion position: entries with (dist2, node) below the new key.
-    pos_cnt = '0;
-    for (int i = 0; i < K_MAX; i++) begin
-      if (CntW'(i) < cnt_q && ((lst_d2_q[i] < d2)
-          || (lst_d2_q[i] == d2 && lst_node_q[i] < node_q))) begin
-        pos_cnt = pos_cnt + 1'b1;
-      end
-    end
-    key_lt_last = (cnt_q != '0)
-        && ((d2 < last_d2) || (d2 == last_d2 && node_q < lst_node_q[cnt_m1]));
-    // Children.
-    case (r_axis)
-      2'd0:    delta = $signed({1'b0, qx[0]}) - $signed({1'b0, rp[0]});
-      2'd1:    delta = $signed({1'b0, qx[1]}) - $signed({1'b0, rp[1]});
-      default: delta = $signed({1'b0, qx[2]}) - $signed({1'b0, rp[2]});
-    endcase
-    has_kids = (r_axis != 2'd3) && ({node_q, 1'b0} <= {1'b0, mc.nodes});
-    near_c   = (delta <= 0) ? {node_q, 1'b0} : {node_q, 1'b1};
-    far_c    = (delta <= 0) ? {node_q, 1'b1} : {node_q, 1'b0};
+    s1_pay = '{dphi: rsp_rdata_q[127:121], dtheta: rsp_rdata_q[120:114],
+               ravg: rsp_rdata_q[111:96], pb: rsp_rdata_q[95:80], pg: rsp_rdata_q[79:64],
+               pr: rsp_rdata_q[63:48]};
+    s1_psc[0] = PDIR_SIN_T[s1_pay.dtheta];
+    s1_psc[1] = PDIR_COS_T[s1_pay.dtheta];
+    s1_psc[2] = PDIR_SIN_P[s1_pay.dphi];
+    s1_psc[3] = PDIR_COS_P[s1_pay.dphi];
+    s1_axis = rsp_rdata_q[113:112];
+    s1_node = th_node_q[s1_th_q];
   end
 
-  ////////////////////////////////////////
-  // List loop: sums, energy cells, Ravg //
-  ////////////////////////////////////////
-  pay_t               ent;
-  logic signed [15:0] e_st, e_ct, e_sp, e_cp;
-  logic signed [15:0] ew [3];
-  logic signed [31:0] wz, wx, wy;
-  logic [63:0]        z2;
-  logic signed [63:0] wz64;
-  logic [CellW-1:0]   row, col, cell_ix;
-  logic               col_found;
-  logic signed [47:0] cr0, cr1;
-  logic               cell_ok;
+  // S2: dist2, the photon's direction, the disc dot product, the plane's delta^2.
+  logic [33:0]        s2_d2;
+  logic signed [15:0] s2_wq [3];
+  logic signed [35:0] s2_disc_dot;
+  logic [35:0]        s2_disc;
+  logic [31:0]        s2_b2;
+  logic               s2_nbit;
 
-  // Shared fp16 units.
-  logic [15:0] add0_a, add0_b, add0_y, add1_a, add1_b, add1_y, add2_a, add2_b, add2_y;
+  always_comb begin
+    s2_d2 = 34'(s2_sq_q[0]) + 34'(s2_sq_q[1]) + 34'(s2_sq_q[2]);
+    s2_wq[0] = mul_q14(s2_psc_q[0], s2_psc_q[3]);
+    s2_wq[1] = mul_q14(s2_psc_q[0], s2_psc_q[2]);
+    s2_wq[2] = s2_psc_q[1];
+    s2_disc_dot = 36'(s2_dd_q[0]) * 36'(th_qn_q[s2_th_q][0])
+                + 36'(s2_dd_q[1]) * 36'(th_qn_q[s2_th_q][1])
+                + 36'(s2_dd_q[2]) * 36'(th_qn_q[s2_th_q][2]);
+    s2_disc = s2_disc_dot[35] ? 36'(-s2_disc_dot) : 36'(s2_disc_dot);
+    // delta = x[axis] - p[axis] = -dd[axis]; the near child is 2 node + (delta > 0).
+    case (s2_axis_q)
+      2'd0:    begin s2_b2 = s2_sq_q[0]; s2_nbit = s2_dd_q[0] < 0; end
+      2'd1:    begin s2_b2 = s2_sq_q[1]; s2_nbit = s2_dd_q[1] < 0; end
+      2'd2:    begin s2_b2 = s2_sq_q[2]; s2_nbit = s2_dd_q[2] < 0; end
+      default: begin s2_b2 = '0;         s2_nbit = 1'b0;          end
+    endcase
+  end
+
+  // S3: acceptance and the traversal step.
+  /* verilator lint_off UNUSEDSIGNAL */
+  pg_map_cfg_t        s3_mc;  // the check limits and nodes
+  /* verilator lint_on UNUSEDSIGNAL */
+  logic signed [35:0] s3_ff_dot;
+  logic               s3_acc;
+  logic               s3_kids;
+  logic [32:0]        s3_near, s3_far;
+  logic               s3_near_ok, s3_far_ok, s3_push;
+  logic [63:0]        s3_bound;
+  logic               s3_rec;
+
+  always_comb begin
+    s3_mc     = map_of(cfg_i, th_kind_q[s3_th_q]);
+    s3_ff_dot = 36'(s3_wq_q[0]) * 36'(th_qn_q[s3_th_q][0])
+              + 36'(s3_wq_q[1]) * 36'(th_qn_q[s3_th_q][1])
+              + 36'(s3_wq_q[2]) * 36'(th_qn_q[s3_th_q][2]);
+    s3_acc    = ({30'b0, s3_d2_q} <= s3_mc.max_radius2)
+             && (!s3_mc.ff_en || s3_ff_dot < 0)
+             && ({20'b0, s3_disc_q, 8'b0} <= s3_mc.disc_lim);
+    s3_kids   = (s3_axis_q != 2'd3) && ({s3_node_q, 1'b0} <= {1'b0, s3_mc.nodes});
+    s3_near   = {s3_node_q, s3_nbit_q};
+    s3_far    = {s3_node_q, !s3_nbit_q};
+    s3_near_ok = s3_kids && (s3_near <= {1'b0, s3_mc.nodes});
+    s3_far_ok  = s3_kids && (s3_far <= {1'b0, s3_mc.nodes});
+    s3_bound  = bound_of(th_full_q[s3_th_q], th_bd2_q[s3_th_q], s3_mc.max_radius2);
+    // A far subtree already beyond the bound is never pushed (the bound only shrinks).
+    s3_push   = s3_far_ok && ({32'b0, s3_b2_q} <= s3_bound);
+    s3_rec    = s3_v_q && !s3_ro_q;
+  end
+
+  ////////////////
+  // Stack pops //
+  ////////////////
+  logic               pk_v_q;
+  logic [ThW-1:0]     pk_th_q;
+  logic [ThW-1:0]     pop_ptr_q, pop_ptr_d;
+  logic [Threads-1:0] th_popreq;
+  logic [ThW-1:0]     pop_w;
+  logic               pop_go;
+  logic [63:0]        pk_bound;
+  /* verilator lint_off UNUSEDSIGNAL */
+  pg_map_cfg_t        pk_mc;  // its max_radius2
+  /* verilator lint_on UNUSEDSIGNAL */
+
+  assign pk_mc    = map_of(cfg_i, th_kind_q[pk_th_q]);
+  assign pk_bound = bound_of(th_full_q[pk_th_q], th_bd2_q[pk_th_q], pk_mc.max_radius2);
+
+  ///////////////////////////////
+  // Insertion pipeline I0..I7 //
+  ///////////////////////////////
+  logic               iv_q   [Banks];
+  logic               iro_q  [Banks];
+  logic [ThW-1:0]     ith_q  [Banks];
+  logic [RowW-1:0]    irow_q [Banks];
+  ent_t               ic_q   [Banks];
+  logic               icv_q  [Banks];
+  logic [CntW-1:0]    icnt_q [Banks];
+
+  // Stage outputs (towards stage b + 1) and bound updates.
+  ent_t               nx_c   [Banks];
+  logic               nx_cv  [Banks];
+  logic               bupd   [Banks];
+  logic [33:0]        bupd_d2 [Banks];
+  // Bank b's read for the op entering stage b; the row a read-out op returns.
+  logic               bank_re [Banks];
+  logic [ThW-1:0]     bank_ra [Banks];
+  logic               ro_hit  [Banks];
+  pay_t               ro_pay  [Banks][Row];
+  logic               ro_any;
+
+  for (genvar b = 0; b < Banks; b++) begin : g_bank
+    logic [Row*EntW-1:0] mem_q [Threads];
+    logic [Row*EntW-1:0] rdata_q;
+    logic [Row*EntW-1:0] wdata;
+    logic                we;
+    ent_t                e   [Row];
+    ent_t                nw  [Row];
+    logic                ev  [Row];
+    logic                lt  [Row];
+    /* verilator lint_off UNUSEDSIGNAL */
+    pg_map_cfg_t         mc;  // its k
+    /* verilator lint_on UNUSEDSIGNAL */
+    logic [7:0]          kk;
+    logic [RowIW-1:0]    kpos;
+    ent_t                c_out;
+    logic                cv_out, upd, hit;
+    logic [33:0]         upd_d2;
+
+    always_ff @(posedge clk_i) begin
+      if (we) begin
+        mem_q[ith_q[b]] <= wdata;
+      end
+      if (bank_re[b]) begin
+        rdata_q <= mem_q[bank_ra[b]];
+      end
+    end
+
+    always_comb begin
+      mc   = map_of(cfg_i, th_kind_q[ith_q[b]]);
+      kk   = mc.k - 8'd1;
+      kpos = kk[RowIW-1:0];
+      for (int i = 0; i < Row; i++) begin
+        e[i]  = ent_t'(rdata_q[i*EntW +: EntW]);
+        ev[i] = (32'(b * Row + i) < 32'(icnt_q[b]));
+        lt[i] = ev[i] && key_lt(e[i].d2, e[i].node, ic_q[b].d2, ic_q[b].node);
+      end
+      // Insertion at the first position whose entry is not below the new key; the entries
+      // from there on move up one place, the row's last entry is carried to the next bank.
+      nw[0] = lt[0] ? e[0] : ic_q[b];
+      for (int i = 1; i < Row; i++) begin
+        if (lt[i]) begin
+          nw[i] = e[i];
+        end else if (lt[i-1]) begin
+          nw[i] = ic_q[b];
+        end else begin
+          nw[i] = e[i-1];
+        end
+      end
+      for (int i = 0; i < Row; i++) begin
+        wdata[i*EntW +: EntW] = nw[i];
+      end
+      we = iv_q[b] && !iro_q[b] && icv_q[b];
+      if (we) begin
+        c_out  = lt[Row-1] ? ic_q[b] : e[Row-1];
+        cv_out = lt[Row-1] || ev[Row-1];
+      end else begin
+        c_out  = ic_q[b];
+        cv_out = 1'b0;
+      end
+      // The bank holding position k - 1 sets the bound once k entries are held.
+      upd    = iv_q[b] && !iro_q[b] && (32'(kk[7:RowIW]) == b)
+            && (32'(icnt_q[b]) + 1 >= 32'(mc.k));
+      upd_d2 = icv_q[b] ? nw[kpos].d2 : e[kpos].d2;
+      hit    = iv_q[b] && iro_q[b] && (32'(irow_q[b]) == b);
+    end
+
+    assign nx_c[b]    = c_out;
+    assign nx_cv[b]   = cv_out;
+    assign bupd[b]    = upd;
+    assign bupd_d2[b] = upd_d2;
+    assign ro_hit[b]  = hit;
+    for (genvar i = 0; i < Row; i++) begin : g_pay
+      assign ro_pay[b][i] = e[i].pay;
+    end
+  end
+
+  // Bank reads: bank 0 for the op in S3, bank b for the op in stage b - 1.
+  logic s3_ins;
+  assign s3_ins = s3_rec && s3_acc;
+  always_comb begin
+    bank_re[0] = (s3_ins || (s3_v_q && s3_ro_q && s3_row_q == '0));
+    bank_ra[0] = s3_th_q;
+    for (int b = 1; b < Banks; b++) begin
+      bank_re[b] = iv_q[b-1] && (!iro_q[b-1] || 32'(irow_q[b-1]) == b);
+      bank_ra[b] = ith_q[b-1];
+    end
+  end
+
+  // Ops of a thread anywhere in S1..S3 or the insertion stages.
+  function automatic logic inflight(input logic [ThW-1:0] t,
+                                    input logic s1v, input logic [ThW-1:0] s1t,
+                                    input logic s2v, input logic [ThW-1:0] s2t,
+                                    input logic s3v, input logic [ThW-1:0] s3t);
+    return (s1v && s1t == t) || (s2v && s2t == t) || (s3v && s3t == t);
+  endfunction
+  logic               f_inflight;
+
+  /////////////////
+  // Finish unit //
+  /////////////////
+  f_e                 f_st_q, f_st_d;
+  logic [ThW-1:0]     f_th_q, f_th_d;
+  logic [ThW-1:0]     f_ptr_q, f_ptr_d;
+  logic [1:0]         f_kind_q, f_kind_d;
+  logic               f_tag_q, f_tag_d;
+  pix_ofs_t           f_ofs_q, f_ofs_d;
+  logic [15:0]        f_wacc_q [3];
+  logic [15:0]        f_wacc_d [3];
+  logic [15:0]        f_fd_q [3];
+  logic [15:0]        f_fd_d [3];
+  logic [15:0]        f_wic_q, f_wic_d;
+  logic [CntW-1:0]    f_n_q, f_n_d;
+  logic [63:0]        f_r2_q, f_r2_d;
+  logic signed [15:0] f_sc_q [4];
+  logic signed [15:0] f_sc_d [4];
+  logic signed [15:0] f_fr_q [3][3];  // t, b, n
+  logic signed [15:0] f_fr_d [3][3];
+  logic [RowW-1:0]    f_ronext_q, f_ronext_d;
+  logic [2:0]         f_rowait_q, f_rowait_d;
+  pay_t               f_row_q [Row];
+  pay_t               f_row_d [Row];
+  logic               f_rowv_q, f_rowv_d;
+  logic [CntW-1:0]    f_idx_q, f_idx_d;
+  logic [15:0]        f_sum_q [3];
+  logic [15:0]        f_sum_d [3];
+  logic [15:0]        f_cell_q [PG_CJ];
+  logic [15:0]        f_cell_d [PG_CJ];
+  logic [15:0]        f_ravg_q, f_ravg_d;
+  logic               f_found_q, f_found_d;
+  logic [5:0]         f_e_q, f_e_d;
+  logic [9:0]         f_ri_q, f_ri_d;
+  logic [15:0]        f_lut_q, f_lut_d;
+  logic [15:0]        f_p_q, f_p_d;
+  logic signed [9:0]  f_s_q, f_s_d;
+  logic [15:0]        f_v_q [3];
+  logic [15:0]        f_v_d [3];
+  logic [15:0]        f_fp_q [3];
+  logic [15:0]        f_fp_d [3];
+  logic [15:0]        f_ep_q [3];
+  logic [15:0]        f_ep_d [3];
+
+  // Energy-cell pipeline (IS/Ravg): E1 angles and luminance products, E2 direction and first
+  // sum, E3 frame dot products and luminance, E4 cell index; the cell is updated after E4.
+  logic               e1_v_q, e2_v_q, e3_v_q, e4_v_q;
+  logic               e1_v_d, e2_v_d, e3_v_d, e4_v_d;
+  logic signed [15:0] e1_sc_q [4];
+  logic signed [15:0] e1_sc_d [4];
+  logic [15:0]        e1_m_q [3];
+  logic [15:0]        e1_m_d [3];
+  logic signed [15:0] e2_w_q [3];
+  logic signed [15:0] e2_w_d [3];
+  logic [15:0]        e2_la_q, e2_la_d, e2_mb_q, e2_mb_d;
+  logic signed [31:0] e3_wz_q, e3_wx_q, e3_wy_q, e3_wz_d, e3_wx_d, e3_wy_d;
+  logic [15:0]        e3_lum_q, e3_lum_d;
+  logic [CellW-1:0]   e4_ix_q, e4_ix_d;
+  logic               e4_ok_q, e4_ok_d;
+  logic [15:0]        e4_lum_q, e4_lum_d;
+
+  /* verilator lint_off UNUSEDSIGNAL */
+  job_t               f_jl;   // the job word being loaded (x and hit are not needed)
+  pg_map_cfg_t        f_jmc;  // its map (k, max_radius2)
+  pg_map_cfg_t        f_mc;   // the finished job's map (its scale)
+  /* verilator lint_on UNUSEDSIGNAL */
+  logic               f_is;
+  logic               f_cons;
+  pay_t               f_ent;
+  logic [Threads-1:0] th_done;
+  logic [ThW-1:0]     f_w;
+  logic [RowW-1:0]    f_rows;
+
+  always_comb begin
+    f_jl   = decode_job(job_rdata_q, th_kind_q[f_th_q]);
+    f_jmc  = map_of(cfg_i, th_kind_q[f_th_q]);
+    f_mc   = map_of(cfg_i, f_kind_q);
+    f_is   = (f_kind_q == PG_JOB_IS_RAVG);
+    f_rows = RowW'((32'(f_n_q) + Row - 1) / Row);
+    // One entry per cycle while its row is held.
+    f_cons = (f_st_q == FList) && f_rowv_q && (f_idx_q != f_n_q);
+    f_ent  = f_row_q[f_idx_q[RowIW-1:0]];
+    ro_any = 1'b0;
+    for (int b = 0; b < Banks; b++) begin
+      ro_any = ro_any || ro_hit[b];
+    end
+    ro_v   = (f_st_q == FList) && (f_ronext_q != f_rows) && (f_rowait_q == '0);
+    ro_row = f_ronext_q;
+    for (int t = 0; t < Threads; t++) begin
+      th_done[t] = (th_state_q[t] == ThDone);
+    end
+    f_w = rr_pick(th_done, f_ptr_q);
+    f_inflight = inflight(f_th_q, s1_v_q && !s1_ro_q, s1_th_q, s2_v_q && !s2_ro_q, s2_th_q,
+                          s3_v_q && !s3_ro_q, s3_th_q);
+    for (int b = 0; b < Banks; b++) begin
+      if (iv_q[b] && !iro_q[b] && ith_q[b] == f_th_q) begin
+        f_inflight = 1'b1;
+      end
+    end
+  end
+
+  // Energy cell of the E3 direction.
+  logic [63:0]        e3_z2;
+  logic signed [63:0] e3_wz64;
+  logic [CellW-1:0]   e3_row, e3_col, e3_ix;
+  logic               e3_col_found;
+  logic signed [47:0] e3_cr0, e3_cr1;
+
+  always_comb begin
+    e3_wz64 = 64'(e3_wz_q);
+    e3_z2   = 64'(e3_wz64 * e3_wz64) * 64'(PG_CJ_THETA);
+    e3_row  = '0;
+    for (int r = 1; r < PG_CJ_THETA; r++) begin
+      if (e3_z2 <= ((64'(PG_CJ_THETA) - 64'(r)) << 28)) begin
+        e3_row = e3_row + 1'b1;
+      end
+    end
+    e3_col       = '0;
+    e3_col_found = 1'b0;
+    e3_cr0       = '0;
+    e3_cr1       = '0;
+    for (int c = 0; c < PG_CJ_PHI; c++) begin
+      e3_cr0 = 48'(PHI_BX[c]) * 48'(e3_wy_q) - 48'(PHI_BY[c]) * 48'(e3_wx_q);
+      e3_cr1 = 48'(PHI_BX[(c + 1) % PG_CJ_PHI]) * 48'(e3_wy_q)
+             - 48'(PHI_BY[(c + 1) % PG_CJ_PHI]) * 48'(e3_wx_q);
+      if (!e3_col_found && e3_cr0 >= 0 && e3_cr1 < 0) begin
+        e3_col       = CellW'(c);
+        e3_col_found = 1'b1;
+      end
+    end
+    e3_ix = CellW'(e3_row * CellW'(PG_CJ_PHI) + e3_col);
+  end
+
+  // Radiance operands: the leading one of r^2.
+  logic [63:0] f_r2n;
+  logic [5:0]  f_r2e;
+  /* verilator lint_off UNUSEDSIGNAL */
+  logic [63:0] f_r2norm;  // only the 10 bits below the leading one
+  /* verilator lint_on UNUSEDSIGNAL */
+  always_comb begin
+    f_r2n = (f_r2_q == '0) ? 64'd1 : f_r2_q;
+    f_r2e = '0;
+    for (int b = 0; b < 64; b++) begin
+      if (f_r2n[b]) begin
+        f_r2e = 6'(b);
+      end
+    end
+    f_r2norm = f_r2n << (6'd63 - f_r2e);
+  end
+
+  // fp16 units of the finish unit (one job at a time): three adders, three multipliers,
+  // three pow2 units, their operands chosen by the state and the job's kind.
+  logic [15:0] add_a [3];
+  logic [15:0] add_b [3];
   logic [15:0] add_y [3];
   logic [15:0] mul_a [3];
   logic [15:0] mul_b [3];
   logic [15:0] mul_y [3];
-  logic [15:0] pw_y [3];
+  logic [15:0] pw_y  [3];
 
   always_comb begin
-    ent  = lst_pay_q[idx_q[CntW-2:0]];
-    e_st = sin_q14({1'b0, ent.dtheta, 5'b0});
-    e_ct = cos_q14({1'b0, ent.dtheta, 5'b0});
-    e_sp = sin_q14({ent.dphi, 6'b0});
-    e_cp = cos_q14({ent.dphi, 6'b0});
-    // Arrival direction w = -omega_in.
-    ew[0] = -mul_q14(e_st, e_cp);
-    ew[1] = -mul_q14(e_st, e_sp);
-    ew[2] = -e_ct;
-    wz = dot_q14(ew[0], ew[1], ew[2], nrm[0], nrm[1], nrm[2]);
-    wx = dot_q14(ew[0], ew[1], ew[2], ft[0], ft[1], ft[2]);
-    wy = dot_q14(ew[0], ew[1], ew[2], fb[0], fb[1], fb[2]);
-    wz64 = 64'(wz);
-    z2 = 64'(wz64 * wz64) * 64'(PG_CJ_THETA);
-    row = '0;
-    for (int r = 1; r < PG_CJ_THETA; r++) begin
-      if (z2 <= ((64'(PG_CJ_THETA) - 64'(r)) << 28)) begin
-        row = row + 1'b1;
-      end
-    end
-    col       = '0;
-    col_found = 1'b0;
-    cr0       = '0;
-    cr1       = '0;
-    for (int c = 0; c < PG_CJ_PHI; c++) begin
-      cr0 = 48'(PHI_BX[c]) * 48'(wy) - 48'(PHI_BY[c]) * 48'(wx);
-      cr1 = 48'(PHI_BX[(c + 1) % PG_CJ_PHI]) * 48'(wy)
-          - 48'(PHI_BY[(c + 1) % PG_CJ_PHI]) * 48'(wx);
-      if (!col_found && cr0 >= 0 && cr1 < 0) begin
-        col       = CellW'(c);
-        col_found = 1'b1;
-      end
-    end
-    cell_ix    = CellW'(row * CellW'(PG_CJ_PHI) + col);
-    cell_ok = (wz > 0);
-  end
-
-  // Radiance finish operands.
-  logic [5:0]  r2_e;
-  logic [9:0]  r2_idx;
-  logic [63:0] r2;
-  /* verilator lint_off UNUSEDSIGNAL */
-  logic [63:0] r2_norm;  // only the 10 bits below the leading one
-  /* verilator lint_on UNUSEDSIGNAL */
-
-  always_comb begin
-    r2   = (bound == '0) ? 64'd1 : bound;
-    r2_e = '0;
-    for (int b = 0; b < 64; b++) begin
-      if (r2[b]) begin
-        r2_e = 6'(b);
-      end
-    end
-    r2_norm = r2 << (6'd63 - r2_e);
-    r2_idx  = r2_norm[62:53];
-  end
-
-  // Multiplier operands.
-  always_comb begin
-    for (int c = 0; c < 3; c++) begin
-      mul_a[c] = v_q[c];
-      mul_b[c] = '0;
-    end
-    if (state_q == StLoop) begin
-      mul_a[0] = ent.pr;
-      mul_b[0] = LUMA_R;
-      mul_a[1] = ent.pg;
-      mul_b[1] = LUMA_G;
-      mul_a[2] = ent.pb;
-      mul_b[2] = LUMA_B;
+    if (f_is) begin
+      add_a[0] = e1_m_q[0];
+      add_b[0] = e1_m_q[1];
+      add_a[1] = e2_la_q;
+      add_b[1] = e2_mb_q;
+      add_a[2] = f_cell_q[e4_ix_q];
+      add_b[2] = e4_lum_q;
     end else begin
-      for (int c = 0; c < 3; c++) begin
-        case (fstep_q)
-          3'd0: begin
-            mul_a[c] = mc.scale_mant;
-            mul_b[c] = RECIP_LUT[r2_idx];
-          end
-          3'd1: begin
-            mul_a[c] = sum_q[c];
-            mul_b[c] = p_q;
-          end
-          3'd3: begin
-            mul_a[c] = v_q[c];
-            mul_b[c] = f_d[c];
-          end
-          3'd4: begin
-            mul_a[c] = w_acc[c];
-            mul_b[c] = v_q[c];
-          end
-          default: begin
-            mul_a[c] = j_fg.w_ic;
-            mul_b[c] = v_q[c];
-          end
-        endcase
-      end
+      add_a[0] = f_sum_q[0];
+      add_b[0] = f_ent.pr;
+      add_a[1] = f_sum_q[1];
+      add_b[1] = f_ent.pg;
+      add_a[2] = f_sum_q[2];
+      add_b[2] = f_ent.pb;
+    end
+    for (int c = 0; c < 3; c++) begin
+      case (f_st_q)
+        FR2: begin
+          mul_a[c] = f_mc.scale_mant;
+          mul_b[c] = f_lut_q;
+        end
+        FR3: begin
+          mul_a[c] = f_sum_q[c];
+          mul_b[c] = f_p_q;
+        end
+        FR5: begin
+          mul_a[c] = f_v_q[c];
+          mul_b[c] = f_fd_q[c];
+        end
+        FR6: begin
+          mul_a[c] = f_wacc_q[c];
+          mul_b[c] = f_v_q[c];
+        end
+        FR7: begin
+          mul_a[c] = f_wic_q;
+          mul_b[c] = f_v_q[c];
+        end
+        default: begin
+          mul_a[c] = '0;
+          mul_b[c] = '0;
+        end
+      endcase
+    end
+    if (f_st_q == FList) begin
+      mul_a[0] = f_ent.pr;
+      mul_b[0] = LUMA_R;
+      mul_a[1] = f_ent.pg;
+      mul_b[1] = LUMA_G;
+      mul_a[2] = f_ent.pb;
+      mul_b[2] = LUMA_B;
     end
   end
-
-  // Adder operands: power sums, or (IS/Ravg) the luminance chain into the entry's cell.
-  logic is_loop;
-  assign is_loop = (state_q == StLoop) && (kind_q == PG_JOB_IS_RAVG);
-  assign add0_a  = is_loop ? mul_y[0] : sum_q[0];
-  assign add0_b  = is_loop ? mul_y[1] : ent.pr;
-  assign add1_a  = is_loop ? add0_y : sum_q[1];
-  assign add1_b  = is_loop ? mul_y[2] : ent.pg;
-  assign add2_a  = is_loop ? cell_q[cell_ix] : sum_q[2];
-  assign add2_b  = is_loop ? add1_y : ent.pb;
-  assign add_y   = '{add0_y, add1_y, add2_y};
-
-  logic [15:0] add0_raw, add1_raw, add2_raw;
-  pm_fp16_add u_add0 (
-    .a_i   (add0_a),
-    .b_i   (add0_b),
-    .sum_o (add0_raw)
-  );
-  pm_fp16_add u_add1 (
-    .a_i   (add1_a),
-    .b_i   (add1_b),
-    .sum_o (add1_raw)
-  );
-  pm_fp16_add u_add2 (
-    .a_i   (add2_a),
-    .b_i   (add2_b),
-    .sum_o (add2_raw)
-  );
-  assign add0_y = clamp_nonneg(add0_raw);
-  assign add1_y = clamp_nonneg(add1_raw);
-  assign add2_y = clamp_nonneg(add2_raw);
 
   for (genvar c = 0; c < 3; c++) begin : g_units
-    logic [15:0] mul_raw;
+    logic [15:0] add_raw, mul_raw;
+    pm_fp16_add u_add (
+      .a_i   (add_a[c]),
+      .b_i   (add_b[c]),
+      .sum_o (add_raw)
+    );
     pm_fp16_mul u_mul (
       .a_i    (mul_a[c]),
       .b_i    (mul_b[c]),
       .prod_o (mul_raw)
     );
     pm_fp16_pow2 u_pow2 (
-      .x_i (v_q[c]),
-      .s_i (s_q),
+      .x_i (f_v_q[c]),
+      .s_i (f_s_q),
       .y_o (pw_y[c])
     );
+    assign add_y[c] = clamp_nonneg(add_raw);
     assign mul_y[c] = clamp_nonneg(mul_raw);
   end
 
-  /////////
-  // FSM //
-  /////////
-  logic zero_job;
-  logic [SpW-2:0] sp_top;
-
-  assign sp_top = sp_q[SpW-2:0] - 1'b1;
+  //////////////////////
+  // Next-state logic //
+  //////////////////////
+  logic [SIdxW-1:0] s3_sp;
+  logic [SIdxW-1:0] pop_sp;
 
   always_comb begin
-    state_d   = state_q;
-    kind_d    = kind_q;
-    job_d     = job_q;
-    node_d    = node_q;
-    rec_d     = rec_q;
-    sp_d      = sp_q;
-    cnt_d     = cnt_q;
-    idx_d     = idx_q;
-    sum_d     = sum_q;
-    cell_d    = cell_q;
-    ravg_d    = ravg_q;
-    found_d   = found_q;
-    fstep_d   = fstep_q;
-    p_d       = p_q;
-    s_d       = s_q;
-    v_d       = v_q;
-    fp_d      = fp_q;
-    ep_d      = ep_q;
-    push      = 1'b0;
-    push_node = far_c[31:0];
-    delta34   = 34'(delta);
-    push_b2   = 32'(delta34 * delta34);
-    insert    = 1'b0;
-    ins_pos   = pos_cnt;
-    zero_job  = (kind_q == PG_JOB_FG && !j_fg.hit) || mc.nodes == '0 || mc.k == '0;
+    // Defaults: hold.
+    th_state_d = th_state_q;
+    th_kind_d  = th_kind_q;
+    th_qx_d    = th_qx_q;
+    th_qn_d    = th_qn_q;
+    th_node_d  = th_node_q;
+    th_sp_d    = th_sp_q;
+    th_cnt_d   = th_cnt_q;
+    th_full_d  = th_full_q;
+    th_bd2_d   = th_bd2_q;
+    rq_v_d     = rq_v_q;
+    rq_addr_d  = rq_addr_q;
+    rq_id_d    = rq_id_q;
+    rq_ptr_d   = rq_ptr_q;
+    rsp_full_d = rsp_full_q;
+    sc_ptr_d   = sc_ptr_q;
+    pop_ptr_d  = pop_ptr_q;
 
-    unique case (state_q)
-      StIdle: begin
-        if (job_valid_i) begin
-          kind_d  = job_kind_i;
-          job_d   = job_bits_i;
-          sp_d    = '0;
-          cnt_d   = '0;
-          idx_d   = '0;
-          sum_d   = '{16'h0, 16'h0, 16'h0};
-          for (int i = 0; i < PG_CJ; i++) begin
-            cell_d[i] = 16'h0;
+    job_we    = 1'b0;
+    job_waddr = jsel;
+    rsp_we    = mem_rsp_valid_i;
+    rsp_waddr = mem_rsp_id_i[ThW-1:0];
+    stk_we    = 1'b0;
+    s3_sp     = th_sp_q[s3_th_q][SIdxW-1:0];
+    stk_waddr = {s3_th_q, s3_sp};
+    stk_wdata = {s3_far[31:0], s3_b2_q};
+
+    // Job acceptance.
+    if (job_take) begin
+      job_we               = 1'b1;
+      th_state_d[jsel]     = jzero ? ThDone : ThSetup;
+      th_kind_d[jsel]      = job_kind_i;
+      th_qx_d[jsel]        = '{jin.x[15:0], jin.x[31:16], jin.x[47:32]};
+      th_node_d[jsel]      = 32'd1;
+      th_sp_d[jsel]        = '0;
+      th_cnt_d[jsel]       = '0;
+      th_full_d[jsel]      = 1'b0;
+      th_bd2_d[jsel]       = '0;
+    end
+    // Setup stage 2: the normal, then the root is read.
+    if (su2_v_q) begin
+      th_qn_d[su2_th_q][0] = mul_q14(su2_sc_q[0], su2_sc_q[3]);
+      th_qn_d[su2_th_q][1] = mul_q14(su2_sc_q[0], su2_sc_q[2]);
+      th_qn_d[su2_th_q][2] = su2_sc_q[1];
+      th_state_d[su2_th_q] = ThReq;
+    end
+
+    // Request register: load the round-robin winner among the threads with a node to read.
+    for (int t = 0; t < Threads; t++) begin
+      th_req[t] = (th_state_q[t] == ThReq);
+    end
+    rq_w    = rr_pick(th_req, rq_ptr_q);
+    rq_mc   = map_of(cfg_i, th_kind_q[rq_w]);
+    rq_load = (!rq_v_q || mem_req_ready_i) && (th_req != '0);
+    if (!rq_v_q || mem_req_ready_i) begin
+      rq_v_d = 1'b0;
+    end
+    if (rq_load) begin
+      rq_v_d           = 1'b1;
+      rq_addr_d        = pg_record_addr(rq_mc.base, th_node_q[rq_w]);
+      rq_id_d          = rq_w;
+      rq_ptr_d         = rr_next(rq_w);
+      th_state_d[rq_w] = ThWait;
+    end
+
+    // Scheduler: a read-out op has priority, else a buffered record (round robin).
+    sc_w      = rr_pick(rsp_full_q, sc_ptr_q);
+    sc_rec    = !ro_v && (rsp_full_q != '0);
+    rsp_re    = sc_rec;
+    rsp_raddr = sc_w;
+    if (sc_rec) begin
+      rsp_full_d[sc_w] = 1'b0;
+      sc_ptr_d         = rr_next(sc_w);
+    end
+    if (mem_rsp_valid_i) begin
+      rsp_full_d[mem_rsp_id_i[ThW-1:0]] = 1'b1;
+    end
+
+    // S3: the thread's traversal step.
+    if (s3_rec) begin
+      if (s3_push) begin
+        stk_we              = 1'b1;
+        th_sp_d[s3_th_q]    = th_sp_q[s3_th_q] + 1'b1;
+      end
+      if (s3_near_ok) begin
+        th_node_d[s3_th_q]  = s3_near[31:0];
+        th_state_d[s3_th_q] = ThReq;
+      end else begin
+        th_state_d[s3_th_q] = ThPop;
+      end
+      if (s3_acc && 32'(th_cnt_q[s3_th_q]) < K_MAX) begin
+        th_cnt_d[s3_th_q] = th_cnt_q[s3_th_q] + 1'b1;
+      end
+    end
+
+    // Stack pops: an empty stack ends the traversal; one read per cycle, round robin.
+    for (int t = 0; t < Threads; t++) begin
+      th_popreq[t] = (th_state_q[t] == ThPop) && (th_sp_q[t] != '0);
+      if (th_state_q[t] == ThPop && th_sp_q[t] == '0) begin
+        th_state_d[t] = ThDone;
+      end
+    end
+    pop_w     = rr_pick(th_popreq, pop_ptr_q);
+    pop_go    = (th_popreq != '0);
+    pop_sp    = SIdxW'(th_sp_q[pop_w] - 1'b1);
+    stk_re    = pop_go;
+    stk_raddr = {pop_w, pop_sp};
+    if (pop_go) begin
+      th_sp_d[pop_w]    = th_sp_q[pop_w] - 1'b1;
+      th_state_d[pop_w] = ThPopW;
+      pop_ptr_d         = rr_next(pop_w);
+    end
+    // The popped entry: culled beyond the bound (pop again), else read next.
+    if (pk_v_q) begin
+      if ({32'b0, stk_rdata_q[31:0]} <= pk_bound) begin
+        th_node_d[pk_th_q]  = stk_rdata_q[63:32];
+        th_state_d[pk_th_q] = ThReq;
+      end else begin
+        th_state_d[pk_th_q] = ThPop;
+      end
+    end
+
+    // Bound updates from the insertion pipeline.
+    for (int b = 0; b < Banks; b++) begin
+      if (bupd[b]) begin
+        th_full_d[ith_q[b]] = 1'b1;
+        th_bd2_d[ith_q[b]]  = bupd_d2[b];
+      end
+    end
+
+    // Finish unit: thread hand-over.
+    if (f_st_q == FIdle && th_done != '0) begin
+      th_state_d[f_w] = ThFin;
+    end
+    if (f_st_q == FList && f_idx_q == f_n_q && f_ronext_q == f_rows) begin
+      th_state_d[f_th_q] = ThFree;
+    end
+  end
+
+  // Finish unit next state.
+  always_comb begin
+    f_st_d     = f_st_q;
+    f_th_d     = f_th_q;
+    f_ptr_d    = f_ptr_q;
+    f_kind_d   = f_kind_q;
+    f_tag_d    = f_tag_q;
+    f_ofs_d    = f_ofs_q;
+    f_wacc_d   = f_wacc_q;
+    f_fd_d     = f_fd_q;
+    f_wic_d    = f_wic_q;
+    f_n_d      = f_n_q;
+    f_r2_d     = f_r2_q;
+    f_sc_d     = f_sc_q;
+    f_fr_d     = f_fr_q;
+    f_ronext_d = f_ronext_q;
+    f_rowait_d = f_rowait_q;
+    f_row_d    = f_row_q;
+    f_rowv_d   = f_rowv_q;
+    f_idx_d    = f_idx_q;
+    f_sum_d    = f_sum_q;
+    f_cell_d   = f_cell_q;
+    f_ravg_d   = f_ravg_q;
+    f_found_d  = f_found_q;
+    f_e_d      = f_e_q;
+    f_ri_d     = f_ri_q;
+    f_lut_d    = f_lut_q;
+    f_p_d      = f_p_q;
+    f_s_d      = f_s_q;
+    f_v_d      = f_v_q;
+    f_fp_d     = f_fp_q;
+    f_ep_d     = f_ep_q;
+    e1_v_d     = 1'b0;
+    e1_sc_d    = e1_sc_q;
+    e1_m_d     = e1_m_q;
+    e2_v_d     = e1_v_q;
+    e2_w_d     = e2_w_q;
+    e2_la_d    = e2_la_q;
+    e2_mb_d    = e2_mb_q;
+    e3_v_d     = e2_v_q;
+    e3_wz_d    = e3_wz_q;
+    e3_wx_d    = e3_wx_q;
+    e3_wy_d    = e3_wy_q;
+    e3_lum_d   = e3_lum_q;
+    e4_v_d     = e3_v_q;
+    e4_ix_d    = e4_ix_q;
+    e4_ok_d    = e4_ok_q;
+    e4_lum_d   = e4_lum_q;
+    job_re     = 1'b0;
+    job_raddr  = f_th_q;
+
+    // Energy-cell pipeline stages (IS/Ravg).
+    if (e1_v_q) begin
+      e2_w_d[0] = -mul_q14(e1_sc_q[0], e1_sc_q[3]);
+      e2_w_d[1] = -mul_q14(e1_sc_q[0], e1_sc_q[2]);
+      e2_w_d[2] = -e1_sc_q[1];
+      e2_la_d   = add_y[0];
+      e2_mb_d   = e1_m_q[2];
+    end
+    if (e2_v_q) begin
+      e3_wz_d  = dot_q14(e2_w_q[0], e2_w_q[1], e2_w_q[2],
+                         f_fr_q[2][0], f_fr_q[2][1], f_fr_q[2][2]);
+      e3_wx_d  = dot_q14(e2_w_q[0], e2_w_q[1], e2_w_q[2],
+                         f_fr_q[0][0], f_fr_q[0][1], f_fr_q[0][2]);
+      e3_wy_d  = dot_q14(e2_w_q[0], e2_w_q[1], e2_w_q[2],
+                         f_fr_q[1][0], f_fr_q[1][1], f_fr_q[1][2]);
+      e3_lum_d = add_y[1];
+    end
+    if (e3_v_q) begin
+      e4_ix_d  = e3_ix;
+      e4_ok_d  = (e3_wz_q > 0);
+      e4_lum_d = e3_lum_q;
+    end
+    if (e4_v_q && e4_ok_q) begin
+      f_cell_d[e4_ix_q] = add_y[2];
+    end
+
+    // A read-out row arrives.
+    for (int b = 0; b < Banks; b++) begin
+      if (ro_hit[b]) begin
+        for (int i = 0; i < Row; i++) begin
+          f_row_d[i] = ro_pay[b][i];
+        end
+      end
+    end
+
+    unique case (f_st_q)
+      FIdle: begin
+        if (th_done != '0) begin
+          f_th_d  = f_w;
+          f_ptr_d = rr_next(f_w);
+          f_st_d  = FWait;
+        end
+      end
+      FWait: begin
+        if (!f_inflight) begin
+          job_re = 1'b1;
+          f_st_d = FLoad;
+        end
+      end
+      FLoad: begin
+        f_kind_d   = th_kind_q[f_th_q];
+        f_st_d     = (th_kind_q[f_th_q] == PG_JOB_IS_RAVG) ? FFrame : FList;
+        f_tag_d    = f_jl.tag;
+        f_ofs_d    = f_jl.ofs;
+        f_wacc_d   = '{f_jl.w_acc[15:0], f_jl.w_acc[31:16], f_jl.w_acc[47:32]};
+        f_fd_d     = '{f_jl.f_d[15:0], f_jl.f_d[31:16], f_jl.f_d[47:32]};
+        f_wic_d    = f_jl.w_ic;
+        f_sc_d[0]  = sin_q14({1'b0, f_jl.dir.theta[15:4]});
+        f_sc_d[1]  = cos_q14({1'b0, f_jl.dir.theta[15:4]});
+        f_sc_d[2]  = sin_q14(f_jl.dir.phi[15:3]);
+        f_sc_d[3]  = cos_q14(f_jl.dir.phi[15:3]);
+        f_n_d      = (32'(th_cnt_q[f_th_q]) < 32'(f_jmc.k)) ? th_cnt_q[f_th_q] : CntW'(f_jmc.k);
+        f_r2_d     = bound_of(th_full_q[f_th_q], th_bd2_q[f_th_q], f_jmc.max_radius2);
+        f_ronext_d = '0;
+        f_rowait_d = '0;
+        f_rowv_d   = 1'b0;
+        f_idx_d    = '0;
+        f_sum_d    = '{16'h0, 16'h0, 16'h0};
+        for (int i = 0; i < PG_CJ; i++) begin
+          f_cell_d[i] = 16'h0;
+        end
+        f_ravg_d   = 16'h7c00;
+        f_found_d  = 1'b0;
+      end
+      FFrame: begin
+        // (t, b, n) of the query normal (datapath::hemisphere_frame_q14).
+        f_fr_d[0][0] = mul_q14(f_sc_q[1], f_sc_q[3]);
+        f_fr_d[0][1] = mul_q14(f_sc_q[1], f_sc_q[2]);
+        f_fr_d[0][2] = -f_sc_q[0];
+        f_fr_d[1][0] = -f_sc_q[2];
+        f_fr_d[1][1] = f_sc_q[3];
+        f_fr_d[1][2] = 16'sd0;
+        f_fr_d[2][0] = mul_q14(f_sc_q[0], f_sc_q[3]);
+        f_fr_d[2][1] = mul_q14(f_sc_q[0], f_sc_q[2]);
+        f_fr_d[2][2] = f_sc_q[1];
+        f_st_d       = FList;
+      end
+      FList: begin
+        // Read-out ops for rows 0, 1, ... every 7 cycles: row j returns 8 j + 5 cycles after
+        // the first, exactly when row j - 1's eighth entry has been consumed.
+        if (ro_v) begin
+          f_ronext_d = f_ronext_q + 1'b1;
+          f_rowait_d = 3'd6;
+        end else if (f_rowait_q != '0) begin
+          f_rowait_d = f_rowait_q - 1'b1;
+        end
+        if (f_cons) begin
+          f_idx_d = f_idx_q + 1'b1;
+          if (f_idx_q[RowIW-1:0] == RowIW'(Row - 1)) begin
+            f_rowv_d = 1'b0;
           end
-          ravg_d  = 16'h7c00;
-          found_d = 1'b0;
-          fstep_d = '0;
-          state_d = StStart;
-        end
-      end
-      StStart: begin
-        node_d  = 32'd1;
-        state_d = zero_job ? StLoop : StReq;
-      end
-      StReq: begin
-        if (mem_req_ready_i) begin
-          state_d = StWait;
-        end
-      end
-      StWait: begin
-        if (mem_rsp_valid_i) begin
-          rec_d   = mem_rsp_data_i;
-          state_d = StExam;
-        end
-      end
-      StExam: begin
-        if (acc_ok && (!full || key_lt_last)) begin
-          insert = 1'b1;
-          if (!full) begin
-            cnt_d = cnt_q + 1'b1;
-          end
-        end
-        if (has_kids && far_c <= {1'b0, mc.nodes}) begin
-          push = 1'b1;
-          sp_d = sp_q + 1'b1;
-        end
-        if (has_kids && near_c <= {1'b0, mc.nodes}) begin
-          node_d  = near_c[31:0];
-          state_d = StReq;
-        end else begin
-          state_d = StPop;
-        end
-      end
-      StPop: begin
-        if (sp_q == '0) begin
-          idx_d   = '0;
-          state_d = StLoop;
-        end else begin
-          sp_d    = sp_q - 1'b1;
-          if ({32'b0, stk_b2_q[sp_top]} <= bound) begin
-            node_d  = stk_node_q[sp_top];
-            state_d = StReq;
-          end
-        end
-      end
-      StLoop: begin
-        if (idx_q == cnt_q) begin
-          state_d = (kind_q == PG_JOB_IS_RAVG) ? StRes : StFin;
-          fstep_d = '0;
-        end else begin
-          idx_d = idx_q + 1'b1;
-          if (kind_q == PG_JOB_IS_RAVG) begin
-            if (cell_ok) begin
-              cell_d[cell_ix] = add_y[2];
-            end
-            if (!found_q && ent.ravg != 16'h7c00) begin
-              ravg_d  = ent.ravg;
-              found_d = 1'b1;
+          if (f_is) begin
+            e1_v_d     = 1'b1;
+            e1_sc_d[0] = PDIR_SIN_T[f_ent.dtheta];
+            e1_sc_d[1] = PDIR_COS_T[f_ent.dtheta];
+            e1_sc_d[2] = PDIR_SIN_P[f_ent.dphi];
+            e1_sc_d[3] = PDIR_COS_P[f_ent.dphi];
+            e1_m_d     = mul_y;
+            if (!f_found_q && f_ent.ravg != 16'h7c00) begin
+              f_ravg_d  = f_ent.ravg;
+              f_found_d = 1'b1;
             end
           end else begin
-            sum_d = add_y;
+            f_sum_d = add_y;
           end
         end
+        if (ro_any) begin
+          f_rowv_d = 1'b1;
+        end
+        if (f_idx_q == f_n_q && f_ronext_q == f_rows) begin
+          f_st_d = f_is ? FDrain : FR0;
+        end
       end
-      StFin: begin
-        fstep_d = fstep_q + 1'b1;
-        case (fstep_q)
-          3'd0: begin
-            p_d = mul_y[0];
-            s_d = 10'($signed({mc.scale_exp[7], mc.scale_exp}) - $signed({3'b0, r2_e}));
-          end
-          3'd1: v_d = mul_y;
-          3'd2: v_d = pw_y;
-          3'd3: v_d = mul_y;
-          3'd4: begin
-            fp_d = mul_y;
-            if (kind_q != PG_JOB_FG) begin
-              state_d = StRes;
-            end
-          end
-          default: begin
-            ep_d    = mul_y;
-            state_d = StRes;
-          end
-        endcase
+      FDrain: begin
+        if (!(e1_v_q || e2_v_q || e3_v_q || e4_v_q)) begin
+          f_st_d = FRes;
+        end
       end
-      StRes: begin
+      FR0: begin
+        f_e_d  = f_r2e;
+        f_ri_d = f_r2norm[62:53];
+        f_st_d = FR1;
+      end
+      FR1: begin
+        f_lut_d = RECIP_LUT[f_ri_q];
+        f_s_d   = 10'($signed({f_mc.scale_exp[7], f_mc.scale_exp}) - $signed({3'b0, f_e_q}));
+        f_st_d  = FR2;
+      end
+      FR2: begin
+        f_p_d  = mul_y[0];
+        f_st_d = FR3;
+      end
+      FR3: begin
+        f_v_d  = mul_y;
+        f_st_d = FR4;
+      end
+      FR4: begin
+        f_v_d  = pw_y;
+        f_st_d = FR5;
+      end
+      FR5: begin
+        f_v_d  = mul_y;
+        f_st_d = FR6;
+      end
+      FR6: begin
+        f_fp_d = mul_y;
+        f_st_d = (f_kind_q == PG_JOB_FG) ? FR7 : FRes;
+      end
+      FR7: begin
+        f_ep_d = mul_y;
+        f_st_d = FRes;
+      end
+      FRes: begin
         if (res_ready_i) begin
-          state_d = StIdle;
+          f_st_d = FIdle;
         end
       end
-      default: state_d = StIdle;
+      default: f_st_d = FIdle;
     endcase
   end
 
+  ///////////////
+  // Registers //
+  ///////////////
   always_ff @(posedge clk_i or negedge rst_ni) begin
     if (!rst_ni) begin
-      state_q <= StIdle;
-      kind_q  <= '0;
-      job_q   <= '0;
-      node_q  <= '0;
-      rec_q   <= '0;
-      sp_q    <= '0;
-      cnt_q   <= '0;
-      idx_q   <= '0;
-      sum_q   <= '{16'h0, 16'h0, 16'h0};
+      for (int t = 0; t < Threads; t++) begin
+        th_state_q[t] <= ThFree;
+        th_kind_q[t]  <= '0;
+        th_qx_q[t]    <= '{16'h0, 16'h0, 16'h0};
+        th_qn_q[t]    <= '{16'sh0, 16'sh0, 16'sh0};
+        th_node_q[t]  <= '0;
+        th_sp_q[t]    <= '0;
+        th_cnt_q[t]   <= '0;
+        th_full_q[t]  <= 1'b0;
+        th_bd2_q[t]   <= '0;
+      end
+      su1_v_q    <= 1'b0;
+      su1_th_q   <= '0;
+      su1_dir_q  <= '0;
+      su2_v_q    <= 1'b0;
+      su2_th_q   <= '0;
+      su2_sc_q   <= '{16'sh0, 16'sh0, 16'sh0, 16'sh0};
+      rq_v_q     <= 1'b0;
+      rq_addr_q  <= '0;
+      rq_id_q    <= '0;
+      rq_ptr_q   <= '0;
+      rsp_full_q <= '0;
+      sc_ptr_q   <= '0;
+      pop_ptr_q  <= '0;
+      pk_v_q     <= 1'b0;
+      pk_th_q    <= '0;
+      s1_v_q     <= 1'b0;
+      s1_ro_q    <= 1'b0;
+      s1_th_q    <= '0;
+      s1_row_q   <= '0;
+      s2_v_q     <= 1'b0;
+      s2_ro_q    <= 1'b0;
+      s2_th_q    <= '0;
+      s2_row_q   <= '0;
+      s2_node_q  <= '0;
+      s2_dd_q    <= '{17'sh0, 17'sh0, 17'sh0};
+      s2_sq_q    <= '{32'h0, 32'h0, 32'h0};
+      s2_psc_q   <= '{16'sh0, 16'sh0, 16'sh0, 16'sh0};
+      s2_pay_q   <= '0;
+      s2_axis_q  <= '0;
+      s3_v_q     <= 1'b0;
+      s3_ro_q    <= 1'b0;
+      s3_th_q    <= '0;
+      s3_row_q   <= '0;
+      s3_node_q  <= '0;
+      s3_d2_q    <= '0;
+      s3_wq_q    <= '{16'sh0, 16'sh0, 16'sh0};
+      s3_disc_q  <= '0;
+      s3_b2_q    <= '0;
+      s3_nbit_q  <= 1'b0;
+      s3_axis_q  <= '0;
+      s3_pay_q   <= '0;
+      for (int b = 0; b < Banks; b++) begin
+        iv_q[b]   <= 1'b0;
+        iro_q[b]  <= 1'b0;
+        ith_q[b]  <= '0;
+        irow_q[b] <= '0;
+        ic_q[b]   <= '0;
+        icv_q[b]  <= 1'b0;
+        icnt_q[b] <= '0;
+      end
+      f_st_q     <= FIdle;
+      f_th_q     <= '0;
+      f_ptr_q    <= '0;
+      f_kind_q   <= '0;
+      f_tag_q    <= 1'b0;
+      f_ofs_q    <= '0;
+      f_wacc_q   <= '{16'h0, 16'h0, 16'h0};
+      f_fd_q     <= '{16'h0, 16'h0, 16'h0};
+      f_wic_q    <= '0;
+      f_n_q      <= '0;
+      f_r2_q     <= '0;
+      f_sc_q     <= '{16'sh0, 16'sh0, 16'sh0, 16'sh0};
+      for (int i = 0; i < 3; i++) begin
+        f_fr_q[i] <= '{16'sh0, 16'sh0, 16'sh0};
+      end
+      f_ronext_q <= '0;
+      f_rowait_q <= '0;
+      for (int i = 0; i < Row; i++) begin
+        f_row_q[i] <= '0;
+      end
+      f_rowv_q   <= 1'b0;
+      f_idx_q    <= '0;
+      f_sum_q    <= '{16'h0, 16'h0, 16'h0};
       for (int i = 0; i < PG_CJ; i++) begin
-        cell_q[i] <= 16'h0;
+        f_cell_q[i] <= 16'h0;
       end
-      ravg_q  <= 16'h7c00;
-      found_q <= 1'b0;
-      fstep_q <= '0;
-      p_q     <= '0;
-      s_q     <= '0;
-      v_q     <= '{16'h0, 16'h0, 16'h0};
-      fp_q    <= '{16'h0, 16'h0, 16'h0};
-      ep_q    <= '{16'h0, 16'h0, 16'h0};
+      f_ravg_q   <= 16'h7c00;
+      f_found_q  <= 1'b0;
+      f_e_q      <= '0;
+      f_ri_q     <= '0;
+      f_lut_q    <= '0;
+      f_p_q      <= '0;
+      f_s_q      <= '0;
+      f_v_q      <= '{16'h0, 16'h0, 16'h0};
+      f_fp_q     <= '{16'h0, 16'h0, 16'h0};
+      f_ep_q     <= '{16'h0, 16'h0, 16'h0};
+      e1_v_q     <= 1'b0;
+      e2_v_q     <= 1'b0;
+      e3_v_q     <= 1'b0;
+      e4_v_q     <= 1'b0;
+      e1_sc_q    <= '{16'sh0, 16'sh0, 16'sh0, 16'sh0};
+      e1_m_q     <= '{16'h0, 16'h0, 16'h0};
+      e2_w_q     <= '{16'sh0, 16'sh0, 16'sh0};
+      e2_la_q    <= '0;
+      e2_mb_q    <= '0;
+      e3_wz_q    <= '0;
+      e3_wx_q    <= '0;
+      e3_wy_q    <= '0;
+      e3_lum_q   <= '0;
+      e4_ix_q    <= '0;
+      e4_ok_q    <= 1'b0;
+      e4_lum_q   <= '0;
     end else begin
-      state_q <= state_d;
-      kind_q  <= kind_d;
-      job_q   <= job_d;
-      node_q  <= node_d;
-      rec_q   <= rec_d;
-      sp_q    <= sp_d;
-      cnt_q   <= cnt_d;
-      idx_q   <= idx_d;
-      sum_q   <= sum_d;
-      cell_q  <= cell_d;
-      ravg_q  <= ravg_d;
-      found_q <= found_d;
-      fstep_q <= fstep_d;
-      p_q     <= p_d;
-      s_q     <= s_d;
-      v_q     <= v_d;
-      fp_q    <= fp_d;
-      ep_q    <= ep_d;
-    end
-  end
-
-  // Stack and list storage: no reset (read only below sp_q / cnt_q).
-  always_ff @(posedge clk_i) begin
-    if (push) begin
-      stk_node_q[sp_q[SpW-2:0]] <= push_node;
-      stk_b2_q[sp_q[SpW-2:0]]   <= push_b2;
-    end
-    if (insert) begin
-      for (int i = K_MAX - 1; i > 0; i--) begin
-        if (CntW'(i) > ins_pos) begin
-          lst_d2_q[i]   <= lst_d2_q[i-1];
-          lst_node_q[i] <= lst_node_q[i-1];
-          lst_pay_q[i]  <= lst_pay_q[i-1];
-        end
+      th_state_q <= th_state_d;
+      th_kind_q  <= th_kind_d;
+      th_qx_q    <= th_qx_d;
+      th_qn_q    <= th_qn_d;
+      th_node_q  <= th_node_d;
+      th_sp_q    <= th_sp_d;
+      th_cnt_q   <= th_cnt_d;
+      th_full_q  <= th_full_d;
+      th_bd2_q   <= th_bd2_d;
+      // Setup.
+      su1_v_q    <= job_take && !jzero;
+      su1_th_q   <= jsel;
+      su1_dir_q  <= jin.dir;
+      su2_v_q    <= su1_v_q;
+      su2_th_q   <= su1_th_q;
+      su2_sc_q   <= su1_sc;
+      // Requests, responses, pops.
+      rq_v_q     <= rq_v_d;
+      rq_addr_q  <= rq_addr_d;
+      rq_id_q    <= rq_id_d;
+      rq_ptr_q   <= rq_ptr_d;
+      rsp_full_q <= rsp_full_d;
+      sc_ptr_q   <= sc_ptr_d;
+      pop_ptr_q  <= pop_ptr_d;
+      pk_v_q     <= pop_go;
+      pk_th_q    <= pop_w;
+      // Check pipeline.
+      s1_v_q     <= ro_v || sc_rec;
+      s1_ro_q    <= ro_v;
+      s1_th_q    <= ro_v ? f_th_q : sc_w;
+      s1_row_q   <= ro_row;
+      s2_v_q     <= s1_v_q;
+      s2_ro_q    <= s1_ro_q;
+      s2_th_q    <= s1_th_q;
+      s2_row_q   <= s1_row_q;
+      s2_node_q  <= s1_node;
+      s2_dd_q    <= s1_dd;
+      s2_sq_q    <= s1_sq;
+      s2_psc_q   <= s1_psc;
+      s2_pay_q   <= s1_pay;
+      s2_axis_q  <= s1_axis;
+      s3_v_q     <= s2_v_q;
+      s3_ro_q    <= s2_ro_q;
+      s3_th_q    <= s2_th_q;
+      s3_row_q   <= s2_row_q;
+      s3_node_q  <= s2_node_q;
+      s3_d2_q    <= s2_d2;
+      s3_wq_q    <= s2_wq;
+      s3_disc_q  <= s2_disc;
+      s3_b2_q    <= s2_b2;
+      s3_nbit_q  <= s2_nbit;
+      s3_axis_q  <= s2_axis_q;
+      s3_pay_q   <= s2_pay_q;
+      // Insertion pipeline: an accepted record or a read-out op enters I0.
+      iv_q[0]    <= s3_ins || (s3_v_q && s3_ro_q);
+      iro_q[0]   <= s3_ro_q;
+      ith_q[0]   <= s3_th_q;
+      irow_q[0]  <= s3_row_q;
+      ic_q[0]    <= '{d2: s3_d2_q, node: s3_node_q, pay: s3_pay_q};
+      icv_q[0]   <= s3_ins;
+      icnt_q[0]  <= th_cnt_q[s3_th_q];
+      for (int b = 1; b < Banks; b++) begin
+        iv_q[b]   <= iv_q[b-1];
+        iro_q[b]  <= iro_q[b-1];
+        ith_q[b]  <= ith_q[b-1];
+        irow_q[b] <= irow_q[b-1];
+        ic_q[b]   <= nx_c[b-1];
+        icv_q[b]  <= nx_cv[b-1];
+        icnt_q[b] <= icnt_q[b-1];
       end
-      lst_d2_q[ins_pos[CntW-2:0]]   <= d2;
-      lst_node_q[ins_pos[CntW-2:0]] <= node_q;
-      lst_pay_q[ins_pos[CntW-2:0]]  <= '{dphi: r_phi, dtheta: r_theta, ravg: r_ravg,
-                                         pb: rec_q[95:80], pg: rec_q[79:64], pr: rec_q[63:48]};
+      // Finish unit.
+      f_st_q     <= f_st_d;
+      f_th_q     <= f_th_d;
+      f_ptr_q    <= f_ptr_d;
+      f_kind_q   <= f_kind_d;
+      f_tag_q    <= f_tag_d;
+      f_ofs_q    <= f_ofs_d;
+      f_wacc_q   <= f_wacc_d;
+      f_fd_q     <= f_fd_d;
+      f_wic_q    <= f_wic_d;
+      f_n_q      <= f_n_d;
+      f_r2_q     <= f_r2_d;
+      f_sc_q     <= f_sc_d;
+      f_fr_q     <= f_fr_d;
+      f_ronext_q <= f_ronext_d;
+      f_rowait_q <= f_rowait_d;
+      f_row_q    <= f_row_d;
+      f_rowv_q   <= f_rowv_d;
+      f_idx_q    <= f_idx_d;
+      f_sum_q    <= f_sum_d;
+      f_cell_q   <= f_cell_d;
+      f_ravg_q   <= f_ravg_d;
+      f_found_q  <= f_found_d;
+      f_e_q      <= f_e_d;
+      f_ri_q     <= f_ri_d;
+      f_lut_q    <= f_lut_d;
+      f_p_q      <= f_p_d;
+      f_s_q      <= f_s_d;
+      f_v_q      <= f_v_d;
+      f_fp_q     <= f_fp_d;
+      f_ep_q     <= f_ep_d;
+      e1_v_q     <= e1_v_d;
+      e2_v_q     <= e2_v_d;
+      e3_v_q     <= e3_v_d;
+      e4_v_q     <= e4_v_d;
+      e1_sc_q    <= e1_sc_d;
+      e1_m_q     <= e1_m_d;
+      e2_w_q     <= e2_w_d;
+      e2_la_q    <= e2_la_d;
+      e2_mb_q    <= e2_mb_d;
+      e3_wz_q    <= e3_wz_d;
+      e3_wx_q    <= e3_wx_d;
+      e3_wy_q    <= e3_wy_d;
+      e3_lum_q   <= e3_lum_d;
+      e4_ix_q    <= e4_ix_d;
+      e4_ok_q    <= e4_ok_d;
+      e4_lum_q   <= e4_lum_d;
     end
   end
 
@@ -654,27 +1467,27 @@ module pm_pg_processor
 
   always_comb begin
     o_fg         = '0;
-    o_fg.tag     = j_tag;
+    o_fg.tag     = f_tag_q;
     o_fg.ptype   = 2'd0;
-    o_fg.xo_yo   = j_ofs;
-    o_fg.fp_part = '{b: fp_q[2], g: fp_q[1], r: fp_q[0]};
-    o_fg.e_part  = '{b: ep_q[2], g: ep_q[1], r: ep_q[0]};
+    o_fg.xo_yo   = f_ofs_q;
+    o_fg.fp_part = '{b: f_fp_q[2], g: f_fp_q[1], r: f_fp_q[0]};
+    o_fg.e_part  = '{b: f_ep_q[2], g: f_ep_q[1], r: f_ep_q[0]};
     o_ca         = '0;
-    o_ca.tag     = j_tag;
+    o_ca.tag     = f_tag_q;
     o_ca.ptype   = 2'd1;
-    o_ca.xo_yo   = j_ofs;
-    o_ca.fp_part = '{b: fp_q[2], g: fp_q[1], r: fp_q[0]};
+    o_ca.xo_yo   = f_ofs_q;
+    o_ca.fp_part = '{b: f_fp_q[2], g: f_fp_q[1], r: f_fp_q[0]};
     o_is         = '0;
-    o_is.tag     = j_tag;
+    o_is.tag     = f_tag_q;
     o_is.ptype   = 2'd2;
-    o_is.xo_yo   = j_ofs;
-    o_is.r_avg   = ravg_q;
+    o_is.xo_yo   = f_ofs_q;
+    o_is.r_avg   = f_ravg_q;
     for (int i = 0; i < PG_CJ; i++) begin
-      o_is.p_li[i] = cell_q[i];
+      o_is.p_li[i] = f_cell_q[i];
     end
     res_o = '0;
-    if (state_q == StRes) begin
-      case (kind_q)
+    if (f_st_q == FRes) begin
+      case (f_kind_q)
         PG_JOB_FG:      res_o = PG_RES_W'(o_fg);
         PG_JOB_CAUSTIC: res_o = PG_RES_W'(o_ca);
         default:        res_o = PG_RES_W'(o_is);
@@ -682,28 +1495,51 @@ module pm_pg_processor
     end
   end
 
-  assign job_ready_o     = (state_q == StIdle);
-  assign mem_req_valid_o = (state_q == StReq);
-  assign mem_req_addr_o  = (state_q == StReq) ? (mc.base + 32'd64 + ((node_q - 32'd1) << 4)) : '0;
-  assign res_valid_o     = (state_q == StRes);
-  assign busy_o          = (state_q != StIdle);
+  assign job_ready_o     = (th_free != '0);
+  assign mem_req_valid_o = rq_v_q;
+  assign mem_req_addr_o  = rq_v_q ? rq_addr_q : '0;
+  assign mem_req_id_o    = rq_v_q ? PG_MEM_ID_W'(rq_id_q) : '0;
+  assign res_valid_o     = (f_st_q == FRes);
+  always_comb begin
+    busy_o = (f_st_q != FIdle);
+    for (int t = 0; t < Threads; t++) begin
+      if (th_state_q[t] != ThFree) begin
+        busy_o = 1'b1;
+      end
+    end
+  end
 
 `ifndef SYNTHESIS
+  // Parameters: every thread's read has its own tag.
+  initial begin
+    if (Threads < 1 || Threads > (1 << PG_MEM_ID_W)) begin
+      $error("pm_pg_processor: Threads = %0d outside 1..2^PG_MEM_ID_W", Threads);
+    end
+  end
   // Handshakes: an offered request or result stays offered and unchanged until taken.
   a_req_stable : assert property (@(posedge clk_i) disable iff (!rst_ni)
-      (mem_req_valid_o && !mem_req_ready_i) |=> (mem_req_valid_o && $stable(mem_req_addr_o)));
+      (mem_req_valid_o && !mem_req_ready_i) |=>
+        (mem_req_valid_o && $stable(mem_req_addr_o) && $stable(mem_req_id_o)));
   a_res_stable : assert property (@(posedge clk_i) disable iff (!rst_ni)
       (res_valid_o && !res_ready_i) |=> (res_valid_o && $stable(res_o)));
   // The job side obeys the same rule (a protocol check on the queue selector).
   a_job_stable : assert property (@(posedge clk_i) disable iff (!rst_ni)
       (job_valid_i && !job_ready_o) |=>
         (job_valid_i && $stable(job_bits_i) && $stable(job_kind_i)));
-  // One outstanding read: a response comes only while one is awaited, and no new request is
-  // offered before it.
+  // A response answers an outstanding read: its thread waits for it, nothing is buffered for
+  // it yet, and its request is not still on offer.
+  // (Array selects are computed outside the properties: Verilator 5.006 fails on them.)
+  logic [ThW-1:0] sva_rsp_th;
+  logic           sva_rsp_ok, sva_stk_ok, sva_ro_fin;
+  always_comb begin
+    sva_rsp_th = mem_rsp_id_i[ThW-1:0];
+    sva_rsp_ok = (32'(mem_rsp_id_i) < Threads) && (th_state_q[sva_rsp_th] == ThWait)
+              && !rsp_full_q[sva_rsp_th] && !(rq_v_q && rq_id_q == sva_rsp_th);
+    sva_stk_ok = (32'(th_sp_q[s3_th_q]) < STACK_DEPTH);
+    sva_ro_fin = (th_state_q[f_th_q] == ThFin);
+  end
   a_rsp_expected : assert property (@(posedge clk_i) disable iff (!rst_ni)
-      mem_rsp_valid_i |-> (state_q == StWait));
-  a_one_outstanding : assert property (@(posedge clk_i) disable iff (!rst_ni)
-      (state_q == StWait) |-> !mem_req_valid_o);
+      mem_rsp_valid_i |-> sva_rsp_ok);
   // Records are 16-byte aligned.
   a_req_aligned : assert property (@(posedge clk_i) disable iff (!rst_ni)
       mem_req_valid_o |-> (mem_req_addr_o[3:0] == 4'd0));
@@ -716,7 +1552,25 @@ module pm_pg_processor
   a_cfg_k : assert property (@(posedge clk_i) disable iff (!rst_ni)
       busy_o |-> (cfg_i.indirect.k <= 8'(K_MAX) && cfg_i.caustic.k <= 8'(K_MAX)));
   a_stack : assert property (@(posedge clk_i) disable iff (!rst_ni)
-      push |-> (32'(sp_q) < STACK_DEPTH));
+      stk_we |-> sva_stk_ok);
+  // No read-after-write hazard in the banks: two ops of one thread are never in adjacent
+  // stages (a bank's row is read one stage before it is written).
+  logic sva_raw;
+  always_comb begin
+    sva_raw = iv_q[0] && bank_re[0] && (ith_q[0] == s3_th_q);
+    for (int b = 1; b < Banks; b++) begin
+      if (iv_q[b] && iv_q[b-1] && ith_q[b] == ith_q[b-1]) begin
+        sva_raw = 1'b1;
+      end
+    end
+  end
+  a_no_raw : assert property (@(posedge clk_i) disable iff (!rst_ni) !sva_raw);
+  // Read-out rows arrive only after the previous row's last entry is being consumed.
+  a_row_order : assert property (@(posedge clk_i) disable iff (!rst_ni)
+      (ro_any && f_rowv_q) |-> (f_cons && f_idx_q[RowIW-1:0] == RowIW'(Row - 1)));
+  // Read-out ops belong to the finish unit's thread.
+  a_ro_thread : assert property (@(posedge clk_i) disable iff (!rst_ni)
+      (s3_v_q && s3_ro_q) |-> (s3_th_q == f_th_q && sva_ro_fin));
 `endif
 
 endmodule : pm_pg_processor

@@ -110,13 +110,24 @@ module pm_photon_gatherer
         .busy_o(proc_busy_o[p])
       );
     end else begin : g_real
+      // The blocking cache has at most one read in flight: its response carries the tag of
+      // this processor's last accepted request (until the top is rebuilt on the tagged,
+      // out-of-order port of PG_INTERFACES.md).
+      logic [PG_MEM_ID_W-1:0] req_id, rsp_id_q;
+      always_ff @(posedge clk_i or negedge rst_ni) begin
+        if (!rst_ni) begin
+          rsp_id_q <= '0;
+        end else if (p_mreq_valid[p] && p_mreq_ready[p]) begin
+          rsp_id_q <= req_id;
+        end
+      end
       pm_pg_processor u_proc (
         .clk_i, .rst_ni, .cfg_i(pg_cfg_t'(cfg_i)),
         .job_valid_i(p_job_valid[p]), .job_ready_o(p_job_ready[p]),
         .job_kind_i(job_kind), .job_bits_i(job_bits),
         .mem_req_valid_o(p_mreq_valid[p]), .mem_req_ready_i(p_mreq_ready[p]),
-        .mem_req_addr_o(p_mreq_addr[p*32 +: 32]),
-        .mem_rsp_valid_i(p_mrsp_valid[p]), .mem_rsp_data_i(rsp_data),
+        .mem_req_addr_o(p_mreq_addr[p*32 +: 32]), .mem_req_id_o(req_id),
+        .mem_rsp_valid_i(p_mrsp_valid[p]), .mem_rsp_id_i(rsp_id_q), .mem_rsp_data_i(rsp_data),
         .res_valid_o(p_res_valid[p]), .res_ready_i(p_res_ready[p]), .res_o(p_res[p]),
         .busy_o(proc_busy_o[p])
       );

@@ -1,8 +1,12 @@
-//! The photon processor (`rtl/pm_pg_processor.sv`, seed section 7.3.4) in lockstep with its
-//! cycle model (`pm_model::hw::pg_processor::PgProcessor`), every port every cycle, with the
-//! record port served by `RecordMemory` (seeded random latency and long stalls) and the result
-//! port under random backpressure; every result is also compared with the functional
-//! gatherer (`Gatherer::fg/caustic/is_ravg`) bit for bit, independently of timing. Seeds come
+//! The photon processor (`rtl/pm_pg_processor.sv`, seed section 7.3.4: pipelined, several
+//! hardware threads) in lockstep with its cycle model (`pm_model::hw::pg_processor::
+//! PgProcessor`), every port every cycle, with the tagged record port served by `RecordMemory`
+//! (seeded random latency, out-of-order responses, long stalls) and the result port under
+//! random backpressure; every result is also compared with the functional gatherer
+//! (`Gatherer::fg/caustic/is_ravg`) bit for bit, independently of timing. Jobs: random ones on
+//! traced maps, and the recorded requests of small Cornell-box and caustics renders. Mutations
+//! of the model (a wrong tag routing, a wrong tie-break, a missing cull, a flipped result bit)
+//! are caught at their first differing cycle; the SVAs and the watchdog are live. Seeds come
 //! from `PM_SEED` (printed).
 
 use glam::DVec3;
@@ -11,16 +15,20 @@ use pm_model::gatherer::config::{job_kind, PgConfig, K_MAX};
 use pm_model::gatherer::functional::{GatherStats, Gatherer, ImageMap};
 use pm_model::gatherer::memory::{Latency, RecordMemory};
 use pm_model::gatherer::packets::GatherResult;
-use pm_model::hw::pg_processor::PgProcessor;
+use pm_model::hw::pg_processor::{PgProcessor, ProcMutation};
+use pm_model::hw::pg_queues::JobKind;
 use pm_model::num::{Fp16, QDir, QPos};
 use pm_model::packet::{encode, Family, PacketBits, PartialBrdf, PixelOffset, Rgb16};
 use pm_model::params::Params;
 use pm_model::photon_map::trace::{trace_photons, TraceOptions};
 use pm_model::photon_map::MapView;
 use pm_model::ray_caster::packets::FgHit;
+use pm_model::render::driver::{self, Quiet};
+use pm_model::render::Numerics;
 use pm_model::scene::{self, Scene};
 use pm_model::sim::CycleModel;
-use pm_testbench::harness::lockstep::{run, Injection, Options, Stimulus};
+use pm_testbench::cosim::gatherer::{read_tiles, real_setup_of};
+use pm_testbench::harness::lockstep::{run, Injection, Options, Outcome, Stimulus};
 use pm_testbench::stim::pg_processor::{PgJob, PgLog, PgStim, ResPressure, RESET_CYCLES};
 use pm_testbench::verilated::PG_PROCESSOR;
 use rand::{Rng, SeedableRng};
@@ -95,7 +103,7 @@ enum Place {
     Anywhere,
 }
 
-/// Random jobs with the functional gatherer's answers as expected results.
+/// Random jobs of all kinds with the functional gatherer's answers as expected results.
 fn make_jobs(
     g: &Gatherer<'_>,
     n: usize,
@@ -104,12 +112,25 @@ fn make_jobs(
     rng: &mut Pcg64,
     stats: &mut GatherStats,
 ) -> Vec<PgJob> {
+    make_jobs_of(g, n, place, hit_p, &[0, 1, 2], rng, stats)
+}
+
+/// Random jobs of `kinds` (drawn uniformly).
+fn make_jobs_of(
+    g: &Gatherer<'_>,
+    n: usize,
+    place: Place,
+    hit_p: f64,
+    kinds: &[u8],
+    rng: &mut Pcg64,
+    stats: &mut GatherStats,
+) -> Vec<PgJob> {
     let p = g.params;
     let res_w = GatherResult::bus_width(&p);
     let req_w = GatherRequest::bus_width(&p);
     let mut jobs = Vec::with_capacity(n);
     for _ in 0..n {
-        let kind = rng.random_range(0..3u8);
+        let kind = kinds[rng.random_range(0..kinds.len())];
         let view = match (&g.caustic, kind) {
             (Some(c), job_kind::CAUSTIC) if !c.view.is_empty() => &c.view,
             _ => &g.global.view,
@@ -231,6 +252,21 @@ fn setup(
     place: Place,
     rng: &mut Pcg64,
 ) -> (Setup, GatherStats) {
+    setup_of(global, caustic, k, radius, n, place, &[0, 1, 2], 0.9, rng)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn setup_of(
+    global: &[u8],
+    caustic: Option<&[u8]>,
+    k: usize,
+    radius: f64,
+    n: usize,
+    place: Place,
+    kinds: &[u8],
+    hit_p: f64,
+    rng: &mut Pcg64,
+) -> (Setup, GatherStats) {
     let (image, cbase) = RecordMemory::unified(global, caustic);
     let gm = ImageMap::new(MapView::parse(global).unwrap(), k, radius).unwrap();
     let cm = caustic.map(|c| ImageMap::new(MapView::parse(c).unwrap(), k, radius).unwrap());
@@ -241,7 +277,7 @@ fn setup(
         params: Params::HARDWARE,
     };
     let mut stats = GatherStats::default();
-    let jobs = make_jobs(&g, n, place, 0.9, rng, &mut stats);
+    let jobs = make_jobs_of(&g, n, place, hit_p, kinds, rng, &mut stats);
     (
         Setup {
             jobs: Rc::new(jobs),
@@ -252,8 +288,65 @@ fn setup(
     )
 }
 
+/// The jobs of a recorded render of `scene` at `size` x `size` (`render --record`, the
+/// gatherer's input streams of its first tile): every final-gather hit and controller
+/// request, interleaved as the recording lists them per port (at most `cap` of each), with the
+/// functional gatherer's answers as expected results.
+fn recorded(scene_name: &str, size: u32, cap: usize) -> Setup {
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../scenes")
+        .join(scene_name);
+    let mut s = scene::load(&scene).unwrap();
+    s.set_image_size(size, size);
+    let dir =
+        std::env::temp_dir().join(format!("pm_pgproc_rec_{}_{scene_name}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    driver::run(&s, Numerics::Packet, Some(&dir), &Quiet).unwrap();
+    let tiles = read_tiles(&dir).unwrap();
+    let rs = real_setup_of(&dir, &scene).unwrap();
+    let global = std::fs::read(dir.join("global.pmkd")).unwrap();
+    let caustic = std::fs::read(dir.join("caustic.pmkd")).ok();
+    let (image, _) = RecordMemory::unified(&global, caustic.as_deref());
+    let t = &tiles[0];
+    let mut jobs = Vec::new();
+    let (mut fg, mut req) = (t.fg.iter().take(cap), t.req.iter().take(cap));
+    loop {
+        let (a, b) = (fg.next(), req.next());
+        if a.is_none() && b.is_none() {
+            break;
+        }
+        if let Some(w) = a {
+            let expect = (rs.oracle)(JobKind::FinalGather, w);
+            jobs.push(PgJob {
+                kind: job_kind::FINAL_GATHER,
+                bits: w.clone(),
+                expect,
+            });
+        }
+        if let Some(w) = b {
+            let (kind, jk) = if w[0] >> 1 & 1 == 1 {
+                (job_kind::IS_RAVG, JobKind::IsRavg)
+            } else {
+                (job_kind::CAUSTIC, JobKind::Caustic)
+            };
+            let expect = (rs.oracle)(jk, w);
+            jobs.push(PgJob {
+                kind,
+                bits: w.clone(),
+                expect,
+            });
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+    Setup {
+        jobs: Rc::new(jobs),
+        cfg: rs.pg_cfg.clone(),
+        image,
+    }
+}
+
 fn stim(
-    ports: &pm_model::sim::PortMap,
+    ports: &pm_model::hw::pg_processor::PgProcessorPorts,
     s: &Setup,
     lat: Latency,
     res: ResPressure,
@@ -272,33 +365,41 @@ fn stim(
     )
 }
 
-/// The cycle model alone until every job is answered: (cycles, log). Checks every result
-/// against the functional gatherer.
-fn model_only(s: &Setup, lat: Latency, res: ResPressure, seed: u64) -> (u64, PgLog, PgProcessor) {
-    let mut m = PgProcessor::new(&Params::HARDWARE);
+/// The cycle model `m` alone until the stimulus ends the run: (cycles, log).
+fn model_run(m: &mut PgProcessor, st: &mut PgStim, log: &Rc<RefCell<PgLog>>) -> (u64, PgLog) {
     let ports = m.ports().clone();
-    let log = Rc::new(RefCell::new(PgLog::default()));
-    let mut st = stim(&ports, s, lat, res, seed, &log);
     let (mut inp, mut out, mut prev) = (
         vec![0; ports.in_words()],
         vec![0; ports.out_words()],
         vec![0; ports.out_words()],
     );
     let mut cycle = 0u64;
-    while log.borrow().done < s.jobs.len() {
+    while st.finished().is_none() {
         st.drive(cycle, &prev, &mut inp);
         m.eval(&inp, &mut out);
         m.tick(&inp);
         std::mem::swap(&mut prev, &mut out);
         cycle += 1;
-        assert!(cycle < 200_000_000, "the processor stopped answering");
     }
     let l = log.borrow().clone();
-    (cycle, l, m)
+    (cycle, l)
+}
+
+/// The default cycle model alone until every job is answered.
+fn model_only(s: &Setup, lat: Latency, res: ResPressure, seed: u64) -> (u64, PgLog, PgProcessor) {
+    let mut m = PgProcessor::new(&Params::HARDWARE);
+    let log = Rc::new(RefCell::new(PgLog::default()));
+    let mut st = stim(&m.p, s, lat, res, seed, &log);
+    let (c, l) = model_run(&mut m, &mut st, &log);
+    (c, l, m)
 }
 
 fn check_functional(what: &str, log: &PgLog, n: usize) {
+    if let Some(s) = &log.stuck {
+        panic!("{what}: {s}");
+    }
     assert_eq!(log.done, n, "{what}: answered {} of {n} jobs", log.done);
+    assert_eq!(log.extra, 0, "{what}: results without a job");
     if let Some((i, e, g)) = log.wrong.first() {
         panic!(
             "{what}: {} of {n} results differ from the functional gatherer; first: job {i}\n  expected {e:08x?}\n  got      {g:08x?}",
@@ -307,12 +408,13 @@ fn check_functional(what: &str, log: &PgLog, n: usize) {
     }
 }
 
-/// Lockstep run of exactly the cycles the model needed (plus a few).
-fn lockstep(what: &str, s: &Setup, lat: Latency, res: ResPressure, seed: u64) -> (u64, f64) {
+/// Lockstep run until every job is answered (the model alone first: functional check and the
+/// cycle budget). Returns (cycles, cycles/s, log).
+fn lockstep(what: &str, s: &Setup, lat: Latency, res: ResPressure, seed: u64) -> (u64, f64, PgLog) {
     let (cycles, log, _) = model_only(s, lat, res, seed);
     check_functional(what, &log, s.jobs.len());
     let mut m = PgProcessor::new(&Params::HARDWARE);
-    let ports = m.ports().clone();
+    let ports = m.p.clone();
     let log = Rc::new(RefCell::new(PgLog::default()));
     let make = || Box::new(stim(&ports, s, lat, res, seed, &log)) as Box<dyn Stimulus>;
     let opts = Options {
@@ -326,21 +428,26 @@ fn lockstep(what: &str, s: &Setup, lat: Latency, res: ResPressure, seed: u64) ->
     if let Some(mm) = &o.mismatch {
         panic!("{what}: {mm}");
     }
-    check_functional(what, &log.borrow(), s.jobs.len());
+    assert_eq!(o.stopped.as_deref(), Some("done"), "{what}");
+    let log = log.borrow().clone();
+    check_functional(what, &log, s.jobs.len());
     let rate = o.cycles as f64 / secs;
     println!(
-        "{what}: {} jobs, {} cycles in lockstep ({:.0} cycles/s), {} reads",
+        "{what}: {} jobs, {} cycles in lockstep ({:.0} cycles/s), {} reads, {} overtaking \
+         responses, at most {} outstanding",
         s.jobs.len(),
         o.cycles,
         rate,
-        log.borrow().reads
+        log.reads,
+        log.overtakes,
+        log.max_outstanding
     );
-    (o.cycles, rate)
+    (o.cycles, rate, log)
 }
 
 /// (a) Random jobs of all three kinds over a small traced map (tiny scene: global and caustic
-/// maps), the scene's k and radius, random memory latency with long stalls, random result
-/// backpressure.
+/// maps), the scene's k and radius, random memory latency with out-of-order responses and long
+/// stalls, random result backpressure.
 #[test]
 fn random_jobs_in_lockstep_and_equal_to_the_functional_gatherer() {
     let seed = seed("random_jobs");
@@ -380,18 +487,22 @@ fn random_jobs_in_lockstep_and_equal_to_the_functional_gatherer() {
         .filter(|j| j.kind == job_kind::IS_RAVG && (j.expect[0] >> 11) & 0xffff != 0x7c00)
         .count();
     assert!(with_ravg > 0, "no IS/Ravg answer with a Ravg");
-    lockstep(
+    let (_, _, log) = lockstep(
         "random jobs",
         &st,
         Latency::default(),
         ResPressure::RANDOM,
         seed,
     );
+    // The memory exercised the tagged port: several reads in flight, answered out of order.
+    assert!(log.max_outstanding >= 4, "{}", log.max_outstanding);
+    assert!(log.overtakes > 100, "{}", log.overtakes);
 }
 
 /// (b) Edge cases, each in lockstep and against the functional gatherer: fewer photons than
 /// k (k = K_MAX, tiny radius), jobs in empty space, hit = 0, no caustic map (caustic jobs
-/// answer zeros without reads), k = 1, long memory stalls, heavy result backpressure.
+/// answer zeros without reads), k = 1, long memory stalls, heavy result backpressure, a fixed
+/// 100-cycle in-order memory.
 #[test]
 fn edge_cases_in_lockstep() {
     let seed = seed("edge_cases");
@@ -415,6 +526,15 @@ fn edge_cases_in_lockstep() {
         Latency::default(),
         ResPressure::RANDOM,
         seed,
+    );
+    // k = K_MAX with the full radius: full lists of 64, the bound in the last bank.
+    let (st, _) = setup(&g, c.as_deref(), K_MAX, r, 40, Place::NearPhotons, &mut rng);
+    lockstep(
+        "k = K_MAX",
+        &st,
+        Latency::default(),
+        ResPressure::RANDOM,
+        seed + 4,
     );
     // Empty regions of the frame.
     let (st, _) = setup(&g, c.as_deref(), 50, r, 60, Place::Anywhere, &mut rng);
@@ -456,12 +576,88 @@ fn edge_cases_in_lockstep() {
         max: 20,
         long_p: 0.2,
         long_max: 2000,
+        ..Latency::default()
     };
     let heavy = ResPressure {
         ready_p: 0.1,
         stall_p: 0.6,
     };
     lockstep("long stalls, backpressure", &st, slow, heavy, seed + 3);
+    // A slow memory: every read 100 cycles, in order, one response every other cycle.
+    let (st, _) = setup(&g, c.as_deref(), 50, r, 30, Place::NearPhotons, &mut rng);
+    let far = Latency {
+        gap: 2,
+        ..Latency::fixed(100)
+    };
+    lockstep("100-cycle memory", &st, far, ResPressure::NONE, seed + 5);
+}
+
+/// Full lists on a bigger map: Cornell box, 20k photons, k = 50 and the scene's radius, in
+/// lockstep with the default memory and backpressure.
+#[test]
+fn cornell_jobs_in_lockstep() {
+    let seed = seed("cornell_lockstep");
+    let s = load("cornell_box.toml");
+    let (g, c) = images(&s, 20_000, 0);
+    let mut rng = Pcg64::seed_from_u64(seed);
+    let (st, stats) = setup(
+        &g,
+        c.as_deref(),
+        50,
+        s.run().max_radius,
+        120,
+        Place::NearPhotons,
+        &mut rng,
+    );
+    assert!(
+        stats.photons_used > 20 * stats.gathers,
+        "lists are mostly full"
+    );
+    lockstep(
+        "cornell, k = 50",
+        &st,
+        Latency::default(),
+        ResPressure::RANDOM,
+        seed,
+    );
+}
+
+/// The recorded requests of a 16 x 16 Cornell-box render (final gathers and the controller's
+/// IS/Ravg requests, the render's k and radius) in lockstep.
+#[test]
+fn recorded_cornell_jobs_in_lockstep() {
+    let seed = seed("recorded_cornell");
+    let st = recorded("cornell_box.toml", 16, 200);
+    let n = st.jobs.len();
+    assert!(n >= 300, "{n} recorded jobs");
+    assert!(st.jobs.iter().any(|j| j.kind == job_kind::IS_RAVG));
+    assert!(nonzero_results(&st.jobs) * 2 > n);
+    lockstep(
+        "recorded cornell",
+        &st,
+        Latency::default(),
+        ResPressure::RANDOM,
+        seed,
+    );
+}
+
+/// The recorded requests of a 16 x 16 caustics render: final gathers, caustic requests (the
+/// caustic map after the global one) and IS/Ravg requests.
+#[test]
+fn recorded_caustics_jobs_in_lockstep() {
+    let seed = seed("recorded_caustics");
+    let st = recorded("cornell_caustics.toml", 16, 150);
+    let n = st.jobs.len();
+    assert!(st.jobs.iter().any(|j| j.kind == job_kind::CAUSTIC));
+    assert!(nonzero_of_kind(&st.jobs, job_kind::CAUSTIC) > 0);
+    assert!(nonzero_results(&st.jobs) * 2 > n);
+    lockstep(
+        "recorded caustics",
+        &st,
+        Latency::default(),
+        ResPressure::RANDOM,
+        seed,
+    );
 }
 
 /// A result that differs from the functional gatherer is reported (the functional check is
@@ -490,117 +686,151 @@ fn a_wrong_result_is_reported() {
     assert_eq!(log.wrong[0].0, 5);
 }
 
-/// A flipped bit of the model's address output is caught at its cycle: the comparison is live.
-#[test]
-fn a_flipped_address_bit_is_caught() {
-    let seed = seed("flip");
+/// Small tiny-scene jobs for the mutation tests.
+fn small_setup(seed: u64, n: usize) -> Setup {
     let s = load("tiny.toml");
     let (g, c) = images(&s, 2000, 500);
     let mut rng = Pcg64::seed_from_u64(seed);
-    let (st, _) = setup(
+    setup(
         &g,
         c.as_deref(),
-        50,
+        s.run().k as usize,
         s.run().max_radius,
-        5,
+        n,
         Place::NearPhotons,
         &mut rng,
-    );
-    let mut m = PgProcessor::new(&Params::HARDWARE);
-    let ports = m.ports().clone();
+    )
+    .0
+}
+
+/// Lockstep of a (possibly mutated) model: the outcome.
+fn lockstep_outcome(
+    m: &mut PgProcessor,
+    st: &Setup,
+    seed: u64,
+    inject: Option<Injection>,
+) -> Outcome {
+    let ports = m.p.clone();
     let log = Rc::new(RefCell::new(PgLog::default()));
     let make = || {
         Box::new(stim(
             &ports,
-            &st,
-            Latency::FAST,
-            ResPressure::NONE,
+            st,
+            Latency::default(),
+            ResPressure::RANDOM,
             seed,
             &log,
         )) as Box<dyn Stimulus>
     };
-    let at = RESET_CYCLES + 40;
     let opts = Options {
-        cycles: 2000,
-        inject: Some(Injection {
-            cycle: at,
-            port: "mem_req_addr_o".into(),
-            bit: 9,
-        }),
+        cycles: 2_000_000,
+        inject,
         ..Options::default()
     };
-    let o = run(&mut m, &PG_PROCESSOR, &make, &opts).unwrap();
-    let mm = o.mismatch.expect("the flipped bit must be caught");
-    assert_eq!(mm.cycle, at);
-    assert_eq!(mm.ports.len(), 1);
-    assert_eq!(mm.ports[0].port, "mem_req_addr_o");
+    run(m, &PG_PROCESSOR, &make, &opts).unwrap()
 }
 
-/// Timing-independent check on a bigger map (Cornell box, 20k photons, k = 50): the cycle model
-/// alone answers many jobs exactly as the functional gatherer; prints cycles per gather.
-#[test]
-fn cycle_model_equals_the_functional_gatherer_on_the_cornell_box() {
-    let seed = seed("cornell_model");
-    let s = load("cornell_box.toml");
-    let (g, c) = images(&s, 20_000, 0);
-    let mut rng = Pcg64::seed_from_u64(seed);
-    let (st, stats) = setup(
-        &g,
-        c.as_deref(),
-        50,
-        s.run().max_radius,
-        600,
-        Place::NearPhotons,
-        &mut rng,
-    );
-    let t = std::time::Instant::now();
-    let (cycles, log, m) = model_only(&st, Latency::FAST, ResPressure::NONE, seed);
-    let secs = t.elapsed().as_secs_f64();
-    check_functional("cornell, model", &log, st.jobs.len());
-    println!(
-        "seed {seed}: {} jobs in {cycles} cycles ({:.0} cycles/job, {:.1} cycles/record read, \
-         {:.0} photons examined/gather), model {:.2} Mcycles/s; cycles per state {:?}",
-        st.jobs.len(),
-        cycles as f64 / st.jobs.len() as f64,
-        cycles as f64 / log.reads.max(1) as f64,
-        stats.photons_examined as f64 / stats.gathers.max(1) as f64,
-        cycles as f64 / secs / 1e6,
-        m.state_cycles
-    );
-}
-
-/// Full lists on a bigger map: Cornell box, 20k photons, k = 50 and the scene's radius, in
-/// lockstep with the default memory and backpressure.
-#[test]
-fn cornell_jobs_in_lockstep() {
-    let seed = seed("cornell_lockstep");
-    let s = load("cornell_box.toml");
-    let (g, c) = images(&s, 20_000, 0);
-    let mut rng = Pcg64::seed_from_u64(seed);
-    let (st, stats) = setup(
-        &g,
-        c.as_deref(),
-        50,
-        s.run().max_radius,
-        80,
-        Place::NearPhotons,
-        &mut rng,
-    );
-    assert!(
-        stats.photons_used > 20 * stats.gathers,
-        "lists are mostly full"
-    );
-    lockstep(
-        "cornell, k = 50",
-        &st,
+/// The first cycle at which the faithful model and one with `mutation` differ on an output,
+/// under the same stimulus (each model's outputs drive its own stimulus; they are equal up to
+/// that cycle).
+fn first_difference(st: &Setup, seed: u64, mutation: ProcMutation) -> u64 {
+    let mut good = PgProcessor::new(&Params::HARDWARE);
+    let mut bad = PgProcessor::new(&Params::HARDWARE);
+    bad.mutation = Some(mutation);
+    let p = good.ports().clone();
+    let log = Rc::new(RefCell::new(PgLog::default()));
+    let mut s = stim(
+        &good.p,
+        st,
         Latency::default(),
         ResPressure::RANDOM,
         seed,
+        &log,
     );
+    let (mut inp, mut og, mut ob, mut prev) = (
+        vec![0; p.in_words()],
+        vec![0; p.out_words()],
+        vec![0; p.out_words()],
+        vec![0; p.out_words()],
+    );
+    for c in 0..2_000_000 {
+        s.drive(c, &prev, &mut inp);
+        good.eval(&inp, &mut og);
+        bad.eval(&inp, &mut ob);
+        if og != ob {
+            return c;
+        }
+        good.tick(&inp);
+        bad.tick(&inp);
+        std::mem::swap(&mut prev, &mut og);
+        assert!(
+            s.finished().is_none(),
+            "{mutation:?} never showed on an output"
+        );
+    }
+    panic!("{mutation:?} never showed on an output");
 }
 
-/// A response the processor did not ask for trips the RTL's one-outstanding-read assertion;
-/// the harness stops with an SVA report (the assertions are live).
+/// Mutations of the model are caught by lockstep at the first cycle where they show on an
+/// output: a response routed to the wrong thread, the bound read from the wrong list
+/// position, far subtrees pushed although beyond the bound.
+#[test]
+fn mutated_models_are_caught_at_their_first_differing_cycle() {
+    let seed = seed("mutations");
+    let st = small_setup(seed, 40);
+    for m in [
+        ProcMutation::SwapTag,
+        ProcMutation::BoundOffByOne,
+        ProcMutation::NoEarlyCull,
+    ] {
+        let first = first_difference(&st, seed, m);
+        let mut bad = PgProcessor::new(&Params::HARDWARE);
+        bad.mutation = Some(m);
+        let o = lockstep_outcome(&mut bad, &st, seed, None);
+        let mm = o.mismatch.unwrap_or_else(|| panic!("{m:?} was not caught"));
+        println!(
+            "{m:?}: caught at cycle {} ({:?})",
+            mm.cycle,
+            mm.ports.iter().map(|d| &d.port).collect::<Vec<_>>()
+        );
+        assert_eq!(mm.cycle, first, "{m:?}: {mm}");
+        assert!(!mm.sva, "{m:?}: {mm}");
+    }
+}
+
+/// A flipped bit of the model's result word (while a result is offered), and of its address
+/// output, are caught at their cycle, on that port alone: the comparison is live.
+#[test]
+fn flipped_result_and_address_bits_are_caught() {
+    let seed = seed("flip");
+    let st = small_setup(seed, 10);
+    // The first cycle a result is offered, from the model alone.
+    let (_, log, _) = model_only(&st, Latency::default(), ResPressure::RANDOM, seed);
+    let at_res = log.done_at[0];
+    for (at, port, bit) in [
+        (at_res, "res_o", 60),
+        (RESET_CYCLES + 40, "mem_req_addr_o", 9),
+    ] {
+        let mut m = PgProcessor::new(&Params::HARDWARE);
+        let o = lockstep_outcome(
+            &mut m,
+            &st,
+            seed,
+            Some(Injection {
+                cycle: at,
+                port: port.into(),
+                bit,
+            }),
+        );
+        let mm = o.mismatch.expect("the flipped bit must be caught");
+        assert_eq!(mm.cycle, at);
+        assert_eq!(mm.ports.len(), 1);
+        assert_eq!(mm.ports[0].port, port);
+    }
+}
+
+/// A response the processor did not ask for trips the RTL's tag assertion; the harness stops
+/// with an SVA report (the assertions are live).
 #[test]
 fn an_unrequested_response_trips_the_sva() {
     struct Spurious(PgStim, u64);
@@ -609,27 +839,17 @@ fn an_unrequested_response_trips_the_sva() {
             self.0.drive(cycle, prev, inp);
             if cycle == self.1 {
                 let m = PgProcessor::new(&Params::HARDWARE);
-                m.ports().handle("mem_rsp_valid_i").set(inp, 1);
+                m.p.mem_rsp_valid_i.set(inp, 1);
+                m.p.mem_rsp_id_i.set(inp, 3);
             }
         }
     }
     let seed = seed("sva");
-    let s = load("tiny.toml");
-    let (g, c) = images(&s, 2000, 500);
-    let mut rng = Pcg64::seed_from_u64(seed);
-    let (st, _) = setup(
-        &g,
-        c.as_deref(),
-        10,
-        s.run().max_radius,
-        3,
-        Place::NearPhotons,
-        &mut rng,
-    );
+    let st = small_setup(seed, 3);
     let mut m = PgProcessor::new(&Params::HARDWARE);
-    let ports = m.ports().clone();
+    let ports = m.p.clone();
     let log = Rc::new(RefCell::new(PgLog::default()));
-    // Right after reset the processor is idle: no read is outstanding.
+    // Right after reset every thread is free: no read is outstanding.
     let make = || {
         Box::new(Spurious(
             stim(&ports, &st, Latency::FAST, ResPressure::NONE, seed, &log),
@@ -646,8 +866,104 @@ fn an_unrequested_response_trips_the_sva() {
     assert_eq!(mm.cycle, RESET_CYCLES);
 }
 
+/// Results never taken: every thread fills up and the processor stops; the watchdog ends the
+/// lockstep run with a description instead of hanging.
+#[test]
+fn watchdog_reports_a_stuck_processor() {
+    let seed = seed("watchdog");
+    let st = small_setup(seed, 30);
+    let mut m = PgProcessor::new(&Params::HARDWARE);
+    let ports = m.p.clone();
+    let log = Rc::new(RefCell::new(PgLog::default()));
+    let make = || {
+        let mut s = stim(&ports, &st, Latency::FAST, ResPressure::NEVER, seed, &log);
+        s.watchdog = 3_000;
+        Box::new(s) as Box<dyn Stimulus>
+    };
+    let opts = Options {
+        cycles: 1_000_000,
+        ..Options::default()
+    };
+    let o = run(&mut m, &PG_PROCESSOR, &make, &opts).unwrap();
+    assert!(o.mismatch.is_none());
+    let why = o.stopped.expect("the watchdog must stop the run");
+    assert!(why.starts_with("watchdog"), "{why}");
+    // Every thread took a job and none was answered; the thread of the result on offer was
+    // freed when its list had been read and took one more.
+    let threads = m.threads();
+    assert!(
+        why.contains(&format!("{} of 30 jobs accepted, 0 answered", threads + 1))
+            && why.contains("busy true, job_ready false, res_valid true"),
+        "{why}"
+    );
+    assert!(o.cycles < 50_000);
+    println!("{why}\nmodel: {}", m.describe());
+}
+
+/// Figures (cycle model alone, deterministic; docs/gatherer.md "Processor"): cycles per job
+/// and records examined per cycle on the Cornell box (20k photons, k = 50; final-gather hits
+/// and IS/Ravg requests near stored photons, every job a search) for 1, 2, 4 and 8 threads
+/// with an ideal memory (always ready, one cycle) and a 100-cycle one; every result equals
+/// the functional gatherer's. Records examined per job against the functional gatherer's
+/// depth-first count.
+#[test]
+fn cycle_model_figures_on_the_cornell_box() {
+    let seed = seed("cornell_model");
+    let s = load("cornell_box.toml");
+    let (g, c) = images(&s, 20_000, 0);
+    let mut rng = Pcg64::seed_from_u64(seed);
+    let (st, stats) = setup_of(
+        &g,
+        c.as_deref(),
+        50,
+        s.run().max_radius,
+        400,
+        Place::NearPhotons,
+        &[job_kind::FINAL_GATHER, job_kind::IS_RAVG],
+        1.0,
+        &mut rng,
+    );
+    let jobs = st.jobs.len() as f64;
+    assert_eq!(stats.gathers, st.jobs.len() as u64, "every job searches");
+    println!(
+        "seed {seed}: {} jobs, functional gatherer: {:.1} records examined per job",
+        st.jobs.len(),
+        stats.photons_examined as f64 / jobs
+    );
+    println!("| threads | memory | cycles/job | records/cycle | records/job | model Mcycles/s |");
+    println!("|---:|---|---:|---:|---:|---:|");
+    let mut per_job = Vec::new();
+    for (mem, lat) in [
+        ("ideal", Latency::FAST),
+        ("100 cycles", Latency::fixed(100)),
+    ] {
+        for threads in [1, 2, 4, 8] {
+            let mut m = PgProcessor::with_threads(&Params::HARDWARE, threads);
+            let log = Rc::new(RefCell::new(PgLog::default()));
+            let mut sm = stim(&m.p, &st, lat, ResPressure::NONE, seed, &log).no_gaps();
+            let t = std::time::Instant::now();
+            let (cycles, l) = model_run(&mut m, &mut sm, &log);
+            let secs = t.elapsed().as_secs_f64();
+            check_functional(&format!("{threads} threads, {mem}"), &l, st.jobs.len());
+            let recs = m.stats.records as f64;
+            println!(
+                "| {threads} | {mem} | {:.1} | {:.3} | {:.1} | {:.2} |",
+                cycles as f64 / jobs,
+                recs / cycles as f64,
+                recs / jobs,
+                cycles as f64 / secs / 1e6
+            );
+            per_job.push((threads, mem, cycles));
+        }
+    }
+    // More threads hide latency: with the 100-cycle memory 8 threads are several times faster.
+    let at = |t, m: &str| per_job.iter().find(|x| x.0 == t && x.1 == m).unwrap().2;
+    assert!(at(8, "100 cycles") * 4 < at(1, "100 cycles"));
+    assert!(at(8, "ideal") < at(1, "ideal"));
+}
+
 /// Soak (not in CI: `cargo test --release -p pm-testbench --test pg_processor -- --ignored`):
-/// 2000 random jobs on the Cornell box with its caustic scene's maps (global and caustic).
+/// 2000 random jobs on the caustics scene's maps (global and caustic).
 #[test]
 #[ignore]
 fn soak_caustics_scene_in_lockstep() {

@@ -6,14 +6,55 @@ use std::fmt::Write;
 use crate::gatherer::datapath::{self, FinishScale};
 use crate::gatherer::functional::ImageMap;
 use crate::params::Params;
+use crate::photon_map::kdtree::HEADER_BYTES;
 use crate::photon_map::knn::NormalCheck;
-use crate::photon_map::record::Q14_ONE;
+use crate::photon_map::record::{Q14_ONE, RECORD_BYTES};
 
 /// Capacity of the processor's k-nearest list (cfg `k <= K_MAX`).
 pub const K_MAX: usize = 64;
 /// Depth of the traversal stack: a heap of at most 2^31 - 1 nodes is 31 levels high, so at
 /// most 30 deferred subtrees are ever held.
 pub const STACK_DEPTH: usize = 32;
+/// Entries per row of the processor's k-list banks: the list of `K_MAX` entries is kept in
+/// `K_MAX / LIST_ROW` bank memories, one row of `LIST_ROW` sorted entries per thread in each
+/// (docs/gatherer.md, "Processor").
+pub const LIST_ROW: usize = 8;
+/// Banks of the k-list (`K_MAX / LIST_ROW`): the insertion pipeline's stages.
+pub const LIST_BANKS: usize = K_MAX / LIST_ROW;
+/// Width of the processor's memory tags (`mem_req_id_o`, `mem_rsp_id_i`): at most
+/// `2^PG_MEM_ID_W` reads outstanding per processor (PG_INTERFACES.md).
+pub const PG_MEM_ID_W: usize = 3;
+/// Hardware threads (jobs in flight) per processor by default; each has at most one record
+/// read outstanding and is its read's tag, so `1 <= threads <= 2^PG_MEM_ID_W`.
+pub const PG_THREADS: usize = 8;
+
+/// Byte address of heap node `node`'s 16-byte record (1-based) in a map image at byte `base`
+/// of the unified memory: the one definition of the processor's traversal addresses (the
+/// layout of `photon_map::kdtree`: a 64-byte header, then the heap in node order). The RTL's
+/// `pg_record_addr` in the generated package is written from the same constants
+/// ([`sv_record_addr`]).
+pub fn record_addr(base: u32, node: u32) -> u32 {
+    base.wrapping_add(HEADER_BYTES as u32)
+        .wrapping_add(node.wrapping_sub(1).wrapping_mul(RECORD_BYTES as u32))
+}
+
+/// The SystemVerilog text of `pg_record_addr` ([`record_addr`]).
+fn sv_record_addr() -> String {
+    const { assert!(RECORD_BYTES.is_power_of_two()) };
+    format!(
+        "  // Byte address of heap node `node`'s record in the map image at `base`
+  // (gatherer::config::record_addr: a {HEADER_BYTES}-byte header, then {RECORD_BYTES}-byte records in
+  // node order). The one place the traversal's addresses are computed.
+  function automatic logic [31:0] pg_record_addr(input logic [31:0] base,
+                                                 input logic [31:0] node);
+    return base + 32'd{HEADER_BYTES} + ((node - 32'd1) << {});
+  endfunction
+
+",
+        RECORD_BYTES.trailing_zeros()
+    )
+}
+
 /// Width of the job word: `max(RC_FG_HIT_W, PG_REQ_W)`.
 pub fn job_width(params: &Params) -> usize {
     use crate::packet::Family;
@@ -182,6 +223,10 @@ package pm_pg_pkg;
     let lp = [
         ("K_MAX", K_MAX),
         ("STACK_DEPTH", STACK_DEPTH),
+        ("PG_LIST_ROW", LIST_ROW),
+        ("PG_LIST_BANKS", LIST_BANKS),
+        ("PG_MEM_ID_W", PG_MEM_ID_W),
+        ("PG_THREADS", PG_THREADS),
         ("JOB_W", job_width(params)),
         ("PG_CJ_THETA", params.c_j_theta),
         ("PG_CJ_PHI", params.c_j_phi),
@@ -275,6 +320,27 @@ package pm_pg_pkg;
         "localparam logic signed [15:0] PHI_BY [PG_CJ_PHI]",
         &b.iter().map(|v| sv(v[1])).collect::<Vec<_>>(),
     );
+    o.push_str(
+        "  // A photon record's direction code in Q1.14 (datapath::photon_angles_q14): sin and cos
+  // of theta = t pi / 128 and of phi = p 2 pi / 128, t, p = 0..127: the sine ROM at the
+  // exact angles 32 t and 64 p.\n",
+    );
+    let ang: Vec<[i32; 4]> = (0..128u8)
+        .map(|c| datapath::photon_angles_q14(c, c))
+        .collect();
+    for (name, i) in [
+        ("PDIR_SIN_T", 0),
+        ("PDIR_COS_T", 1),
+        ("PDIR_SIN_P", 2),
+        ("PDIR_COS_P", 3),
+    ] {
+        table(
+            &mut o,
+            &format!("localparam logic signed [15:0] {name} [128]"),
+            &ang.iter().map(|a| sv(a[i])).collect::<Vec<_>>(),
+        );
+    }
+    o.push_str(&sv_record_addr());
     let l = datapath::luma16();
     let _ = writeln!(
         o,

@@ -94,7 +94,15 @@ pub fn dir_q14(d: QDir) -> [i32; 3] {
 /// A photon record's 7 + 7-bit direction code in Q1.14: the same ROM and rounding as
 /// [`dir_q14`] at `theta = t pi / 128`, `phi = p 2 pi / 128` (ROM angles `32 t`, `64 p`, exact).
 pub fn photon_dir_q14(theta7: u8, phi7: u8) -> [i32; 3] {
-    dir_q14(QDir {
+    let [st, ct, sp, cp] = photon_angles_q14(theta7, phi7);
+    [mul_q14(st, cp), mul_q14(st, sp), ct]
+}
+
+/// `(sin theta, cos theta, sin phi, cos phi)` of a photon direction code: [`angles_q14`] at
+/// `theta = t pi / 128`, `phi = p 2 pi / 128`. The RTL reads them from four 128-entry tables
+/// generated from this function (`PDIR_SIN_T` .. `PDIR_COS_P` in `rtl/pm_pg_pkg.sv`).
+pub fn photon_angles_q14(theta7: u8, phi7: u8) -> [i32; 4] {
+    angles_q14(QDir {
         theta: u16::from(theta7 & 0x7f) << 9,
         phi: u16::from(phi7 & 0x7f) << 9,
     })

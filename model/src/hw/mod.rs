@@ -6,6 +6,7 @@
 
 pub mod fifo;
 pub mod fp16_lanes;
+pub mod fp16_pow2;
 pub mod packet_loopback;
 pub mod pg_cache;
 pub mod pg_proc_double;

@@ -1,108 +1,340 @@
-//! Cycle model of `rtl/pm_pg_processor.sv`, the photon gatherer's photon processor (seed
-//! section 7.3.4): the same registers (`_q` in the RTL), updated at the same clock edges, the
-//! same outputs (functions of the registers only). The FSM and its cycle counts are described
-//! in the RTL's header and in docs/gatherer.md, "Processor"; the arithmetic is
-//! [`crate::gatherer::datapath`].
+//! Cycle model of `rtl/pm_pg_processor.sv`, the photon gatherer's pipelined, multithreaded
+//! photon processor (seed section 7.3.4, Figure 7.3; Table 7.6 results): the same registers
+//! (`_q` in the RTL) and memories (registered-read arrays, read-first), updated at the same
+//! clock edges, the same outputs (functions of the registers only). The micro-architecture
+//! (threads, check pipeline S0..S3, k-list insertion pipeline I0..I7 over bank memories, stack
+//! pops, finish unit) is described in the RTL's header and in docs/gatherer.md, "Processor";
+//! the arithmetic is [`crate::gatherer::datapath`], the traversal addresses
+//! [`crate::gatherer::config::record_addr`]. Stimulus `testbench/src/stim/pg_processor.rs`,
+//! test `testbench/tests/pg_processor.rs`; the functional answers it must equal are
+//! [`crate::gatherer::functional`].
 
-use super::pg_queues::JobKind;
 use crate::gatherer::config::{
-    job_kind, job_width, PgConfig, PgMapConfig, CFG_W, K_MAX, MAP_CFG_FIELDS, STACK_DEPTH,
+    job_kind, job_width, record_addr, PgMapConfig, CFG_W, K_MAX, LIST_BANKS, LIST_ROW,
+    MAP_CFG_FIELDS, PG_MEM_ID_W, PG_THREADS, STACK_DEPTH,
 };
 use crate::gatherer::datapath::{
-    self, add, hemisphere_frame_q14, mul, phi_boundaries, photon_dir_q14, pow2, r2_normalise,
-    recip_lut, FinishScale,
+    self, add, dot_q14, mul, mul_q14, phi_boundaries, photon_angles_q14, pow2, r2_normalise,
+    recip_lut, sin_q14, FinishScale,
 };
+use crate::gatherer::packets::GatherResult;
 use crate::num::{Fp16, QDir};
-use crate::packet::{layout, Family, PacketLayout};
+use crate::packet::{layout, Family, PacketLayout, MAX_TABLE_CELLS};
 use crate::params::Params;
-use crate::sim::{
-    get_bits, set_bits, CycleModel, Port, PortHandle, PortKind, PortMap, TraceSignal,
-};
+use crate::sim::{get_bits, set_bits, CycleModel, PortKind, PortMap, TraceSignal};
 
 /// Width of the pg_res bus (Table 7.6).
 pub const PG_RES_W: usize = 539;
 /// `u32` words of a result.
 pub const RES_WORDS: usize = PG_RES_W.div_ceil(32);
 
-/// Inputs of one processor in one cycle.
-#[derive(Clone, Copy, Debug)]
-pub struct ProcIn<'a> {
-    /// `cfg_i` (static configuration, pg_cfg_t words).
-    pub cfg: &'a [u32],
-    pub job_valid: bool,
-    pub job_kind: JobKind,
-    pub job_bits: &'a [u32],
-    pub mem_req_ready: bool,
-    pub mem_rsp_valid: bool,
-    pub mem_rsp_data: &'a [u32],
-    pub res_ready: bool,
+crate::ports! {
+    /// Ports of `pm_pg_processor` (any `Threads`: the ports do not depend on it).
+    pub struct PgProcessorPorts(params: &Params) {
+        rst_ni: input(1),
+        job_valid_i: input(1),
+        job_ready_o: output(1),
+        job_kind_i: input(2),
+        job_bits_i: input(job_width(params)).handshake("job_valid_i", Some("job_ready_o")),
+        mem_req_valid_o: output(1),
+        mem_req_ready_i: input(1),
+        mem_req_addr_o: output(32).handshake("mem_req_valid_o", Some("mem_req_ready_i")),
+        mem_req_id_o: output(PG_MEM_ID_W).handshake("mem_req_valid_o", Some("mem_req_ready_i")),
+        mem_rsp_valid_i: input(1),
+        mem_rsp_id_i: input(PG_MEM_ID_W).handshake("mem_rsp_valid_i", None),
+        mem_rsp_data_i: input(128).handshake("mem_rsp_valid_i", None),
+        // Declared second in the RTL; Verilator 5.006 lays packed-struct ports out after the
+        // plain ones of their storage class, and the buffers follow its header.
+        cfg_i: input(CFG_W),
+        res_valid_o: output(1),
+        res_ready_i: input(1),
+        res_o: output(GatherResult::bus_width(params))
+            .kind(PortKind::Packet("pg_res"))
+            .handshake("res_valid_o", Some("res_ready_i")),
+        busy_o: output(1),
+    }
 }
 
-/// A photon processor's cycle model, with the ports of `pm_pg_processor`. Every output depends
-/// on registered state only (the top's model evaluates them before its inputs are known).
-pub trait ProcModel {
-    /// Asynchronous reset with `cfg_i` = `cfg`.
-    fn reset(&mut self, cfg: &[u32]);
-    fn job_ready(&self) -> bool;
-    /// `mem_req_valid_o`, `mem_req_addr_o`.
-    fn mem_req(&self) -> (bool, u32);
-    /// `res_valid_o`, `res_o` (zero while not valid).
-    fn res(&self) -> (bool, &[u32]);
-    fn busy(&self) -> bool;
-    fn tick(&mut self, i: &ProcIn);
-    /// A one-line description of the state, for stuck-state reports.
-    fn describe(&self) -> String;
-}
-
-/// FSM states, with the RTL's encodings.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum State {
-    Idle = 0,
-    Start = 1,
+/// A thread's state (`th_e`, the RTL's encodings).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum ThState {
+    /// No job.
+    #[default]
+    Free = 0,
+    /// The query normal is being computed.
+    Setup = 1,
+    /// Its node is to be read.
     Req = 2,
+    /// Its read is outstanding, buffered, or its record is in S1..S3.
     Wait = 3,
-    Exam = 4,
-    Pop = 5,
-    Loop = 6,
+    /// The next node comes from the stack.
+    Pop = 4,
+    /// Its stack read is in flight.
+    PopW = 5,
+    /// Traversal over; waiting for the finish unit.
+    Done = 6,
+    /// The finish unit reads its list.
     Fin = 7,
-    Res = 8,
 }
 
-/// The processor's inputs in one cycle (clock excepted), for composing it into a larger cycle
-/// model without port buffers. Word slices are LSB-first like the ports.
-#[derive(Clone, Copy, Debug)]
-pub struct PgInputs<'a> {
-    pub rst_n: bool,
-    /// `cfg_i` ([`PgConfig::to_words`]).
-    pub cfg: &'a [u32],
-    pub job_valid: bool,
-    pub job_kind: u8,
-    /// `job_bits_i` (`JOB_W` bits).
-    pub job_bits: &'a [u32],
-    pub mem_req_ready: bool,
-    pub mem_rsp_valid: bool,
-    /// `mem_rsp_data_i`: four words, byte 0 in bits 7:0.
-    pub mem_rsp_data: &'a [u32],
-    pub res_ready: bool,
+/// The finish unit's state (`f_e`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum FinState {
+    #[default]
+    Idle = 0,
+    Wait = 1,
+    Load = 2,
+    Frame = 3,
+    List = 4,
+    Drain = 5,
+    R0 = 6,
+    R1 = 7,
+    R2 = 8,
+    R3 = 9,
+    R4 = 10,
+    R5 = 11,
+    R6 = 12,
+    R7 = 13,
+    Res = 14,
 }
 
-/// The processor's single-bit and address outputs (the result word is written separately).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct PgOutputs {
-    pub job_ready: bool,
-    pub mem_req_valid: bool,
-    pub mem_req_addr: u32,
-    pub res_valid: bool,
-    pub busy: bool,
+/// Deliberate deviations from the RTL, to prove that lockstep catches them (never set
+/// outside the mutation tests).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ProcMutation {
+    /// A response is buffered for thread `id ^ 1` instead of `id` (a wrong tag routing).
+    SwapTag,
+    /// The insertion breaks ties of dist2 by the larger node (a wrong list order; shows only
+    /// where two candidates of a list are equally far).
+    TieLargerNode,
+    /// The bound is taken from list position k instead of k - 1 (a wrong bound: more reads).
+    BoundOffByOne,
+    /// The far child is pushed even when already beyond the bound (an extra record read).
+    NoEarlyCull,
 }
 
-/// One list entry's payload.
+/// A list entry's payload (`pay_t`).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 struct Pay {
     power: [Fp16; 3],
     ravg: u16,
     theta7: u8,
     phi7: u8,
+}
+
+/// A list entry (`ent_t`): the key `(d2, node)` and the payload.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+struct Ent {
+    d2: u64,
+    node: u32,
+    pay: Pay,
+}
+
+impl Ent {
+    fn lt(&self, o: &Ent, tie_larger: bool) -> bool {
+        if tie_larger {
+            self.d2 < o.d2 || (self.d2 == o.d2 && self.node > o.node)
+        } else {
+            (self.d2, self.node) < (o.d2, o.node)
+        }
+    }
+}
+
+/// One thread's registers (`th_*_q`).
+#[derive(Clone, Copy, Debug, Default)]
+struct Thread {
+    state: ThState,
+    kind: u8,
+    qx: [u16; 3],
+    qn: [i32; 3],
+    node: u32,
+    sp: usize,
+    cnt: usize,
+    full: bool,
+    bd2: u64,
+}
+
+/// The op of a pipeline stage: valid, read-out (else a record), thread, read-out row.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+struct Op {
+    v: bool,
+    ro: bool,
+    th: usize,
+    row: usize,
+}
+
+/// S2's registers.
+#[derive(Clone, Copy, Debug, Default)]
+struct S2 {
+    op: Op,
+    node: u32,
+    dd: [i64; 3],
+    sq: [u64; 3],
+    psc: [i32; 4],
+    pay: Pay,
+    axis: u8,
+}
+
+/// S3's registers.
+#[derive(Clone, Copy, Debug, Default)]
+struct S3 {
+    op: Op,
+    node: u32,
+    d2: u64,
+    wq: [i32; 3],
+    disc: u64,
+    b2: u64,
+    nbit: bool,
+    axis: u8,
+    pay: Pay,
+}
+
+/// An insertion stage's registers (`iv_q` .. `icnt_q`).
+#[derive(Clone, Copy, Debug, Default)]
+struct Ins {
+    op: Op,
+    c: Ent,
+    cv: bool,
+    cnt: usize,
+}
+
+/// The job fields the RTL's `decode_job` gives.
+#[derive(Clone, Copy, Debug, Default)]
+struct JobFields {
+    hit: bool,
+    tag: bool,
+    ofs: u64,
+    x: [u16; 3],
+    dir: QDir,
+    w_acc: [Fp16; 3],
+    f_d: [Fp16; 3],
+    w_ic: Fp16,
+}
+
+/// The finish unit's registers (`f_*_q`, `e*_q`).
+#[derive(Clone, Debug, Default)]
+struct Finish {
+    st: FinState,
+    th: usize,
+    ptr: usize,
+    kind: u8,
+    tag: bool,
+    ofs: u64,
+    wacc: [Fp16; 3],
+    fd: [Fp16; 3],
+    wic: Fp16,
+    n: usize,
+    r2: u64,
+    sc: [i32; 4],
+    fr: [[i32; 3]; 3],
+    ronext: usize,
+    rowait: u8,
+    row: [Pay; LIST_ROW],
+    rowv: bool,
+    idx: usize,
+    sum: [Fp16; 3],
+    ravg: u16,
+    found: bool,
+    e: u32,
+    ri: usize,
+    lut: Fp16,
+    p: Fp16,
+    s: i32,
+    v: [Fp16; 3],
+    fp: [Fp16; 3],
+    ep: [Fp16; 3],
+    e1_v: bool,
+    e2_v: bool,
+    e3_v: bool,
+    e4_v: bool,
+    e1_sc: [i32; 4],
+    e1_m: [Fp16; 3],
+    e2_w: [i32; 3],
+    e2_la: Fp16,
+    e2_mb: Fp16,
+    e3_w: [i64; 3],
+    e3_lum: Fp16,
+    e4_ix: usize,
+    e4_ok: bool,
+    e4_lum: Fp16,
+}
+
+/// Most threads a processor can have (one read tag each).
+const MAX_THREADS: usize = 1 << PG_MEM_ID_W;
+
+/// Every register with a reset (the memories' contents and read registers have none). Fixed
+/// sizes (the first `threads` threads, `c_j` cells are used), so that a copy per cycle does
+/// not allocate.
+#[derive(Clone, Debug)]
+struct Regs {
+    th: [Thread; MAX_THREADS],
+    su1_v: bool,
+    su1_th: usize,
+    su1_dir: QDir,
+    su2_v: bool,
+    su2_th: usize,
+    su2_sc: [i32; 4],
+    rq_v: bool,
+    rq_addr: u32,
+    rq_id: usize,
+    rq_ptr: usize,
+    rsp_full: [bool; MAX_THREADS],
+    sc_ptr: usize,
+    pop_ptr: usize,
+    pk_v: bool,
+    pk_th: usize,
+    s1: Op,
+    s2: S2,
+    s3: S3,
+    ins: [Ins; LIST_BANKS],
+    f: Finish,
+    /// The finish unit's energy cells (`f_cell_q`).
+    f_cell: [Fp16; MAX_TABLE_CELLS],
+}
+
+impl Regs {
+    fn new() -> Regs {
+        Regs {
+            th: [Thread::default(); MAX_THREADS],
+            su1_v: false,
+            su1_th: 0,
+            su1_dir: QDir { theta: 0, phi: 0 },
+            su2_v: false,
+            su2_th: 0,
+            su2_sc: [0; 4],
+            rq_v: false,
+            rq_addr: 0,
+            rq_id: 0,
+            rq_ptr: 0,
+            rsp_full: [false; MAX_THREADS],
+            sc_ptr: 0,
+            pop_ptr: 0,
+            pk_v: false,
+            pk_th: 0,
+            s1: Op::default(),
+            s2: S2::default(),
+            s3: S3::default(),
+            ins: [Ins::default(); LIST_BANKS],
+            f: Finish {
+                ravg: 0x7c00,
+                ..Finish::default()
+            },
+            f_cell: [Fp16::ZERO; MAX_TABLE_CELLS],
+        }
+    }
+}
+
+/// The memories and their read registers (no reset).
+#[derive(Clone, Debug)]
+struct Mems {
+    job: Vec<Vec<u32>>,
+    job_rdata: Vec<u32>,
+    rsp: Vec<[u32; 4]>,
+    rsp_rdata: [u32; 4],
+    stk: Vec<(u32, u32)>,
+    stk_rdata: (u32, u32),
+    bank: Vec<Vec<[Ent; LIST_ROW]>>,
+    bank_rdata: Vec<[Ent; LIST_ROW]>,
 }
 
 /// Bit offsets of the job and result fields (from the packet layouts).
@@ -180,129 +412,58 @@ impl Offsets {
             res_pli: leaf_offset(&ri, "p_li[0]"),
         }
     }
-}
 
-/// The job's fields as the RTL's combinational decode sees them.
-struct Job {
-    tag: bool,
-    ofs: u64,
-    hit: bool,
-    x: [u16; 3],
-    n: QDir,
-    w_acc: [Fp16; 3],
-    w_ic: Fp16,
-    f_d: [Fp16; 3],
-}
-
-struct Handles {
-    rst_ni: PortHandle,
-    cfg: PortHandle,
-    job_valid: PortHandle,
-    job_ready: PortHandle,
-    job_kind: PortHandle,
-    job_bits: PortHandle,
-    req_valid: PortHandle,
-    req_ready: PortHandle,
-    req_addr: PortHandle,
-    rsp_valid: PortHandle,
-    rsp_data: PortHandle,
-    res_valid: PortHandle,
-    res_ready: PortHandle,
-    res: PortHandle,
-    busy: PortHandle,
-}
-
-/// The processor's registers.
-#[derive(Clone, Debug)]
-struct Regs {
-    state: State,
-    kind: u8,
-    job: Vec<u32>,
-    node: u32,
-    rec: [u32; 4],
-    stk_node: [u32; STACK_DEPTH],
-    stk_b2: [u32; STACK_DEPTH],
-    sp: usize,
-    lst_d2: [u64; K_MAX],
-    lst_node: [u32; K_MAX],
-    lst_pay: [Pay; K_MAX],
-    cnt: usize,
-    idx: usize,
-    sum: [Fp16; 3],
-    cell: Vec<Fp16>,
-    ravg: u16,
-    found: bool,
-    fstep: u8,
-    p: Fp16,
-    s: i32,
-    v: [Fp16; 3],
-    fp: [Fp16; 3],
-    ep: [Fp16; 3],
-}
-
-impl Regs {
-    fn new(params: &Params, job_words: usize) -> Regs {
-        Regs {
-            state: State::Idle,
-            kind: 0,
-            job: vec![0; job_words],
-            node: 0,
-            rec: [0; 4],
-            stk_node: [0; STACK_DEPTH],
-            stk_b2: [0; STACK_DEPTH],
-            sp: 0,
-            lst_d2: [0; K_MAX],
-            lst_node: [0; K_MAX],
-            lst_pay: [Pay::default(); K_MAX],
-            cnt: 0,
-            idx: 0,
-            sum: [Fp16::ZERO; 3],
-            cell: vec![Fp16::ZERO; params.c_j()],
-            ravg: 0x7c00,
-            found: false,
-            fstep: 0,
-            p: Fp16::ZERO,
-            s: 0,
-            v: [Fp16::ZERO; 3],
-            fp: [Fp16::ZERO; 3],
-            ep: [Fp16::ZERO; 3],
+    /// The RTL's `decode_job`.
+    fn decode(&self, w: &[u32], kind: u8) -> JobFields {
+        let pos = |at: usize| {
+            [
+                get_bits(w, at, 16) as u16,
+                get_bits(w, at + 16, 16) as u16,
+                get_bits(w, at + 32, 16) as u16,
+            ]
+        };
+        let rgb = |at: usize| {
+            [
+                fp(get_bits(w, at, 16)),
+                fp(get_bits(w, at + 16, 16)),
+                fp(get_bits(w, at + 32, 16)),
+            ]
+        };
+        let dir = |at: usize| QDir {
+            theta: get_bits(w, at, 16) as u16,
+            phi: get_bits(w, at + 16, 16) as u16,
+        };
+        match kind & 3 {
+            job_kind::FINAL_GATHER => JobFields {
+                hit: get_bits(w, self.fg_hit, 1) != 0,
+                tag: get_bits(w, self.fg_tag, 1) != 0,
+                ofs: get_bits(w, self.fg_ofs, 8),
+                x: pos(self.fg_y),
+                dir: dir(self.fg_n),
+                w_acc: rgb(self.fg_wacc),
+                f_d: rgb(self.fg_fd),
+                w_ic: fp(get_bits(w, self.fg_wic, 16)),
+            },
+            job_kind::CAUSTIC => JobFields {
+                hit: true,
+                tag: get_bits(w, self.ca_tag, 1) != 0,
+                ofs: get_bits(w, self.ca_ofs, 8),
+                x: pos(self.ca_x),
+                dir: dir(self.ca_n),
+                w_acc: rgb(self.ca_wacc),
+                f_d: rgb(self.ca_fd),
+                w_ic: Fp16::ZERO,
+            },
+            _ => JobFields {
+                hit: true,
+                tag: get_bits(w, self.is_tag, 1) != 0,
+                ofs: get_bits(w, self.is_ofs, 8),
+                x: pos(self.is_x),
+                dir: dir(self.is_n),
+                ..JobFields::default()
+            },
         }
     }
-
-    /// The asynchronous reset: every register with a reset value (the stack and list storage
-    /// have none).
-    fn reset(&mut self) {
-        self.state = State::Idle;
-        self.kind = 0;
-        self.job.fill(0);
-        self.node = 0;
-        self.rec = [0; 4];
-        self.sp = 0;
-        self.cnt = 0;
-        self.idx = 0;
-        self.sum = [Fp16::ZERO; 3];
-        self.cell.fill(Fp16::ZERO);
-        self.ravg = 0x7c00;
-        self.found = false;
-        self.fstep = 0;
-        self.p = Fp16::ZERO;
-        self.s = 0;
-        self.v = [Fp16::ZERO; 3];
-        self.fp = [Fp16::ZERO; 3];
-        self.ep = [Fp16::ZERO; 3];
-    }
-}
-
-/// The photon processor's cycle model.
-pub struct PgProcessor {
-    params: Params,
-    ports: PortMap,
-    h: Handles,
-    off: Offsets,
-    r: Regs,
-    bounds: Vec<[i32; 2]>,
-    /// Cycles spent per state, for figures.
-    pub state_cycles: [u64; 9],
 }
 
 fn fp(v: u64) -> Fp16 {
@@ -330,188 +491,186 @@ fn map_cfg(words: &[u32], base: usize) -> PgMapConfig {
     }
 }
 
+/// Round robin: the first requester at or after `ptr` (0 if none), as the RTL's `rr_pick`.
+fn rr_pick(req: impl Fn(usize) -> bool, ptr: usize, n: usize) -> usize {
+    (0..n).map(|k| (ptr + k) % n).find(|&j| req(j)).unwrap_or(0)
+}
+
+/// The RTL's `bound_of`.
+fn bound_of(t: &Thread, mc: &PgMapConfig) -> u64 {
+    if t.full {
+        t.bd2
+    } else {
+        mc.max_radius2
+    }
+}
+
+/// The pipelined photon processor's cycle model.
+pub struct PgProcessor {
+    /// The port handles (public so that parents and stimuli share them).
+    pub p: PgProcessorPorts,
+    params: Params,
+    threads: usize,
+    off: Offsets,
+    bounds: Vec<[i32; 2]>,
+    /// `cfg_i` decoded (it is static during a run; refreshed when its words change).
+    cfg_words: Vec<u32>,
+    maps: [PgMapConfig; 2],
+    r: Regs,
+    /// The next registers (computed from `r` at each edge, then swapped in).
+    next: Regs,
+    m: Mems,
+    /// Deliberate model bug for mutation tests (never set outside them).
+    pub mutation: Option<ProcMutation>,
+    /// Counters for figures (not registers of the RTL).
+    pub stats: ProcStats,
+}
+
+/// Work counted by the model (for figures; not in the RTL).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct ProcStats {
+    pub cycles: u64,
+    /// Records that entered the check pipeline.
+    pub records: u64,
+    /// Read-out ops (list rows read by the finish unit).
+    pub readouts: u64,
+    /// Records accepted into a list.
+    pub inserted: u64,
+    /// Stack entries popped and culled.
+    pub culled: u64,
+    /// Far children not pushed because already beyond the bound.
+    pub early_culled: u64,
+    pub jobs: u64,
+    pub results: u64,
+    /// Cycles with a record in S1.
+    pub busy_s1: u64,
+}
+
 impl PgProcessor {
-    /// The processor for `params` (the RTL is generated for [`Params::HARDWARE`]).
+    /// The processor for `params` with the RTL's default thread count
+    /// ([`PG_THREADS`]; the RTL is generated for [`Params::HARDWARE`]).
     pub fn new(params: &Params) -> PgProcessor {
-        let jw = job_width(params);
-        let rw = crate::gatherer::packets::GatherResult::bus_width(params);
-        let ports = PortMap::new(vec![
-            Port::input("rst_ni", 1),
-            Port::input("job_valid_i", 1),
-            Port::output("job_ready_o", 1),
-            Port::input("job_kind_i", 2),
-            Port::input("job_bits_i", jw).handshake("job_valid_i", Some("job_ready_o")),
-            Port::output("mem_req_valid_o", 1),
-            Port::input("mem_req_ready_i", 1),
-            Port::output("mem_req_addr_o", 32)
-                .handshake("mem_req_valid_o", Some("mem_req_ready_i")),
-            Port::input("mem_rsp_valid_i", 1),
-            Port::input("mem_rsp_data_i", 128).handshake("mem_rsp_valid_i", None),
-            // Declared second in the RTL; Verilator 5.006 lays packed-struct ports out after
-            // the plain ones of their storage class, and the buffers follow its header.
-            Port::input("cfg_i", CFG_W),
-            Port::output("res_valid_o", 1),
-            Port::input("res_ready_i", 1),
-            Port::output("res_o", rw)
-                .kind(PortKind::Packet("pg_res"))
-                .handshake("res_valid_o", Some("res_ready_i")),
-            Port::output("busy_o", 1),
-        ]);
-        let h = Handles {
-            rst_ni: ports.handle("rst_ni"),
-            cfg: ports.handle("cfg_i"),
-            job_valid: ports.handle("job_valid_i"),
-            job_ready: ports.handle("job_ready_o"),
-            job_kind: ports.handle("job_kind_i"),
-            job_bits: ports.handle("job_bits_i"),
-            req_valid: ports.handle("mem_req_valid_o"),
-            req_ready: ports.handle("mem_req_ready_i"),
-            req_addr: ports.handle("mem_req_addr_o"),
-            rsp_valid: ports.handle("mem_rsp_valid_i"),
-            rsp_data: ports.handle("mem_rsp_data_i"),
-            res_valid: ports.handle("res_valid_o"),
-            res_ready: ports.handle("res_ready_i"),
-            res: ports.handle("res_o"),
-            busy: ports.handle("busy_o"),
-        };
+        Self::with_threads(params, PG_THREADS)
+    }
+
+    /// The processor with `threads` hardware threads (`Threads` parameter of the RTL).
+    pub fn with_threads(params: &Params, threads: usize) -> PgProcessor {
+        assert!(
+            (1..=1 << PG_MEM_ID_W).contains(&threads),
+            "threads must be 1..=2^PG_MEM_ID_W"
+        );
+        let jw = job_width(params).div_ceil(32);
         PgProcessor {
+            p: PgProcessorPorts::new(params),
             params: *params,
+            threads,
             off: Offsets::new(params),
-            r: Regs::new(params, jw.div_ceil(32)),
             bounds: phi_boundaries(params.c_j_phi),
-            ports,
-            h,
-            state_cycles: [0; 9],
-        }
-    }
-
-    /// The configuration words for `cfg_i`.
-    pub fn cfg_words(cfg: &PgConfig) -> Vec<u32> {
-        cfg.to_words()
-    }
-
-    /// The current FSM state.
-    pub fn state(&self) -> State {
-        self.r.state
-    }
-
-    fn job(&self) -> Job {
-        let w = &self.r.job;
-        let o = &self.off;
-        let pos = |at: usize| {
-            [
-                get_bits(w, at, 16) as u16,
-                get_bits(w, at + 16, 16) as u16,
-                get_bits(w, at + 32, 16) as u16,
-            ]
-        };
-        let rgb = |at: usize| {
-            [
-                fp(get_bits(w, at, 16)),
-                fp(get_bits(w, at + 16, 16)),
-                fp(get_bits(w, at + 32, 16)),
-            ]
-        };
-        let dir = |at: usize| QDir {
-            theta: get_bits(w, at, 16) as u16,
-            phi: get_bits(w, at + 16, 16) as u16,
-        };
-        match self.r.kind {
-            job_kind::FINAL_GATHER => Job {
-                tag: get_bits(w, o.fg_tag, 1) != 0,
-                ofs: get_bits(w, o.fg_ofs, 8),
-                hit: get_bits(w, o.fg_hit, 1) != 0,
-                x: pos(o.fg_y),
-                n: dir(o.fg_n),
-                w_acc: rgb(o.fg_wacc),
-                w_ic: fp(get_bits(w, o.fg_wic, 16)),
-                f_d: rgb(o.fg_fd),
+            cfg_words: Vec::new(),
+            maps: [PgMapConfig::default(); 2],
+            r: Regs::new(),
+            next: Regs::new(),
+            m: Mems {
+                job: vec![vec![0; jw]; threads],
+                job_rdata: vec![0; jw],
+                rsp: vec![[0; 4]; threads],
+                rsp_rdata: [0; 4],
+                stk: vec![(0, 0); threads * STACK_DEPTH],
+                stk_rdata: (0, 0),
+                bank: vec![vec![[Ent::default(); LIST_ROW]; threads]; LIST_BANKS],
+                bank_rdata: vec![[Ent::default(); LIST_ROW]; LIST_BANKS],
             },
-            job_kind::CAUSTIC => Job {
-                tag: get_bits(w, o.ca_tag, 1) != 0,
-                ofs: get_bits(w, o.ca_ofs, 8),
-                hit: true,
-                x: pos(o.ca_x),
-                n: dir(o.ca_n),
-                w_acc: rgb(o.ca_wacc),
-                w_ic: fp(get_bits(w, o.fg_wic, 16)),
-                f_d: rgb(o.ca_fd),
+            mutation: None,
+            stats: ProcStats::default(),
+        }
+    }
+
+    /// Hardware threads.
+    pub fn threads(&self) -> usize {
+        self.threads
+    }
+
+    /// The state of every thread and of the finish unit.
+    pub fn states(&self) -> (Vec<ThState>, FinState) {
+        (
+            self.r.th[..self.threads].iter().map(|t| t.state).collect(),
+            self.r.f.st,
+        )
+    }
+
+    /// A one-line description of the state, for stuck-state reports.
+    pub fn describe(&self) -> String {
+        let th: Vec<String> = self.r.th[..self.threads]
+            .iter()
+            .map(|t| format!("{:?}", t.state))
+            .collect();
+        format!(
+            "threads [{}], finish {:?} (thread {}), request {}, buffered {:?}",
+            th.join(" "),
+            self.r.f.st,
+            self.r.f.th,
+            if self.r.rq_v {
+                format!("id {} at {:#x}", self.r.rq_id, self.r.rq_addr)
+            } else {
+                "none".into()
             },
-            _ => Job {
-                tag: get_bits(w, o.is_tag, 1) != 0,
-                ofs: get_bits(w, o.is_ofs, 8),
-                hit: true,
-                x: pos(o.is_x),
-                n: dir(o.is_n),
-                w_acc: [Fp16::ZERO; 3],
-                w_ic: fp(get_bits(w, o.fg_wic, 16)),
-                f_d: [Fp16::ZERO; 3],
-            },
+            &self.r.rsp_full[..self.threads]
+        )
+    }
+
+    fn refresh_cfg(&mut self, cfg: &[u32]) {
+        if self.cfg_words != cfg {
+            self.cfg_words.clear();
+            self.cfg_words.extend_from_slice(cfg);
+            self.maps = [
+                map_cfg(cfg, 0),
+                map_cfg(cfg, MAP_CFG_FIELDS.iter().map(|f| f.1).sum()),
+            ];
         }
     }
 
-    fn map(&self, cfg: &[u32]) -> PgMapConfig {
-        if self.r.kind == job_kind::CAUSTIC {
-            map_cfg(cfg, MAP_CFG_FIELDS.iter().map(|f| f.1).sum())
-        } else {
-            map_cfg(cfg, 0)
-        }
+    /// The asynchronous reset: every register with a reset value.
+    fn reset(&mut self) {
+        self.r = Regs::new();
     }
 
-    fn full_and_bound(&self, mc: &PgMapConfig) -> (bool, u64) {
+    /// The outputs for the current registers.
+    fn outputs(&self, out: &mut [u32]) {
         let r = &self.r;
-        let full = r.cnt == usize::from(mc.k) && mc.k != 0;
-        let last = if r.cnt == 0 {
-            0
-        } else {
-            r.lst_d2[(r.cnt - 1) % K_MAX]
-        };
-        (full, if full { last } else { mc.max_radius2 })
-    }
-
-    /// The outputs for the current registers (and the static `cfg`); the result word (the
-    /// `res_o` bus, [`crate::gatherer::packets::GatherResult::bus_width`] bits) goes to `res`.
-    pub fn outputs(&self, cfg: &[u32], res: &mut [u32]) -> PgOutputs {
-        let r = &self.r;
-        let mem_req_addr = if r.state == State::Req {
-            let mc = self.map(cfg);
-            mc.base
-                .wrapping_add(64)
-                .wrapping_add(r.node.wrapping_sub(1) << 4)
-        } else {
-            0
-        };
-        self.result_word(res);
-        PgOutputs {
-            job_ready: r.state == State::Idle,
-            mem_req_valid: r.state == State::Req,
-            mem_req_addr,
-            res_valid: r.state == State::Res,
-            busy: r.state != State::Idle,
-        }
-    }
-
-    fn result_word(&self, res: &mut [u32]) {
-        let r = &self.r;
+        let p = &self.p;
+        let th = &r.th[..self.threads];
+        p.job_ready_o
+            .set(out, th.iter().any(|t| t.state == ThState::Free) as u64);
+        p.mem_req_valid_o.set(out, r.rq_v as u64);
+        p.mem_req_addr_o
+            .set(out, if r.rq_v { r.rq_addr.into() } else { 0 });
+        p.mem_req_id_o
+            .set(out, if r.rq_v { r.rq_id as u64 } else { 0 });
+        p.res_valid_o.set(out, (r.f.st == FinState::Res) as u64);
+        p.busy_o.set(
+            out,
+            (r.f.st != FinState::Idle || th.iter().any(|t| t.state != ThState::Free)) as u64,
+        );
+        let res = p.res_o.words_mut(out);
         res.fill(0);
-        if r.state == State::Res {
-            let j = self.job();
+        let f = &r.f;
+        if f.st == FinState::Res {
             let o = &self.off;
-            set_bits(res, 0, 1, j.tag.into());
-            set_bits(res, 1, 2, r.kind.min(2).into());
-            set_bits(res, o.res_ofs, 8, j.ofs);
-            match r.kind {
+            set_bits(res, 0, 1, f.tag.into());
+            set_bits(res, 1, 2, f.kind.min(2).into());
+            set_bits(res, o.res_ofs, 8, f.ofs);
+            match f.kind {
                 job_kind::FINAL_GATHER | job_kind::CAUSTIC => {
                     for c in 0..3 {
-                        set_bits(res, o.res_fp + 16 * c, 16, r.fp[c].to_bits().into());
-                        if r.kind == job_kind::FINAL_GATHER {
-                            set_bits(res, o.res_ep + 16 * c, 16, r.ep[c].to_bits().into());
+                        set_bits(res, o.res_fp + 16 * c, 16, f.fp[c].to_bits().into());
+                        if f.kind == job_kind::FINAL_GATHER {
+                            set_bits(res, o.res_ep + 16 * c, 16, f.ep[c].to_bits().into());
                         }
                     }
                 }
                 _ => {
-                    set_bits(res, o.res_ravg, 16, r.ravg.into());
-                    for (i, c) in r.cell.iter().enumerate() {
+                    set_bits(res, o.res_ravg, 16, f.ravg.into());
+                    for (i, c) in r.f_cell[..self.params.c_j()].iter().enumerate() {
                         set_bits(res, o.res_pli + 16 * i, 16, c.to_bits().into());
                     }
                 }
@@ -519,223 +678,625 @@ impl PgProcessor {
         }
     }
 
-    /// The asynchronous reset.
-    pub fn reset(&mut self) {
-        self.r.reset();
+    /// Ops of thread `t` in S1..S3 or the insertion stages (the RTL's `f_inflight`).
+    fn inflight(r: &Regs, t: usize) -> bool {
+        let rec = |o: &Op| o.v && !o.ro && o.th == t;
+        rec(&r.s1) || rec(&r.s2.op) || rec(&r.s3.op) || r.ins.iter().any(|s| rec(&s.op))
     }
 
-    /// The rising clock edge with inputs `i` (an active reset in `i` resets instead).
-    pub fn clock(&mut self, i: &PgInputs<'_>) {
-        if !i.rst_n {
-            self.r.reset();
-            return;
+    /// The clock edge (reset inactive): the RTL's always_comb next-state logic, computed from
+    /// the registers before the edge (`o`) into `n`; memory reads see the arrays before this
+    /// edge's writes (read-first).
+    fn step(&mut self, inp: &[u32]) {
+        let cfg_h = self.p.cfg_i;
+        self.refresh_cfg(cfg_h.words(inp));
+        self.next.clone_from(&self.r);
+        let PgProcessor {
+            p,
+            params,
+            threads,
+            off,
+            bounds,
+            maps,
+            r: o,
+            next: n,
+            m,
+            mutation,
+            stats,
+            ..
+        } = self;
+        let o: &Regs = o;
+        let off: &Offsets = off;
+        let nt = *threads;
+        let mutation = *mutation;
+        let maps = *maps;
+        let map_of = |k: u8| maps[(k == job_kind::CAUSTIC) as usize];
+        stats.cycles += 1;
+
+        // ---- Job acceptance (lowest free thread).
+        let job_valid = p.job_valid_i.bit(inp);
+        let free = o.th[..nt].iter().position(|t| t.state == ThState::Free);
+        let jsel = free.unwrap_or(0);
+        let job_take = job_valid && free.is_some();
+        let jkind = p.job_kind_i.get(inp) as u8;
+        let jbits = p.job_bits_i.words(inp);
+        let mut job_we = false;
+        let mut su1_v = false;
+        // The RTL registers the offered word's direction whatever happens.
+        let su1_dir = off.decode(jbits, jkind).dir;
+        if job_take {
+            let jin = off.decode(jbits, jkind);
+            let jmc = map_of(jkind);
+            let zero =
+                (jkind == job_kind::FINAL_GATHER && !jin.hit) || jmc.nodes == 0 || jmc.k == 0;
+            job_we = true;
+            let t = &mut n.th[jsel];
+            t.state = if zero { ThState::Done } else { ThState::Setup };
+            t.kind = jkind;
+            t.qx = jin.x;
+            t.node = 1;
+            t.sp = 0;
+            t.cnt = 0;
+            t.full = false;
+            t.bd2 = 0;
+            su1_v = !zero;
+            stats.jobs += 1;
         }
-        self.step(i);
-    }
-
-    /// The clock edge (reset inactive): the RTL's always_comb next-state logic.
-    fn step(&mut self, i: &PgInputs<'_>) {
-        let cfg = i.cfg;
-        self.state_cycles[self.r.state as usize] += 1;
-        match self.r.state {
-            State::Idle => {
-                if i.job_valid {
-                    let r = &mut self.r;
-                    r.kind = i.job_kind & 3;
-                    let n = r.job.len();
-                    r.job.copy_from_slice(&i.job_bits[..n]);
-                    r.sp = 0;
-                    r.cnt = 0;
-                    r.idx = 0;
-                    r.sum = [Fp16::ZERO; 3];
-                    r.cell.fill(Fp16::ZERO);
-                    r.ravg = 0x7c00;
-                    r.found = false;
-                    r.fstep = 0;
-                    r.state = State::Start;
-                }
-            }
-            State::Start => {
-                let mc = self.map(cfg);
-                let j = self.job();
-                let zero =
-                    (self.r.kind == job_kind::FINAL_GATHER && !j.hit) || mc.nodes == 0 || mc.k == 0;
-                self.r.node = 1;
-                self.r.state = if zero { State::Loop } else { State::Req };
-            }
-            State::Req => {
-                if i.mem_req_ready {
-                    self.r.state = State::Wait;
-                }
-            }
-            State::Wait => {
-                if i.mem_rsp_valid {
-                    self.r.rec.copy_from_slice(&i.mem_rsp_data[..4]);
-                    self.r.state = State::Exam;
-                }
-            }
-            State::Exam => self.examine(cfg),
-            State::Pop => {
-                let mc = self.map(cfg);
-                let (_, bound) = self.full_and_bound(&mc);
-                let r = &mut self.r;
-                if r.sp == 0 {
-                    r.idx = 0;
-                    r.state = State::Loop;
-                } else {
-                    let top = (r.sp - 1) % STACK_DEPTH;
-                    r.sp -= 1;
-                    if u64::from(r.stk_b2[top]) <= bound {
-                        r.node = r.stk_node[top];
-                        r.state = State::Req;
-                    }
-                }
-            }
-            State::Loop => self.list_step(),
-            State::Fin => self.finish_step(cfg),
-            State::Res => {
-                if i.res_ready {
-                    self.r.state = State::Idle;
-                }
-            }
+        // Setup stage 1 -> 2: ROM lookups; stage 2: the normal.
+        let d = o.su1_dir;
+        let at = u32::from(d.theta >> 4);
+        let ap = u32::from(d.phi >> 3);
+        let su1_sc = [
+            sin_q14(at),
+            datapath::cos_q14(at),
+            sin_q14(ap),
+            datapath::cos_q14(ap),
+        ];
+        if o.su2_v {
+            let sc = o.su2_sc;
+            let t = &mut n.th[o.su2_th];
+            t.qn = [mul_q14(sc[0], sc[3]), mul_q14(sc[0], sc[2]), sc[1]];
+            t.state = ThState::Req;
         }
-    }
+        n.su1_v = su1_v;
+        n.su1_th = jsel;
+        n.su1_dir = su1_dir;
+        n.su2_v = o.su1_v;
+        n.su2_th = o.su1_th;
+        n.su2_sc = su1_sc;
 
-    fn examine(&mut self, cfg: &[u32]) {
-        let mc = self.map(cfg);
-        let j = self.job();
-        let (full, _) = self.full_and_bound(&mc);
-        let r = &mut self.r;
-        let rec = r.rec;
+        // ---- Request register.
+        let ready = p.mem_req_ready_i.bit(inp);
+        let slot = !o.rq_v || ready;
+        let any_req = o.th[..nt].iter().any(|t| t.state == ThState::Req);
+        if slot {
+            n.rq_v = false;
+        }
+        if slot && any_req {
+            let w = rr_pick(|j| o.th[j].state == ThState::Req, o.rq_ptr, nt);
+            let mc = map_of(o.th[w].kind);
+            n.rq_v = true;
+            n.rq_addr = record_addr(mc.base, o.th[w].node);
+            n.rq_id = w;
+            n.rq_ptr = (w + 1) % nt;
+            n.th[w].state = ThState::Wait;
+        }
+
+        // ---- Finish unit's read-out request (from its registers).
+        let f = &o.f;
+        let f_rows = f.n.div_ceil(LIST_ROW);
+        let ro_v = f.st == FinState::List && f.ronext != f_rows && f.rowait == 0;
+
+        // ---- Scheduler S0.
+        let any_full = o.rsp_full[..nt].iter().any(|&b| b);
+        let sc_w = rr_pick(|j| o.rsp_full[j], o.sc_ptr, nt);
+        let sc_rec = !ro_v && any_full;
+        if sc_rec {
+            n.rsp_full[sc_w] = false;
+            n.sc_ptr = (sc_w + 1) % nt;
+            stats.records += 1;
+        }
+        if ro_v {
+            stats.readouts += 1;
+        }
+        let rsp_valid = p.mem_rsp_valid_i.bit(inp);
+        let mut rsp_id = p.mem_rsp_id_i.get(inp) as usize;
+        if mutation == Some(ProcMutation::SwapTag) {
+            rsp_id ^= 1;
+        }
+        // The RTL uses the low $clog2(Threads) bits of the tag.
+        let rsp_id = rsp_id & ((1 << crate::hw::fifo::ptr_width(nt)) - 1);
+        if rsp_valid && rsp_id < nt {
+            n.rsp_full[rsp_id] = true;
+        }
+
+        // ---- S1: the buffered record against the thread's query position.
+        let rec = m.rsp_rdata;
+        let s1t = o.th[o.s1.th.min(nt - 1)];
         let rp = [
             get_bits(&rec, 0, 16) as u16,
             get_bits(&rec, 16, 16) as u16,
             get_bits(&rec, 32, 16) as u16,
         ];
-        let ravg = get_bits(&rec, 96, 16) as u16;
-        let axis = get_bits(&rec, 112, 2) as usize;
-        let theta7 = get_bits(&rec, 114, 7) as u8;
-        let phi7 = get_bits(&rec, 121, 7) as u8;
-        let dd: Vec<i64> = (0..3)
-            .map(|a| i64::from(rp[a]) - i64::from(j.x[a]))
-            .collect();
-        let d2: u64 = dd.iter().map(|d| (d * d) as u64).sum();
-        let nrm = datapath::dir_q14(j.n);
-        let wq = photon_dir_q14(theta7, phi7);
-        let ff_dot: i64 = (0..3).map(|a| i64::from(wq[a]) * i64::from(nrm[a])).sum();
-        let disc_dot: i64 = (0..3).map(|a| dd[a] * i64::from(nrm[a])).sum();
-        let disc_lhs = u128::from(disc_dot.unsigned_abs()) << 8;
-        let acc = d2 <= mc.max_radius2
-            && (!mc.ff_en || ff_dot < 0)
-            && disc_lhs <= u128::from(mc.disc_lim);
-        let key = (d2, r.node);
-        let pos = (0..r.cnt.min(K_MAX))
-            .filter(|&i| (r.lst_d2[i], r.lst_node[i]) < key)
-            .count();
-        let lt_last = r.cnt != 0 && key < (r.lst_d2[r.cnt - 1], r.lst_node[r.cnt - 1]);
-        if acc && (!full || lt_last) {
-            for i in (pos + 1..K_MAX).rev() {
-                r.lst_d2[i] = r.lst_d2[i - 1];
-                r.lst_node[i] = r.lst_node[i - 1];
-                r.lst_pay[i] = r.lst_pay[i - 1];
-            }
-            let p = pos % K_MAX;
-            r.lst_d2[p] = d2;
-            r.lst_node[p] = r.node;
-            r.lst_pay[p] = Pay {
-                power: [
-                    fp(get_bits(&rec, 48, 16)),
-                    fp(get_bits(&rec, 64, 16)),
-                    fp(get_bits(&rec, 80, 16)),
-                ],
-                ravg,
-                theta7,
-                phi7,
-            };
-            if !full {
-                r.cnt += 1;
-            }
-        }
-        let a = axis.min(2);
-        let delta = i64::from(j.x[a]) - i64::from(rp[a]);
-        let node = u64::from(r.node);
-        let has_kids = axis != 3 && 2 * node <= u64::from(mc.nodes);
-        let (near, far) = if delta <= 0 {
-            (2 * node, 2 * node + 1)
-        } else {
-            (2 * node + 1, 2 * node)
+        let pay = Pay {
+            power: [
+                fp(get_bits(&rec, 48, 16)),
+                fp(get_bits(&rec, 64, 16)),
+                fp(get_bits(&rec, 80, 16)),
+            ],
+            ravg: get_bits(&rec, 96, 16) as u16,
+            theta7: get_bits(&rec, 114, 7) as u8,
+            phi7: get_bits(&rec, 121, 7) as u8,
         };
-        if has_kids && far <= u64::from(mc.nodes) {
-            let s = r.sp % STACK_DEPTH;
-            r.stk_node[s] = far as u32;
-            r.stk_b2[s] = (delta * delta) as u32;
-            r.sp += 1;
+        let dd = [0, 1, 2].map(|a| i64::from(rp[a]) - i64::from(s1t.qx[a]));
+        n.s2 = S2 {
+            op: o.s1,
+            node: s1t.node,
+            dd,
+            sq: dd.map(|x| (x * x) as u64),
+            psc: photon_angles_q14(pay.theta7, pay.phi7),
+            pay,
+            axis: get_bits(&rec, 112, 2) as u8,
+        };
+        if o.s1.v && !o.s1.ro {
+            stats.busy_s1 += 1;
         }
-        if has_kids && near <= u64::from(mc.nodes) {
-            r.node = near as u32;
-            r.state = State::Req;
-        } else {
-            r.state = State::Pop;
-        }
-    }
 
-    fn list_step(&mut self) {
-        let r = &self.r;
-        let is = r.kind == job_kind::IS_RAVG;
-        if r.idx == r.cnt {
-            self.r.state = if is { State::Res } else { State::Fin };
-            self.r.fstep = 0;
-            return;
-        }
-        let ent = r.lst_pay[r.idx % K_MAX];
-        if is {
-            let j = self.job();
-            let frame = hemisphere_frame_q14(j.n);
-            let v = photon_dir_q14(ent.theta7, ent.phi7);
-            let w = [-v[0], -v[1], -v[2]];
-            // The RTL always computes a cell; it is written only when w_z > 0.
-            let cell = datapath::energy_cell(w, &frame, self.params.c_j_theta, &self.bounds);
-            if let Some(c) = cell {
-                let lum = datapath::luminance(ent.power);
-                self.r.cell[c] = add(self.r.cell[c], lum);
-            }
-            if !self.r.found && ent.ravg != 0x7c00 {
-                self.r.ravg = ent.ravg;
-                self.r.found = true;
-            }
-        } else {
-            for c in 0..3 {
-                self.r.sum[c] = add(self.r.sum[c], ent.power[c]);
-            }
-        }
-        self.r.idx += 1;
-    }
+        // ---- S2.
+        let s2 = &o.s2;
+        let s2n = o.th[s2.op.th.min(nt - 1)].qn;
+        let disc_dot: i64 = (0..3).map(|a| s2.dd[a] * i64::from(s2n[a])).sum();
+        let (b2, nbit) = match s2.axis {
+            a @ 0..=2 => (s2.sq[a as usize], s2.dd[a as usize] < 0),
+            _ => (0, false),
+        };
+        n.s3 = S3 {
+            op: s2.op,
+            node: s2.node,
+            d2: s2.sq.iter().sum(),
+            wq: [
+                mul_q14(s2.psc[0], s2.psc[3]),
+                mul_q14(s2.psc[0], s2.psc[2]),
+                s2.psc[1],
+            ],
+            disc: disc_dot.unsigned_abs(),
+            b2,
+            nbit,
+            axis: s2.axis,
+            pay: s2.pay,
+        };
 
-    fn finish_step(&mut self, cfg: &[u32]) {
-        let mc = self.map(cfg);
-        let j = self.job();
-        let (_, bound) = self.full_and_bound(&mc);
-        let r = &mut self.r;
-        let step = r.fstep;
-        r.fstep = (r.fstep + 1) & 7;
-        match step {
-            0 => {
-                let (e, idx) = r2_normalise(bound);
-                r.p = mul(mc.scale.mant, recip_lut()[idx]);
-                r.s = i32::from(mc.scale.exp) - e as i32;
+        // ---- S3: acceptance and the traversal step.
+        let s3 = &o.s3;
+        let s3th = s3.op.th.min(nt - 1);
+        let t3 = o.th[s3th];
+        let mc3 = map_of(t3.kind);
+        let ff_dot: i64 = (0..3)
+            .map(|a| i64::from(s3.wq[a]) * i64::from(t3.qn[a]))
+            .sum();
+        let acc = s3.d2 <= mc3.max_radius2
+            && (!mc3.ff_en || ff_dot < 0)
+            && u128::from(s3.disc) << 8 <= u128::from(mc3.disc_lim);
+        let node = u64::from(s3.node);
+        let nodes = u64::from(mc3.nodes);
+        let kids = s3.axis != 3 && 2 * node <= nodes;
+        let near = 2 * node + u64::from(s3.nbit);
+        let far = 2 * node + u64::from(!s3.nbit);
+        let near_ok = kids && near <= nodes;
+        let far_ok = kids && far <= nodes;
+        let push =
+            far_ok && (s3.b2 <= bound_of(&t3, &mc3) || mutation == Some(ProcMutation::NoEarlyCull));
+        let s3_rec = s3.op.v && !s3.op.ro;
+        let s3_ins = s3_rec && acc;
+        let mut stk_write = None;
+        if s3_rec {
+            if push {
+                stk_write = Some((
+                    s3th * STACK_DEPTH + t3.sp % STACK_DEPTH,
+                    (far as u32, s3.b2 as u32),
+                ));
+                n.th[s3th].sp = t3.sp + 1;
+            } else if far_ok {
+                stats.early_culled += 1;
             }
-            1 => r.v = [0, 1, 2].map(|c| mul(r.sum[c], r.p)),
-            2 => r.v = [0, 1, 2].map(|c| pow2(r.v[c], r.s)),
-            3 => r.v = [0, 1, 2].map(|c| mul(r.v[c], j.f_d[c])),
-            4 => {
-                r.fp = [0, 1, 2].map(|c| mul(j.w_acc[c], r.v[c]));
-                if r.kind != job_kind::FINAL_GATHER {
-                    r.state = State::Res;
+            if near_ok {
+                n.th[s3th].node = near as u32;
+                n.th[s3th].state = ThState::Req;
+            } else {
+                n.th[s3th].state = ThState::Pop;
+            }
+            if acc {
+                stats.inserted += 1;
+                if t3.cnt < K_MAX {
+                    n.th[s3th].cnt = t3.cnt + 1;
                 }
             }
-            _ => {
-                r.ep = [0, 1, 2].map(|c| mul(j.w_ic, r.v[c]));
-                r.state = State::Res;
+        }
+
+        // ---- Stack pops.
+        for (t, th) in o.th[..nt].iter().enumerate() {
+            if th.state == ThState::Pop && th.sp == 0 {
+                n.th[t].state = ThState::Done;
+            }
+        }
+        let popreq = |j: usize| o.th[j].state == ThState::Pop && o.th[j].sp != 0;
+        let pop_go = (0..nt).any(popreq);
+        let pop_w = rr_pick(popreq, o.pop_ptr, nt);
+        let mut stk_read = None;
+        if pop_go {
+            let sp = o.th[pop_w].sp;
+            stk_read = Some(pop_w * STACK_DEPTH + (sp - 1) % STACK_DEPTH);
+            n.th[pop_w].sp = sp - 1;
+            n.th[pop_w].state = ThState::PopW;
+            n.pop_ptr = (pop_w + 1) % nt;
+        }
+        if o.pk_v {
+            let t = &o.th[o.pk_th];
+            let (node, b2) = m.stk_rdata;
+            if u64::from(b2) <= bound_of(t, &map_of(t.kind)) {
+                n.th[o.pk_th].node = node;
+                n.th[o.pk_th].state = ThState::Req;
+            } else {
+                n.th[o.pk_th].state = ThState::Pop;
+                stats.culled += 1;
+            }
+        }
+        n.pk_v = pop_go;
+        n.pk_th = pop_w;
+
+        // ---- Insertion pipeline.
+        let tie = mutation == Some(ProcMutation::TieLargerNode);
+        let mut bank_write: [Option<(usize, [Ent; LIST_ROW])>; LIST_BANKS] = [None; LIST_BANKS];
+        let mut ro_row: Option<[Pay; LIST_ROW]> = None;
+        let mut carry = [(Ent::default(), false); LIST_BANKS];
+        for b in 0..LIST_BANKS {
+            let s = &o.ins[b];
+            let th = s.op.th.min(nt - 1);
+            let e = &m.bank_rdata[b];
+            let ins_op = s.op.v && !s.op.ro;
+            let we = ins_op && s.cv;
+            let ev = |i: usize| b * LIST_ROW + i < s.cnt;
+            let lt: [bool; LIST_ROW] = std::array::from_fn(|i| ev(i) && e[i].lt(&s.c, tie));
+            let mut nw = *e;
+            nw[0] = if lt[0] { e[0] } else { s.c };
+            for i in 1..LIST_ROW {
+                nw[i] = if lt[i] {
+                    e[i]
+                } else if lt[i - 1] {
+                    s.c
+                } else {
+                    e[i - 1]
+                };
+            }
+            carry[b] = if we {
+                let last = LIST_ROW - 1;
+                (if lt[last] { s.c } else { e[last] }, lt[last] || ev(last))
+            } else {
+                (s.c, false)
+            };
+            if we {
+                bank_write[b] = Some((th, nw));
+            }
+            let tk = o.th[th];
+            let k = map_of(tk.kind).k;
+            let kk = if mutation == Some(ProcMutation::BoundOffByOne) {
+                k
+            } else {
+                k.wrapping_sub(1)
+            };
+            if ins_op && usize::from(kk) / LIST_ROW == b && s.cnt + 1 >= usize::from(k) {
+                let kpos = usize::from(kk) % LIST_ROW;
+                n.th[th].full = true;
+                n.th[th].bd2 = if s.cv { nw[kpos].d2 } else { e[kpos].d2 };
+            }
+            if s.op.v && s.op.ro && s.op.row == b {
+                ro_row = Some(e.map(|x| x.pay));
+            }
+        }
+        // Bank reads for the ops entering each stage.
+        let mut bank_read: [Option<usize>; LIST_BANKS] = [None; LIST_BANKS];
+        if s3_ins || (s3.op.v && s3.op.ro && s3.op.row == 0) {
+            bank_read[0] = Some(s3th);
+        }
+        for b in 1..LIST_BANKS {
+            let s = &o.ins[b - 1];
+            if s.op.v && (!s.op.ro || s.op.row == b) {
+                bank_read[b] = Some(s.op.th.min(nt - 1));
+            }
+        }
+        n.ins[0] = Ins {
+            op: Op {
+                v: s3_ins || (s3.op.v && s3.op.ro),
+                ro: s3.op.ro,
+                th: s3.op.th,
+                row: s3.op.row,
+            },
+            c: Ent {
+                d2: s3.d2,
+                node: s3.node,
+                pay: s3.pay,
+            },
+            cv: s3_ins,
+            cnt: t3.cnt,
+        };
+        for b in 1..LIST_BANKS {
+            n.ins[b] = Ins {
+                op: o.ins[b - 1].op,
+                c: carry[b - 1].0,
+                cv: carry[b - 1].1,
+                cnt: o.ins[b - 1].cnt,
+            };
+        }
+
+        // ---- The check pipeline's next S1 op.
+        n.s1 = Op {
+            v: ro_v || sc_rec,
+            ro: ro_v,
+            th: if ro_v { f.th } else { sc_w },
+            row: f.ronext,
+        };
+
+        // ---- Finish unit.
+        let mut job_read = false;
+        let res_ready = p.res_ready_i.bit(inp);
+        finish_step(
+            &FinCtx {
+                params,
+                bounds,
+                maps: &maps,
+                off,
+                job_rdata: &m.job_rdata,
+                nt,
+                res_ready,
+            },
+            stats,
+            n,
+            o,
+            ro_v,
+            ro_row,
+            &mut job_read,
+        );
+
+        // ---- Memories: reads (registered, before this edge's writes), then writes.
+        if job_read {
+            let t = o.f.th.min(nt - 1);
+            m.job_rdata.clone_from(&m.job[t]);
+        }
+        if sc_rec {
+            m.rsp_rdata = m.rsp[sc_w];
+        }
+        if let Some(a) = stk_read {
+            m.stk_rdata = m.stk[a];
+        }
+        for (b, r) in bank_read.iter().enumerate() {
+            if let Some(t) = r {
+                m.bank_rdata[b] = m.bank[b][*t];
+            }
+        }
+        if job_we {
+            let w = &mut m.job[jsel];
+            let l = w.len();
+            w.copy_from_slice(&jbits[..l]);
+        }
+        if rsp_valid && rsp_id < nt {
+            m.rsp[rsp_id].copy_from_slice(&p.mem_rsp_data_i.words(inp)[..4]);
+        }
+        if let Some((a, v)) = stk_write {
+            m.stk[a] = v;
+        }
+        for (b, w) in bank_write.iter().enumerate() {
+            if let Some((t, row)) = w {
+                m.bank[b][*t] = *row;
+            }
+        }
+        std::mem::swap(&mut self.r, &mut self.next);
+    }
+}
+
+/// What the finish unit reads besides the registers.
+struct FinCtx<'a> {
+    params: &'a Params,
+    bounds: &'a [[i32; 2]],
+    maps: &'a [PgMapConfig; 2],
+    off: &'a Offsets,
+    job_rdata: &'a [u32],
+    nt: usize,
+    res_ready: bool,
+}
+
+/// The finish unit's next state (and the thread hand-over it drives).
+fn finish_step(
+    cx: &FinCtx<'_>,
+    stats: &mut ProcStats,
+    n: &mut Regs,
+    o: &Regs,
+    ro_v: bool,
+    ro_row: Option<[Pay; LIST_ROW]>,
+    job_read: &mut bool,
+) {
+    let f = &o.f;
+    let nf = &mut n.f;
+    let nt = cx.nt;
+    let map_of = |k: u8| cx.maps[(k == job_kind::CAUSTIC) as usize];
+    let is = f.kind == job_kind::IS_RAVG;
+    let f_rows = f.n.div_ceil(LIST_ROW);
+    let cons = f.st == FinState::List && f.rowv && f.idx != f.n;
+    let ent = f.row[f.idx % LIST_ROW];
+    let mc = map_of(f.kind);
+
+    // Energy-cell pipeline.
+    nf.e1_v = false;
+    nf.e2_v = f.e1_v;
+    nf.e3_v = f.e2_v;
+    nf.e4_v = f.e3_v;
+    if f.e1_v {
+        let sc = f.e1_sc;
+        nf.e2_w = [-mul_q14(sc[0], sc[3]), -mul_q14(sc[0], sc[2]), -sc[1]];
+        nf.e2_la = add(f.e1_m[0], f.e1_m[1]);
+        nf.e2_mb = f.e1_m[2];
+    }
+    if f.e2_v {
+        nf.e3_w = [
+            dot_q14(f.e2_w, f.fr[2]),
+            dot_q14(f.e2_w, f.fr[0]),
+            dot_q14(f.e2_w, f.fr[1]),
+        ];
+        nf.e3_lum = add(f.e2_la, f.e2_mb);
+    }
+    if f.e3_v {
+        let [wz, wx, wy] = f.e3_w;
+        let ct = cx.params.c_j_theta;
+        let z2 = (wz * wz) as u64 * ct as u64;
+        let row = (1..ct).filter(|&r| z2 <= ((ct - r) as u64) << 28).count();
+        let cp = cx.bounds.len();
+        let cross = |u: [i32; 2]| i64::from(u[0]) * wy - i64::from(u[1]) * wx;
+        let col = (0..cp)
+            .find(|&c| cross(cx.bounds[c]) >= 0 && cross(cx.bounds[(c + 1) % cp]) < 0)
+            .unwrap_or(0);
+        nf.e4_ix = (row * cp + col) % cx.params.c_j();
+        nf.e4_ok = wz > 0;
+        nf.e4_lum = f.e3_lum;
+    }
+    if f.e4_v && f.e4_ok {
+        n.f_cell[f.e4_ix] = add(o.f_cell[f.e4_ix], f.e4_lum);
+    }
+    if let Some(row) = ro_row {
+        nf.row = row;
+    }
+
+    match f.st {
+        FinState::Idle => {
+            if o.th[..nt].iter().any(|t| t.state == ThState::Done) {
+                let w = rr_pick(|j| o.th[j].state == ThState::Done, f.ptr, nt);
+                nf.th = w;
+                nf.ptr = (w + 1) % nt;
+                nf.st = FinState::Wait;
+                n.th[w].state = ThState::Fin;
+            }
+        }
+        FinState::Wait => {
+            if !PgProcessor::inflight(o, f.th) {
+                *job_read = true;
+                nf.st = FinState::Load;
+            }
+        }
+        FinState::Load => {
+            let t = &o.th[f.th];
+            let j = cx.off.decode(cx.job_rdata, t.kind);
+            let jmc = map_of(t.kind);
+            nf.kind = t.kind;
+            nf.st = if t.kind == job_kind::IS_RAVG {
+                FinState::Frame
+            } else {
+                FinState::List
+            };
+            nf.tag = j.tag;
+            nf.ofs = j.ofs;
+            nf.wacc = j.w_acc;
+            nf.fd = j.f_d;
+            nf.wic = j.w_ic;
+            nf.sc = datapath::angles_q14(j.dir);
+            nf.n = t.cnt.min(usize::from(jmc.k));
+            nf.r2 = bound_of(t, &jmc);
+            nf.ronext = 0;
+            nf.rowait = 0;
+            nf.rowv = false;
+            nf.idx = 0;
+            nf.sum = [Fp16::ZERO; 3];
+            n.f_cell = [Fp16::ZERO; MAX_TABLE_CELLS];
+            nf.ravg = 0x7c00;
+            nf.found = false;
+        }
+        FinState::Frame => {
+            let [st, ct, sp, cp] = f.sc;
+            nf.fr = [
+                [mul_q14(ct, cp), mul_q14(ct, sp), -st],
+                [-sp, cp, 0],
+                [mul_q14(st, cp), mul_q14(st, sp), ct],
+            ];
+            nf.st = FinState::List;
+        }
+        FinState::List => {
+            if ro_v {
+                nf.ronext = f.ronext + 1;
+                nf.rowait = 6;
+            } else if f.rowait != 0 {
+                nf.rowait = f.rowait - 1;
+            }
+            if cons {
+                nf.idx = f.idx + 1;
+                if f.idx % LIST_ROW == LIST_ROW - 1 {
+                    nf.rowv = false;
+                }
+                if is {
+                    nf.e1_v = true;
+                    nf.e1_sc = photon_angles_q14(ent.theta7, ent.phi7);
+                    let l = datapath::luma16();
+                    nf.e1_m = [0, 1, 2].map(|c| mul(ent.power[c], l[c]));
+                    if !f.found && ent.ravg != 0x7c00 {
+                        nf.ravg = ent.ravg;
+                        nf.found = true;
+                    }
+                } else {
+                    nf.sum = [0, 1, 2].map(|c| add(f.sum[c], ent.power[c]));
+                }
+            }
+            if ro_row.is_some() {
+                nf.rowv = true;
+            }
+            if f.idx == f.n && f.ronext == f_rows {
+                nf.st = if is { FinState::Drain } else { FinState::R0 };
+                n.th[f.th].state = ThState::Free;
+            }
+        }
+        FinState::Drain => {
+            if !(f.e1_v || f.e2_v || f.e3_v || f.e4_v) {
+                nf.st = FinState::Res;
+            }
+        }
+        FinState::R0 => {
+            let (e, idx) = r2_normalise(f.r2);
+            nf.e = e;
+            nf.ri = idx;
+            nf.st = FinState::R1;
+        }
+        FinState::R1 => {
+            nf.lut = recip_lut()[f.ri];
+            nf.s = i32::from(mc.scale.exp) - f.e as i32;
+            nf.st = FinState::R2;
+        }
+        FinState::R2 => {
+            nf.p = mul(mc.scale.mant, f.lut);
+            nf.st = FinState::R3;
+        }
+        FinState::R3 => {
+            nf.v = [0, 1, 2].map(|c| mul(f.sum[c], f.p));
+            nf.st = FinState::R4;
+        }
+        FinState::R4 => {
+            nf.v = [0, 1, 2].map(|c| pow2(f.v[c], f.s));
+            nf.st = FinState::R5;
+        }
+        FinState::R5 => {
+            nf.v = [0, 1, 2].map(|c| mul(f.v[c], f.fd[c]));
+            nf.st = FinState::R6;
+        }
+        FinState::R6 => {
+            nf.fp = [0, 1, 2].map(|c| mul(f.wacc[c], f.v[c]));
+            nf.st = if f.kind == job_kind::FINAL_GATHER {
+                FinState::R7
+            } else {
+                FinState::Res
+            };
+        }
+        FinState::R7 => {
+            nf.ep = [0, 1, 2].map(|c| mul(f.wic, f.v[c]));
+            nf.st = FinState::Res;
+        }
+        FinState::Res => {
+            if cx.res_ready {
+                nf.st = FinState::Idle;
+                stats.results += 1;
             }
         }
     }
@@ -746,42 +1307,32 @@ impl CycleModel for PgProcessor {
         "pm_pg_processor"
     }
     fn ports(&self) -> &PortMap {
-        &self.ports
+        &self.p.map
     }
     fn eval(&mut self, inp: &[u32], out: &mut [u32]) {
-        let h = &self.h;
-        if h.rst_ni.get(inp) == 0 {
-            self.r.reset();
+        if !self.p.rst_ni.bit(inp) {
+            self.reset();
         }
-        let o = self.outputs(h.cfg.words(inp), h.res.words_mut(out));
-        h.job_ready.set(out, o.job_ready.into());
-        h.req_valid.set(out, o.mem_req_valid.into());
-        h.req_addr.set(out, o.mem_req_addr.into());
-        h.res_valid.set(out, o.res_valid.into());
-        h.busy.set(out, o.busy.into());
+        self.outputs(out);
     }
     fn tick(&mut self, inp: &[u32]) {
-        let h = &self.h;
-        let i = PgInputs {
-            rst_n: h.rst_ni.get(inp) != 0,
-            cfg: h.cfg.words(inp),
-            job_valid: h.job_valid.get(inp) != 0,
-            job_kind: h.job_kind.get(inp) as u8,
-            job_bits: h.job_bits.words(inp),
-            mem_req_ready: h.req_ready.get(inp) != 0,
-            mem_rsp_valid: h.rsp_valid.get(inp) != 0,
-            mem_rsp_data: h.rsp_data.words(inp),
-            res_ready: h.res_ready.get(inp) != 0,
-        };
-        self.clock(&i);
+        if !self.p.rst_ni.bit(inp) {
+            self.reset();
+            return;
+        }
+        self.step(inp);
     }
     fn trace_signals(&self) -> Vec<TraceSignal> {
+        let tw = crate::hw::fifo::ptr_width(self.threads);
         [
-            ("state_q", 4),
-            ("node_q", 32),
-            ("sp_q", 6),
-            ("cnt_q", 7),
-            ("idx_q", 7),
+            ("f_st_q", 4),
+            ("f_th_q", tw),
+            ("rq_v_q", 1),
+            ("rq_id_q", tw),
+            ("s1_v_q", 1),
+            ("s2_v_q", 1),
+            ("s3_v_q", 1),
+            ("rsp_full_q", self.threads),
         ]
         .iter()
         .map(|(p, w)| TraceSignal {
@@ -791,95 +1342,150 @@ impl CycleModel for PgProcessor {
         .collect()
     }
     fn trace_values(&self, values: &mut Vec<u64>) {
+        let r = &self.r;
         values.clear();
         values.extend([
-            self.r.state as u64,
-            self.r.node.into(),
-            self.r.sp as u64,
-            self.r.cnt as u64,
-            self.r.idx as u64,
+            r.f.st as u64,
+            r.f.th as u64,
+            r.rq_v as u64,
+            r.rq_id as u64,
+            r.s1.v as u64,
+            r.s2.op.v as u64,
+            r.s3.op.v as u64,
+            r.rsp_full
+                .iter()
+                .enumerate()
+                .fold(0, |m, (i, &b)| m | (b as u64) << i),
         ]);
     }
 }
 
-// The processor behind the top's processor interface: its outputs depend on registers and the
-// static `cfg_i` only, so they are computed once per clock edge and served from here.
+// The processor behind the old top's processor interface (`ProcModel`, one read outstanding
+// per processor port): `pm_photon_gatherer` keeps each processor's last request tag in a
+// register and returns it with the blocking cache's response, until the top is rebuilt on the
+// tagged port (PG_INTERFACES.md).
 
-/// A [`PgProcessor`] as a [`ProcModel`].
+/// Inputs of one processor in one cycle (the old top's view).
+#[derive(Clone, Copy, Debug)]
+pub struct ProcIn<'a> {
+    /// `cfg_i` (static configuration, pg_cfg_t words).
+    pub cfg: &'a [u32],
+    pub job_valid: bool,
+    pub job_kind: super::pg_queues::JobKind,
+    pub job_bits: &'a [u32],
+    pub mem_req_ready: bool,
+    pub mem_rsp_valid: bool,
+    pub mem_rsp_data: &'a [u32],
+    pub res_ready: bool,
+}
+
+/// A photon processor's cycle model as the old top sees it. Every output depends on
+/// registered state only (the top's model evaluates them before its inputs are known).
+pub trait ProcModel {
+    /// Asynchronous reset with `cfg_i` = `cfg`.
+    fn reset(&mut self, cfg: &[u32]);
+    fn job_ready(&self) -> bool;
+    /// `mem_req_valid_o`, `mem_req_addr_o`.
+    fn mem_req(&self) -> (bool, u32);
+    /// `res_valid_o`, `res_o` (zero while not valid).
+    fn res(&self) -> (bool, &[u32]);
+    fn busy(&self) -> bool;
+    fn tick(&mut self, i: &ProcIn);
+    /// A one-line description of the state, for stuck-state reports.
+    fn describe(&self) -> String;
+}
+
+/// A [`PgProcessor`] as a [`ProcModel`], with the top's tag register (`p_rsp_id_q` in
+/// `pm_photon_gatherer`).
 pub struct PgProcPort {
-    p: PgProcessor,
-    cfg: Vec<u32>,
-    out: PgOutputs,
-    res: [u32; RES_WORDS],
+    inst: crate::sim::Instance<PgProcessor>,
+    id_q: u64,
 }
 
 impl PgProcPort {
     pub fn new(params: &Params) -> Self {
         PgProcPort {
-            p: PgProcessor::new(params),
-            cfg: Vec::new(),
-            out: PgOutputs::default(),
-            res: [0; RES_WORDS],
+            inst: crate::sim::Instance::new(PgProcessor::new(params)),
+            id_q: 0,
         }
     }
 
-    /// The wrapped processor (state, per-state cycle counts).
+    /// The wrapped processor.
     pub fn processor(&self) -> &PgProcessor {
-        &self.p
-    }
-
-    fn refresh(&mut self) {
-        self.out = self.p.outputs(&self.cfg, &mut self.res);
+        &self.inst.model
     }
 }
 
 impl ProcModel for PgProcPort {
     fn reset(&mut self, cfg: &[u32]) {
-        self.cfg.clear();
-        self.cfg.extend_from_slice(cfg);
-        self.p.reset();
-        self.refresh();
+        let p = self.inst.model.p.clone();
+        p.cfg_i.words_mut(&mut self.inst.inp).copy_from_slice(cfg);
+        p.rst_ni.set(&mut self.inst.inp, 0);
+        self.inst.eval();
+        p.rst_ni.set(&mut self.inst.inp, 1);
+        self.id_q = 0;
     }
     #[inline]
     fn job_ready(&self) -> bool {
-        self.out.job_ready
+        self.inst.model.p.job_ready_o.bit(&self.inst.out)
     }
     #[inline]
     fn mem_req(&self) -> (bool, u32) {
-        (self.out.mem_req_valid, self.out.mem_req_addr)
+        let p = &self.inst.model.p;
+        (
+            p.mem_req_valid_o.bit(&self.inst.out),
+            p.mem_req_addr_o.get(&self.inst.out) as u32,
+        )
     }
     #[inline]
     fn res(&self) -> (bool, &[u32]) {
-        (self.out.res_valid, &self.res)
+        let p = &self.inst.model.p;
+        (
+            p.res_valid_o.bit(&self.inst.out),
+            p.res_o.words(&self.inst.out),
+        )
     }
     #[inline]
     fn busy(&self) -> bool {
-        self.out.busy
+        self.inst.model.p.busy_o.bit(&self.inst.out)
     }
     fn tick(&mut self, i: &ProcIn) {
-        self.p.clock(&PgInputs {
-            rst_n: true,
-            cfg: i.cfg,
-            job_valid: i.job_valid,
-            job_kind: i.job_kind as u8,
-            job_bits: i.job_bits,
-            mem_req_ready: i.mem_req_ready,
-            mem_rsp_valid: i.mem_rsp_valid,
-            mem_rsp_data: i.mem_rsp_data,
-            res_ready: i.res_ready,
-        });
-        if self.cfg != i.cfg {
-            self.cfg.clear();
-            self.cfg.extend_from_slice(i.cfg);
+        let PgProcessorPorts {
+            rst_ni,
+            cfg_i,
+            job_valid_i,
+            job_kind_i,
+            job_bits_i,
+            mem_req_ready_i,
+            mem_req_id_o,
+            mem_rsp_valid_i,
+            mem_rsp_id_i,
+            mem_rsp_data_i,
+            res_ready_i,
+            ..
+        } = self.inst.model.p;
+        let (req_v, _) = self.mem_req();
+        let req_id = mem_req_id_o.get(&self.inst.out);
+        let inp = &mut self.inst.inp;
+        rst_ni.set(inp, 1);
+        cfg_i.words_mut(inp).copy_from_slice(i.cfg);
+        job_valid_i.set(inp, i.job_valid as u64);
+        job_kind_i.set(inp, i.job_kind as u64);
+        job_bits_i.words_mut(inp).copy_from_slice(i.job_bits);
+        mem_req_ready_i.set(inp, i.mem_req_ready as u64);
+        mem_rsp_valid_i.set(inp, i.mem_rsp_valid as u64);
+        mem_rsp_id_i.set(inp, self.id_q);
+        mem_rsp_data_i
+            .words_mut(inp)
+            .copy_from_slice(i.mem_rsp_data);
+        res_ready_i.set(inp, i.res_ready as u64);
+        self.inst.tick();
+        if req_v && i.mem_req_ready {
+            self.id_q = req_id;
         }
-        self.refresh();
+        self.inst.eval();
     }
     fn describe(&self) -> String {
-        format!(
-            "pm_pg_processor {:?}, busy {}, mem_req {:?}",
-            self.p.state(),
-            self.out.busy,
-            self.mem_req()
-        )
+        format!("pm_pg_processor {}", self.inst.model.describe())
     }
 }
