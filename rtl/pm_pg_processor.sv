@@ -210,6 +210,13 @@ module pm_pg_processor
     return (ad2 < bd2) || (ad2 == bd2 && anode < bnode);
   endfunction
 
+  // The static configuration, registered once (no reset: it is loaded at every edge, the
+  // reset's included, and must be stable from the cycle before the first job).
+  pg_cfg_t cfg_q;
+  always_ff @(posedge clk_i) begin
+    cfg_q <= cfg_i;
+  end
+
   ////////////////////////
   // Per-thread state   //
   ////////////////////////
@@ -231,6 +238,14 @@ module pm_pg_processor
   logic               th_full_d  [Threads];
   logic [33:0]        th_bd2_q   [Threads];
   logic [33:0]        th_bd2_d   [Threads];
+  // The next state from the registers alone; the inputs' effects are applied after
+  // (job acceptance, the request register's ready, responses), in a small separate process.
+  th_e                th_state_r [Threads];
+  logic [31:0]        th_node_r  [Threads];
+  logic [SpW-1:0]     th_sp_r    [Threads];
+  logic [CntW-1:0]    th_cnt_r   [Threads];
+  logic               th_full_r  [Threads];
+  logic [33:0]        th_bd2_r   [Threads];
 
   // Per-thread bound: the k-th dist2 once k entries are held, else max_radius^2.
   function automatic logic [63:0] bound_of(input logic full, input logic [33:0] bd2,
@@ -319,7 +334,7 @@ module pm_pg_processor
   always_comb begin
     job_take = job_valid_i && (th_free != '0);
     jin      = decode_job(job_bits_i, job_kind_i);
-    jmc      = map_of(cfg_i, job_kind_i);
+    jmc      = map_of(cfg_q, job_kind_i);
     jzero    = (job_kind_i == PG_JOB_FG && !jin.hit) || jmc.nodes == '0 || jmc.k == '0;
   end
 
@@ -461,7 +476,7 @@ module pm_pg_processor
   logic               s3_rec;
 
   always_comb begin
-    s3_mc     = map_of(cfg_i, th_kind_q[s3_th_q]);
+    s3_mc     = map_of(cfg_q, th_kind_q[s3_th_q]);
     s3_ff_dot = 36'(s3_wq_q[0]) * 36'(th_qn_q[s3_th_q][0])
               + 36'(s3_wq_q[1]) * 36'(th_qn_q[s3_th_q][1])
               + 36'(s3_wq_q[2]) * 36'(th_qn_q[s3_th_q][2]);
@@ -493,7 +508,7 @@ module pm_pg_processor
   pg_map_cfg_t        pk_mc;  // its max_radius2
   /* verilator lint_on UNUSEDSIGNAL */
 
-  assign pk_mc    = map_of(cfg_i, th_kind_q[pk_th_q]);
+  assign pk_mc    = map_of(cfg_q, th_kind_q[pk_th_q]);
   assign pk_bound = bound_of(th_full_q[pk_th_q], th_bd2_q[pk_th_q], pk_mc.max_radius2);
 
   ///////////////////////////////
@@ -547,7 +562,7 @@ module pm_pg_processor
     end
 
     always_comb begin
-      mc   = map_of(cfg_i, th_kind_q[ith_q[b]]);
+      mc   = map_of(cfg_q, th_kind_q[ith_q[b]]);
       kk   = mc.k - 8'd1;
       kpos = kk[RowIW-1:0];
       for (int i = 0; i < Row; i++) begin
@@ -619,7 +634,7 @@ module pm_pg_processor
   /////////////////
   // Finish unit //
   /////////////////
-  f_e                 f_st_q, f_st_d;
+  f_e                 f_st_q, f_st_d, f_st_n;
   logic [ThW-1:0]     f_th_q, f_th_d;
   logic [ThW-1:0]     f_ptr_q, f_ptr_d;
   logic [1:0]         f_kind_q, f_kind_d;
@@ -691,8 +706,8 @@ module pm_pg_processor
 
   always_comb begin
     f_jl   = decode_job(job_rdata_q, th_kind_q[f_th_q]);
-    f_jmc  = map_of(cfg_i, th_kind_q[f_th_q]);
-    f_mc   = map_of(cfg_i, f_kind_q);
+    f_jmc  = map_of(cfg_q, th_kind_q[f_th_q]);
+    f_mc   = map_of(cfg_q, f_kind_q);
     f_is   = (f_kind_q == PG_JOB_IS_RAVG);
     f_rows = RowW'((32'(f_n_q) + Row - 1) / Row);
     // One entry per cycle while its row is held.
@@ -857,71 +872,42 @@ module pm_pg_processor
   logic [SIdxW-1:0] s3_sp;
   logic [SIdxW-1:0] pop_sp;
 
+  logic [Threads-1:0] rsp_full_r;
+  logic [31:0]        rq_addr_n;
+
   always_comb begin
     // Defaults: hold.
-    th_state_d = th_state_q;
-    th_kind_d  = th_kind_q;
-    th_qx_d    = th_qx_q;
+    th_state_r = th_state_q;
     th_qn_d    = th_qn_q;
-    th_node_d  = th_node_q;
-    th_sp_d    = th_sp_q;
-    th_cnt_d   = th_cnt_q;
-    th_full_d  = th_full_q;
-    th_bd2_d   = th_bd2_q;
-    rq_v_d     = rq_v_q;
-    rq_addr_d  = rq_addr_q;
-    rq_id_d    = rq_id_q;
-    rq_ptr_d   = rq_ptr_q;
-    rsp_full_d = rsp_full_q;
+    th_node_r  = th_node_q;
+    th_sp_r    = th_sp_q;
+    th_cnt_r   = th_cnt_q;
+    th_full_r  = th_full_q;
+    th_bd2_r   = th_bd2_q;
+    rsp_full_r = rsp_full_q;
     sc_ptr_d   = sc_ptr_q;
     pop_ptr_d  = pop_ptr_q;
 
-    job_we    = 1'b0;
-    job_waddr = jsel;
-    rsp_we    = mem_rsp_valid_i;
-    rsp_waddr = mem_rsp_id_i[ThW-1:0];
     stk_we    = 1'b0;
     s3_sp     = th_sp_q[s3_th_q][SIdxW-1:0];
     stk_waddr = {s3_th_q, s3_sp};
     stk_wdata = {s3_far[31:0], s3_b2_q};
 
-    // Job acceptance.
-    if (job_take) begin
-      job_we               = 1'b1;
-      th_state_d[jsel]     = jzero ? ThDone : ThSetup;
-      th_kind_d[jsel]      = job_kind_i;
-      th_qx_d[jsel]        = '{jin.x[15:0], jin.x[31:16], jin.x[47:32]};
-      th_node_d[jsel]      = 32'd1;
-      th_sp_d[jsel]        = '0;
-      th_cnt_d[jsel]       = '0;
-      th_full_d[jsel]      = 1'b0;
-      th_bd2_d[jsel]       = '0;
-    end
     // Setup stage 2: the normal, then the root is read.
     if (su2_v_q) begin
       th_qn_d[su2_th_q][0] = mul_q14(su2_sc_q[0], su2_sc_q[3]);
       th_qn_d[su2_th_q][1] = mul_q14(su2_sc_q[0], su2_sc_q[2]);
       th_qn_d[su2_th_q][2] = su2_sc_q[1];
-      th_state_d[su2_th_q] = ThReq;
+      th_state_r[su2_th_q] = ThReq;
     end
 
-    // Request register: load the round-robin winner among the threads with a node to read.
+    // Request candidate: the round-robin winner among the threads with a node to read.
     for (int t = 0; t < Threads; t++) begin
       th_req[t] = (th_state_q[t] == ThReq);
     end
-    rq_w    = rr_pick(th_req, rq_ptr_q);
-    rq_mc   = map_of(cfg_i, th_kind_q[rq_w]);
-    rq_load = (!rq_v_q || mem_req_ready_i) && (th_req != '0);
-    if (!rq_v_q || mem_req_ready_i) begin
-      rq_v_d = 1'b0;
-    end
-    if (rq_load) begin
-      rq_v_d           = 1'b1;
-      rq_addr_d        = pg_record_addr(rq_mc.base, th_node_q[rq_w]);
-      rq_id_d          = rq_w;
-      rq_ptr_d         = rr_next(rq_w);
-      th_state_d[rq_w] = ThWait;
-    end
+    rq_w      = rr_pick(th_req, rq_ptr_q);
+    rq_mc     = map_of(cfg_q, th_kind_q[rq_w]);
+    rq_addr_n = pg_record_addr(rq_mc.base, th_node_q[rq_w]);
 
     // Scheduler: a read-out op has priority, else a buffered record (round robin).
     sc_w      = rr_pick(rsp_full_q, sc_ptr_q);
@@ -929,27 +915,24 @@ module pm_pg_processor
     rsp_re    = sc_rec;
     rsp_raddr = sc_w;
     if (sc_rec) begin
-      rsp_full_d[sc_w] = 1'b0;
+      rsp_full_r[sc_w] = 1'b0;
       sc_ptr_d         = rr_next(sc_w);
-    end
-    if (mem_rsp_valid_i) begin
-      rsp_full_d[mem_rsp_id_i[ThW-1:0]] = 1'b1;
     end
 
     // S3: the thread's traversal step.
     if (s3_rec) begin
       if (s3_push) begin
         stk_we              = 1'b1;
-        th_sp_d[s3_th_q]    = th_sp_q[s3_th_q] + 1'b1;
+        th_sp_r[s3_th_q]    = th_sp_q[s3_th_q] + 1'b1;
       end
       if (s3_near_ok) begin
-        th_node_d[s3_th_q]  = s3_near[31:0];
-        th_state_d[s3_th_q] = ThReq;
+        th_node_r[s3_th_q]  = s3_near[31:0];
+        th_state_r[s3_th_q] = ThReq;
       end else begin
-        th_state_d[s3_th_q] = ThPop;
+        th_state_r[s3_th_q] = ThPop;
       end
       if (s3_acc && 32'(th_cnt_q[s3_th_q]) < K_MAX) begin
-        th_cnt_d[s3_th_q] = th_cnt_q[s3_th_q] + 1'b1;
+        th_cnt_r[s3_th_q] = th_cnt_q[s3_th_q] + 1'b1;
       end
     end
 
@@ -957,7 +940,7 @@ module pm_pg_processor
     for (int t = 0; t < Threads; t++) begin
       th_popreq[t] = (th_state_q[t] == ThPop) && (th_sp_q[t] != '0);
       if (th_state_q[t] == ThPop && th_sp_q[t] == '0) begin
-        th_state_d[t] = ThDone;
+        th_state_r[t] = ThDone;
       end
     end
     pop_w     = rr_pick(th_popreq, pop_ptr_q);
@@ -966,40 +949,90 @@ module pm_pg_processor
     stk_re    = pop_go;
     stk_raddr = {pop_w, pop_sp};
     if (pop_go) begin
-      th_sp_d[pop_w]    = th_sp_q[pop_w] - 1'b1;
-      th_state_d[pop_w] = ThPopW;
+      th_sp_r[pop_w]    = th_sp_q[pop_w] - 1'b1;
+      th_state_r[pop_w] = ThPopW;
       pop_ptr_d         = rr_next(pop_w);
     end
     // The popped entry: culled beyond the bound (pop again), else read next.
     if (pk_v_q) begin
       if ({32'b0, stk_rdata_q[31:0]} <= pk_bound) begin
-        th_node_d[pk_th_q]  = stk_rdata_q[63:32];
-        th_state_d[pk_th_q] = ThReq;
+        th_node_r[pk_th_q]  = stk_rdata_q[63:32];
+        th_state_r[pk_th_q] = ThReq;
       end else begin
-        th_state_d[pk_th_q] = ThPop;
+        th_state_r[pk_th_q] = ThPop;
       end
     end
 
     // Bound updates from the insertion pipeline.
     for (int b = 0; b < Banks; b++) begin
       if (bupd[b]) begin
-        th_full_d[ith_q[b]] = 1'b1;
-        th_bd2_d[ith_q[b]]  = bupd_d2[b];
+        th_full_r[ith_q[b]] = 1'b1;
+        th_bd2_r[ith_q[b]]  = bupd_d2[b];
       end
     end
 
     // Finish unit: thread hand-over.
     if (f_st_q == FIdle && th_done != '0) begin
-      th_state_d[f_w] = ThFin;
+      th_state_r[f_w] = ThFin;
     end
     if (f_st_q == FList && f_idx_q == f_n_q && f_ronext_q == f_rows) begin
-      th_state_d[f_th_q] = ThFree;
+      th_state_r[f_th_q] = ThFree;
+    end
+  end
+
+  // The inputs' effects: a job is accepted into the lowest free thread, the request register
+  // is loaded when it is empty or taken, a response is buffered. (Each touches a thread in a
+  // state the process above leaves alone: free, requesting, waiting.)
+  always_comb begin
+    th_state_d = th_state_r;
+    th_kind_d  = th_kind_q;
+    th_qx_d    = th_qx_q;
+    th_node_d  = th_node_r;
+    th_sp_d    = th_sp_r;
+    th_cnt_d   = th_cnt_r;
+    th_full_d  = th_full_r;
+    th_bd2_d   = th_bd2_r;
+    rq_v_d     = rq_v_q;
+    rq_addr_d  = rq_addr_q;
+    rq_id_d    = rq_id_q;
+    rq_ptr_d   = rq_ptr_q;
+    rsp_full_d = rsp_full_r;
+
+    job_we    = job_take;
+    job_waddr = jsel;
+    if (job_take) begin
+      th_state_d[jsel] = jzero ? ThDone : ThSetup;
+      th_kind_d[jsel]  = job_kind_i;
+      th_qx_d[jsel]    = '{jin.x[15:0], jin.x[31:16], jin.x[47:32]};
+      th_node_d[jsel]  = 32'd1;
+      th_sp_d[jsel]    = '0;
+      th_cnt_d[jsel]   = '0;
+      th_full_d[jsel]  = 1'b0;
+      th_bd2_d[jsel]   = '0;
+    end
+
+    rq_load = (!rq_v_q || mem_req_ready_i) && (th_req != '0);
+    if (!rq_v_q || mem_req_ready_i) begin
+      rq_v_d = 1'b0;
+    end
+    if (rq_load) begin
+      rq_v_d           = 1'b1;
+      rq_addr_d        = rq_addr_n;
+      rq_id_d          = rq_w;
+      rq_ptr_d         = rr_next(rq_w);
+      th_state_d[rq_w] = ThWait;
+    end
+
+    rsp_we    = mem_rsp_valid_i;
+    rsp_waddr = mem_rsp_id_i[ThW-1:0];
+    if (mem_rsp_valid_i) begin
+      rsp_full_d[mem_rsp_id_i[ThW-1:0]] = 1'b1;
     end
   end
 
   // Finish unit next state.
   always_comb begin
-    f_st_d     = f_st_q;
+    f_st_n     = f_st_q;
     f_th_d     = f_th_q;
     f_ptr_d    = f_ptr_q;
     f_kind_d   = f_kind_q;
@@ -1088,18 +1121,18 @@ module pm_pg_processor
         if (th_done != '0) begin
           f_th_d  = f_w;
           f_ptr_d = rr_next(f_w);
-          f_st_d  = FWait;
+          f_st_n  = FWait;
         end
       end
       FWait: begin
         if (!f_inflight) begin
           job_re = 1'b1;
-          f_st_d = FLoad;
+          f_st_n = FLoad;
         end
       end
       FLoad: begin
         f_kind_d   = th_kind_q[f_th_q];
-        f_st_d     = (th_kind_q[f_th_q] == PG_JOB_IS_RAVG) ? FFrame : FList;
+        f_st_n     = (th_kind_q[f_th_q] == PG_JOB_IS_RAVG) ? FFrame : FList;
         f_tag_d    = f_jl.tag;
         f_ofs_d    = f_jl.ofs;
         f_wacc_d   = '{f_jl.w_acc[15:0], f_jl.w_acc[31:16], f_jl.w_acc[47:32]};
@@ -1133,7 +1166,7 @@ module pm_pg_processor
         f_fr_d[2][0] = mul_q14(f_sc_q[0], f_sc_q[3]);
         f_fr_d[2][1] = mul_q14(f_sc_q[0], f_sc_q[2]);
         f_fr_d[2][2] = f_sc_q[1];
-        f_st_d       = FList;
+        f_st_n       = FList;
       end
       FList: begin
         // Read-out ops for rows 0, 1, ... every 7 cycles: row j returns 8 j + 5 cycles after
@@ -1168,55 +1201,58 @@ module pm_pg_processor
           f_rowv_d = 1'b1;
         end
         if (f_idx_q == f_n_q && f_ronext_q == f_rows) begin
-          f_st_d = f_is ? FDrain : FR0;
+          f_st_n = f_is ? FDrain : FR0;
         end
       end
       FDrain: begin
         if (!(e1_v_q || e2_v_q || e3_v_q || e4_v_q)) begin
-          f_st_d = FRes;
+          f_st_n = FRes;
         end
       end
       FR0: begin
         f_e_d  = f_r2e;
         f_ri_d = f_r2norm[62:53];
-        f_st_d = FR1;
+        f_st_n = FR1;
       end
       FR1: begin
         f_lut_d = RECIP_LUT[f_ri_q];
         f_s_d   = 10'($signed({f_mc.scale_exp[7], f_mc.scale_exp}) - $signed({3'b0, f_e_q}));
-        f_st_d  = FR2;
+        f_st_n  = FR2;
       end
       FR2: begin
         f_p_d  = mul_y[0];
-        f_st_d = FR3;
+        f_st_n = FR3;
       end
       FR3: begin
         f_v_d  = mul_y;
-        f_st_d = FR4;
+        f_st_n = FR4;
       end
       FR4: begin
         f_v_d  = pw_y;
-        f_st_d = FR5;
+        f_st_n = FR5;
       end
       FR5: begin
         f_v_d  = mul_y;
-        f_st_d = FR6;
+        f_st_n = FR6;
       end
       FR6: begin
         f_fp_d = mul_y;
-        f_st_d = (f_kind_q == PG_JOB_FG) ? FR7 : FRes;
+        f_st_n = (f_kind_q == PG_JOB_FG) ? FR7 : FRes;
       end
       FR7: begin
         f_ep_d = mul_y;
-        f_st_d = FRes;
+        f_st_n = FRes;
       end
       FRes: begin
-        if (res_ready_i) begin
-          f_st_d = FIdle;
-        end
+        // Until res_ready_i (below).
       end
-      default: f_st_d = FIdle;
+      default: f_st_n = FIdle;
     endcase
+  end
+
+  // The result port's handshake ends FRes.
+  always_comb begin
+    f_st_d = (f_st_q == FRes && res_ready_i) ? FIdle : f_st_n;
   end
 
   ///////////////

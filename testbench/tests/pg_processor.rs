@@ -982,3 +982,72 @@ fn soak_caustics_scene_in_lockstep() {
     );
     lockstep("soak", &st, Latency::default(), ResPressure::RANDOM, seed);
 }
+
+/// CPU seconds of this thread (the machine may be shared: wall time is not a rate).
+fn thread_cpu_secs() -> f64 {
+    let mut t = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: `t` is a valid timespec for the call to fill.
+    unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut t) };
+    t.tv_sec as f64 + t.tv_nsec as f64 * 1e-9
+}
+
+/// Simulation speeds (not in CI: `cargo test --release -p pm-testbench --test pg_processor
+/// speeds -- --ignored --nocapture`): the Verilated processor alone, the cycle model alone and
+/// both in lockstep, in cycles per CPU second, on 150 Cornell-box jobs with the default memory.
+#[test]
+#[ignore]
+fn speeds() {
+    let seed = seed("speeds");
+    let s = load("cornell_box.toml");
+    let (g, c) = images(&s, 20_000, 0);
+    let mut rng = Pcg64::seed_from_u64(seed);
+    let (st, _) = setup(
+        &g,
+        c.as_deref(),
+        50,
+        s.run().max_radius,
+        150,
+        Place::NearPhotons,
+        &mut rng,
+    );
+    let lat = Latency::default();
+    let res = ResPressure::RANDOM;
+    // Model alone.
+    let t = thread_cpu_secs();
+    let (cycles, log, _) = model_only(&st, lat, res, seed);
+    let model = cycles as f64 / (thread_cpu_secs() - t);
+    check_functional("speeds", &log, st.jobs.len());
+    // RTL alone, its outputs driving the stimulus.
+    let m = PgProcessor::new(&Params::HARDWARE);
+    let log = Rc::new(RefCell::new(PgLog::default()));
+    let mut sm = stim(&m.p, &st, lat, res, seed, &log);
+    let mut rtl = pm_testbench::verilated::Rtl::new(&PG_PROCESSOR, false);
+    let (mut inp, mut out, mut prev) = (
+        vec![0; m.p.map.in_words()],
+        vec![0; m.p.map.out_words()],
+        vec![0; m.p.map.out_words()],
+    );
+    let t = thread_cpu_secs();
+    let mut c = 0;
+    while sm.finished().is_none() {
+        sm.drive(c, &prev, &mut inp);
+        rtl.cycle(&inp, &mut out);
+        std::mem::swap(&mut prev, &mut out);
+        c += 1;
+    }
+    let rtl_rate = c as f64 / (thread_cpu_secs() - t);
+    assert_eq!(c, cycles, "the RTL alone took as many cycles as the model");
+    check_functional("speeds, RTL", &log.borrow(), st.jobs.len());
+    // Lockstep, serial.
+    let t = thread_cpu_secs();
+    let (lc, _, _) = lockstep("speeds", &st, lat, res, seed);
+    // (lockstep() also runs the model alone once first.)
+    let both = lc as f64 / (thread_cpu_secs() - t - cycles as f64 / model);
+    println!(
+        "{cycles} cycles: RTL alone {:.0}, model alone {:.0}, lockstep {:.0} cycles per CPU second",
+        rtl_rate, model, both
+    );
+}

@@ -513,7 +513,7 @@ pub struct PgProcessor {
     threads: usize,
     off: Offsets,
     bounds: Vec<[i32; 2]>,
-    /// `cfg_i` decoded (it is static during a run; refreshed when its words change).
+    /// `cfg_q` (the registered `cfg_i`, loaded at every edge) and its two maps decoded.
     cfg_words: Vec<u32>,
     maps: [PgMapConfig; 2],
     r: Regs,
@@ -688,8 +688,6 @@ impl PgProcessor {
     /// the registers before the edge (`o`) into `n`; memory reads see the arrays before this
     /// edge's writes (read-first).
     fn step(&mut self, inp: &[u32]) {
-        let cfg_h = self.p.cfg_i;
-        self.refresh_cfg(cfg_h.words(inp));
         self.next.clone_from(&self.r);
         let PgProcessor {
             p,
@@ -1090,6 +1088,8 @@ impl PgProcessor {
             }
         }
         std::mem::swap(&mut self.r, &mut self.next);
+        let cfg_h = self.p.cfg_i;
+        self.refresh_cfg(cfg_h.words(inp));
     }
 }
 
@@ -1317,7 +1317,10 @@ impl CycleModel for PgProcessor {
     }
     fn tick(&mut self, inp: &[u32]) {
         if !self.p.rst_ni.bit(inp) {
+            // cfg_q has no reset: it is loaded at this edge too.
             self.reset();
+            let cfg_h = self.p.cfg_i;
+            self.refresh_cfg(cfg_h.words(inp));
             return;
         }
         self.step(inp);
@@ -1417,12 +1420,16 @@ impl PgProcPort {
 }
 
 impl ProcModel for PgProcPort {
+    /// The reset, with `cfg` on `cfg_i`: a clock edge under reset (the top's reset cycles are
+    /// clocked), which also loads `cfg_q`.
     fn reset(&mut self, cfg: &[u32]) {
-        let p = self.inst.model.p.clone();
-        p.cfg_i.words_mut(&mut self.inst.inp).copy_from_slice(cfg);
-        p.rst_ni.set(&mut self.inst.inp, 0);
+        let (cfg_i, rst_ni) = (self.inst.model.p.cfg_i, self.inst.model.p.rst_ni);
+        cfg_i.words_mut(&mut self.inst.inp).copy_from_slice(cfg);
+        rst_ni.set(&mut self.inst.inp, 0);
         self.inst.eval();
-        p.rst_ni.set(&mut self.inst.inp, 1);
+        self.inst.tick();
+        rst_ni.set(&mut self.inst.inp, 1);
+        self.inst.eval();
         self.id_q = 0;
     }
     #[inline]
