@@ -8,6 +8,8 @@
 //! of the model (a wrong tag routing, a wrong tie-break, a missing cull, a flipped result bit)
 //! are caught at their first differing cycle; the SVAs and the watchdog are live. Seeds come
 //! from `PM_SEED` (printed).
+// The RTL exists only when build.rs found Verilator.
+#![cfg(pm_rtl)]
 
 use glam::DVec3;
 use pm_model::controller::packets::{CausticRequest, GatherRequest, IsRavgRequest};
@@ -30,7 +32,7 @@ use pm_model::sim::CycleModel;
 use pm_testbench::cosim::gatherer::{read_tiles, real_setup_of};
 use pm_testbench::harness::lockstep::{run, Injection, Options, Outcome, Stimulus};
 use pm_testbench::stim::pg_processor::{PgJob, PgLog, PgStim, ResPressure, RESET_CYCLES};
-use pm_testbench::verilated::PG_PROCESSOR;
+use pm_testbench::verilated::PM_PG_PROCESSOR;
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
 use std::cell::RefCell;
@@ -423,7 +425,7 @@ fn lockstep(what: &str, s: &Setup, lat: Latency, res: ResPressure, seed: u64) ->
         ..Options::default()
     };
     let t = std::time::Instant::now();
-    let o = run(&mut m, &PG_PROCESSOR, &make, &opts).unwrap();
+    let o = run(&mut m, &PM_PG_PROCESSOR, &make, &opts).unwrap();
     let secs = t.elapsed().as_secs_f64();
     if let Some(mm) = &o.mismatch {
         panic!("{what}: {mm}");
@@ -727,7 +729,7 @@ fn lockstep_outcome(
         inject,
         ..Options::default()
     };
-    run(m, &PG_PROCESSOR, &make, &opts).unwrap()
+    run(m, &PM_PG_PROCESSOR, &make, &opts).unwrap()
 }
 
 /// The first cycle at which the faithful model and one with `mutation` differ on an output,
@@ -860,7 +862,7 @@ fn an_unrequested_response_trips_the_sva() {
         cycles: 200,
         ..Options::default()
     };
-    let o = run(&mut m, &PG_PROCESSOR, &make, &opts).unwrap();
+    let o = run(&mut m, &PM_PG_PROCESSOR, &make, &opts).unwrap();
     let mm = o.mismatch.expect("the SVA must fire");
     assert!(mm.sva, "{mm}");
     assert_eq!(mm.cycle, RESET_CYCLES);
@@ -884,7 +886,7 @@ fn watchdog_reports_a_stuck_processor() {
         cycles: 1_000_000,
         ..Options::default()
     };
-    let o = run(&mut m, &PG_PROCESSOR, &make, &opts).unwrap();
+    let o = run(&mut m, &PM_PG_PROCESSOR, &make, &opts).unwrap();
     assert!(o.mismatch.is_none());
     let why = o.stopped.expect("the watchdog must stop the run");
     assert!(why.starts_with("watchdog"), "{why}");
@@ -1024,7 +1026,7 @@ fn speeds() {
     let m = PgProcessor::new(&Params::HARDWARE);
     let log = Rc::new(RefCell::new(PgLog::default()));
     let mut sm = stim(&m.p, &st, lat, res, seed, &log);
-    let mut rtl = pm_testbench::verilated::Rtl::new(&PG_PROCESSOR, false);
+    let mut rtl = pm_testbench::verilated::Rtl::new(&PM_PG_PROCESSOR, false);
     let (mut inp, mut out, mut prev) = (
         vec![0; m.p.map.in_words()],
         vec![0; m.p.map.out_words()],

@@ -4,6 +4,8 @@
 //! result is checked by the scoreboard against the double's answers (conservation and values);
 //! long memory stalls, long result backpressure, every request in one queue, the one-FIFO
 //! configuration, the watchdog, a mutated selector. Seeds from `PM_SEED` (printed).
+// The RTL exists only when build.rs found Verilator.
+#![cfg(pm_rtl)]
 
 use pm_model::hw::pg_proc_double::ProcDouble;
 use pm_model::hw::pg_queues::QueuesMutation;
@@ -15,7 +17,7 @@ use pm_testbench::stim::common::{HitPattern, ReadyPattern};
 use pm_testbench::stim::photon_gatherer::{
     double_oracle, synthetic_image, synthetic_tiles, GathererCfg, GathererStim, Scoreboard, Tile,
 };
-use pm_testbench::verilated::PHOTON_GATHERER_DOUBLE;
+use pm_testbench::verilated::PM_PHOTON_GATHERER_DOUBLE;
 use std::cell::RefCell;
 use std::rc::Rc;
 
@@ -58,7 +60,7 @@ fn lockstep(
         repro: "cargo test --release -p pm-testbench --test photon_gatherer_double".into(),
         ..Options::default()
     };
-    let o = run(m, &PHOTON_GATHERER_DOUBLE, &make, &opts).unwrap();
+    let o = run(m, &PM_PHOTON_GATHERER_DOUBLE, &make, &opts).unwrap();
     let b = last.borrow().clone().unwrap();
     (o, b)
 }
@@ -86,14 +88,12 @@ fn total(t: &[Tile]) -> u64 {
 fn gatherer_random_tiles_with_memory_stalls_in_lockstep() {
     let s = seed();
     let tiles = synthetic_tiles(s, 6, 700, 60, HitPattern::FewCells);
-    let mut cfg = GathererCfg::new(s);
-    cfg.long_every = 100;
-    cfg.long_max = 3000;
+    let cfg = GathererCfg::new(s).with_stalls(0.01, 3000);
     let n = total(&tiles);
     let (o, b) = lockstep(&mut model(), cfg, tiles, 3_000_000);
     let b = b.borrow();
     must_finish(&o, &b, n);
-    assert!(b.longest_mem_latency >= 1000, "{}", b.longest_mem_latency);
+    assert!(b.mem.max_latency >= 1000, "{:?}", b.mem);
     println!("{} cycles for {n} requests", o.cycles);
 }
 
@@ -158,7 +158,7 @@ fn gatherer_mutated_selector_is_caught_at_its_cycle() {
     let cfg = GathererCfg::new(s);
     let mut good = model();
     let mut bad = model();
-    bad.core.queues.mutation = Some(QueuesMutation::TieToHighest);
+    bad.core.queues.model.mutation = Some(QueuesMutation::TieToHighest);
     let p = good.ports().clone();
     let mut stim = GathererStim::new(
         &p,
@@ -188,7 +188,7 @@ fn gatherer_mutated_selector_is_caught_at_its_cycle() {
     }
     let first = first.expect("the stimulus must reach a tie");
     let mut m = model();
-    m.core.queues.mutation = Some(QueuesMutation::TieToHighest);
+    m.core.queues.model.mutation = Some(QueuesMutation::TieToHighest);
     let (o, _) = lockstep(&mut m, cfg.clone(), (*tiles).clone(), 500_000);
     let mm = o.mismatch.expect("the mutation must be caught");
     assert_eq!(mm.cycle, first, "{mm}");
@@ -198,7 +198,7 @@ fn gatherer_mutated_selector_is_caught_at_its_cycle() {
     // replay reports it.
     let mutated = || {
         let mut m = model();
-        m.core.queues.mutation = Some(QueuesMutation::TieToHighest);
+        m.core.queues.model.mutation = Some(QueuesMutation::TieToHighest);
         m
     };
     let ports = p.clone();
@@ -218,7 +218,7 @@ fn gatherer_mutated_selector_is_caught_at_its_cycle() {
     let (_, o) = pm_testbench::harness::threaded::run(
         mutated(),
         &mutated,
-        &PHOTON_GATHERER_DOUBLE,
+        &PM_PHOTON_GATHERER_DOUBLE,
         &make,
         &opts,
     )
@@ -231,7 +231,7 @@ fn gatherer_mutated_selector_is_caught_at_its_cycle() {
     let (_, o) = pm_testbench::harness::threaded::run(
         model(),
         &model,
-        &PHOTON_GATHERER_DOUBLE,
+        &PM_PHOTON_GATHERER_DOUBLE,
         &make,
         &opts,
     )

@@ -1,21 +1,23 @@
 //! Lockstep of `pm_selftest_top` against its cycle model: passes on random traffic, catches a
 //! single flipped bit at the right cycle and port, stops on an SVA failure, writes waveforms.
 //! Seeds come from `PM_SEED` (default 1) and are printed.
+// The RTL exists only when build.rs found Verilator.
+#![cfg(pm_rtl)]
 
 use pm_model::hw::selftest_top::SelftestTop;
 use pm_model::params::Params;
 use pm_model::sim::{CycleModel, PortMap};
 use pm_testbench::harness::lockstep::{run, Injection, Options, Stimulus, VcdMode};
 use pm_testbench::stim::selftest_top::SelftestStim;
-use pm_testbench::verilated::SELFTEST_TOP;
+use pm_testbench::verilated::PM_SELFTEST_TOP;
 use std::collections::BTreeSet;
 
 fn seed() -> u64 {
     pm_model::sampling::seed_from_env(module_path!(), 1)
 }
 
-fn stim_factory(ports: PortMap, seed: u64) -> impl Fn() -> Box<dyn Stimulus> {
-    move || Box::new(SelftestStim::new(&ports, &Params::HARDWARE, seed)) as Box<dyn Stimulus>
+fn stim_factory(seed: u64) -> impl Fn() -> Box<dyn Stimulus> {
+    move || Box::new(SelftestStim::new(&Params::HARDWARE, seed)) as Box<dyn Stimulus>
 }
 
 fn model() -> SelftestTop {
@@ -26,17 +28,22 @@ fn model() -> SelftestTop {
 fn selftest_passes_in_lockstep() {
     let seed = seed();
     let mut m = model();
-    let make = stim_factory(m.ports().clone(), seed);
+    let make = stim_factory(seed);
     let opts = Options {
         cycles: 300_000,
         repro: format!("PM_SEED={seed} cargo test --release --test selftest_top"),
         ..Options::default()
     };
-    let o = run(&mut m, &SELFTEST_TOP, &make, &opts).unwrap();
+    let o = run(&mut m, &PM_SELFTEST_TOP, &make, &opts).unwrap();
     if let Some(mm) = &o.mismatch {
         panic!("{mm}");
     }
     assert_eq!(o.cycles, 300_000);
+    // Both handshakes of the FIFO path are counted (the loop below would pass on none).
+    let labels: Vec<&str> = o.transactions.iter().map(|(l, _)| l.as_str()).collect();
+    for want in ["in_valid_i/in_ready_o", "out_valid_o/out_ready_i"] {
+        assert!(labels.contains(&want), "no {want} transfers: {labels:?}");
+    }
     for (hs, n) in &o.transactions {
         assert!(*n > 10_000, "too little traffic on {hs}: {n}");
     }
@@ -49,7 +56,7 @@ fn selftest_traffic_fills_and_drains_the_fifo() {
     let seed = seed();
     let mut m = model();
     let ports = m.ports().clone();
-    let mut stim = SelftestStim::new(&ports, &Params::HARDWARE, seed);
+    let mut stim = SelftestStim::new(&Params::HARDWARE, seed);
     let count = ports.handle("fifo_count_o");
     let (mut inp, mut out, mut prev) = (
         vec![0; ports.in_words()],
@@ -85,7 +92,7 @@ fn a_flipped_bit_is_caught_at_its_cycle_and_port() {
     ];
     for (cycle, port, bit) in cases {
         let mut m = model();
-        let make = stim_factory(m.ports().clone(), seed);
+        let make = stim_factory(seed);
         let opts = Options {
             cycles: 10_000,
             inject: Some(Injection {
@@ -95,7 +102,7 @@ fn a_flipped_bit_is_caught_at_its_cycle_and_port() {
             }),
             ..Options::default()
         };
-        let o = run(&mut m, &SELFTEST_TOP, &make, &opts).unwrap();
+        let o = run(&mut m, &PM_SELFTEST_TOP, &make, &opts).unwrap();
         let mm = o.mismatch.expect("the flipped bit must be caught");
         assert_eq!(mm.cycle, cycle, "{mm}");
         assert!(!mm.sva);
@@ -155,7 +162,7 @@ fn sva_failure_stops_the_run() {
     };
     let o = run(
         &mut m,
-        &SELFTEST_TOP,
+        &PM_SELFTEST_TOP,
         &make,
         &Options {
             cycles: 1000,
@@ -207,7 +214,7 @@ fn window_waveforms_cover_the_cycles_before_a_mismatch() {
     let seed = seed();
     let dir = std::env::temp_dir().join(format!("pmsim-vcd-window-{}", std::process::id()));
     let mut m = model();
-    let make = stim_factory(m.ports().clone(), seed);
+    let make = stim_factory(seed);
     let opts = Options {
         cycles: 5000,
         vcd: VcdMode::Window(dir.clone(), 50),
@@ -218,7 +225,7 @@ fn window_waveforms_cover_the_cycles_before_a_mismatch() {
         }),
         ..Options::default()
     };
-    let o = run(&mut m, &SELFTEST_TOP, &make, &opts).unwrap();
+    let o = run(&mut m, &PM_SELFTEST_TOP, &make, &opts).unwrap();
     assert_eq!(o.mismatch.as_ref().map(|m| m.cycle), Some(3000));
     let (rtl, r0, r1) = vcd_vars(&dir.join("rtl.vcd"));
     let (model, m0, m1) = vcd_vars(&dir.join("model.vcd"));
@@ -244,13 +251,13 @@ fn full_waveforms_of_a_passing_run() {
     let seed = seed();
     let dir = std::env::temp_dir().join(format!("pmsim-vcd-full-{}", std::process::id()));
     let mut m = model();
-    let make = stim_factory(m.ports().clone(), seed);
+    let make = stim_factory(seed);
     let opts = Options {
         cycles: 300,
         vcd: VcdMode::Full(dir.clone()),
         ..Options::default()
     };
-    let o = run(&mut m, &SELFTEST_TOP, &make, &opts).unwrap();
+    let o = run(&mut m, &PM_SELFTEST_TOP, &make, &opts).unwrap();
     assert!(o.passed());
     let (rtl, r0, r1) = vcd_vars(&dir.join("rtl.vcd"));
     let (model, m0, m1) = vcd_vars(&dir.join("model.vcd"));
@@ -264,10 +271,10 @@ fn full_waveforms_of_a_passing_run() {
 fn port_lists_are_checked_against_the_rtl() {
     use pm_model::sim::Port;
     use pm_testbench::verilated::Rtl;
-    assert!(Rtl::check_ports(&SELFTEST_TOP, model().ports()).is_ok());
+    assert!(Rtl::check_ports(&PM_SELFTEST_TOP, model().ports()).is_ok());
     let mut ports: Vec<Port> = model().ports().ports().to_vec();
     ports[2].name = "in_ready_q".into();
-    let err = Rtl::check_ports(&SELFTEST_TOP, &PortMap::new(ports))
+    let err = Rtl::check_ports(&PM_SELFTEST_TOP, &PortMap::new(ports))
         .unwrap_err()
         .to_string();
     assert!(
@@ -284,9 +291,9 @@ fn models_in_one_thread_keep_their_own_context() {
     use pm_testbench::verilated::Rtl;
     let m = model();
     let p = m.ports().clone();
-    let idle = Rtl::new(&SELFTEST_TOP, false);
-    let mut dut = Rtl::new(&SELFTEST_TOP, false);
-    let younger = Rtl::new(&SELFTEST_TOP, false);
+    let idle = Rtl::new(&PM_SELFTEST_TOP, false);
+    let mut dut = Rtl::new(&PM_SELFTEST_TOP, false);
+    let younger = Rtl::new(&PM_SELFTEST_TOP, false);
     drop(younger);
     let mut v = Violator {
         rst: p.handle("rst_ni"),

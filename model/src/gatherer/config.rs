@@ -22,7 +22,7 @@ pub const LIST_ROW: usize = 8;
 /// Banks of the k-list (`K_MAX / LIST_ROW`): the insertion pipeline's stages.
 pub const LIST_BANKS: usize = K_MAX / LIST_ROW;
 /// Width of the processor's memory tags (`mem_req_id_o`, `mem_rsp_id_i`): at most
-/// `2^PG_MEM_ID_W` reads outstanding per processor (PG_INTERFACES.md).
+/// `2^PG_MEM_ID_W` reads outstanding per processor (docs/gatherer.md, "Cache").
 pub const PG_MEM_ID_W: usize = 3;
 /// Hardware threads (jobs in flight) per processor by default; each has at most one record
 /// read outstanding and is its read's tag, so `1 <= threads <= 2^PG_MEM_ID_W`.
@@ -55,6 +55,10 @@ fn sv_record_addr() -> String {
     )
 }
 
+/// Width of the cache's line-fetch tags on the memory port (an MSHR index, bank-major):
+/// `log2(CACHE_BANKS * CACHE_MSHRS)`.
+pub const PG_MSHR_ID_W: usize =
+    (crate::params::CACHE_BANKS * crate::params::CACHE_MSHRS).trailing_zeros() as usize;
 /// Width of the job word: `max(RC_FG_HIT_W, PG_REQ_W)`.
 pub fn job_width(params: &Params) -> usize {
     use crate::packet::Family;
@@ -235,6 +239,7 @@ package pm_pg_pkg;
         ("SIN_ROM_LEN", datapath::SIN_ROM_LEN),
         ("PG_MAP_CFG_W", MAP_CFG_W),
         ("PG_CFG_W", CFG_W),
+        ("PG_MSHR_ID_W", PG_MSHR_ID_W),
     ];
     for (n, v) in lp {
         let _ = writeln!(o, "  localparam int unsigned {n:<12} = {v};");

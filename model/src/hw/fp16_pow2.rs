@@ -1,22 +1,26 @@
-//! Cycle model of `rtl/pm_fp16_pow2.sv`, the photon processor's exact power-of-two scaling of
-//! a non-negative binary16 (seed section 7.3.4; docs/gatherer.md, "Datapath"): a combinational
-//! leaf whose single definition is [`crate::gatherer::datapath::pow2`]. Test
-//! `testbench/tests/fp16_pow2.rs` (every input against the RTL).
+//! Cycle model of `rtl/pm_fp16_pow2.sv`, the photon processor's exact power-of-two scaling
+//! (combinational, docs/gatherer.md "Datapath"): its function is
+//! [`datapath::pow2`](crate::gatherer::datapath::pow2), which the processor's model calls
+//! directly for its `u_pow2` instances. Stimulus `testbench/src/stim/fp16_pow2.rs`, test
+//! `testbench/tests/fp16_pow2.rs`.
 
 use crate::gatherer::datapath::pow2;
 use crate::num::Fp16;
 use crate::sim::{CycleModel, PortKind, PortMap};
 
+/// Width of the signed shift `s_i`.
+pub const SHIFT_W: usize = 10;
+
 crate::ports! {
     /// Ports of `pm_fp16_pow2`.
     pub struct Fp16Pow2Ports {
         x_i: input(16).kind(PortKind::Fp16),
-        s_i: input(10),
+        s_i: input(SHIFT_W),
         y_o: output(16).kind(PortKind::Fp16),
     }
 }
 
-/// `y_o = pow2(x_i, s_i)` (`s_i` a 10-bit two's-complement shift).
+/// The scaler (no registers).
 #[derive(Clone, Debug)]
 pub struct Fp16Pow2 {
     pub p: Fp16Pow2Ports,
@@ -24,20 +28,19 @@ pub struct Fp16Pow2 {
 
 impl Default for Fp16Pow2 {
     fn default() -> Self {
-        Self::new()
-    }
-}
-
-impl Fp16Pow2 {
-    pub fn new() -> Self {
         Fp16Pow2 {
             p: Fp16Pow2Ports::new(),
         }
     }
+}
 
-    /// The shift on `s_i` as a signed integer.
-    pub fn shift(s_bits: u64) -> i32 {
-        ((s_bits as u32 & 0x3ff) << 22) as i32 >> 22
+/// `s_i` as the signed shift it encodes (two's complement, [`SHIFT_W`] bits).
+pub fn shift_of(bits: u64) -> i32 {
+    let v = (bits & ((1 << SHIFT_W) - 1)) as i32;
+    if v >= 1 << (SHIFT_W - 1) {
+        v - (1 << SHIFT_W)
+    } else {
+        v
     }
 }
 
@@ -48,11 +51,10 @@ impl CycleModel for Fp16Pow2 {
     fn ports(&self) -> &PortMap {
         &self.p.map
     }
-    #[inline]
     fn eval(&mut self, inp: &[u32], out: &mut [u32]) {
         let x = Fp16::from_bits(self.p.x_i.get(inp) as u16);
-        let s = Self::shift(self.p.s_i.get(inp));
-        self.p.y_o.set(out, pow2(x, s).to_bits().into());
+        let s = shift_of(self.p.s_i.get(inp));
+        self.p.y_o.set(out, pow2(x, s).to_bits() as u64);
     }
     fn tick(&mut self, _inp: &[u32]) {}
 }
@@ -62,16 +64,10 @@ mod tests {
     use super::*;
 
     #[test]
-    fn shift_is_ten_bit_twos_complement() {
-        assert_eq!(Fp16Pow2::shift(0x3ff), -1);
-        assert_eq!(Fp16Pow2::shift(0x200), -512);
-        assert_eq!(Fp16Pow2::shift(0x1ff), 511);
-        let mut m = Fp16Pow2::new();
-        let mut i = vec![0; m.ports().in_words()];
-        let mut o = vec![0; m.ports().out_words()];
-        m.p.x_i.set(&mut i, Fp16::from_f64(1.5).to_bits().into());
-        m.p.s_i.set(&mut i, (-1i64) as u64);
-        m.eval(&i, &mut o);
-        assert_eq!(m.p.y_o.get(&o), u64::from(Fp16::from_f64(0.75).to_bits()));
+    fn shift_port_is_twos_complement() {
+        assert_eq!(shift_of(0), 0);
+        assert_eq!(shift_of(511), 511);
+        assert_eq!(shift_of(512), -512);
+        assert_eq!(shift_of(0x3ff), -1);
     }
 }

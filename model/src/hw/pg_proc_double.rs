@@ -130,11 +130,12 @@ impl ProcModel for ProcDouble {
         self.state == PState::Idle
     }
     #[inline]
-    fn mem_req(&self) -> (bool, u32) {
+    fn mem_req(&self) -> (bool, u32, u32) {
+        // One read outstanding: tag 0.
         if self.state == PState::Req {
-            (true, self.addr())
+            (true, self.addr(), 0)
         } else {
-            (false, 0)
+            (false, 0, 0)
         }
     }
     #[inline]

@@ -996,10 +996,10 @@ impl PgProcessor {
         if s3_ins || (s3.op.v && s3.op.ro && s3.op.row == 0) {
             bank_read[0] = Some(s3th);
         }
-        for b in 1..LIST_BANKS {
+        for (b, read) in bank_read.iter_mut().enumerate().skip(1) {
             let s = &o.ins[b - 1];
             if s.op.v && (!s.op.ro || s.op.row == b) {
-                bank_read[b] = Some(s.op.th.min(nt - 1));
+                *read = Some(s.op.th.min(nt - 1));
             }
         }
         n.ins[0] = Ins {
@@ -1378,6 +1378,8 @@ pub struct ProcIn<'a> {
     pub job_bits: &'a [u32],
     pub mem_req_ready: bool,
     pub mem_rsp_valid: bool,
+    /// `mem_rsp_id_i`: the tag of the answered read.
+    pub mem_rsp_id: u32,
     pub mem_rsp_data: &'a [u32],
     pub res_ready: bool,
 }
@@ -1388,8 +1390,8 @@ pub trait ProcModel {
     /// Asynchronous reset with `cfg_i` = `cfg`.
     fn reset(&mut self, cfg: &[u32]);
     fn job_ready(&self) -> bool;
-    /// `mem_req_valid_o`, `mem_req_addr_o`.
-    fn mem_req(&self) -> (bool, u32);
+    /// `mem_req_valid_o`, `mem_req_addr_o`, `mem_req_id_o`.
+    fn mem_req(&self) -> (bool, u32, u32);
     /// `res_valid_o`, `res_o` (zero while not valid).
     fn res(&self) -> (bool, &[u32]);
     fn busy(&self) -> bool;
@@ -1398,18 +1400,15 @@ pub trait ProcModel {
     fn describe(&self) -> String;
 }
 
-/// A [`PgProcessor`] as a [`ProcModel`], with the top's tag register (`p_rsp_id_q` in
-/// `pm_photon_gatherer`).
+/// A [`PgProcessor`] as a [`ProcModel`] (its tagged record port wired to the top's cache).
 pub struct PgProcPort {
     inst: crate::sim::Instance<PgProcessor>,
-    id_q: u64,
 }
 
 impl PgProcPort {
     pub fn new(params: &Params) -> Self {
         PgProcPort {
             inst: crate::sim::Instance::new(PgProcessor::new(params)),
-            id_q: 0,
         }
     }
 
@@ -1430,18 +1429,18 @@ impl ProcModel for PgProcPort {
         self.inst.tick();
         rst_ni.set(&mut self.inst.inp, 1);
         self.inst.eval();
-        self.id_q = 0;
     }
     #[inline]
     fn job_ready(&self) -> bool {
         self.inst.model.p.job_ready_o.bit(&self.inst.out)
     }
     #[inline]
-    fn mem_req(&self) -> (bool, u32) {
+    fn mem_req(&self) -> (bool, u32, u32) {
         let p = &self.inst.model.p;
         (
             p.mem_req_valid_o.bit(&self.inst.out),
             p.mem_req_addr_o.get(&self.inst.out) as u32,
+            p.mem_req_id_o.get(&self.inst.out) as u32,
         )
     }
     #[inline]
@@ -1464,15 +1463,12 @@ impl ProcModel for PgProcPort {
             job_kind_i,
             job_bits_i,
             mem_req_ready_i,
-            mem_req_id_o,
             mem_rsp_valid_i,
             mem_rsp_id_i,
             mem_rsp_data_i,
             res_ready_i,
             ..
         } = self.inst.model.p;
-        let (req_v, _) = self.mem_req();
-        let req_id = mem_req_id_o.get(&self.inst.out);
         let inp = &mut self.inst.inp;
         rst_ni.set(inp, 1);
         cfg_i.words_mut(inp).copy_from_slice(i.cfg);
@@ -1481,15 +1477,12 @@ impl ProcModel for PgProcPort {
         job_bits_i.words_mut(inp).copy_from_slice(i.job_bits);
         mem_req_ready_i.set(inp, i.mem_req_ready as u64);
         mem_rsp_valid_i.set(inp, i.mem_rsp_valid as u64);
-        mem_rsp_id_i.set(inp, self.id_q);
+        mem_rsp_id_i.set(inp, u64::from(i.mem_rsp_id));
         mem_rsp_data_i
             .words_mut(inp)
             .copy_from_slice(i.mem_rsp_data);
         res_ready_i.set(inp, i.res_ready as u64);
         self.inst.tick();
-        if req_v && i.mem_req_ready {
-            self.id_q = req_id;
-        }
         self.inst.eval();
     }
     fn describe(&self) -> String {

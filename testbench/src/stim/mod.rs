@@ -3,9 +3,20 @@
 //! the producers, consumers and memories they share.
 
 pub mod common;
+pub mod ctrl_fg_dir;
+pub mod ctrl_irr_cache;
+pub mod ctrl_is_table;
+pub mod fifo;
+pub mod fp16_add;
 pub mod fp16_lanes;
+pub mod fp16_mul;
+pub mod fp16_pow2;
+pub mod packet_loopback;
 pub mod pg_cache;
 pub mod pg_processor;
 pub mod pg_queues;
 pub mod photon_gatherer;
+pub mod rr_arbiter;
 pub mod selftest_top;
+pub mod sram_1r1w;
+pub mod sram_1rw;
