@@ -103,8 +103,9 @@ module pm_photon_gatherer
   logic [NumProc-1:0]         p_mreq_valid, p_mreq_ready, p_mrsp_valid;
   logic [NumProc*32-1:0]      p_mreq_addr;
   logic [NumProc*128-1:0]     p_mrsp_data;
+  logic [NumProc*PG_MEM_ID_W-1:0] p_mreq_id;
   /* verilator lint_off UNUSEDSIGNAL */
-  logic [NumProc*PG_MEM_ID_W-1:0] p_mrsp_id;  // one read outstanding per processor: always 0
+  logic [NumProc*PG_MEM_ID_W-1:0] p_mrsp_id;  // the test double has one read outstanding
   /* verilator lint_on UNUSEDSIGNAL */
   logic [NumProc-1:0]         p_res_valid, p_res_ready;
   logic [PG_RES_W-1:0]        p_res [NumProc];
@@ -125,6 +126,7 @@ module pm_photon_gatherer
         .res_valid_o(p_res_valid[p]), .res_ready_i(p_res_ready[p]), .res_o(p_res[p]),
         .busy_o(proc_busy_o[p])
       );
+      assign p_mreq_id[p*PG_MEM_ID_W +: PG_MEM_ID_W] = '0;
     end else begin : g_real
       pm_pg_processor u_proc (
         .clk_i, .rst_ni, .cfg_i(pg_cfg_t'(cfg_i)),
@@ -132,7 +134,9 @@ module pm_photon_gatherer
         .job_kind_i(job_kind), .job_bits_i(job_bits),
         .mem_req_valid_o(p_mreq_valid[p]), .mem_req_ready_i(p_mreq_ready[p]),
         .mem_req_addr_o(p_mreq_addr[p*32 +: 32]),
-        .mem_rsp_valid_i(p_mrsp_valid[p]), .mem_rsp_data_i(p_mrsp_data[p*128 +: 128]),
+        .mem_req_id_o(p_mreq_id[p*PG_MEM_ID_W +: PG_MEM_ID_W]),
+        .mem_rsp_valid_i(p_mrsp_valid[p]), .mem_rsp_id_i(p_mrsp_id[p*PG_MEM_ID_W +: PG_MEM_ID_W]),
+        .mem_rsp_data_i(p_mrsp_data[p*128 +: 128]),
         .res_valid_o(p_res_valid[p]), .res_ready_i(p_res_ready[p]), .res_o(p_res[p]),
         .busy_o(proc_busy_o[p])
       );
@@ -146,7 +150,7 @@ module pm_photon_gatherer
   pm_pg_cache #(.NumPorts(NumProc)) u_cache (
     .clk_i, .rst_ni,
     .req_valid_i(p_mreq_valid), .req_ready_o(p_mreq_ready), .req_addr_i(p_mreq_addr),
-    .req_id_i('0),
+    .req_id_i(p_mreq_id),
     .rsp_valid_o(p_mrsp_valid), .rsp_id_o(p_mrsp_id), .rsp_data_o(p_mrsp_data),
     .mem_req_valid_o, .mem_req_ready_i, .mem_req_addr_o, .mem_req_id_o,
     .mem_rsp_valid_i, .mem_rsp_id_i, .mem_rsp_data_i,

@@ -6,7 +6,8 @@
 //! Generic over the processor model `P` ([`ProcModel`]) and over the number of processors (the
 //! RTL's `NumProc`; the Verilated top has `PG_PROCESSORS`); the RTL top's `ProcDouble`
 //! configuration pairs with `PhotonGatherer<ProcDouble>`, a test double, never reported as the
-//! processor. Until the pipelined processor lands, each processor has one read outstanding, tag 0.
+//! processor. Each processor's reads carry its tags (`mem_req_id_o`) into the cache's
+//! `req_id_i`, and the cache's `rsp_id_o` routes each answer back to its read.
 //! Stimulus `testbench/src/stim/photon_gatherer.rs`; tests `testbench/tests/photon_gatherer*.rs`.
 
 use super::pg_cache::{CacheGeometry, PgCache};
@@ -14,7 +15,9 @@ use super::pg_processor::{ProcIn, ProcModel, PG_RES_W, RES_WORDS};
 use super::pg_queues::{sel_width, PgQueues, QueueGeometry, COUNT_W, JOB_W, PG_REQ_W, RC_FG_HIT_W};
 use crate::hw::rr_arbiter::RrArbiter;
 use crate::params::CACHE_LINE_BYTES;
-use crate::sim::{CycleModel, Instance, Port, PortHandle, PortKind, PortMap, TraceSignal};
+use crate::sim::{
+    get_bits, set_bits, CycleModel, Instance, Port, PortHandle, PortKind, PortMap, TraceSignal,
+};
 
 /// The gatherer's registers: its blocks' and the two arbiters'.
 pub struct GathererCore<P: ProcModel> {
@@ -115,10 +118,15 @@ impl<P: ProcModel> GathererCore<P> {
     /// Drive the cache's inputs (processors' requests, the memory's answers) and evaluate it.
     fn eval_cache(&mut self, i: &GathererIn) {
         let mut m = 0;
+        let id_w = self.cache.model.geometry().id_w;
+        let c = &mut self.cache;
+        let ids = c.model.p.req_id_i.words_mut(&mut c.inp);
+        ids.fill(0);
         for (k, p) in self.procs.iter().enumerate() {
-            let (v, a) = p.mem_req();
+            let (v, a, id) = p.mem_req();
             m |= (v as u32) << k;
             self.addr_buf[k] = a;
+            set_bits(ids, k * id_w, id_w, u64::from(id));
         }
         let c = &mut self.cache;
         let cp = &c.model.p;
@@ -127,8 +135,6 @@ impl<P: ProcModel> GathererCore<P> {
         cp.req_addr_i
             .words_mut(&mut c.inp)
             .copy_from_slice(&self.addr_buf);
-        // Until the pipelined processor lands every read has tag 0 (one outstanding).
-        cp.req_id_i.words_mut(&mut c.inp).fill(0);
         cp.mem_req_ready_i.set(&mut c.inp, i.mem_req_ready as u64);
         cp.mem_rsp_valid_i.set(&mut c.inp, i.mem_rsp_valid as u64);
         cp.mem_rsp_id_i.set(&mut c.inp, i.mem_rsp_id as u64);
@@ -153,6 +159,8 @@ impl<P: ProcModel> GathererCore<P> {
         let c_ready = cp.req_ready_o.get(&self.cache.out) as u32;
         let c_rsp_valid = cp.rsp_valid_o.get(&self.cache.out) as u32;
         let c_rsp_data = cp.rsp_data_o.words(&self.cache.out);
+        let c_rsp_id = cp.rsp_id_o.words(&self.cache.out);
+        let id_w = self.cache.model.geometry().id_w;
         let ores = self.mask(|p| p.res().0);
         let ogrant = self.out_arb.grant(ores);
         let res_ready_mask = match (ogrant, i.res_ready) {
@@ -175,6 +183,7 @@ impl<P: ProcModel> GathererCore<P> {
                 job_bits: &job,
                 mem_req_ready: c_ready >> k & 1 == 1,
                 mem_rsp_valid: c_rsp_valid >> k & 1 == 1,
+                mem_rsp_id: get_bits(c_rsp_id, k * id_w, id_w) as u32,
                 mem_rsp_data: &c_rsp_data[4 * k..4 * k + 4],
                 res_ready: res_ready_mask >> k & 1 == 1,
             });
