@@ -39,7 +39,8 @@ pub(super) fn fp16_sat(x: f64) -> Fp16 {
     Fp16::from_f64(x.min(Fp16::MAX.to_f64()))
 }
 
-pub(super) fn rgb16(v: DVec3) -> Rgb16 {
+/// A colour as the packets carry it: [`fp16_sat`] per channel.
+pub fn rgb16(v: DVec3) -> Rgb16 {
     Rgb16 {
         r: fp16_sat(v.x),
         g: fp16_sat(v.y),

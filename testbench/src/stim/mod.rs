@@ -3,9 +3,13 @@
 //! the producers, consumers and memories they share.
 
 pub mod common;
+pub mod ctrl_accum;
 pub mod ctrl_fg_dir;
 pub mod ctrl_irr_cache;
 pub mod ctrl_is_table;
+pub mod ctrl_ray_store;
+pub mod ctrl_req_issue;
+pub mod ctrl_tile_store;
 pub mod fifo;
 pub mod fp16_add;
 pub mod fp16_lanes;

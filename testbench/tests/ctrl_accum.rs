@@ -1,0 +1,172 @@
+//! Lockstep of `pm_ctrl_accum` (the controller's result accumulation and linked lists, seed
+//! section 7.3.3) against `pm_model::hw::ctrl_accum::CtrlAccum`, every output every cycle,
+//! with a scoreboard of every finished pixel against the golden tile loop's accumulators:
+//! results in random and reverse order, all on one pixel back to back, every pixel linked,
+//! reader stalls; the port list against the Verilated header, a flipped output bit caught at
+//! its cycle, and a dropped link and a flipped weight bit in the model caught at the first
+//! cycle they show. Seeds from `PM_SEED` (printed).
+#![cfg(pm_rtl)]
+
+use pm_model::hw::ctrl_accum::{AccumMutation, AccumPorts, CtrlAccum};
+use pm_model::sim::CycleModel;
+use pm_testbench::harness::lockstep::{run, Injection, Options, Outcome, Stimulus};
+use pm_testbench::stim::common::ReadyPattern;
+use pm_testbench::stim::ctrl_accum::{AccumStim, AccumStimCfg, ResultOrder};
+use pm_testbench::verilated::{Rtl, PM_CTRL_ACCUM};
+use std::sync::{Arc, Mutex};
+
+fn seed() -> u64 {
+    pm_model::sampling::seed_from_env(module_path!(), 1)
+}
+
+/// (commands, links, pixels read, wrong results).
+type Counts = (u64, u64, u64, Vec<String>);
+
+fn lockstep(
+    c: AccumStimCfg,
+    inject: Option<Injection>,
+    mutation: Option<AccumMutation>,
+) -> (Outcome, Counts) {
+    let mut m = CtrlAccum::new();
+    m.mutation = mutation;
+    let ports = m.ports().clone();
+    let last = Arc::new(Mutex::new((0, 0, 0, Vec::new())));
+    let l2 = last.clone();
+    struct Report(AccumStim, Arc<Mutex<Counts>>);
+    impl Stimulus for Report {
+        fn drive(&mut self, cy: u64, p: &[u32], i: &mut [u32]) {
+            self.0.drive(cy, p, i);
+            let s = &self.0;
+            *self.1.lock().unwrap() = (s.commands, s.links, s.reads, s.wrong.clone());
+        }
+        fn finished(&self) -> Option<String> {
+            self.0.finished()
+        }
+    }
+    let make = move || {
+        Box::new(Report(AccumStim::new(&ports, c.clone()), l2.clone())) as Box<dyn Stimulus>
+    };
+    let opts = Options {
+        cycles: 2_000_000,
+        inject,
+        repro: "cargo test --release -p pm-testbench --test ctrl_accum".into(),
+        ..Options::default()
+    };
+    let o = run(&mut m, &PM_CTRL_ACCUM, &make, &opts).unwrap();
+    let r = last.lock().unwrap().clone();
+    (o, r)
+}
+
+fn must_pass(o: &Outcome, c: &Counts, reads: u64) {
+    if let Some(mm) = &o.mismatch {
+        panic!("{mm}");
+    }
+    assert!(
+        c.3.is_empty(),
+        "pixels differ from the golden accumulators: {:?}",
+        c.3
+    );
+    assert_eq!(c.2, reads, "stopped: {:?}", o.stopped);
+}
+
+#[test]
+fn ports_match_the_verilated_header() {
+    Rtl::check_ports(&PM_CTRL_ACCUM, &AccumPorts::new().map).unwrap();
+}
+
+#[test]
+fn results_in_random_and_reverse_order_in_lockstep() {
+    let s = seed();
+    println!("seed {s}");
+    for order in [ResultOrder::Random, ResultOrder::Reverse] {
+        let mut cfg = AccumStimCfg::new(s, 3);
+        cfg.order = order;
+        let (o, c) = lockstep(cfg, None, None);
+        must_pass(&o, &c, 3 * 256);
+        assert!(c.1 > 100, "{order:?}: {} links", c.1);
+    }
+}
+
+#[test]
+fn one_pixel_back_to_back_and_every_pixel_linked_under_stalls() {
+    let mut cfg = AccumStimCfg::new(seed() ^ 0x0e, 2);
+    cfg.order = ResultOrder::OnePixel;
+    cfg.drain = ReadyPattern::new(2000, 6);
+    let (o, c) = lockstep(cfg, None, None);
+    must_pass(&o, &c, 512);
+    let mut cfg = AccumStimCfg::new(seed() ^ 0xa1, 2);
+    cfg.all_linked = true;
+    cfg.pixels = 100;
+    let (o, c) = lockstep(cfg, None, None);
+    must_pass(&o, &c, 200);
+    // About 3/4 of the pixels are not records, each with one to four links.
+    assert!(c.1 > 200, "{} links", c.1);
+}
+
+#[test]
+fn a_flipped_output_bit_is_caught_at_its_cycle() {
+    for (cycle, port, bit) in [
+        (3500u64, "out_rgb_o", 20usize),
+        (800, "cmd_ready_o", 0),
+        (3600, "out_pixel_o", 1),
+    ] {
+        let mut cfg = AccumStimCfg::new(seed(), 2);
+        cfg.results = 500;
+        let (o, _) = lockstep(
+            cfg,
+            Some(Injection {
+                cycle,
+                port: port.into(),
+                bit,
+            }),
+            None,
+        );
+        let mm = o.mismatch.expect("the flipped bit must be caught");
+        assert_eq!(mm.cycle, cycle, "{mm}");
+        assert_eq!(mm.ports.len(), 1, "{mm}");
+        assert_eq!(mm.ports[0].port, port);
+    }
+}
+
+/// The first cycle at which the mutated model's outputs differ from the clean model's.
+fn first_difference(c: &AccumStimCfg, mutation: AccumMutation) -> u64 {
+    let (mut a, mut b) = (CtrlAccum::new(), CtrlAccum::new());
+    b.mutation = Some(mutation);
+    let p = a.ports().clone();
+    let mut stim = AccumStim::new(&p, c.clone());
+    let mut inp = vec![0; p.in_words()];
+    let (mut oa, mut ob, mut prev) = (
+        vec![0; p.out_words()],
+        vec![0; p.out_words()],
+        vec![0; p.out_words()],
+    );
+    for cy in 0..1_000_000 {
+        stim.drive(cy, &prev, &mut inp);
+        a.eval(&inp, &mut oa);
+        b.eval(&inp, &mut ob);
+        if oa != ob {
+            return cy;
+        }
+        a.tick(&inp);
+        b.tick(&inp);
+        prev.copy_from_slice(&oa);
+    }
+    panic!("the mutation never showed");
+}
+
+/// A dropped link and a flipped weight bit show at the read-out of the dependent pixel (one
+/// link per pixel, no other light: the pixel is the link's product).
+#[test]
+fn a_dropped_link_and_a_flipped_weight_bit_are_caught_where_they_show() {
+    for m in [AccumMutation::DropLink, AccumMutation::FlipWeightBit(10)] {
+        let mut c = AccumStimCfg::new(seed() ^ 9, 1);
+        c.all_linked = true;
+        c.max_links = 1;
+        c.dark = true;
+        c.results = 400;
+        let want = first_difference(&c, m);
+        let (o, _) = lockstep(c, None, Some(m));
+        let mm = o.mismatch.expect("the mutation must be caught");
+        assert_eq!(mm.cycle, want, "{m:?}: {mm}");
+    }
+}

@@ -1,0 +1,171 @@
+//! Lockstep of `pm_ctrl_ray_store` (the controller's final-gather ray store and
+//! direction-binned reordering, seed section 7.3.3) against
+//! `pm_model::hw::ctrl_ray_store::CtrlRayStore`, every output every cycle, with a scoreboard
+//! of the send order against `controller::reorder::send_order`: mixed tiles with every grid
+//! from 1 to 8 bins per axis, empty tiles, every ray in one bin, a full 16384-ray tile under
+//! stalls; the port list against the Verilated header, a flipped output bit caught at its
+//! cycle, and a swapped bin in the model caught at the first cycle it shows. Seeds from
+//! `PM_SEED` (printed).
+#![cfg(pm_rtl)]
+
+use pm_model::hw::ctrl_ray_store::{CtrlRayStore, RayStoreMutation, RayStorePorts, MAX_RAYS};
+use pm_model::sim::CycleModel;
+use pm_testbench::harness::lockstep::{run, Injection, Options, Outcome, Stimulus};
+use pm_testbench::stim::common::ReadyPattern;
+use pm_testbench::stim::ctrl_ray_store::{DirPattern, RayStoreStim, RayStoreStimCfg};
+use pm_testbench::verilated::{Rtl, PM_CTRL_RAY_STORE};
+use std::sync::{Arc, Mutex};
+
+fn seed() -> u64 {
+    pm_model::sampling::seed_from_env(module_path!(), 1)
+}
+
+/// (tiles done, rays received, rays reordered, wrong results).
+type Counts = (usize, u64, u64, Vec<String>);
+
+fn lockstep(
+    c: RayStoreStimCfg,
+    inject: Option<Injection>,
+    mutation: Option<RayStoreMutation>,
+) -> (Outcome, Counts) {
+    let mut m = CtrlRayStore::new();
+    m.mutation = mutation;
+    let ports = m.ports().clone();
+    let last = Arc::new(Mutex::new((0, 0, 0, Vec::new())));
+    let l2 = last.clone();
+    struct Report(RayStoreStim, Arc<Mutex<Counts>>);
+    impl Stimulus for Report {
+        fn drive(&mut self, cy: u64, p: &[u32], i: &mut [u32]) {
+            self.0.drive(cy, p, i);
+            let s = &self.0;
+            *self.1.lock().unwrap() = (s.tiles_done, s.received, s.reordered, s.wrong.clone());
+        }
+        fn finished(&self) -> Option<String> {
+            self.0.finished()
+        }
+    }
+    let make = move || {
+        Box::new(Report(RayStoreStim::new(&ports, c.clone()), l2.clone())) as Box<dyn Stimulus>
+    };
+    let opts = Options {
+        cycles: 5_000_000,
+        inject,
+        repro: "cargo test --release -p pm-testbench --test ctrl_ray_store".into(),
+        ..Options::default()
+    };
+    let o = run(&mut m, &PM_CTRL_RAY_STORE, &make, &opts).unwrap();
+    let r = last.lock().unwrap().clone();
+    (o, r)
+}
+
+fn must_pass(o: &Outcome, c: &Counts, tiles: usize, rays: u64) {
+    if let Some(mm) = &o.mismatch {
+        panic!("{mm}");
+    }
+    assert!(
+        c.3.is_empty(),
+        "send order differs from reorder::send_order: {:?}",
+        c.3
+    );
+    assert_eq!((c.0, c.1), (tiles, rays), "stopped: {:?}", o.stopped);
+}
+
+#[test]
+fn ports_match_the_verilated_header() {
+    Rtl::check_ports(&PM_CTRL_RAY_STORE, &RayStorePorts::new().map).unwrap();
+}
+
+#[test]
+fn mixed_tiles_in_lockstep_on_every_grid() {
+    let s = seed();
+    println!("seed {s}");
+    for b in 1..=8u32 {
+        let tiles = vec![300, 0, 1, 777, 64];
+        let mut cfg = RayStoreStimCfg::new(s ^ u64::from(b), tiles);
+        cfg.bins = b;
+        let (o, c) = lockstep(cfg, None, None);
+        must_pass(&o, &c, 5, 1142);
+        // One bin keeps the store order; more bins reorder (coverage, not correctness).
+        if b == 1 {
+            assert_eq!(c.2, 0);
+        } else {
+            assert!(c.2 > 0, "{b} bins: nothing reordered");
+        }
+    }
+}
+
+#[test]
+fn one_bin_and_a_full_tile_under_stalls() {
+    let mut cfg = RayStoreStimCfg::new(seed() ^ 0x1b, vec![500, 200]);
+    cfg.pattern = DirPattern::OneBin;
+    cfg.bins = 8;
+    let (o, c) = lockstep(cfg, None, None);
+    must_pass(&o, &c, 2, 700);
+    assert_eq!(c.2, 0, "one bin keeps the store order");
+    let mut cfg = RayStoreStimCfg::new(seed() ^ 0xf0, vec![MAX_RAYS]);
+    cfg.drain = ReadyPattern::new(2000, 4);
+    let (o, c) = lockstep(cfg, None, None);
+    must_pass(&o, &c, 1, MAX_RAYS as u64);
+}
+
+#[test]
+fn a_flipped_output_bit_is_caught_at_its_cycle() {
+    for (cycle, port, bit) in [
+        (1200u64, "out_dir_o", 17usize),
+        (300, "count_o", 2),
+        (1000, "sending_o", 0),
+    ] {
+        let mut cfg = RayStoreStimCfg::new(seed(), vec![400, 400]);
+        cfg.bins = 4;
+        let (o, _) = lockstep(
+            cfg,
+            Some(Injection {
+                cycle,
+                port: port.into(),
+                bit,
+            }),
+            None,
+        );
+        let mm = o.mismatch.expect("the flipped bit must be caught");
+        assert_eq!(mm.cycle, cycle, "{mm}");
+        assert_eq!(mm.ports.len(), 1, "{mm}");
+        assert_eq!(mm.ports[0].port, port);
+    }
+}
+
+/// The first cycle at which the mutated model's outputs differ from the clean model's.
+fn first_difference(c: &RayStoreStimCfg, mutation: RayStoreMutation) -> u64 {
+    let (mut a, mut b) = (CtrlRayStore::new(), CtrlRayStore::new());
+    b.mutation = Some(mutation);
+    let p = a.ports().clone();
+    let mut stim = RayStoreStim::new(&p, c.clone());
+    let mut inp = vec![0; p.in_words()];
+    let (mut oa, mut ob, mut prev) = (
+        vec![0; p.out_words()],
+        vec![0; p.out_words()],
+        vec![0; p.out_words()],
+    );
+    for cy in 0..1_000_000 {
+        stim.drive(cy, &prev, &mut inp);
+        a.eval(&inp, &mut oa);
+        b.eval(&inp, &mut ob);
+        if oa != ob {
+            return cy;
+        }
+        a.tick(&inp);
+        b.tick(&inp);
+        prev.copy_from_slice(&oa);
+    }
+    panic!("the mutation never showed");
+}
+
+#[test]
+fn a_swapped_bin_is_caught_where_it_shows() {
+    let mut c = RayStoreStimCfg::new(seed() ^ 5, vec![600]);
+    c.bins = 2;
+    c.pattern = DirPattern::Spread;
+    let want = first_difference(&c, RayStoreMutation::SwapBins);
+    let (o, _) = lockstep(c, None, Some(RayStoreMutation::SwapBins));
+    let mm = o.mismatch.expect("the mutation must be caught");
+    assert_eq!(mm.cycle, want, "{mm}");
+}

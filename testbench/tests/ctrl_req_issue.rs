@@ -1,0 +1,173 @@
+//! Lockstep of `pm_ctrl_req_issue` (the controller's caustic and IS/Ravg requests, Table 7.4)
+//! against `pm_model::hw::ctrl_req_issue::CtrlReqIssue`, every output every cycle, with a
+//! scoreboard of every request against the golden model's: bursts of pixels under gatherer
+//! stalls, every switch combination, pixels without hits; the port list against the
+//! Verilated header, a flipped output bit caught at its cycle, and swapped request order in
+//! the model caught at the first cycle it shows. Seeds from `PM_SEED` (printed).
+#![cfg(pm_rtl)]
+
+use pm_model::hw::ctrl_req_issue::{CtrlReqIssue, ReqIssueMutation, ReqIssuePorts};
+use pm_model::sim::CycleModel;
+use pm_testbench::harness::lockstep::{run, Injection, Options, Outcome, Stimulus};
+use pm_testbench::stim::common::ReadyPattern;
+use pm_testbench::stim::ctrl_req_issue::{ReqIssueStim, ReqIssueStimCfg};
+use pm_testbench::verilated::{Rtl, PM_CTRL_REQ_ISSUE};
+use std::sync::{Arc, Mutex};
+
+fn seed() -> u64 {
+    pm_model::sampling::seed_from_env(module_path!(), 1)
+}
+
+/// (requests, caustic requests, wrong results).
+type Counts = (u64, u64, Vec<String>);
+
+fn lockstep(
+    c: ReqIssueStimCfg,
+    inject: Option<Injection>,
+    mutation: Option<ReqIssueMutation>,
+) -> (Outcome, Counts) {
+    let mut m = CtrlReqIssue::new();
+    m.mutation = mutation;
+    let ports = m.ports().clone();
+    let last = Arc::new(Mutex::new((0, 0, Vec::new())));
+    let l2 = last.clone();
+    struct Report(ReqIssueStim, Arc<Mutex<Counts>>);
+    impl Stimulus for Report {
+        fn drive(&mut self, cy: u64, p: &[u32], i: &mut [u32]) {
+            self.0.drive(cy, p, i);
+            let s = &self.0;
+            *self.1.lock().unwrap() = (s.requests, s.caustic, s.wrong.clone());
+        }
+        fn finished(&self) -> Option<String> {
+            self.0.finished()
+        }
+    }
+    let make = move || {
+        Box::new(Report(ReqIssueStim::new(&ports, c.clone()), l2.clone())) as Box<dyn Stimulus>
+    };
+    let opts = Options {
+        cycles: 2_000_000,
+        inject,
+        repro: "cargo test --release -p pm-testbench --test ctrl_req_issue".into(),
+        ..Options::default()
+    };
+    let o = run(&mut m, &PM_CTRL_REQ_ISSUE, &make, &opts).unwrap();
+    let r = last.lock().unwrap().clone();
+    (o, r)
+}
+
+fn must_pass(o: &Outcome, c: &Counts) {
+    if let Some(mm) = &o.mismatch {
+        panic!("{mm}");
+    }
+    assert!(
+        c.2.is_empty(),
+        "requests differ from the golden model's: {:?}",
+        c.2
+    );
+    assert!(
+        o.stopped
+            .as_deref()
+            .is_some_and(|s| !s.contains("watchdog")),
+        "{:?}",
+        o.stopped
+    );
+}
+
+#[test]
+fn ports_match_the_verilated_header() {
+    Rtl::check_ports(&PM_CTRL_REQ_ISSUE, &ReqIssuePorts::new().map).unwrap();
+}
+
+#[test]
+fn pixels_in_lockstep_with_every_switch_setting() {
+    let s = seed();
+    println!("seed {s}");
+    for (k, (caustic, is)) in [(true, true), (true, false), (false, true), (false, false)]
+        .into_iter()
+        .enumerate()
+    {
+        let mut cfg = ReqIssueStimCfg::new(s ^ k as u64, 1500);
+        cfg.caustic = caustic;
+        cfg.is = is;
+        let (o, c) = lockstep(cfg, None, None);
+        must_pass(&o, &c);
+        // About 3/4 of the pixels hit (measured with seed 1: 1110 of 1500).
+        let per = u64::from(caustic) + u64::from(is);
+        assert!(
+            c.0 >= 1000 * per && c.0 <= 1300 * per,
+            "{caustic} {is}: {c:?}"
+        );
+        assert_eq!(c.1 * per, c.0 * u64::from(caustic), "{caustic} {is}");
+    }
+}
+
+#[test]
+fn every_pixel_hits_under_long_stalls() {
+    let mut cfg = ReqIssueStimCfg::new(seed() ^ 0x51, 800);
+    cfg.miss_every = 0;
+    cfg.drain = ReadyPattern::new(3000, 6);
+    let (o, c) = lockstep(cfg, None, None);
+    must_pass(&o, &c);
+    assert_eq!((c.0, c.1), (1600, 800));
+}
+
+#[test]
+fn a_flipped_output_bit_is_caught_at_its_cycle() {
+    for (cycle, port, bit) in [
+        (700u64, "req_o", 100usize),
+        (311, "req_valid_o", 0),
+        (52, "px_ready_o", 0),
+    ] {
+        let (o, _) = lockstep(
+            ReqIssueStimCfg::new(seed(), 800),
+            Some(Injection {
+                cycle,
+                port: port.into(),
+                bit,
+            }),
+            None,
+        );
+        let mm = o
+            .mismatch
+            .unwrap_or_else(|| panic!("{port} at {cycle} not caught: {:?}", o.stopped));
+        assert_eq!(mm.cycle, cycle, "{mm}");
+        assert_eq!(mm.ports.len(), 1, "{mm}");
+        assert_eq!(mm.ports[0].port, port);
+    }
+}
+
+/// The first cycle at which the mutated model's outputs differ from the clean model's.
+fn first_difference(c: &ReqIssueStimCfg, mutation: ReqIssueMutation) -> u64 {
+    let (mut a, mut b) = (CtrlReqIssue::new(), CtrlReqIssue::new());
+    b.mutation = Some(mutation);
+    let p = a.ports().clone();
+    let mut stim = ReqIssueStim::new(&p, c.clone());
+    let mut inp = vec![0; p.in_words()];
+    let (mut oa, mut ob, mut prev) = (
+        vec![0; p.out_words()],
+        vec![0; p.out_words()],
+        vec![0; p.out_words()],
+    );
+    for cy in 0..1_000_000 {
+        stim.drive(cy, &prev, &mut inp);
+        a.eval(&inp, &mut oa);
+        b.eval(&inp, &mut ob);
+        if oa != ob {
+            return cy;
+        }
+        a.tick(&inp);
+        b.tick(&inp);
+        prev.copy_from_slice(&oa);
+    }
+    panic!("the mutation never showed");
+}
+
+#[test]
+fn swapped_request_order_is_caught_where_it_shows() {
+    let c = ReqIssueStimCfg::new(seed() ^ 3, 100);
+    let want = first_difference(&c, ReqIssueMutation::SwapOrder);
+    let (o, _) = lockstep(c, None, Some(ReqIssueMutation::SwapOrder));
+    let mm = o.mismatch.expect("the mutation must be caught");
+    assert_eq!(mm.cycle, want, "{mm}");
+}

@@ -1,0 +1,161 @@
+//! Lockstep of `pm_ctrl_tile_store` (the controller's central table, seed section 7.3.3.2)
+//! against `pm_model::hw::ctrl_tile_store::CtrlTileStore`, every output every cycle, with a
+//! scoreboard of every pixel read against the Table 7.2 packet sent for it: tiles in pixel
+//! order and shuffled, edge tiles, a third tile held back until the first one's slot is
+//! released, consumer stalls; the port list against the Verilated header, a flipped output bit
+//! caught at its cycle, and a swapped tag in the model caught at the first cycle it shows.
+//! Seeds from `PM_SEED` (printed).
+#![cfg(pm_rtl)]
+
+use pm_model::hw::ctrl_tile_store::{CtrlTileStore, TileStoreMutation, TileStorePorts};
+use pm_model::sim::CycleModel;
+use pm_testbench::harness::lockstep::{run, Injection, Options, Outcome, Stimulus};
+use pm_testbench::stim::common::ReadyPattern;
+use pm_testbench::stim::ctrl_tile_store::{TileStoreStim, TileStoreStimCfg};
+use pm_testbench::verilated::{Rtl, PM_CTRL_TILE_STORE};
+use std::sync::{Arc, Mutex};
+
+fn seed() -> u64 {
+    pm_model::sampling::seed_from_env(module_path!(), 1)
+}
+
+/// (tiles done, packets sent, reads, cycles refused, wrong results).
+type Counts = (u32, u64, u64, u64, Vec<String>);
+
+fn lockstep(
+    c: TileStoreStimCfg,
+    inject: Option<Injection>,
+    mutation: Option<TileStoreMutation>,
+) -> (Outcome, Counts) {
+    let mut m = CtrlTileStore::new();
+    m.mutation = mutation;
+    let ports = m.ports().clone();
+    let last = Arc::new(Mutex::new((0, 0, 0, 0, Vec::new())));
+    let l2 = last.clone();
+    struct Report(TileStoreStim, Arc<Mutex<Counts>>);
+    impl Stimulus for Report {
+        fn drive(&mut self, cy: u64, p: &[u32], i: &mut [u32]) {
+            self.0.drive(cy, p, i);
+            let s = &self.0;
+            *self.1.lock().unwrap() = (s.tiles_done, s.sent, s.reads, s.refused, s.wrong.clone());
+        }
+        fn finished(&self) -> Option<String> {
+            self.0.finished()
+        }
+    }
+    let make = move || {
+        Box::new(Report(TileStoreStim::new(&ports, c.clone()), l2.clone())) as Box<dyn Stimulus>
+    };
+    let opts = Options {
+        cycles: 2_000_000,
+        inject,
+        repro: "cargo test --release -p pm-testbench --test ctrl_tile_store".into(),
+        ..Options::default()
+    };
+    let o = run(&mut m, &PM_CTRL_TILE_STORE, &make, &opts).unwrap();
+    let r = last.lock().unwrap().clone();
+    (o, r)
+}
+
+fn must_pass(o: &Outcome, c: &Counts, tiles: u32) {
+    if let Some(mm) = &o.mismatch {
+        panic!("{mm}");
+    }
+    assert!(
+        c.4.is_empty(),
+        "reads differ from the packets sent: {:?}",
+        c.4
+    );
+    assert_eq!(c.0, tiles, "stopped: {:?}", o.stopped);
+}
+
+#[test]
+fn ports_match_the_verilated_header() {
+    Rtl::check_ports(&PM_CTRL_TILE_STORE, &TileStorePorts::new().map).unwrap();
+}
+
+#[test]
+fn tiles_in_pixel_order_in_lockstep() {
+    let s = seed();
+    println!("seed {s}");
+    let (o, c) = lockstep(TileStoreStimCfg::new(s, 5), None, None);
+    must_pass(&o, &c, 5);
+    assert_eq!((c.1, c.2), (5 * 256, 5 * (256 + 64)));
+    // The third tile waits for the first one's slot: the backpressure is exercised.
+    assert!(c.3 > 0, "no packet was ever refused");
+}
+
+#[test]
+fn shuffled_edge_tiles_under_stalls() {
+    let s = seed();
+    for pixels in [48, 7, 1] {
+        let mut cfg = TileStoreStimCfg::new(s ^ u64::from(pixels), 4);
+        cfg.pixels = pixels;
+        cfg.shuffle = true;
+        cfg.extra_reads = 2 * pixels;
+        cfg.drain = ReadyPattern::new(2000, 6);
+        let (o, c) = lockstep(cfg, None, None);
+        must_pass(&o, &c, 4);
+        assert_eq!(c.2, u64::from(4 * 3 * pixels));
+    }
+}
+
+#[test]
+fn a_flipped_output_bit_is_caught_at_its_cycle() {
+    for (cycle, port, bit) in [
+        (900u64, "out_o", 200usize),
+        (1500, "full_o", 1),
+        (40, "eye_ready_o", 0),
+    ] {
+        let (o, _) = lockstep(
+            TileStoreStimCfg::new(seed(), 3),
+            Some(Injection {
+                cycle,
+                port: port.into(),
+                bit,
+            }),
+            None,
+        );
+        let mm = o.mismatch.expect("the flipped bit must be caught");
+        assert_eq!(mm.cycle, cycle, "{mm}");
+        assert_eq!(mm.ports.len(), 1, "{mm}");
+        assert_eq!(mm.ports[0].port, port);
+    }
+}
+
+/// The first cycle at which the mutated model's outputs differ from the clean model's, both
+/// driven by the same stimulus (which sees the clean outputs, as it sees the RTL's in lockstep).
+fn first_difference(c: &TileStoreStimCfg, mutation: TileStoreMutation) -> u64 {
+    let (mut a, mut b) = (CtrlTileStore::new(), CtrlTileStore::new());
+    b.mutation = Some(mutation);
+    let p = a.ports().clone();
+    let mut stim = TileStoreStim::new(&p, c.clone());
+    let mut inp = vec![0; p.in_words()];
+    let (mut oa, mut ob, mut prev) = (
+        vec![0; p.out_words()],
+        vec![0; p.out_words()],
+        vec![0; p.out_words()],
+    );
+    for cy in 0..2_000_000 {
+        stim.drive(cy, &prev, &mut inp);
+        a.eval(&inp, &mut oa);
+        b.eval(&inp, &mut ob);
+        if oa != ob {
+            return cy;
+        }
+        a.tick(&inp);
+        b.tick(&inp);
+        prev.copy_from_slice(&oa);
+    }
+    panic!("the mutation never showed");
+}
+
+/// A model that reads the other tile's slot is caught at the first cycle it shows on a port.
+#[test]
+fn a_swapped_tag_is_caught_where_it_shows() {
+    let c = TileStoreStimCfg::new(seed() ^ 7, 3);
+    let want = first_difference(&c, TileStoreMutation::SwapTag);
+    let (o, _) = lockstep(c, None, Some(TileStoreMutation::SwapTag));
+    let mm = o.mismatch.expect("the mutation must be caught");
+    assert_eq!(mm.cycle, want, "{mm}");
+}
