@@ -2,7 +2,8 @@
 //! `2P(27 + S_B) + 9 P L_IC + 10 P R_FG N_FG + 2P` evaluated with the instantiated parameters
 //! and measured `L_IC` and `R_FG`, beside what this model's controller actually holds (its
 //! frame buffer is an exact fixed-point accumulator and its stored ray is smaller; see
-//! docs/controller.md, "Storage").
+//! docs/controller.md, "Storage"), and beside both what the controller's RTL memories hold
+//! ([`RtlStorage`], from the cycle models' sizes of `rtl/pm_ctrl_*.sv`).
 
 use crate::params::S_B;
 use serde::Serialize;
@@ -65,6 +66,132 @@ impl ControllerStorage {
     }
 }
 
+/// One memory of the controller's RTL: the declaring module, its role and its shape.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+pub struct RtlMemory {
+    pub module: &'static str,
+    pub name: &'static str,
+    pub width_bits: usize,
+    pub depth: usize,
+}
+
+impl RtlMemory {
+    pub fn bits(&self) -> usize {
+        self.width_bits * self.depth
+    }
+}
+
+/// The memories of the controller's RTL blocks, from their cycle models (whose widths and
+/// depths are the RTL's: the lockstep tests compare every word read). SRAM (`pm_sram_1r1w`)
+/// unless the name says flip-flops.
+pub fn rtl_memories() -> Vec<RtlMemory> {
+    use crate::hw::{ctrl_accum, ctrl_irr_cache, ctrl_ray_store, ctrl_tile_store};
+    let m = |module, name, width_bits, depth| RtlMemory {
+        module,
+        name,
+        width_bits,
+        depth,
+    };
+    vec![
+        m(
+            "pm_ctrl_tile_store",
+            "central table (two tiles)",
+            ctrl_tile_store::word_w(),
+            ctrl_tile_store::DEPTH,
+        ),
+        m(
+            "pm_ctrl_accum",
+            "frame buffers (two tiles)",
+            3 * ctrl_accum::ACC_W,
+            ctrl_accum::DEPTH,
+        ),
+        m(
+            "pm_ctrl_accum",
+            "irradiance (two tiles)",
+            3 * ctrl_accum::ACC_W,
+            ctrl_accum::DEPTH,
+        ),
+        m(
+            "pm_ctrl_irr_cache",
+            "record list",
+            ctrl_irr_cache::SLOT_BITS,
+            ctrl_irr_cache::RECORDS,
+        ),
+        m(
+            "pm_ctrl_ray_store",
+            "final-gather rays",
+            ctrl_ray_store::RAY_BITS,
+            ctrl_ray_store::MAX_RAYS,
+        ),
+        m(
+            "pm_ctrl_ray_store",
+            "next pointers",
+            ctrl_ray_store::PTR_W,
+            ctrl_ray_store::MAX_RAYS,
+        ),
+        m(
+            "pm_ctrl_ray_store",
+            "bin heads and tails (flip-flops)",
+            2 * ctrl_ray_store::PTR_W,
+            ctrl_ray_store::BINS,
+        ),
+    ]
+}
+
+/// What the controller's RTL holds, bytes, by the chapter formula's terms, next to the
+/// formula at the capacity the RTL is built for (`R_FG = 1`, `N_FG` = the ray store's rays per
+/// pixel). The links' lists have no RTL yet (`links` 0).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct RtlStorage {
+    pub memories: Vec<RtlMemory>,
+    /// The central table (`2P(27 + S_B)` without the frame buffer's 6 bytes per pixel).
+    pub central_tables: f64,
+    /// Frame buffers and irradiance, exact sums (the chapter: 6 bytes per pixel, in its
+    /// central table).
+    pub accumulators: f64,
+    /// The record list (the chapter's `2P` for R_avg; here position, normal and radius).
+    pub records: f64,
+    /// The ray store with its list pointers (`10 P R_FG N_FG`).
+    pub fg_rays: f64,
+    pub links: f64,
+    pub total: f64,
+    /// The chapter's formula with `L_IC = 0`, `R_FG = 1` and the ray store's `N_FG`.
+    pub chapter_at_capacity: f64,
+}
+
+impl RtlStorage {
+    pub fn new() -> RtlStorage {
+        let mem = rtl_memories();
+        let bytes = |module: &str| {
+            mem.iter()
+                .filter(|m| m.module == module)
+                .map(|m| m.bits() as f64 / 8.0)
+                .sum::<f64>()
+        };
+        let p = crate::params::TILE_PIXELS;
+        let n_fg = crate::hw::ctrl_ray_store::MAX_RAYS / p;
+        let (central_tables, accumulators) = (bytes("pm_ctrl_tile_store"), bytes("pm_ctrl_accum"));
+        let (records, fg_rays) = (bytes("pm_ctrl_irr_cache"), bytes("pm_ctrl_ray_store"));
+        RtlStorage {
+            central_tables,
+            accumulators,
+            records,
+            fg_rays,
+            links: 0.0,
+            total: central_tables + accumulators + records + fg_rays,
+            chapter_at_capacity: ControllerStorage::new(p as u32, 0.0, 1.0, n_fg as u32)
+                .chapter_total,
+            memories: mem,
+        }
+    }
+}
+
+impl Default for RtlStorage {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -80,6 +207,35 @@ mod tests {
         assert_eq!(
             s.chapter_total,
             s.central_tables + s.links + s.fg_rays + 512.0
+        );
+    }
+
+    /// The RTL's memories, exactly, against the chapter's formula term by term.
+    #[test]
+    fn rtl_memories_against_the_formula() {
+        let r = RtlStorage::new();
+        let kb = |m: &str| {
+            r.memories
+                .iter()
+                .filter(|x| x.module == m)
+                .map(RtlMemory::bits)
+                .sum::<usize>()
+        };
+        assert_eq!(kb("pm_ctrl_tile_store"), 512 * 289);
+        assert_eq!(kb("pm_ctrl_accum"), 2 * 512 * 144);
+        assert_eq!(kb("pm_ctrl_irr_cache"), 256 * 120);
+        assert_eq!(kb("pm_ctrl_ray_store"), 16384 * (56 + 14) + 64 * 28);
+        // Central table: the Table 7.2 packet less its tag and offset (the address), 36.1
+        // bytes a pixel, against the chapter's 27 + S_B = 37 with a 6-byte frame buffer.
+        let f = ControllerStorage::new(256, 0.0, 1.0, 64);
+        assert!(r.central_tables < f.central_tables);
+        assert!(r.central_tables + 2.0 * 256.0 * 6.0 > f.central_tables);
+        // Rays: 70 bits against the chapter's 10 bytes, at the ray store's capacity.
+        assert!(r.fg_rays < f.fg_rays && r.fg_rays > 0.85 * f.fg_rays);
+        assert_eq!(r.chapter_at_capacity, f.chapter_total);
+        assert_eq!(
+            r.total,
+            r.central_tables + r.accumulators + r.records + r.fg_rays
         );
     }
 }

@@ -17,6 +17,9 @@ use crate::sim::{CycleModel, Port, PortHandle, PortMap};
 
 /// Records the list holds (one per pixel of a tile).
 pub const RECORDS: usize = TILE_PIXELS;
+/// Bits of a stored record (the RTL's `slot_t`): pixel 8, radius 16, Q1.14 normal 3 x 16,
+/// position code 48.
+pub const SLOT_BITS: usize = 8 + 16 + 3 * 16 + 48;
 /// Quotient bits of `floor(2^40 / total)`.
 pub const DIV_BITS: u32 = INV_TOTAL_BITS + 1;
 

@@ -15,6 +15,8 @@ pub const MAX_RAYS: usize = 16384;
 pub const PTR_W: usize = 14;
 /// Bins of the largest grid (`cfg_bins_i = 8`).
 pub const BINS: usize = 64;
+/// Bits of a stored ray: pixel 8, direction code 32, `W_IC` 16.
+pub const RAY_BITS: usize = 56;
 
 crate::ports! {
     /// Ports of `pm_ctrl_ray_store` with its default `MaxRays`.
@@ -78,7 +80,7 @@ impl CtrlRayStore {
     pub fn new() -> Self {
         CtrlRayStore {
             p: RayStorePorts::new(),
-            rays: Sram1r1w::new(56, MAX_RAYS),
+            rays: Sram1r1w::new(RAY_BITS, MAX_RAYS),
             next: Sram1r1w::new(PTR_W, MAX_RAYS),
             send: false,
             count: 0,

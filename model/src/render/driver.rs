@@ -162,6 +162,8 @@ pub struct StorageFigures {
     /// The chapter's own figures at its parameters: about 9 KB of links, 33 KB of rays.
     pub chapter_links_kb: f64,
     pub chapter_fg_rays_kb: f64,
+    /// What the controller's RTL memories hold (fixed by the hardware, not by the run).
+    pub rtl: crate::controller::storage::RtlStorage,
 }
 
 /// The tracer's counters, for JSON.
@@ -384,6 +386,7 @@ pub fn run_with(
             worst_tile: ControllerStorage::new(p, c.max_tile_l_ic, c.max_tile_r_fg, n_fg),
             chapter_links_kb: ControllerStorage::new(256, 4.0, 0.2, 64).links / 1024.0,
             chapter_fg_rays_kb: ControllerStorage::new(256, 4.0, 0.2, 64).fg_rays / 1024.0,
+            rtl: crate::controller::storage::RtlStorage::new(),
         },
         units,
         scene: scene.file().to_string(),
