@@ -11,7 +11,7 @@ use pm_model::hw::ctrl_accum::{AccumMutation, AccumPorts, CtrlAccum};
 use pm_model::sim::CycleModel;
 use pm_testbench::harness::lockstep::{run, Injection, Options, Outcome, Stimulus};
 use pm_testbench::stim::common::ReadyPattern;
-use pm_testbench::stim::ctrl_accum::{AccumStim, AccumStimCfg, ResultOrder};
+use pm_testbench::stim::ctrl_accum::{AccumStim, AccumStimCfg, ResultOrder, TileCmds};
 use pm_testbench::verilated::{Rtl, PM_CTRL_ACCUM};
 use std::sync::{Arc, Mutex};
 
@@ -26,6 +26,18 @@ fn lockstep(
     c: AccumStimCfg,
     inject: Option<Injection>,
     mutation: Option<AccumMutation>,
+) -> (Outcome, Counts) {
+    lockstep_with(c, inject, mutation, None)
+}
+
+/// Prepared tiles to replay instead of random ones.
+type Replay = Option<Vec<TileCmds>>;
+
+fn lockstep_with(
+    c: AccumStimCfg,
+    inject: Option<Injection>,
+    mutation: Option<AccumMutation>,
+    replay: Replay,
 ) -> (Outcome, Counts) {
     let mut m = CtrlAccum::new();
     m.mutation = mutation;
@@ -44,7 +56,11 @@ fn lockstep(
         }
     }
     let make = move || {
-        Box::new(Report(AccumStim::new(&ports, c.clone()), l2.clone())) as Box<dyn Stimulus>
+        let s = match &replay {
+            Some(t) => AccumStim::replay(&ports, c.clone(), t.clone()),
+            None => AccumStim::new(&ports, c.clone()),
+        };
+        Box::new(Report(s, l2.clone())) as Box<dyn Stimulus>
     };
     let opts = Options {
         cycles: 2_000_000,
@@ -168,5 +184,46 @@ fn a_dropped_link_and_a_flipped_weight_bit_are_caught_where_they_show() {
         let (o, _) = lockstep(c, None, Some(m));
         let mm = o.mismatch.expect("the mutation must be caught");
         assert_eq!(mm.cycle, want, "{m:?}: {mm}");
+    }
+}
+
+/// Whole recorded tiles of both scenes (a small render of each, irradiance caching off so that
+/// every pixel is its own results; importance sampling on): the recorded Table 7.2 packets and
+/// Table 7.6 results, the results shuffled or reversed, give finished pixels bit-identical to
+/// the golden render's image.
+#[test]
+fn recorded_tiles_of_both_scenes_finish_bit_identical_to_the_golden_render() {
+    use pm_testbench::stim::ctrl_accum::recorded_tile_commands;
+    use pm_testbench::stim::ctrl_tile_store::record_scene;
+    use rand::SeedableRng;
+    for scene in ["cornell_box.toml", "cornell_caustics.toml"] {
+        let (sc, img, rec) = record_scene(
+            scene,
+            &[
+                "global_photons=4000",
+                "caustic_photons=4000",
+                "final_gather_rays=4",
+                "irradiance_cache=false",
+            ],
+            32,
+            32,
+        )
+        .unwrap();
+        let run = sc.run();
+        let geo = (run.tile_width, run.tile_height, 32 / run.tile_width);
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(seed());
+        for reverse in [false, true] {
+            let tiles: Vec<_> = rec
+                .tiles
+                .keys()
+                .map(|&t| recorded_tile_commands(&rec, t, &img, geo, &mut rng, reverse))
+                .collect();
+            let reads: u64 = tiles.iter().map(|t| t.1.len() as u64).sum();
+            assert_eq!(reads, 32 * 32, "{scene}");
+            let (o, c) = lockstep_with(AccumStimCfg::new(seed(), 0), None, None, Some(tiles));
+            must_pass(&o, &c, reads);
+            // Every pixel final-gathers: results outnumber pixels by about N_FG.
+            assert!(c.0 > 4 * reads, "{scene}: {} commands", c.0);
+        }
     }
 }

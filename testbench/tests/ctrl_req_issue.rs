@@ -26,6 +26,18 @@ fn lockstep(
     inject: Option<Injection>,
     mutation: Option<ReqIssueMutation>,
 ) -> (Outcome, Counts) {
+    lockstep_with(c, inject, mutation, None)
+}
+
+/// Pixels and requests to replay instead of random ones.
+type Replay = Option<(Vec<Vec<u32>>, Vec<Vec<u32>>)>;
+
+fn lockstep_with(
+    c: ReqIssueStimCfg,
+    inject: Option<Injection>,
+    mutation: Option<ReqIssueMutation>,
+    replay: Replay,
+) -> (Outcome, Counts) {
     let mut m = CtrlReqIssue::new();
     m.mutation = mutation;
     let ports = m.ports().clone();
@@ -43,7 +55,11 @@ fn lockstep(
         }
     }
     let make = move || {
-        Box::new(Report(ReqIssueStim::new(&ports, c.clone()), l2.clone())) as Box<dyn Stimulus>
+        let s = match &replay {
+            Some((px, req)) => ReqIssueStim::replay(&ports, c.clone(), px.clone(), req.clone()),
+            None => ReqIssueStim::new(&ports, c.clone()),
+        };
+        Box::new(Report(s, l2.clone())) as Box<dyn Stimulus>
     };
     let opts = Options {
         cycles: 2_000_000,
@@ -170,4 +186,43 @@ fn swapped_request_order_is_caught_where_it_shows() {
     let (o, _) = lockstep(c, None, Some(ReqIssueMutation::SwapOrder));
     let mm = o.mismatch.expect("the mutation must be caught");
     assert_eq!(mm.cycle, want, "{mm}");
+}
+
+/// Whole recorded tiles of both scenes (a small render of each with caching and importance
+/// sampling on, the scenes' defaults otherwise): every tile's Table 7.2 packets replayed in
+/// their order give exactly the recorded Table 7.4 requests, in their order.
+#[test]
+fn recorded_tiles_of_both_scenes_give_the_recorded_requests() {
+    use pm_testbench::stim::ctrl_tile_store::record_scene;
+    for scene in ["cornell_box.toml", "cornell_caustics.toml"] {
+        let (sc, _, rec) = record_scene(
+            scene,
+            &[
+                "global_photons=4000",
+                "caustic_photons=4000",
+                "final_gather_rays=4",
+            ],
+            32,
+            32,
+        )
+        .unwrap();
+        let run = sc.run();
+        let mut total = 0;
+        for (&t, _) in rec.tiles.iter() {
+            let px = rec.stream(t, "rc_to_ctrl").to_vec();
+            let req = rec.stream(t, "ctrl_to_pg").to_vec();
+            let n = req.len() as u64;
+            let mut cfg = ReqIssueStimCfg::new(seed() ^ u64::from(t), 0);
+            cfg.caustic = rec.caustic;
+            cfg.is = run.irradiance_cache || run.importance_sampling;
+            let (o, c) = lockstep_with(cfg, None, None, Some((px, req)));
+            must_pass(&o, &c);
+            assert_eq!(c.0, n, "{scene} tile {t}");
+            total += n;
+        }
+        assert_eq!(rec.tiles.len(), 4, "{scene}");
+        // Both scenes issue IS/Ravg requests; only the caustics scene caustic ones.
+        assert!(total > 500, "{scene}: {total} requests");
+        assert_eq!(rec.caustic, scene == "cornell_caustics.toml");
+    }
 }

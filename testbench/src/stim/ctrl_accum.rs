@@ -66,6 +66,10 @@ impl AccumStimCfg {
 
 /// One command: op, tag, pixel, record pixel, a, b.
 pub type Cmd = (u64, bool, u8, u8, Rgb16, Rgb16);
+/// A finished pixel: tag, pixel, RGB bits.
+pub type Pixel = (bool, u8, u64);
+/// A prepared tile: its commands and its finished pixels in read order.
+pub type TileCmds = (Vec<Cmd>, Vec<Pixel>);
 
 fn bits(c: Rgb16) -> u64 {
     u64::from(c.r.to_bits()) | u64::from(c.g.to_bits()) << 16 | u64::from(c.b.to_bits()) << 32
@@ -148,6 +152,76 @@ pub fn tile_commands(r: &mut Pcg64, c: &AccumStimCfg, tag: bool) -> (Vec<Cmd>, V
     (cmds, fb.iter().map(Accum::fp16).collect())
 }
 
+/// The commands of recorded tile `t` and its finished pixels in the golden image `img`: every
+/// Table 7.2 packet initialises its pixel, the tile's Table 7.6 caustic and final-gather
+/// results follow shuffled (or reversed), then every pixel is read. Only for renders without
+/// irradiance caching (the links are not recorded). `tiles_x` tiles per image row.
+pub fn recorded_tile_commands(
+    rec: &super::ctrl_tile_store::Recording,
+    t: u32,
+    img: &pm_model::image_io::Image,
+    (tw, th, tiles_x): (u32, u32, u32),
+    r: &mut Pcg64,
+    reverse: bool,
+) -> TileCmds {
+    use pm_model::gatherer::packets::GatherResult;
+    use pm_model::packet::{decode, Family};
+    use pm_model::params::Params;
+    use pm_model::ray_caster::packets::EyeResult;
+    let params = &Params::HARDWARE;
+    let bits = |w: &[u32]| -> pm_model::packet::PacketBits {
+        let mut b = pm_model::packet::PacketBits::from_vec(w.to_vec());
+        b.truncate(32 * w.len());
+        b
+    };
+    let z = Rgb16::default();
+    let (x0, y0) = ((t % tiles_x) * tw, (t / tiles_x) * th);
+    let mut cmds = Vec::new();
+    let mut want = Vec::new();
+    let mut reads = Vec::new();
+    for w in rec.stream(t, "rc_to_ctrl") {
+        let b = bits(w);
+        let e: EyeResult = decode(&b[..pm_model::hw::ctrl_tile_store::eye_w()], params)
+            .expect("recorded Table 7.2 packets decode");
+        let p = e.ofs.yo << 4 | e.ofs.xo;
+        cmds.push((op::INIT, e.tag, p, 0, e.l_direct, z));
+        reads.push((op::READ, e.tag, p, 0, z, z));
+        let v = img.get(x0 + u32::from(e.ofs.xo), y0 + u32::from(e.ofs.yo));
+        let c = Rgb16 {
+            r: Fp16::from_f32(v[0]),
+            g: Fp16::from_f32(v[1]),
+            b: Fp16::from_f32(v[2]),
+        };
+        want.push((e.tag, p, bits_of_rgb(c)));
+    }
+    let mut results = Vec::new();
+    for w in rec.stream(t, "pg_to_ctrl") {
+        match GatherResult::decode(&bits(w), params).expect("recorded Table 7.6 packets decode") {
+            GatherResult::FinalGather(f) => {
+                let p = f.ofs.yo << 4 | f.ofs.xo;
+                results.push((op::FG, f.tag, p, 0, f.fp_part, f.e_part));
+            }
+            GatherResult::Caustic(c) => {
+                let p = c.ofs.yo << 4 | c.ofs.xo;
+                results.push((op::CAUSTIC, c.tag, p, 0, c.fp_part, z));
+            }
+            GatherResult::IsRavg(_) => {}
+        }
+    }
+    if reverse {
+        results.reverse();
+    } else {
+        results.shuffle(r);
+    }
+    cmds.extend(results);
+    cmds.extend(reads);
+    (cmds, want)
+}
+
+fn bits_of_rgb(c: Rgb16) -> u64 {
+    bits(c)
+}
+
 /// Tiles of commands into `pm_ctrl_accum`, the finished pixels out and checked.
 pub struct AccumStim {
     c: AccumStimCfg,
@@ -156,9 +230,11 @@ pub struct AccumStim {
     tile: u32,
     cmds: VecDeque<Cmd>,
     held: Option<Cmd>,
-    expect: VecDeque<(bool, u8, u64)>,
+    expect: VecDeque<Pixel>,
     drove: (bool, bool),
     burst: u32,
+    /// Replaying recorded tiles: their commands and finished pixels.
+    replay: Option<VecDeque<TileCmds>>,
     idle_cycles: u64,
     pub commands: u64,
     pub reads: u64,
@@ -179,6 +255,7 @@ impl AccumStim {
             expect: VecDeque::new(),
             drove: (false, false),
             burst: 0,
+            replay: None,
             idle_cycles: 0,
             commands: 0,
             reads: 0,
@@ -186,6 +263,16 @@ impl AccumStim {
             wrong: Vec::new(),
             c,
         }
+    }
+}
+
+impl AccumStim {
+    /// Replay prepared tiles ([`recorded_tile_commands`]) instead of random ones.
+    pub fn replay(ports: &PortMap, mut c: AccumStimCfg, tiles: Vec<TileCmds>) -> Self {
+        c.tiles = tiles.len() as u32;
+        let mut s = Self::new(ports, c);
+        s.replay = Some(tiles.into());
+        s
     }
 }
 
@@ -223,14 +310,20 @@ impl Stimulus for AccumStim {
             }
         }
         if live && self.cmds.is_empty() && self.held.is_none() && self.tile < self.c.tiles {
-            let (cmds, pix) = tile_commands(&mut self.rng, &self.c, self.tile % 2 == 1);
-            let tag = self.tile % 2 == 1;
-            self.expect.extend(
-                pix.iter()
-                    .enumerate()
-                    .map(|(p, &v)| (tag, p as u8, bits(v))),
-            );
-            self.cmds = cmds.into();
+            if let Some(r) = &mut self.replay {
+                let (cmds, want) = r.pop_front().expect("tiles left to replay");
+                self.expect.extend(want);
+                self.cmds = cmds.into();
+            } else {
+                let (cmds, pix) = tile_commands(&mut self.rng, &self.c, self.tile % 2 == 1);
+                let tag = self.tile % 2 == 1;
+                self.expect.extend(
+                    pix.iter()
+                        .enumerate()
+                        .map(|(p, &v)| (tag, p as u8, bits(v))),
+                );
+                self.cmds = cmds.into();
+            }
             self.tile += 1;
         }
         if live && self.held.is_none() {

@@ -92,6 +92,8 @@ pub struct ReqIssueStim {
     pending: Option<EyeResult>,
     drove_ready: bool,
     burst: u32,
+    /// Replaying a recording: the pixels' Table 7.2 words still to send.
+    replay: Option<VecDeque<Vec<u32>>>,
     idle_cycles: u64,
     pub requests: u64,
     pub caustic: u64,
@@ -111,12 +113,28 @@ impl ReqIssueStim {
             pending: None,
             drove_ready: false,
             burst: 0,
+            replay: None,
             idle_cycles: 0,
             requests: 0,
             caustic: 0,
             wrong: Vec::new(),
             c,
         }
+    }
+
+    /// Replay recorded pixels (Table 7.2 words, in order) and expect the recorded requests
+    /// (`ctrl_to_pg` bus words, in order).
+    pub fn replay(
+        ports: &PortMap,
+        mut c: ReqIssueStimCfg,
+        pixels: Vec<Vec<u32>>,
+        requests: Vec<Vec<u32>>,
+    ) -> Self {
+        c.pixels = pixels.len() as u32;
+        let mut s = Self::new(ports, c);
+        s.replay = Some(pixels.into());
+        s.expect = requests.into();
+        s
     }
 
     fn pixel(&mut self) -> EyeResult {
@@ -149,9 +167,10 @@ impl Stimulus for ReqIssueStim {
             let was = !self.px.idle();
             self.px.observe(prev_out);
             if was && self.px.idle() {
-                let e = self.pending.take().expect("a pixel was on offer");
-                self.expect
-                    .extend(golden_requests(&e, self.c.caustic, self.c.is));
+                if let Some(e) = self.pending.take() {
+                    self.expect
+                        .extend(golden_requests(&e, self.c.caustic, self.c.is));
+                }
                 self.idle_cycles = 0;
             }
             if self.drove_ready && h.req_valid_o.get(prev_out) == 1 {
@@ -177,9 +196,13 @@ impl Stimulus for ReqIssueStim {
             }
             if self.burst > 0 {
                 self.burst -= 1;
-                let e = self.pixel();
-                self.px.offer(words_of(&e));
-                self.pending = Some(e);
+                if let Some(r) = &mut self.replay {
+                    self.px.offer(r.pop_front().expect("pixels left to replay"));
+                } else {
+                    let e = self.pixel();
+                    self.px.offer(words_of(&e));
+                    self.pending = Some(e);
+                }
                 self.sent_pixels += 1;
             }
         }

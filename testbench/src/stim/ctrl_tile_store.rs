@@ -317,3 +317,82 @@ impl Stimulus for TileStoreStim {
         })
     }
 }
+
+/// A render's recorded packets per tile (docs/streams.md), as port words: stream name ->
+/// words in recorded order; and whether the render had a caustic map.
+pub struct Recording {
+    pub tiles: std::collections::BTreeMap<u32, std::collections::BTreeMap<String, Vec<Vec<u32>>>>,
+    pub caustic: bool,
+}
+
+impl Recording {
+    /// Tile `t`'s words of `stream` (none if it recorded none).
+    pub fn stream(&self, t: u32, stream: &str) -> &[Vec<u32>] {
+        self.tiles
+            .get(&t)
+            .and_then(|s| s.get(stream))
+            .map_or(&[], Vec::as_slice)
+    }
+}
+
+/// Read the recording in `dir` (`pmsim render --record DIR`).
+pub fn read_recording(dir: &std::path::Path) -> anyhow::Result<Recording> {
+    use anyhow::Context;
+    use std::io::BufRead;
+    let mut tiles = std::collections::BTreeMap::new();
+    for s in pm_model::render::Stream::ALL {
+        let path = dir.join(format!("{}.jsonl", s.name()));
+        let f =
+            std::fs::File::open(&path).with_context(|| format!("opening {}", path.display()))?;
+        for (n, line) in std::io::BufReader::new(f).lines().enumerate() {
+            let line = line?;
+            if line.trim().is_empty() {
+                continue;
+            }
+            let l: pm_model::render::streams::Line = serde_json::from_str(&line)
+                .with_context(|| format!("{}:{}: not a stream line", path.display(), n + 1))?;
+            let w = crate::cosim::gatherer::hex_words(&l.hex, l.width)
+                .with_context(|| format!("{}:{}", path.display(), n + 1))?;
+            tiles
+                .entry(l.tile)
+                .or_insert_with(std::collections::BTreeMap::new)
+                .entry(s.name().to_string())
+                .or_insert_with(Vec::new)
+                .push(w);
+        }
+    }
+    let caustic = dir.join("caustic.pmkd").exists();
+    Ok(Recording { tiles, caustic })
+}
+
+/// Render scene file `name` of `scenes/` at `w x h` with `[run]` overrides (`key=value`),
+/// recording its streams: the scene, the golden image and the recording.
+pub fn record_scene(
+    name: &str,
+    overrides: &[&str],
+    w: u32,
+    h: u32,
+) -> anyhow::Result<(pm_model::scene::Scene, pm_model::image_io::Image, Recording)> {
+    use pm_model::render::driver::{run_with, Quiet};
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../scenes")
+        .join(name);
+    let o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+    let mut scene = pm_model::scene::load_with_run_overrides(&path, &o)?;
+    scene.set_image_size(w, h);
+    static RUNS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    let k = RUNS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let dir = std::env::temp_dir().join(format!(
+        "pmsim-ctrl-{}-{}-{k}",
+        name.trim_end_matches(".toml"),
+        std::process::id()
+    ));
+    let opts = pm_model::render::RenderOptions {
+        record: Some(&dir),
+        ..pm_model::render::RenderOptions::new(pm_model::render::Numerics::Packet)
+    };
+    let (img, _) = run_with(&scene, &opts, &Quiet)?;
+    let rec = read_recording(&dir);
+    let _ = std::fs::remove_dir_all(&dir);
+    Ok((scene, img, rec?))
+}
