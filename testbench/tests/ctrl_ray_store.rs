@@ -12,7 +12,7 @@ use pm_model::hw::ctrl_ray_store::{CtrlRayStore, RayStoreMutation, RayStorePorts
 use pm_model::sim::CycleModel;
 use pm_testbench::harness::lockstep::{run, Injection, Options, Outcome, Stimulus};
 use pm_testbench::stim::common::ReadyPattern;
-use pm_testbench::stim::ctrl_ray_store::{DirPattern, RayStoreStim, RayStoreStimCfg};
+use pm_testbench::stim::ctrl_ray_store::{DirPattern, Ray, RayStoreStim, RayStoreStimCfg};
 use pm_testbench::verilated::{Rtl, PM_CTRL_RAY_STORE};
 use std::sync::{Arc, Mutex};
 
@@ -27,6 +27,18 @@ fn lockstep(
     c: RayStoreStimCfg,
     inject: Option<Injection>,
     mutation: Option<RayStoreMutation>,
+) -> (Outcome, Counts) {
+    lockstep_with(c, inject, mutation, None)
+}
+
+/// Prepared tiles to replay instead of random ones.
+type Replay = Option<Vec<(Vec<Ray>, Vec<Ray>)>>;
+
+fn lockstep_with(
+    c: RayStoreStimCfg,
+    inject: Option<Injection>,
+    mutation: Option<RayStoreMutation>,
+    replay: Replay,
 ) -> (Outcome, Counts) {
     let mut m = CtrlRayStore::new();
     m.mutation = mutation;
@@ -45,7 +57,11 @@ fn lockstep(
         }
     }
     let make = move || {
-        Box::new(Report(RayStoreStim::new(&ports, c.clone()), l2.clone())) as Box<dyn Stimulus>
+        let s = match &replay {
+            Some(t) => RayStoreStim::replay(&ports, c.clone(), t.clone()),
+            None => RayStoreStim::new(&ports, c.clone()),
+        };
+        Box::new(Report(s, l2.clone())) as Box<dyn Stimulus>
     };
     let opts = Options {
         cycles: 5_000_000,
@@ -64,7 +80,7 @@ fn must_pass(o: &Outcome, c: &Counts, tiles: usize, rays: u64) {
     }
     assert!(
         c.3.is_empty(),
-        "send order differs from reorder::send_order: {:?}",
+        "send order differs from the golden order: {:?}",
         c.3
     );
     assert_eq!((c.0, c.1), (tiles, rays), "stopped: {:?}", o.stopped);
@@ -168,4 +184,53 @@ fn a_swapped_bin_is_caught_where_it_shows() {
     let (o, _) = lockstep(c, None, Some(RayStoreMutation::SwapBins));
     let mm = o.mismatch.expect("the mutation must be caught");
     assert_eq!(mm.cycle, want, "{mm}");
+}
+
+/// Whole recorded tiles of both scenes (a small render of each with caching and importance
+/// sampling off, direction-binned on the default 8 x 8 grid, and once in generation order):
+/// the tile's rays stored in the golden tile loop's generation order leave exactly as the
+/// recorded Table 7.5 packets did.
+#[test]
+fn recorded_tiles_of_both_scenes_leave_in_the_recorded_order() {
+    use pm_testbench::stim::ctrl_ray_store::recorded_tile_rays;
+    use pm_testbench::stim::ctrl_tile_store::record_scene;
+    for scene in ["cornell_box.toml", "cornell_caustics.toml"] {
+        for reorder in ["binned", "none"] {
+            let (sc, _, rec) = record_scene(
+                scene,
+                &[
+                    "global_photons=4000",
+                    "caustic_photons=4000",
+                    "final_gather_rays=8",
+                    "irradiance_cache=false",
+                    "importance_sampling=false",
+                    &format!("reorder=\"{reorder}\""),
+                ],
+                32,
+                32,
+            )
+            .unwrap();
+            let tiles: Vec<_> = rec
+                .tiles
+                .keys()
+                .map(|&t| recorded_tile_rays(&sc, &rec, t))
+                .collect();
+            let rays: u64 = tiles.iter().map(|t| t.0.len() as u64).sum();
+            assert!(tiles.iter().all(|t| t.0.len() == t.1.len()), "{scene}");
+            let mut c = RayStoreStimCfg::new(seed(), Vec::new());
+            c.bins = if reorder == "binned" {
+                sc.run().direction_bins
+            } else {
+                1
+            };
+            let (o, counts) = lockstep_with(c, None, None, Some(tiles.clone()));
+            must_pass(&o, &counts, tiles.len(), rays);
+            // Binned, most rays move; in generation order none does.
+            if reorder == "binned" {
+                assert!(counts.2 > rays / 2, "{scene}: {} of {rays} moved", counts.2);
+            } else {
+                assert_eq!(counts.2, 0, "{scene}");
+            }
+        }
+    }
 }

@@ -52,7 +52,7 @@ impl RayStoreStimCfg {
 }
 
 /// A ray as the store holds it: pixel, `{phi, theta}` code, `W_IC` bits.
-type Ray = (u8, u32, u16);
+pub type Ray = (u8, u32, u16);
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum Phase {
@@ -73,6 +73,8 @@ pub struct RayStoreStim {
     held: Option<Ray>,
     expect: VecDeque<Ray>,
     drove: (bool, bool),
+    /// Replaying a recording: the tiles still to come.
+    replay: Option<VecDeque<(Vec<Ray>, Vec<Ray>)>>,
     idle_cycles: u64,
     pub sent: u64,
     pub received: u64,
@@ -96,6 +98,7 @@ impl RayStoreStim {
             held: None,
             expect: VecDeque::new(),
             drove: (false, false),
+            replay: None,
             idle_cycles: 0,
             sent: 0,
             received: 0,
@@ -108,10 +111,34 @@ impl RayStoreStim {
         s
     }
 
+    /// Replay prepared tiles ([`recorded_tile_rays`]): rays in store order and the order
+    /// they must leave in, on a grid of `c.bins` bins per axis.
+    pub fn replay(
+        ports: &PortMap,
+        mut c: RayStoreStimCfg,
+        tiles: Vec<(Vec<Ray>, Vec<Ray>)>,
+    ) -> Self {
+        assert!(c.bins >= 1, "a replay names its grid");
+        c.tiles = tiles.iter().map(|t| t.0.len()).collect();
+        let mut s = RayStoreStim::new(ports, c);
+        s.replay = Some(tiles.into());
+        s.new_tile();
+        s
+    }
+
     fn new_tile(&mut self) {
         let Some(&n) = self.c.tiles.get(self.tile) else {
             return;
         };
+        if let Some(r) = &mut self.replay {
+            let (rays, expect) = r.pop_front().expect("tiles left to replay");
+            self.bins = self.c.bins;
+            self.reordered += rays.iter().zip(&expect).filter(|(a, b)| a != b).count() as u64;
+            self.rays = rays.into();
+            self.expect = expect.into();
+            self.phase = Phase::Fill;
+            return;
+        }
         assert!(n <= MAX_RAYS);
         let r = &mut self.rng;
         self.bins = if self.c.bins == 0 {
@@ -243,4 +270,62 @@ impl Stimulus for RayStoreStim {
             )
         })
     }
+}
+
+/// Recorded tile `t` of a render with irradiance caching and importance sampling off: the
+/// tile's final-gather rays in the golden tile loop's generation order (every hit pixel in
+/// arrival order, `N_FG` rays each, `controller::datapath::fg_ray` from the pixel's recorded
+/// Table 7.2 normal) and, as they must leave, the recorded Table 7.5 packets' pixel, direction
+/// and `W_IC`.
+pub fn recorded_tile_rays(
+    scene: &pm_model::scene::Scene,
+    rec: &super::ctrl_tile_store::Recording,
+    t: u32,
+) -> (Vec<Ray>, Vec<Ray>) {
+    use pm_model::controller::datapath::{fg_ray, CtrlConfig};
+    use pm_model::controller::packets::FgRay;
+    use pm_model::packet::{decode, PacketBits};
+    use pm_model::ray_caster::packets::EyeResult;
+    let run = scene.run();
+    assert!(!run.irradiance_cache && !run.importance_sampling);
+    let params = &run.energy_table;
+    let n_fg = run.final_gather_rays.max(1);
+    let cfg = CtrlConfig::new(
+        run.eps_max,
+        run.max_radius,
+        scene.position_frame().extent(),
+        run.is_floor,
+        n_fg,
+        params,
+    )
+    .expect("the scene's controller configuration");
+    let seed = pm_model::sampling::mix64(run.render_seed);
+    let bits = |w: &[u32], n: usize| {
+        let mut b = PacketBits::from_vec(w.to_vec());
+        b.truncate(n);
+        b
+    };
+    let code = |d: QDir| u32::from(d.theta) | u32::from(d.phi) << 16;
+    let eye_w = pm_model::hw::ctrl_tile_store::eye_w();
+    let mut store = Vec::new();
+    for w in rec.stream(t, "rc_to_ctrl") {
+        let e: EyeResult = decode(&bits(w, eye_w), params).expect("recorded packets decode");
+        if !e.hit {
+            continue;
+        }
+        for r in 0..n_fg {
+            let (d, w_ic) = fg_ray(seed, t, e.ofs, r as u16, e.n, None, &cfg);
+            store.push((e.ofs.yo << 4 | e.ofs.xo, code(d), w_ic.to_bits()));
+        }
+    }
+    let ray_w = pm_model::packet::layout::<FgRay>(params).bits;
+    let sent = rec
+        .stream(t, "ctrl_to_rc")
+        .iter()
+        .map(|w| {
+            let f: FgRay = decode(&bits(w, ray_w), params).expect("recorded packets decode");
+            (f.ofs.yo << 4 | f.ofs.xo, code(f.omega_i), f.w_ic.to_bits())
+        })
+        .collect();
+    (store, sent)
 }
