@@ -27,6 +27,15 @@ fn lockstep(
     inject: Option<Injection>,
     mutation: Option<TileStoreMutation>,
 ) -> (Outcome, Counts) {
+    lockstep_with(c, inject, mutation, None)
+}
+
+fn lockstep_with(
+    c: TileStoreStimCfg,
+    inject: Option<Injection>,
+    mutation: Option<TileStoreMutation>,
+    replay: Option<Vec<Vec<Vec<u32>>>>,
+) -> (Outcome, Counts) {
     let mut m = CtrlTileStore::new();
     m.mutation = mutation;
     let ports = m.ports().clone();
@@ -44,7 +53,11 @@ fn lockstep(
         }
     }
     let make = move || {
-        Box::new(Report(TileStoreStim::new(&ports, c.clone()), l2.clone())) as Box<dyn Stimulus>
+        let s = match &replay {
+            Some(t) => TileStoreStim::replay(&ports, c.clone(), t.clone()),
+            None => TileStoreStim::new(&ports, c.clone()),
+        };
+        Box::new(Report(s, l2.clone())) as Box<dyn Stimulus>
     };
     let opts = Options {
         cycles: 2_000_000,
@@ -158,4 +171,34 @@ fn a_swapped_tag_is_caught_where_it_shows() {
     let (o, _) = lockstep(c, None, Some(TileStoreMutation::SwapTag));
     let mm = o.mismatch.expect("the mutation must be caught");
     assert_eq!(mm.cycle, want, "{mm}");
+}
+
+/// Whole recorded tiles of both scenes (small renders, the scenes' defaults): every tile's
+/// Table 7.2 packets in their recorded order, read back in random order, come out exactly as
+/// recorded.
+#[test]
+fn recorded_tiles_of_both_scenes_read_back_as_recorded() {
+    use pm_testbench::stim::ctrl_tile_store::record_scene;
+    for scene in ["cornell_box.toml", "cornell_caustics.toml"] {
+        let (_, _, rec) = record_scene(
+            scene,
+            &[
+                "global_photons=4000",
+                "caustic_photons=4000",
+                "final_gather_rays=4",
+            ],
+            32,
+            32,
+        )
+        .unwrap();
+        let tiles: Vec<Vec<Vec<u32>>> = rec
+            .tiles
+            .keys()
+            .map(|&t| rec.stream(t, "rc_to_ctrl").to_vec())
+            .collect();
+        assert!(tiles.iter().all(|t| t.len() == 256), "{scene}");
+        let (o, c) = lockstep_with(TileStoreStimCfg::new(seed(), 0), None, None, Some(tiles));
+        must_pass(&o, &c, 4);
+        assert_eq!((c.1, c.2), (4 * 256, 4 * (256 + 64)), "{scene}");
+    }
 }

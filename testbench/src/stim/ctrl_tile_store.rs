@@ -187,6 +187,26 @@ impl TileStoreStim {
     }
 }
 
+impl TileStoreStim {
+    /// Replay recorded tiles: each tile's Table 7.2 words in their recorded order (every tile
+    /// `c.pixels` of them), read back and compared with what was sent.
+    pub fn replay(ports: &PortMap, mut c: TileStoreStimCfg, tiles: Vec<Vec<Vec<u32>>>) -> Self {
+        c.tiles = tiles.len() as u32;
+        let mut s = Self::new(
+            ports,
+            TileStoreStimCfg {
+                tiles: 0,
+                ..c.clone()
+            },
+        );
+        s.c = c;
+        for (t, words) in tiles.into_iter().enumerate() {
+            s.to_send.extend(words.into_iter().map(|w| (t as u32, w)));
+        }
+        s
+    }
+}
+
 /// The store's address of a packet's pixel: bits 1..8 of the packet.
 fn pixel_of(w: &[u32]) -> u8 {
     (w[0] >> 1) as u8
