@@ -1,5 +1,6 @@
 //! The photon gatherer's queues and selector (`pm_pg_queues` and its cycle model
-//! `pm_model::hw::pg_queues`) against an independent statement of the chapter's policy
+//! `pm_model::hw::pg_queues`; `pm_pg_queues_legacy` with the policy before issue 10) against an
+//! independent statement of the chapter's policy
 //! (`tests/oracle/selector.rs`, from docs/gatherer.md "Queues" and "Selector"), request by
 //! request, on random streams (ties, queues filled to the brim, tile ends, one FIFO) and on the
 //! recorded request streams of a render; and the untimed `HashedQueues` of the bandwidth study
@@ -11,7 +12,8 @@ mod oracle;
 use oracle::selector::{hash, pick, Policy, SelectorMonitor, FG};
 use oracle::{run, Dut, ModelDut, RtlDut};
 use pm_model::gatherer::queues::HashedQueues;
-use pm_model::hw::pg_queues::{PgQueues, QueuesMutation, JOB_WORDS};
+use pm_model::hw::pg_queues::{PgQueues, PgQueuesPorts, QueuesMutation, JOB_WORDS};
+use pm_model::hw::pg_queues_legacy::pg_queues_legacy;
 use pm_model::render::driver::{self, Quiet};
 use pm_model::render::Numerics;
 use pm_model::sim::{CycleModel, PortHandle, PortMap};
@@ -20,7 +22,7 @@ use pm_testbench::harness::lockstep::Stimulus;
 use pm_testbench::stim::common::{HitPattern, Producer, ReadyPattern, RESET_CYCLES};
 use pm_testbench::stim::pg_queues::{QueuesStim, QueuesStimCfg};
 use pm_testbench::stim::photon_gatherer::Tile;
-use pm_testbench::verilated::PM_PG_QUEUES;
+use pm_testbench::verilated::{PM_PG_QUEUES, PM_PG_QUEUES_LEGACY};
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
 use std::collections::VecDeque;
@@ -32,6 +34,10 @@ fn seed() -> u64 {
 
 fn ports() -> PortMap {
     PgQueues::new().ports().clone()
+}
+
+fn handles() -> PgQueuesPorts {
+    PgQueues::new().p
 }
 
 fn monitored(
@@ -76,12 +82,12 @@ fn random_configs() -> Vec<(&'static str, QueuesStimCfg, u64)> {
     ]
 }
 
-fn random_streams(mk: &dyn Fn() -> Box<dyn Dut>, label: &str) {
-    let p = ports();
+fn random_streams(mk: &dyn Fn() -> Box<dyn Dut>, label: &str, policy: Policy) {
+    let p = handles();
     let mut total = oracle::selector::Coverage::default();
     for (name, cfg, cycles) in random_configs() {
         let mut stim = QueuesStim::new(&p, cfg);
-        let m = monitored(mk().as_mut(), &mut stim, Policy::RTL, cycles);
+        let m = monitored(mk().as_mut(), &mut stim, policy, cycles);
         must_pass(&format!("{label}, {name}"), &m);
         assert!(
             m.cov.jobs.iter().sum::<u64>() > 5_000,
@@ -101,10 +107,12 @@ fn random_streams(mk: &dyn Fn() -> Box<dyn Dut>, label: &str) {
     }
     assert!(total.tied_picks > 100, "ties: {total:?}");
     assert!(total.full_refusals > 100, "full queues: {total:?}");
-    assert!(
-        total.preemptions > 100,
-        "caustic/IS pre-emptions: {total:?}"
-    );
+    if policy.preempt_cis {
+        assert!(
+            total.preemptions > 100,
+            "caustic/IS pre-emptions: {total:?}"
+        );
+    }
     assert_eq!(total.max_fill, 128, "a hash queue fills to the brim");
     assert!(total.tile_ends > 50, "tile ends: {total:?}");
     assert!(total.jobs.iter().all(|&j| j > 1000), "{total:?}");
@@ -115,6 +123,7 @@ fn queue_model_follows_the_policy_on_random_streams() {
     random_streams(
         &|| -> Box<dyn Dut> { Box::new(ModelDut(PgQueues::new())) },
         "model",
+        Policy::CHAPTER,
     );
 }
 
@@ -124,6 +133,22 @@ fn queue_rtl_follows_the_policy_on_random_streams() {
     random_streams(
         &|| -> Box<dyn Dut> { Box::new(RtlDut::new(&PM_PG_QUEUES, &p)) },
         "RTL",
+        Policy::CHAPTER,
+    );
+}
+
+#[test]
+fn legacy_queue_model_and_rtl_follow_the_legacy_policy_on_random_streams() {
+    random_streams(
+        &|| -> Box<dyn Dut> { Box::new(ModelDut(pg_queues_legacy())) },
+        "legacy model",
+        Policy::LEGACY,
+    );
+    let p = ports();
+    random_streams(
+        &|| -> Box<dyn Dut> { Box::new(RtlDut::new(&PM_PG_QUEUES_LEGACY, &p)) },
+        "legacy RTL",
+        Policy::LEGACY,
     );
 }
 
@@ -131,11 +156,11 @@ fn queue_rtl_follows_the_policy_on_random_streams() {
 /// so is the faithful model held to a reference with that tie-break: the comparison can fail.
 #[test]
 fn a_flipped_tie_break_is_reported() {
-    let p = ports();
+    let p = handles();
     let mut bad = PgQueues::new();
-    bad.core_mut().mutation = Some(QueuesMutation::TieToHighest);
+    bad.mutation = Some(QueuesMutation::TieToHighest);
     let mut stim = QueuesStim::new(&p, QueuesStimCfg::new(seed()));
-    let m = monitored(&mut ModelDut(bad), &mut stim, Policy::RTL, 50_000);
+    let m = monitored(&mut ModelDut(bad), &mut stim, Policy::CHAPTER, 50_000);
     assert!(
         !m.errors.is_empty(),
         "the mutated selector must be reported"
@@ -144,7 +169,7 @@ fn a_flipped_tie_break_is_reported() {
     let mut stim = QueuesStim::new(&p, QueuesStimCfg::new(seed()));
     let policy = Policy {
         ties_to_highest: true,
-        ..Policy::RTL
+        ..Policy::CHAPTER
     };
     let m = monitored(&mut ModelDut(PgQueues::new()), &mut stim, policy, 50_000);
     assert!(
@@ -154,20 +179,37 @@ fn a_flipped_tie_break_is_reported() {
     println!("mutated reference: {}", m.errors[0]);
 }
 
-/// A policy without the caustic/IS pre-emption (the chapter's "drained until empty" for every
-/// queue, issue 10's target) disagrees with today's RTL: the monitor tells the two apart.
+/// The pre-emption and flush rules are observable: the chapter's selector is reported against a
+/// policy with pre-emption (or flushes), the legacy one against a policy without.
 #[test]
-fn the_preemption_rule_is_observable() {
-    let p = ports();
-    let mut stim = QueuesStim::new(&p, QueuesStimCfg::new(seed()));
-    let policy = Policy {
-        preempt_cis: false,
-        ..Policy::RTL
+fn the_preemption_and_flush_rules_are_observable() {
+    let p = handles();
+    let with_preempt = Policy {
+        preempt_cis: true,
+        ..Policy::CHAPTER
     };
-    let m = monitored(&mut ModelDut(PgQueues::new()), &mut stim, policy, 100_000);
+    let with_flush = Policy {
+        tile_end_flushes: true,
+        ..Policy::CHAPTER
+    };
+    for (what, policy) in [("pre-emption", with_preempt), ("flushes", with_flush)] {
+        let mut stim = QueuesStim::new(&p, QueuesStimCfg::new(seed()));
+        let m = monitored(&mut ModelDut(PgQueues::new()), &mut stim, policy, 100_000);
+        assert!(
+            !m.errors.is_empty(),
+            "the chapter's selector has no {what}, the monitor must say so"
+        );
+    }
+    let mut stim = QueuesStim::new(&p, QueuesStimCfg::new(seed()));
+    let m = monitored(
+        &mut ModelDut(pg_queues_legacy()),
+        &mut stim,
+        Policy::CHAPTER,
+        100_000,
+    );
     assert!(
         !m.errors.is_empty(),
-        "today's selector pre-empts caustic/IS queues"
+        "the legacy selector pre-empts and flushes, the chapter's policy must disagree"
     );
 }
 
@@ -270,7 +312,7 @@ fn recorded_tiles() -> Vec<Tile> {
     tiles
 }
 
-fn recorded(mk: &dyn Fn() -> Box<dyn Dut>, label: &str, tiles: &[Tile]) {
+fn recorded(mk: &dyn Fn() -> Box<dyn Dut>, label: &str, tiles: &[Tile], policy: Policy) {
     let p = ports();
     let n_fg: usize = tiles.iter().map(|t| t.fg.len()).sum();
     let n_req: usize = tiles.iter().map(|t| t.req.len()).sum();
@@ -279,7 +321,7 @@ fn recorded(mk: &dyn Fn() -> Box<dyn Dut>, label: &str, tiles: &[Tile]) {
         "{n_fg} {n_req}"
     );
     let mut stim = Recorded::new(&p, tiles.to_vec(), seed());
-    let mut mon = SelectorMonitor::new(&p, Policy::RTL);
+    let mut mon = SelectorMonitor::new(&p, policy);
     let mut dut = mk();
     let mut done_at = None;
     run(dut.as_mut(), &p, &mut stim, 20_000_000, |c, i, o| {
@@ -313,18 +355,27 @@ fn queue_model_and_rtl_follow_the_policy_on_recorded_streams() {
         &|| -> Box<dyn Dut> { Box::new(ModelDut(PgQueues::new())) },
         "model",
         &tiles,
+        Policy::CHAPTER,
     );
     let p = ports();
     recorded(
         &|| -> Box<dyn Dut> { Box::new(RtlDut::new(&PM_PG_QUEUES, &p)) },
         "RTL",
         &tiles,
+        Policy::CHAPTER,
+    );
+    recorded(
+        &|| -> Box<dyn Dut> { Box::new(RtlDut::new(&PM_PG_QUEUES_LEGACY, &p)) },
+        "legacy RTL",
+        &tiles,
+        Policy::LEGACY,
     );
 }
 
 /// `HashedQueues` (the bandwidth study's lazy queues) serves in the order the documented rule
-/// gives: a push into a full queue first drains the selected queue, or the pick (fullest, ties to
-/// the lowest index) if it is empty, until the queue has room; the end drains the same way.
+/// gives: a push into a full queue is held while the processors take one job at a time from the
+/// selected queue (a queue stays selected until empty; then the pick: fullest, ties to the lowest
+/// index) until the target queue has room; the end drains the same way.
 #[test]
 fn hashed_queues_serve_in_the_documented_order() {
     let mut g = Pcg64::seed_from_u64(seed() ^ 0x44);
@@ -333,19 +384,25 @@ fn hashed_queues_serve_in_the_documented_order() {
         let mut q: Vec<VecDeque<usize>> = vec![VecDeque::new(); FG];
         let mut sel: Option<usize> = None;
         let mut served = Vec::new();
-        let mut serve = |q: &mut Vec<VecDeque<usize>>, sel: &mut Option<usize>| -> bool {
-            let s = match *sel {
-                Some(s) if !q[s].is_empty() => s,
-                _ => {
-                    let f: Vec<usize> = q.iter().map(VecDeque::len).collect();
-                    match pick(&f, false).0 {
-                        Some(s) => s,
-                        None => return false,
-                    }
-                }
+        // The selector is free when nothing is selected or its queue is empty; it then picks
+        // at once (after every arrival and every job), so a queue is chosen when its first
+        // request arrives, not when a processor next asks.
+        let settle = |q: &Vec<VecDeque<usize>>, sel: &mut Option<usize>| {
+            if sel.is_none_or(|s| q[s].is_empty()) {
+                let f: Vec<usize> = q.iter().map(VecDeque::len).collect();
+                *sel = pick(&f, false).0;
+            }
+        };
+        let serve = |q: &mut Vec<VecDeque<usize>>,
+                     sel: &mut Option<usize>,
+                     served: &mut Vec<usize>|
+         -> bool {
+            settle(q, sel);
+            let Some(r) = sel.and_then(|s| q[s].pop_front()) else {
+                return false;
             };
-            *sel = Some(s);
-            served.extend(q[s].drain(..));
+            served.push(r);
+            settle(q, sel);
             true
         };
         for r in 0..20_000usize {
@@ -357,12 +414,13 @@ fn hashed_queues_serve_in_the_documented_order() {
             ];
             let t = hash(y);
             while q[t].len() >= slots {
-                serve(&mut q, &mut sel);
+                serve(&mut q, &mut sel, &mut served);
             }
             q[t].push_back(r);
+            settle(&q, &mut sel);
             h.push(r, t);
         }
-        while serve(&mut q, &mut sel) {}
+        while serve(&mut q, &mut sel, &mut served) {}
         let (got, stats) = h.finish();
         assert_eq!(got.len(), served.len());
         let first = got.iter().zip(&served).position(|(a, b)| a != b);
