@@ -222,6 +222,10 @@ fn recorded_tiles_of_both_scenes_finish_bit_identical_to_the_golden_render() {
             assert_eq!(reads, 32 * 32, "{scene}");
             let (o, c) = lockstep_with(AccumStimCfg::new(seed(), 0), None, None, Some(tiles));
             must_pass(&o, &c, reads);
+            println!(
+                "{scene} reverse={reverse}: 4 tiles, {} commands, {} cycles, 0 mismatches",
+                c.0, o.cycles
+            );
             // Every pixel final-gathers: results outnumber pixels by about N_FG.
             assert!(c.0 > 4 * reads, "{scene}: {} commands", c.0);
         }

@@ -225,6 +225,11 @@ fn recorded_tiles_of_both_scenes_leave_in_the_recorded_order() {
             };
             let (o, counts) = lockstep_with(c, None, None, Some(tiles.clone()));
             must_pass(&o, &counts, tiles.len(), rays);
+            println!(
+                "{scene} {reorder}: {} tiles, {rays} rays, {} cycles, 0 mismatches",
+                tiles.len(),
+                o.cycles
+            );
             // Binned, most rays move; in generation order none does.
             if reorder == "binned" {
                 assert!(counts.2 > rays / 2, "{scene}: {} of {rays} moved", counts.2);

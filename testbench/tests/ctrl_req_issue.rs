@@ -217,6 +217,10 @@ fn recorded_tiles_of_both_scenes_give_the_recorded_requests() {
             cfg.is = run.irradiance_cache || run.importance_sampling;
             let (o, c) = lockstep_with(cfg, None, None, Some((px, req)));
             must_pass(&o, &c);
+            println!(
+                "{scene} tile {t}: {n} requests, {} cycles, 0 mismatches",
+                o.cycles
+            );
             assert_eq!(c.0, n, "{scene} tile {t}");
             total += n;
         }
@@ -225,4 +229,37 @@ fn recorded_tiles_of_both_scenes_give_the_recorded_requests() {
         assert!(total > 500, "{scene}: {total} requests");
         assert_eq!(rec.caustic, scene == "cornell_caustics.toml");
     }
+}
+
+/// A pixel changed while it waits (a protocol violation) stops the run by the RTL's stability
+/// assumption in that very cycle.
+#[test]
+fn a_pixel_changed_while_refused_trips_the_assumption() {
+    let mut c = ReqIssueStimCfg::new(seed() ^ 0x5a, 400);
+    c.violate_from = Some(300);
+    let ports = CtrlReqIssue::new().ports().clone();
+    let at = Arc::new(Mutex::new(None));
+    let a2 = at.clone();
+    struct Watch(ReqIssueStim, Arc<Mutex<Option<u64>>>);
+    impl Stimulus for Watch {
+        fn drive(&mut self, cy: u64, p: &[u32], i: &mut [u32]) {
+            self.0.drive(cy, p, i);
+            *self.1.lock().unwrap() = self.0.violated;
+        }
+        fn finished(&self) -> Option<String> {
+            self.0.finished()
+        }
+    }
+    let make = move || {
+        Box::new(Watch(ReqIssueStim::new(&ports, c.clone()), a2.clone())) as Box<dyn Stimulus>
+    };
+    let mut m = CtrlReqIssue::new();
+    let o = run(&mut m, &PM_CTRL_REQ_ISSUE, &make, &Options::default()).unwrap();
+    let mm = o.mismatch.expect("the assumption must fire");
+    let v = at
+        .lock()
+        .unwrap()
+        .expect("a pixel was refused after cycle 300");
+    assert!(mm.sva, "{mm}");
+    assert_eq!(mm.cycle, v, "{mm}");
 }

@@ -199,6 +199,41 @@ fn recorded_tiles_of_both_scenes_read_back_as_recorded() {
         assert!(tiles.iter().all(|t| t.len() == 256), "{scene}");
         let (o, c) = lockstep_with(TileStoreStimCfg::new(seed(), 0), None, None, Some(tiles));
         must_pass(&o, &c, 4);
+        println!("{scene}: {} tiles, {} cycles, 0 mismatches", c.0, o.cycles);
         assert_eq!((c.1, c.2), (4 * 256, 4 * (256 + 64)), "{scene}");
     }
+}
+
+/// A packet changed while it waits for its slot (a protocol violation) stops the run by the
+/// RTL's stability assumption in that very cycle.
+#[test]
+fn a_packet_changed_while_refused_trips_the_assumption() {
+    let mut c = TileStoreStimCfg::new(seed() ^ 0x5a, 4);
+    c.violate_from = Some(500);
+    let ports = CtrlTileStore::new().ports().clone();
+    let c2 = c.clone();
+    let at = Arc::new(Mutex::new(None));
+    let a2 = at.clone();
+    struct Watch(TileStoreStim, Arc<Mutex<Option<u64>>>);
+    impl Stimulus for Watch {
+        fn drive(&mut self, cy: u64, p: &[u32], i: &mut [u32]) {
+            self.0.drive(cy, p, i);
+            *self.1.lock().unwrap() = self.0.violated;
+        }
+        fn finished(&self) -> Option<String> {
+            self.0.finished()
+        }
+    }
+    let make = move || {
+        Box::new(Watch(TileStoreStim::new(&ports, c2.clone()), a2.clone())) as Box<dyn Stimulus>
+    };
+    let mut m = CtrlTileStore::new();
+    let o = run(&mut m, &PM_CTRL_TILE_STORE, &make, &Options::default()).unwrap();
+    let mm = o.mismatch.expect("the assumption must fire");
+    let v = at
+        .lock()
+        .unwrap()
+        .expect("a packet was refused after cycle 500");
+    assert!(mm.sva, "{mm}");
+    assert_eq!(mm.cycle, v, "{mm}");
 }

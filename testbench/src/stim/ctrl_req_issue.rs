@@ -31,6 +31,9 @@ pub struct ReqIssueStimCfg {
     /// No hit with chance 1/`miss_every` (0: every pixel hits).
     pub miss_every: u32,
     pub drain: ReadyPattern,
+    /// Break the protocol at the first refused pixel from this cycle on: change the word on
+    /// offer (the RTL's `m_px_stable` must fire).
+    pub violate_from: Option<u64>,
 }
 
 impl ReqIssueStimCfg {
@@ -42,6 +45,7 @@ impl ReqIssueStimCfg {
             is: true,
             miss_every: 4,
             drain: ReadyPattern::new(300, 2),
+            violate_from: None,
         }
     }
 }
@@ -97,6 +101,8 @@ pub struct ReqIssueStim {
     idle_cycles: u64,
     pub requests: u64,
     pub caustic: u64,
+    /// The cycle whose input broke the protocol, if it was.
+    pub violated: Option<u64>,
     pub wrong: Vec<String>,
 }
 
@@ -117,6 +123,7 @@ impl ReqIssueStim {
             idle_cycles: 0,
             requests: 0,
             caustic: 0,
+            violated: None,
             wrong: Vec::new(),
             c,
         }
@@ -164,6 +171,13 @@ impl Stimulus for ReqIssueStim {
         self.idle_cycles += 1;
         let live = cycle > RESET_CYCLES;
         if live {
+            if self.px.refused(prev_out)
+                && self.violated.is_none()
+                && self.c.violate_from.is_some_and(|v| cycle >= v)
+            {
+                self.px.corrupt();
+                self.violated = Some(cycle);
+            }
             let was = !self.px.idle();
             self.px.observe(prev_out);
             if was && self.px.idle() {

@@ -91,6 +91,9 @@ pub struct TileStoreStimCfg {
     /// Extra random reads per tile (repeats), beyond one per pixel.
     pub extra_reads: u32,
     pub drain: ReadyPattern,
+    /// Break the protocol at the first refused packet from this cycle on: change the word on
+    /// offer (the RTL's `m_eye_stable` must fire).
+    pub violate_from: Option<u64>,
 }
 
 impl TileStoreStimCfg {
@@ -102,6 +105,7 @@ impl TileStoreStimCfg {
             shuffle: false,
             extra_reads: 64,
             drain: ReadyPattern::new(300, 2),
+            violate_from: None,
         }
     }
 }
@@ -144,6 +148,8 @@ pub struct TileStoreStim {
     pub tiles_done: u32,
     /// Cycles in which a packet was refused (its slot still held).
     pub refused: u64,
+    /// The cycle whose input broke the protocol, if it was.
+    pub violated: Option<u64>,
     pub wrong: Vec<String>,
 }
 
@@ -181,6 +187,7 @@ impl TileStoreStim {
             reads: 0,
             tiles_done: 0,
             refused: 0,
+            violated: None,
             wrong: Vec::new(),
             c,
         }
@@ -222,6 +229,10 @@ impl Stimulus for TileStoreStim {
         if live {
             if self.eye.refused(prev_out) {
                 self.refused += 1;
+                if self.violated.is_none() && self.c.violate_from.is_some_and(|v| cycle >= v) {
+                    self.eye.corrupt();
+                    self.violated = Some(cycle);
+                }
             }
             let was_held = !self.eye.idle();
             self.eye.observe(prev_out);
