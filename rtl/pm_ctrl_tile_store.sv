@@ -8,11 +8,13 @@
 // testbench/tests/ctrl_tile_store.rs.
 //
 // Timing contract:
+// - cfg_pixels_i[t]: the pixels of the tile in slot t (256, or fewer for a tile at the image's
+//   right or bottom edge); it may change only while slot t is empty.
 // - Write: eye_valid_i && eye_ready_o stores the packet at {tag, yo, xo} at the edge and
 //   counts it in its tile slot. eye_ready_o is low while the packet's slot already holds
-//   cfg_pixels_i pixels (the previous tile of that tag is not released yet): the two-tiles-in-
-//   flight backpressure.
-// - full_o[t]: slot t holds cfg_pixels_i pixels (registered count, no input path).
+//   cfg_pixels_i[tag] pixels (the previous tile of that tag is not released yet): the
+//   two-tiles-in-flight backpressure.
+// - full_o[t]: slot t holds cfg_pixels_i[t] pixels.
 // - release_i[t]: slot t is emptied at the edge (its tile is finished); it takes effect after
 //   any write in the same cycle.
 // - Read: rd_valid_i && rd_ready_o reads pixel rd_pixel_i of slot rd_tag_i; out_valid_o rises
@@ -26,7 +28,7 @@ module pm_ctrl_tile_store
 (
   input  logic           clk_i,
   input  logic           rst_ni,
-  input  logic [8:0]     cfg_pixels_i,
+  input  logic [1:0][8:0] cfg_pixels_i,
   input  logic           eye_valid_i,
   output logic           eye_ready_o,
   input  rc_eye_result_t eye_i,
@@ -53,8 +55,8 @@ module pm_ctrl_tile_store
   logic [8:0]       waddr;
   logic [WordW-1:0] wdata, rdata;
 
-  assign eye_ready_o = (count_q[eye_i.tag] != cfg_pixels_i);
-  assign full_o      = {count_q[1] == cfg_pixels_i, count_q[0] == cfg_pixels_i};
+  assign eye_ready_o = (count_q[eye_i.tag] != cfg_pixels_i[eye_i.tag]);
+  assign full_o      = {count_q[1] == cfg_pixels_i[1], count_q[0] == cfg_pixels_i[0]};
   assign rd_ready_o  = !out_valid_q || out_ready_i;
   assign we          = eye_valid_i && eye_ready_o;
   assign re          = rd_valid_i && rd_ready_o;
@@ -110,13 +112,16 @@ module pm_ctrl_tile_store
   `ASSUME(m_eye_stable, eye_valid_i && !eye_ready_o |=> eye_valid_i && $stable(eye_i))
   `ASSUME(m_rd_stable, rd_valid_i && !rd_ready_o |=> rd_valid_i && $stable(rd_tag_i)
     && $stable(rd_pixel_i))
-  `ASSUME(m_pixels_range, cfg_pixels_i != '0 && cfg_pixels_i <= 9'd256)
+  `ASSUME(m_pixels0_range, cfg_pixels_i[0] != '0 && cfg_pixels_i[0] <= 9'd256)
+  `ASSUME(m_pixels1_range, cfg_pixels_i[1] != '0 && cfg_pixels_i[1] <= 9'd256)
+  `ASSUME(m_pixels0_stable, count_q[0] != '0 |-> $stable(cfg_pixels_i[0]))
+  `ASSUME(m_pixels1_stable, count_q[1] != '0 |-> $stable(cfg_pixels_i[1]))
   `ASSUME(m_reserved_zero, eye_valid_i |-> eye_i.flags.reserved == '0)
   // A slot is released only when nothing is written into it in the same cycle.
   `ASSUME(m_release_quiet, we |-> !release_i[eye_i.tag])
   `ASSERT(a_out_stable, out_valid_o && !out_ready_i |=> out_valid_o && $stable(out_o))
-  `ASSERT(a_count0_range, count_q[0] <= cfg_pixels_i)
-  `ASSERT(a_count1_range, count_q[1] <= cfg_pixels_i)
+  `ASSERT(a_count0_range, count_q[0] <= cfg_pixels_i[0])
+  `ASSERT(a_count1_range, count_q[1] <= cfg_pixels_i[1])
   `ASSERT_KNOWN(a_known_out_valid, out_valid_o)
 
 endmodule : pm_ctrl_tile_store

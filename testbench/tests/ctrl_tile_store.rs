@@ -101,15 +101,19 @@ fn tiles_in_pixel_order_in_lockstep() {
 #[test]
 fn shuffled_edge_tiles_under_stalls() {
     let s = seed();
-    for pixels in [48, 7, 1] {
-        let mut cfg = TileStoreStimCfg::new(s ^ u64::from(pixels), 4);
-        cfg.pixels = pixels;
+    // Edge tiles in both slots, and an edge tile in flight beside a full one (the last tile of
+    // a row, then the first of the next).
+    for (even, odd) in [(48, 48), (7, 7), (1, 1), (256, 40), (13, 256)] {
+        let mut cfg = TileStoreStimCfg::new(s ^ u64::from(even * 1000 + odd), 4);
+        cfg.pixels = even;
+        cfg.pixels_odd = odd;
         cfg.shuffle = true;
-        cfg.extra_reads = 2 * pixels;
+        cfg.extra_reads = 2 * even.min(odd);
         cfg.drain = ReadyPattern::new(2000, 6);
         let (o, c) = lockstep(cfg, None, None);
         must_pass(&o, &c, 4);
-        assert_eq!(c.2, u64::from(4 * 3 * pixels));
+        let reads = 2 * (even + 2 * even.min(odd)) + 2 * (odd + 2 * even.min(odd));
+        assert_eq!(c.2, u64::from(reads), "{even} {odd}");
     }
 }
 

@@ -29,7 +29,7 @@ crate::ports! {
     /// Ports of `pm_ctrl_tile_store`.
     pub struct TileStorePorts {
         rst_ni: input(1),
-        cfg_pixels_i: input(9),
+        cfg_pixels_i: input(18),
         eye_valid_i: input(1),
         eye_ready_o: output(1),
         eye_i: input(eye_w()).handshake("eye_valid_i", Some("eye_ready_o")),
@@ -71,6 +71,16 @@ impl Default for CtrlTileStore {
     }
 }
 
+/// `cfg_pixels_i` as the pixel counts of slots 0 and 1.
+fn pixels(v: u64) -> [u32; 2] {
+    [(v & 0x1ff) as u32, (v >> 9 & 0x1ff) as u32]
+}
+
+/// `cfg_pixels_i` for slots 0 and 1.
+pub fn pack_pixels(p: [u32; 2]) -> u64 {
+    u64::from(p[0]) | u64::from(p[1]) << 9
+}
+
 /// The stored word of a Table 7.2 packet's bits.
 pub fn pack_word(eye: &[u32]) -> Vec<u32> {
     let (ew, ww) = (eye_w(), word_w());
@@ -107,8 +117,8 @@ impl CtrlTileStore {
         self.out_pix = 0;
     }
 
-    fn eye_ready(&self, cfg_pixels: u32, tag: bool) -> bool {
-        self.count[usize::from(tag)] != cfg_pixels
+    fn eye_ready(&self, cfg_pixels: [u32; 2], tag: bool) -> bool {
+        self.count[usize::from(tag)] != cfg_pixels[usize::from(tag)]
     }
 
     fn rd_ready(&self, out_ready: bool) -> bool {
@@ -146,10 +156,10 @@ impl CycleModel for CtrlTileStore {
             self.reset();
         }
         let p = &self.p;
-        let px = p.cfg_pixels_i.get(inp) as u32;
+        let px = pixels(p.cfg_pixels_i.get(inp));
         let tag = get_bits(p.eye_i.words(inp), 0, 1) == 1;
         p.eye_ready_o.set(out, u64::from(self.eye_ready(px, tag)));
-        let full = u64::from(self.count[0] == px) | u64::from(self.count[1] == px) << 1;
+        let full = u64::from(self.count[0] == px[0]) | u64::from(self.count[1] == px[1]) << 1;
         p.full_o.set(out, full);
         p.rd_ready_o
             .set(out, u64::from(self.rd_ready(p.out_ready_i.bit(inp))));
@@ -163,7 +173,7 @@ impl CycleModel for CtrlTileStore {
             self.reset();
         }
         let p = self.p.clone();
-        let px = p.cfg_pixels_i.get(inp) as u32;
+        let px = pixels(p.cfg_pixels_i.get(inp));
         let eye = p.eye_i.words(inp);
         let tag = get_bits(eye, 0, 1) == 1;
         let we = p.eye_valid_i.bit(inp) && self.eye_ready(px, tag);

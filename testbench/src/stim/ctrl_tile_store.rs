@@ -7,7 +7,7 @@
 
 use super::common::{Producer, ReadyPattern, RESET_CYCLES};
 use crate::harness::lockstep::Stimulus;
-use pm_model::hw::ctrl_tile_store::TileStorePorts;
+use pm_model::hw::ctrl_tile_store::{pack_pixels, TileStorePorts};
 use pm_model::num::{Fp16, QDir, QPos};
 use pm_model::packet::{encode, PartialBrdf, PixelOffset, Rgb16};
 use pm_model::params::Params;
@@ -83,9 +83,11 @@ pub fn words_of<P: pm_model::packet::Packet>(p: &P) -> Vec<u32> {
 pub struct TileStoreStimCfg {
     pub seed: u64,
     pub tiles: u32,
-    /// Pixels of every tile (`cfg_pixels_i`): 256, or fewer for an edge tile (the first
-    /// `pixels` offsets of a `16 x (pixels / 16)` or narrower tile).
+    /// Pixels of every even tile (`cfg_pixels_i[0]`): 256, or fewer for an edge tile (the
+    /// first `pixels` offsets of a `16 x (pixels / 16)` or narrower tile).
     pub pixels: u32,
+    /// Pixels of every odd tile (`cfg_pixels_i[1]`).
+    pub pixels_odd: u32,
     /// Send a tile's pixels in random order rather than pixel order.
     pub shuffle: bool,
     /// Extra random reads per tile (repeats), beyond one per pixel.
@@ -102,10 +104,22 @@ impl TileStoreStimCfg {
             seed,
             tiles,
             pixels: 256,
+            pixels_odd: 256,
             shuffle: false,
             extra_reads: 64,
             drain: ReadyPattern::new(300, 2),
             violate_from: None,
+        }
+    }
+}
+
+impl TileStoreStimCfg {
+    /// The pixels of tile `t` (by its slot).
+    pub fn slot_pixels(&self, t: u32) -> u32 {
+        if t % 2 == 0 {
+            self.pixels
+        } else {
+            self.pixels_odd
         }
     }
 }
@@ -159,9 +173,8 @@ impl TileStoreStim {
         debug_assert_eq!(&h.map, ports);
         let mut rng = Pcg64::seed_from_u64(c.seed);
         let mut to_send = VecDeque::new();
-        let offs = tile_offsets(c.pixels);
         for t in 0..c.tiles {
-            let mut o = offs.clone();
+            let mut o = tile_offsets(c.slot_pixels(t));
             if c.shuffle {
                 o.shuffle(&mut rng);
             }
@@ -223,7 +236,8 @@ impl Stimulus for TileStoreStim {
     fn drive(&mut self, cycle: u64, prev_out: &[u32], inp: &mut [u32]) {
         let h = self.h.clone();
         h.rst_ni.set(inp, (cycle >= RESET_CYCLES) as u64);
-        h.cfg_pixels_i.set(inp, self.c.pixels.into());
+        h.cfg_pixels_i
+            .set(inp, pack_pixels([self.c.pixels, self.c.pixels_odd]));
         self.idle_cycles += 1;
         let live = cycle > RESET_CYCLES;
         if live {
@@ -290,7 +304,7 @@ impl Stimulus for TileStoreStim {
             let s = (next % 2) as usize;
             let full = h.full_o.get(prev_out) >> s & 1 == 1;
             if let Some(e) = &self.slot[s] {
-                if e.0 == next && e.2 == self.c.pixels && full {
+                if e.0 == next && e.2 == self.c.slot_pixels(next) && full {
                     let mut px: Vec<u8> = (0..256)
                         .filter(|&p| e.1[p as usize].is_some())
                         .map(|p| p as u8)
