@@ -1,21 +1,15 @@
-//! The photon gatherer's cache (`pm_pg_cache`, its cycle model `pm_model::hw::pg_cache`, and
-//! the functional `SetAssocCache` both share) against an independent tree-PLRU reference written
-//! in `tests/oracle/plru.rs` from docs/gatherer.md "Cache": every access's hit or miss and the
-//! way a line lands in, over random address streams (the functional cache), and every accepted
-//! request's hit or miss as seen on the block's ports plus its counters (the cycle model and the
-//! RTL). Seeds from `PM_SEED` (printed).
+//! The photon gatherer's cache policy: the functional `SetAssocCache` (whose decisions the cycle
+//! model of `pm_pg_cache` makes, checked by the replay of `tests/pg_cache.rs`; the RTL equals
+//! the cycle model by lockstep) against an independent tree-PLRU reference written in
+//! `tests/oracle/plru.rs` from docs/gatherer.md "Cache": every access's hit or miss and the way
+//! a line lands in, over random address streams. Seeds from `PM_SEED` (printed).
+// `mod oracle` uses the Verilated tops.
 #![cfg(pm_rtl)]
 
 mod oracle;
 
-use oracle::plru::{monitored, CacheMonitor, TreePlru};
-use oracle::{run, Dut, ModelDut, RtlDut};
+use oracle::plru::TreePlru;
 use pm_model::gatherer::cache::SetAssocCache;
-use pm_model::hw::pg_cache::PgCache;
-use pm_model::params::{CACHE_LINE_BYTES, PG_PROCESSORS};
-use pm_model::sim::{CycleModel, PortMap};
-use pm_testbench::stim::pg_cache::{AddrPattern, CacheStim, CacheStimCfg};
-use pm_testbench::verilated::PM_PG_CACHE;
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
 
@@ -94,80 +88,4 @@ fn a_flipped_plru_bit_is_caught() {
     });
     println!("flipped root bit: first difference at access {first:?}");
     assert!(first.is_some_and(|i| i < 50), "{first:?}");
-}
-
-fn check(dut: &mut dyn Dut, ports: &PortMap, label: &str) {
-    for (k, pat) in [
-        AddrPattern::Mixed,
-        AddrPattern::OneSet,
-        AddrPattern::Small,
-        AddrPattern::Large,
-    ]
-    .into_iter()
-    .enumerate()
-    {
-        let mut cfg = CacheStimCfg::new(seed() ^ (k as u64 * 0x77));
-        cfg.pattern = pat;
-        if pat != AddrPattern::Mixed {
-            cfg.long_every = 0;
-        }
-        let m = monitored(dut, ports, cfg, 60_000);
-        println!(
-            "{label} {pat:?}: hits {}, misses {}, evictions {}",
-            m.hits, m.misses, m.evictions
-        );
-        assert!(
-            m.errors.is_empty(),
-            "{label} {pat:?}:\n{}",
-            m.errors.join("\n")
-        );
-        assert!(
-            m.hits + m.misses > 1000,
-            "{label} {pat:?}: requests answered"
-        );
-        match pat {
-            AddrPattern::Small => assert!(m.hits > 10 * m.misses),
-            AddrPattern::Large => assert!(m.misses > 10 * m.hits),
-            _ => assert!(m.hits > 100 && m.evictions > 100, "{pat:?}"),
-        }
-    }
-}
-
-/// The cycle model's hits and misses, request by request, against the reference.
-#[test]
-fn cache_model_agrees_with_the_reference_request_by_request() {
-    let ports = PgCache::new().ports().clone();
-    let mut dut = ModelDut(PgCache::new());
-    check(&mut dut, &ports, "model");
-}
-
-/// The RTL's, directly (not through the model).
-#[test]
-fn cache_rtl_agrees_with_the_reference_request_by_request() {
-    let ports = PgCache::new().ports().clone();
-    let mut dut = RtlDut::new(&PM_PG_CACHE, &ports);
-    check(&mut dut, &ports, "RTL");
-}
-
-/// The monitor reports a block whose policy differs: the cycle model against a reference with
-/// its root bit flipped.
-#[test]
-fn the_monitor_reports_a_different_policy() {
-    let ports = PgCache::new().ports().clone();
-    let mut dut = ModelDut(PgCache::new());
-    let mut cfg = CacheStimCfg::new(seed());
-    cfg.pattern = AddrPattern::OneSet;
-    let mut stim = CacheStim::new(&ports, PG_PROCESSORS, CACHE_LINE_BYTES, cfg);
-    let mut plru = TreePlru::hardware();
-    plru.flip_root = true;
-    let mut mon = CacheMonitor::new(&ports, PG_PROCESSORS, plru);
-    run(&mut dut, &ports, &mut stim, 20_000, |c, i, o| {
-        mon.observe(c, i, o);
-        true
-    });
-    assert!(
-        !mon.errors.is_empty(),
-        "a flipped PLRU bit must be reported"
-    );
-    println!("{}", mon.errors[0]);
 }
