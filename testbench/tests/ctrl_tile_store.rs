@@ -1,0 +1,243 @@
+//! Lockstep of `pm_ctrl_tile_store` (the controller's central table, seed section 7.3.3.2)
+//! against `pm_model::hw::ctrl_tile_store::CtrlTileStore`, every output every cycle, with a
+//! scoreboard of every pixel read against the Table 7.2 packet sent for it: tiles in pixel
+//! order and shuffled, edge tiles, a third tile held back until the first one's slot is
+//! released, consumer stalls; the port list against the Verilated header, a flipped output bit
+//! caught at its cycle, and a swapped tag in the model caught at the first cycle it shows.
+//! Seeds from `PM_SEED` (printed).
+#![cfg(pm_rtl)]
+
+use pm_model::hw::ctrl_tile_store::{CtrlTileStore, TileStoreMutation, TileStorePorts};
+use pm_model::sim::CycleModel;
+use pm_testbench::harness::lockstep::{run, Injection, Options, Outcome, Stimulus};
+use pm_testbench::stim::common::ReadyPattern;
+use pm_testbench::stim::ctrl_tile_store::{TileStoreStim, TileStoreStimCfg};
+use pm_testbench::verilated::{Rtl, PM_CTRL_TILE_STORE};
+use std::sync::{Arc, Mutex};
+
+fn seed() -> u64 {
+    pm_model::sampling::seed_from_env(module_path!(), 1)
+}
+
+/// (tiles done, packets sent, reads, cycles refused, wrong results).
+type Counts = (u32, u64, u64, u64, Vec<String>);
+
+fn lockstep(
+    c: TileStoreStimCfg,
+    inject: Option<Injection>,
+    mutation: Option<TileStoreMutation>,
+) -> (Outcome, Counts) {
+    lockstep_with(c, inject, mutation, None)
+}
+
+fn lockstep_with(
+    c: TileStoreStimCfg,
+    inject: Option<Injection>,
+    mutation: Option<TileStoreMutation>,
+    replay: Option<Vec<Vec<Vec<u32>>>>,
+) -> (Outcome, Counts) {
+    let mut m = CtrlTileStore::new();
+    m.mutation = mutation;
+    let ports = m.ports().clone();
+    let last = Arc::new(Mutex::new((0, 0, 0, 0, Vec::new())));
+    let l2 = last.clone();
+    struct Report(TileStoreStim, Arc<Mutex<Counts>>);
+    impl Stimulus for Report {
+        fn drive(&mut self, cy: u64, p: &[u32], i: &mut [u32]) {
+            self.0.drive(cy, p, i);
+            let s = &self.0;
+            *self.1.lock().unwrap() = (s.tiles_done, s.sent, s.reads, s.refused, s.wrong.clone());
+        }
+        fn finished(&self) -> Option<String> {
+            self.0.finished()
+        }
+    }
+    let make = move || {
+        let s = match &replay {
+            Some(t) => TileStoreStim::replay(&ports, c.clone(), t.clone()),
+            None => TileStoreStim::new(&ports, c.clone()),
+        };
+        Box::new(Report(s, l2.clone())) as Box<dyn Stimulus>
+    };
+    let opts = Options {
+        cycles: 2_000_000,
+        inject,
+        repro: "cargo test --release -p pm-testbench --test ctrl_tile_store".into(),
+        ..Options::default()
+    };
+    let o = run(&mut m, &PM_CTRL_TILE_STORE, &make, &opts).unwrap();
+    let r = last.lock().unwrap().clone();
+    (o, r)
+}
+
+fn must_pass(o: &Outcome, c: &Counts, tiles: u32) {
+    if let Some(mm) = &o.mismatch {
+        panic!("{mm}");
+    }
+    assert!(
+        c.4.is_empty(),
+        "reads differ from the packets sent: {:?}",
+        c.4
+    );
+    assert_eq!(c.0, tiles, "stopped: {:?}", o.stopped);
+}
+
+#[test]
+fn ports_match_the_verilated_header() {
+    Rtl::check_ports(&PM_CTRL_TILE_STORE, &TileStorePorts::new().map).unwrap();
+}
+
+#[test]
+fn tiles_in_pixel_order_in_lockstep() {
+    let s = seed();
+    println!("seed {s}");
+    let (o, c) = lockstep(TileStoreStimCfg::new(s, 5), None, None);
+    must_pass(&o, &c, 5);
+    assert_eq!((c.1, c.2), (5 * 256, 5 * (256 + 64)));
+    // The third tile waits for the first one's slot: the backpressure is exercised.
+    assert!(c.3 > 0, "no packet was ever refused");
+}
+
+#[test]
+fn shuffled_edge_tiles_under_stalls() {
+    let s = seed();
+    // Edge tiles in both slots, and an edge tile in flight beside a full one (the last tile of
+    // a row, then the first of the next).
+    for (even, odd) in [(48, 48), (7, 7), (1, 1), (256, 40), (13, 256)] {
+        let mut cfg = TileStoreStimCfg::new(s ^ u64::from(even * 1000 + odd), 4);
+        cfg.pixels = even;
+        cfg.pixels_odd = odd;
+        cfg.shuffle = true;
+        cfg.extra_reads = 2 * even.min(odd);
+        cfg.drain = ReadyPattern::new(2000, 6);
+        let (o, c) = lockstep(cfg, None, None);
+        must_pass(&o, &c, 4);
+        let reads = 2 * (even + 2 * even.min(odd)) + 2 * (odd + 2 * even.min(odd));
+        assert_eq!(c.2, u64::from(reads), "{even} {odd}");
+    }
+}
+
+#[test]
+fn a_flipped_output_bit_is_caught_at_its_cycle() {
+    for (cycle, port, bit) in [
+        (900u64, "out_o", 200usize),
+        (1500, "full_o", 1),
+        (40, "eye_ready_o", 0),
+    ] {
+        let (o, _) = lockstep(
+            TileStoreStimCfg::new(seed(), 3),
+            Some(Injection {
+                cycle,
+                port: port.into(),
+                bit,
+            }),
+            None,
+        );
+        let mm = o.mismatch.expect("the flipped bit must be caught");
+        assert_eq!(mm.cycle, cycle, "{mm}");
+        assert_eq!(mm.ports.len(), 1, "{mm}");
+        assert_eq!(mm.ports[0].port, port);
+    }
+}
+
+/// The first cycle at which the mutated model's outputs differ from the clean model's, both
+/// driven by the same stimulus (which sees the clean outputs, as it sees the RTL's in lockstep).
+fn first_difference(c: &TileStoreStimCfg, mutation: TileStoreMutation) -> u64 {
+    let (mut a, mut b) = (CtrlTileStore::new(), CtrlTileStore::new());
+    b.mutation = Some(mutation);
+    let p = a.ports().clone();
+    let mut stim = TileStoreStim::new(&p, c.clone());
+    let mut inp = vec![0; p.in_words()];
+    let (mut oa, mut ob, mut prev) = (
+        vec![0; p.out_words()],
+        vec![0; p.out_words()],
+        vec![0; p.out_words()],
+    );
+    for cy in 0..2_000_000 {
+        stim.drive(cy, &prev, &mut inp);
+        a.eval(&inp, &mut oa);
+        b.eval(&inp, &mut ob);
+        if oa != ob {
+            return cy;
+        }
+        a.tick(&inp);
+        b.tick(&inp);
+        prev.copy_from_slice(&oa);
+    }
+    panic!("the mutation never showed");
+}
+
+/// A model that reads the other tile's slot is caught at the first cycle it shows on a port.
+#[test]
+fn a_swapped_tag_is_caught_where_it_shows() {
+    let c = TileStoreStimCfg::new(seed() ^ 7, 3);
+    let want = first_difference(&c, TileStoreMutation::SwapTag);
+    let (o, _) = lockstep(c, None, Some(TileStoreMutation::SwapTag));
+    let mm = o.mismatch.expect("the mutation must be caught");
+    assert_eq!(mm.cycle, want, "{mm}");
+}
+
+/// Whole recorded tiles of both scenes (small renders, the scenes' defaults): every tile's
+/// Table 7.2 packets in their recorded order, read back in random order, come out exactly as
+/// recorded.
+#[test]
+fn recorded_tiles_of_both_scenes_read_back_as_recorded() {
+    use pm_testbench::stim::ctrl_tile_store::record_scene;
+    for scene in ["cornell_box.toml", "cornell_caustics.toml"] {
+        let (_, _, rec) = record_scene(
+            scene,
+            &[
+                "global_photons=4000",
+                "caustic_photons=4000",
+                "final_gather_rays=4",
+            ],
+            32,
+            32,
+        )
+        .unwrap();
+        let tiles: Vec<Vec<Vec<u32>>> = rec
+            .tiles
+            .keys()
+            .map(|&t| rec.stream(t, "rc_to_ctrl").to_vec())
+            .collect();
+        assert!(tiles.iter().all(|t| t.len() == 256), "{scene}");
+        let (o, c) = lockstep_with(TileStoreStimCfg::new(seed(), 0), None, None, Some(tiles));
+        must_pass(&o, &c, 4);
+        println!("{scene}: {} tiles, {} cycles, 0 mismatches", c.0, o.cycles);
+        assert_eq!((c.1, c.2), (4 * 256, 4 * (256 + 64)), "{scene}");
+    }
+}
+
+/// A packet changed while it waits for its slot (a protocol violation) stops the run by the
+/// RTL's stability assumption in that very cycle.
+#[test]
+fn a_packet_changed_while_refused_trips_the_assumption() {
+    let mut c = TileStoreStimCfg::new(seed() ^ 0x5a, 4);
+    c.violate_from = Some(500);
+    let ports = CtrlTileStore::new().ports().clone();
+    let c2 = c.clone();
+    let at = Arc::new(Mutex::new(None));
+    let a2 = at.clone();
+    struct Watch(TileStoreStim, Arc<Mutex<Option<u64>>>);
+    impl Stimulus for Watch {
+        fn drive(&mut self, cy: u64, p: &[u32], i: &mut [u32]) {
+            self.0.drive(cy, p, i);
+            *self.1.lock().unwrap() = self.0.violated;
+        }
+        fn finished(&self) -> Option<String> {
+            self.0.finished()
+        }
+    }
+    let make = move || {
+        Box::new(Watch(TileStoreStim::new(&ports, c2.clone()), a2.clone())) as Box<dyn Stimulus>
+    };
+    let mut m = CtrlTileStore::new();
+    let o = run(&mut m, &PM_CTRL_TILE_STORE, &make, &Options::default()).unwrap();
+    let mm = o.mismatch.expect("the assumption must fire");
+    let v = at
+        .lock()
+        .unwrap()
+        .expect("a packet was refused after cycle 500");
+    assert!(mm.sva, "{mm}");
+    assert_eq!(mm.cycle, v, "{mm}");
+}
