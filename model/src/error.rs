@@ -17,6 +17,7 @@ use crate::params::ParamsError;
 use crate::photon_map::trace::TraceError;
 use crate::photon_map::PhotonError;
 use crate::render::driver::DriverError;
+use crate::render::streams::StreamsError;
 use crate::render::RenderError;
 use crate::scene::{OverrideError, SceneError};
 use crate::svgen::SvgenError;
@@ -69,6 +70,9 @@ pub enum Error {
     /// A whole render (`render::driver`).
     #[error(transparent)]
     Driver(#[from] DriverError),
+    /// A recording that does not load (`render::streams`).
+    #[error(transparent)]
+    Streams(#[from] StreamsError),
     /// Generating the SystemVerilog (`svgen`).
     #[error(transparent)]
     Svgen(#[from] SvgenError),

@@ -48,7 +48,7 @@ fn gatherer_with_processors_on_recorded_caustic_streams() {
 
 fn recorded_scene(name: &str, fg_cap: usize, req_cap: usize) {
     let s = seed();
-    let (dir, scene) = record(name, 16);
+    let (dir, _scene) = record(name, 16);
     let mut tiles = read_tiles(&dir).unwrap();
     assert_eq!(tiles.len(), 1);
     for t in &mut tiles {
@@ -74,7 +74,8 @@ fn recorded_scene(name: &str, fg_cap: usize, req_cap: usize) {
             hex_words(&v.hex, v.width).unwrap()
         })
         .collect();
-    let procs = Procs::Real(Rc::new(real_setup_of(&dir, &scene).unwrap()));
+    let rec = pm_model::render::streams::read(&dir).unwrap_or_else(|e| panic!("{e}"));
+    let procs = Procs::Real(Rc::new(real_setup_of(&rec).unwrap()));
     let mut seen = Vec::new();
     for reorder in [true, false] {
         let mut cfg = GathererCfg::new(s);

@@ -30,6 +30,7 @@ fn a_tiny_sweep_writes_a_csv_and_a_png_and_caches_the_reference() {
         reference: None,
         ref_spp: 4,
         progress: false,
+        resume: false,
     };
     let o = sweep::run(&opts).unwrap_or_else(|e| panic!("{e:#}"));
     assert_eq!(o.rows.len(), 2);
@@ -107,6 +108,7 @@ fn bad_keys_and_values_name_the_grid_point_and_the_key() {
             reference: None,
             ref_spp: 1,
             progress: false,
+            resume: false,
         });
         format!(
             "{:#}",
@@ -130,4 +132,114 @@ fn bad_keys_and_values_name_the_grid_point_and_the_key() {
     );
     // Nothing was rendered: the points are checked before the reference.
     assert!(!out.join("reference.exr").exists());
+}
+
+/// Issue 13, finding 16: the cached reference is keyed on a hash of the scene's text too, so
+/// an edited scene renders a new reference instead of reusing a stale one.
+#[test]
+fn an_edited_scene_renders_a_new_reference() {
+    let out = out_dir("edited");
+    std::fs::create_dir_all(&out).unwrap();
+    let copy = out.join("scene.toml");
+    let text = std::fs::read_to_string(scene("tiny.toml")).unwrap();
+    // The copy's OBJ paths resolve beside it.
+    std::fs::write(&copy, &text).unwrap();
+    std::fs::create_dir_all(out.join("meshes")).unwrap();
+    for e in std::fs::read_dir(scene("meshes")).unwrap() {
+        let e = e.unwrap();
+        std::fs::copy(e.path(), out.join("meshes").join(e.file_name())).unwrap();
+    }
+    let grid = Grid::parse("final_gather_rays=2;global_photons=1500").unwrap();
+    let opts = SweepOptions {
+        scene: &copy,
+        grid: &grid,
+        out: &out,
+        size: Some((8, 6)),
+        reference: None,
+        ref_spp: 2,
+        progress: false,
+        resume: false,
+    };
+    let a = sweep::run(&opts).unwrap_or_else(|e| panic!("{e:#}"));
+    let key_a = std::fs::read_to_string(out.join("reference.json")).unwrap();
+    let ref_a = std::fs::read(&a.reference).unwrap();
+    // Brighter light: a different scene under the same path, size, spp and seed.
+    let edited = text.replace(
+        "radiance = [10.0, 10.0, 10.0]",
+        "radiance = [12.0, 12.0, 12.0]",
+    );
+    assert_ne!(edited, text);
+    std::fs::write(&copy, &edited).unwrap();
+    sweep::run(&opts).unwrap_or_else(|e| panic!("{e:#}"));
+    let key_b = std::fs::read_to_string(out.join("reference.json")).unwrap();
+    assert_ne!(key_a, key_b, "the key must change with the scene's text");
+    let v: serde_json::Value = serde_json::from_str(&key_b).unwrap();
+    assert_eq!(
+        v["scene_fnv1a64"],
+        format!(
+            "{:016x}",
+            pm_model::render::streams::fnv1a64(edited.as_bytes())
+        )
+    );
+    assert_ne!(
+        std::fs::read(out.join("reference.exr")).unwrap(),
+        ref_a,
+        "re-rendered"
+    );
+    // Same text again: the reference is rendered for it again, and equals the first.
+    std::fs::write(&copy, &text).unwrap();
+    let c = sweep::run(&opts).unwrap_or_else(|e| panic!("{e:#}"));
+    assert_eq!(std::fs::read(&c.reference).unwrap(), ref_a);
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+/// Issue 13, finding 19: rows are appended as they complete and `--resume` keeps them.
+#[test]
+fn an_interrupted_sweep_resumes_from_its_rows() {
+    let out = out_dir("resume");
+    let grid = Grid::parse("final_gather_rays=2,6;global_photons=1500").unwrap();
+    let opts = SweepOptions {
+        scene: &scene("tiny.toml"),
+        grid: &grid,
+        out: &out,
+        size: Some((8, 6)),
+        reference: None,
+        ref_spp: 2,
+        progress: false,
+        resume: false,
+    };
+    let full = sweep::run(&opts).unwrap_or_else(|e| panic!("{e:#}"));
+    let text = std::fs::read_to_string(&full.csv).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines.len(), 3);
+    // As an interrupted sweep leaves it: the header and the first row, its Pareto column
+    // still empty; with a time no render would measure, so a re-render would show.
+    let mut f: Vec<String> = lines[1].split(',').map(String::from).collect();
+    let n = f.len();
+    f[n - 3] = "1234.5000".into();
+    f[n - 2] = String::new();
+    std::fs::write(&full.csv, format!("{}\n{}\n", lines[0], f.join(","))).unwrap();
+    let r = sweep::run(&SweepOptions {
+        resume: true,
+        ..opts
+    })
+    .unwrap_or_else(|e| panic!("{e:#}"));
+    assert_eq!(r.rows.len(), 2);
+    assert_eq!(
+        r.rows[0].time_s, 1234.5,
+        "row 0 was kept, not rendered again"
+    );
+    assert_eq!(r.rows[1].rmse, full.rows[1].rmse, "row 1 was rendered");
+    assert_eq!(std::fs::read_to_string(&r.csv).unwrap().lines().count(), 3);
+    // A CSV of another grid is refused.
+    let other = Grid::parse("k=5;global_photons=1500").unwrap();
+    let e = sweep::run(&SweepOptions {
+        grid: &other,
+        resume: true,
+        ..opts
+    })
+    .err()
+    .expect("another grid's rows are refused");
+    assert!(format!("{e:#}").contains("sweep.csv"), "{e:#}");
+    let _ = std::fs::remove_dir_all(&out);
 }

@@ -104,8 +104,25 @@ pub fn load_with_run_overrides(path: &Path, overrides: &[String]) -> Result<Scen
             kind: SceneErrorKind::Value,
             message: e.to_string(),
         })?;
-    let text = override_run_text(&text, &file, &settings)?;
-    parse(&text, &file)
+    let lines = text.lines().count();
+    let edited = override_run_text(&text, &file, &settings)?;
+    parse(&edited, &file).map_err(|mut e| {
+        // An overridden key's error is located in the edited text, not the file: name the
+        // flag instead of a line the file may not have.
+        let from = overrides.iter().zip(&settings).find(|(_, (k, _))| {
+            e.key == format!("run.{k}") || e.key.starts_with(&format!("run.{k}."))
+        });
+        if let Some((given, _)) = from {
+            e.line = None;
+            e.column = None;
+            e.message = format!("{} (from `--set {given}`)", e.message);
+        } else if e.line.is_some_and(|l| l > lines) {
+            e.line = None;
+            e.column = None;
+            e.message = format!("{} (in the `--set` overrides)", e.message);
+        }
+        e
+    })
 }
 
 /// Parses and validates scene text; `origin` names it in errors and its directory is where OBJ

@@ -130,6 +130,16 @@ impl Builder<'_> {
                 return Err(self.value(&format!("run.{k}"), format!("{k} = 0: must be at least 1")));
             }
         }
+        let k_max = crate::gatherer::config::K_MAX;
+        if r.k as usize > k_max {
+            return Err(self.value(
+                "run.k",
+                format!(
+                    "k = {}: the photon gatherer's kNN list holds at most {k_max} photons",
+                    r.k
+                ),
+            ));
+        }
         if !above(r.max_radius, 0.0) {
             return Err(self.value(
                 "run.max_radius",

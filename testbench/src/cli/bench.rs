@@ -43,6 +43,12 @@ pub struct Args {
 }
 
 pub fn run(a: &Args) -> Result<ExitCode> {
+    if a.cycles == 0 && a.kind != Kind::Knn {
+        anyhow::bail!("--cycles 0 measures nothing: give at least 1");
+    }
+    if a.queries == 0 && a.kind == Kind::Knn {
+        anyhow::bail!("--queries 0 measures nothing: give at least 1");
+    }
     match a.kind {
         #[cfg(pm_rtl)]
         Kind::Lockstep => lockstep_bench(a.cycles, a.seed),

@@ -24,13 +24,14 @@ pub struct Args {
     pub unit: Unit,
     /// The scene to render (with --record) for its streams.
     pub scene: PathBuf,
-    /// Use an existing recording instead of rendering.
+    /// Use an existing recording instead of rendering (checked against docs/streams.md; the
+    /// scene argument, --set and --size then do not apply and --set/--size are refused).
     #[arg(long, value_name = "DIR")]
     pub streams: Option<PathBuf>,
     /// Image size of the render (16x16 is one tile: a few minutes per queue configuration
-    /// with the scene's N_FG, about 1 minute with `--set final_gather_rays=16`).
-    #[arg(long, default_value = "16x16")]
-    pub size: String,
+    /// with the scene's N_FG, about 1 minute with `--set final_gather_rays=16`); default 16x16.
+    #[arg(long, value_name = "WxH")]
+    pub size: Option<String>,
     /// Override a [run] key of the render that records the streams (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,

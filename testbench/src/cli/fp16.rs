@@ -58,7 +58,14 @@ pub fn run(_: &Args) -> Result<ExitCode> {
 pub fn run(a: &Args) -> Result<ExitCode> {
     let op = Op::from(a.op);
     if let Some(n) = a.generate {
-        print!("{}", fp16_lanes::generate(op, n, a.seed));
+        if n == 0 {
+            bail!("--generate 0 writes nothing: give a count of at least 1");
+        }
+        let stdout = std::io::stdout();
+        let mut out = std::io::BufWriter::new(stdout.lock());
+        fp16_lanes::generate_to(op, n, a.seed, &mut out)
+            .and_then(|()| std::io::Write::flush(&mut out))
+            .map_err(|e| anyhow::anyhow!("writing the vectors: {e}"))?;
         return Ok(ExitCode::SUCCESS);
     }
     let tally = if a.exhaustive {

@@ -67,8 +67,7 @@ pub struct Args {
 
 /// The scene at `path` with its `[run]` overrides and image size applied; warnings printed.
 pub fn load(path: &Path, size: Option<&str>, overrides: &[String]) -> Result<Scene> {
-    let mut s =
-        scene::load_with_run_overrides(path, overrides).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let mut s = scene::load_with_run_overrides(path, overrides).map_err(pm_model::Error::from)?;
     if let Some(sz) = size {
         let (w, h) = sz
             .split_once('x')
@@ -124,17 +123,38 @@ impl Bars {
     }
 }
 
-/// DIR/image.exr and DIR/image.png.
+/// Write one output file atomically: `write` fills a temporary file beside `path`, which is
+/// then renamed, so an interrupted run leaves the old file or the new one.
+pub fn write_atomic(
+    path: &Path,
+    write: impl FnOnce(&Path) -> Result<(), image_io::ImageError>,
+) -> Result<()> {
+    let tmp = pm_model::render::streams::tmp_path(path);
+    if let Err(e) = write(&tmp) {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(pm_model::Error::from(e).into());
+    }
+    std::fs::rename(&tmp, path)
+        .with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))
+}
+
+/// DIR/image.exr and DIR/image.png, each written atomically.
 pub fn write_images(img: &Image, out: &Path) -> Result<()> {
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
-    image_io::write_exr(img, &out.join("image.exr")).map_err(|e| anyhow::anyhow!("{e}"))?;
-    image_io::write_png(img, &out.join("image.png")).map_err(|e| anyhow::anyhow!("{e}"))?;
+    write_atomic(&out.join("image.exr"), |p| image_io::write_exr(img, p))?;
+    write_atomic(&out.join("image.png"), |p| image_io::write_png(img, p))?;
     Ok(())
 }
 
-/// Error figures of `img` against a reference EXR.
-fn compare(img: &Image, reference: &Path) -> Result<serde_json::Value> {
-    let r = image_io::read_exr(reference).map_err(|e| anyhow::anyhow!("{e}"))?;
+/// The reference of `--compare`, read before the render so that a missing or unreadable
+/// reference costs no render and leaves the output folder as it was.
+fn read_reference(reference: &Path) -> Result<Image> {
+    Ok(image_io::read_exr(reference).map_err(pm_model::Error::from)?)
+}
+
+/// Error figures of `img` against the reference `r` read from `reference`. PSNR is `"inf"`
+/// for identical images (JSON has no infinity).
+fn compare(img: &Image, r: &Image, reference: &Path) -> Result<serde_json::Value> {
     if (r.width, r.height) != (img.width, img.height) {
         bail!(
             "{} is {}x{}, the render is {}x{}",
@@ -145,19 +165,20 @@ fn compare(img: &Image, reference: &Path) -> Result<serde_json::Value> {
             img.height
         );
     }
-    let e = |x: Result<f64, image_io::ImageError>| x.map_err(|e| anyhow::anyhow!("{e}"));
-    let peak = f64::from(image_io::max_value(&r));
+    let e = |x: Result<f64, image_io::ImageError>| x.map_err(pm_model::Error::from);
+    let peak = f64::from(image_io::max_value(r));
     // The same figures after averaging 4 x 4 blocks: per-pixel noise shrinks about 4x, bias
     // stays, so the pair tells noise from bias.
-    let (bi, br) = (downsample(img, 4), downsample(&r, 4));
+    let (bi, br) = (downsample(img, 4), downsample(r, 4));
     // And both clamped to [0, 1], the display range: the light (radiance 18 in the Cornell
     // box), whose edges alias at one sample per pixel, no longer dominates.
     let (ci, cr) = (clamp01(&bi), clamp01(&br));
+    let psnr = e(image_io::psnr(img, r, peak))?;
     Ok(serde_json::json!({
         "reference": reference.display().to_string(),
-        "rmse": e(image_io::rmse(img, &r))?,
-        "relative_rmse": e(image_io::relative_rmse(img, &r))?,
-        "psnr_db": e(image_io::psnr(img, &r, peak))?,
+        "rmse": e(image_io::rmse(img, r))?,
+        "relative_rmse": e(image_io::relative_rmse(img, r))?,
+        "psnr_db": if psnr.is_finite() { serde_json::json!(psnr) } else { serde_json::json!("inf") },
         "psnr_peak": peak,
         "rmse_4x4_blocks": e(image_io::rmse(&bi, &br))?,
         "relative_rmse_4x4_blocks": e(image_io::relative_rmse(&bi, &br))?,
@@ -173,6 +194,22 @@ pub fn run(a: &Args) -> Result<ExitCode> {
     );
     let record = a.record.as_deref();
     let s = load(path, a.size.as_deref(), &a.set)?;
+    let reference = match &a.compare {
+        Some(r) => {
+            let img = read_reference(r)?;
+            let (w, h) = (s.camera().width, s.camera().height);
+            if (img.width, img.height) != (w, h) {
+                bail!(
+                    "--compare: {} is {}x{}, the render will be {w}x{h}",
+                    r.display(),
+                    img.width,
+                    img.height
+                );
+            }
+            Some((r.clone(), img))
+        }
+        None => None,
+    };
     let bars = Bars(Mutex::new(None));
     let (img, figs) = driver::run_with(
         &s,
@@ -183,7 +220,7 @@ pub fn run(a: &Args) -> Result<ExitCode> {
         },
         &bars,
     )
-    .map_err(|e| anyhow::anyhow!("{e}"))?;
+    .map_err(pm_model::Error::from)?;
     if let Some(r) = record {
         eprintln!("recorded packet streams in {}", r.display());
     }
@@ -193,11 +230,15 @@ pub fn run(a: &Args) -> Result<ExitCode> {
     }
     write_images(&img, out)?;
     let mut json = serde_json::to_value(&figs)?;
-    if let Some(r) = &a.compare {
-        json["error"] = compare(&img, r)?;
+    if let Some((path, r)) = &reference {
+        json["error"] = compare(&img, r, path)?;
     }
-    std::fs::write(out.join("stats.json"), serde_json::to_string_pretty(&json)?)
-        .with_context(|| format!("writing {}/stats.json", out.display()))?;
+    let stats = out.join("stats.json");
+    pm_model::render::streams::write_atomic(
+        &stats,
+        serde_json::to_string_pretty(&json)?.as_bytes(),
+    )
+    .with_context(|| format!("writing {}", stats.display()))?;
     let st = &figs.render;
     println!(
         "render {}: {}x{} ({:?}), {} tiles, maps: {}",
@@ -259,7 +300,7 @@ pub fn run(a: &Args) -> Result<ExitCode> {
             e["reference"].as_str().unwrap_or(""),
             e["rmse"].as_f64().unwrap_or(f64::NAN),
             e["relative_rmse"].as_f64().unwrap_or(f64::NAN),
-            e["psnr_db"].as_f64().unwrap_or(f64::NAN),
+            e["psnr_db"].as_f64().unwrap_or(f64::INFINITY),
             e["rmse_4x4_blocks"].as_f64().unwrap_or(f64::NAN),
             e["relative_rmse_4x4_blocks"].as_f64().unwrap_or(f64::NAN),
             e["relative_rmse_4x4_blocks_clamped"].as_f64().unwrap_or(f64::NAN)

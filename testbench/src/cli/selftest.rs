@@ -10,6 +10,7 @@ use anyhow::{bail, Context};
 use pm_model::{catalog, hw::selftest_top::SelftestTop, params::Params, sim::CycleModel};
 #[cfg(pm_rtl)]
 use pm_testbench::{
+    error::Error,
     harness::lockstep::{self, Injection, Options, Stimulus, VcdMode},
     stim::selftest_top::SelftestStim,
     verilated::{PM_SELFTEST_TOP, VERILATOR_VERSION},
@@ -62,19 +63,23 @@ pub fn run(_: &Args) -> Result<ExitCode> {
 pub fn run(a: &Args) -> Result<ExitCode> {
     let (cycles, seed) = (a.cycles, a.seed);
     let params = Params::HARDWARE;
-    let mut model = SelftestTop::new(&params);
+    let model = SelftestTop::new(&params);
+    if cycles == 0 {
+        return Err(Error::flag("--cycles", "0 cycles is no work: give at least 1").into());
+    }
     let inject = a.inject_flip.as_deref().map(parse_injection).transpose()?;
     if let Some(i) = &inject {
-        let Some(idx) = model.ports().index(&i.port) else {
-            bail!("--inject-flip: pm_selftest_top has no port `{}`", i.port);
-        };
-        let w = model.ports().ports()[idx].width;
-        if i.bit >= w {
-            bail!(
-                "--inject-flip: port {} has {w} bits, bit {} does not exist",
-                i.port,
-                i.bit
-            );
+        lockstep::check_injection(model.ports(), i)?;
+        if i.cycle >= cycles {
+            return Err(Error::flag(
+                "--inject-flip",
+                format!(
+                    "cycle {} is past the run's last cycle {} (--cycles {cycles})",
+                    i.cycle,
+                    cycles - 1
+                ),
+            )
+            .into());
         }
     }
     let vcd_mode = match (&a.vcd, a.vcd_window) {
@@ -100,13 +105,27 @@ pub fn run(a: &Args) -> Result<ExitCode> {
         catalog::packets(&params).len()
     );
     let t = std::time::Instant::now();
+    let mut model = model;
     let o = lockstep::run(&mut model, &PM_SELFTEST_TOP, &make, &opts)?;
     let secs = t.elapsed().as_secs_f64();
+    if let Some(m) = &o.mismatch {
+        // The report before anything about files, which may have failed.
+        println!("{m}");
+    }
     for f in &o.files {
         println!("wrote {}", f.display());
     }
+    if let Some(e) = &o.vcd_error {
+        eprintln!("pmsim: error: the waveforms could not be written: {e}");
+    }
     for (port, n) in &o.transactions {
         println!("  {port}: {n} transactions");
+    }
+    if opts.inject.is_some() && !o.injected {
+        eprintln!(
+            "warning: --inject-flip: the run ended at cycle {} before the injection's cycle",
+            o.cycles
+        );
     }
     match &o.mismatch {
         None => {
@@ -118,7 +137,6 @@ pub fn run(a: &Args) -> Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         Some(m) => {
-            println!("{m}");
             println!(
                 "selftest FAILED at cycle {} (1 mismatch; the run stops at the first)",
                 m.cycle

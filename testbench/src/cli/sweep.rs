@@ -30,6 +30,9 @@ pub struct Args {
     /// Samples per pixel of the rendered reference.
     #[arg(long, value_name = "N", default_value_t = sweep::DEFAULT_REF_SPP, conflicts_with = "reference")]
     pub ref_spp: u32,
+    /// Keep the rows an interrupted sweep left in DIR/sweep.csv and render only the others.
+    #[arg(long)]
+    pub resume: bool,
 }
 
 pub fn run(a: &Args) -> Result<ExitCode> {
@@ -44,6 +47,7 @@ pub fn run(a: &Args) -> Result<ExitCode> {
         reference: a.reference.as_deref(),
         ref_spp: a.ref_spp,
         progress: true,
+        resume: a.resume,
     })?;
     println!(
         "sweep {}: {} points of `{spec}` at {} against {} in {:.1} s",

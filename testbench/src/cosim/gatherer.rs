@@ -9,6 +9,7 @@
 //! the double's (a few records per request at addresses derived from the request's position
 //! cell, served from a synthetic image), and every figure printed says so.
 
+use crate::error::Error;
 use crate::harness::lockstep::{self, Options, Stimulus, VcdMode};
 use crate::stim::common::ReadyPattern;
 use crate::stim::photon_gatherer::{
@@ -20,14 +21,14 @@ use anyhow::{bail, Context, Result};
 use pm_model::hw::pg_proc_double::ProcDouble;
 use pm_model::hw::pg_processor::PgProcPort;
 use pm_model::hw::pg_processor::ProcModel;
+use pm_model::hw::pg_queues::JobKind;
 use pm_model::hw::photon_gatherer::PhotonGatherer;
+use pm_model::packet::PacketBits;
 use pm_model::params::Params;
 use pm_model::params::PG_PROCESSORS;
-use pm_model::render::streams::Line;
+use pm_model::render::streams::{self, Recording, Stream};
 use pm_model::sim::{CycleModel, PortKind};
 use std::cell::RefCell;
-use std::collections::BTreeMap;
-use std::io::BufRead;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::rc::Rc;
@@ -40,48 +41,48 @@ pub const PROCESSOR_REAL: &str = "pm_pg_processor (photon processors)";
 pub fn hex_words(hex: &str, width: usize) -> Result<Vec<u32>> {
     let bits = pm_model::render::streams::from_hex(hex, width)
         .with_context(|| format!("bad hex word of {width} bits"))?;
-    let mut w = vec![0u32; width.div_ceil(32)];
-    for (i, b) in bits.iter().enumerate() {
-        if *b {
+    Ok(bits_words(&bits, width))
+}
+
+/// `n` bits of a word as little-endian 32-bit words.
+fn bits_words(bits: &PacketBits, n: usize) -> Vec<u32> {
+    let mut w = vec![0u32; n.div_ceil(32)];
+    for (i, b) in bits.iter().by_vals().enumerate().take(n) {
+        if b {
             w[i / 32] |= 1 << (i % 32);
         }
     }
-    Ok(w)
+    w
 }
 
-fn read_stream(path: &Path, into: &mut BTreeMap<u32, Vec<Vec<u32>>>) -> Result<()> {
-    let f = std::fs::File::open(path).with_context(|| format!("opening {}", path.display()))?;
-    for (n, line) in std::io::BufReader::new(f).lines().enumerate() {
-        let line = line?;
-        if line.trim().is_empty() {
-            continue;
-        }
-        let l: Line = serde_json::from_str(&line)
-            .with_context(|| format!("{}:{}: not a stream line", path.display(), n + 1))?;
-        let w =
-            hex_words(&l.hex, l.width).with_context(|| format!("{}:{}", path.display(), n + 1))?;
-        into.entry(l.tile).or_default().push(job_word(w));
-    }
-    Ok(())
-}
-
-/// The gatherer's inputs per tile from a recording (tiles in index order; a tile with no
-/// gatherer traffic is kept, empty).
-pub fn read_tiles(dir: &Path) -> Result<Vec<Tile>> {
-    let mut fg = BTreeMap::new();
-    let mut req = BTreeMap::new();
-    read_stream(&dir.join("rc_to_pg.jsonl"), &mut fg)?;
-    read_stream(&dir.join("ctrl_to_pg.jsonl"), &mut req)?;
-    let last = fg.keys().chain(req.keys()).max().copied();
-    let Some(last) = last else {
-        bail!("{}: no photon-gatherer requests recorded", dir.display());
+/// The gatherer's inputs per tile of a checked recording (all `manifest.tiles` tiles; a tile
+/// with no gatherer traffic is kept, empty).
+pub fn tiles_of(rec: &Recording) -> Vec<Tile> {
+    let words = |s: Stream| -> Vec<Vec<Vec<u32>>> {
+        rec.per_tile(s)
+            .into_iter()
+            .map(|t| {
+                t.into_iter()
+                    .map(|b| job_word(bits_words(b, b.len())))
+                    .collect()
+            })
+            .collect()
     };
-    Ok((0..=last)
-        .map(|t| Tile {
-            fg: fg.remove(&t).unwrap_or_default(),
-            req: req.remove(&t).unwrap_or_default(),
-        })
-        .collect())
+    words(Stream::RcPg)
+        .into_iter()
+        .zip(words(Stream::CtrlPg))
+        .map(|(fg, req)| Tile { fg, req })
+        .collect()
+}
+
+/// The gatherer's inputs per tile from a recording, read and checked by
+/// `pm_model::render::streams::read` (docs/streams.md).
+pub fn read_tiles(dir: &Path) -> Result<Vec<Tile>> {
+    let rec = streams::read(dir).map_err(Error::from)?;
+    if rec.words[&Stream::RcPg].is_empty() && rec.words[&Stream::CtrlPg].is_empty() {
+        bail!("{}: no photon-gatherer requests recorded", dir.display());
+    }
+    Ok(tiles_of(&rec))
 }
 
 fn double_model() -> PhotonGatherer<ProcDouble> {
@@ -212,24 +213,85 @@ pub fn run_tiles(
     }
 }
 
-/// The real-processor setup of a recording: its map images and the k and radius its
-/// manifest names (a recording made with `--set k=...` keeps its own), else the scene's.
-pub fn real_setup_of(dir: &Path, scene: &Path) -> Result<RealSetup> {
-    let manifest: Option<pm_model::render::streams::Manifest> =
-        std::fs::read_to_string(dir.join("manifest.json"))
-            .ok()
-            .and_then(|t| serde_json::from_str(&t).ok());
-    if let Some(m) = manifest {
-        let global = std::fs::read(dir.join("global.pmkd"))
-            .with_context(|| format!("reading {}/global.pmkd", dir.display()))?;
-        let caustic = std::fs::read(dir.join("caustic.pmkd")).ok();
-        return real_setup(global, caustic, m.k as usize, m.max_radius);
+/// The real-processor setup of a checked recording: its map images and the k and radius its
+/// manifest names (a recording made with `--set k=...` keeps its own).
+pub fn real_setup_of(rec: &Recording) -> Result<RealSetup> {
+    if rec.params != Params::HARDWARE {
+        return Err(Error::Recording {
+            path: rec.dir.join("manifest.json"),
+            msg: format!(
+                "c_j_theta x c_j_phi = {} x {}: the RTL is generated for {} x {}",
+                rec.params.c_j_theta,
+                rec.params.c_j_phi,
+                Params::HARDWARE.c_j_theta,
+                Params::HARDWARE.c_j_phi
+            ),
+        }
+        .into());
     }
-    let s = pm_model::scene::load(scene).map_err(|e| anyhow::anyhow!("{e}"))?;
-    let global = std::fs::read(dir.join("global.pmkd"))
-        .with_context(|| format!("reading {}/global.pmkd", dir.display()))?;
-    let caustic = std::fs::read(dir.join("caustic.pmkd")).ok();
-    real_setup(global, caustic, s.run().k as usize, s.run().max_radius)
+    let global = rec.maps["global"].clone();
+    let caustic = rec.maps.get("caustic").cloned();
+    real_setup(
+        global,
+        caustic,
+        rec.manifest.k as usize,
+        rec.manifest.max_radius,
+    )
+    .with_context(|| format!("the photon maps of {}", rec.dir.display()))
+}
+
+/// Check the recorded results (`pg_to_ctrl`) against `oracle`: in each tile, the final-gather
+/// results in order answer the final gathers (`rc_to_pg`) in order, the other results the
+/// controller's requests (`ctrl_to_pg`) in order. With the functional gatherer as the oracle
+/// this proves the recording's maps and requests reproduce the render's answers.
+pub fn check_results(rec: &Recording, oracle: &Oracle) -> Result<()> {
+    let path = rec.dir.join("pg_to_ctrl.jsonl");
+    let res_w = pm_model::hw::pg_processor::PG_RES_W;
+    let (fg, req, res) = (
+        rec.per_tile(Stream::RcPg),
+        rec.per_tile(Stream::CtrlPg),
+        rec.per_tile(Stream::PgCtrl),
+    );
+    for (t, res) in res.iter().enumerate() {
+        let (mut f, mut q) = (fg[t].iter(), req[t].iter());
+        for (i, r) in res.iter().enumerate() {
+            let is_fg = pm_model::packet::load(r, 1, 2) == 0;
+            let (kind, w) = if is_fg {
+                (JobKind::FinalGather, f.next())
+            } else {
+                let w = q.next();
+                let k = match w.map(|b| b[1]) {
+                    Some(true) => JobKind::IsRavg,
+                    _ => JobKind::Caustic,
+                };
+                (k, w)
+            };
+            let Some(w) = w else {
+                return Err(Error::Recording {
+                    path,
+                    msg: format!("tile {t}: result {i} answers no request"),
+                }
+                .into());
+            };
+            let want = oracle(kind, &job_word(bits_words(w, w.len())));
+            let got = bits_words(r, res_w);
+            if want != got {
+                let hex =
+                    |v: &[u32]| -> String { v.iter().rev().map(|x| format!("{x:08x}")).collect() };
+                return Err(Error::Recording {
+                    path,
+                    msg: format!(
+                        "tile {t}: result {i} ({kind:?}) is {}, the functional gatherer over \
+                         the recorded maps answers {}",
+                        hex(&got),
+                        hex(&want)
+                    ),
+                }
+                .into());
+            }
+        }
+    }
+    Ok(())
 }
 
 /// Arguments of `pmsim cosim gatherer`.
@@ -238,7 +300,8 @@ pub struct CosimArgs {
     /// `[run]` overrides for the render that records the streams (`--set KEY=VALUE`).
     pub set: Vec<String>,
     pub streams: Option<PathBuf>,
-    pub size: String,
+    /// Image size of the render that records the streams (`None`: 16x16).
+    pub size: Option<String>,
     pub tiles: Option<usize>,
     pub seed: u64,
     pub vcd: Option<PathBuf>,
@@ -250,18 +313,58 @@ pub struct CosimArgs {
     pub max_requests: Option<usize>,
 }
 
+/// Refuse flags that would do no work or be ignored (docs/streams.md "cosim").
+fn check_flags(a: &CosimArgs) -> Result<()> {
+    if a.tiles == Some(0) {
+        return Err(Error::flag("--tiles", "0 tiles is no work: give at least 1").into());
+    }
+    if a.max_requests == Some(0) {
+        return Err(Error::flag("--max-requests", "0 requests is no work: give at least 1").into());
+    }
+    if a.watchdog == 0 {
+        return Err(Error::flag("--watchdog", "0 cycles stops every run at once").into());
+    }
+    if a.streams.is_some() {
+        if !a.set.is_empty() {
+            return Err(Error::flag(
+                "--set",
+                "changes the render that records the streams, and --streams replays an \
+                 existing recording (its manifest fixes k and the radius): drop one",
+            )
+            .into());
+        }
+        if a.size.is_some() {
+            return Err(Error::flag(
+                "--size",
+                "is the size of the render that records the streams, and --streams replays \
+                 an existing recording: drop one",
+            )
+            .into());
+        }
+    }
+    Ok(())
+}
+
 pub fn cosim_gatherer(a: &CosimArgs) -> Result<ExitCode> {
+    check_flags(a)?;
+    if let Some(v) = &a.vcd {
+        crate::harness::vcd::check_dir(v)?;
+    }
     let dir = match &a.streams {
         Some(d) => d.clone(),
         None => {
+            let size = a.size.as_deref().unwrap_or("16x16");
+            // The scene and its overrides are checked before the render starts.
+            pm_model::scene::load_with_run_overrides(&a.scene, &a.set)
+                .map_err(|e| Error::Model(e.into()))?;
             let d = PathBuf::from("out/cosim/streams");
             let out = PathBuf::from("out/cosim/render");
-            std::fs::create_dir_all(&d)?;
-            let exe = std::env::current_exe()?;
+            std::fs::create_dir_all(&d).map_err(Error::path("creating", &d))?;
+            let exe = std::env::current_exe().context("finding the pmsim executable")?;
             let st = std::process::Command::new(exe)
                 .arg("render")
                 .arg(&a.scene)
-                .args(["--size", &a.size, "--record"])
+                .args(["--size", size, "--record"])
                 .arg(&d)
                 .args(a.set.iter().flat_map(|kv| ["--set", kv.as_str()]))
                 .arg("--out")
@@ -274,8 +377,31 @@ pub fn cosim_gatherer(a: &CosimArgs) -> Result<ExitCode> {
             d
         }
     };
-    let mut tiles = read_tiles(&dir)?;
+    let rec = streams::read(&dir).map_err(Error::from)?;
+    if a.streams.is_some() {
+        let named = Path::new(&rec.manifest.scene);
+        if named != a.scene {
+            eprintln!(
+                "warning: {} was recorded from {}, not {} (the recording decides; the scene \
+                 argument is not read with --streams)",
+                dir.display(),
+                rec.manifest.scene,
+                a.scene.display()
+            );
+        }
+    }
+    let mut tiles = tiles_of(&rec);
+    if tiles.iter().all(|t| t.fg.is_empty() && t.req.is_empty()) {
+        bail!("{}: no photon-gatherer requests recorded", dir.display());
+    }
     if let Some(n) = a.tiles {
+        if n > tiles.len() {
+            return Err(Error::flag(
+                "--tiles",
+                format!("{n}: {} has only {} tiles", dir.display(), tiles.len()),
+            )
+            .into());
+        }
         tiles.truncate(n);
     }
     if let Some(n) = a.max_requests {
@@ -287,8 +413,11 @@ pub fn cosim_gatherer(a: &CosimArgs) -> Result<ExitCode> {
     let procs = if a.double {
         Procs::Double
     } else {
-        Procs::Real(Rc::new(real_setup_of(&dir, &a.scene)?))
+        let setup = real_setup_of(&rec)?;
+        check_results(&rec, &*setup.oracle)?;
+        Procs::Real(Rc::new(setup))
     };
+    drop(rec);
     let total: usize = tiles.iter().map(|t| t.fg.len() + t.req.len()).sum();
     println!(
         "cosim gatherer: {} tiles, {total} requests from {}; processors: {}",

@@ -2,6 +2,7 @@
 //! Rust cycle model, and every output port is compared bit for bit. At the first difference
 //! (or the first SVA failure) the run stops with a [`Mismatch`] report.
 
+use crate::error::Error;
 use crate::harness::report::{self, Mismatch};
 use crate::harness::vcd::ModelVcd;
 use crate::verilated::{Rtl, TopFns};
@@ -73,6 +74,10 @@ pub struct Outcome {
     pub mismatch: Option<Box<Mismatch>>,
     /// Files written (waveforms).
     pub files: Vec<PathBuf>,
+    /// Why the mismatch's waveforms could not be written (the report is kept either way).
+    pub vcd_error: Option<String>,
+    /// The cycle of [`Options::inject`] was reached and the bit flipped.
+    pub injected: bool,
     /// Completed handshakes per qualified port group (`valid && ready`), for summaries.
     pub transactions: Vec<(String, u64)>,
     /// Why the stimulus ended the run early, if it did ([`Stimulus::finished`]).
@@ -150,12 +155,16 @@ pub fn run(
     opts: &Options,
 ) -> anyhow::Result<Outcome> {
     Rtl::check_ports(fns, model.ports())?;
+    // The waveform folder is checked before the run, so that a mismatch's waveforms can be
+    // written when it comes.
+    if let VcdMode::Full(dir) | VcdMode::Window(dir, _) = &opts.vcd {
+        crate::harness::vcd::check_dir(dir)?;
+    }
     let full = matches!(opts.vcd, VcdMode::Full(_));
     let mut rtl = Rtl::new(fns, full);
     let mut model_vcd = None;
     let mut files = Vec::new();
     if let VcdMode::Full(dir) = &opts.vcd {
-        std::fs::create_dir_all(dir)?;
         let r = dir.join("rtl.vcd");
         rtl.vcd_open(&r)?;
         let m = dir.join("model.vcd");
@@ -181,12 +190,9 @@ pub fn run(
     let inject = opts
         .inject
         .as_ref()
-        .map(|i| {
-            pm.index(&i.port)
-                .map(|idx| (i.cycle, pm.range(idx).start, i.bit))
-                .ok_or_else(|| anyhow::anyhow!("--inject: the design has no port `{}`", i.port))
-        })
+        .map(|i| check_injection(&pm, i))
         .transpose()?;
+    let mut injected = false;
 
     let mut hs = Handshakes::new(&pm);
     for cycle in 0..opts.cycles {
@@ -195,6 +201,7 @@ pub fn run(
         if let Some((c, word, bit)) = inject {
             if c == cycle {
                 out_m[word + bit / 32] ^= 1 << (bit % 32);
+                injected = true;
             }
         }
         rtl.cycle(&inp, &mut out_r);
@@ -225,17 +232,26 @@ pub fn run(
             rtl.vcd_close();
             // One Verilated instance at a time (the window replay makes another).
             drop(rtl);
+            // The report first: nothing that can fail (waveform writing) may lose it.
+            let m = report::build(model, &ring, cycle, sva, opts);
+            let mut vcd_error = None;
             if let Some(v) = model_vcd.take() {
-                v.finish()?;
+                if let Err(e) = v.finish() {
+                    vcd_error = Some(format!("{e:#}"));
+                }
             }
             if let VcdMode::Window(dir, n) = &opts.vcd {
-                files.extend(write_window(model, fns, make_stim, &ring, cycle, *n, dir)?);
+                match write_window(model, fns, make_stim, &ring, cycle, *n, dir) {
+                    Ok(f) => files.extend(f),
+                    Err(e) => vcd_error = Some(format!("{e:#}")),
+                }
             }
-            let m = report::build(model, &ring, cycle, sva, opts);
             return Ok(Outcome {
                 cycles: cycle + 1,
                 mismatch: Some(Box::new(m)),
                 files,
+                vcd_error,
+                injected,
                 transactions: hs.totals(),
                 stopped: None,
             });
@@ -251,6 +267,8 @@ pub fn run(
                 cycles: cycle + 1,
                 mismatch: None,
                 files,
+                vcd_error: None,
+                injected,
                 transactions: hs.totals(),
                 stopped: Some(reason),
             });
@@ -264,9 +282,46 @@ pub fn run(
         cycles: opts.cycles,
         mismatch: None,
         files,
+        vcd_error: None,
+        injected,
         transactions: hs.totals(),
         stopped: None,
     })
+}
+
+/// The (cycle, output word, bit) of an injection: the port must be an output of the design
+/// (the flip is applied to the model's outputs, in the output buffer's word range) and the
+/// bit inside it.
+pub fn check_injection(pm: &PortMap, i: &Injection) -> anyhow::Result<(u64, usize, usize)> {
+    let Some(idx) = pm.index(&i.port) else {
+        return Err(Error::flag(
+            "--inject-flip",
+            format!("the design has no port `{}`", i.port),
+        )
+        .into());
+    };
+    let p = &pm.ports()[idx];
+    if p.dir != PortDir::Out {
+        return Err(Error::flag(
+            "--inject-flip",
+            format!(
+                "`{}` is an input; only the model's outputs can be flipped",
+                i.port
+            ),
+        )
+        .into());
+    }
+    if i.bit >= p.width {
+        return Err(Error::flag(
+            "--inject-flip",
+            format!(
+                "port {} has {} bits, bit {} does not exist",
+                i.port, p.width, i.bit
+            ),
+        )
+        .into());
+    }
+    Ok((i.cycle, pm.range(idx).start, i.bit))
 }
 
 /// A 1-bit signal: (it is an input, its handle).
@@ -330,7 +385,7 @@ fn write_window(
     window: u64,
     dir: &Path,
 ) -> anyhow::Result<Vec<PathBuf>> {
-    std::fs::create_dir_all(dir)?;
+    std::fs::create_dir_all(dir).map_err(Error::path("creating", dir))?;
     let first = fail.saturating_sub(window.saturating_sub(1));
     let m = dir.join("model.vcd");
     let mut v = ModelVcd::create(&m, model)?;

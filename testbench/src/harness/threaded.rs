@@ -124,6 +124,8 @@ pub fn run<M: CycleModel + Send + 'static>(
                 cycles: f.cycles,
                 mismatch: None,
                 files: Vec::new(),
+                vcd_error: None,
+                injected: false,
                 transactions: Vec::new(),
                 stopped: f.stopped,
             },

@@ -14,7 +14,19 @@ fn index(width: usize) -> Option<ReferenceIndex> {
     (width > 1).then(|| ReferenceIndex::Range(width as i32 - 1, 0))
 }
 
+/// Check at the start of a run that waveforms can be written into `dir`: create it and a
+/// probe file in it, so a mismatch found later does not fail on the folder.
+pub fn check_dir(dir: &Path) -> anyhow::Result<()> {
+    use crate::error::Error;
+    std::fs::create_dir_all(dir).map_err(Error::path("creating the waveform folder", dir))?;
+    let probe = dir.join(format!(".pmsim-probe-{}", std::process::id()));
+    File::create(&probe).map_err(Error::path("writing in the waveform folder", dir))?;
+    std::fs::remove_file(&probe).map_err(Error::path("removing", &probe))?;
+    Ok(())
+}
+
 pub struct ModelVcd {
+    path: std::path::PathBuf,
     w: vcd::Writer<BufWriter<File>>,
     clk: IdCode,
     /// (id, buffer is input?, word offset, width) per port.
@@ -38,8 +50,12 @@ fn bits(words: &[u32], width: usize) -> Vec<Value> {
 
 impl ModelVcd {
     pub fn create(path: &Path, model: &dyn CycleModel) -> anyhow::Result<Self> {
-        let f = File::create(path)
-            .map_err(|e| anyhow::anyhow!("cannot create {}: {e}", path.display()))?;
+        use anyhow::Context;
+        Self::create_in(path, model).with_context(|| format!("writing {}", path.display()))
+    }
+
+    fn create_in(path: &Path, model: &dyn CycleModel) -> anyhow::Result<Self> {
+        let f = File::create(path).map_err(crate::error::Error::path("creating", path))?;
         let mut w = vcd::Writer::new(BufWriter::new(f));
         w.timescale(1, TimescaleUnit::PS)?;
         w.add_module("TOP")?;
@@ -76,6 +92,7 @@ impl ModelVcd {
         w.enddefinitions()?;
         let n = ports.len() + internals.len();
         Ok(ModelVcd {
+            path: path.to_path_buf(),
             w,
             clk,
             ports,
@@ -100,6 +117,19 @@ impl ModelVcd {
     /// Record one cycle: inputs and outputs with the clock low at 10*cycle, the clock high and
     /// the post-edge outputs and internals at 10*cycle + 5.
     pub fn cycle(
+        &mut self,
+        cycle: u64,
+        inp: &[u32],
+        out_pre: &[u32],
+        out_post: &[u32],
+        internals_post: &[u64],
+    ) -> anyhow::Result<()> {
+        use anyhow::Context;
+        self.cycle_in(cycle, inp, out_pre, out_post, internals_post)
+            .with_context(|| format!("writing {}", self.path.display()))
+    }
+
+    fn cycle_in(
         &mut self,
         cycle: u64,
         inp: &[u32],
@@ -134,7 +164,10 @@ impl ModelVcd {
     }
 
     pub fn finish(mut self) -> anyhow::Result<()> {
-        self.w.flush()?;
+        let p = self.path.clone();
+        self.w
+            .flush()
+            .map_err(crate::error::Error::path("writing", p))?;
         Ok(())
     }
 }

@@ -55,39 +55,56 @@ pub struct Vector {
     pub line: usize,
 }
 
+/// Longest line of a vector file (bytes): `AAAA BBBB RRRR FF` is 17.
+pub const MAX_VECTOR_LINE: usize = 256;
+
+/// Parse one line of a vector file (`None`: blank or a `#` comment). Operands are 1 to 4 hex
+/// digits and nothing else (no sign, no `0x`).
+pub fn parse_line(line: &str, file: &str, n: usize) -> anyhow::Result<Option<Vector>> {
+    let l = line.trim();
+    if l.is_empty() || l.starts_with('#') {
+        return Ok(None);
+    }
+    let t: Vec<&str> = l.split_whitespace().collect();
+    // The line is short (MAX_VECTOR_LINE), but quote at most 40 characters of it.
+    let shown: String = l.chars().take(40).collect();
+    let more = if l.chars().count() > 40 { "..." } else { "" };
+    let bad = |what: &str| anyhow::anyhow!("{file}:{n}: {what}: `{shown}{more}`");
+    if t.len() < 3 || t.len() > 4 {
+        return Err(bad(
+            "expected `a b result [flags]` (hex operands, as testfloat_gen writes them)",
+        ));
+    }
+    let hex = |s: &str, name: &str, digits: usize| {
+        if s.is_empty() || !s.bytes().all(|c| c.is_ascii_hexdigit()) {
+            return Err(bad(&format!("{name} is not hex")));
+        }
+        if s.len() > digits {
+            return Err(bad(&format!("{name} has more than {} bits", 4 * digits)));
+        }
+        u16::from_str_radix(s, 16).map_err(|_| bad(&format!("{name} is not hex")))
+    };
+    let flags = match t.get(3) {
+        Some(f) => Some(hex(f, "flags", 2).map_err(|_| bad("flags are not 2 hex digits"))? as u8),
+        None => None,
+    };
+    Ok(Some(Vector {
+        a: hex(t[0], "operand a", 4)?,
+        b: hex(t[1], "operand b", 4)?,
+        expected: hex(t[2], "result", 4)?,
+        flags,
+        line: n,
+    }))
+}
+
 /// Parse `testfloat_gen f16_add` / `f16_mul` output: `AAAA BBBB RRRR FF` in hex per line.
 /// Blank lines and lines starting with `#` are skipped.
 pub fn parse(text: &str, file: &str) -> anyhow::Result<Vec<Vector>> {
     let mut out = Vec::new();
     for (i, line) in text.lines().enumerate() {
-        let l = line.trim();
-        if l.is_empty() || l.starts_with('#') {
-            continue;
+        if let Some(v) = parse_line(line, file, i + 1)? {
+            out.push(v);
         }
-        let t: Vec<&str> = l.split_whitespace().collect();
-        let bad = |what: &str| anyhow::anyhow!("{file}:{}: {what}: `{l}`", i + 1);
-        if t.len() < 3 || t.len() > 4 {
-            return Err(bad(
-                "expected `a b result [flags]` (hex operands, as testfloat_gen writes them)",
-            ));
-        }
-        let h16 = |s: &str, name: &str| {
-            if s.len() > 4 {
-                return Err(bad(&format!("{name} has more than 16 bits")));
-            }
-            u16::from_str_radix(s, 16).map_err(|_| bad(&format!("{name} is not hex")))
-        };
-        let flags = match t.get(3) {
-            Some(f) => Some(u8::from_str_radix(f, 16).map_err(|_| bad("flags are not hex"))?),
-            None => None,
-        };
-        out.push(Vector {
-            a: h16(t[0], "operand a")?,
-            b: h16(t[1], "operand b")?,
-            expected: h16(t[2], "result")?,
-            flags,
-            line: i + 1,
-        });
     }
     Ok(out)
 }
@@ -187,19 +204,56 @@ pub fn check(op: Op, vectors: &[Vector]) -> Tally {
     t
 }
 
-/// Read and check a vector file.
+/// Vectors checked per batch by [`check_file`] (its memory does not grow with the file).
+const FILE_BATCH: usize = 1 << 16;
+
+/// Read and check a vector file, line by line (lines of at most [`MAX_VECTOR_LINE`] bytes),
+/// in batches. A file without a vector is an error: it would check nothing.
 pub fn check_file(op: Op, path: &Path) -> anyhow::Result<Tally> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| anyhow::anyhow!("cannot read {}: {e}", path.display()))?;
-    let v = parse(&text, &path.display().to_string())?;
-    Ok(check(op, &v))
+    use pm_model::render::streams::bounded_lines;
+    let f = std::fs::File::open(path).map_err(crate::error::Error::path("reading", path))?;
+    let file = path.display().to_string();
+    let mut total = Tally::default();
+    let mut batch = Vec::with_capacity(FILE_BATCH);
+    let flush = |batch: &mut Vec<Vector>, total: &mut Tally| {
+        let t = check(op, batch);
+        total.passed += t.passed;
+        total.failed += t.failed;
+        let room = 20usize.saturating_sub(total.failures.len());
+        total.failures.extend(t.failures.into_iter().take(room));
+        batch.clear();
+    };
+    for l in bounded_lines(std::io::BufReader::new(f), path, MAX_VECTOR_LINE) {
+        let (n, text) = l.map_err(crate::error::Error::from)?;
+        if let Some(v) = parse_line(&text, &file, n)? {
+            batch.push(v);
+            if batch.len() == FILE_BATCH {
+                flush(&mut batch, &mut total);
+            }
+        }
+    }
+    if !batch.is_empty() {
+        flush(&mut batch, &mut total);
+    }
+    if total.passed + total.failed == 0 {
+        anyhow::bail!(
+            "{file}: no vectors (only blank or `#` lines): nothing to check; `pmsim fp16 add \
+             --generate N` writes some"
+        );
+    }
+    Ok(total)
 }
 
-/// Generate `count` vectors in testfloat_gen's format with SoftFloat as the oracle.
-pub fn generate(op: Op, count: u64, seed: u64) -> String {
+/// Write `count` vectors in testfloat_gen's format with SoftFloat as the oracle to `out`,
+/// one line at a time.
+pub fn generate_to(
+    op: Op,
+    count: u64,
+    seed: u64,
+    out: &mut dyn std::io::Write,
+) -> std::io::Result<()> {
     use rand::{Rng, SeedableRng};
     let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
-    let mut s = String::new();
     for _ in 0..count {
         let a = crate::stim::selftest_top::fp16_operand(&mut rng);
         let b: u16 = if rng.random_bool(0.5) {
@@ -207,9 +261,17 @@ pub fn generate(op: Op, count: u64, seed: u64) -> String {
         } else {
             rng.random()
         };
-        s.push_str(&format!("{a:04X} {b:04X} {:04X} 00\n", op.softfloat(a, b)));
+        writeln!(out, "{a:04X} {b:04X} {:04X} 00", op.softfloat(a, b))?;
     }
-    s
+    Ok(())
+}
+
+/// [`generate_to`] into a string.
+pub fn generate(op: Op, count: u64, seed: u64) -> String {
+    let mut v = Vec::new();
+    // Writing into a Vec cannot fail.
+    let _ = generate_to(op, count, seed, &mut v);
+    String::from_utf8(v).unwrap_or_default()
 }
 
 /// Every operand pair `a` in `a_range` x all `b`: RTL, model and SoftFloat must agree.

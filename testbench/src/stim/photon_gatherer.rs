@@ -517,12 +517,12 @@ pub fn real_setup(
     let caustic: Option<&'static [u8]> = caustic.map(|c| &*Box::leak(c.into_boxed_slice()));
     let (unified, cbase) = RecordMemory::unified(global, caustic);
     let parse = |b: &'static [u8]| -> anyhow::Result<ImageMap<'static>> {
-        let v = MapView::parse(b).map_err(|e| anyhow::anyhow!("{e}"))?;
-        ImageMap::new(v, k, max_radius).map_err(|e| anyhow::anyhow!("{e}"))
+        let v = MapView::parse(b).map_err(pm_model::Error::from)?;
+        Ok(ImageMap::new(v, k, max_radius).map_err(pm_model::Error::from)?)
     };
     let gm = parse(global)?;
     let cm = caustic.map(parse).transpose()?;
-    let cfg = PgConfig::from_maps(&gm, cm.as_ref(), cbase).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let cfg = PgConfig::from_maps(&gm, cm.as_ref(), cbase).map_err(pm_model::Error::from)?;
     let g = Gatherer {
         global: gm,
         caustic: cm,

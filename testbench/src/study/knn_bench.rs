@@ -3,7 +3,7 @@
 //! queries (same k and radius, no normal checks since kiddo has none), single-threaded, reported
 //! as a ratio measured in the same run.
 
-use anyhow::{anyhow, Result};
+use anyhow::Result;
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
 use pm_model::photon_map::knn::{gather, NormalCheck, Pruning, Query};
 use pm_model::photon_map::trace::{trace_photons, TraceOptions};
@@ -26,9 +26,9 @@ pub struct KnnBench {
 }
 
 pub fn run(scene_path: &Path, queries: usize) -> Result<KnnBench> {
-    let s = scene::load(scene_path).map_err(|e| anyhow!("{e}"))?;
+    let s = scene::load(scene_path).map_err(pm_model::Error::from)?;
     let run = s.run();
-    let traced = trace_photons(&s, &TraceOptions::from_run(run)).map_err(|e| anyhow!("{e}"))?;
+    let traced = trace_photons(&s, &TraceOptions::from_run(run)).map_err(pm_model::Error::from)?;
     // Query points on the scene's surfaces: photons of an independent tracing pass.
     let mut qo = TraceOptions::from_run(run);
     qo.seed ^= 0x5eed_0f9a;
@@ -36,14 +36,14 @@ pub fn run(scene_path: &Path, queries: usize) -> Result<KnnBench> {
     qo.caustic_photons = 0;
     qo.ravg_every = 0;
     let qs: Vec<_> = trace_photons(&s, &qo)
-        .map_err(|e| anyhow!("{e}"))?
+        .map_err(pm_model::Error::from)?
         .global_f64
         .into_iter()
         .take(queries)
         .map(|p| p.pos)
         .collect();
     let image = traced.global.to_image();
-    let view = MapView::parse(&image).map_err(|e| anyhow!("{e}"))?;
+    let view = MapView::parse(&image).map_err(pm_model::Error::from)?;
     let frame = view.frame();
     let k = run.k as usize;
     let steps = (run.max_radius / frame.step()).ceil() as u32;
@@ -52,13 +52,13 @@ pub fn run(scene_path: &Path, queries: usize) -> Result<KnnBench> {
     let mut counts = Vec::with_capacity(qs.len());
     let mut examined = 0u64;
     for q in &qs {
-        let pos = frame.quantize(*q).map_err(|e| anyhow!("{e}"))?;
+        let pos = frame.quantize(*q).map_err(pm_model::Error::from)?;
         let query = Query {
             check: NormalCheck::NONE,
             pruning: Pruning::Plane,
-            ..Query::new(pos, glam::Vec3::Y, k, steps).map_err(|e| anyhow!("{e}"))?
+            ..Query::new(pos, glam::Vec3::Y, k, steps).map_err(pm_model::Error::from)?
         };
-        let r = gather(&view, &query).map_err(|e| anyhow!("{e}"))?;
+        let r = gather(&view, &query).map_err(pm_model::Error::from)?;
         examined += r.counters.photons_examined;
         counts.push(r.neighbours.len());
     }

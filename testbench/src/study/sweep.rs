@@ -16,7 +16,7 @@ use pm_model::render::driver::{self, Progress, RunFigures};
 use pm_model::render::Numerics;
 use pm_model::scene::{self, Scene};
 use serde::Serialize;
-use std::fmt::Write as _;
+use std::io::Write as _;
 use std::path::{Path, PathBuf};
 
 /// The grid used when `--grid` is omitted: 144 points (docs/sweep.md gives its run time at the
@@ -184,7 +184,7 @@ pub fn override_run(text: &str, settings: &[(String, GridValue)]) -> Result<Stri
         .filter(|(k, _)| k != "numerics")
         .map(|(k, v)| (k.clone(), v.value.clone()))
         .collect();
-    scene::override_run_text(text, "the scene", &keys).map_err(|e| anyhow::anyhow!("{e}"))
+    Ok(scene::override_run_text(text, "the scene", &keys).map_err(pm_model::Error::from)?)
 }
 
 /// The numerics of a point (`packet` unless the grid says otherwise).
@@ -292,7 +292,8 @@ pub fn pareto_front(points: &[(f64, f64)]) -> Vec<bool> {
 }
 
 /// The reference: `file` if given, else `dir/reference.exr` if it was made for the same scene
-/// file, size and spp (`dir/reference.json`), else rendered now and cached there.
+/// (path and a hash of its text), size, spp and seed (`dir/reference.json`), else rendered now
+/// and cached there (both files written atomically).
 pub fn reference(
     base: &Scene,
     scene_path: &Path,
@@ -315,7 +316,7 @@ pub fn reference(
         Ok((img, p))
     };
     if let Some(f) = file {
-        let img = image_io::read_exr(f).map_err(|e| anyhow::anyhow!("{}: {e}", f.display()))?;
+        let img = image_io::read_exr(f).map_err(pm_model::Error::from)?;
         return check(img, f.to_path_buf());
     }
     if spp == 0 {
@@ -324,8 +325,11 @@ pub fn reference(
     let exr = dir.join("reference.exr");
     let meta_path = dir.join("reference.json");
     let seed = base.run().render_seed;
+    let text =
+        std::fs::read(scene_path).with_context(|| format!("reading {}", scene_path.display()))?;
     let meta = serde_json::json!({
         "scene": scene_path.display().to_string(),
+        "scene_fnv1a64": format!("{:016x}", pm_model::render::streams::fnv1a64(&text)),
         "width": cam.width,
         "height": cam.height,
         "spp": spp,
@@ -337,7 +341,7 @@ pub fn reference(
             .as_ref()
             == Some(&meta)
         {
-            let img = image_io::read_exr(&exr).map_err(|e| anyhow::anyhow!("{e}"))?;
+            let img = image_io::read_exr(&exr).map_err(pm_model::Error::from)?;
             eprintln!("sweep: reusing {}", exr.display());
             return check(img, exr);
         }
@@ -352,9 +356,21 @@ pub fn reference(
     let cb = |done: u64, _total: u64| bar.set_position(done);
     let img = pm_model::reference::render_reference(base, spp, seed, Some(&cb));
     bar.finish_and_clear();
-    image_io::write_exr(&img, &exr).map_err(|e| anyhow::anyhow!("{e}"))?;
-    std::fs::write(&meta_path, serde_json::to_string_pretty(&meta)?)
-        .with_context(|| format!("writing {}", meta_path.display()))?;
+    // The key is removed first and written last: a crash in between leaves no stale pair.
+    match std::fs::remove_file(&meta_path) {
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+            return Err(e).with_context(|| format!("removing {}", meta_path.display()))
+        }
+        _ => {}
+    }
+    let tmp = pm_model::render::streams::tmp_path(&exr);
+    image_io::write_exr(&img, &tmp).map_err(pm_model::Error::from)?;
+    std::fs::rename(&tmp, &exr).with_context(|| format!("writing {}", exr.display()))?;
+    pm_model::render::streams::write_atomic(
+        &meta_path,
+        serde_json::to_string_pretty(&meta)?.as_bytes(),
+    )
+    .with_context(|| format!("writing {}", meta_path.display()))?;
     Ok((img, exr))
 }
 
@@ -383,7 +399,7 @@ fn row(
     figs: &RunFigures,
     r: &Image,
 ) -> Result<Row> {
-    let e = |x: Result<f64, image_io::ImageError>| x.map_err(|e| anyhow::anyhow!("{e}"));
+    let e = |x: Result<f64, image_io::ImageError>| x.map_err(pm_model::Error::from);
     let peak = f64::from(image_io::max_value(r));
     let st = &figs.render;
     let (ci, cr) = (clamp01(img), clamp01(r));
@@ -433,10 +449,8 @@ fn csv_field(s: &str) -> String {
     }
 }
 
-/// `sweep.csv`: a header (`index`, the grid's keys, then [`CSV_COLUMNS`] but `index`) and one
-/// row per point (docs/sweep.md).
-pub fn csv(grid: &Grid, rows: &[Row]) -> String {
-    let mut out = String::new();
+/// The header of `sweep.csv`'s columns.
+fn csv_header(grid: &Grid) -> Vec<String> {
     let mut head = vec!["index".to_string()];
     head.extend(grid.axes.iter().map(|a| a.key.clone()));
     head.extend(
@@ -445,37 +459,147 @@ pub fn csv(grid: &Grid, rows: &[Row]) -> String {
             .filter(|c| **c != "index")
             .map(|c| c.to_string()),
     );
-    let _ = writeln!(
-        out,
-        "{}",
-        head.iter()
-            .map(|h| csv_field(h))
-            .collect::<Vec<_>>()
-            .join(",")
-    );
-    for r in rows {
-        let mut f = vec![r.index.to_string()];
-        f.extend(r.values.iter().cloned());
-        f.extend([
-            r.method.clone(),
-            format!("{:.6e}", r.rmse),
-            format!("{:.6e}", r.relative_rmse),
-            format!("{:.4}", r.psnr_db),
-            format!("{:.6e}", r.relative_rmse_clamped),
-            format!("{:.6e}", r.relative_rmse_4x4_clamped),
-            r.rays.to_string(),
-            r.photons_examined.to_string(),
-            r.photon_map_bytes_read.to_string(),
-            r.fg_gathers.to_string(),
-            format!("{:.4}", r.time_s),
-            r.pareto.to_string(),
-            r.label.clone(),
-        ]);
-        let _ = writeln!(
-            out,
-            "{}",
-            f.iter().map(|x| csv_field(x)).collect::<Vec<_>>().join(",")
+    head
+}
+
+/// One CSV line (with its newline).
+fn csv_line(fields: &[String]) -> String {
+    let mut l = fields
+        .iter()
+        .map(|x| csv_field(x))
+        .collect::<Vec<_>>()
+        .join(",");
+    l.push('\n');
+    l
+}
+
+/// Split one CSV line written by [`csv_line`] into its fields.
+fn csv_split(line: &str) -> Option<Vec<String>> {
+    let mut out = Vec::new();
+    let mut cur = String::new();
+    let mut chars = line.chars().peekable();
+    let mut quoted = false;
+    while let Some(c) = chars.next() {
+        match (quoted, c) {
+            (false, ',') => out.push(std::mem::take(&mut cur)),
+            (false, '"') if cur.is_empty() => quoted = true,
+            (true, '"') if chars.peek() == Some(&'"') => {
+                chars.next();
+                cur.push('"');
+            }
+            (true, '"') => quoted = false,
+            (_, c) => cur.push(c),
+        }
+    }
+    if quoted {
+        return None;
+    }
+    out.push(cur);
+    Some(out)
+}
+
+/// The fields of one row (pareto left empty while the sweep runs: it needs every row).
+fn row_fields(r: &Row, with_pareto: bool) -> Vec<String> {
+    let mut f = vec![r.index.to_string()];
+    f.extend(r.values.iter().cloned());
+    f.extend([
+        r.method.clone(),
+        format!("{:.6e}", r.rmse),
+        format!("{:.6e}", r.relative_rmse),
+        format!("{:.4}", r.psnr_db),
+        format!("{:.6e}", r.relative_rmse_clamped),
+        format!("{:.6e}", r.relative_rmse_4x4_clamped),
+        r.rays.to_string(),
+        r.photons_examined.to_string(),
+        r.photon_map_bytes_read.to_string(),
+        r.fg_gathers.to_string(),
+        format!("{:.4}", r.time_s),
+        if with_pareto {
+            r.pareto.to_string()
+        } else {
+            String::new()
+        },
+        r.label.clone(),
+    ]);
+    f
+}
+
+/// The rows of an interrupted sweep's `sweep.csv` for `--resume`: the header must be this
+/// grid's, and each row's index and label a point of it.
+pub fn read_rows(path: &Path, grid: &Grid) -> Result<Vec<Row>> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let mut lines = text.lines();
+    let head = csv_header(grid);
+    let got = lines.next().and_then(csv_split).unwrap_or_default();
+    if got != head {
+        bail!(
+            "{}: its columns are not this grid's ({}), so --resume cannot use its rows",
+            path.display(),
+            head.join(",")
         );
+    }
+    let points = grid.points();
+    let nk = grid.axes.len();
+    let mut rows = Vec::new();
+    for (n, l) in lines.enumerate() {
+        let at = n + 2;
+        let bad = |what: &str| anyhow::anyhow!("{}:{at}: {what}", path.display());
+        let f = csv_split(l).ok_or_else(|| bad("unterminated quote"))?;
+        if f.len() != head.len() {
+            bail!(bad(&format!(
+                "{} fields, the header has {}",
+                f.len(),
+                head.len()
+            )));
+        }
+        let num = |i: usize| -> Result<f64> {
+            f[i].parse::<f64>()
+                .map_err(|_| bad(&format!("column {} is not a number", head[i])))
+        };
+        let int = |i: usize| -> Result<u64> {
+            f[i].parse::<u64>()
+                .map_err(|_| bad(&format!("column {} is not an integer", head[i])))
+        };
+        let index = int(0)? as usize;
+        let c = 1 + nk;
+        let label = f[c + 12].clone();
+        match points.get(index) {
+            Some(p) if p.label() == label => {}
+            _ => bail!(bad(&format!(
+                "row {index} `{label}` is not a point of this grid"
+            ))),
+        }
+        if rows.iter().any(|r: &Row| r.index == index) {
+            bail!(bad(&format!("row {index} appears twice")));
+        }
+        rows.push(Row {
+            index,
+            label,
+            method: f[c].clone(),
+            values: f[1..c].to_vec(),
+            rmse: num(c + 1)?,
+            relative_rmse: num(c + 2)?,
+            psnr_db: num(c + 3)?,
+            relative_rmse_clamped: num(c + 4)?,
+            relative_rmse_4x4_clamped: num(c + 5)?,
+            rays: int(c + 6)?,
+            photons_examined: int(c + 7)?,
+            photon_map_bytes_read: int(c + 8)?,
+            fg_gathers: int(c + 9)?,
+            time_s: num(c + 10)?,
+            pareto: false,
+        });
+    }
+    Ok(rows)
+}
+
+/// `sweep.csv`: a header (`index`, the grid's keys, then [`CSV_COLUMNS`] but `index`) and one
+/// row per point (docs/sweep.md).
+pub fn csv(grid: &Grid, rows: &[Row]) -> String {
+    let mut out = csv_line(&csv_header(grid));
+    for r in rows {
+        out.push_str(&csv_line(&row_fields(r, true)));
     }
     out
 }
@@ -490,6 +614,8 @@ pub struct SweepOptions<'a> {
     pub ref_spp: u32,
     /// Show progress bars (indicatif hides them anyway when stderr is not a terminal).
     pub progress: bool,
+    /// Keep the rows of an interrupted sweep's `sweep.csv` and render only the others.
+    pub resume: bool,
 }
 
 /// What a sweep wrote.
@@ -501,18 +627,55 @@ pub struct SweepOutput {
 }
 
 /// Run the sweep: load every point (errors before any render), the reference, every point's
-/// render and error, then `sweep.csv` and `sweep.png` in `out`.
+/// render and error, each row appended to `sweep.csv` as it completes (with `resume`, the rows
+/// already there are kept and their points skipped), then `sweep.csv` again with the Pareto
+/// column (atomically) and `sweep.png` in `out`.
 pub fn run(o: &SweepOptions<'_>) -> Result<SweepOutput> {
     if o.grid.is_empty() {
         bail!("--grid has no points");
     }
     let points = load_points(o.scene, o.grid, o.size)?;
     std::fs::create_dir_all(o.out).with_context(|| format!("creating {}", o.out.display()))?;
-    let mut base = scene::load(o.scene).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let mut base = scene::load(o.scene).map_err(pm_model::Error::from)?;
     if let Some((w, h)) = o.size {
         base.set_image_size(w, h);
     }
+    let csv_path = o.out.join("sweep.csv");
+    let mut rows = if o.resume && csv_path.exists() {
+        let r = read_rows(&csv_path, o.grid)?;
+        eprintln!(
+            "sweep: --resume keeps {} of {} points from {}",
+            r.len(),
+            points.len(),
+            csv_path.display()
+        );
+        r
+    } else {
+        Vec::new()
+    };
+    let ref_json = o.out.join("reference.json");
+    let ref_key_before = std::fs::read(&ref_json).ok();
     let (reference, ref_path) = reference(&base, o.scene, o.reference, o.out, o.ref_spp)?;
+    if !rows.is_empty() && o.reference.is_none() && std::fs::read(&ref_json).ok() != ref_key_before
+    {
+        bail!(
+            "--resume: the reference was rendered again (the scene, size, spp or seed \
+             changed), so the rows in {} were measured against another one: run without \
+             --resume",
+            csv_path.display()
+        );
+    }
+    // The rows so far, then each new row as it completes.
+    let mut text = csv_line(&csv_header(o.grid));
+    for r in &rows {
+        text.push_str(&csv_line(&row_fields(r, false)));
+    }
+    pm_model::render::streams::write_atomic(&csv_path, text.as_bytes())
+        .with_context(|| format!("writing {}", csv_path.display()))?;
+    let mut append = std::fs::OpenOptions::new()
+        .append(true)
+        .open(&csv_path)
+        .with_context(|| format!("opening {}", csv_path.display()))?;
     let bar = if o.progress {
         ProgressBar::new(points.len() as u64)
     } else {
@@ -523,8 +686,11 @@ pub fn run(o: &SweepOptions<'_>) -> Result<SweepOutput> {
             .unwrap_or_else(|_| ProgressStyle::default_bar())
             .progress_chars("=> "),
     );
-    let mut rows = Vec::with_capacity(points.len());
+    bar.inc(rows.len() as u64);
     for (p, s) in &points {
+        if rows.iter().any(|r| r.index == p.index) {
+            continue;
+        }
         let numerics = numerics_of(p);
         let prog = PointProgress {
             bar: &bar,
@@ -539,9 +705,16 @@ pub fn run(o: &SweepOptions<'_>) -> Result<SweepOutput> {
                 p.label()
             );
         }
-        rows.push(row(p, s, numerics, &img, &figs, &reference)?);
+        let r = row(p, s, numerics, &img, &figs, &reference)?;
+        append
+            .write_all(csv_line(&row_fields(&r, false)).as_bytes())
+            .and_then(|()| append.flush())
+            .with_context(|| format!("appending to {}", csv_path.display()))?;
+        rows.push(r);
         bar.inc(1);
     }
+    drop(append);
+    rows.sort_by_key(|r| r.index);
     bar.finish_and_clear();
     let front = pareto_front(
         &rows
@@ -552,8 +725,7 @@ pub fn run(o: &SweepOptions<'_>) -> Result<SweepOutput> {
     for (r, f) in rows.iter_mut().zip(front) {
         r.pareto = f;
     }
-    let csv_path = o.out.join("sweep.csv");
-    std::fs::write(&csv_path, csv(o.grid, &rows))
+    pm_model::render::streams::write_atomic(&csv_path, csv(o.grid, &rows).as_bytes())
         .with_context(|| format!("writing {}", csv_path.display()))?;
     let png = o.out.join("sweep.png");
     plot(&rows, &png, o.scene)?;
