@@ -454,6 +454,58 @@ mod rtl {
         assert!(vcd.join("rtl.vcd").exists() && vcd.join("model.vcd").exists());
     }
 
+    // The cosim loader on mutated recordings: the reader, the tiles, the real-processor setup
+    // and the results check return a clean result, never panic (the oracle meets only words
+    // the reader let through, which may still differ from the render's).
+    proptest::proptest! {
+        #![proptest_config(proptest::test_runner::Config {
+            cases: std::env::var("PM_FUZZ_CASES").ok().and_then(|s| s.parse().ok()).unwrap_or(24),
+            failure_persistence: None,
+            rng_seed: proptest::test_runner::RngSeed::Fixed(
+                pm_model::sampling::seed_from_env("cosim_loader_fuzz", 0x5EED_0000_0000_0013),
+            ),
+            ..proptest::test_runner::Config::default()
+        })]
+        #[test]
+        fn the_cosim_loader_never_panics_on_mutated_words(
+            file in 0..3usize,
+            line in proptest::prelude::any::<usize>(),
+            bits in proptest::collection::vec(0..539usize, 1..4),
+        ) {
+            use pm_testbench::cosim::gatherer::{check_results, real_setup_of, tiles_of};
+            let name = ["rc_to_pg.jsonl", "ctrl_to_pg.jsonl", "pg_to_ctrl.jsonl"][file];
+            let d = copy("c-fuzz");
+            let n = std::fs::read_to_string(d.join(name)).unwrap().lines().count();
+            edit_json_line(&d, name, line % n, |v| {
+                use pm_model::render::streams::{from_hex, to_hex};
+                let w = v["width"].as_u64().unwrap() as usize;
+                let mut b = from_hex(v["hex"].as_str().unwrap(), w).unwrap();
+                for &k in &bits {
+                    let k = k % w;
+                    let x = b[k];
+                    b.set(k, !x);
+                }
+                v["hex"] = to_hex(&b, w).into();
+            });
+            if let Ok(rec) = pm_model::render::streams::read(&d) {
+                let tiles = tiles_of(&rec);
+                proptest::prop_assert_eq!(tiles.len(), 1);
+                let setup = real_setup_of(&rec).unwrap_or_else(|e| panic!("{e:#}"));
+                let _ = check_results(&rec, &*setup.oracle);
+            }
+            let _ = std::fs::remove_dir_all(&d);
+        }
+    }
+
+    #[test]
+    fn cosim_checks_the_vcd_folder_at_start() {
+        let d = tmp("c-vcd");
+        let file = d.join("a-file");
+        std::fs::write(&file, "x").unwrap();
+        let f = file.to_str().unwrap();
+        refused(&cosim(recording(), &["--vcd", f]), &[f]);
+    }
+
     // Findings 14 and 18: vector files.
     #[test]
     fn fp16_refuses_empty_signed_and_overlong_vector_files() {

@@ -728,7 +728,9 @@ pub fn run(o: &SweepOptions<'_>) -> Result<SweepOutput> {
     pm_model::render::streams::write_atomic(&csv_path, csv(o.grid, &rows).as_bytes())
         .with_context(|| format!("writing {}", csv_path.display()))?;
     let png = o.out.join("sweep.png");
-    plot(&rows, &png, o.scene)?;
+    let tmp = pm_model::render::streams::tmp_path(&png);
+    plot(&rows, &tmp, o.scene)?;
+    std::fs::rename(&tmp, &png).with_context(|| format!("writing {}", png.display()))?;
     Ok(SweepOutput {
         rows,
         csv: csv_path,
