@@ -111,9 +111,9 @@ pub const FORMAT: &str = "pmsim-streams-2";
 /// Longest line of a stream file (bytes, without the newline): the widest word (the 539-bit
 /// `pg_res` bus, 135 digits) and its fields fit in a quarter of it.
 pub const MAX_LINE: usize = 1024;
-/// Most tiles a manifest may declare: a 16384 x 16384 image (the largest `--size`) in the
-/// smallest tile (1 x 1 pixels) is more; this is 65536 16 x 16 tiles, a 4096 x 4096 image.
-pub const MAX_TILES: u32 = 1 << 16;
+/// Most tiles a manifest may declare: a 16384 x 16384 image (the largest `--size`) in
+/// 16 x 16 tiles. (Smaller tiles of such an image are more, and are refused when recording.)
+pub const MAX_TILES: u32 = 1 << 20;
 /// Largest photon-map image a manifest may declare (bytes).
 pub const MAX_MAP_BYTES: u64 = 1 << 32;
 /// Largest `max_radius` (scene units) a manifest may declare: the position format's range
@@ -325,6 +325,16 @@ pub fn write(
     global: &[u8],
     caustic: Option<&[u8]>,
 ) -> std::io::Result<()> {
+    if logs.len() > MAX_TILES as usize {
+        return Err(std::io::Error::new(
+            std::io::ErrorKind::InvalidInput,
+            format!(
+                "{} tiles: a recording holds at most {MAX_TILES} (use larger tiles or a \
+                 smaller --size)",
+                logs.len()
+            ),
+        ));
+    }
     std::fs::create_dir_all(dir)?;
     let manifest_path = dir.join("manifest.json");
     match std::fs::remove_file(&manifest_path) {

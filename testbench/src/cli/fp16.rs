@@ -68,6 +68,9 @@ pub fn run(a: &Args) -> Result<ExitCode> {
             .map_err(|e| anyhow::anyhow!("writing the vectors: {e}"))?;
         return Ok(ExitCode::SUCCESS);
     }
+    if !(1..=64).contains(&a.threads) {
+        bail!("--threads {}: give 1 to 64", a.threads);
+    }
     let tally = if a.exhaustive {
         eprintln!(
             "fp16 {op:?}: all 2^32 operand pairs on {} threads (RTL, model, SoftFloat)...",

@@ -64,6 +64,11 @@ pub fn run(a: &Args) -> Result<ExitCode> {
     let (cycles, seed) = (a.cycles, a.seed);
     let params = Params::HARDWARE;
     let model = SelftestTop::new(&params);
+    if a.vcd_window == Some(0) {
+        return Err(
+            Error::flag("--vcd-window", "0 cycles records nothing: give at least 1").into(),
+        );
+    }
     if cycles == 0 {
         return Err(Error::flag("--cycles", "0 cycles is no work: give at least 1").into());
     }
@@ -85,7 +90,7 @@ pub fn run(a: &Args) -> Result<ExitCode> {
     let vcd_mode = match (&a.vcd, a.vcd_window) {
         (None, _) => VcdMode::Off,
         (Some(d), None) => VcdMode::Full(d.clone()),
-        (Some(d), Some(n)) => VcdMode::Window(d.clone(), n.max(1)),
+        (Some(d), Some(n)) => VcdMode::Window(d.clone(), n),
     };
     let mut repro = format!("pmsim selftest --cycles {cycles} --seed {seed}");
     if let Some(s) = &a.inject_flip {

@@ -522,6 +522,9 @@ fn report(r: &RunResult, label: &str) -> bool {
     for f in &o.files {
         println!("  wrote {}", f.display());
     }
+    if let Some(e) = &o.vcd_error {
+        eprintln!("pmsim: error: the waveforms could not be written: {e}");
+    }
     o.mismatch.is_none() && b.errors.is_empty() && o.stopped.as_deref() == Some("done")
 }
 

@@ -325,7 +325,8 @@ pub fn exhaustive(op: Op, threads: u32) -> Tally {
             })
             .collect();
         hs.into_iter()
-            .map(|h| h.join().unwrap_or_default())
+            // A panicking thread must not count as an empty, passing share.
+            .map(|h| h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)))
             .collect()
     });
     let mut t = Tally::default();
