@@ -235,11 +235,14 @@ fn set_errors_name_the_flag_and_k_is_bounded() {
 mod rtl {
     use super::*;
 
+    /// `pmsim cosim gatherer` on `rec`, with the scene it was recorded from (so that an old
+    /// pmsim's fallback to the scene would work, and only the checks can refuse).
     fn cosim(rec: &Path, extra: &[&str]) -> Output {
+        let sc = scene("cornell_box.toml");
         let mut a = vec![
             "cosim",
             "gatherer",
-            "unused.toml",
+            sc.to_str().unwrap(),
             "--streams",
             rec.to_str().unwrap(),
             "--max-requests",
