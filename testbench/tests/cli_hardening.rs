@@ -494,7 +494,7 @@ mod rtl {
                 let tiles = tiles_of(&rec);
                 proptest::prop_assert_eq!(tiles.len(), 1);
                 let setup = real_setup_of(&rec).unwrap_or_else(|e| panic!("{e:#}"));
-                let _ = check_results(&rec, &*setup.oracle);
+                let _ = check_results(&rec, &*setup.oracle, tiles.len());
             }
             let _ = std::fs::remove_dir_all(&d);
         }

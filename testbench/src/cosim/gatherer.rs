@@ -243,8 +243,9 @@ pub fn real_setup_of(rec: &Recording) -> Result<RealSetup> {
 /// Check the recorded results (`pg_to_ctrl`) against `oracle`: in each tile, the final-gather
 /// results in order answer the final gathers (`rc_to_pg`) in order, the other results the
 /// controller's requests (`ctrl_to_pg`) in order. With the functional gatherer as the oracle
-/// this proves the recording's maps and requests reproduce the render's answers.
-pub fn check_results(rec: &Recording, oracle: &Oracle) -> Result<()> {
+/// this proves the recording's maps and requests reproduce the render's answers. Only the
+/// first `tiles` tiles (those a run replays) are checked.
+pub fn check_results(rec: &Recording, oracle: &Oracle, tiles: usize) -> Result<()> {
     let path = rec.dir.join("pg_to_ctrl.jsonl");
     let res_w = pm_model::hw::pg_processor::PG_RES_W;
     let (fg, req, res) = (
@@ -252,7 +253,7 @@ pub fn check_results(rec: &Recording, oracle: &Oracle) -> Result<()> {
         rec.per_tile(Stream::CtrlPg),
         rec.per_tile(Stream::PgCtrl),
     );
-    for (t, res) in res.iter().enumerate() {
+    for (t, res) in res.iter().enumerate().take(tiles) {
         let (mut f, mut q) = (fg[t].iter(), req[t].iter());
         for (i, r) in res.iter().enumerate() {
             let is_fg = pm_model::packet::load(r, 1, 2) == 0;
@@ -414,7 +415,7 @@ pub fn cosim_gatherer(a: &CosimArgs) -> Result<ExitCode> {
         Procs::Double
     } else {
         let setup = real_setup_of(&rec)?;
-        check_results(&rec, &*setup.oracle)?;
+        check_results(&rec, &*setup.oracle, tiles.len())?;
         Procs::Real(Rc::new(setup))
     };
     drop(rec);
