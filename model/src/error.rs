@@ -115,10 +115,9 @@ mod tests {
             dir: "out/streams".into(),
             source: io,
         });
-        assert_eq!(
-            e.to_string(),
-            "recording packet streams in out/streams: denied"
-        );
+        // The message names the folder; the cause is the source, not repeated in the message
+        // (the CLI prints the chain: `... in out/streams: denied`).
+        assert_eq!(e.to_string(), "recording packet streams in out/streams");
         assert_eq!(e.source().map(|s| s.to_string()).as_deref(), Some("denied"));
     }
 }

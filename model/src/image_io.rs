@@ -19,8 +19,9 @@ use image::{DynamicImage, ImageFormat, Rgb32FImage, RgbImage};
 /// Errors of image I/O and of the metrics.
 #[derive(Debug, thiserror::Error)]
 pub enum ImageError {
-    /// The file could not be read, decoded, encoded or written.
-    #[error("{}: {source}", path.display())]
+    /// The file could not be read, decoded, encoded or written (the cause is the source, which
+    /// `{:#}` prints after the path; the message does not repeat it).
+    #[error("{}", path.display())]
     File {
         /// The file.
         path: PathBuf,

@@ -58,6 +58,17 @@ impl From<pm_model::render::streams::StreamsError> for Error {
     }
 }
 
+/// Check at the start of a run that files can be written into `dir` (the `what` folder, for
+/// the message): create it and a probe file in it, so that a failure to write is found before
+/// the work rather than after it.
+pub fn writable_dir(dir: &std::path::Path, what: &'static str) -> Result<()> {
+    std::fs::create_dir_all(dir).map_err(Error::path(what, dir))?;
+    let probe = dir.join(format!(".pmsim-probe-{}", std::process::id()));
+    std::fs::File::create(&probe).map_err(Error::path(what, dir))?;
+    std::fs::remove_file(&probe).map_err(Error::path("removing", &probe))?;
+    Ok(())
+}
+
 /// `Result` with [`Error`] as the default error.
 pub type Result<T, E = Error> = std::result::Result<T, E>;
 

@@ -155,8 +155,18 @@ fn render_compare_is_checked_before_rendering_and_identical_images_give_inf() {
             out.to_str().unwrap(),
         ],
     );
-    refused(&o, &["missing.exr"]);
+    let e = refused(&o, &["missing.exr"]);
+    assert_eq!(e.matches("os error").count(), 1, "the cause once: {e}");
     assert!(!out.exists(), "a refused --compare must not write images");
+    // Output and recording folders that cannot be written are refused before the render.
+    let file = d.join("a-file");
+    std::fs::write(&file, "x").unwrap();
+    let f = file.to_str().unwrap();
+    for flag in ["--out", "--record"] {
+        let o = pmsim_in(&d, &["render", t, "--size", "8x6", flag, f]);
+        refused(&o, &[f]);
+        assert!(o.stdout.is_empty(), "nothing was rendered");
+    }
     succeeded(&pmsim_in(
         &d,
         &["render", t, "--size", "8x6", "--out", out.to_str().unwrap()],

@@ -29,7 +29,7 @@ pub enum DriverError {
     Datapath(#[from] crate::gatherer::datapath::DatapathError),
     #[error("recording packet streams: streams exist only as packets: use --numerics packet")]
     RecordNeedsPackets,
-    #[error("recording packet streams in {}: {source}", dir.display())]
+    #[error("recording packet streams in {}", dir.display())]
     Record {
         /// The stream directory.
         dir: std::path::PathBuf,

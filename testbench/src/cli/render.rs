@@ -210,6 +210,11 @@ pub fn run(a: &Args) -> Result<ExitCode> {
         }
         None => None,
     };
+    // The folders are checked before the render, not after it.
+    pm_testbench::error::writable_dir(out, "writing in the output folder")?;
+    if let Some(r) = record {
+        pm_testbench::error::writable_dir(r, "writing in the recording folder")?;
+    }
     let bars = Bars(Mutex::new(None));
     let (img, figs) = driver::run_with(
         &s,

@@ -17,12 +17,10 @@ fn index(width: usize) -> Option<ReferenceIndex> {
 /// Check at the start of a run that waveforms can be written into `dir`: create it and a
 /// probe file in it, so a mismatch found later does not fail on the folder.
 pub fn check_dir(dir: &Path) -> anyhow::Result<()> {
-    use crate::error::Error;
-    std::fs::create_dir_all(dir).map_err(Error::path("creating the waveform folder", dir))?;
-    let probe = dir.join(format!(".pmsim-probe-{}", std::process::id()));
-    File::create(&probe).map_err(Error::path("writing in the waveform folder", dir))?;
-    std::fs::remove_file(&probe).map_err(Error::path("removing", &probe))?;
-    Ok(())
+    Ok(crate::error::writable_dir(
+        dir,
+        "writing in the waveform folder",
+    )?)
 }
 
 pub struct ModelVcd {
