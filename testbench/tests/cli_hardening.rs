@@ -59,6 +59,13 @@ fn refused(o: &Output, needles: &[&str]) -> String {
     err
 }
 
+/// A refused flag (exit 2) named in the error.
+fn refused_flag(o: &Output, flag: &str) {
+    let (_, err) = text(o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains(flag), "{err}");
+}
+
 fn succeeded(o: &Output) -> String {
     let (out, err) = text(o);
     assert!(o.status.success(), "stdout: {out}\nstderr: {err}");
@@ -557,6 +564,14 @@ mod rtl {
             &pmsim_in(&d, &["fp16", "add", "--generate", "0"]),
             &["--generate"],
         );
+        // Flags of another mode are refused, not ignored.
+        let ok = w("ok.txt", b"3C00 3C00 4000 00\n");
+        for extra in [["--threads", "4"], ["--seed", "7"]] {
+            let mut a = vec!["fp16", "add", ok.as_str()];
+            a.extend_from_slice(&extra);
+            refused_flag(&pmsim_in(&d, &a), extra[0]);
+        }
+        assert!(succeeded(&pmsim_in(&d, &["fp16", "add", &ok])).contains("1 passed, 0 failed"));
         let o = pmsim_in(&d, &["fp16", "mul", "--generate", "3"]);
         assert_eq!(succeeded(&o).lines().count(), 3);
     }

@@ -38,15 +38,15 @@ pub struct Args {
     /// Check all 2^32 operand pairs against SoftFloat instead of a file.
     #[arg(long, conflicts_with = "file")]
     pub exhaustive: bool,
-    /// Threads for --exhaustive.
-    #[arg(long, default_value_t = 2)]
-    pub threads: u32,
+    /// Threads for --exhaustive, 1 to 64 (default 2; refused without --exhaustive).
+    #[arg(long)]
+    pub threads: Option<u32>,
     /// Print N vectors in testfloat_gen's format (SoftFloat as oracle) instead of checking.
     #[arg(long, value_name = "N", conflicts_with_all = ["file", "exhaustive"])]
     pub generate: Option<u64>,
-    /// Seed for --generate.
-    #[arg(long, default_value_t = 1)]
-    pub seed: u64,
+    /// Seed for --generate (default 1; refused without --generate).
+    #[arg(long)]
+    pub seed: Option<u64>,
 }
 
 #[cfg(not(pm_rtl))]
@@ -57,26 +57,33 @@ pub fn run(_: &Args) -> Result<ExitCode> {
 #[cfg(pm_rtl)]
 pub fn run(a: &Args) -> Result<ExitCode> {
     let op = Op::from(a.op);
+    if a.threads.is_some() && !a.exhaustive {
+        bail!("--threads applies to --exhaustive only: drop it or add --exhaustive");
+    }
+    if a.seed.is_some() && a.generate.is_none() {
+        bail!("--seed applies to --generate only: drop it or add --generate N");
+    }
+    let threads = a.threads.unwrap_or(2);
     if let Some(n) = a.generate {
         if n == 0 {
             bail!("--generate 0 writes nothing: give a count of at least 1");
         }
         let stdout = std::io::stdout();
         let mut out = std::io::BufWriter::new(stdout.lock());
-        fp16_lanes::generate_to(op, n, a.seed, &mut out)
+        fp16_lanes::generate_to(op, n, a.seed.unwrap_or(1), &mut out)
             .and_then(|()| std::io::Write::flush(&mut out))
             .map_err(|e| anyhow::anyhow!("writing the vectors: {e}"))?;
         return Ok(ExitCode::SUCCESS);
     }
-    if !(1..=64).contains(&a.threads) {
-        bail!("--threads {}: give 1 to 64", a.threads);
+    if !(1..=64).contains(&threads) {
+        bail!("--threads {threads}: give 1 to 64");
     }
     let tally = if a.exhaustive {
         eprintln!(
             "fp16 {op:?}: all 2^32 operand pairs on {} threads (RTL, model, SoftFloat)...",
-            a.threads
+            threads
         );
-        fp16_lanes::exhaustive(op, a.threads)
+        fp16_lanes::exhaustive(op, threads)
     } else {
         let Some(f) = &a.file else {
             bail!("give a vector FILE (testfloat_gen format), --exhaustive or --generate N");
