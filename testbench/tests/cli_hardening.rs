@@ -576,3 +576,25 @@ mod rtl {
         assert_eq!(succeeded(&o).lines().count(), 3);
     }
 }
+
+// Finding 13's class: a flag of another benchmark, or one that measures nothing, is refused.
+#[test]
+fn bench_refuses_flags_of_another_benchmark_and_no_work() {
+    let d = tmp("bench");
+    refused(
+        &pmsim_in(&d, &["bench", "knn", "--cycles", "5"]),
+        &["--cycles", "knn"],
+    );
+    refused(
+        &pmsim_in(&d, &["bench", "knn", "--queries", "0"]),
+        &["--queries"],
+    );
+    refused(
+        &pmsim_in(&d, &["bench", "lockstep", "--queries", "3"]),
+        &["--queries"],
+    );
+    refused(
+        &pmsim_in(&d, &["bench", "gatherer", "--cycles", "0"]),
+        &["--cycles"],
+    );
+}

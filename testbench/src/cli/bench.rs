@@ -30,31 +30,56 @@ pub enum Kind {
 pub struct Args {
     #[arg(value_enum, default_value_t = Kind::Lockstep)]
     pub kind: Kind,
-    #[arg(long, default_value_t = 2_000_000)]
-    pub cycles: u64,
-    #[arg(long, default_value_t = 1)]
-    pub seed: u64,
-    /// Scene for `knn`.
-    #[arg(long, default_value = "scenes/cornell_box.toml")]
-    pub scene: PathBuf,
-    /// Queries for `knn`.
-    #[arg(long, default_value_t = 50_000)]
-    pub queries: usize,
+    /// Cycles per configuration for `lockstep` and `gatherer` (default 2000000).
+    #[arg(long)]
+    pub cycles: Option<u64>,
+    /// Seed of the traffic for `lockstep` and `gatherer` (default 1).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Scene for `knn` (default scenes/cornell_box.toml).
+    #[arg(long)]
+    pub scene: Option<PathBuf>,
+    /// Queries for `knn` (default 50000).
+    #[arg(long)]
+    pub queries: Option<usize>,
 }
 
 pub fn run(a: &Args) -> Result<ExitCode> {
-    if a.cycles == 0 && a.kind != Kind::Knn {
+    // A flag of another benchmark is refused, not ignored.
+    let knn_kind = a.kind == Kind::Knn;
+    for (given, flag, of_knn) in [
+        (a.cycles.is_some(), "--cycles", false),
+        (a.seed.is_some(), "--seed", false),
+        (a.scene.is_some(), "--scene", true),
+        (a.queries.is_some(), "--queries", true),
+    ] {
+        if given && of_knn != knn_kind {
+            anyhow::bail!(
+                "{flag} does not apply to `bench {}`: it is for {}",
+                format!("{:?}", a.kind).to_lowercase(),
+                if of_knn {
+                    "knn"
+                } else {
+                    "lockstep and gatherer"
+                }
+            );
+        }
+    }
+    if a.cycles == Some(0) {
         anyhow::bail!("--cycles 0 measures nothing: give at least 1");
     }
-    if a.queries == 0 && a.kind == Kind::Knn {
+    if a.queries == Some(0) {
         anyhow::bail!("--queries 0 measures nothing: give at least 1");
     }
+    #[cfg(pm_rtl)]
+    let (cycles, seed) = (a.cycles.unwrap_or(2_000_000), a.seed.unwrap_or(1));
     match a.kind {
         #[cfg(pm_rtl)]
-        Kind::Lockstep => lockstep_bench(a.cycles, a.seed),
+        Kind::Lockstep => lockstep_bench(cycles, seed),
         #[cfg(pm_rtl)]
-        Kind::Gatherer => pm_testbench::cosim::gatherer::bench_gatherer(a.cycles, a.seed)
-            .map(|_| ExitCode::SUCCESS),
+        Kind::Gatherer => {
+            pm_testbench::cosim::gatherer::bench_gatherer(cycles, seed).map(|_| ExitCode::SUCCESS)
+        }
         #[cfg(not(pm_rtl))]
         Kind::Lockstep => Err(super::needs_verilator("bench lockstep")),
         #[cfg(not(pm_rtl))]
@@ -91,10 +116,14 @@ fn lockstep_bench(cycles: u64, seed: u64) -> Result<ExitCode> {
 }
 
 fn knn(a: &Args) -> Result<ExitCode> {
-    let b = pm_testbench::study::knn_bench::run(&a.scene, a.queries)?;
+    let scene = a
+        .scene
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("scenes/cornell_box.toml"));
+    let b = pm_testbench::study::knn_bench::run(&scene, a.queries.unwrap_or(50_000))?;
     println!(
         "bench knn: {} ({} photons, k = {}, {} queries, single thread)",
-        a.scene.display(),
+        scene.display(),
         b.photons,
         b.k,
         b.queries
