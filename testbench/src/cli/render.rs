@@ -210,6 +210,9 @@ pub fn run(a: &Args) -> Result<ExitCode> {
         }
         None => None,
     };
+    if record.is_some() && numerics != Numerics::Packet {
+        bail!("--record: packet streams exist only as packets: use --numerics packet");
+    }
     // The folders are checked before the render, not after it.
     pm_testbench::error::writable_dir(out, "writing in the output folder")?;
     if let Some(r) = record {

@@ -651,6 +651,12 @@ pub fn run(o: &SweepOptions<'_>) -> Result<SweepOutput> {
         );
         r
     } else {
+        if o.resume {
+            eprintln!(
+                "warning: --resume: {} does not exist, so every point is rendered",
+                csv_path.display()
+            );
+        }
         Vec::new()
     };
     let ref_json = o.out.join("reference.json");
