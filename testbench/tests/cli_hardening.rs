@@ -60,6 +60,7 @@ fn refused(o: &Output, needles: &[&str]) -> String {
 }
 
 /// A refused flag (exit 2) named in the error.
+#[cfg(pm_rtl)]
 fn refused_flag(o: &Output, flag: &str) {
     let (_, err) = text(o);
     assert_eq!(o.status.code(), Some(2), "{err}");
@@ -102,6 +103,7 @@ fn recording() -> &'static Path {
 }
 
 /// A copy of the recording to corrupt.
+#[cfg(pm_rtl)]
 fn copy(name: &str) -> PathBuf {
     let d = tmp(name);
     for e in std::fs::read_dir(recording()).unwrap() {
@@ -111,6 +113,7 @@ fn copy(name: &str) -> PathBuf {
     d
 }
 
+#[cfg(pm_rtl)]
 fn edit_json_line(dir: &Path, file: &str, n: usize, f: impl FnOnce(&mut serde_json::Value)) {
     let t = std::fs::read_to_string(dir.join(file)).unwrap();
     let mut lines: Vec<String> = t.lines().map(String::from).collect();
@@ -597,4 +600,45 @@ fn bench_refuses_flags_of_another_benchmark_and_no_work() {
         &pmsim_in(&d, &["bench", "gatherer", "--cycles", "0"]),
         &["--cycles"],
     );
+}
+
+/// A recording of another energy table cannot be replayed on the RTL (its words are laid out
+/// for 4 x 8): refused naming the manifest, with the double too.
+#[cfg(pm_rtl)]
+#[test]
+fn cosim_refuses_a_recording_of_another_energy_table() {
+    let d = tmp("c-cj");
+    let rec = d.join("streams");
+    let o = pmsim_in(
+        &d,
+        &[
+            "render",
+            scene("cornell_box.toml").to_str().unwrap(),
+            "--size",
+            "16x16",
+            "--set",
+            "final_gather_rays=1",
+            "--set",
+            "global_photons=2000",
+            "--set",
+            "c_j_theta=2",
+            "--record",
+            rec.to_str().unwrap(),
+            "--out",
+            d.join("render").to_str().unwrap(),
+        ],
+    );
+    succeeded(&o);
+    for extra in [&[][..], &["--double"][..]] {
+        let sc = scene("cornell_box.toml");
+        let mut a = vec![
+            "cosim",
+            "gatherer",
+            sc.to_str().unwrap(),
+            "--streams",
+            rec.to_str().unwrap(),
+        ];
+        a.extend_from_slice(extra);
+        refused(&pmsim_in(&d, &a), &["manifest.json", "c_j_theta"]);
+    }
 }

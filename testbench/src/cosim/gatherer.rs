@@ -213,9 +213,9 @@ pub fn run_tiles(
     }
 }
 
-/// The real-processor setup of a checked recording: its map images and the k and radius its
-/// manifest names (a recording made with `--set k=...` keeps its own).
-pub fn real_setup_of(rec: &Recording) -> Result<RealSetup> {
+/// The RTL's words are laid out for `Params::HARDWARE`: a recording of another energy table
+/// cannot be replayed.
+fn hardware_params(rec: &Recording) -> Result<()> {
     if rec.params != Params::HARDWARE {
         return Err(Error::Recording {
             path: rec.dir.join("manifest.json"),
@@ -229,6 +229,13 @@ pub fn real_setup_of(rec: &Recording) -> Result<RealSetup> {
         }
         .into());
     }
+    Ok(())
+}
+
+/// The real-processor setup of a checked recording: its map images and the k and radius its
+/// manifest names (a recording made with `--set k=...` keeps its own).
+pub fn real_setup_of(rec: &Recording) -> Result<RealSetup> {
+    hardware_params(rec)?;
     let global = rec.maps["global"].clone();
     let caustic = rec.maps.get("caustic").cloned();
     real_setup(
@@ -391,6 +398,7 @@ pub fn cosim_gatherer(a: &CosimArgs) -> Result<ExitCode> {
             );
         }
     }
+    hardware_params(&rec)?;
     let mut tiles = tiles_of(&rec);
     if tiles.iter().all(|t| t.fg.is_empty() && t.req.is_empty()) {
         bail!("{}: no photon-gatherer requests recorded", dir.display());
