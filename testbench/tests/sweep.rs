@@ -243,3 +243,30 @@ fn an_interrupted_sweep_resumes_from_its_rows() {
     assert!(format!("{e:#}").contains("sweep.csv"), "{e:#}");
     let _ = std::fs::remove_dir_all(&out);
 }
+
+/// A grid whose product of values overflows or is absurdly large is refused at parse time (no
+/// overflow panic, no allocation of its points).
+#[test]
+fn a_huge_grid_is_refused() {
+    let axis = |k: &str| {
+        format!(
+            "{k}={}",
+            (1..=40)
+                .map(|v| v.to_string())
+                .collect::<Vec<_>>()
+                .join(",")
+        )
+    };
+    let keys = [
+        "k",
+        "final_gather_rays",
+        "global_photons",
+        "shadow_rays",
+        "pixel_samples",
+    ];
+    let spec: Vec<String> = keys.iter().map(|k| axis(k)).collect();
+    let e = Grid::parse(&spec.join(";")).err().expect("refused");
+    assert!(format!("{e:#}").contains("more than"), "{e:#}");
+    let many: Vec<String> = (0..70).map(|i| format!("key{i}=1,2")).collect();
+    assert!(Grid::parse(&many.join(";")).is_err());
+}

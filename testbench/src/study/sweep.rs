@@ -24,6 +24,9 @@ use std::path::{Path, PathBuf};
 pub const DEFAULT_GRID: &str = "global_photons=5000,20000,80000;final_gather_rays=4,16,64;k=20,50;\
 numerics=packet,f64;irradiance_cache=true,false;importance_sampling=true,false";
 
+/// Most points a grid may have: every point is a render, and all are loaded before the first.
+pub const MAX_POINTS: usize = 100_000;
+
 /// Default reference samples per pixel.
 pub const DEFAULT_REF_SPP: u32 = 256;
 
@@ -145,12 +148,22 @@ impl Grid {
                 values,
             });
         }
+        let points = axes
+            .iter()
+            .try_fold(1usize, |n, a| n.checked_mul(a.values.len()))
+            .filter(|&n| n <= MAX_POINTS);
+        if points.is_none() {
+            bail!("--grid: `{spec}` has more than {MAX_POINTS} points (one render each): split it");
+        }
         Ok(Grid { axes })
     }
 
-    /// Number of points.
+    /// Number of points (at most [`MAX_POINTS`] for a parsed grid).
     pub fn len(&self) -> usize {
-        self.axes.iter().map(|a| a.values.len()).product()
+        self.axes
+            .iter()
+            .try_fold(1usize, |n, a| n.checked_mul(a.values.len()))
+            .unwrap_or(usize::MAX)
     }
 
     pub fn is_empty(&self) -> bool {
