@@ -265,7 +265,7 @@ fn a_huge_grid_is_refused() {
         "pixel_samples",
     ];
     let spec: Vec<String> = keys.iter().map(|k| axis(k)).collect();
-    let e = Grid::parse(&spec.join(";")).err().expect("refused");
+    let e = Grid::parse(&spec.join(";")).expect_err("refused");
     assert!(format!("{e:#}").contains("more than"), "{e:#}");
     let many: Vec<String> = (0..70).map(|i| format!("key{i}=1,2")).collect();
     assert!(Grid::parse(&many.join(";")).is_err());
