@@ -475,6 +475,34 @@ mod rtl {
             "{out}"
         );
         assert!(vcd.join("rtl.vcd").exists() && vcd.join("model.vcd").exists());
+        // A waveform that cannot be written after the mismatch (its name is taken by a
+        // folder): the report is still printed, the failure named after it.
+        let blocked = d.join("blocked");
+        std::fs::create_dir_all(blocked.join("model.vcd")).unwrap();
+        let o = pmsim_in(
+            &d,
+            &[
+                "selftest",
+                "--cycles",
+                "3000",
+                "--inject-flip",
+                "2000:out_sum_o:3",
+                "--vcd",
+                blocked.to_str().unwrap(),
+                "--vcd-window",
+                "50",
+            ],
+        );
+        let (out, err) = text(&o);
+        assert_eq!(o.status.code(), Some(1), "{out}{err}");
+        assert!(
+            out.contains("out_sum_o") && out.contains("FAILED at cycle 2000"),
+            "{out}"
+        );
+        assert!(
+            err.contains("model.vcd") && !err.contains("panicked"),
+            "{err}"
+        );
     }
 
     // The cosim loader on mutated recordings: the reader, the tiles, the real-processor setup

@@ -53,7 +53,8 @@ impl ModelVcd {
     }
 
     fn create_in(path: &Path, model: &dyn CycleModel) -> anyhow::Result<Self> {
-        let f = File::create(path).map_err(crate::error::Error::path("creating", path))?;
+        // The caller's context names the path.
+        let f = File::create(path)?;
         let mut w = vcd::Writer::new(BufWriter::new(f));
         w.timescale(1, TimescaleUnit::PS)?;
         w.add_module("TOP")?;
