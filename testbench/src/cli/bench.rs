@@ -1,7 +1,7 @@
 //! `pmsim bench`: benchmarks (measured, never asserted). `lockstep`: the selftest top
 //! (`rtl/pm_selftest_top.sv`) as RTL alone, model alone and in lockstep
 //! (`pm_testbench::harness::lockstep::measure`); `gatherer`: the same for the gatherer top with
-//! the processor test double (`pm_testbench::cosim::gatherer`); `knn`: the photon-map search
+//! the real processors on a recorded tile (`pm_testbench::cosim::gatherer`); `knn`: the photon-map search
 //! against kiddo (`pm_testbench::study::knn_bench`).
 
 use anyhow::Result;
@@ -36,9 +36,12 @@ pub struct Args {
     /// Seed of the traffic for `lockstep` and `gatherer` (default 1).
     #[arg(long)]
     pub seed: Option<u64>,
-    /// Scene for `knn` (default scenes/cornell_box.toml).
+    /// Scene for `knn` and `gatherer` (default scenes/cornell_box.toml).
     #[arg(long)]
     pub scene: Option<PathBuf>,
+    /// `gatherer`: an existing recording instead of a fresh 16x16 render of the scene.
+    #[arg(long, value_name = "DIR")]
+    pub streams: Option<PathBuf>,
     /// Queries for `knn` (default 50000).
     #[arg(long)]
     pub queries: Option<usize>,
@@ -46,25 +49,27 @@ pub struct Args {
 
 pub fn run(a: &Args) -> Result<ExitCode> {
     // A flag of another benchmark is refused, not ignored.
-    let knn_kind = a.kind == Kind::Knn;
-    for (given, flag, of_knn) in [
-        (a.cycles.is_some(), "--cycles", false),
-        (a.seed.is_some(), "--seed", false),
-        (a.scene.is_some(), "--scene", true),
-        (a.queries.is_some(), "--queries", true),
+    use Kind::{Gatherer, Knn, Lockstep};
+    for (given, flag, kinds) in [
+        (a.cycles.is_some(), "--cycles", &[Lockstep, Gatherer][..]),
+        (a.seed.is_some(), "--seed", &[Lockstep, Gatherer][..]),
+        (a.scene.is_some(), "--scene", &[Knn, Gatherer][..]),
+        (a.streams.is_some(), "--streams", &[Gatherer][..]),
+        (a.queries.is_some(), "--queries", &[Knn][..]),
     ] {
-        if given && of_knn != knn_kind {
+        if given && !kinds.contains(&a.kind) {
+            let name = |k: &Kind| format!("{k:?}").to_lowercase();
             anyhow::bail!(
                 "{flag} does not apply to `bench {}`: it is for {}",
-                format!("{:?}", a.kind).to_lowercase(),
-                if of_knn {
-                    "knn"
-                } else {
-                    "lockstep and gatherer"
-                }
+                name(&a.kind),
+                kinds.iter().map(name).collect::<Vec<_>>().join(" and ")
             );
         }
     }
+    let scene = a
+        .scene
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("scenes/cornell_box.toml"));
     if a.cycles == Some(0) {
         anyhow::bail!("--cycles 0 measures nothing: give at least 1");
     }
@@ -77,14 +82,18 @@ pub fn run(a: &Args) -> Result<ExitCode> {
         #[cfg(pm_rtl)]
         Kind::Lockstep => lockstep_bench(cycles, seed),
         #[cfg(pm_rtl)]
-        Kind::Gatherer => {
-            pm_testbench::cosim::gatherer::bench_gatherer(cycles, seed).map(|_| ExitCode::SUCCESS)
-        }
+        Kind::Gatherer => pm_testbench::cosim::gatherer::bench_gatherer(
+            &scene,
+            a.streams.as_deref(),
+            cycles,
+            seed,
+        )
+        .map(|_| ExitCode::SUCCESS),
         #[cfg(not(pm_rtl))]
         Kind::Lockstep => Err(super::needs_verilator("bench lockstep")),
         #[cfg(not(pm_rtl))]
         Kind::Gatherer => Err(super::needs_verilator("bench gatherer")),
-        Kind::Knn => knn(a),
+        Kind::Knn => knn(a, &scene),
     }
 }
 
@@ -115,12 +124,8 @@ fn lockstep_bench(cycles: u64, seed: u64) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-fn knn(a: &Args) -> Result<ExitCode> {
-    let scene = a
-        .scene
-        .clone()
-        .unwrap_or_else(|| PathBuf::from("scenes/cornell_box.toml"));
-    let b = pm_testbench::study::knn_bench::run(&scene, a.queries.unwrap_or(50_000))?;
+fn knn(a: &Args, scene: &std::path::Path) -> Result<ExitCode> {
+    let b = pm_testbench::study::knn_bench::run(scene, a.queries.unwrap_or(50_000))?;
     println!(
         "bench knn: {} ({} photons, k = {}, {} queries, single thread)",
         scene.display(),

@@ -11,6 +11,7 @@ pub mod gen_rtl;
 pub mod packets;
 pub mod reference;
 pub mod render;
+pub mod scaling;
 pub mod selftest;
 pub mod sweep;
 
