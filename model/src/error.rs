@@ -17,6 +17,7 @@ use crate::params::ParamsError;
 use crate::photon_map::trace::TraceError;
 use crate::photon_map::PhotonError;
 use crate::render::driver::DriverError;
+use crate::render::streams::StreamsError;
 use crate::render::RenderError;
 use crate::scene::{OverrideError, SceneError};
 use crate::svgen::SvgenError;
@@ -69,6 +70,9 @@ pub enum Error {
     /// A whole render (`render::driver`).
     #[error(transparent)]
     Driver(#[from] DriverError),
+    /// A recording that does not load (`render::streams`).
+    #[error(transparent)]
+    Streams(#[from] StreamsError),
     /// Generating the SystemVerilog (`svgen`).
     #[error(transparent)]
     Svgen(#[from] SvgenError),
@@ -111,10 +115,9 @@ mod tests {
             dir: "out/streams".into(),
             source: io,
         });
-        assert_eq!(
-            e.to_string(),
-            "recording packet streams in out/streams: denied"
-        );
+        // The message names the folder; the cause is the source, not repeated in the message
+        // (the CLI prints the chain: `... in out/streams: denied`).
+        assert_eq!(e.to_string(), "recording packet streams in out/streams");
         assert_eq!(e.source().map(|s| s.to_string()).as_deref(), Some("denied"));
     }
 }

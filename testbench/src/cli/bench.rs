@@ -30,38 +30,70 @@ pub enum Kind {
 pub struct Args {
     #[arg(value_enum, default_value_t = Kind::Lockstep)]
     pub kind: Kind,
-    #[arg(long, default_value_t = 2_000_000)]
-    pub cycles: u64,
-    #[arg(long, default_value_t = 1)]
-    pub seed: u64,
-    /// Scene for `knn` and `gatherer`.
-    #[arg(long, default_value = "scenes/cornell_box.toml")]
-    pub scene: PathBuf,
+    /// Cycles per configuration for `lockstep` and `gatherer` (default 2000000).
+    #[arg(long)]
+    pub cycles: Option<u64>,
+    /// Seed of the traffic for `lockstep` and `gatherer` (default 1).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Scene for `knn` and `gatherer` (default scenes/cornell_box.toml).
+    #[arg(long)]
+    pub scene: Option<PathBuf>,
     /// `gatherer`: an existing recording instead of a fresh 16x16 render of the scene.
     #[arg(long, value_name = "DIR")]
     pub streams: Option<PathBuf>,
-    /// Queries for `knn`.
-    #[arg(long, default_value_t = 50_000)]
-    pub queries: usize,
+    /// Queries for `knn` (default 50000).
+    #[arg(long)]
+    pub queries: Option<usize>,
 }
 
 pub fn run(a: &Args) -> Result<ExitCode> {
+    // A flag of another benchmark is refused, not ignored.
+    use Kind::{Gatherer, Knn, Lockstep};
+    for (given, flag, kinds) in [
+        (a.cycles.is_some(), "--cycles", &[Lockstep, Gatherer][..]),
+        (a.seed.is_some(), "--seed", &[Lockstep, Gatherer][..]),
+        (a.scene.is_some(), "--scene", &[Knn, Gatherer][..]),
+        (a.streams.is_some(), "--streams", &[Gatherer][..]),
+        (a.queries.is_some(), "--queries", &[Knn][..]),
+    ] {
+        if given && !kinds.contains(&a.kind) {
+            let name = |k: &Kind| format!("{k:?}").to_lowercase();
+            anyhow::bail!(
+                "{flag} does not apply to `bench {}`: it is for {}",
+                name(&a.kind),
+                kinds.iter().map(name).collect::<Vec<_>>().join(" and ")
+            );
+        }
+    }
+    let scene = a
+        .scene
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("scenes/cornell_box.toml"));
+    if a.cycles == Some(0) {
+        anyhow::bail!("--cycles 0 measures nothing: give at least 1");
+    }
+    if a.queries == Some(0) {
+        anyhow::bail!("--queries 0 measures nothing: give at least 1");
+    }
+    #[cfg(pm_rtl)]
+    let (cycles, seed) = (a.cycles.unwrap_or(2_000_000), a.seed.unwrap_or(1));
     match a.kind {
         #[cfg(pm_rtl)]
-        Kind::Lockstep => lockstep_bench(a.cycles, a.seed),
+        Kind::Lockstep => lockstep_bench(cycles, seed),
         #[cfg(pm_rtl)]
         Kind::Gatherer => pm_testbench::cosim::gatherer::bench_gatherer(
-            &a.scene,
+            &scene,
             a.streams.as_deref(),
-            a.cycles,
-            a.seed,
+            cycles,
+            seed,
         )
         .map(|_| ExitCode::SUCCESS),
         #[cfg(not(pm_rtl))]
         Kind::Lockstep => Err(super::needs_verilator("bench lockstep")),
         #[cfg(not(pm_rtl))]
         Kind::Gatherer => Err(super::needs_verilator("bench gatherer")),
-        Kind::Knn => knn(a),
+        Kind::Knn => knn(a, &scene),
     }
 }
 
@@ -92,11 +124,11 @@ fn lockstep_bench(cycles: u64, seed: u64) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-fn knn(a: &Args) -> Result<ExitCode> {
-    let b = pm_testbench::study::knn_bench::run(&a.scene, a.queries)?;
+fn knn(a: &Args, scene: &std::path::Path) -> Result<ExitCode> {
+    let b = pm_testbench::study::knn_bench::run(scene, a.queries.unwrap_or(50_000))?;
     println!(
         "bench knn: {} ({} photons, k = {}, {} queries, single thread)",
-        a.scene.display(),
+        scene.display(),
         b.photons,
         b.k,
         b.queries

@@ -7,7 +7,7 @@
 //! checked by the scoreboard. Writes `scaling.csv`, `scaling.png` and prints a markdown table
 //! (docs/gatherer.md, "Scaling").
 
-use crate::cosim::gatherer::{read_tiles, real_setup_of, recording, run_model_only, ModelRun};
+use crate::cosim::gatherer::{real_setup_of, recording, run_model_only, tiles_of, ModelRun};
 use crate::stim::photon_gatherer::GathererCfg;
 use anyhow::{bail, Context, Result};
 use std::fmt::Write as _;
@@ -44,8 +44,12 @@ pub fn scaling(a: &ScalingArgs) -> Result<Vec<ModelRun>> {
     if let Some(&p) = a.processors.iter().find(|&&p| !(1..=16).contains(&p)) {
         bail!("--processors: {p} is outside 1..=16");
     }
+    if a.max_requests == Some(0) {
+        bail!("--max-requests 0 is no work: give at least 1");
+    }
     let dir = recording(&a.scene, a.streams.as_deref(), &a.size, &a.set)?;
-    let mut tiles = read_tiles(&dir)?;
+    let rec = pm_model::render::streams::read(&dir).map_err(crate::error::Error::from)?;
+    let mut tiles = tiles_of(&rec);
     tiles.truncate(1);
     if let Some(n) = a.max_requests {
         for t in &mut tiles {
@@ -53,7 +57,8 @@ pub fn scaling(a: &ScalingArgs) -> Result<Vec<ModelRun>> {
             t.req.truncate(n);
         }
     }
-    let setup = real_setup_of(&dir, &a.scene)?;
+    let setup = real_setup_of(&rec)?;
+    drop(rec);
     let tiles = Rc::new(tiles);
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     // Every processor count at the default bandwidth, every bandwidth at 4 processors... and
