@@ -305,7 +305,8 @@ fn recorded(scene_name: &str, size: u32, cap: usize) -> Setup {
     std::fs::create_dir_all(&dir).unwrap();
     driver::run(&s, Numerics::Packet, Some(&dir), &Quiet).unwrap();
     let tiles = read_tiles(&dir).unwrap();
-    let rs = real_setup_of(&dir, &scene).unwrap();
+    let rec = pm_model::render::streams::read(&dir).unwrap_or_else(|e| panic!("{e}"));
+    let rs = real_setup_of(&rec).unwrap();
     let global = std::fs::read(dir.join("global.pmkd")).unwrap();
     let caustic = std::fs::read(dir.join("caustic.pmkd")).ok();
     let (image, _) = RecordMemory::unified(&global, caustic.as_deref());
