@@ -45,13 +45,9 @@ WAIVERS = {
     "pm_fifo.mem_q": "pm_fifo's contract is a combinational head read (data_o = mem_q[rptr_q]), "
     "so no SRAM can hold it; it is only pm_selftest_top's 4 kbit FIFO (the gatherer's queues are "
     "on pm_sram_1r1w since issue 10).",
-    "pm_pg_processor.stk_node_q": "the kd-tree stack is popped combinationally in the processor's "
-    "FSM; issue 10 pipelines the processor.",
-    "pm_pg_processor.stk_b2_q": "as stk_node_q (the stack's split distances).",
-    "pm_pg_processor.lst_d2_q": "the 64-entry k-nearest list is compared and shifted in parallel "
-    "in one cycle (97 ports); issue 10 replaces it with a check-and-insert pipeline.",
-    "pm_pg_processor.lst_node_q": "as lst_d2_q (the list's node indices).",
-    "pm_pg_processor.lst_pay_q": "as lst_d2_q (the list's photon payloads).",
+    "pm_pg_processor.ic_q": "not a memory: the k-list insertion pipeline's carried entry, one "
+    "144-bit register per bank stage (8 stages), each read and written every cycle by its own "
+    "stage.",
     "pm_ctrl_is_table.q_q": "the 32-cell combined table's cumulative sums are read at two "
     "addresses combinationally by the direction search; issue 12 puts the table in "
     "pm_sram_1r1w with a registered read.",
@@ -61,13 +57,11 @@ WAIVERS = {
 # Modules that --check (CI) does not synthesize, with the reason (printed on every run); the
 # report (no --check) synthesizes them all the same.
 SKIP_IN_CHECK = {
-    "pm_pg_processor": "its FSM pops the kd-tree stack and shifts the 64-entry k-nearest list "
-    "combinationally (waived above): Yosys' fine stage did not finish in 80 minutes of CI. "
-    "Synthesize it again once the processor is pipelined on bank memories (issue 10).",
     "pm_ctrl_irr_cache": "its error evaluation (|x - x_j| / R_j + sqrt(1 - n.n_j), Q16.16, in "
     "one cycle) ran out of the 900 CPU-second limit in ABC; issue 12 pipelines it.",
-    "pm_photon_gatherer": "contains four pm_pg_processor (see there), pm_pg_queues and "
-    "pm_pg_cache, each synthesized on its own.",
+    "pm_photon_gatherer": "four pm_pg_processor (352 CPU s each when synthesized alone), "
+    "pm_pg_queues and pm_pg_cache: expected near or past the 900 CPU-s limit (not measured); "
+    "each is synthesized on its own.",
 }
 
 FF_TYPES = {
