@@ -9,6 +9,7 @@ use crate::catalog::CatalogError;
 use crate::gatherer::cache::CacheError;
 use crate::gatherer::config::ConfigError;
 use crate::gatherer::datapath::DatapathError;
+use crate::gatherer::memory::DramError;
 use crate::hw::pg_queues::QueuesLayoutError;
 use crate::image_io::ImageError;
 use crate::num::FormatError;
@@ -58,6 +59,9 @@ pub enum Error {
     /// The functional cache model (`gatherer::cache`).
     #[error(transparent)]
     Cache(#[from] CacheError),
+    /// A photon-map DRAM configuration (`gatherer::memory`).
+    #[error(transparent)]
+    Dram(#[from] DramError),
     /// A photon-processor configuration (`gatherer::config`).
     #[error(transparent)]
     Config(#[from] ConfigError),

@@ -24,6 +24,12 @@ pub enum Error {
     /// A recording whose contents the co-simulation's oracle does not reproduce.
     #[error("{}: {msg}", path.display())]
     Recording { path: PathBuf, msg: String },
+    /// A run whose outputs its untimed reference model does not accept.
+    #[error("cycle {cycle}: {msg}")]
+    Reference { cycle: u64, msg: String },
+    /// A stimulus whose work did not get through in the cycles it was given.
+    #[error("{what} did not get through in {cycles} cycles")]
+    Stuck { what: &'static str, cycles: u64 },
     /// A model error (a recording, scene, image, packet ...), with its own message.
     #[error(transparent)]
     Model(#[from] pm_model::Error),

@@ -263,11 +263,9 @@ fn queues_mutated_tie_break_is_caught_at_its_cycle() {
     // pick takes effect, the same cycle.
     let e = replay(&mut mutated(), cfg, 100_000).expect_err("the reference must reject it");
     println!("reference: {e}");
-    let at: u64 = e
-        .strip_prefix("cycle ")
-        .and_then(|s| s.split(':').next())
-        .and_then(|s| s.parse().ok())
-        .unwrap();
+    let pm_testbench::error::Error::Reference { cycle: at, .. } = e else {
+        panic!("not a reference disagreement: {e}")
+    };
     assert_eq!(at, first, "{e}");
 }
 

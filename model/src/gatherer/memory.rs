@@ -272,6 +272,17 @@ pub struct DramDrive {
     pub rsp: Option<(u32, u32)>,
 }
 
+/// A [`DramConfig`] no memory can have.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum DramError {
+    #[error("memory latency must be at least 1 cycle")]
+    Latency,
+    #[error("memory bandwidth must be at least 1 byte per cycle")]
+    Bandwidth,
+    #[error("the memory must hold at least one read")]
+    Queue,
+}
+
 /// The photon-map DRAM as the cache sees it: tagged line reads, answered in request order after
 /// a fixed latency plus random disturbances, no faster than the bandwidth allows; no ready on
 /// the answer (the cache always takes it). The same model drives the RTL and the cycle model
@@ -289,15 +300,15 @@ pub struct Dram {
 }
 
 impl Dram {
-    pub fn new(cfg: DramConfig) -> Result<Dram, String> {
+    pub fn new(cfg: DramConfig) -> Result<Dram, DramError> {
         if cfg.latency == 0 {
-            return Err("memory latency must be at least 1 cycle".into());
+            return Err(DramError::Latency);
         }
         if cfg.bytes_per_cycle == 0 {
-            return Err("memory bandwidth must be at least 1 byte per cycle".into());
+            return Err(DramError::Bandwidth);
         }
         if cfg.queue == 0 {
-            return Err("the memory must hold at least one read".into());
+            return Err(DramError::Queue);
         }
         Ok(Dram {
             rng: Pcg64::seed_from_u64(cfg.seed),
@@ -410,11 +421,31 @@ mod dram_tests {
         assert_eq!(got, vec![(5, 0, 0), (7, 1, 0x40), (9, 2, 0x80)]);
         let s = d.stats();
         assert_eq!((s.requests, s.bytes, s.busy_cycles), (3, 192, 6));
-        assert!(Dram::new(DramConfig {
-            latency: 0,
-            ..DramConfig::default()
-        })
-        .is_err());
+        for (cfg, e) in [
+            (
+                DramConfig {
+                    latency: 0,
+                    ..DramConfig::default()
+                },
+                DramError::Latency,
+            ),
+            (
+                DramConfig {
+                    bytes_per_cycle: 0,
+                    ..DramConfig::default()
+                },
+                DramError::Bandwidth,
+            ),
+            (
+                DramConfig {
+                    queue: 0,
+                    ..DramConfig::default()
+                },
+                DramError::Queue,
+            ),
+        ] {
+            assert_eq!(Dram::new(cfg).unwrap_err(), e);
+        }
     }
 
     /// Full speed: one line per cycle at the default bandwidth.

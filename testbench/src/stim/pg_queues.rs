@@ -10,6 +10,7 @@
 use super::common::{random_fg, random_req, HitPattern, Producer, ReadyPattern, RESET_CYCLES};
 use super::photon_gatherer::Tile;
 use crate::cosim::gatherer::read_tiles;
+use crate::error::Error;
 use crate::harness::lockstep::Stimulus;
 use pm_model::catalog;
 use pm_model::gatherer::hash::queue_of;
@@ -345,13 +346,13 @@ impl RefCheck {
         inp: &[u32],
         out: &[u32],
         refusal: &mut u64,
-    ) -> Result<(), String> {
+    ) -> Result<(), Error> {
         let p = self.p.clone();
         if !p.rst_ni.bit(inp) {
             return Ok(());
         }
         self.cov.cycles += 1;
-        let err = |what: String| Err(format!("cycle {c}: {what}"));
+        let err = |msg: String| Err(Error::Reference { cycle: c, msg });
         // Readies and the offer, from the state before this cycle's events.
         let (fg_v, fg_r) = (p.fg_valid_i.bit(inp), p.fg_ready_o.bit(out));
         let fg_w = p.fg_i.words(inp).to_vec();
@@ -428,7 +429,9 @@ impl RefCheck {
         if jv && p.job_ready_i.bit(inp) {
             *refusal = 0;
             let fg_waiting = self.r.fg_held();
-            let (q, id) = self.r.serve().ok_or("reference has no job")?;
+            let Some((q, id)) = self.r.serve() else {
+                return err("a job was taken while the reference holds none".into());
+            };
             let tile = &self.words[id].1;
             self.cov.jobs[Self::kind_of(q) as usize] += 1;
             if q < FG_QUEUES {
@@ -492,7 +495,7 @@ impl RefCheck {
 
 /// Run the model alone (faithful or mutated) with the stimulus and the reference check; the
 /// coverage, or the first disagreement with the reference (`cycle N: ...`).
-pub fn replay(m: &mut PgQueues, cfg: QueuesStimCfg, cycles: u64) -> Result<Coverage, String> {
+pub fn replay(m: &mut PgQueues, cfg: QueuesStimCfg, cycles: u64) -> Result<Coverage, Error> {
     let p = m.p.clone();
     let reorder = cfg.reorder;
     let recorded = cfg.recorded.is_some();
@@ -518,9 +521,10 @@ pub fn replay(m: &mut PgQueues, cfg: QueuesStimCfg, cycles: u64) -> Result<Cover
         }
     }
     if recorded && !stim.recorded_done() {
-        return Err(format!(
-            "the recorded streams did not get through in {cycles} cycles"
-        ));
+        return Err(Error::Stuck {
+            what: "the recorded streams",
+            cycles,
+        });
     }
     Ok(chk.cov)
 }
