@@ -10,6 +10,8 @@
 // {z[15:12], y[15:12], x[15:12]} and base = 0 (final gather, IS/Ravg) or 1 << 24 (caustic).
 // One read at a time. The result (pg_res bus, 539 bits): tag (bit 0), type = kind (2:1), xo_yo
 // (10:3), the XOR of all records read (138:11), n (142:139), zero above.
+`include "pm_assert.svh"
+
 module pm_pg_proc_double
   import pm_pkg::*;
 #(
@@ -142,10 +144,10 @@ module pm_pg_proc_double
   assign unused = ^{job_bits_i[JobW-1:58], n_q[4]};
 
 `ifndef SYNTHESIS
-  a_rsp_expected : assert property (@(posedge clk_i) disable iff (!rst_ni)
-      mem_rsp_valid_i |-> (state_q == P_WAIT));
-  a_res_stable : assert property (@(posedge clk_i) disable iff (!rst_ni)
-      (res_valid_o && !res_ready_i) |=> (res_valid_o && $stable(res_o)));
+  `ASSUME(a_rsp_expected,
+      mem_rsp_valid_i |-> (state_q == P_WAIT))
+  `ASSERT(a_res_stable,
+      (res_valid_o && !res_ready_i) |=> (res_valid_o && $stable(res_o)))
 `endif
 
 endmodule : pm_pg_proc_double

@@ -35,6 +35,8 @@
 //       bank b's row to the finish unit at stage I_b.
 // Stack pops (one stack-memory read per cycle, round robin over popping threads) and the
 // request register (round robin over threads with a node to read) work beside the pipeline.
+`include "pm_assert.svh"
+
 module pm_pg_processor
   import pm_pkg::*;
   import pm_pg_pkg::*;
@@ -1553,15 +1555,15 @@ module pm_pg_processor
     end
   end
   // Handshakes: an offered request or result stays offered and unchanged until taken.
-  a_req_stable : assert property (@(posedge clk_i) disable iff (!rst_ni)
+  `ASSERT(a_req_stable,
       (mem_req_valid_o && !mem_req_ready_i) |=>
-        (mem_req_valid_o && $stable(mem_req_addr_o) && $stable(mem_req_id_o)));
-  a_res_stable : assert property (@(posedge clk_i) disable iff (!rst_ni)
-      (res_valid_o && !res_ready_i) |=> (res_valid_o && $stable(res_o)));
+        (mem_req_valid_o && $stable(mem_req_addr_o) && $stable(mem_req_id_o)))
+  `ASSERT(a_res_stable,
+      (res_valid_o && !res_ready_i) |=> (res_valid_o && $stable(res_o)))
   // The job side obeys the same rule (a protocol check on the queue selector).
-  a_job_stable : assert property (@(posedge clk_i) disable iff (!rst_ni)
+  `ASSUME(a_job_stable,
       (job_valid_i && !job_ready_o) |=>
-        (job_valid_i && $stable(job_bits_i) && $stable(job_kind_i)));
+        (job_valid_i && $stable(job_bits_i) && $stable(job_kind_i)))
   // A response answers an outstanding read: its thread waits for it, nothing is buffered for
   // it yet, and its request is not still on offer.
   // (Array selects are computed outside the properties: Verilator 5.006 fails on them.)
@@ -1574,21 +1576,21 @@ module pm_pg_processor
     sva_stk_ok = (32'(th_sp_q[s3_th_q]) < STACK_DEPTH);
     sva_ro_fin = (th_state_q[f_th_q] == ThFin);
   end
-  a_rsp_expected : assert property (@(posedge clk_i) disable iff (!rst_ni)
-      mem_rsp_valid_i |-> sva_rsp_ok);
+  `ASSUME(a_rsp_expected,
+      mem_rsp_valid_i |-> sva_rsp_ok)
   // Records are 16-byte aligned.
-  a_req_aligned : assert property (@(posedge clk_i) disable iff (!rst_ni)
-      mem_req_valid_o |-> (mem_req_addr_o[3:0] == 4'd0));
+  `ASSERT(a_req_aligned,
+      mem_req_valid_o |-> (mem_req_addr_o[3:0] == 4'd0))
   // The job's kind is one of the three and agrees with a Table 7.4 word's type bit.
-  a_job_kind : assert property (@(posedge clk_i) disable iff (!rst_ni)
+  `ASSUME(a_job_kind,
       (job_valid_i && job_ready_o) |->
         (job_kind_i != 2'd3
-         && (job_kind_i == PG_JOB_FG || job_bits_i[1] == (job_kind_i == PG_JOB_IS_RAVG))));
+         && (job_kind_i == PG_JOB_FG || job_bits_i[1] == (job_kind_i == PG_JOB_IS_RAVG))))
   // Configuration limits; the stack never overflows.
-  a_cfg_k : assert property (@(posedge clk_i) disable iff (!rst_ni)
-      busy_o |-> (cfg_i.indirect.k <= 8'(K_MAX) && cfg_i.caustic.k <= 8'(K_MAX)));
-  a_stack : assert property (@(posedge clk_i) disable iff (!rst_ni)
-      stk_we |-> sva_stk_ok);
+  `ASSUME(a_cfg_k,
+      busy_o |-> (cfg_i.indirect.k <= 8'(K_MAX) && cfg_i.caustic.k <= 8'(K_MAX)))
+  `ASSERT(a_stack,
+      stk_we |-> sva_stk_ok)
   // No read-after-write hazard in the banks: two ops of one thread are never in adjacent
   // stages (a bank's row is read one stage before it is written).
   logic sva_raw;
@@ -1600,13 +1602,14 @@ module pm_pg_processor
       end
     end
   end
-  a_no_raw : assert property (@(posedge clk_i) disable iff (!rst_ni) !sva_raw);
+  `ASSERT(a_no_raw,
+      !sva_raw)
   // Read-out rows arrive only after the previous row's last entry is being consumed.
-  a_row_order : assert property (@(posedge clk_i) disable iff (!rst_ni)
-      (ro_any && f_rowv_q) |-> (f_cons && f_idx_q[RowIW-1:0] == RowIW'(Row - 1)));
+  `ASSERT(a_row_order,
+      (ro_any && f_rowv_q) |-> (f_cons && f_idx_q[RowIW-1:0] == RowIW'(Row - 1)))
   // Read-out ops belong to the finish unit's thread.
-  a_ro_thread : assert property (@(posedge clk_i) disable iff (!rst_ni)
-      (s3_v_q && s3_ro_q) |-> (s3_th_q == f_th_q && sva_ro_fin));
+  `ASSERT(a_ro_thread,
+      (s3_v_q && s3_ro_q) |-> (s3_th_q == f_th_q && sva_ro_fin))
 `endif
 
 endmodule : pm_pg_processor

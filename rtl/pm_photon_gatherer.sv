@@ -16,6 +16,8 @@
 // ProcDouble = 0 (default) instantiates the photon processors pm_pg_processor; ProcDouble = 1
 // instantiates pm_pg_proc_double, a TEST DOUBLE with the processor's ports (see that file), used
 // by pm_photon_gatherer_double to test the rest of the gatherer on its own.
+`include "pm_assert.svh"
+
 module pm_photon_gatherer
   import pm_pkg::*;
   import pm_pg_pkg::*;
@@ -174,13 +176,13 @@ module pm_photon_gatherer
   assign p_res_ready = res_ready_i ? out_gnt : '0;
 
 `ifndef SYNTHESIS
-  a_one_dispatch : assert property (@(posedge clk_i) disable iff (!rst_ni)
-      $onehot0(p_job_valid & p_job_ready));
-  a_res_stable : assert property (@(posedge clk_i) disable iff (!rst_ni)
-      (res_valid_o && !res_ready_i) |=> (res_valid_o && $stable(res_o)));
-  a_mem_req_stable : assert property (@(posedge clk_i) disable iff (!rst_ni)
+  `ASSERT(a_one_dispatch,
+      $onehot0(p_job_valid & p_job_ready))
+  `ASSERT(a_res_stable,
+      (res_valid_o && !res_ready_i) |=> (res_valid_o && $stable(res_o)))
+  `ASSERT(a_mem_req_stable,
       (mem_req_valid_o && !mem_req_ready_i) |=>
-      (mem_req_valid_o && $stable(mem_req_addr_o) && $stable(mem_req_id_o)));
+        (mem_req_valid_o && $stable(mem_req_addr_o) && $stable(mem_req_id_o)))
 `endif
 
 endmodule : pm_photon_gatherer
