@@ -9,11 +9,10 @@
 
 use pm_model::hw::ctrl_accum::{AccumMutation, AccumPorts, CtrlAccum};
 use pm_model::sim::CycleModel;
-use pm_testbench::harness::lockstep::{run, Injection, Options, Outcome, Stimulus};
+use pm_testbench::harness::lockstep::{observe, run, Injection, Options, Outcome, Stimulus};
 use pm_testbench::stim::common::ReadyPattern;
 use pm_testbench::stim::ctrl_accum::{AccumStim, AccumStimCfg, ResultOrder, TileCmds};
 use pm_testbench::verilated::{Rtl, PM_CTRL_ACCUM};
-use std::sync::{Arc, Mutex};
 
 fn seed() -> u64 {
     pm_model::sampling::seed_from_env(module_path!(), 1)
@@ -42,26 +41,13 @@ fn lockstep_with(
     let mut m = CtrlAccum::new();
     m.mutation = mutation;
     let ports = m.ports().clone();
-    let last = Arc::new(Mutex::new((0, 0, 0, Vec::new())));
-    let l2 = last.clone();
-    struct Report(AccumStim, Arc<Mutex<Counts>>);
-    impl Stimulus for Report {
-        fn drive(&mut self, cy: u64, p: &[u32], i: &mut [u32]) {
-            self.0.drive(cy, p, i);
-            let s = &self.0;
-            *self.1.lock().unwrap() = (s.commands, s.links, s.reads, s.wrong.clone());
-        }
-        fn finished(&self) -> Option<String> {
-            self.0.finished()
-        }
-    }
-    let make = move || {
-        let s = match &replay {
+    let (make, last) = observe(
+        move || match &replay {
             Some(t) => AccumStim::replay(&ports, c.clone(), t.clone()),
             None => AccumStim::new(&ports, c.clone()),
-        };
-        Box::new(Report(s, l2.clone())) as Box<dyn Stimulus>
-    };
+        },
+        |s: &AccumStim| (s.commands, s.links, s.reads, s.wrong.clone()),
+    );
     let opts = Options {
         cycles: 2_000_000,
         inject,
@@ -69,7 +55,7 @@ fn lockstep_with(
         ..Options::default()
     };
     let o = run(&mut m, &PM_CTRL_ACCUM, &make, &opts).unwrap();
-    let r = last.lock().unwrap().clone();
+    let r = last.take().expect("the run built its stimulus");
     (o, r)
 }
 

@@ -8,11 +8,10 @@
 
 use pm_model::hw::ctrl_fg_dir::{port_map, CtrlFgDir, LATENCY};
 use pm_model::sim::CycleModel;
-use pm_testbench::harness::lockstep::{run, Injection, Options, Outcome, Stimulus};
+use pm_testbench::harness::lockstep::{observe, run, Injection, Options, Outcome};
 use pm_testbench::stim::common::ReadyPattern;
 use pm_testbench::stim::ctrl_fg_dir::{FgDirStim, FgDirStimCfg};
 use pm_testbench::verilated::{Rtl, PM_CTRL_FG_DIR};
-use std::sync::{Arc, Mutex};
 
 fn seed() -> u64 {
     pm_model::sampling::seed_from_env(module_path!(), 1)
@@ -23,22 +22,11 @@ fn seed() -> u64 {
 fn lockstep(cfg: FgDirStimCfg, inject: Option<Injection>) -> (Outcome, (u64, u64, Vec<String>)) {
     let mut m = CtrlFgDir::new();
     let ports = m.ports().clone();
-    let last = Arc::new(Mutex::new((0, 0, Vec::new())));
-    let l2 = last.clone();
     // The stimulus reports its counts when the harness drops it.
-    struct Report(FgDirStim, Arc<Mutex<(u64, u64, Vec<String>)>>);
-    impl Stimulus for Report {
-        fn drive(&mut self, c: u64, p: &[u32], i: &mut [u32]) {
-            self.0.drive(c, p, i);
-            *self.1.lock().unwrap() = (self.0.sent, self.0.received, self.0.wrong.clone());
-        }
-        fn finished(&self) -> Option<String> {
-            self.0.finished()
-        }
-    }
-    let make = move || {
-        Box::new(Report(FgDirStim::new(&ports, cfg.clone()), l2.clone())) as Box<dyn Stimulus>
-    };
+    let (make, last) = observe(
+        move || FgDirStim::new(&ports, cfg.clone()),
+        |s: &FgDirStim| (s.sent, s.received, s.wrong.clone()),
+    );
     let opts = Options {
         cycles: 2_000_000,
         inject,
@@ -46,7 +34,7 @@ fn lockstep(cfg: FgDirStimCfg, inject: Option<Injection>) -> (Outcome, (u64, u64
         ..Options::default()
     };
     let o = run(&mut m, &PM_CTRL_FG_DIR, &make, &opts).unwrap();
-    let r = last.lock().unwrap().clone();
+    let r = last.take().expect("the run built its stimulus");
     (o, r)
 }
 

@@ -10,11 +10,10 @@ use pm_model::controller::datapath::CtrlConfig;
 use pm_model::hw::ctrl_irr_cache::{port_map, CtrlIrrCache, IrrMutation};
 use pm_model::params::Params;
 use pm_model::sim::CycleModel;
-use pm_testbench::harness::lockstep::{run, Injection, Options, Outcome, Stimulus};
+use pm_testbench::harness::lockstep::{observe, run, Injection, Options, Outcome, Stimulus};
 use pm_testbench::stim::common::ReadyPattern;
 use pm_testbench::stim::ctrl_irr_cache::{IrrCacheStim, IrrCacheStimCfg, Pattern};
 use pm_testbench::verilated::{Rtl, PM_CTRL_IRR_CACHE};
-use std::sync::{Arc, Mutex};
 
 fn seed() -> u64 {
     pm_model::sampling::seed_from_env(module_path!(), 1)
@@ -39,22 +38,10 @@ fn lockstep_mutated(
     let mut m = CtrlIrrCache::new();
     m.unit.mutation = mutation;
     let ports = m.ports().clone();
-    let last = Arc::new(Mutex::new((0, 0, 0, Vec::new())));
-    let l2 = last.clone();
-    struct Report(IrrCacheStim, Arc<Mutex<Counts>>);
-    impl Stimulus for Report {
-        fn drive(&mut self, cy: u64, p: &[u32], i: &mut [u32]) {
-            self.0.drive(cy, p, i);
-            let s = &self.0;
-            *self.1.lock().unwrap() = (s.queries, s.links, s.fg, s.wrong.clone());
-        }
-        fn finished(&self) -> Option<String> {
-            self.0.finished()
-        }
-    }
-    let make = move || {
-        Box::new(Report(IrrCacheStim::new(&ports, c.clone()), l2.clone())) as Box<dyn Stimulus>
-    };
+    let (make, last) = observe(
+        move || IrrCacheStim::new(&ports, c.clone()),
+        |s: &IrrCacheStim| (s.queries, s.links, s.fg, s.wrong.clone()),
+    );
     let opts = Options {
         cycles: 20_000_000,
         inject,
@@ -62,7 +49,7 @@ fn lockstep_mutated(
         ..Options::default()
     };
     let o = run(&mut m, &PM_CTRL_IRR_CACHE, &make, &opts).unwrap();
-    let r = last.lock().unwrap().clone();
+    let r = last.take().expect("the run built its stimulus");
     (o, r)
 }
 

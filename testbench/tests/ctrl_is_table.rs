@@ -10,11 +10,10 @@ use pm_model::controller::datapath::CtrlConfig;
 use pm_model::hw::ctrl_is_table::{port_map, CtrlIsTable};
 use pm_model::params::Params;
 use pm_model::sim::CycleModel;
-use pm_testbench::harness::lockstep::{run, Injection, Options, Outcome, Stimulus};
+use pm_testbench::harness::lockstep::{observe, run, Injection, Options, Outcome};
 use pm_testbench::stim::common::ReadyPattern;
 use pm_testbench::stim::ctrl_is_table::{IsTableStim, IsTableStimCfg};
 use pm_testbench::verilated::{Rtl, PM_CTRL_IS_TABLE};
-use std::sync::{Arc, Mutex};
 
 fn seed() -> u64 {
     pm_model::sampling::seed_from_env(module_path!(), 1)
@@ -30,24 +29,10 @@ fn lockstep(c: IsTableStimCfg, inject: Option<Injection>) -> (Outcome, Counts) {
     let p = Params::HARDWARE;
     let mut m = CtrlIsTable::new(&p);
     let ports = m.ports().clone();
-    let last = Arc::new(Mutex::new((0, 0, Vec::new())));
-    let l2 = last.clone();
-    struct Report(IsTableStim, Arc<Mutex<Counts>>);
-    impl Stimulus for Report {
-        fn drive(&mut self, cy: u64, p: &[u32], i: &mut [u32]) {
-            self.0.drive(cy, p, i);
-            *self.1.lock().unwrap() = (self.0.samples_sent, self.0.received, self.0.wrong.clone());
-        }
-        fn finished(&self) -> Option<String> {
-            self.0.finished()
-        }
-    }
-    let make = move || {
-        Box::new(Report(
-            IsTableStim::new(&ports, p.c_j(), c.clone()),
-            l2.clone(),
-        )) as Box<dyn Stimulus>
-    };
+    let (make, last) = observe(
+        move || IsTableStim::new(&ports, p.c_j(), c.clone()),
+        |s: &IsTableStim| (s.samples_sent, s.received, s.wrong.clone()),
+    );
     let opts = Options {
         cycles: 2_000_000,
         inject,
@@ -55,7 +40,7 @@ fn lockstep(c: IsTableStimCfg, inject: Option<Injection>) -> (Outcome, Counts) {
         ..Options::default()
     };
     let o = run(&mut m, &PM_CTRL_IS_TABLE, &make, &opts).unwrap();
-    let r = last.lock().unwrap().clone();
+    let r = last.take().expect("the run built its stimulus");
     (o, r)
 }
 

@@ -10,11 +10,10 @@
 
 use pm_model::hw::ctrl_ray_store::{CtrlRayStore, RayStoreMutation, RayStorePorts, MAX_RAYS};
 use pm_model::sim::CycleModel;
-use pm_testbench::harness::lockstep::{run, Injection, Options, Outcome, Stimulus};
+use pm_testbench::harness::lockstep::{observe, run, Injection, Options, Outcome, Stimulus};
 use pm_testbench::stim::common::ReadyPattern;
 use pm_testbench::stim::ctrl_ray_store::{DirPattern, Ray, RayStoreStim, RayStoreStimCfg};
 use pm_testbench::verilated::{Rtl, PM_CTRL_RAY_STORE};
-use std::sync::{Arc, Mutex};
 
 fn seed() -> u64 {
     pm_model::sampling::seed_from_env(module_path!(), 1)
@@ -43,26 +42,13 @@ fn lockstep_with(
     let mut m = CtrlRayStore::new();
     m.mutation = mutation;
     let ports = m.ports().clone();
-    let last = Arc::new(Mutex::new((0, 0, 0, Vec::new())));
-    let l2 = last.clone();
-    struct Report(RayStoreStim, Arc<Mutex<Counts>>);
-    impl Stimulus for Report {
-        fn drive(&mut self, cy: u64, p: &[u32], i: &mut [u32]) {
-            self.0.drive(cy, p, i);
-            let s = &self.0;
-            *self.1.lock().unwrap() = (s.tiles_done, s.received, s.reordered, s.wrong.clone());
-        }
-        fn finished(&self) -> Option<String> {
-            self.0.finished()
-        }
-    }
-    let make = move || {
-        let s = match &replay {
+    let (make, last) = observe(
+        move || match &replay {
             Some(t) => RayStoreStim::replay(&ports, c.clone(), t.clone()),
             None => RayStoreStim::new(&ports, c.clone()),
-        };
-        Box::new(Report(s, l2.clone())) as Box<dyn Stimulus>
-    };
+        },
+        |s: &RayStoreStim| (s.tiles_done, s.received, s.reordered, s.wrong.clone()),
+    );
     let opts = Options {
         cycles: 5_000_000,
         inject,
@@ -70,7 +56,7 @@ fn lockstep_with(
         ..Options::default()
     };
     let o = run(&mut m, &PM_CTRL_RAY_STORE, &make, &opts).unwrap();
-    let r = last.lock().unwrap().clone();
+    let r = last.take().expect("the run built its stimulus");
     (o, r)
 }
 

@@ -8,11 +8,10 @@
 
 use pm_model::hw::ctrl_req_issue::{CtrlReqIssue, ReqIssueMutation, ReqIssuePorts};
 use pm_model::sim::CycleModel;
-use pm_testbench::harness::lockstep::{run, Injection, Options, Outcome, Stimulus};
+use pm_testbench::harness::lockstep::{observe, run, Injection, Options, Outcome, Stimulus};
 use pm_testbench::stim::common::ReadyPattern;
 use pm_testbench::stim::ctrl_req_issue::{ReqIssueStim, ReqIssueStimCfg};
 use pm_testbench::verilated::{Rtl, PM_CTRL_REQ_ISSUE};
-use std::sync::{Arc, Mutex};
 
 fn seed() -> u64 {
     pm_model::sampling::seed_from_env(module_path!(), 1)
@@ -41,26 +40,13 @@ fn lockstep_with(
     let mut m = CtrlReqIssue::new();
     m.mutation = mutation;
     let ports = m.ports().clone();
-    let last = Arc::new(Mutex::new((0, 0, Vec::new())));
-    let l2 = last.clone();
-    struct Report(ReqIssueStim, Arc<Mutex<Counts>>);
-    impl Stimulus for Report {
-        fn drive(&mut self, cy: u64, p: &[u32], i: &mut [u32]) {
-            self.0.drive(cy, p, i);
-            let s = &self.0;
-            *self.1.lock().unwrap() = (s.requests, s.caustic, s.wrong.clone());
-        }
-        fn finished(&self) -> Option<String> {
-            self.0.finished()
-        }
-    }
-    let make = move || {
-        let s = match &replay {
+    let (make, last) = observe(
+        move || match &replay {
             Some((px, req)) => ReqIssueStim::replay(&ports, c.clone(), px.clone(), req.clone()),
             None => ReqIssueStim::new(&ports, c.clone()),
-        };
-        Box::new(Report(s, l2.clone())) as Box<dyn Stimulus>
-    };
+        },
+        |s: &ReqIssueStim| (s.requests, s.caustic, s.wrong.clone()),
+    );
     let opts = Options {
         cycles: 2_000_000,
         inject,
@@ -68,7 +54,7 @@ fn lockstep_with(
         ..Options::default()
     };
     let o = run(&mut m, &PM_CTRL_REQ_ISSUE, &make, &opts).unwrap();
-    let r = last.lock().unwrap().clone();
+    let r = last.take().expect("the run built its stimulus");
     (o, r)
 }
 
@@ -238,27 +224,16 @@ fn a_pixel_changed_while_refused_trips_the_assumption() {
     let mut c = ReqIssueStimCfg::new(seed() ^ 0x5a, 400);
     c.violate_from = Some(300);
     let ports = CtrlReqIssue::new().ports().clone();
-    let at = Arc::new(Mutex::new(None));
-    let a2 = at.clone();
-    struct Watch(ReqIssueStim, Arc<Mutex<Option<u64>>>);
-    impl Stimulus for Watch {
-        fn drive(&mut self, cy: u64, p: &[u32], i: &mut [u32]) {
-            self.0.drive(cy, p, i);
-            *self.1.lock().unwrap() = self.0.violated;
-        }
-        fn finished(&self) -> Option<String> {
-            self.0.finished()
-        }
-    }
-    let make = move || {
-        Box::new(Watch(ReqIssueStim::new(&ports, c.clone()), a2.clone())) as Box<dyn Stimulus>
-    };
+    let (make, at) = observe(
+        move || ReqIssueStim::new(&ports, c.clone()),
+        |s: &ReqIssueStim| s.violated,
+    );
     let mut m = CtrlReqIssue::new();
     let o = run(&mut m, &PM_CTRL_REQ_ISSUE, &make, &Options::default()).unwrap();
     let mm = o.mismatch.expect("the assumption must fire");
     let v = at
-        .lock()
-        .unwrap()
+        .take()
+        .flatten()
         .expect("a pixel was refused after cycle 300");
     assert!(mm.sva, "{mm}");
     assert_eq!(mm.cycle, v, "{mm}");

@@ -9,11 +9,10 @@
 
 use pm_model::hw::ctrl_tile_store::{CtrlTileStore, TileStoreMutation, TileStorePorts};
 use pm_model::sim::CycleModel;
-use pm_testbench::harness::lockstep::{run, Injection, Options, Outcome, Stimulus};
+use pm_testbench::harness::lockstep::{observe, run, Injection, Options, Outcome, Stimulus};
 use pm_testbench::stim::common::ReadyPattern;
 use pm_testbench::stim::ctrl_tile_store::{TileStoreStim, TileStoreStimCfg};
 use pm_testbench::verilated::{Rtl, PM_CTRL_TILE_STORE};
-use std::sync::{Arc, Mutex};
 
 fn seed() -> u64 {
     pm_model::sampling::seed_from_env(module_path!(), 1)
@@ -39,26 +38,13 @@ fn lockstep_with(
     let mut m = CtrlTileStore::new();
     m.mutation = mutation;
     let ports = m.ports().clone();
-    let last = Arc::new(Mutex::new((0, 0, 0, 0, Vec::new())));
-    let l2 = last.clone();
-    struct Report(TileStoreStim, Arc<Mutex<Counts>>);
-    impl Stimulus for Report {
-        fn drive(&mut self, cy: u64, p: &[u32], i: &mut [u32]) {
-            self.0.drive(cy, p, i);
-            let s = &self.0;
-            *self.1.lock().unwrap() = (s.tiles_done, s.sent, s.reads, s.refused, s.wrong.clone());
-        }
-        fn finished(&self) -> Option<String> {
-            self.0.finished()
-        }
-    }
-    let make = move || {
-        let s = match &replay {
+    let (make, last) = observe(
+        move || match &replay {
             Some(t) => TileStoreStim::replay(&ports, c.clone(), t.clone()),
             None => TileStoreStim::new(&ports, c.clone()),
-        };
-        Box::new(Report(s, l2.clone())) as Box<dyn Stimulus>
-    };
+        },
+        |s: &TileStoreStim| (s.tiles_done, s.sent, s.reads, s.refused, s.wrong.clone()),
+    );
     let opts = Options {
         cycles: 2_000_000,
         inject,
@@ -66,7 +52,7 @@ fn lockstep_with(
         ..Options::default()
     };
     let o = run(&mut m, &PM_CTRL_TILE_STORE, &make, &opts).unwrap();
-    let r = last.lock().unwrap().clone();
+    let r = last.take().expect("the run built its stimulus");
     (o, r)
 }
 
@@ -216,27 +202,16 @@ fn a_packet_changed_while_refused_trips_the_assumption() {
     c.violate_from = Some(500);
     let ports = CtrlTileStore::new().ports().clone();
     let c2 = c.clone();
-    let at = Arc::new(Mutex::new(None));
-    let a2 = at.clone();
-    struct Watch(TileStoreStim, Arc<Mutex<Option<u64>>>);
-    impl Stimulus for Watch {
-        fn drive(&mut self, cy: u64, p: &[u32], i: &mut [u32]) {
-            self.0.drive(cy, p, i);
-            *self.1.lock().unwrap() = self.0.violated;
-        }
-        fn finished(&self) -> Option<String> {
-            self.0.finished()
-        }
-    }
-    let make = move || {
-        Box::new(Watch(TileStoreStim::new(&ports, c2.clone()), a2.clone())) as Box<dyn Stimulus>
-    };
+    let (make, at) = observe(
+        move || TileStoreStim::new(&ports, c2.clone()),
+        |s: &TileStoreStim| s.violated,
+    );
     let mut m = CtrlTileStore::new();
     let o = run(&mut m, &PM_CTRL_TILE_STORE, &make, &Options::default()).unwrap();
     let mm = o.mismatch.expect("the assumption must fire");
     let v = at
-        .lock()
-        .unwrap()
+        .take()
+        .flatten()
         .expect("a packet was refused after cycle 500");
     assert!(mm.sva, "{mm}");
     assert_eq!(mm.cycle, v, "{mm}");

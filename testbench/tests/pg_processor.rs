@@ -257,6 +257,26 @@ fn setup(
     setup_of(global, caustic, k, radius, n, place, &[0, 1, 2], 0.9, rng)
 }
 
+/// `n` jobs of `kinds` near the stored photons of the Cornell box (20k global photons, no
+/// caustic map, k = 50, the scene's radius): full lists.
+fn cornell_setup(seed: u64, n: usize, kinds: &[u8], hit_p: f64) -> (Setup, GatherStats) {
+    let s = load("cornell_box.toml");
+    let (g, c) = images(&s, 20_000, 0);
+    let mut rng = Pcg64::seed_from_u64(seed);
+    let radius = s.run().max_radius;
+    setup_of(
+        &g,
+        c.as_deref(),
+        50,
+        radius,
+        n,
+        Place::NearPhotons,
+        kinds,
+        hit_p,
+        &mut rng,
+    )
+}
+
 #[allow(clippy::too_many_arguments)]
 fn setup_of(
     global: &[u8],
@@ -600,18 +620,7 @@ fn edge_cases_in_lockstep() {
 #[test]
 fn cornell_jobs_in_lockstep() {
     let seed = seed("cornell_lockstep");
-    let s = load("cornell_box.toml");
-    let (g, c) = images(&s, 20_000, 0);
-    let mut rng = Pcg64::seed_from_u64(seed);
-    let (st, stats) = setup(
-        &g,
-        c.as_deref(),
-        50,
-        s.run().max_radius,
-        120,
-        Place::NearPhotons,
-        &mut rng,
-    );
+    let (st, stats) = cornell_setup(seed, 120, &[0, 1, 2], 0.9);
     assert!(
         stats.photons_used > 20 * stats.gathers,
         "lists are mostly full"
@@ -912,20 +921,7 @@ fn watchdog_reports_a_stuck_processor() {
 #[test]
 fn cycle_model_figures_on_the_cornell_box() {
     let seed = seed("cornell_model");
-    let s = load("cornell_box.toml");
-    let (g, c) = images(&s, 20_000, 0);
-    let mut rng = Pcg64::seed_from_u64(seed);
-    let (st, stats) = setup_of(
-        &g,
-        c.as_deref(),
-        50,
-        s.run().max_radius,
-        400,
-        Place::NearPhotons,
-        &[job_kind::FINAL_GATHER, job_kind::IS_RAVG],
-        1.0,
-        &mut rng,
-    );
+    let (st, stats) = cornell_setup(seed, 400, &[job_kind::FINAL_GATHER, job_kind::IS_RAVG], 1.0);
     let jobs = st.jobs.len() as f64;
     assert_eq!(stats.gathers, st.jobs.len() as u64, "every job searches");
     println!(

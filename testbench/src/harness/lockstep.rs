@@ -143,6 +143,52 @@ impl Record {
     }
 }
 
+/// What a test reads back from its stimulus after a run: the harness owns the stimulus (and
+/// may build a second one to replay a mismatch's waveform window), so [`observe`] wraps the
+/// factory and keeps `snap` of each stimulus as it is dropped. The main run's stimulus is
+/// dropped last, when [`run`] returns, so the cell then holds its final state.
+pub type Observation<T> = std::rc::Rc<std::cell::RefCell<Option<T>>>;
+
+/// `make` as a factory for [`run`], and the cell that holds `snap` of the run's stimulus once
+/// the run is over (`None` if no stimulus was built).
+pub fn observe<S, T>(
+    make: impl Fn() -> S + 'static,
+    snap: fn(&S) -> T,
+) -> (impl Fn() -> Box<dyn Stimulus>, Observation<T>)
+where
+    S: Stimulus + 'static,
+    T: 'static,
+{
+    struct Observed<S, T> {
+        stim: S,
+        snap: fn(&S) -> T,
+        cell: Observation<T>,
+    }
+    impl<S: Stimulus, T> Stimulus for Observed<S, T> {
+        fn drive(&mut self, cycle: u64, prev_out: &[u32], inp: &mut [u32]) {
+            self.stim.drive(cycle, prev_out, inp);
+        }
+        fn finished(&self) -> Option<String> {
+            self.stim.finished()
+        }
+    }
+    impl<S, T> Drop for Observed<S, T> {
+        fn drop(&mut self) {
+            *self.cell.borrow_mut() = Some((self.snap)(&self.stim));
+        }
+    }
+    let cell: Observation<T> = Default::default();
+    let c2 = cell.clone();
+    let factory = move || {
+        Box::new(Observed {
+            stim: make(),
+            snap,
+            cell: c2.clone(),
+        }) as Box<dyn Stimulus>
+    };
+    (factory, cell)
+}
+
 /// Cycles kept for reports when no VCD window asks for more.
 const REPORT_RING: u64 = 4096;
 
