@@ -9,6 +9,9 @@
 //! not by `pm_model::num::Fp16`, which is only used to hand bits to the datapath. Randomised
 //! tests take `PM_SEED` (decimal or 0x hex) and print it.
 
+mod common;
+
+use common::oracle::{clamp, f16_round, f16_ulp, f16_value, rtl_file, sv_scalar, sv_table};
 use pm_model::gatherer::datapath::{self, FinishScale};
 use pm_model::num::{Fp16, QDir, QPos};
 use pm_model::params::Params;
@@ -17,7 +20,6 @@ use pm_model::photon_map::record::{Photon, PhotonDir};
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
 use std::f64::consts::PI;
-use std::path::Path;
 
 /// binary16's unit roundoff: half an ulp of 1.0.
 const U: f64 = 1.0 / 2048.0;
@@ -29,61 +31,6 @@ fn rng(test: &str, default: u64) -> Pcg64 {
 // ---------------------------------------------------------------------------------------------
 // binary16 written out (docs/formats.md, "fp16")
 // ---------------------------------------------------------------------------------------------
-
-/// The value of binary16 bits: sign bit 15, exponent 14:10 (bias 15), fraction 9:0.
-fn f16_value(bits: u16) -> f64 {
-    let s = if bits & 0x8000 != 0 { -1.0 } else { 1.0 };
-    let e = i32::from((bits >> 10) & 0x1f);
-    let f = f64::from(bits & 0x3ff);
-    match e {
-        0 => s * f * 2f64.powi(-24),
-        31 if f == 0.0 => s * f64::INFINITY,
-        31 => f64::NAN,
-        _ => s * (1.0 + f / 1024.0) * 2f64.powi(e - 15),
-    }
-}
-
-/// `v` (finite, >= 0) rounded to the nearest binary16 value, ties to even, subnormals kept;
-/// `+inf` from 65520 on.
-fn f16_round(v: f64) -> f64 {
-    assert!(v >= 0.0 && v.is_finite(), "{v}");
-    if v == 0.0 {
-        return 0.0;
-    }
-    // Spacing of binary16 values at v: 2^(e - 10), e = max(floor(log2 v), -14).
-    let e = (v.log2().floor() as i32).max(-14);
-    // log2 may be off by one at a power of two: fix the exponent exactly.
-    let e = if v < 2f64.powi(e) && e > -14 {
-        e - 1
-    } else if v >= 2f64.powi(e + 1) {
-        e + 1
-    } else {
-        e
-    };
-    let q = 2f64.powi(e - 10);
-    let r = (v / q).round_ties_even() * q; // v / q is exact (a power-of-two scaling)
-    if r >= 65520.0 {
-        f64::INFINITY
-    } else {
-        r
-    }
-}
-
-/// The packets' clamp (docs/gatherer.md, "fp16 operations"): NaN and negative -> 0, inf -> 65504.
-fn clamp(v: f64) -> f64 {
-    if v.is_nan() || v <= 0.0 {
-        0.0
-    } else if v.is_infinite() {
-        65504.0
-    } else {
-        v
-    }
-}
-
-/// One binary16 ulp at `v` (> 0, finite).
-fn f16_ulp(v: f64) -> f64 {
-    2f64.powi((v.log2().floor() as i32).max(-14) - 10)
-}
 
 #[test]
 fn own_binary16_helpers_agree_with_the_format_page() {
@@ -106,59 +53,12 @@ fn own_binary16_helpers_agree_with_the_format_page() {
 // The generated tables, in Rust and in rtl/pm_pg_pkg.sv
 // ---------------------------------------------------------------------------------------------
 
-/// The integers of the SystemVerilog array literal `NAME [...] = '{ ... };` in the package.
-fn sv_table(pkg: &str, name: &str) -> Vec<i64> {
-    let start = pkg
-        .find(&format!(" {name} ["))
-        .unwrap_or_else(|| panic!("rtl/pm_pg_pkg.sv has no table {name}"));
-    let body = &pkg[start..];
-    let open = body.find("'{").expect("array literal") + 2;
-    let close = body[open..].find('}').expect("end of literal") + open;
-    body[open..close]
-        .split(',')
-        .map(|t| {
-            let t = t.trim();
-            let (neg, t) = match t.strip_prefix('-') {
-                Some(r) => (true, r),
-                None => (false, t),
-            };
-            let (_, lit) = t.split_once('\'').unwrap_or_else(|| panic!("literal {t}"));
-            let lit = lit.trim_start_matches('s');
-            let v = match lit.split_at(1) {
-                ("d", d) => d.parse::<i64>().unwrap(),
-                ("h", h) => i64::from_str_radix(h, 16).unwrap(),
-                _ => panic!("literal {t}"),
-            };
-            if neg {
-                -v
-            } else {
-                v
-            }
-        })
-        .collect()
-}
-
-fn sv_scalar(pkg: &str, name: &str) -> i64 {
-    let start = pkg
-        .find(&format!(" {name} = "))
-        .unwrap_or_else(|| panic!("rtl/pm_pg_pkg.sv has no {name}"));
-    let lit = pkg[start..].split('=').nth(1).unwrap();
-    let lit = lit.split(';').next().unwrap().trim();
-    let (_, h) = lit.split_once("'h").expect("hex literal");
-    i64::from_str_radix(h, 16).unwrap()
-}
-
-fn package() -> String {
-    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../rtl/pm_pg_pkg.sv");
-    std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
-}
-
 /// `ROM[i]` is `sin(i pi / 4096) x 16384` rounded to the nearest integer (docs/gatherer.md): its
 /// error is at most 1/2 LSB, and none of these values is within 1e-6 of a tie, so the rounded
 /// integer is unique. Checked for the Rust ROM and the package's `SIN_ROM`.
 #[test]
 fn sine_rom_is_the_correctly_rounded_quarter_wave() {
-    let sv = sv_table(&package(), "SIN_ROM");
+    let sv = sv_table(&rtl_file("pm_pg_pkg.sv"), "SIN_ROM");
     let rust = datapath::sin_rom();
     assert_eq!(sv.len(), 2049, "SIN_ROM entries");
     assert_eq!(rust.len(), 2049, "sin_rom() entries");
@@ -196,7 +96,7 @@ fn sine_and_cosine_over_the_whole_circle() {
 /// package's `RECIP_LUT`.
 #[test]
 fn reciprocal_lut_is_the_correctly_rounded_midpoint_reciprocal() {
-    let sv = sv_table(&package(), "RECIP_LUT");
+    let sv = sv_table(&rtl_file("pm_pg_pkg.sv"), "RECIP_LUT");
     let rust = datapath::recip_lut();
     assert_eq!(sv.len(), 1024);
     assert_eq!(rust.len(), 1024);
@@ -268,7 +168,7 @@ fn reciprocal_of_r2_within_its_bound() {
 /// luminance weights as the nearest binary16 values.
 #[test]
 fn phi_boundaries_and_luminance_weights() {
-    let pkg = package();
+    let pkg = rtl_file("pm_pg_pkg.sv");
     let p = Params::HARDWARE;
     let bx = sv_table(&pkg, "PHI_BX");
     let by = sv_table(&pkg, "PHI_BY");

@@ -5,6 +5,8 @@
 //! files are written; a counterexample worth keeping becomes a named test.
 #![allow(dead_code)] // each test crate uses part of it
 
+pub mod oracle;
+
 use proptest::test_runner::{Config, RngSeed};
 
 /// `cases` cases from the seed of `test` (see the module comment).
