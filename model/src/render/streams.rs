@@ -595,6 +595,7 @@ fn check_line(
     stream: Stream,
     m: &Manifest,
     params: &crate::params::Params,
+    w: usize,
 ) -> Result<(u32, u64, PacketBits), StreamsError> {
     let obj = match serde_json::from_str::<serde_json::Value>(text) {
         Ok(serde_json::Value::Object(o)) => o,
@@ -626,7 +627,6 @@ fn check_line(
     }
     let tile = f.uint("tile", u64::from(m.tiles) - 1)? as u32;
     let seq = f.uint("seq", u64::MAX)?;
-    let w = width(stream, params);
     let width = f.uint("width", u64::MAX)?;
     if width != w as u64 {
         return Err(f.err(
@@ -682,9 +682,11 @@ fn read_stream(
     })?;
     let mut out = Vec::new();
     let mut at: Option<(u32, u64)> = None;
+    // The word width of the stream, once (a layout is built from the catalogue).
+    let w = width(stream, params);
     for l in bounded_lines(std::io::BufReader::new(f), &path, MAX_LINE) {
         let (n, text) = l?;
-        let (tile, seq, bits) = check_line(&path, n, &text, stream, m, params)?;
+        let (tile, seq, bits) = check_line(&path, n, &text, stream, m, params, w)?;
         let want_seq = match at {
             Some((t, s)) if t == tile => s + 1,
             Some((t, _)) if t > tile => {
