@@ -496,15 +496,56 @@ module pm_pg_cache
     end
   end
 
+  // Target entries: the arriving line's (answered or replayed), replays admitted, S1 results
+  // (later writes win, as the updates are ordered). Next values computed here and registered
+  // as whole arrays: Verilator 5.006 cannot make delayed assignments to an array element inside
+  // a loop it does not unroll (NumEnt = ports x 2^IdW may exceed its unroll limit).
+  ent_e              ent_state_d [NumEnt];
+  logic [MemIdW-1:0] ent_mshr_d  [NumEnt];
+  logic [27:0]       ent_addr_d  [NumEnt];
+  always_comb begin
+    ent_state_d = ent_state_q;
+    ent_mshr_d  = ent_mshr_q;
+    ent_addr_d  = ent_addr_q;
+    for (int unsigned e = 0; e < NumEnt; e++) begin
+      if (arr_match[e]) begin
+        ent_state_d[e] = (IdW'(e) == drain_id[e >> IdW]) ? E_FREE : E_REPLAY;
+      end
+    end
+    for (int unsigned b = 0; b < Banks; b++) begin
+      if (rp_go[b]) begin
+        ent_state_d[rp_e[b]] = E_BUSY;
+      end
+    end
+    for (int unsigned b = 0; b < Banks; b++) begin
+      if (s1_valid_q[b]) begin
+        if (s1_hit[b]) begin
+          ent_state_d[s1_e[b]] = E_FREE;
+        end else begin
+          ent_state_d[s1_e[b]] = s1_merge_arr[b] ? E_REPLAY : E_WAIT;
+          ent_mshr_d[s1_e[b]]  = MemIdW'(b * Mshrs + int'(s1_mshr[b]));
+          ent_addr_d[s1_e[b]]  = s1_addr_q[b];
+        end
+      end
+    end
+  end
+
+  always_ff @(posedge clk_i or negedge rst_ni) begin
+    if (!rst_ni) begin
+      ent_state_q <= '{default: E_FREE};
+      ent_mshr_q  <= '{default: '0};
+      ent_addr_q  <= '{default: '0};
+    end else begin
+      ent_state_q <= ent_state_d;
+      ent_mshr_q  <= ent_mshr_d;
+      ent_addr_q  <= ent_addr_d;
+    end
+  end
+
   // ---------------------------------------------------------------------------------------------
   // Registers.
   always_ff @(posedge clk_i or negedge rst_ni) begin
     if (!rst_ni) begin
-      for (int unsigned e = 0; e < NumEnt; e++) begin
-        ent_state_q[e] <= E_FREE;
-        ent_mshr_q[e]  <= '0;
-        ent_addr_q[e]  <= '0;
-      end
       for (int unsigned b = 0; b < Banks; b++) begin
         m_valid_q[b] <= '0;
         m_sent_q[b]  <= '0;
@@ -546,28 +587,6 @@ module pm_pg_cache
       misses_q   <= '0;
       merges_q   <= '0;
     end else begin
-      // Target entries: the arriving line's (answered or replayed), replays admitted, S1 results.
-      for (int unsigned e = 0; e < NumEnt; e++) begin
-        if (arr_match[e]) begin
-          ent_state_q[e] <= (IdW'(e) == drain_id[e >> IdW]) ? E_FREE : E_REPLAY;
-        end
-      end
-      for (int unsigned b = 0; b < Banks; b++) begin
-        if (rp_go[b]) begin
-          ent_state_q[rp_e[b]] <= E_BUSY;
-        end
-      end
-      for (int unsigned b = 0; b < Banks; b++) begin
-        if (s1_valid_q[b]) begin
-          if (s1_hit[b]) begin
-            ent_state_q[s1_e[b]] <= E_FREE;
-          end else begin
-            ent_state_q[s1_e[b]] <= s1_merge_arr[b] ? E_REPLAY : E_WAIT;
-            ent_mshr_q[s1_e[b]]  <= MemIdW'(b * Mshrs + int'(s1_mshr[b]));
-            ent_addr_q[s1_e[b]]  <= s1_addr_q[b];
-          end
-        end
-      end
       // MSHRs: freed by their line's arrival, allocated by a miss, sent by the handshake.
       if (mem_rsp_valid_i) begin
         m_valid_q[arr_bank][arr_idx] <= 1'b0;

@@ -11,8 +11,8 @@ package pm_pg_pkg;
   localparam int unsigned STACK_DEPTH  = 32;
   localparam int unsigned PG_LIST_ROW  = 8;
   localparam int unsigned PG_LIST_BANKS = 8;
-  localparam int unsigned PG_MEM_ID_W  = 3;
-  localparam int unsigned PG_THREADS   = 8;
+  localparam int unsigned PG_MEM_ID_W  = 5;
+  localparam int unsigned PG_THREADS   = 32;
   localparam int unsigned JOB_W        = 218;
   localparam int unsigned PG_CJ_THETA  = 4;
   localparam int unsigned PG_CJ_PHI    = 8;
@@ -21,7 +21,7 @@ package pm_pg_pkg;
   localparam int unsigned SIN_ROM_LEN  = 2049;
   localparam int unsigned PG_MAP_CFG_W = 225;
   localparam int unsigned PG_CFG_W     = 450;
-  localparam int unsigned PG_MSHR_ID_W = 5;
+  localparam int unsigned PG_MSHR_ID_W = 7;
 
   typedef enum logic [1:0] {
     PG_JOB_FG      = 2'd0,

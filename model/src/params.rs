@@ -28,14 +28,14 @@ pub const HASH_SHIFT: u32 = 12;
 pub const PG_PROCESSORS: usize = 4;
 /// The gatherer's cache in front of the photon-map memory: total bytes, line bytes, ways.
 /// The chapter gives no size; these are our defaults (docs/gatherer.md).
-pub const CACHE_BYTES: usize = 16 * 1024;
+pub const CACHE_BYTES: usize = 64 * 1024;
 pub const CACHE_LINE_BYTES: usize = 64;
 pub const CACHE_WAYS: usize = 4;
 /// Banks of the gatherer's cache (interleaved by line address: bank = line index mod banks), so
 /// that four processors can look up four lines in one cycle (docs/gatherer.md, "Cache").
 pub const CACHE_BANKS: usize = 4;
 /// Miss-status holding registers per cache bank: line fetches outstanding at once per bank.
-pub const CACHE_MSHRS: usize = 8;
+pub const CACHE_MSHRS: usize = 32;
 
 /// Size in bytes of the partially evaluated BRDF `f_p` (the chapter's S_B): a surface normal
 /// (2 x 16 bits) and the Lambertian BRDF value rho/pi (RGB, 3 x 16 bits). See docs/packets.md.

@@ -471,10 +471,37 @@ fn cornell_frame(size: u32, photons: u64, n_fg: u32) -> (Vec<u8>, Vec<FgQuery>, 
 fn cornell_box_frame_figures() {
     let (img, qs, lay, radius) = cornell_frame(32, 4000, 8);
     let map = MapView::parse(&img).unwrap_or_else(|e| panic!("{e}"));
-    let r = analyse(&qs, &map, 50, radius, CacheConfig::default(), lay)
-        .unwrap_or_else(|e| panic!("{e}"));
+    // The 16 KiB cache the study was first measured with (docs/bandwidth.md); the gatherer's
+    // default is now 64 KiB (issue 10), measured below.
+    let small = CacheConfig {
+        bytes: 16 * 1024,
+        line_bytes: 64,
+        ways: 4,
+    };
+    let r = analyse(&qs, &map, 50, radius, small, lay).unwrap_or_else(|e| panic!("{e}"));
     check_invariants(&r, &qs);
     assert!(r.rays > 0 && r.escaped < r.rays);
+    // The default cache (64 KiB, 64-byte lines, 4 ways), every order exactly as measured.
+    let d = analyse(&qs, &map, 50, radius, CacheConfig::default(), lay)
+        .unwrap_or_else(|e| panic!("{e}"));
+    check_invariants(&d, &qs);
+    let got: Vec<u64> = d.orders.iter().map(|o| o.bytes_fetched).collect();
+    let order: Vec<Order> = d.orders.iter().map(|o| o.order).collect();
+    assert_eq!(
+        order,
+        [
+            Order::Request,
+            Order::Tiled,
+            Order::Binned,
+            Order::Hashed,
+            Order::TiledHashed
+        ]
+    );
+    assert_eq!(
+        got,
+        [2_501_184, 2_216_384, 1_625_408, 2_328_704, 2_275_968],
+        "64 KiB cache"
+    );
     // The chapter's point: direction binning makes the gathers share cache lines (0.711 of the
     // request order's bytes, docs/bandwidth.md). Deterministic (the scene's fixed seeds, the
     // cache's fixed policy): the bytes of every order are asserted exactly.

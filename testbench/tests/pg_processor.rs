@@ -883,8 +883,10 @@ fn an_unrequested_response_trips_the_sva() {
 #[test]
 fn watchdog_reports_a_stuck_processor() {
     let seed = seed("watchdog");
-    let st = small_setup(seed, 30);
     let mut m = PgProcessor::new(&Params::HARDWARE);
+    // More jobs than threads, so that the processor fills up.
+    let jobs = 2 * m.threads() + 2;
+    let st = small_setup(seed, jobs);
     let ports = m.p.clone();
     let log = Rc::new(RefCell::new(PgLog::default()));
     let make = || {
@@ -904,8 +906,10 @@ fn watchdog_reports_a_stuck_processor() {
     // freed when its list had been read and took one more.
     let threads = m.threads();
     assert!(
-        why.contains(&format!("{} of 30 jobs accepted, 0 answered", threads + 1))
-            && why.contains("busy true, job_ready false, res_valid true"),
+        why.contains(&format!(
+            "{} of {jobs} jobs accepted, 0 answered",
+            threads + 1
+        )) && why.contains("busy true, job_ready false, res_valid true"),
         "{why}"
     );
     assert!(o.cycles < 50_000);

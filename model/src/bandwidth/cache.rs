@@ -85,7 +85,8 @@ mod tests {
 
     #[test]
     fn geometry_is_validated_by_the_gatherers_cache() {
-        assert_eq!(CacheConfig::default().sets(), Ok(64));
+        // 64 KiB, 64-byte lines, 4 ways.
+        assert_eq!(CacheConfig::default().sets(), Ok(256));
         for (bytes, line, ways) in [(1024, 48, 2), (1024, 64, 0), (1000, 64, 2), (0, 64, 2)] {
             let c = CacheConfig {
                 bytes,

@@ -23,10 +23,10 @@ pub const LIST_ROW: usize = 8;
 pub const LIST_BANKS: usize = K_MAX / LIST_ROW;
 /// Width of the processor's memory tags (`mem_req_id_o`, `mem_rsp_id_i`): at most
 /// `2^PG_MEM_ID_W` reads outstanding per processor (docs/gatherer.md, "Cache").
-pub const PG_MEM_ID_W: usize = 3;
+pub const PG_MEM_ID_W: usize = 5;
 /// Hardware threads (jobs in flight) per processor by default; each has at most one record
 /// read outstanding and is its read's tag, so `1 <= threads <= 2^PG_MEM_ID_W`.
-pub const PG_THREADS: usize = 8;
+pub const PG_THREADS: usize = 32;
 
 /// Byte address of heap node `node`'s 16-byte record (1-based) in a map image at byte `base`
 /// of the unified memory: the one definition of the processor's traversal addresses (the
