@@ -1,0 +1,527 @@
+// The controller top (seed section 7.3.3; docs/controller.md, "Tile flow" and "RTL"): the
+// controller blocks composed into the tile flow, stage 1 of issue 12 (irradiance caching and
+// importance sampling off). Per tile, in order:
+// - the ray caster's Table 7.2 packets fill the central table (pm_ctrl_tile_store, two tiles in
+//   flight: the next tile fills while this one is worked on);
+// - scan, pixel by pixel in address order ({yo, xo}, row-major): the frame buffer is
+//   initialised (pm_ctrl_accum OpInit), the pixel goes to pm_ctrl_req_issue (the caustic
+//   request, Table 7.4), and a hit pixel gets N_FG cosine-distributed directions: the counter
+//   hash controller::rng::hash24 (SplitMix64's finaliser, one 64-bit multiply per cycle) gives
+//   (u, v), pm_ctrl_fg_dir the direction code, pm_ctrl_ray_store stores the ray;
+// - send: the ray store's rays leave direction-binned; each ray's pixel is read back from the
+//   central table and the Table 7.5 packet is assembled (origin datapath::fg_origin, W_acc =
+//   rgb_scale(pixel_weight(W_acc, f_d), W_IC));
+// - the Table 7.6 results (caustic and final-gather, any order) go into pm_ctrl_accum;
+// - read-out: when every result is in, every pixel's frame buffer leaves rounded to binary16
+//   on pix_*, and the tile's slot is released.
+// Bit-exact to the golden tile loop (model/src/render/tile.rs with irradiance_cache = false,
+// importance_sampling = false); cycle model model/src/hw/controller.rs; stimulus
+// testbench/src/stim/controller.rs; test testbench/tests/controller.rs.
+//
+// Not in this stage (the environment must keep them off; the testbench and pmsim refuse
+// configurations with them on): importance sampling (IS/Ravg answers, pm_ctrl_is_table),
+// irradiance caching (pm_ctrl_irr_cache, the link store), edge tiles (every tile has 256
+// pixels), several pixel samples.
+//
+// Timing contract:
+// - Config (cfg_*_i) is static while any tile is in the controller. cfg_w_ic_i is W_IC
+//   without a table (datapath::w_ic(None), the embedded CPU's constant), cfg_seed_i the
+//   pass's random seed (tile.rs ctrl_seed), cfg_n_fg_i in 1..64, cfg_bins_i in 1..8.
+// - eye_*: Table 7.2 packets, tile after tile (tags alternating, tile k's packets carry tag
+//   k mod 2), as pm_ctrl_tile_store takes them; eye_ready_o is low while the packet's slot
+//   holds an unfinished tile.
+// - req_*: Table 7.4 requests, held until req_ready_i, in scan order.
+// - ray_*: Table 7.5 rays, held until ray_ready_i; one per cycle at full rate. ray_o is
+//   combinational from the central table's read register (the fp16 products).
+// - res_*: Table 7.6 results of this tile's requests and rays, any order, any delay;
+//   res_ready_o depends on registers only (low while the controller's own init or read
+//   command takes the accumulator's port).
+// - pix_*: the finished tile's pixels, address order, held until pix_ready_i.
+// - tiles_o: tiles finished (the hash's tile index of the tile being worked on).
+// - Per hit pixel about N_FG (58 + 2) cycles (one pm_ctrl_fg_dir); the hash of the next ray
+//   (9 cycles) overlaps the direction unit's work.
+`include "pm_assert.svh"
+
+module pm_controller
+  import pm_pkg::*;
+  import pm_pg_pkg::sin_q14;
+  import pm_pg_pkg::cos_q14;
+  import pm_pg_pkg::mul_q14;
+  import pm_pg_pkg::clamp_nonneg;
+(
+  input  logic           clk_i,
+  input  logic           rst_ni,
+  input  logic           cfg_caustic_i,
+  input  logic [3:0]     cfg_bins_i,
+  input  logic [6:0]     cfg_n_fg_i,
+  input  logic [15:0]    cfg_w_ic_i,
+  input  logic [63:0]    cfg_seed_i,
+  input  logic           eye_valid_i,
+  output logic           eye_ready_o,
+  input  rc_eye_result_t eye_i,
+  output logic           req_valid_o,
+  input  logic           req_ready_i,
+  output pg_req_bus_t    req_o,
+  output logic           ray_valid_o,
+  input  logic           ray_ready_i,
+  output ctrl_fg_ray_t   ray_o,
+  input  logic           res_valid_i,
+  output logic           res_ready_o,
+  input  pg_res_bus_t    res_i,
+  output logic           pix_valid_o,
+  input  logic           pix_ready_i,
+  output logic           pix_tag_o,
+  output logic [7:0]     pix_pixel_o,
+  output rgb16_t         pix_rgb_o,
+  output logic [31:0]    tiles_o
+);
+
+  typedef enum logic [2:0] {
+    PhWait,   // the tile's slot fills
+    PhRd,     // scan: read pixel pix_q
+    PhPx,     // scan: init, requests, rays of pixel pix_q
+    PhStart,  // the last ray leaves the direction unit; then the ray store sends
+    PhSend,   // rays out, results in
+    PhRead    // read-out, then release
+  } phase_e;
+
+  localparam logic [2:0] OpInit    = 3'd0;
+  localparam logic [2:0] OpCaustic = 3'd1;
+  localparam logic [2:0] OpFg      = 3'd2;
+  localparam logic [2:0] OpRead    = 3'd4;
+  localparam logic [63:0] MixC1 = 64'hbf58_476d_1ce4_e5b9;
+  localparam logic [63:0] MixC2 = 64'h94d0_49bb_1331_11eb;
+  localparam int unsigned CntW = 15;
+
+  phase_e        phase_q, phase_d;
+  logic          cur_q, cur_d;
+  logic [31:0]   tile_q, tile_d;
+  logic [8:0]    pix_q, pix_d;
+  logic          init_q, init_d, px_q, px_d;
+  logic [6:0]    rays_q, rays_d;
+  logic [3:0]    hstep_q, hstep_d;
+  logic [63:0]   hz_q, hz_d;
+  logic [23:0]   hu_q, hu_d, hv_q, hv_d;
+  logic          hdone_q, hdone_d;
+  logic [7:0]    fgpix_q, fgpix_d;
+  logic [CntW-1:0] ncaus_q, ncaus_d, nrays_q, nrays_d, nrecv_q, nrecv_d;
+  logic [31:0]   sr_dir_q, sr_dir_d;
+  logic [15:0]   sr_wic_q, sr_wic_d;
+
+  // Children's wires.
+  logic           ts_rd_valid, ts_rd_ready, ts_out_valid, ts_out_ready;
+  logic [7:0]     ts_rd_pixel;
+  logic [1:0]     ts_full, ts_release;
+  rc_eye_result_t ts_out;
+  logic           rq_px_valid, rq_px_ready;
+  logic           fg_in_valid, fg_in_ready, fg_out_valid, fg_out_ready;
+  logic [15:0]    fg_theta, fg_phi;
+  logic           rs_in_valid, rs_in_ready, rs_start, rs_sending;
+  logic           rs_out_valid, rs_out_ready;
+  logic [7:0]     rs_out_pixel;
+  logic [31:0]    rs_out_dir;
+  logic [15:0]    rs_out_w_ic;
+  /* verilator lint_off UNUSEDSIGNAL */
+  logic [14:0]    rs_count;
+  /* verilator lint_on UNUSEDSIGNAL */
+  logic           ac_valid, ac_ready;
+  logic [2:0]     ac_op;
+  logic           ac_tag;
+  logic [7:0]     ac_pixel;
+  rgb16_t         ac_a, ac_b;
+
+  // The IS/Ravg fields of the result bus (stage 1 takes no IS/Ravg result).
+  /* verilator lint_off UNUSEDSIGNAL */
+  logic unused_res;
+  /* verilator lint_on UNUSEDSIGNAL */
+  assign unused_res = ^res_i[PG_RES_W-1:107];
+
+  logic own_valid, hit, advance, hash_en, res_fire, last_px, send_done, read_done;
+  logic [63:0] ctr_u, ctr_v, mx, mk, fin, prod;
+
+  // SplitMix64's finaliser, its last step.
+  function automatic logic [63:0] mix_fin(input logic [63:0] z);
+    return z ^ (z >> 31);
+  endfunction
+
+  // The binary16 as the golden model's saturating encoder gives it back: +inf and NaN become
+  // 65504 (link::fp16_sat).
+  function automatic logic [15:0] sat16(input logic [15:0] x);
+    if (x[14:10] == 5'h1f && !(x[15] && x[9:0] == '0)) begin
+      return 16'h7bff;
+    end
+    return x;
+  endfunction
+
+  // One axis of datapath::fg_origin: x + ((n + 2^13) >> 14), clamped to the code range.
+  function automatic logic [15:0] origin_axis(input logic [15:0] p, input logic signed [15:0] d);
+    logic signed [17:0] s;
+    logic signed [17:0] t;
+    t = 18'(d) + 18'sd8192;
+    s = $signed({2'b0, p}) + (t >>> 14);
+    if (s < 0) begin
+      return '0;
+    end else if (s > 18'sd65535) begin
+      return 16'hffff;
+    end
+    return s[15:0];
+  endfunction
+
+  assign hit       = ts_out.flags.hit;
+  assign own_valid = (phase_q == PhPx && !init_q) || (phase_q == PhRead && pix_q != 9'd256);
+  assign advance   = phase_q == PhPx && init_q && px_q && (!hit || rays_q == cfg_n_fg_i);
+  assign hash_en   = phase_q == PhPx && hit && rays_q != cfg_n_fg_i && !hdone_q;
+  assign last_px   = pix_q == 9'd255;
+  assign res_ready_o = ac_ready && !own_valid;
+  assign res_fire  = res_valid_i && res_ready_o;
+  assign send_done = phase_q == PhSend && !rs_sending && !ts_out_valid
+                     && nrecv_q == ncaus_q + nrays_q;
+  assign read_done = phase_q == PhRead && pix_q == 9'd256 && ac_ready;
+
+  // The counter of hash24: tile << 32 | ofs << 24 | ray << 8 | dim (dim 1 = U, 2 = V).
+  assign ctr_u = {tile_q, 32'b0} | {32'b0, pix_q[7:0], 24'b0} | {49'b0, rays_q, 8'd1};
+  assign ctr_v = {tile_q, 32'b0} | {32'b0, pix_q[7:0], 24'b0} | {49'b0, rays_q, 8'd2};
+  assign fin   = mix_fin(hz_q);
+
+  // One multiplier for both mix64 rounds of both uniforms (steps 0..7, step 8 takes v).
+  always_comb begin
+    logic [63:0] a;
+    a = '0;
+    unique case (hstep_q)
+      4'd0: a = ctr_u;
+      4'd4: a = ctr_v;
+      default: a = cfg_seed_i ^ fin;
+    endcase
+    if (hstep_q[0]) begin
+      mx = hz_q ^ (hz_q >> 27);
+      mk = MixC2;
+    end else begin
+      mx = a ^ (a >> 30);
+      mk = MixC1;
+    end
+  end
+  assign prod = mx * mk;
+
+  // Sequencing.
+  always_comb begin
+    phase_d  = phase_q;
+    cur_d    = cur_q;
+    tile_d   = tile_q;
+    pix_d    = pix_q;
+    init_d   = init_q;
+    px_d     = px_q;
+    rays_d   = rays_q;
+    hstep_d  = hstep_q;
+    hz_d     = hz_q;
+    hu_d     = hu_q;
+    hv_d     = hv_q;
+    hdone_d  = hdone_q;
+    fgpix_d  = fgpix_q;
+    ncaus_d  = ncaus_q;
+    nrays_d  = nrays_q;
+    nrecv_d  = nrecv_q;
+    sr_dir_d = sr_dir_q;
+    sr_wic_d = sr_wic_q;
+    if (hash_en) begin
+      if (hstep_q == 4'd8) begin
+        hv_d    = fin[63:40];
+        hdone_d = 1'b1;
+        hstep_d = '0;
+      end else begin
+        hz_d    = prod;
+        hstep_d = hstep_q + 4'd1;
+        if (hstep_q == 4'd4) begin
+          hu_d = fin[63:40];
+        end
+      end
+    end
+    if (fg_in_valid && fg_in_ready) begin
+      hdone_d = 1'b0;
+      rays_d  = rays_q + 7'd1;
+      fgpix_d = pix_q[7:0];
+    end
+    if (rs_in_valid && rs_in_ready) begin
+      nrays_d = nrays_q + 1'b1;
+    end
+    if (res_fire) begin
+      nrecv_d = nrecv_q + 1'b1;
+    end
+    if (ts_rd_valid && ts_rd_ready && phase_q == PhSend) begin
+      sr_dir_d = rs_out_dir;
+      sr_wic_d = rs_out_w_ic;
+    end
+    unique case (phase_q)
+      PhWait: begin
+        if (ts_full[cur_q]) begin
+          phase_d = PhRd;
+        end
+      end
+      PhRd: begin
+        if (ts_rd_ready) begin
+          phase_d = PhPx;
+        end
+      end
+      PhPx: begin
+        if (own_valid && ac_ready) begin
+          init_d = 1'b1;
+        end
+        if (rq_px_valid && rq_px_ready) begin
+          px_d = 1'b1;
+          if (hit && cfg_caustic_i) begin
+            ncaus_d = ncaus_q + 1'b1;
+          end
+        end
+        if (advance) begin
+          init_d  = 1'b0;
+          px_d    = 1'b0;
+          rays_d  = '0;
+          pix_d   = pix_q + 9'd1;
+          phase_d = last_px ? PhStart : PhRd;
+        end
+      end
+      PhStart: begin
+        if (fg_in_ready) begin
+          phase_d = PhSend;
+        end
+      end
+      PhSend: begin
+        if (send_done) begin
+          phase_d = PhRead;
+          pix_d   = '0;
+        end
+      end
+      default: begin  // PhRead
+        if (own_valid && ac_ready) begin
+          pix_d = pix_q + 9'd1;
+        end
+        if (read_done) begin
+          phase_d = PhWait;
+          pix_d   = '0;
+          cur_d   = !cur_q;
+          tile_d  = tile_q + 32'd1;
+          ncaus_d = '0;
+          nrays_d = '0;
+          nrecv_d = '0;
+        end
+      end
+    endcase
+  end
+
+  // The central table and its one read port: the scan's pixel, or the sent ray's pixel.
+  assign ts_rd_valid  = phase_q == PhRd || (phase_q == PhSend && rs_out_valid);
+  assign ts_rd_pixel  = phase_q == PhSend ? rs_out_pixel : pix_q[7:0];
+  assign ts_out_ready = (phase_q == PhSend && ray_ready_i) || advance;
+  assign ts_release   = read_done ? (cur_q ? 2'b10 : 2'b01) : 2'b00;
+
+  pm_ctrl_tile_store u_tile_store (
+    .clk_i,
+    .rst_ni,
+    .cfg_pixels_i({9'd256, 9'd256}),
+    .eye_valid_i,
+    .eye_ready_o,
+    .eye_i,
+    .full_o      (ts_full),
+    .release_i   (ts_release),
+    .rd_valid_i  (ts_rd_valid),
+    .rd_ready_o  (ts_rd_ready),
+    .rd_tag_i    (cur_q),
+    .rd_pixel_i  (ts_rd_pixel),
+    .out_valid_o (ts_out_valid),
+    .out_ready_i (ts_out_ready),
+    .out_o       (ts_out)
+  );
+
+  assign rq_px_valid = phase_q == PhPx && init_q && !px_q;
+
+  pm_ctrl_req_issue u_req_issue (
+    .clk_i,
+    .rst_ni,
+    .cfg_caustic_i,
+    .cfg_is_i     (1'b0),
+    .px_valid_i   (rq_px_valid),
+    .px_ready_o   (rq_px_ready),
+    .px_i         (ts_out),
+    .req_valid_o,
+    .req_ready_i,
+    .req_o
+  );
+
+  assign fg_in_valid  = hdone_q;
+  assign fg_out_ready = rs_in_ready;
+
+  pm_ctrl_fg_dir u_fg_dir (
+    .clk_i,
+    .rst_ni,
+    .in_valid_i (fg_in_valid),
+    .in_ready_o (fg_in_ready),
+    .n_theta_i  (ts_out.n.theta),
+    .n_phi_i    (ts_out.n.phi),
+    .u_i        (hu_q),
+    .v_i        (hv_q),
+    .out_valid_o(fg_out_valid),
+    .out_ready_i(fg_out_ready),
+    .theta_o    (fg_theta),
+    .phi_o      (fg_phi)
+  );
+
+  assign rs_in_valid  = fg_out_valid;
+  assign rs_start     = phase_q == PhStart && fg_in_ready;
+  assign rs_out_ready = phase_q == PhSend && ts_rd_ready;
+
+  pm_ctrl_ray_store u_ray_store (
+    .clk_i,
+    .rst_ni,
+    .cfg_bins_i,
+    .in_valid_i (rs_in_valid),
+    .in_ready_o (rs_in_ready),
+    .in_pixel_i (fgpix_q),
+    .in_dir_i   ({fg_phi, fg_theta}),
+    .in_w_ic_i  (cfg_w_ic_i),
+    .start_i    (rs_start),
+    .sending_o  (rs_sending),
+    .count_o    (rs_count),
+    .out_valid_o(rs_out_valid),
+    .out_ready_i(rs_out_ready),
+    .out_pixel_o(rs_out_pixel),
+    .out_dir_o  (rs_out_dir),
+    .out_w_ic_o (rs_out_w_ic)
+  );
+
+  // The accumulator's command port: the controller's own init and read commands first, then
+  // the results.
+  always_comb begin
+    ac_valid = own_valid || res_valid_i;
+    ac_op    = OpInit;
+    ac_tag   = cur_q;
+    ac_pixel = pix_q[7:0];
+    ac_a     = ts_out.l_direct;
+    ac_b     = '0;
+    if (phase_q == PhRead) begin
+      ac_op = OpRead;
+      ac_a  = '0;
+    end else if (!own_valid) begin
+      ac_op    = (res_i[2:1] == PG_RES_FG) ? OpFg : OpCaustic;
+      ac_tag   = res_i[0];
+      ac_pixel = res_i[10:3];
+      ac_a     = res_i[58:11];
+      ac_b     = (res_i[2:1] == PG_RES_FG) ? rgb16_t'(res_i[106:59]) : '0;
+    end
+  end
+
+  pm_ctrl_accum u_accum (
+    .clk_i,
+    .rst_ni,
+    .cmd_valid_i(ac_valid),
+    .cmd_ready_o(ac_ready),
+    .cmd_op_i   (ac_op),
+    .cmd_tag_i  (ac_tag),
+    .cmd_pixel_i(ac_pixel),
+    .cmd_rec_i  (8'd0),
+    .cmd_a_i    (ac_a),
+    .cmd_b_i    (ac_b),
+    .out_valid_o(pix_valid_o),
+    .out_ready_i(pix_ready_i),
+    .out_tag_o  (pix_tag_o),
+    .out_pixel_o(pix_pixel_o),
+    .out_rgb_o  (pix_rgb_o)
+  );
+
+  // Table 7.5 assembly at send time from the central table's word of the ray's pixel.
+  logic signed [15:0] st, ct, sp, cp;
+  rgb16_t wf, wacc;
+  assign st = sin_q14({1'b0, ts_out.n.theta[15:4]});
+  assign ct = cos_q14({1'b0, ts_out.n.theta[15:4]});
+  assign sp = sin_q14(ts_out.n.phi[15:3]);
+  assign cp = cos_q14(ts_out.n.phi[15:3]);
+
+  for (genvar c = 0; c < 3; c++) begin : g_wacc
+    logic [15:0] p0, p1;
+    pm_fp16_mul u_wf (
+      .a_i   (sat16(ts_out.w_acc[c*16 +: 16])),
+      .b_i   (ts_out.f_p.f_d[c*16 +: 16]),
+      .prod_o(p0)
+    );
+    assign wf[c*16 +: 16] = clamp_nonneg(p0);
+    pm_fp16_mul u_w (
+      .a_i   (wf[c*16 +: 16]),
+      .b_i   (sr_wic_q),
+      .prod_o(p1)
+    );
+    assign wacc[c*16 +: 16] = clamp_nonneg(p1);
+  end
+
+  always_comb begin
+    ray_o         = '0;
+    ray_o.tag     = ts_out.tag;
+    ray_o.xo_yo   = ts_out.xo_yo;
+    ray_o.x.x     = origin_axis(ts_out.x.x, mul_q14(st, cp));
+    ray_o.x.y     = origin_axis(ts_out.x.y, mul_q14(st, sp));
+    ray_o.x.z     = origin_axis(ts_out.x.z, ct);
+    ray_o.omega_i = sr_dir_q;
+    ray_o.w_acc   = wacc;
+    ray_o.w_ic    = sr_wic_q;
+  end
+  assign ray_valid_o = phase_q == PhSend && ts_out_valid;
+  assign tiles_o     = tile_q;
+
+  always_ff @(posedge clk_i or negedge rst_ni) begin
+    if (!rst_ni) begin
+      phase_q  <= PhWait;
+      cur_q    <= 1'b0;
+      tile_q   <= '0;
+      pix_q    <= '0;
+      init_q   <= 1'b0;
+      px_q     <= 1'b0;
+      rays_q   <= '0;
+      hstep_q  <= '0;
+      hz_q     <= '0;
+      hu_q     <= '0;
+      hv_q     <= '0;
+      hdone_q  <= 1'b0;
+      fgpix_q  <= '0;
+      ncaus_q  <= '0;
+      nrays_q  <= '0;
+      nrecv_q  <= '0;
+      sr_dir_q <= '0;
+      sr_wic_q <= '0;
+    end else begin
+      phase_q  <= phase_d;
+      cur_q    <= cur_d;
+      tile_q   <= tile_d;
+      pix_q    <= pix_d;
+      init_q   <= init_d;
+      px_q     <= px_d;
+      rays_q   <= rays_d;
+      hstep_q  <= hstep_d;
+      hz_q     <= hz_d;
+      hu_q     <= hu_d;
+      hv_q     <= hv_d;
+      hdone_q  <= hdone_d;
+      fgpix_q  <= fgpix_d;
+      ncaus_q  <= ncaus_d;
+      nrays_q  <= nrays_d;
+      nrecv_q  <= nrecv_d;
+      sr_dir_q <= sr_dir_d;
+      sr_wic_q <= sr_wic_d;
+    end
+  end
+
+  `ASSUME(m_n_fg_range, cfg_n_fg_i != '0 && cfg_n_fg_i <= 7'd64)
+  `ASSUME(m_res_stable, res_valid_i && !res_ready_o |=> res_valid_i && $stable(res_i))
+  // Stage 1: no IS/Ravg request is issued, so no IS/Ravg result may come back; results are
+  // of the tile being worked on.
+  `ASSUME(m_res_type, res_valid_i |-> res_i[2:1] != PG_RES_IS_RAVG)
+  `ASSUME(m_res_tag, res_valid_i |-> res_i[0] == cur_q)
+  `ASSUME(m_res_expected, res_fire |-> nrecv_q < ncaus_q + nrays_q)
+  `ASSERT(a_ray_stable, ray_valid_o && !ray_ready_i |=> ray_valid_o && $stable(ray_o))
+  `ASSERT(a_pix_stable, pix_valid_o && !pix_ready_i |=> pix_valid_o && $stable(pix_rgb_o)
+    && $stable(pix_pixel_o) && $stable(pix_tag_o))
+  `ASSERT(a_req_stable, req_valid_o && !req_ready_i |=> req_valid_o && $stable(req_o))
+  // The hash is only stepped while the pixel's packet is on the central table's output.
+  `ASSERT(a_hash_pixel, hash_en |-> ts_out_valid)
+  `ASSERT(a_fg_pixel, fg_in_valid |-> phase_q == PhPx && ts_out_valid)
+  `ASSERT(a_rays_range, rays_q <= cfg_n_fg_i)
+  `ASSERT(a_ray_store_room, rs_in_valid |-> rs_in_ready)
+  `ASSERT_KNOWN(a_known_ray_valid, ray_valid_o)
+
+endmodule : pm_controller
