@@ -261,6 +261,7 @@ impl FgDir {
 }
 
 /// The unit as a top of its own (`pm_ctrl_fg_dir`).
+#[derive(Clone, Debug)]
 pub struct CtrlFgDir {
     ports: PortMap,
     pub h: FgDirPorts,

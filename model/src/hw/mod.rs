@@ -11,6 +11,7 @@ pub mod ctrl_is_table;
 pub mod ctrl_ray_store;
 pub mod ctrl_req_issue;
 pub mod ctrl_tile_store;
+pub mod controller;
 pub mod fifo;
 pub mod fp16_add;
 pub mod fp16_lanes;

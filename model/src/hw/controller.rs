@@ -1,0 +1,773 @@
+//! Cycle model of `rtl/pm_controller.sv`, the controller top (seed section 7.3.3;
+//! docs/controller.md, "Tile flow" and "RTL"), stage 1 of issue 12: irradiance caching and
+//! importance sampling off. The children are [`Instance`]s of their blocks' models
+//! ([`CtrlTileStore`], [`CtrlReqIssue`], [`CtrlFgDir`], [`CtrlRayStore`], [`CtrlAccum`]) wired as
+//! the RTL wires them; the top's own registers are the tile sequencer, the counter hash
+//! ([`crate::controller::rng::hash24`] stepped as the RTL steps it, one 64-bit multiply a
+//! cycle) and the send latch; the Table 7.5 packet is assembled from the central table's word
+//! at send time ([`cdp::fg_origin`], [`cdp::pixel_weight`], [`cdp::rgb_scale`]). Stimulus
+//! `testbench/src/stim/controller.rs`, test `testbench/tests/controller.rs`.
+
+use super::ctrl_accum::{op, CtrlAccum};
+use super::ctrl_fg_dir::CtrlFgDir;
+use super::ctrl_ray_store::CtrlRayStore;
+use super::ctrl_req_issue::{req_w, CtrlReqIssue};
+use super::ctrl_tile_store::{eye_w, pack_pixels, CtrlTileStore};
+use crate::controller::datapath as cdp;
+use crate::controller::packets::FgRay;
+use crate::gatherer::packets::GatherResult;
+use crate::num::{Fp16, QDir, QPos};
+use crate::packet::{layout, Family, Rgb16};
+use crate::params::Params;
+use crate::sim::{get_bits, set_bits, CycleModel, Instance, PortMap, TraceSignal};
+
+/// Width of a Table 7.5 packet (`CTRL_FG_RAY_W`).
+pub fn ray_w() -> usize {
+    layout::<FgRay>(&Params::HARDWARE).bits
+}
+
+/// Width of the pg_res bus (Table 7.6).
+pub fn res_w() -> usize {
+    GatherResult::bus_width(&Params::HARDWARE)
+}
+
+crate::ports! {
+    /// Ports of `pm_controller`.
+    pub struct ControllerPorts {
+        rst_ni: input(1),
+        cfg_caustic_i: input(1),
+        cfg_bins_i: input(4),
+        cfg_n_fg_i: input(7),
+        cfg_w_ic_i: input(16),
+        cfg_seed_i: input(64),
+        eye_valid_i: input(1),
+        eye_ready_o: output(1),
+        eye_i: input(eye_w()).handshake("eye_valid_i", Some("eye_ready_o")),
+        req_valid_o: output(1),
+        req_ready_i: input(1),
+        req_o: output(req_w()).handshake("req_valid_o", Some("req_ready_i")),
+        ray_valid_o: output(1),
+        ray_ready_i: input(1),
+        ray_o: output(ray_w()).handshake("ray_valid_o", Some("ray_ready_i")),
+        res_valid_i: input(1),
+        res_ready_o: output(1),
+        res_i: input(res_w()).handshake("res_valid_i", Some("res_ready_o")),
+        pix_valid_o: output(1),
+        pix_ready_i: input(1),
+        pix_tag_o: output(1).handshake("pix_valid_o", Some("pix_ready_i")),
+        pix_pixel_o: output(8).handshake("pix_valid_o", Some("pix_ready_i")),
+        pix_rgb_o: output(48).handshake("pix_valid_o", Some("pix_ready_i")),
+        tiles_o: output(32),
+    }
+}
+
+/// The sequencer's phases (the RTL's `phase_e`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Phase {
+    /// The tile's slot fills.
+    #[default]
+    Wait = 0,
+    /// Scan: read pixel `pix`.
+    Rd = 1,
+    /// Scan: init, requests and rays of pixel `pix`.
+    Px = 2,
+    /// The last ray leaves the direction unit; then the ray store sends.
+    Start = 3,
+    /// Rays out, results in.
+    Send = 4,
+    /// Read-out, then release.
+    Read = 5,
+}
+
+const MIX_C1: u64 = 0xbf58_476d_1ce4_e5b9;
+const MIX_C2: u64 = 0x94d0_49bb_1331_11eb;
+/// Width of the result counters.
+const CNT_MASK: u32 = (1 << 15) - 1;
+
+/// A deliberate model fault, for proving that the lockstep catches it where it first shows.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ControllerMutation {
+    /// Bit 0 of the assembled packet's `W_acc` red channel flipped.
+    WaccBit,
+    /// The V uniform hashed with the U dimension code.
+    HashDim,
+}
+
+/// The top's own registers.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Regs {
+    pub phase: Phase,
+    pub cur: bool,
+    pub tile: u32,
+    pub pix: u32,
+    pub init: bool,
+    pub px: bool,
+    pub rays: u32,
+    pub hstep: u32,
+    pub hz: u64,
+    pub hu: u32,
+    pub hv: u32,
+    pub hdone: bool,
+    pub fgpix: u32,
+    pub ncaus: u32,
+    pub nrays: u32,
+    pub nrecv: u32,
+    pub sr_dir: u32,
+    pub sr_wic: u16,
+}
+
+/// Combinational signals of the top for one cycle's inputs.
+#[derive(Clone, Copy, Debug, Default)]
+struct Glue {
+    hit: bool,
+    own_valid: bool,
+    advance: bool,
+    hash_en: bool,
+    res_fire: bool,
+    send_done: bool,
+    read_done: bool,
+    ts_rd_valid: bool,
+    ts_rd_ready: bool,
+    ts_out_valid: bool,
+    ac_fire_own: bool,
+    rq_px_fire: bool,
+    fg_in_fire: bool,
+    fg_in_ready: bool,
+    rs_in_fire: bool,
+    rs_out_dir: u32,
+    rs_out_w_ic: u16,
+    rs_sending: bool,
+    full: u64,
+    prod: u64,
+    fin: u64,
+}
+
+/// The controller top.
+#[derive(Clone, Debug)]
+pub struct Controller {
+    pub p: ControllerPorts,
+    pub r: Regs,
+    pub u_tile_store: Instance<CtrlTileStore>,
+    pub u_req_issue: Instance<CtrlReqIssue>,
+    pub u_fg_dir: Instance<CtrlFgDir>,
+    pub u_ray_store: Instance<CtrlRayStore>,
+    pub u_accum: Instance<CtrlAccum>,
+    pub mutation: Option<ControllerMutation>,
+}
+
+impl Default for Controller {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// Fields of the central table's Table 7.2 word (`rc_eye_result_t`).
+mod eye {
+    pub const TAG: usize = 0;
+    pub const OFS: usize = 1;
+    pub const HIT: usize = 9;
+    pub const X: usize = 17;
+    pub const N: usize = 65;
+    pub const W_ACC: usize = 129;
+    pub const L_DIRECT: usize = 177;
+    pub const F_D: usize = 257;
+}
+
+/// Fields of the Table 7.5 word (`ctrl_fg_ray_t`).
+mod ray {
+    pub const TAG: usize = 0;
+    pub const OFS: usize = 1;
+    pub const X: usize = 9;
+    pub const OMEGA_I: usize = 57;
+    pub const W_ACC: usize = 89;
+    pub const W_IC: usize = 137;
+}
+
+fn rgb_at(w: &[u32], at: usize) -> Rgb16 {
+    let v = get_bits(w, at, 48);
+    Rgb16 {
+        r: Fp16::from_bits(v as u16),
+        g: Fp16::from_bits((v >> 16) as u16),
+        b: Fp16::from_bits((v >> 32) as u16),
+    }
+}
+
+fn rgb_bits(c: Rgb16) -> u64 {
+    u64::from(c.r.to_bits()) | u64::from(c.g.to_bits()) << 16 | u64::from(c.b.to_bits()) << 32
+}
+
+/// The binary16 as the golden model's saturating encoder gives it back (`link::fp16_sat`):
+/// +inf and every NaN become 65504.
+pub fn sat16(x: Fp16) -> Fp16 {
+    let b = x.to_bits();
+    if b >> 10 & 0x1f == 0x1f && !(b & 0x8000 != 0 && b & 0x3ff == 0) {
+        Fp16::MAX
+    } else {
+        x
+    }
+}
+
+/// The Table 7.5 word of a ray of the pixel whose Table 7.2 word is `px`, with direction code
+/// `dir` (`{phi, theta}`) and `W_IC` `w_ic`: the RTL's send-time assembly.
+pub fn assemble_ray(px: &[u32], dir: u32, w_ic: u16, out: &mut [u32]) {
+    let x = QPos {
+        x: get_bits(px, eye::X, 16) as u16,
+        y: get_bits(px, eye::X + 16, 16) as u16,
+        z: get_bits(px, eye::X + 32, 16) as u16,
+    };
+    let n = QDir {
+        theta: get_bits(px, eye::N, 16) as u16,
+        phi: get_bits(px, eye::N + 16, 16) as u16,
+    };
+    let w = rgb_at(px, eye::W_ACC);
+    let w = Rgb16 {
+        r: sat16(w.r),
+        g: sat16(w.g),
+        b: sat16(w.b),
+    };
+    let wacc = cdp::rgb_scale(
+        cdp::pixel_weight(w, rgb_at(px, eye::F_D)),
+        Fp16::from_bits(w_ic),
+    );
+    let o = cdp::fg_origin(x, n);
+    out.iter_mut().for_each(|v| *v = 0);
+    set_bits(out, ray::TAG, 1, get_bits(px, eye::TAG, 1));
+    set_bits(out, ray::OFS, 8, get_bits(px, eye::OFS, 8));
+    set_bits(out, ray::X, 16, o.x.into());
+    set_bits(out, ray::X + 16, 16, o.y.into());
+    set_bits(out, ray::X + 32, 16, o.z.into());
+    set_bits(out, ray::OMEGA_I, 32, dir.into());
+    set_bits(out, ray::W_ACC, 48, rgb_bits(wacc));
+    set_bits(out, ray::W_IC, 16, w_ic.into());
+}
+
+/// One step of the RTL's hash: the multiplier's product at step `step` from register `hz`
+/// with the counters of dims U and V (`ctr_u`, `ctr_v`) and the seed.
+pub fn hash_product(step: u32, hz: u64, ctr_u: u64, ctr_v: u64, seed: u64) -> u64 {
+    let fin = hz ^ (hz >> 31);
+    if step & 1 == 1 {
+        (hz ^ (hz >> 27)).wrapping_mul(MIX_C2)
+    } else {
+        let a = match step {
+            0 => ctr_u,
+            4 => ctr_v,
+            _ => seed ^ fin,
+        };
+        (a ^ (a >> 30)).wrapping_mul(MIX_C1)
+    }
+}
+
+/// The hash24 counter (`tile << 32 | ofs << 24 | ray << 8 | dim`).
+pub fn counter(tile: u32, pix: u32, ray: u32, dim: u64) -> u64 {
+    u64::from(tile) << 32 | u64::from(pix & 0xff) << 24 | u64::from(ray) << 8 | dim
+}
+
+impl Controller {
+    pub fn new() -> Self {
+        Controller {
+            p: ControllerPorts::new(),
+            r: Regs::default(),
+            u_tile_store: Instance::new(CtrlTileStore::new()),
+            u_req_issue: Instance::new(CtrlReqIssue::new()),
+            u_fg_dir: Instance::new(CtrlFgDir::new()),
+            u_ray_store: Instance::new(CtrlRayStore::new()),
+            u_accum: Instance::new(CtrlAccum::new()),
+            mutation: None,
+        }
+    }
+
+    /// Drive the children's inputs from the top's inputs, registers and the other children's
+    /// outputs, evaluating each once its inputs are known (register-only outputs first).
+    fn settle(&mut self, inp: &[u32]) -> Glue {
+        let p = self.p.clone();
+        let r = self.r;
+        let rst = p.rst_ni.get(inp);
+        let n_fg = p.cfg_n_fg_i.get(inp) as u32;
+        let mut g = Glue::default();
+
+        // The register-only outputs: evaluate every child with its reset and static inputs.
+        {
+            let t = &mut self.u_tile_store;
+            let tp = t.model.p.clone();
+            tp.rst_ni.set(&mut t.inp, rst);
+            tp.cfg_pixels_i.set(&mut t.inp, pack_pixels([256, 256]));
+            tp.eye_valid_i.wire(&mut t.inp, p.eye_valid_i, inp);
+            tp.eye_i.wire(&mut t.inp, p.eye_i, inp);
+            tp.rd_tag_i.set(&mut t.inp, r.cur as u64);
+        }
+        {
+            let q = &mut self.u_req_issue;
+            let qp = q.model.p.clone();
+            qp.rst_ni.set(&mut q.inp, rst);
+            qp.cfg_caustic_i.wire(&mut q.inp, p.cfg_caustic_i, inp);
+            qp.cfg_is_i.set(&mut q.inp, 0);
+            qp.req_ready_i.wire(&mut q.inp, p.req_ready_i, inp);
+        }
+        {
+            let f = &mut self.u_fg_dir;
+            let fh = f.model.h;
+            fh.rst_n.set(&mut f.inp, rst);
+            fh.u.set(&mut f.inp, r.hu.into());
+            fh.v.set(&mut f.inp, r.hv.into());
+            fh.in_valid.set(&mut f.inp, r.hdone as u64);
+        }
+        {
+            let s = &mut self.u_ray_store;
+            let sp = s.model.p.clone();
+            sp.rst_ni.set(&mut s.inp, rst);
+            sp.cfg_bins_i.wire(&mut s.inp, p.cfg_bins_i, inp);
+            sp.in_pixel_i.set(&mut s.inp, r.fgpix.into());
+            sp.in_w_ic_i.wire(&mut s.inp, p.cfg_w_ic_i, inp);
+        }
+        {
+            let a = &mut self.u_accum;
+            let ap = a.model.p.clone();
+            ap.rst_ni.set(&mut a.inp, rst);
+            ap.cmd_rec_i.set(&mut a.inp, 0);
+            ap.out_ready_i.wire(&mut a.inp, p.pix_ready_i, inp);
+        }
+        self.u_tile_store.eval();
+        self.u_fg_dir.eval();
+        self.u_ray_store.eval();
+        self.u_accum.eval();
+
+        let tp = self.u_tile_store.model.p.clone();
+        let fh = self.u_fg_dir.model.h;
+        let sp = self.u_ray_store.model.p.clone();
+        let ap = self.u_accum.model.p.clone();
+        let ts_out: Vec<u32> = tp.out_o.words(&self.u_tile_store.out).to_vec();
+        g.ts_out_valid = tp.out_valid_o.bit(&self.u_tile_store.out);
+        g.full = tp.full_o.get(&self.u_tile_store.out);
+        g.hit = get_bits(&ts_out, eye::HIT, 1) == 1;
+        let ac_ready = ap.cmd_ready_o.bit(&self.u_accum.out);
+        let rs_out_valid = sp.out_valid_o.bit(&self.u_ray_store.out);
+        let rs_out_pixel = sp.out_pixel_o.get(&self.u_ray_store.out);
+        g.rs_out_dir = sp.out_dir_o.get(&self.u_ray_store.out) as u32;
+        g.rs_out_w_ic = sp.out_w_ic_o.get(&self.u_ray_store.out) as u16;
+        g.rs_sending = sp.sending_o.bit(&self.u_ray_store.out);
+        let rs_in_ready = sp.in_ready_o.bit(&self.u_ray_store.out);
+        g.fg_in_ready = fh.in_ready.bit(&self.u_fg_dir.out);
+        let fg_out_valid = fh.out_valid.bit(&self.u_fg_dir.out);
+
+        let (phase, px_ph) = (r.phase, r.phase == Phase::Px);
+        g.own_valid = (px_ph && !r.init) || (phase == Phase::Read && r.pix != 256);
+        g.advance = px_ph && r.init && r.px && (!g.hit || r.rays == n_fg);
+        g.hash_en = px_ph && g.hit && r.rays != n_fg && !r.hdone;
+        let res_valid = p.res_valid_i.bit(inp);
+        let res_ready = ac_ready && !g.own_valid;
+        g.res_fire = res_valid && res_ready;
+        g.send_done = phase == Phase::Send
+            && !g.rs_sending
+            && !g.ts_out_valid
+            && r.nrecv == (r.ncaus + r.nrays) & CNT_MASK;
+        g.read_done = phase == Phase::Read && r.pix == 256 && ac_ready;
+
+        // The central table's read port and release.
+        let ray_ready = p.ray_ready_i.bit(inp);
+        g.ts_rd_valid = phase == Phase::Rd || (phase == Phase::Send && rs_out_valid);
+        let rd_pixel = if phase == Phase::Send {
+            rs_out_pixel
+        } else {
+            u64::from(r.pix & 0xff)
+        };
+        let ts_out_ready = (phase == Phase::Send && ray_ready) || g.advance;
+        let release = if g.read_done { 1u64 << r.cur as u32 } else { 0 };
+        {
+            let t = &mut self.u_tile_store;
+            tp.rd_valid_i.set(&mut t.inp, g.ts_rd_valid as u64);
+            tp.rd_pixel_i.set(&mut t.inp, rd_pixel);
+            tp.out_ready_i.set(&mut t.inp, ts_out_ready as u64);
+            tp.release_i.set(&mut t.inp, release);
+            t.eval();
+        }
+        g.ts_rd_ready = tp.rd_ready_o.bit(&self.u_tile_store.out);
+
+        // The ray store.
+        let rs_start = phase == Phase::Start && g.fg_in_ready;
+        {
+            let s = &mut self.u_ray_store;
+            sp.in_valid_i.set(&mut s.inp, fg_out_valid as u64);
+            sp.in_dir_i.set(
+                &mut s.inp,
+                fh.phi.get(&self.u_fg_dir.out) << 16 | fh.theta.get(&self.u_fg_dir.out),
+            );
+            sp.start_i.set(&mut s.inp, rs_start as u64);
+            sp.out_ready_i
+                .set(&mut s.inp, (phase == Phase::Send && g.ts_rd_ready) as u64);
+            s.eval();
+        }
+        g.rs_in_fire = fg_out_valid && rs_in_ready;
+
+        // The direction unit.
+        {
+            let f = &mut self.u_fg_dir;
+            fh.n_theta.set(&mut f.inp, get_bits(&ts_out, eye::N, 16));
+            fh.n_phi.set(&mut f.inp, get_bits(&ts_out, eye::N + 16, 16));
+            fh.out_ready.set(&mut f.inp, rs_in_ready as u64);
+            f.eval();
+        }
+        g.fg_in_fire = r.hdone && g.fg_in_ready;
+
+        // The accumulator's command port: own commands first, then results.
+        {
+            let a = &mut self.u_accum;
+            let res = p.res_i.words(inp);
+            let mut cop = op::INIT;
+            let mut tag = r.cur as u64;
+            let mut pixel = u64::from(r.pix & 0xff);
+            let mut ca = get_bits(&ts_out, eye::L_DIRECT, 48);
+            let mut cb = 0;
+            if phase == Phase::Read {
+                cop = op::READ;
+                ca = 0;
+            } else if !g.own_valid {
+                let fg = get_bits(res, 1, 2) == 0;
+                cop = if fg { op::FG } else { op::CAUSTIC };
+                tag = get_bits(res, 0, 1);
+                pixel = get_bits(res, 3, 8);
+                ca = get_bits(res, 11, 48);
+                cb = if fg { get_bits(res, 59, 48) } else { 0 };
+            }
+            ap.cmd_valid_i
+                .set(&mut a.inp, (g.own_valid || res_valid) as u64);
+            ap.cmd_op_i.set(&mut a.inp, cop);
+            ap.cmd_tag_i.set(&mut a.inp, tag);
+            ap.cmd_pixel_i.set(&mut a.inp, pixel);
+            ap.cmd_a_i.set(&mut a.inp, ca);
+            ap.cmd_b_i.set(&mut a.inp, cb);
+            a.eval();
+        }
+        g.ac_fire_own = g.own_valid && ac_ready;
+
+        // The request issue.
+        {
+            let q = &mut self.u_req_issue;
+            let qp = q.model.p.clone();
+            qp.px_valid_i
+                .set(&mut q.inp, (px_ph && r.init && !r.px) as u64);
+            qp.px_i.words_mut(&mut q.inp).copy_from_slice(&ts_out);
+            q.eval();
+            g.rq_px_fire = px_ph && r.init && !r.px && qp.px_ready_o.bit(&q.out);
+        }
+
+        // The hash's multiplier.
+        let seed = p.cfg_seed_i.get(inp);
+        let dim_v = match self.mutation {
+            Some(ControllerMutation::HashDim) => 1,
+            _ => 2,
+        };
+        g.fin = r.hz ^ (r.hz >> 31);
+        g.prod = hash_product(
+            r.hstep,
+            r.hz,
+            counter(r.tile, r.pix, r.rays, 1),
+            counter(r.tile, r.pix, r.rays, dim_v),
+            seed,
+        );
+        g
+    }
+
+    fn reset(&mut self) {
+        self.r = Regs::default();
+    }
+}
+
+impl CycleModel for Controller {
+    fn top(&self) -> &str {
+        "pm_controller"
+    }
+
+    fn ports(&self) -> &PortMap {
+        &self.p.map
+    }
+
+    fn eval(&mut self, inp: &[u32], out: &mut [u32]) {
+        let p = self.p.clone();
+        if p.rst_ni.get(inp) == 0 {
+            self.reset();
+        }
+        let g = self.settle(inp);
+        let r = self.r;
+        let t = &self.u_tile_store;
+        let tp = &t.model.p;
+        p.eye_ready_o.wire(out, tp.eye_ready_o, &t.out);
+        let q = &self.u_req_issue;
+        let qp = &q.model.p;
+        p.req_valid_o.wire(out, qp.req_valid_o, &q.out);
+        p.req_o.wire(out, qp.req_o, &q.out);
+        p.ray_valid_o
+            .set(out, (r.phase == Phase::Send && g.ts_out_valid) as u64);
+        let mut ray = vec![0u32; ray_w().div_ceil(32)];
+        assemble_ray(tp.out_o.words(&t.out), r.sr_dir, r.sr_wic, &mut ray);
+        if self.mutation == Some(ControllerMutation::WaccBit) {
+            ray[ray::W_ACC / 32] ^= 1 << (ray::W_ACC % 32);
+        }
+        p.ray_o.words_mut(out).copy_from_slice(&ray);
+        let a = &self.u_accum;
+        let ap = &a.model.p;
+        p.res_ready_o.set(
+            out,
+            (ap.cmd_ready_o.bit(&a.out) && !g.own_valid) as u64,
+        );
+        p.pix_valid_o.wire(out, ap.out_valid_o, &a.out);
+        p.pix_tag_o.wire(out, ap.out_tag_o, &a.out);
+        p.pix_pixel_o.wire(out, ap.out_pixel_o, &a.out);
+        p.pix_rgb_o.wire(out, ap.out_rgb_o, &a.out);
+        p.tiles_o.set(out, r.tile.into());
+    }
+
+    fn tick(&mut self, inp: &[u32]) {
+        let p = self.p.clone();
+        if p.rst_ni.get(inp) == 0 {
+            self.reset();
+        }
+        let g = self.settle(inp);
+        let r = self.r;
+        let caustic = p.cfg_caustic_i.bit(inp);
+        let mut d = r;
+        if g.hash_en {
+            if r.hstep == 8 {
+                d.hv = (g.fin >> 40) as u32;
+                d.hdone = true;
+                d.hstep = 0;
+            } else {
+                d.hz = g.prod;
+                d.hstep = r.hstep + 1;
+                if r.hstep == 4 {
+                    d.hu = (g.fin >> 40) as u32;
+                }
+            }
+        }
+        if g.fg_in_fire {
+            d.hdone = false;
+            d.rays = r.rays + 1;
+            d.fgpix = r.pix & 0xff;
+        }
+        if g.rs_in_fire {
+            d.nrays = (r.nrays + 1) & CNT_MASK;
+        }
+        if g.res_fire {
+            d.nrecv = (r.nrecv + 1) & CNT_MASK;
+        }
+        if g.ts_rd_valid && g.ts_rd_ready && r.phase == Phase::Send {
+            d.sr_dir = g.rs_out_dir;
+            d.sr_wic = g.rs_out_w_ic;
+        }
+        match r.phase {
+            Phase::Wait => {
+                if g.full >> r.cur as u32 & 1 == 1 {
+                    d.phase = Phase::Rd;
+                }
+            }
+            Phase::Rd => {
+                if g.ts_rd_ready {
+                    d.phase = Phase::Px;
+                }
+            }
+            Phase::Px => {
+                if g.ac_fire_own {
+                    d.init = true;
+                }
+                if g.rq_px_fire {
+                    d.px = true;
+                    if g.hit && caustic {
+                        d.ncaus = (r.ncaus + 1) & CNT_MASK;
+                    }
+                }
+                if g.advance {
+                    d.init = false;
+                    d.px = false;
+                    d.rays = 0;
+                    d.pix = r.pix + 1;
+                    d.phase = if r.pix == 255 {
+                        Phase::Start
+                    } else {
+                        Phase::Rd
+                    };
+                }
+            }
+            Phase::Start => {
+                if g.fg_in_ready {
+                    d.phase = Phase::Send;
+                }
+            }
+            Phase::Send => {
+                if g.send_done {
+                    d.phase = Phase::Read;
+                    d.pix = 0;
+                }
+            }
+            Phase::Read => {
+                if g.ac_fire_own {
+                    d.pix = r.pix + 1;
+                }
+                if g.read_done {
+                    d.phase = Phase::Wait;
+                    d.pix = 0;
+                    d.cur = !r.cur;
+                    d.tile = r.tile.wrapping_add(1);
+                    d.ncaus = 0;
+                    d.nrays = 0;
+                    d.nrecv = 0;
+                }
+            }
+        }
+        self.u_tile_store.tick();
+        self.u_req_issue.tick();
+        self.u_fg_dir.tick();
+        self.u_ray_store.tick();
+        self.u_accum.tick();
+        if p.rst_ni.get(inp) == 1 {
+            self.r = d;
+        }
+    }
+
+    fn trace_signals(&self) -> Vec<TraceSignal> {
+        [
+            ("phase_q", 3),
+            ("cur_q", 1),
+            ("tile_q", 32),
+            ("pix_q", 9),
+            ("rays_q", 7),
+            ("hstep_q", 4),
+            ("hdone_q", 1),
+            ("ncaus_q", 15),
+            ("nrays_q", 15),
+            ("nrecv_q", 15),
+        ]
+        .into_iter()
+        .map(|(n, w)| TraceSignal {
+            path: n.to_string(),
+            width: w,
+        })
+        .collect()
+    }
+
+    fn trace_values(&self, values: &mut Vec<u64>) {
+        let r = &self.r;
+        values.extend([
+            r.phase as u64,
+            r.cur as u64,
+            r.tile.into(),
+            r.pix.into(),
+            r.rays.into(),
+            r.hstep.into(),
+            r.hdone as u64,
+            r.ncaus.into(),
+            r.nrays.into(),
+            r.nrecv.into(),
+        ]);
+    }
+
+    fn describe(&self) -> String {
+        format!("{:?}", self.r)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::controller::rng::{hash24, Dim};
+    use crate::packet::{encode, PixelOffset};
+
+    /// The RTL's nine hash steps give `hash24` of dims U and V.
+    #[test]
+    fn stepped_hash_is_hash24() {
+        let mut s = 3u64;
+        for i in 0..2000u64 {
+            s = crate::sampling::mix64(s ^ i);
+            let (tile, pix, ray, seed) = (s as u32 >> 12, (s >> 20) as u32 & 0xff, i as u32 % 64, s);
+            let (cu, cv) = (counter(tile, pix, ray, 1), counter(tile, pix, ray, 2));
+            let mut hz = 0u64;
+            let mut hu = 0;
+            for step in 0..8 {
+                if step == 4 {
+                    hu = ((hz ^ (hz >> 31)) >> 40) as u32;
+                }
+                hz = hash_product(step, hz, cu, cv, seed);
+            }
+            let hv = ((hz ^ (hz >> 31)) >> 40) as u32;
+            let ofs = PixelOffset {
+                xo: (pix & 15) as u8,
+                yo: (pix >> 4) as u8,
+            };
+            assert_eq!(hu, hash24(seed, tile, ofs, ray as u16, Dim::U));
+            assert_eq!(hv, hash24(seed, tile, ofs, ray as u16, Dim::V));
+        }
+    }
+
+    /// The hand-placed fields of the assembled ray are the catalogue's Table 7.5 layout.
+    #[test]
+    fn assembled_ray_is_the_table_7_5_packet() {
+        let s = std::cell::Cell::new(11u64);
+        let mut checked = 0;
+        let next = |m: u64| {
+            s.set(crate::sampling::mix64(s.get()));
+            s.get() % m
+        };
+        for _ in 0..500 {
+            let f16 = || match next(8) {
+                0 => Fp16::from_bits(0x7c00),
+                1 => Fp16::from_bits(next(0x400) as u16),
+                _ => Fp16::from_bits(next(0x7c00) as u16),
+            };
+            let rgb = || Rgb16 {
+                r: f16(),
+                g: f16(),
+                b: f16(),
+            };
+            let e = crate::ray_caster::packets::EyeResult {
+                tag: next(2) == 1,
+                ofs: PixelOffset {
+                    xo: next(16) as u8,
+                    yo: next(16) as u8,
+                },
+                hit: true,
+                x: QPos {
+                    x: next(65536) as u16,
+                    y: next(65536) as u16,
+                    z: next(65536) as u16,
+                },
+                n: QDir {
+                    theta: next(65536) as u16,
+                    phi: next(65536) as u16,
+                },
+                w_acc: rgb(),
+                f_p: crate::packet::PartialBrdf {
+                    n: QDir::default(),
+                    f_d: rgb(),
+                },
+                ..Default::default()
+            };
+            let px = encode(&e, &Params::HARDWARE).unwrap().as_raw_slice().to_vec();
+            let w_ic = Fp16::from_bits(next(0x7c00) as u16);
+            let mut out = vec![0u32; ray_w().div_ceil(32)];
+            assemble_ray(&px, 0x1234_5678, w_ic.to_bits(), &mut out);
+            let want = FgRay {
+                tag: e.tag,
+                ofs: e.ofs,
+                x: cdp::fg_origin(e.x, e.n),
+                omega_i: QDir {
+                    theta: 0x5678,
+                    phi: 0x1234,
+                },
+                w_acc: cdp::rgb_scale(
+                    cdp::pixel_weight(
+                        Rgb16 {
+                            r: sat16(e.w_acc.r),
+                            g: sat16(e.w_acc.g),
+                            b: sat16(e.w_acc.b),
+                        },
+                        e.f_p.f_d,
+                    ),
+                    w_ic,
+                ),
+                w_ic,
+            };
+            let bits = encode(&want, &Params::HARDWARE).unwrap();
+            assert_eq!(&out[..], bits.as_raw_slice());
+            checked += 1;
+        }
+        assert_eq!(checked, 500);
+    }
+}
