@@ -1,8 +1,12 @@
 //! `pmsim cosim`: a unit's RTL and cycle model in lockstep on a render's recorded packet
 //! streams; `gatherer` is the photon gatherer top (`rtl/pm_photon_gatherer.sv`, or
-//! `rtl/pm_photon_gatherer_double.sv` with `--double`), run by `pm_testbench::cosim::gatherer`.
+//! `rtl/pm_photon_gatherer_double.sv` with `--double`), run by `pm_testbench::cosim::gatherer`;
+//! `controller` is the controller top (`rtl/pm_controller.sv`, stage 1: caching and importance
+//! sampling off), run by `pm_testbench::cosim::controller`.
 
 use anyhow::Result;
+#[cfg(pm_rtl)]
+use pm_testbench::cosim::controller::{cosim_controller, CosimArgs as CtrlArgs};
 #[cfg(pm_rtl)]
 use pm_testbench::cosim::gatherer::{cosim_gatherer, CosimArgs};
 use std::path::PathBuf;
@@ -12,12 +16,16 @@ use std::process::ExitCode;
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum Unit {
     Gatherer,
+    Controller,
 }
 
 /// Co-simulate a unit's RTL and model in lockstep on a render's recorded packet streams.
 /// `gatherer`: the photon gatherer top on `rc_to_pg` and `ctrl_to_pg`, a tile end after each
 /// tile; prints per-tile cycles, hit rate, bytes per gather, queue occupancy, a summary,
-/// and the reordering-vs-one-FIFO figures.
+/// and the reordering-vs-one-FIFO figures. `controller`: the controller top on `rc_to_ctrl`
+/// with the recorded `pg_to_ctrl` results as answers (out of order, seeded delays), every
+/// output checked against the model, the recording and the golden image; default size 32x32;
+/// needs `--set irradiance_cache=false --set importance_sampling=false` (stage 1).
 #[derive(clap::Args)]
 pub struct Args {
     #[arg(value_enum)]
@@ -65,6 +73,25 @@ pub fn run(_: &Args) -> Result<ExitCode> {
 #[cfg(pm_rtl)]
 pub fn run(a: &Args) -> Result<ExitCode> {
     match a.unit {
+        Unit::Controller => {
+            if a.double || a.no_fifo_compare || a.max_requests.is_some() {
+                return Err(pm_testbench::error::Error::flag(
+                    "--double/--no-fifo-compare/--max-requests",
+                    "apply to `cosim gatherer` only",
+                )
+                .into());
+            }
+            cosim_controller(&CtrlArgs {
+                scene: a.scene.clone(),
+                set: a.set.clone(),
+                streams: a.streams.clone(),
+                size: a.size.clone(),
+                tiles: a.tiles,
+                seed: a.seed,
+                vcd: a.vcd.clone(),
+                watchdog: a.watchdog,
+            })
+        }
         Unit::Gatherer => cosim_gatherer(&CosimArgs {
             scene: a.scene.clone(),
             set: a.set.clone(),

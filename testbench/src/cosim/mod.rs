@@ -1,7 +1,9 @@
-//! Co-simulation flows on a render's recorded packet streams, one per unit: [`gatherer`] (the
+//! Co-simulation flows on a render's recorded packet streams, one per unit: [`controller`]
+//! (the controller top; `pmsim cosim controller`), [`gatherer`] (the
 //! photon gatherer top; `pmsim cosim gatherer`, `pmsim bench gatherer`) and
 //! [`gatherer_scaling`] (its cycles per request against processors and memory bandwidth;
 //! `pmsim scaling gatherer`).
 
+pub mod controller;
 pub mod gatherer;
 pub mod gatherer_scaling;

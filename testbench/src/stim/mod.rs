@@ -3,6 +3,7 @@
 //! the producers, consumers and memories they share.
 
 pub mod common;
+pub mod controller;
 pub mod ctrl_accum;
 pub mod ctrl_fg_dir;
 pub mod ctrl_irr_cache;

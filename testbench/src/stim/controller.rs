@@ -1,0 +1,696 @@
+//! Stimulus of `rtl/pm_controller.sv` (cycle model `pm_model::hw::controller`, test
+//! `tests/controller.rs`, co-simulation `cosim/controller.rs`): the ray caster's Table 7.2
+//! packets of a sequence of full tiles (recorded, or random with chosen hit patterns), the
+//! photon gatherer's Table 7.6 answers to every request and ray the controller sends (the
+//! recorded results, random ones, or zeros as for rays that all escape), returned out of order
+//! after random delays (or all held and returned in reverse), consumers that stall.
+//!
+//! The scoreboard is the golden tile flow of stage 1 (caching and importance sampling off,
+//! `render/tile.rs`): per tile the caustic requests in pixel order
+//! (`stim::ctrl_req_issue::golden_requests`), the rays of every hit pixel
+//! (`datapath::fg_ray`) in `controller::reorder::send_order`, each as its Table 7.5 packet
+//! (`datapath::fg_origin`, `rgb_scale(pixel_weight(W_acc, f_d), W_IC)`), and every pixel as
+//! `render::accum::Accum` of `L_direct` and the results given. With a recording, those
+//! expectations are first checked against the recorded streams and the pixels against the
+//! golden render's image ([`recorded_tiles`]).
+
+use super::common::{Producer, ReadyPattern, RESET_CYCLES};
+use crate::harness::lockstep::Stimulus;
+use pm_model::controller::datapath::{self as cdp, CtrlConfig};
+use pm_model::controller::packets::FgRay;
+use pm_model::controller::reorder::send_order;
+use pm_model::gatherer::packets::{CausticResult, FgResult, GatherResult};
+use pm_model::hw::controller::{res_w, ControllerPorts};
+use pm_model::num::{Fp16, QDir};
+use pm_model::packet::{decode, encode, Family, PacketBits, PixelOffset, Rgb16};
+use pm_model::params::Params;
+use pm_model::ray_caster::packets::EyeResult;
+use pm_model::render::accum::Accum;
+use pm_model::scene::Reorder;
+use pm_model::sim::PortMap;
+use rand::seq::IndexedRandom;
+use rand::{Rng, SeedableRng};
+use rand_pcg::Pcg64;
+use std::collections::VecDeque;
+
+/// Where the gatherer's answers come from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Answers {
+    /// The tile's recorded Table 7.6 results (caustic by pixel, final gather by send index).
+    Recorded,
+    /// Random non-negative colours.
+    Random,
+    /// Zero final-gather results (every ray escaped) and random caustic results.
+    Escape,
+}
+
+/// The order answers return in.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Order {
+    /// Each answer after a random delay of up to `max_delay` cycles, picked at random among
+    /// the due ones.
+    Random,
+    /// Every answer of the tile held until its last ray has left, then last first.
+    Reverse,
+}
+
+/// One tile as the stimulus plays it.
+#[derive(Clone, Debug)]
+pub struct TileIn {
+    /// The Table 7.2 packets in arrival order (256, row-major).
+    pub eye: Vec<EyeResult>,
+    /// Recorded Table 7.6 results: caustic per pixel address, final gather in send order.
+    pub caustic: Vec<Option<Rgb16>>,
+    pub fg: Vec<(Rgb16, Rgb16)>,
+}
+
+/// Configuration of [`ControllerStim`].
+#[derive(Clone, Debug)]
+pub struct ControllerStimCfg {
+    pub seed: u64,
+    pub ctrl: CtrlConfig,
+    /// The pass's random seed (`tile.rs` `ctrl_seed`).
+    pub ctrl_seed: u64,
+    pub caustic: bool,
+    /// `direction_bins` (1 for `reorder = "none"`).
+    pub bins: u32,
+    pub answers: Answers,
+    pub order: Order,
+    pub max_delay: u64,
+    pub req_drain: ReadyPattern,
+    pub ray_drain: ReadyPattern,
+    pub pix_drain: ReadyPattern,
+    /// Cycles without any handshake before the stimulus gives up (the watchdog).
+    pub watchdog: u64,
+    /// Never answer (a gatherer that died: the watchdog must end the run).
+    pub drop_answers: bool,
+}
+
+impl ControllerStimCfg {
+    pub fn new(seed: u64, ctrl: CtrlConfig) -> Self {
+        ControllerStimCfg {
+            seed,
+            ctrl,
+            ctrl_seed: pm_model::sampling::mix64(seed),
+            caustic: true,
+            bins: 8,
+            answers: Answers::Random,
+            order: Order::Random,
+            max_delay: 400,
+            req_drain: ReadyPattern::new(200, 2),
+            ray_drain: ReadyPattern::new(200, 2),
+            pix_drain: ReadyPattern::new(200, 2),
+            watchdog: 20_000,
+            drop_answers: false,
+        }
+    }
+}
+
+/// A tile's expectations: requests, rays (with the index of their answer), answers, pixels.
+#[derive(Clone, Debug, Default)]
+pub struct Expect {
+    pub reqs: Vec<Vec<u32>>,
+    pub rays: Vec<Vec<u32>>,
+    /// Per request its answer (caustic result words).
+    pub req_answers: Vec<Vec<u32>>,
+    /// Per ray (in send order) its answer.
+    pub ray_answers: Vec<Vec<u32>>,
+    /// Per pixel address (tag, pixel, rgb bits) of the finished tile.
+    pub pixels: Vec<(bool, u8, u64)>,
+}
+
+fn words(b: &PacketBits) -> Vec<u32> {
+    b.as_raw_slice().to_vec()
+}
+
+fn rgb_bits(c: Rgb16) -> u64 {
+    u64::from(c.r.to_bits()) | u64::from(c.g.to_bits()) << 16 | u64::from(c.b.to_bits()) << 32
+}
+
+fn random_rgb(r: &mut Pcg64) -> Rgb16 {
+    let mut f = || match r.random_range(0..6) {
+        0 => Fp16::ZERO,
+        1 => Fp16::from_bits(r.random_range(0..0x400)),
+        _ => Fp16::from_bits(r.random_range(0x1000..0x5000)),
+    };
+    Rgb16 {
+        r: f(),
+        g: f(),
+        b: f(),
+    }
+}
+
+/// Pad a result to the bus width.
+fn bus(w: Vec<u32>) -> Vec<u32> {
+    let mut v = w;
+    v.resize(res_w().div_ceil(32), 0);
+    v
+}
+
+/// The golden tile flow of stage 1 for tile `k` (hash tile index `k`, tag `k mod 2`).
+pub fn expect_tile(c: &ControllerStimCfg, k: u32, t: &TileIn, r: &mut Pcg64) -> Expect {
+    let params = &Params::HARDWARE;
+    let tag = k % 2 == 1;
+    let mut x = Expect::default();
+    let mut acc: Vec<Accum> = vec![Accum::default(); 256];
+    let mut stored: Vec<(usize, QDir)> = Vec::new();
+    let w_ic = cdp::w_ic(None, &c.ctrl);
+    for e in &t.eye {
+        let p = usize::from(e.ofs.yo << 4 | e.ofs.xo);
+        acc[p] = Accum::default();
+        acc[p].add_fp16(e.l_direct);
+        let reqs = super::ctrl_req_issue::golden_requests(e, c.caustic, false);
+        for q in reqs {
+            x.reqs.push(q);
+            let fp = match (c.answers, t.caustic.get(p).copied().flatten()) {
+                (Answers::Recorded, Some(v)) => v,
+                (Answers::Recorded, None) => panic!("tile {k}: no recorded caustic result"),
+                _ => random_rgb(r),
+            };
+            acc[p].add_fp16(fp);
+            let res = GatherResult::Caustic(CausticResult {
+                tag,
+                ofs: e.ofs,
+                fp_part: fp,
+            });
+            x.req_answers
+                .push(bus(words(&res.encode(params).expect("results encode"))));
+        }
+        if e.hit {
+            for ray in 0..c.ctrl.n_fg {
+                let (code, _) = cdp::fg_ray(c.ctrl_seed, k, e.ofs, ray as u16, e.n, None, &c.ctrl);
+                stored.push((p, code));
+            }
+        }
+    }
+    let codes: Vec<QDir> = stored.iter().map(|s| s.1).collect();
+    let (reorder, bins) = if c.bins == 1 {
+        (Reorder::None, 8)
+    } else {
+        (Reorder::Binned, c.bins)
+    };
+    let order = send_order(&codes, reorder, bins);
+    let by_pix: std::collections::HashMap<usize, &EyeResult> = t
+        .eye
+        .iter()
+        .map(|e| (usize::from(e.ofs.yo << 4 | e.ofs.xo), e))
+        .collect();
+    for (i, &o) in order.iter().enumerate() {
+        let (p, code) = stored[o];
+        let e = by_pix[&p];
+        let w = pm_model::render::rgb16(glam::DVec3::new(
+            e.w_acc.r.to_f64(),
+            e.w_acc.g.to_f64(),
+            e.w_acc.b.to_f64(),
+        ));
+        let ray = FgRay {
+            tag,
+            ofs: e.ofs,
+            x: cdp::fg_origin(e.x, e.n),
+            omega_i: code,
+            w_acc: cdp::rgb_scale(cdp::pixel_weight(w, e.f_p.f_d), w_ic),
+            w_ic,
+        };
+        x.rays.push(words(&encode(&ray, params).expect("rays encode")));
+        let (fp, ep) = match c.answers {
+            Answers::Recorded => *t
+                .fg
+                .get(i)
+                .unwrap_or_else(|| panic!("tile {k}: no recorded result for ray {i}")),
+            Answers::Random => (random_rgb(r), random_rgb(r)),
+            Answers::Escape => (Rgb16::default(), Rgb16::default()),
+        };
+        acc[p].add_fp16(fp);
+        let res = GatherResult::FinalGather(FgResult {
+            tag,
+            ofs: e.ofs,
+            fp_part: fp,
+            e_part: ep,
+        });
+        x.ray_answers
+            .push(bus(words(&res.encode(params).expect("results encode"))));
+    }
+    x.pixels = (0..256)
+        .map(|p| (tag, p as u8, rgb_bits(acc[p].fp16())))
+        .collect();
+    x
+}
+
+/// A random full tile: every pixel a hit with chance `hit_pct` percent.
+pub fn random_tile(r: &mut Pcg64, k: u32, hit_pct: u32) -> TileIn {
+    let eye = super::ctrl_tile_store::tile_offsets(256)
+        .into_iter()
+        .map(|ofs| {
+            let mut e = super::ctrl_tile_store::random_eye(r, k % 2 == 1, ofs, 0);
+            e.hit = r.random_range(0..100) < hit_pct;
+            if !e.hit {
+                e.x = Default::default();
+                e.n = Default::default();
+                e.f_p = Default::default();
+            }
+            e
+        })
+        .collect();
+    TileIn {
+        eye,
+        caustic: Vec::new(),
+        fg: Vec::new(),
+    }
+}
+
+/// The recorded tiles `0..n` of a render with caching and importance sampling off (`rec`,
+/// read by `stim::ctrl_tile_store::read_recording`), with their recorded answers.
+pub fn recorded_tiles(
+    rec: &super::ctrl_tile_store::Recording,
+    n: u32,
+) -> anyhow::Result<Vec<TileIn>> {
+    let params = &Params::HARDWARE;
+    let bits = |w: &[u32], n: usize| {
+        let mut b = PacketBits::from_vec(w.to_vec());
+        b.truncate(n);
+        b
+    };
+    let eye_w = pm_model::hw::ctrl_tile_store::eye_w();
+    let mut out = Vec::new();
+    for t in 0..n {
+        let eye: Vec<EyeResult> = rec
+            .stream(t, "rc_to_ctrl")
+            .iter()
+            .map(|w| decode(&bits(w, eye_w), params))
+            .collect::<Result<_, _>>()?;
+        anyhow::ensure!(
+            eye.len() == 256,
+            "tile {t}: {} Table 7.2 packets; pm_controller takes full 16 x 16 tiles only",
+            eye.len()
+        );
+        let mut caustic = vec![None; 256];
+        let mut fg = Vec::new();
+        for w in rec.stream(t, "pg_to_ctrl") {
+            match GatherResult::decode(&bits(w, 32 * w.len()), params)? {
+                GatherResult::Caustic(c) => {
+                    caustic[usize::from(c.ofs.yo << 4 | c.ofs.xo)] = Some(c.fp_part)
+                }
+                GatherResult::FinalGather(f) => fg.push((f.fp_part, f.e_part)),
+                GatherResult::IsRavg(_) => anyhow::bail!(
+                    "tile {t}: an IS/Ravg result: pm_controller (stage 1) runs with \
+                     irradiance_cache = false and importance_sampling = false only"
+                ),
+            }
+        }
+        out.push(TileIn { eye, caustic, fg });
+    }
+    Ok(out)
+}
+
+/// Check tile `k`'s expectations against its recording: the requests and rays exactly as
+/// recorded, in order, and the pixels as the golden image's (`px(xo, yo)`). A list of the
+/// differences (empty when they agree).
+pub fn check_against_recording(
+    x: &Expect,
+    rec: &super::ctrl_tile_store::Recording,
+    k: u32,
+    px: &dyn Fn(u32, u32) -> [f32; 3],
+) -> Vec<String> {
+    let mut d = Vec::new();
+    let norm = |w: &[Vec<u32>]| w.to_vec();
+    if norm(rec.stream(k, "ctrl_to_pg")) != x.reqs {
+        d.push(format!(
+            "tile {k}: the golden requests differ from the recorded ctrl_to_pg ({} vs {})",
+            x.reqs.len(),
+            rec.stream(k, "ctrl_to_pg").len()
+        ));
+    }
+    if norm(rec.stream(k, "ctrl_to_rc")) != x.rays {
+        d.push(format!(
+            "tile {k}: the golden rays differ from the recorded ctrl_to_rc ({} vs {})",
+            x.rays.len(),
+            rec.stream(k, "ctrl_to_rc").len()
+        ));
+    }
+    for &(_, p, bits) in &x.pixels {
+        let v = px(u32::from(p & 15), u32::from(p >> 4));
+        let want = rgb_bits(Rgb16 {
+            r: Fp16::from_f32(v[0]),
+            g: Fp16::from_f32(v[1]),
+            b: Fp16::from_f32(v[2]),
+        });
+        if want != bits && d.len() < 8 {
+            d.push(format!(
+                "tile {k} pixel {p:#04x}: accumulated {bits:012x}, golden image {want:012x}"
+            ));
+        }
+    }
+    d
+}
+
+/// An answer waiting to be returned: due cycle, words.
+type Pending = (u64, Vec<u32>);
+
+/// Tiles into `pm_controller`, answers back, every output checked against [`Expect`].
+pub struct ControllerStim {
+    c: ControllerStimCfg,
+    rng: Pcg64,
+    h: ControllerPorts,
+    eye: Producer,
+    res: Producer,
+    to_send: VecDeque<Vec<u32>>,
+    expect: Vec<Expect>,
+    /// Per tile: requests, rays and pixels seen.
+    req_k: (usize, usize),
+    ray_k: (usize, usize),
+    pix_k: (usize, usize),
+    pending: Vec<Pending>,
+    /// Reverse order: answers of the tile held until its rays are out.
+    held: Vec<Vec<u32>>,
+    drove: (bool, bool, bool),
+    idle: u64,
+    pub tiles_done: usize,
+    pub reqs: u64,
+    pub rays: u64,
+    pub results: u64,
+    pub pixels: u64,
+    /// Cycle of each tile's last pixel.
+    pub tile_end: Vec<u64>,
+    pub wrong: Vec<String>,
+    pub watchdog_fired: bool,
+}
+
+fn eye_words(e: &EyeResult) -> Vec<u32> {
+    words(&encode(e, &Params::HARDWARE).expect("eye packets encode"))
+}
+
+impl ControllerStim {
+    pub fn new(ports: &PortMap, c: ControllerStimCfg, tiles: &[TileIn]) -> Self {
+        let h = ControllerPorts::new();
+        debug_assert_eq!(&h.map, ports);
+        let mut rng = Pcg64::seed_from_u64(c.seed);
+        let expect: Vec<Expect> = tiles
+            .iter()
+            .enumerate()
+            .map(|(k, t)| expect_tile(&c, k as u32, t, &mut rng))
+            .collect();
+        let to_send = tiles.iter().flat_map(|t| t.eye.iter().map(eye_words)).collect();
+        ControllerStim {
+            eye: Producer::on(h.eye_valid_i, h.eye_ready_o, Some(h.eye_i)),
+            res: Producer::on(h.res_valid_i, h.res_ready_o, Some(h.res_i)),
+            h,
+            rng,
+            to_send,
+            expect,
+            req_k: (0, 0),
+            ray_k: (0, 0),
+            pix_k: (0, 0),
+            pending: Vec::new(),
+            held: Vec::new(),
+            drove: (false, false, false),
+            idle: 0,
+            tiles_done: 0,
+            reqs: 0,
+            rays: 0,
+            results: 0,
+            pixels: 0,
+            tile_end: Vec::new(),
+            wrong: Vec::new(),
+            watchdog_fired: false,
+            c,
+        }
+    }
+
+    /// The expectations (for reports and the recording check).
+    pub fn expectations(&self) -> &[Expect] {
+        &self.expect
+    }
+
+    fn note(&mut self, s: String) {
+        if self.wrong.len() < 8 {
+            self.wrong.push(s);
+        }
+    }
+
+    /// Take the next output of a stream: (tile, index) advanced past finished tiles.
+    fn check(&mut self, cycle: u64, what: &str, got: Vec<u32>) -> Option<Vec<u32>> {
+        let (k, i) = match what {
+            "req" => &mut self.req_k,
+            _ => &mut self.ray_k,
+        };
+        let ex = &self.expect;
+        while *k < ex.len()
+            && *i
+                >= if what == "req" {
+                    ex[*k].reqs.len()
+                } else {
+                    ex[*k].rays.len()
+                }
+        {
+            *k += 1;
+            *i = 0;
+        }
+        let (kk, ii) = (*k, *i);
+        *i += 1;
+        let Some(x) = self.expect.get(kk) else {
+            self.note(format!("cycle {cycle}: an unexpected {what} {got:x?}"));
+            return None;
+        };
+        let (want, ans) = if what == "req" {
+            (&x.reqs[ii], &x.req_answers[ii])
+        } else {
+            (&x.rays[ii], &x.ray_answers[ii])
+        };
+        let ans = ans.clone();
+        if *want != got {
+            let w = want.clone();
+            self.note(format!(
+                "cycle {cycle}: tile {kk} {what} {ii}: got {got:x?}, expected {w:x?}"
+            ));
+        }
+        Some(ans)
+    }
+
+    fn answer(&mut self, cycle: u64, ans: Vec<u32>) {
+        if self.c.drop_answers {
+            return;
+        }
+        match self.c.order {
+            Order::Random => {
+                let d = self.rng.random_range(0..=self.c.max_delay);
+                self.pending.push((cycle + d, ans));
+            }
+            Order::Reverse => self.held.push(ans),
+        }
+    }
+}
+
+impl Stimulus for ControllerStim {
+    fn drive(&mut self, cycle: u64, prev_out: &[u32], inp: &mut [u32]) {
+        let h = self.h.clone();
+        h.rst_ni.set(inp, (cycle >= RESET_CYCLES) as u64);
+        h.cfg_caustic_i.set(inp, self.c.caustic as u64);
+        h.cfg_bins_i.set(inp, self.c.bins.into());
+        h.cfg_n_fg_i.set(inp, self.c.ctrl.n_fg.into());
+        h.cfg_w_ic_i
+            .set(inp, cdp::w_ic(None, &self.c.ctrl).to_bits().into());
+        h.cfg_seed_i.set(inp, self.c.ctrl_seed);
+        self.idle += 1;
+        let live = cycle > RESET_CYCLES;
+        if live {
+            let was = !self.eye.idle();
+            self.eye.observe(prev_out);
+            if was && self.eye.idle() {
+                self.to_send.pop_front();
+                self.idle = 0;
+            }
+            let was = !self.res.idle();
+            self.res.observe(prev_out);
+            if was && self.res.idle() {
+                self.results += 1;
+                self.idle = 0;
+            }
+            let (dq, dr, dp) = self.drove;
+            if dq && h.req_valid_o.get(prev_out) == 1 {
+                let got = h.req_o.words(prev_out).to_vec();
+                if let Some(a) = self.check(cycle, "req", got) {
+                    self.answer(cycle, a);
+                }
+                self.reqs += 1;
+                self.idle = 0;
+            }
+            if dr && h.ray_valid_o.get(prev_out) == 1 {
+                let got = h.ray_o.words(prev_out).to_vec();
+                if let Some(a) = self.check(cycle, "ray", got) {
+                    self.answer(cycle, a);
+                }
+                self.rays += 1;
+                self.idle = 0;
+                // Reverse order: the tile's answers go back once its last ray is out.
+                let k = self.ray_k.0;
+                if self.c.order == Order::Reverse
+                    && k < self.expect.len()
+                    && self.ray_k.1 == self.expect[k].rays.len()
+                {
+                    while let Some(a) = self.held.pop() {
+                        self.pending.push((cycle, a));
+                    }
+                }
+            }
+            if dp && h.pix_valid_o.get(prev_out) == 1 {
+                let got = (
+                    h.pix_tag_o.get(prev_out) == 1,
+                    h.pix_pixel_o.get(prev_out) as u8,
+                    h.pix_rgb_o.get(prev_out),
+                );
+                let (k, i) = self.pix_k;
+                match self.expect.get(k).map(|x| x.pixels[i]) {
+                    Some(w) if w == got => {}
+                    w => self.note(format!(
+                        "cycle {cycle}: tile {k} pixel {i}: got {got:x?}, expected {w:x?}"
+                    )),
+                }
+                self.pix_k.1 += 1;
+                if self.pix_k.1 == 256 {
+                    self.pix_k = (k + 1, 0);
+                    self.tiles_done += 1;
+                    self.tile_end.push(cycle);
+                }
+                self.pixels += 1;
+                self.idle = 0;
+            }
+        }
+        // A tile without rays: its held answers go back when its last request has left.
+        if self.c.order == Order::Reverse && !self.held.is_empty() {
+            let k = self.req_k.0;
+            if k < self.expect.len()
+                && self.expect[k].rays.is_empty()
+                && self.req_k.1 == self.expect[k].reqs.len()
+            {
+                while let Some(a) = self.held.pop() {
+                    self.pending.push((cycle, a));
+                }
+            }
+        }
+        if live && self.eye.idle() && self.rng.random_range(0..3) != 0 {
+            if let Some(w) = self.to_send.front() {
+                self.eye.offer(w.clone());
+            }
+        }
+        if live && self.res.idle() {
+            let due: Vec<usize> = (0..self.pending.len())
+                .filter(|&i| self.pending[i].0 <= cycle)
+                .collect();
+            if !due.is_empty() {
+                let pick = match self.c.order {
+                    Order::Random => *due.choose(&mut self.rng).expect("due answers"),
+                    Order::Reverse => due[0],
+                };
+                let (_, w) = self.pending.remove(pick);
+                self.res.offer(w);
+            }
+        }
+        self.eye.drive(inp);
+        self.res.drive(inp);
+        let rq = live && self.c.req_drain.next(&mut self.rng);
+        let rr = live && self.c.ray_drain.next(&mut self.rng);
+        let rp = live && self.c.pix_drain.next(&mut self.rng);
+        h.req_ready_i.set(inp, rq as u64);
+        h.ray_ready_i.set(inp, rr as u64);
+        h.pix_ready_i.set(inp, rp as u64);
+        self.drove = (rq, rr, rp);
+    }
+
+    fn finished(&self) -> Option<String> {
+        if self.tiles_done == self.expect.len() {
+            return Some(format!(
+                "{} tiles, {} requests, {} rays, {} results, {} pixels",
+                self.tiles_done, self.reqs, self.rays, self.results, self.pixels
+            ));
+        }
+        let limit = self.c.watchdog
+            + self.c.max_delay
+            + 2 * self
+                .c
+                .req_drain
+                .max_stall
+                .max(self.c.ray_drain.max_stall)
+                .max(self.c.pix_drain.max_stall);
+        (self.idle > limit).then(|| {
+            format!(
+                "watchdog: no handshake for {} cycles ({} of {} tiles, {} requests, {} rays, \
+                 {} results, {} pixels)",
+                self.idle,
+                self.tiles_done,
+                self.expect.len(),
+                self.reqs,
+                self.rays,
+                self.results,
+                self.pixels
+            )
+        })
+    }
+}
+
+/// The stage-1 configuration of a scene: refuses what the top does not do yet.
+pub fn scene_config(scene: &pm_model::scene::Scene) -> anyhow::Result<(CtrlConfig, u64, u32)> {
+    let run = scene.run();
+    anyhow::ensure!(
+        !run.irradiance_cache,
+        "pm_controller does not do irradiance caching yet (issue 12, stage 3): run with \
+         --set irradiance_cache=false"
+    );
+    anyhow::ensure!(
+        !run.importance_sampling,
+        "pm_controller does not do importance sampling yet (issue 12, stage 2): run with \
+         --set importance_sampling=false"
+    );
+    anyhow::ensure!(
+        run.pixel_samples.max(1) == 1,
+        "pm_controller runs one pixel sample per pass: pixel_samples must be 1, not {}",
+        run.pixel_samples
+    );
+    anyhow::ensure!(
+        run.tile_width == 16 && run.tile_height == 16,
+        "pm_controller takes 16 x 16 tiles, not {} x {}",
+        run.tile_width,
+        run.tile_height
+    );
+    let cam = scene.camera();
+    anyhow::ensure!(
+        cam.width % 16 == 0 && cam.height % 16 == 0,
+        "pm_controller takes full tiles only: the image size {} x {} must be a multiple of 16",
+        cam.width,
+        cam.height
+    );
+    let n_fg = run.final_gather_rays.max(1);
+    anyhow::ensure!(
+        n_fg <= 64,
+        "pm_controller's ray store holds 256 x 64 rays: final_gather_rays must be at most 64, \
+         not {n_fg}"
+    );
+    anyhow::ensure!(
+        run.energy_table == Params::HARDWARE,
+        "pm_controller needs the hardware energy table (4 x 8)"
+    );
+    let ctrl = CtrlConfig::new(
+        run.eps_max,
+        run.max_radius,
+        scene.position_frame().extent(),
+        run.is_floor,
+        n_fg,
+        &run.energy_table,
+    )?;
+    let bins = match run.reorder {
+        Reorder::None => 1,
+        _ => run.direction_bins,
+    };
+    anyhow::ensure!(
+        (1..=8).contains(&bins),
+        "direction_bins must be 1..=8 for pm_ctrl_ray_store, not {bins}"
+    );
+    Ok((ctrl, pm_model::sampling::mix64(run.render_seed), bins))
+}
+
+/// Make a pixel offset from an address.
+pub fn ofs_of(p: u8) -> PixelOffset {
+    PixelOffset {
+        xo: p & 15,
+        yo: p >> 4,
+    }
+}

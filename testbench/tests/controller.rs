@@ -1,0 +1,270 @@
+//! Lockstep of `pm_controller` (the controller top, seed section 7.3.3; stage 1 of issue 12:
+//! irradiance caching and importance sampling off) against `pm_model::hw::controller`, every
+//! output every cycle, with the stimulus's scoreboard of the golden tile flow: recorded tiles
+//! of both scenes (requests and rays exactly as recorded, pixels bit-identical to the golden
+//! render), random tiles with answers in reverse order under long stalls, a tile without a hit
+//! pixel, rays that all escape, generation order; a flipped output bit caught at its cycle, a
+//! flipped weight bit and a wrong hash dimension in the model caught at the first cycle they
+//! show; the watchdog on a gatherer that never answers; configurations the top does not do
+//! refused. Seeds from `PM_SEED` (printed).
+#![cfg(pm_rtl)]
+
+use pm_model::controller::datapath::CtrlConfig;
+use pm_model::hw::controller::{Controller, ControllerMutation, ControllerPorts};
+use pm_model::params::Params;
+use pm_model::sim::CycleModel;
+use pm_testbench::harness::lockstep::{run, Injection, Options, Outcome, Stimulus};
+use pm_testbench::stim::common::ReadyPattern;
+use pm_testbench::stim::controller::{
+    random_tile, Answers, ControllerStim, ControllerStimCfg, Order, TileIn,
+};
+use pm_testbench::verilated::{Rtl, PM_CONTROLLER};
+use rand::SeedableRng;
+use std::sync::{Arc, Mutex};
+
+fn seed() -> u64 {
+    pm_model::sampling::seed_from_env(module_path!(), 1)
+}
+
+/// (tiles done, rays, results, wrong, per-tile end cycles).
+type Counts = (usize, u64, u64, Vec<String>, Vec<u64>);
+
+fn lockstep(
+    c: ControllerStimCfg,
+    tiles: Vec<TileIn>,
+    inject: Option<Injection>,
+    mutation: Option<ControllerMutation>,
+) -> (Outcome, Counts) {
+    let mut m = Controller::new();
+    m.mutation = mutation;
+    let ports = m.ports().clone();
+    let last = Arc::new(Mutex::new((0, 0, 0, Vec::new(), Vec::new())));
+    let l2 = last.clone();
+    struct Report(ControllerStim, Arc<Mutex<Counts>>);
+    impl Stimulus for Report {
+        fn drive(&mut self, cy: u64, p: &[u32], i: &mut [u32]) {
+            self.0.drive(cy, p, i);
+            let s = &self.0;
+            *self.1.lock().unwrap() = (
+                s.tiles_done,
+                s.rays,
+                s.results,
+                s.wrong.clone(),
+                s.tile_end.clone(),
+            );
+        }
+        fn finished(&self) -> Option<String> {
+            self.0.finished()
+        }
+    }
+    let make = move || {
+        Box::new(Report(
+            ControllerStim::new(&ports, c.clone(), &tiles),
+            l2.clone(),
+        )) as Box<dyn Stimulus>
+    };
+    let opts = Options {
+        cycles: 20_000_000,
+        inject,
+        repro: "cargo test --release -p pm-testbench --test controller".into(),
+        ..Options::default()
+    };
+    let o = run(&mut m, &PM_CONTROLLER, &make, &opts).unwrap();
+    let r = last.lock().unwrap().clone();
+    (o, r)
+}
+
+fn must_pass(o: &Outcome, c: &Counts, tiles: usize) {
+    if let Some(mm) = &o.mismatch {
+        panic!("{mm}");
+    }
+    assert!(c.3.is_empty(), "outputs differ from the golden flow: {:?}", c.3);
+    assert_eq!(c.0, tiles, "stopped: {:?}", o.stopped);
+}
+
+/// A small configuration for random tiles: N_FG 2.
+fn small_cfg(seed: u64) -> ControllerStimCfg {
+    let ctrl = CtrlConfig::new(0.05, 0.1, 2.0, 0.1, 2, &Params::HARDWARE).unwrap();
+    ControllerStimCfg::new(seed, ctrl)
+}
+
+fn tiles(seed: u64, hit_pct: &[u32]) -> Vec<TileIn> {
+    let mut r = rand_pcg::Pcg64::seed_from_u64(seed);
+    hit_pct
+        .iter()
+        .enumerate()
+        .map(|(k, &h)| random_tile(&mut r, k as u32, h))
+        .collect()
+}
+
+#[test]
+fn ports_match_the_verilated_header() {
+    Rtl::check_ports(&PM_CONTROLLER, &ControllerPorts::new().map).unwrap();
+}
+
+/// Whole recorded tiles of both scenes (32 x 32, 4000 photons per map, N_FG 4, caching and
+/// importance sampling off): the golden flow's requests and rays equal the recorded streams
+/// and its pixels the golden image, and the RTL and model produce exactly them.
+#[test]
+fn recorded_tiles_of_both_scenes_finish_bit_identical_to_the_golden_render() {
+    use pm_testbench::stim::controller::{check_against_recording, recorded_tiles, scene_config};
+    use pm_testbench::stim::ctrl_tile_store::record_scene;
+    for scene in ["cornell_box.toml", "cornell_caustics.toml"] {
+        let (sc, img, rec) = record_scene(
+            scene,
+            &[
+                "global_photons=4000",
+                "caustic_photons=4000",
+                "final_gather_rays=4",
+                "irradiance_cache=false",
+                "importance_sampling=false",
+            ],
+            32,
+            32,
+        )
+        .unwrap();
+        let (ctrl, ctrl_seed, bins) = scene_config(&sc).unwrap();
+        let t = recorded_tiles(&rec, 4).unwrap();
+        let mut c = ControllerStimCfg::new(seed(), ctrl);
+        c.ctrl_seed = ctrl_seed;
+        c.bins = bins;
+        c.caustic = rec.caustic;
+        c.answers = Answers::Recorded;
+        // The expectations against the recording and the golden image, before the RTL runs.
+        let stim = ControllerStim::new(&ControllerPorts::new().map, c.clone(), &t);
+        for (k, x) in stim.expectations().iter().enumerate() {
+            let k = k as u32;
+            let (x0, y0) = ((k % 2) * 16, (k / 2) * 16);
+            let d = check_against_recording(x, &rec, k, &|xo, yo| img.get(x0 + xo, y0 + yo));
+            assert!(d.is_empty(), "{scene}: {d:?}");
+            assert!(!x.rays.is_empty(), "{scene} tile {k}: no rays");
+        }
+        let (o, counts) = lockstep(c, t, None, None);
+        must_pass(&o, &counts, 4);
+        println!(
+            "{scene}: 4 tiles, {} rays, {} results, {} cycles (tile ends {:?}), 0 mismatches",
+            counts.1, counts.2, o.cycles, counts.4
+        );
+    }
+}
+
+#[test]
+fn reverse_answers_long_stalls_no_hits_and_escaping_rays() {
+    let s = seed();
+    println!("seed {s}");
+    // Answers held and returned last first, consumers stalling for up to 3000 cycles; the
+    // second tile has no hit pixel.
+    let mut c = small_cfg(s);
+    c.order = Order::Reverse;
+    c.req_drain = ReadyPattern::new(3000, 3);
+    c.ray_drain = ReadyPattern::new(3000, 3);
+    c.pix_drain = ReadyPattern::new(3000, 3);
+    let (o, n) = lockstep(c, tiles(s, &[30, 0, 10]), None, None);
+    must_pass(&o, &n, 3);
+    // Every ray escapes (zero answers), in generation order (one bin).
+    let mut c = small_cfg(s ^ 1);
+    c.answers = Answers::Escape;
+    c.bins = 1;
+    c.caustic = false;
+    let (o, n) = lockstep(c, tiles(s ^ 2, &[20, 100]), None, None);
+    must_pass(&o, &n, 2);
+    assert_eq!(n.1, n.2, "one answer per ray without caustic requests");
+}
+
+#[test]
+fn a_flipped_output_bit_is_caught_at_its_cycle() {
+    for (cycle, port, bit) in [(900u64, "ray_o", 100usize), (700, "res_ready_o", 0)] {
+        let (o, _) = lockstep(
+            small_cfg(seed()),
+            tiles(seed(), &[20]),
+            Some(Injection {
+                cycle,
+                port: port.into(),
+                bit,
+            }),
+            None,
+        );
+        let mm = o.mismatch.expect("the flipped bit must be caught");
+        assert_eq!(mm.cycle, cycle, "{mm}");
+        assert_eq!(mm.ports[0].port, port);
+    }
+}
+
+/// The first cycle at which the mutated model's outputs differ from the clean model's.
+fn first_difference(c: &ControllerStimCfg, t: &[TileIn], mutation: ControllerMutation) -> u64 {
+    let (mut a, mut b) = (Controller::new(), Controller::new());
+    b.mutation = Some(mutation);
+    let p = a.ports().clone();
+    let mut stim = ControllerStim::new(&p, c.clone(), t);
+    let mut inp = vec![0; p.in_words()];
+    let (mut oa, mut ob, mut prev) = (
+        vec![0; p.out_words()],
+        vec![0; p.out_words()],
+        vec![0; p.out_words()],
+    );
+    for cy in 0..2_000_000 {
+        stim.drive(cy, &prev, &mut inp);
+        a.eval(&inp, &mut oa);
+        b.eval(&inp, &mut ob);
+        if oa != ob {
+            return cy;
+        }
+        a.tick(&inp);
+        b.tick(&inp);
+        prev.copy_from_slice(&oa);
+    }
+    panic!("the mutation never showed");
+}
+
+#[test]
+fn model_mutations_are_caught_where_they_show() {
+    for m in [ControllerMutation::WaccBit, ControllerMutation::HashDim] {
+        let c = small_cfg(seed() ^ 7);
+        let t = tiles(seed() ^ 7, &[25]);
+        let want = first_difference(&c, &t, m);
+        let (o, _) = lockstep(c, t, None, Some(m));
+        let mm = o.mismatch.expect("the mutation must be caught");
+        assert_eq!(mm.cycle, want, "{m:?}: {mm}");
+    }
+}
+
+#[test]
+fn the_watchdog_ends_a_run_whose_answers_never_come() {
+    let mut c = small_cfg(seed());
+    c.drop_answers = true;
+    c.watchdog = 5000;
+    let (o, n) = lockstep(c, tiles(seed(), &[10]), None, None);
+    assert!(o.mismatch.is_none());
+    assert_eq!(n.0, 0);
+    let why = o.stopped.expect("the watchdog must stop the run");
+    assert!(why.starts_with("watchdog"), "{why}");
+}
+
+#[test]
+fn configurations_the_top_does_not_do_are_refused() {
+    use pm_testbench::stim::controller::scene_config;
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenes/cornell_box.toml");
+    for (o, what) in [
+        (
+            vec!["importance_sampling=false".to_string()],
+            "irradiance caching",
+        ),
+        (
+            vec!["irradiance_cache=false".to_string()],
+            "importance sampling",
+        ),
+    ] {
+        let mut sc = pm_model::scene::load_with_run_overrides(&path, &o).unwrap();
+        sc.set_image_size(32, 32);
+        let e = scene_config(&sc).unwrap_err().to_string();
+        assert!(e.contains(what), "{e}");
+    }
+    let o = vec![
+        "irradiance_cache=false".to_string(),
+        "importance_sampling=false".to_string(),
+    ];
+    let mut sc = pm_model::scene::load_with_run_overrides(&path, &o).unwrap();
+    sc.set_image_size(40, 32);
+    let e = scene_config(&sc).unwrap_err().to_string();
+    assert!(e.contains("full tiles"), "{e}");
+}
