@@ -39,6 +39,9 @@ crate::ports! {
         cfg_bins_i: input(4),
         cfg_n_fg_i: input(7),
         cfg_w_ic_i: input(16),
+        // Verilator 5.006 puts res_i before cfg_seed_i and eye_i in its header (the harness
+        // lays buffers out in header order within a storage class): declared here first.
+        res_i: input(res_w()).handshake("res_valid_i", Some("res_ready_o")),
         cfg_seed_i: input(64),
         eye_valid_i: input(1),
         eye_ready_o: output(1),
@@ -51,7 +54,6 @@ crate::ports! {
         ray_o: output(ray_w()).handshake("ray_valid_o", Some("ray_ready_i")),
         res_valid_i: input(1),
         res_ready_o: output(1),
-        res_i: input(res_w()).handshake("res_valid_i", Some("res_ready_o")),
         pix_valid_o: output(1),
         pix_ready_i: input(1),
         pix_tag_o: output(1).handshake("pix_valid_o", Some("pix_ready_i")),

@@ -603,7 +603,9 @@ impl Stimulus for ControllerStim {
                 self.tiles_done, self.reqs, self.rays, self.results, self.pixels
             ));
         }
+        // A scan of a tile of hit pixels hands nothing over for up to 256 N_FG 60 cycles.
         let limit = self.c.watchdog
+            + 256 * 64 * u64::from(self.c.ctrl.n_fg)
             + self.c.max_delay
             + 2 * self
                 .c
