@@ -78,7 +78,11 @@ fn must_pass(o: &Outcome, c: &Counts, tiles: usize) {
     if let Some(mm) = &o.mismatch {
         panic!("{mm}");
     }
-    assert!(c.3.is_empty(), "outputs differ from the golden flow: {:?}", c.3);
+    assert!(
+        c.3.is_empty(),
+        "outputs differ from the golden flow: {:?}",
+        c.3
+    );
     assert_eq!(c.0, tiles, "stopped: {:?}", o.stopped);
 }
 

@@ -8,11 +8,11 @@
 //! at send time ([`cdp::fg_origin`], [`cdp::pixel_weight`], [`cdp::rgb_scale`]). Stimulus
 //! `testbench/src/stim/controller.rs`, test `testbench/tests/controller.rs`.
 
-use super::ctrl_accum::{op, CtrlAccum};
+use super::ctrl_accum::{op, AccumPorts, CtrlAccum};
 use super::ctrl_fg_dir::CtrlFgDir;
-use super::ctrl_ray_store::CtrlRayStore;
-use super::ctrl_req_issue::{req_w, CtrlReqIssue};
-use super::ctrl_tile_store::{eye_w, pack_pixels, CtrlTileStore};
+use super::ctrl_ray_store::{CtrlRayStore, RayStorePorts};
+use super::ctrl_req_issue::{req_w, CtrlReqIssue, ReqIssuePorts};
+use super::ctrl_tile_store::{eye_w, pack_pixels, CtrlTileStore, TileStorePorts};
 use crate::controller::datapath as cdp;
 use crate::controller::packets::FgRay;
 use crate::gatherer::packets::GatherResult;
@@ -20,6 +20,7 @@ use crate::num::{Fp16, QDir, QPos};
 use crate::packet::{layout, Family, Rgb16};
 use crate::params::Params;
 use crate::sim::{get_bits, set_bits, CycleModel, Instance, PortMap, TraceSignal};
+use std::sync::Arc;
 
 /// Width of a Table 7.5 packet (`CTRL_FG_RAY_W`).
 pub fn ray_w() -> usize {
@@ -155,6 +156,12 @@ pub struct Controller {
     pub u_ray_store: Instance<CtrlRayStore>,
     pub u_accum: Instance<CtrlAccum>,
     pub mutation: Option<ControllerMutation>,
+    // Shared copies of the port structs (their maps are not cloned every cycle).
+    pp: Arc<ControllerPorts>,
+    tp: Arc<TileStorePorts>,
+    qp: Arc<ReqIssuePorts>,
+    sp: Arc<RayStorePorts>,
+    ap: Arc<AccumPorts>,
 }
 
 impl Default for Controller {
@@ -266,14 +273,27 @@ pub fn counter(tile: u32, pix: u32, ray: u32, dim: u64) -> u64 {
 
 impl Controller {
     pub fn new() -> Self {
+        // The fixed-size word buffers of settle and eval.
+        debug_assert_eq!((eye_w().div_ceil(32), ray_w().div_ceil(32)), (10, 5));
+        let (ts, rq, rs, ac) = (
+            CtrlTileStore::new(),
+            CtrlReqIssue::new(),
+            CtrlRayStore::new(),
+            CtrlAccum::new(),
+        );
         Controller {
             p: ControllerPorts::new(),
             r: Regs::default(),
-            u_tile_store: Instance::new(CtrlTileStore::new()),
-            u_req_issue: Instance::new(CtrlReqIssue::new()),
+            pp: Arc::new(ControllerPorts::new()),
+            tp: Arc::new(ts.p.clone()),
+            qp: Arc::new(rq.p.clone()),
+            sp: Arc::new(rs.p.clone()),
+            ap: Arc::new(ac.p.clone()),
+            u_tile_store: Instance::new(ts),
+            u_req_issue: Instance::new(rq),
             u_fg_dir: Instance::new(CtrlFgDir::new()),
-            u_ray_store: Instance::new(CtrlRayStore::new()),
-            u_accum: Instance::new(CtrlAccum::new()),
+            u_ray_store: Instance::new(rs),
+            u_accum: Instance::new(ac),
             mutation: None,
         }
     }
@@ -281,7 +301,13 @@ impl Controller {
     /// Drive the children's inputs from the top's inputs, registers and the other children's
     /// outputs, evaluating each once its inputs are known (register-only outputs first).
     fn settle(&mut self, inp: &[u32]) -> Glue {
-        let p = self.p.clone();
+        let (p, tp, qp, sp, ap) = (
+            self.pp.clone(),
+            self.tp.clone(),
+            self.qp.clone(),
+            self.sp.clone(),
+            self.ap.clone(),
+        );
         let r = self.r;
         let rst = p.rst_ni.get(inp);
         let n_fg = p.cfg_n_fg_i.get(inp) as u32;
@@ -290,7 +316,6 @@ impl Controller {
         // The register-only outputs: evaluate every child with its reset and static inputs.
         {
             let t = &mut self.u_tile_store;
-            let tp = t.model.p.clone();
             tp.rst_ni.set(&mut t.inp, rst);
             tp.cfg_pixels_i.set(&mut t.inp, pack_pixels([256, 256]));
             tp.eye_valid_i.wire(&mut t.inp, p.eye_valid_i, inp);
@@ -299,7 +324,6 @@ impl Controller {
         }
         {
             let q = &mut self.u_req_issue;
-            let qp = q.model.p.clone();
             qp.rst_ni.set(&mut q.inp, rst);
             qp.cfg_caustic_i.wire(&mut q.inp, p.cfg_caustic_i, inp);
             qp.cfg_is_i.set(&mut q.inp, 0);
@@ -315,7 +339,6 @@ impl Controller {
         }
         {
             let s = &mut self.u_ray_store;
-            let sp = s.model.p.clone();
             sp.rst_ni.set(&mut s.inp, rst);
             sp.cfg_bins_i.wire(&mut s.inp, p.cfg_bins_i, inp);
             sp.in_pixel_i.set(&mut s.inp, r.fgpix.into());
@@ -323,7 +346,6 @@ impl Controller {
         }
         {
             let a = &mut self.u_accum;
-            let ap = a.model.p.clone();
             ap.rst_ni.set(&mut a.inp, rst);
             ap.cmd_rec_i.set(&mut a.inp, 0);
             ap.out_ready_i.wire(&mut a.inp, p.pix_ready_i, inp);
@@ -333,11 +355,9 @@ impl Controller {
         self.u_ray_store.eval();
         self.u_accum.eval();
 
-        let tp = self.u_tile_store.model.p.clone();
         let fh = self.u_fg_dir.model.h;
-        let sp = self.u_ray_store.model.p.clone();
-        let ap = self.u_accum.model.p.clone();
-        let ts_out: Vec<u32> = tp.out_o.words(&self.u_tile_store.out).to_vec();
+        let mut ts_out = [0u32; 10];
+        ts_out.copy_from_slice(tp.out_o.words(&self.u_tile_store.out));
         g.ts_out_valid = tp.out_valid_o.bit(&self.u_tile_store.out);
         g.full = tp.full_o.get(&self.u_tile_store.out);
         g.hit = get_bits(&ts_out, eye::HIT, 1) == 1;
@@ -444,7 +464,6 @@ impl Controller {
         // The request issue.
         {
             let q = &mut self.u_req_issue;
-            let qp = q.model.p.clone();
             qp.px_valid_i
                 .set(&mut q.inp, (px_ph && r.init && !r.px) as u64);
             qp.px_i.words_mut(&mut q.inp).copy_from_slice(&ts_out);
@@ -484,7 +503,7 @@ impl CycleModel for Controller {
     }
 
     fn eval(&mut self, inp: &[u32], out: &mut [u32]) {
-        let p = self.p.clone();
+        let p = self.pp.clone();
         if p.rst_ni.get(inp) == 0 {
             self.reset();
         }
@@ -499,7 +518,7 @@ impl CycleModel for Controller {
         p.req_o.wire(out, qp.req_o, &q.out);
         p.ray_valid_o
             .set(out, (r.phase == Phase::Send && g.ts_out_valid) as u64);
-        let mut ray = vec![0u32; ray_w().div_ceil(32)];
+        let mut ray = [0u32; 5];
         assemble_ray(tp.out_o.words(&t.out), r.sr_dir, r.sr_wic, &mut ray);
         if self.mutation == Some(ControllerMutation::WaccBit) {
             ray[ray::W_ACC / 32] ^= 1 << (ray::W_ACC % 32);
@@ -507,10 +526,8 @@ impl CycleModel for Controller {
         p.ray_o.words_mut(out).copy_from_slice(&ray);
         let a = &self.u_accum;
         let ap = &a.model.p;
-        p.res_ready_o.set(
-            out,
-            (ap.cmd_ready_o.bit(&a.out) && !g.own_valid) as u64,
-        );
+        p.res_ready_o
+            .set(out, (ap.cmd_ready_o.bit(&a.out) && !g.own_valid) as u64);
         p.pix_valid_o.wire(out, ap.out_valid_o, &a.out);
         p.pix_tag_o.wire(out, ap.out_tag_o, &a.out);
         p.pix_pixel_o.wire(out, ap.out_pixel_o, &a.out);
@@ -519,7 +536,7 @@ impl CycleModel for Controller {
     }
 
     fn tick(&mut self, inp: &[u32]) {
-        let p = self.p.clone();
+        let p = self.pp.clone();
         if p.rst_ni.get(inp) == 0 {
             self.reset();
         }
@@ -678,7 +695,8 @@ mod tests {
         let mut s = 3u64;
         for i in 0..2000u64 {
             s = crate::sampling::mix64(s ^ i);
-            let (tile, pix, ray, seed) = (s as u32 >> 12, (s >> 20) as u32 & 0xff, i as u32 % 64, s);
+            let (tile, pix, ray, seed) =
+                (s as u32 >> 12, (s >> 20) as u32 & 0xff, i as u32 % 64, s);
             let (cu, cv) = (counter(tile, pix, ray, 1), counter(tile, pix, ray, 2));
             let mut hz = 0u64;
             let mut hu = 0;
@@ -741,7 +759,10 @@ mod tests {
                 },
                 ..Default::default()
             };
-            let px = encode(&e, &Params::HARDWARE).unwrap().as_raw_slice().to_vec();
+            let px = encode(&e, &Params::HARDWARE)
+                .unwrap()
+                .as_raw_slice()
+                .to_vec();
             let w_ic = Fp16::from_bits(next(0x7c00) as u16);
             let mut out = vec![0u32; ray_w().div_ceil(32)];
             assemble_ray(&px, 0x1234_5678, w_ic.to_bits(), &mut out);

@@ -4,6 +4,7 @@
 //! (see each block's header comment); the untimed models stay with their unit
 //! ([`crate::gatherer`], [`crate::photon_map`], [`crate::controller`]).
 
+pub mod controller;
 pub mod ctrl_accum;
 pub mod ctrl_fg_dir;
 pub mod ctrl_irr_cache;
@@ -11,7 +12,6 @@ pub mod ctrl_is_table;
 pub mod ctrl_ray_store;
 pub mod ctrl_req_issue;
 pub mod ctrl_tile_store;
-pub mod controller;
 pub mod fifo;
 pub mod fp16_add;
 pub mod fp16_lanes;

@@ -192,8 +192,10 @@ pub fn cosim_controller(a: &CosimArgs) -> Result<ExitCode> {
     let ports = Controller::new().ports().clone();
     let (c2, t2, k2) = (c.clone(), tiles, counts.clone());
     let make = move || {
-        Box::new(Report(ControllerStim::new(&ports, c2.clone(), &t2), k2.clone()))
-            as Box<dyn Stimulus>
+        Box::new(Report(
+            ControllerStim::new(&ports, c2.clone(), &t2),
+            k2.clone(),
+        )) as Box<dyn Stimulus>
     };
     let opts = Options {
         cycles: u64::MAX,
@@ -236,11 +238,13 @@ pub fn cosim_controller(a: &CosimArgs) -> Result<ExitCode> {
         o.cycles as f64 / secs.max(1e-9)
     );
     let mismatches = o.mismatch.is_some() as usize + k.wrong.len();
-    println!("{} tiles, {} cycles, {mismatches} mismatches", k.tiles, o.cycles);
+    println!(
+        "{} tiles, {} cycles, {mismatches} mismatches",
+        k.tiles, o.cycles
+    );
     Ok(if mismatches == 0 && k.tiles == n {
         ExitCode::SUCCESS
     } else {
         ExitCode::FAILURE
     })
 }
-

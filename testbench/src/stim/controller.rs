@@ -211,7 +211,8 @@ pub fn expect_tile(c: &ControllerStimCfg, k: u32, t: &TileIn, r: &mut Pcg64) -> 
             w_acc: cdp::rgb_scale(cdp::pixel_weight(w, e.f_p.f_d), w_ic),
             w_ic,
         };
-        x.rays.push(words(&encode(&ray, params).expect("rays encode")));
+        x.rays
+            .push(words(&encode(&ray, params).expect("rays encode")));
         let (fp, ep) = match c.answers {
             Answers::Recorded => *t
                 .fg
@@ -389,7 +390,10 @@ impl ControllerStim {
             .enumerate()
             .map(|(k, t)| expect_tile(&c, k as u32, t, &mut rng))
             .collect();
-        let to_send = tiles.iter().flat_map(|t| t.eye.iter().map(eye_words)).collect();
+        let to_send = tiles
+            .iter()
+            .flat_map(|t| t.eye.iter().map(eye_words))
+            .collect();
         ControllerStim {
             eye: Producer::on(h.eye_valid_i, h.eye_ready_o, Some(h.eye_i)),
             res: Producer::on(h.res_valid_i, h.res_ready_o, Some(h.res_i)),
