@@ -232,6 +232,19 @@ fn model_mutations_are_caught_where_they_show() {
     }
 }
 
+/// A wrong expectation (one bit of one Table 7.5 word) is reported by the scoreboard at that
+/// ray, while RTL and model still agree.
+#[test]
+fn the_scoreboard_catches_a_wrong_weight_bit() {
+    let mut c = small_cfg(seed() ^ 9);
+    // Bit 89 is W_acc's red channel's least significant bit.
+    c.corrupt_ray = Some((0, 5, 89));
+    let (o, n) = lockstep(c, tiles(seed() ^ 9, &[15]), None, None);
+    assert!(o.mismatch.is_none());
+    assert_eq!(n.3.len(), 1, "{:?}", n.3);
+    assert!(n.3[0].contains("tile 0 ray 5"), "{:?}", n.3);
+}
+
 #[test]
 fn the_watchdog_ends_a_run_whose_answers_never_come() {
     let mut c = small_cfg(seed());

@@ -84,6 +84,8 @@ pub struct ControllerStimCfg {
     pub watchdog: u64,
     /// Never answer (a gatherer that died: the watchdog must end the run).
     pub drop_answers: bool,
+    /// Flip bit `.2` of the expected ray `.1` of tile `.0` (proves the scoreboard can fail).
+    pub corrupt_ray: Option<(usize, usize, usize)>,
 }
 
 impl ControllerStimCfg {
@@ -102,6 +104,7 @@ impl ControllerStimCfg {
             pix_drain: ReadyPattern::new(200, 2),
             watchdog: 20_000,
             drop_answers: false,
+            corrupt_ray: None,
         }
     }
 }
@@ -385,11 +388,14 @@ impl ControllerStim {
         let h = ControllerPorts::new();
         debug_assert_eq!(&h.map, ports);
         let mut rng = Pcg64::seed_from_u64(c.seed);
-        let expect: Vec<Expect> = tiles
+        let mut expect: Vec<Expect> = tiles
             .iter()
             .enumerate()
             .map(|(k, t)| expect_tile(&c, k as u32, t, &mut rng))
             .collect();
+        if let Some((k, i, b)) = c.corrupt_ray {
+            expect[k].rays[i][b / 32] ^= 1 << (b % 32);
+        }
         let to_send = tiles
             .iter()
             .flat_map(|t| t.eye.iter().map(eye_words))
