@@ -24,7 +24,8 @@ use std::sync::Arc;
 
 /// Width of a Table 7.5 packet (`CTRL_FG_RAY_W`).
 pub fn ray_w() -> usize {
-    layout::<FgRay>(&Params::HARDWARE).bits
+    static W: std::sync::OnceLock<usize> = std::sync::OnceLock::new();
+    *W.get_or_init(|| layout::<FgRay>(&Params::HARDWARE).bits)
 }
 
 /// Width of the pg_res bus (Table 7.6).

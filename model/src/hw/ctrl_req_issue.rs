@@ -16,12 +16,14 @@ use crate::sim::{get_bits, set_bits, CycleModel, PortMap, TraceSignal};
 
 /// Width of a Table 7.2 packet.
 pub fn eye_w() -> usize {
-    layout::<EyeResult>(&Params::HARDWARE).bits
+    super::ctrl_tile_store::eye_w()
 }
 
 /// Width of the pg_req bus (Table 7.4).
 pub fn req_w() -> usize {
-    GatherRequest::bus_width(&Params::HARDWARE)
+    // Computed once: the models call it every cycle.
+    static W: std::sync::OnceLock<usize> = std::sync::OnceLock::new();
+    *W.get_or_init(|| GatherRequest::bus_width(&Params::HARDWARE))
 }
 
 crate::ports! {

@@ -13,7 +13,9 @@ use crate::sim::{get_bits, set_bits, CycleModel, PortMap, TraceSignal};
 
 /// Width of a Table 7.2 packet (`RC_EYE_RESULT_W`), from the packet catalogue.
 pub fn eye_w() -> usize {
-    crate::packet::layout::<EyeResult>(&Params::HARDWARE).bits
+    // Computed once: the models call it every cycle.
+    static W: std::sync::OnceLock<usize> = std::sync::OnceLock::new();
+    *W.get_or_init(|| crate::packet::layout::<EyeResult>(&Params::HARDWARE).bits)
 }
 
 /// Bits of a stored pixel: the packet above the pixel offset and flags (bit 17 on), and the
