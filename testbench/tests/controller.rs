@@ -246,6 +246,41 @@ fn the_scoreboard_catches_a_wrong_weight_bit() {
 }
 
 #[test]
+fn an_answer_changed_while_refused_trips_the_assumption() {
+    let mut c = small_cfg(seed() ^ 0x5a);
+    c.violate_from = Some(2000);
+    let t = tiles(seed() ^ 0x5a, &[60]);
+    let ports = Controller::new().ports().clone();
+    let at = Arc::new(Mutex::new(None));
+    let a2 = at.clone();
+    struct Watch(ControllerStim, Arc<Mutex<Option<u64>>>);
+    impl Stimulus for Watch {
+        fn drive(&mut self, cy: u64, p: &[u32], i: &mut [u32]) {
+            self.0.drive(cy, p, i);
+            *self.1.lock().unwrap() = self.0.violated;
+        }
+        fn finished(&self) -> Option<String> {
+            self.0.finished()
+        }
+    }
+    let make = move || {
+        Box::new(Watch(
+            ControllerStim::new(&ports, c.clone(), &t),
+            a2.clone(),
+        )) as Box<dyn Stimulus>
+    };
+    let mut m = Controller::new();
+    let o = run(&mut m, &PM_CONTROLLER, &make, &Options::default()).unwrap();
+    let mm = o.mismatch.expect("the assumption must fire");
+    let v = at
+        .lock()
+        .unwrap()
+        .expect("an answer was refused after cycle 2000");
+    assert!(mm.sva, "{mm}");
+    assert_eq!(mm.cycle, v, "{mm}");
+}
+
+#[test]
 fn the_watchdog_ends_a_run_whose_answers_never_come() {
     let mut c = small_cfg(seed());
     c.drop_answers = true;

@@ -86,6 +86,9 @@ pub struct ControllerStimCfg {
     pub drop_answers: bool,
     /// Flip bit `.2` of the expected ray `.1` of tile `.0` (proves the scoreboard can fail).
     pub corrupt_ray: Option<(usize, usize, usize)>,
+    /// Break the protocol at the first refused answer from this cycle on: change the word on
+    /// offer (the RTL's `m_res_stable` must fire).
+    pub violate_from: Option<u64>,
 }
 
 impl ControllerStimCfg {
@@ -105,6 +108,7 @@ impl ControllerStimCfg {
             watchdog: 20_000,
             drop_answers: false,
             corrupt_ray: None,
+            violate_from: None,
         }
     }
 }
@@ -377,6 +381,8 @@ pub struct ControllerStim {
     pub tile_end: Vec<u64>,
     pub wrong: Vec<String>,
     pub watchdog_fired: bool,
+    /// The cycle whose input broke the protocol, if it was.
+    pub violated: Option<u64>,
 }
 
 fn eye_words(e: &EyeResult) -> Vec<u32> {
@@ -422,6 +428,7 @@ impl ControllerStim {
             tile_end: Vec::new(),
             wrong: Vec::new(),
             watchdog_fired: false,
+            violated: None,
             c,
         }
     }
@@ -508,6 +515,13 @@ impl Stimulus for ControllerStim {
             if was && self.eye.idle() {
                 self.to_send.pop_front();
                 self.idle = 0;
+            }
+            if self.res.refused(prev_out)
+                && self.violated.is_none()
+                && self.c.violate_from.is_some_and(|v| cycle >= v)
+            {
+                self.res.corrupt();
+                self.violated = Some(cycle);
             }
             let was = !self.res.idle();
             self.res.observe(prev_out);
