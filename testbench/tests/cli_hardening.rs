@@ -285,6 +285,38 @@ mod rtl {
         });
     }
 
+    /// `pmsim cosim controller` (stage 1) refuses what its top does not do, before any render.
+    #[test]
+    fn cosim_controller_refuses_what_stage_1_does_not_do() {
+        let sc = scene("cornell_box.toml");
+        let s = sc.to_str().unwrap();
+        let off = [
+            "--set",
+            "irradiance_cache=false",
+            "--set",
+            "importance_sampling=false",
+        ];
+        let run = |extra: &[&str]| {
+            let mut a = vec!["cosim", "controller", s];
+            a.extend_from_slice(extra);
+            pmsim_in(&root(), &a)
+        };
+        refused(&run(&[]), &["irradiance caching", "irradiance_cache=false"]);
+        refused(
+            &run(&["--set", "irradiance_cache=false"]),
+            &["importance sampling", "importance_sampling=false"],
+        );
+        let mut a = off.to_vec();
+        a.extend(["--size", "40x32"]);
+        refused(&run(&a), &["full tiles", "40 x 32"]);
+        let mut a = off.to_vec();
+        a.extend(["--tiles", "0"]);
+        refused(&run(&a), &["--tiles"]);
+        let mut a = off.to_vec();
+        a.push("--double");
+        refused(&run(&a), &["cosim gatherer"]);
+    }
+
     #[test]
     fn cosim_replays_the_recording() {
         let o = cosim(recording(), &["--tiles", "1"]);
