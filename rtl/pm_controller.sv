@@ -3,11 +3,13 @@
 // importance sampling off). Per tile, in order:
 // - the ray caster's Table 7.2 packets fill the central table (pm_ctrl_tile_store, two tiles in
 //   flight: the next tile fills while this one is worked on);
-// - scan, pixel by pixel in address order ({yo, xo}, row-major): the frame buffer is
-//   initialised (pm_ctrl_accum OpInit), the pixel goes to pm_ctrl_req_issue (the caustic
-//   request, Table 7.4), and a hit pixel gets N_FG cosine-distributed directions: the counter
+// - request pass, pixel by pixel in address order ({yo, xo}, row-major): the frame buffer is
+//   initialised (pm_ctrl_accum OpInit) and the pixel goes to pm_ctrl_req_issue (the caustic
+//   request, Table 7.4);
+// - ray pass, the same order: a hit pixel gets N_FG cosine-distributed directions: the counter
 //   hash controller::rng::hash24 (SplitMix64's finaliser, one 64-bit multiply per cycle) gives
-//   (u, v), pm_ctrl_fg_dir the direction code, pm_ctrl_ray_store stores the ray;
+//   (u, v), pm_ctrl_fg_dir the direction code, pm_ctrl_ray_store stores the ray (two passes so
+//   that stages 2 and 3 can wait for the tile's IS/Ravg answers between them);
 // - send: the ray store's rays leave direction-binned; each ray's pixel is read back from the
 //   central table and the Table 7.5 packet is assembled (origin datapath::fg_origin, W_acc =
 //   rgb_scale(pixel_weight(W_acc, f_d), W_IC));
@@ -78,8 +80,10 @@ module pm_controller
 
   typedef enum logic [2:0] {
     PhWait,   // the tile's slot fills
-    PhRd,     // scan: read pixel pix_q
-    PhPx,     // scan: init, requests, rays of pixel pix_q
+    PhRd,     // request pass: read pixel pix_q
+    PhPx,     // request pass: init and requests of pixel pix_q
+    PhGenRd,  // ray pass: read pixel pix_q
+    PhGen,    // ray pass: the N_FG rays of pixel pix_q (none without a hit)
     PhStart,  // the last ray leaves the direction unit; then the ray store sends
     PhSend,   // rays out, results in
     PhRead    // read-out, then release
@@ -136,7 +140,7 @@ module pm_controller
   /* verilator lint_on UNUSEDSIGNAL */
   assign unused_res = ^res_i[PG_RES_W-1:107];
 
-  logic own_valid, hit, advance, hash_en, res_fire, last_px, send_done, read_done;
+  logic own_valid, hit, advance, gadvance, hash_en, res_fire, last_px, send_done, read_done;
   logic [63:0] ctr_u, ctr_v, mx, mk, fin, prod;
 
   // SplitMix64's finaliser, its last step.
@@ -169,8 +173,9 @@ module pm_controller
 
   assign hit       = ts_out.flags.hit;
   assign own_valid = (phase_q == PhPx && !init_q) || (phase_q == PhRead && pix_q != 9'd256);
-  assign advance   = phase_q == PhPx && init_q && px_q && (!hit || rays_q == cfg_n_fg_i);
-  assign hash_en   = phase_q == PhPx && hit && rays_q != cfg_n_fg_i && !hdone_q;
+  assign advance   = phase_q == PhPx && init_q && px_q;
+  assign gadvance  = phase_q == PhGen && (!hit || rays_q == cfg_n_fg_i);
+  assign hash_en   = phase_q == PhGen && hit && rays_q != cfg_n_fg_i && !hdone_q;
   assign last_px   = pix_q == 9'd255;
   assign res_ready_o = ac_ready && !own_valid;
   assign res_fire  = res_valid_i && res_ready_o;
@@ -274,9 +279,20 @@ module pm_controller
         if (advance) begin
           init_d  = 1'b0;
           px_d    = 1'b0;
+          pix_d   = last_px ? 9'd0 : pix_q + 9'd1;
+          phase_d = last_px ? PhGenRd : PhRd;
+        end
+      end
+      PhGenRd: begin
+        if (ts_rd_ready) begin
+          phase_d = PhGen;
+        end
+      end
+      PhGen: begin
+        if (gadvance) begin
           rays_d  = '0;
           pix_d   = pix_q + 9'd1;
-          phase_d = last_px ? PhStart : PhRd;
+          phase_d = last_px ? PhStart : PhGenRd;
         end
       end
       PhStart: begin
@@ -308,9 +324,10 @@ module pm_controller
   end
 
   // The central table and its one read port: the scan's pixel, or the sent ray's pixel.
-  assign ts_rd_valid  = phase_q == PhRd || (phase_q == PhSend && rs_out_valid);
+  assign ts_rd_valid  = phase_q == PhRd || phase_q == PhGenRd
+                        || (phase_q == PhSend && rs_out_valid);
   assign ts_rd_pixel  = phase_q == PhSend ? rs_out_pixel : pix_q[7:0];
-  assign ts_out_ready = (phase_q == PhSend && ray_ready_i) || advance;
+  assign ts_out_ready = (phase_q == PhSend && ray_ready_i) || advance || gadvance;
   assign ts_release   = read_done ? (cur_q ? 2'b10 : 2'b01) : 2'b00;
 
   pm_ctrl_tile_store u_tile_store (
@@ -519,7 +536,7 @@ module pm_controller
   `ASSERT(a_req_stable, req_valid_o && !req_ready_i |=> req_valid_o && $stable(req_o))
   // The hash is only stepped while the pixel's packet is on the central table's output.
   `ASSERT(a_hash_pixel, hash_en |-> ts_out_valid)
-  `ASSERT(a_fg_pixel, fg_in_valid |-> phase_q == PhPx && ts_out_valid)
+  `ASSERT(a_fg_pixel, fg_in_valid |-> phase_q == PhGen && ts_out_valid)
   `ASSERT(a_rays_range, rays_q <= cfg_n_fg_i)
   `ASSERT(a_ray_store_room, rs_in_valid |-> rs_in_ready)
   `ASSERT_KNOWN(a_known_ray_valid, ray_valid_o)

@@ -248,8 +248,10 @@ fn the_scoreboard_catches_a_wrong_weight_bit() {
 #[test]
 fn an_answer_changed_while_refused_trips_the_assumption() {
     let mut c = small_cfg(seed() ^ 0x5a);
-    c.violate_from = Some(2000);
-    let t = tiles(seed() ^ 0x5a, &[60]);
+    // Caustic answers come back fast, while the request pass's init commands hold the port.
+    c.violate_from = Some(300);
+    c.max_delay = 20;
+    let t = tiles(seed() ^ 0x5a, &[100]);
     let ports = Controller::new().ports().clone();
     let at = Arc::new(Mutex::new(None));
     let a2 = at.clone();
@@ -275,7 +277,7 @@ fn an_answer_changed_while_refused_trips_the_assumption() {
     let v = at
         .lock()
         .unwrap()
-        .expect("an answer was refused after cycle 2000");
+        .expect("an answer was refused after cycle 300");
     assert!(mm.sva, "{mm}");
     assert_eq!(mm.cycle, v, "{mm}");
 }

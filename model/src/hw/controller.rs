@@ -71,16 +71,20 @@ pub enum Phase {
     /// The tile's slot fills.
     #[default]
     Wait = 0,
-    /// Scan: read pixel `pix`.
+    /// Request pass: read pixel `pix`.
     Rd = 1,
-    /// Scan: init, requests and rays of pixel `pix`.
+    /// Request pass: init and requests of pixel `pix`.
     Px = 2,
+    /// Ray pass: read pixel `pix`.
+    GenRd = 3,
+    /// Ray pass: the `N_FG` rays of pixel `pix` (none without a hit).
+    Gen = 4,
     /// The last ray leaves the direction unit; then the ray store sends.
-    Start = 3,
+    Start = 5,
     /// Rays out, results in.
-    Send = 4,
+    Send = 6,
     /// Read-out, then release.
-    Read = 5,
+    Read = 7,
 }
 
 const MIX_C1: u64 = 0xbf58_476d_1ce4_e5b9;
@@ -126,6 +130,7 @@ struct Glue {
     hit: bool,
     own_valid: bool,
     advance: bool,
+    gadvance: bool,
     hash_en: bool,
     res_fire: bool,
     send_done: bool,
@@ -374,8 +379,10 @@ impl Controller {
 
         let (phase, px_ph) = (r.phase, r.phase == Phase::Px);
         g.own_valid = (px_ph && !r.init) || (phase == Phase::Read && r.pix != 256);
-        g.advance = px_ph && r.init && r.px && (!g.hit || r.rays == n_fg);
-        g.hash_en = px_ph && g.hit && r.rays != n_fg && !r.hdone;
+        g.advance = px_ph && r.init && r.px;
+        let gen = phase == Phase::Gen;
+        g.gadvance = gen && (!g.hit || r.rays == n_fg);
+        g.hash_en = gen && g.hit && r.rays != n_fg && !r.hdone;
         let res_valid = p.res_valid_i.bit(inp);
         let res_ready = ac_ready && !g.own_valid;
         g.res_fire = res_valid && res_ready;
@@ -387,13 +394,14 @@ impl Controller {
 
         // The central table's read port and release.
         let ray_ready = p.ray_ready_i.bit(inp);
-        g.ts_rd_valid = phase == Phase::Rd || (phase == Phase::Send && rs_out_valid);
+        g.ts_rd_valid =
+            phase == Phase::Rd || phase == Phase::GenRd || (phase == Phase::Send && rs_out_valid);
         let rd_pixel = if phase == Phase::Send {
             rs_out_pixel
         } else {
             u64::from(r.pix & 0xff)
         };
-        let ts_out_ready = (phase == Phase::Send && ray_ready) || g.advance;
+        let ts_out_ready = (phase == Phase::Send && ray_ready) || g.advance || g.gadvance;
         let release = if g.read_done { 1u64 << r.cur as u32 } else { 0 };
         {
             let t = &mut self.u_tile_store;
@@ -597,12 +605,26 @@ impl CycleModel for Controller {
                 if g.advance {
                     d.init = false;
                     d.px = false;
+                    (d.pix, d.phase) = if r.pix == 255 {
+                        (0, Phase::GenRd)
+                    } else {
+                        (r.pix + 1, Phase::Rd)
+                    };
+                }
+            }
+            Phase::GenRd => {
+                if g.ts_rd_ready {
+                    d.phase = Phase::Gen;
+                }
+            }
+            Phase::Gen => {
+                if g.gadvance {
                     d.rays = 0;
                     d.pix = r.pix + 1;
                     d.phase = if r.pix == 255 {
                         Phase::Start
                     } else {
-                        Phase::Rd
+                        Phase::GenRd
                     };
                 }
             }
