@@ -52,6 +52,21 @@ WAIVERS = {
     "addresses combinationally by the direction search; issue 12 puts the table in "
     "pm_sram_1r1w with a registered read.",
     "pm_ctrl_is_table.e_q": "as q_q (the cells' energies).",
+    # Grown past the limit by issue 10's 32 threads and 32 MSHRs per bank:
+    "pm_pg_cache.m_line_q": "the MSHRs' line addresses (4 banks x 32): a content-addressed "
+    "match of every miss against all of a bank's MSHRs in one cycle, a CAM, not a memory.",
+    "pm_pg_cache.ent_addr_q": "the target table's addresses (4 ports x 32 ids): scanned "
+    "associatively for replays of an arriving line in one cycle, a CAM, not a memory.",
+    "pm_pg_cache.valid_q": "the line valid bits (4 banks x 64 sets x 4 ways): cleared by reset "
+    "in one cycle, which an SRAM cannot; read beside the tag SRAM in S1.",
+    "pm_pg_cache.plru_q": "the tree-PLRU bits (4 banks x 64 sets x 3): read and updated in the "
+    "same cycle by a lookup and a fill of the bank (two ports, read-modify-write).",
+    "pm_pg_processor.th_node_q": "per-thread traversal context (32 threads), read "
+    "combinationally at each pipeline stage's thread index; a registered-read SRAM needs the "
+    "index a stage earlier (open, issue 10).",
+    "pm_pg_processor.th_qx_q": "as th_node_q (the threads' query positions).",
+    "pm_pg_processor.th_qn_q": "as th_node_q (the threads' query normals).",
+    "pm_pg_processor.th_bd2_q": "as th_node_q (the threads' search bounds).",
 }
 
 # Modules that --check (CI) does not synthesize, with the reason (printed on every run); the
