@@ -118,6 +118,11 @@ pub enum Pruning {
     /// per-axis offsets and their sum of squares. Never smaller than `Plane`'s bound, so it reads
     /// at most as many records; still integer.
     Cell,
+    /// Not the hardware's (a functional option of the bandwidth study, issue 11): Arya-Mount
+    /// priority search. The `Cell` bound, but the deferred subtrees wait in a min-heap by
+    /// `(bound^2, node)` instead of a stack, so the nearest pending cell is always entered next
+    /// and the `k`-th distance shrinks as early as the tree allows. Same result, fewer reads.
+    BestFirst,
 }
 
 /// A gather request.
@@ -333,6 +338,9 @@ pub fn gather_with<R: NodeReader + ?Sized>(
     reader: &R,
     q: &Query,
 ) -> Result<GatherResult, PhotonError> {
+    if q.pruning == Pruning::BestFirst {
+        return gather_best_first(reader, q);
+    }
     let n = reader.node_count();
     let mut near = Nearest {
         k: q.k,
@@ -386,7 +394,7 @@ pub fn gather_with<R: NodeReader + ?Sized>(
                     let d = delta.unsigned_abs();
                     let entry = match q.pruning {
                         Pruning::Plane => (far_child, d * d, cur_off),
-                        Pruning::Cell => {
+                        Pruning::Cell | Pruning::BestFirst => {
                             let mut off = cur_off;
                             let old = off[a];
                             off[a] = d;
@@ -398,6 +406,84 @@ pub fn gather_with<R: NodeReader + ?Sized>(
                 }
                 if near_child <= n {
                     next = Some(near_child);
+                }
+            }
+            (None, true) => return Err(shape_error(node, true)),
+            (Some(_), false) => return Err(shape_error(node, false)),
+        }
+    }
+    Ok(finish(near, c))
+}
+
+/// [`Pruning::BestFirst`]: the traversal of [`gather_with`] with the `Cell` bound, but a popped
+/// entry is the pending subtree of least `(bound^2, node)` (a binary heap, deterministic). From a
+/// node the search continues into the near child at once (its cell distance equals the node's,
+/// the least pending); the far child is deferred with its cell distance. A deferred subtree is
+/// dropped when its bound exceeds the current one (`k`-th `d2` once `k` are held); since
+/// entries leave the heap in ascending bound, the first dropped one ends the search (every later
+/// bound is at least as large). Counters as in [`gather_with`] (`subtrees_culled` counts the
+/// entries left when the search ends; `max_stack_depth` the largest heap).
+fn gather_best_first<R: NodeReader + ?Sized>(
+    reader: &R,
+    q: &Query,
+) -> Result<GatherResult, PhotonError> {
+    use std::cmp::Reverse;
+    use std::collections::BinaryHeap;
+    let n = reader.node_count();
+    let mut near = Nearest {
+        k: q.k,
+        max2: q.max_radius2(),
+        list: Vec::with_capacity(q.k.min(1024) + 1),
+    };
+    let mut c = GatherCounters::default();
+    if n == 0 || q.k == 0 {
+        return Ok(finish(near, c));
+    }
+    let x = [q.pos.x, q.pos.y, q.pos.z];
+    let mut heap: BinaryHeap<Reverse<(u64, u64, [u64; 3])>> = BinaryHeap::with_capacity(64);
+    // Entries (bound^2, node, per-axis cell offsets): the heap orders by bound, then node.
+    let mut next = Some((0u64, 1u64, [0u64; 3]));
+    loop {
+        let (cur2, node, off) = match next.take() {
+            Some(e) => e,
+            None => match heap.pop() {
+                None => break,
+                Some(Reverse(e)) => {
+                    if e.0 > near.bound() {
+                        // Every pending bound is >= this one: all are dropped unread.
+                        c.subtrees_culled += 1 + heap.len() as u64;
+                        c.nodes_visited += 1 + heap.len() as u64;
+                        break;
+                    }
+                    e
+                }
+            },
+        };
+        c.nodes_visited += 1;
+        let rec = reader.read(node)?;
+        c.photons_examined += 1;
+        c.bytes_read += RECORD_BYTES as u64;
+        examine(q, &mut near, &mut c, node, &rec);
+        let has_children = 2 * node <= n;
+        match (rec.axis.index(), has_children) {
+            (None, false) => {}
+            (Some(a), true) => {
+                let delta = i64::from(x[a]) - i64::from(rec.photon.coords()[a]);
+                let (near_child, far_child) = if delta <= 0 {
+                    (2 * node, 2 * node + 1)
+                } else {
+                    (2 * node + 1, 2 * node)
+                };
+                if far_child <= n {
+                    let d = delta.unsigned_abs();
+                    let mut far_off = off;
+                    let old = far_off[a];
+                    far_off[a] = d;
+                    heap.push(Reverse((cur2 - old * old + d * d, far_child, far_off)));
+                    c.max_stack_depth = c.max_stack_depth.max(heap.len() as u64);
+                }
+                if near_child <= n {
+                    next = Some((cur2, near_child, off));
                 }
             }
             (None, true) => return Err(shape_error(node, true)),

@@ -8,12 +8,15 @@
 //!   ([`PhotonMap::to_image`]) and its reader [`MapView`].
 //! - [`knn`]: [`gather`], the integer kNN search the RTL photon processors implement, with its
 //!   counters, and [`gather_brute_force`], the reference it must equal.
+//! - [`layout`]: where the records lie in the image ([`ImageLayout`]: the heap order the RTL
+//!   reads, and cache-conscious blocked orders for the bandwidth study) and [`LaidOutView`].
 //! - [`estimate`]: f32 reference helpers on a gather result (Lambertian radiance estimate,
 //!   importance-sampling energy table, nearest Ravg).
 
 pub mod estimate;
 pub mod kdtree;
 pub mod knn;
+pub mod layout;
 pub mod record;
 pub mod trace;
 
@@ -23,6 +26,7 @@ pub use knn::{
     gather, gather_brute_force, gather_with, GatherCounters, GatherResult, IntNormal, Neighbour,
     NodeReader, NormalCheck, Pruning, Query,
 };
+pub use layout::{ImageLayout, LaidOutView};
 pub use record::{Axis, Photon, PhotonDir, Record, RECORD_BYTES};
 
 use crate::num::FormatError;
