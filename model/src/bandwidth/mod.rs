@@ -16,12 +16,13 @@ pub mod order;
 
 pub use crate::gatherer::queues::{HashedQueues, QueueStats};
 pub use cache::{CacheConfig, CacheError, CacheStats, SetAssocCache};
-pub use order::Order;
+pub use order::{Order, QueueGeometry};
 
 use crate::gatherer::functional::ImageMap;
 use crate::num::{QDir, QPos};
 use crate::params::QUEUE_SLOTS;
-use crate::photon_map::knn::{self, NodeReader, Query};
+use crate::photon_map::knn::{self, NodeReader, Pruning, Query};
+use crate::photon_map::layout::ImageLayout;
 use crate::photon_map::record::{Record, RECORD_BYTES};
 use crate::photon_map::{MapView, PhotonError};
 use rayon::prelude::*;
@@ -120,6 +121,8 @@ pub struct OrderReport {
     pub fetched_per_requested: f64,
     /// This order's `bytes_fetched` over the `request` order's.
     pub fetched_vs_request: f64,
+    /// This order's `bytes_fetched` over the `hilbert` order's (the bound).
+    pub fetched_vs_hilbert: f64,
 }
 
 /// The whole analysis of a frame.
@@ -137,9 +140,17 @@ pub struct BandwidthReport {
     pub layout: FrameLayout,
     /// Slots per hashed queue in the `hashed` order.
     pub queue_slots: usize,
-    /// Photons in the map and its image size.
+    /// The hashed queues' count, slots and hash cell (`queue_slots` repeated).
+    pub queue_geometry: QueueGeometry,
+    /// Where the records lie in the image (docs/photon_map.md, "Memory layouts").
+    pub image_layout: ImageLayout,
+    /// The gathers' traversal bound (`Plane`: the hardware's).
+    pub pruning: Pruning,
+    /// Photons in the map and its heap image size.
     pub map_photons: u64,
     pub image_bytes: u64,
+    /// The image's size in `image_layout` (holes included).
+    pub laid_out_image_bytes: u64,
     /// Distinct cache lines the frame's gathers touch, and `distinct_lines * line_bytes`: no
     /// order can fetch less (each line is fetched at least once).
     pub distinct_lines: u64,
@@ -188,7 +199,7 @@ impl<R: NodeReader + ?Sized> NodeReader for Recorder<'_, R> {
     }
 }
 
-/// Byte address of node `node`'s record in the image.
+/// Byte address of node `node`'s record in the heap image.
 pub fn record_address(node: u32) -> u64 {
     MapView::record_address(u64::from(node))
 }
@@ -197,8 +208,23 @@ pub fn record_address(node: u32) -> u64 {
 /// gatherer builds ([`ImageMap::query`]: its k and radius, the sine-ROM normal, default
 /// checks, plane pruning) over a recording reader of its image.
 pub fn gather_trace(map: &ImageMap<'_>, y: QPos, n: QDir) -> Result<Vec<u32>, PhotonError> {
-    let q: Query = map.query(y, n);
-    let rec = Recorder::new(&map.view);
+    gather_trace_with(map, &map.view, y, n, Pruning::Plane)
+}
+
+/// [`gather_trace`] with another traversal bound, over `reader` (the map's image in any
+/// layout: the nodes read do not depend on where they lie).
+pub fn gather_trace_with<R: NodeReader + ?Sized>(
+    map: &ImageMap<'_>,
+    reader: &R,
+    y: QPos,
+    n: QDir,
+    pruning: Pruning,
+) -> Result<Vec<u32>, PhotonError> {
+    let q = Query {
+        pruning,
+        ..map.query(y, n)
+    };
+    let rec = Recorder::new(reader);
     knn::gather_with(&rec, &q)?;
     Ok(rec.into_reads())
 }
@@ -218,6 +244,13 @@ pub struct Replay {
     pub distinct_lines: u64,
 }
 
+/// One cache fed by a replay: the image's layout and the cache's geometry.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+pub struct Sink {
+    pub layout: ImageLayout,
+    pub cache: CacheConfig,
+}
+
 /// Replays `order` (indices into `queries`): each query that hit is gathered (traced in
 /// parallel chunks of [`REPLAY_CHUNK`]) and its record reads go through an empty cache, in
 /// order.
@@ -227,10 +260,46 @@ pub fn replay(
     map: &ImageMap<'_>,
     cache: CacheConfig,
 ) -> Result<Replay, BandwidthError> {
-    let mut c = cache.build()?;
-    let line = cache.line_bytes as u64;
-    let image = crate::photon_map::HEADER_BYTES as u64 + map.view.len() * RECORD_BYTES as u64;
-    let mut touched = vec![0u64; (image.div_ceil(line) as usize).div_ceil(64) + 1];
+    let sink = Sink {
+        layout: ImageLayout::Heap,
+        cache,
+    };
+    let mut r = replay_many(queries, order, map, Pruning::Plane, &[sink], &|_| {})?;
+    Ok(r.remove(0))
+}
+
+/// [`replay`] into several caches at once, one per [`Sink`] (each with its own empty cache
+/// and the record addresses of its layout), the gathers traced once with `pruning`;
+/// `progress` is told the gathers replayed after each chunk.
+pub fn replay_many(
+    queries: &[FgQuery],
+    order: &[usize],
+    map: &ImageMap<'_>,
+    pruning: Pruning,
+    sinks: &[Sink],
+    progress: &(dyn Fn(u64) + Sync),
+) -> Result<Vec<Replay>, BandwidthError> {
+    struct State {
+        cache: SetAssocCache,
+        line: u64,
+        layout: ImageLayout,
+        touched: Vec<u64>,
+    }
+    let mut states: Vec<State> = sinks
+        .iter()
+        .map(|s| {
+            let layout = s.layout.validate()?;
+            let line = s.cache.line_bytes as u64;
+            let image = crate::photon_map::HEADER_BYTES as u64
+                + layout.slots(map.view.len()) * RECORD_BYTES as u64;
+            Ok(State {
+                cache: s.cache.build()?,
+                line,
+                layout,
+                touched: vec![0u64; (image.div_ceil(line) as usize).div_ceil(64) + 1],
+            })
+        })
+        .collect::<Result<_, BandwidthError>>()?;
     let (mut gathers, mut records) = (0u64, 0u64);
     for chunk in order.chunks(REPLAY_CHUNK) {
         let traces: Vec<Option<Vec<u32>>> = chunk
@@ -238,29 +307,36 @@ pub fn replay(
             .map(|&i| {
                 queries[i]
                     .hit
-                    .map(|(y, n)| gather_trace(map, y, n))
+                    .map(|(y, n)| gather_trace_with(map, &map.view, y, n, pruning))
                     .transpose()
             })
             .collect::<Result<_, _>>()?;
         for t in traces.iter().flatten() {
             gathers += 1;
             records += t.len() as u64;
-            for &node in t {
-                let a = record_address(node);
-                // Lines hold whole records (at least 16 bytes, power-of-two aligned).
-                c.access(a);
-                for l in (a / line)..=((a + RECORD_BYTES as u64 - 1) / line) {
-                    touched[(l / 64) as usize] |= 1 << (l % 64);
+        }
+        states.par_iter_mut().for_each(|st| {
+            for t in traces.iter().flatten() {
+                for &node in t {
+                    let a = st.layout.address(u64::from(node));
+                    // Lines hold whole records (at least 16 bytes, power-of-two aligned).
+                    st.cache.access(a);
+                    let l = a / st.line;
+                    st.touched[(l / 64) as usize] |= 1 << (l % 64);
                 }
             }
-        }
+        });
+        progress(chunk.len() as u64);
     }
-    Ok(Replay {
-        cache: c.stats().into(),
-        gathers,
-        records_read: records,
-        distinct_lines: touched.iter().map(|w| u64::from(w.count_ones())).sum(),
-    })
+    Ok(states
+        .into_iter()
+        .map(|st| Replay {
+            cache: st.cache.stats().into(),
+            gathers,
+            records_read: records,
+            distinct_lines: st.touched.iter().map(|w| u64::from(w.count_ones())).sum(),
+        })
+        .collect())
 }
 
 /// The send order of `order` over `queries` (indices; escaped rays included except in
@@ -271,19 +347,43 @@ pub fn order_of(
     layout: &FrameLayout,
     queue_slots: usize,
 ) -> (Vec<usize>, Option<QueueStats>) {
+    let g = QueueGeometry {
+        slots: queue_slots,
+        ..QueueGeometry::default()
+    };
+    order_of_with(queries, order, layout, &g)
+}
+
+/// [`order_of`] with hashed queues of geometry `g`.
+pub fn order_of_with(
+    queries: &[FgQuery],
+    order: Order,
+    layout: &FrameLayout,
+    g: &QueueGeometry,
+) -> (Vec<usize>, Option<QueueStats>) {
     match order {
         Order::Request => (order::request_order(queries), None),
         Order::Tiled => (order::tiled_order(queries), None),
         Order::Binned => (order::binned_order(queries, layout.direction_bins), None),
         Order::Hashed => {
-            let (o, s) = order::hashed_order(queries, layout.direction_bins, queue_slots);
+            let binned = order::binned_order(queries, layout.direction_bins);
+            let (o, s) = order::through_queues_geometry(queries, &binned, g);
             (o, Some(s))
         }
         Order::TiledHashed => {
-            let (o, _) = order::through_queues(queries, &order::tiled_order(queries), queue_slots);
+            let (o, _) = order::through_queues_geometry(queries, &order::tiled_order(queries), g);
             (o, None)
         }
+        Order::Hilbert => (order::hilbert_order(queries), None),
     }
+}
+
+/// What the study varies besides the cache and the frame layout. The default is the hardware:
+/// the chapter's queues, the heap image, plane pruning.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+pub struct StudyOptions {
+    pub queues: QueueGeometry,
+    pub pruning: Pruning,
 }
 
 /// Analyse one frame's final-gather queries against the global map `map` searched with `k` and
@@ -310,74 +410,123 @@ pub fn analyse_with_slots(
     layout: FrameLayout,
     queue_slots: usize,
 ) -> Result<BandwidthReport, BandwidthError> {
+    let opts = StudyOptions {
+        queues: QueueGeometry {
+            slots: queue_slots,
+            ..QueueGeometry::default()
+        },
+        pruning: Pruning::Plane,
+    };
+    let sink = Sink {
+        layout: ImageLayout::Heap,
+        cache,
+    };
+    let mut r = analyse_many(queries, map, k, max_radius, layout, &opts, &[sink], &|_| {})?;
+    Ok(r.remove(0))
+}
+
+/// The analysis for several sinks (image layouts and caches) at once: each order's gathers are
+/// traced once and fed to every sink; one report per sink, in `sinks`' order. `progress` is
+/// told the gathers replayed (all orders together: `Order::ALL.len()` x the queries).
+#[allow(clippy::too_many_arguments)]
+pub fn analyse_many(
+    queries: &[FgQuery],
+    map: &MapView<'_>,
+    k: usize,
+    max_radius: f64,
+    layout: FrameLayout,
+    opts: &StudyOptions,
+    sinks: &[Sink],
+    progress: &(dyn Fn(u64) + Sync),
+) -> Result<Vec<BandwidthReport>, BandwidthError> {
     if k == 0 {
         return Err(BandwidthError::K);
     }
-    let sets = cache.sets()?;
+    for s in sinks {
+        s.cache.sets()?;
+        s.layout.validate()?;
+    }
     order::check_layout(queries, &layout)?;
     let image_map = ImageMap::new(*map, k, max_radius)?;
     let steps = image_map.max_radius;
-    let line = cache.line_bytes as u64;
-    let runs: Vec<(Order, Replay, Option<QueueStats>)> = Order::ALL
+    // runs[order][sink]
+    let runs: Vec<(Order, Vec<Replay>, Option<QueueStats>)> = Order::ALL
         .par_iter()
         .map(|&o| {
-            let (seq, qs) = order_of(queries, o, &layout, queue_slots);
-            replay(queries, &seq, &image_map, cache).map(|r| (o, r, qs))
+            let (seq, qs) = order_of_with(queries, o, &layout, &opts.queues);
+            replay_many(queries, &seq, &image_map, opts.pruning, sinks, progress)
+                .map(|r| (o, r, qs))
         })
         .collect::<Result<_, _>>()?;
-    let first = &runs[0].1;
-    let (gathers, records_read, distinct) =
-        (first.gathers, first.records_read, first.distinct_lines);
-    // Every order performs the same gathers; a difference is a bug here.
-    for (o, r, _) in &runs {
-        if (r.gathers, r.records_read, r.distinct_lines) != (gathers, records_read, distinct) {
-            return Err(BandwidthError::Inconsistent(*o));
+    let mut queues = QueueStats::default();
+    for (_, _, qs) in &runs {
+        if let Some(qs) = qs {
+            queues = *qs;
         }
     }
-    let base = runs
-        .iter()
-        .find(|r| r.0 == Order::Request)
-        .map_or(0, |r| r.1.cache.bytes_fetched);
     let ratio = |a: u64, b: u64| if b == 0 { 0.0 } else { a as f64 / b as f64 };
-    let mut queues = QueueStats::default();
-    let orders = runs
-        .into_iter()
-        .map(|(o, r, qs)| {
-            let s = r.cache;
-            if let Some(qs) = qs {
-                queues = qs;
+    let mut reports = Vec::with_capacity(sinks.len());
+    for (si, sink) in sinks.iter().enumerate() {
+        let first = &runs[0].1[si];
+        let (gathers, records_read, distinct) =
+            (first.gathers, first.records_read, first.distinct_lines);
+        // Every order performs the same gathers; a difference is a bug here.
+        for (o, r, _) in &runs {
+            let r = &r[si];
+            if (r.gathers, r.records_read, r.distinct_lines) != (gathers, records_read, distinct) {
+                return Err(BandwidthError::Inconsistent(*o));
             }
-            let requested = records_read * RECORD_BYTES as u64;
-            OrderReport {
-                order: o,
-                gathers,
-                records_read,
-                bytes_requested: requested,
-                cache: s,
-                hit_rate: s.hit_rate(),
-                bytes_fetched: s.bytes_fetched,
-                bytes_fetched_per_gather: ratio(s.bytes_fetched, gathers),
-                fetched_per_requested: ratio(s.bytes_fetched, requested),
-                fetched_vs_request: ratio(s.bytes_fetched, base),
-            }
-        })
-        .collect();
-    Ok(BandwidthReport {
-        rays: queries.len() as u64,
-        escaped: queries.iter().filter(|q| q.hit.is_none()).count() as u64,
-        k,
-        max_radius_steps: steps,
-        cache,
-        cache_sets: sets,
-        layout,
-        queue_slots,
-        map_photons: map.len(),
-        image_bytes: crate::photon_map::HEADER_BYTES as u64 + map.len() * RECORD_BYTES as u64,
-        distinct_lines: distinct,
-        compulsory_bytes: distinct * line,
-        queues,
-        orders,
-    })
+        }
+        let fetched = |want: Order| {
+            runs.iter()
+                .find(|r| r.0 == want)
+                .map_or(0, |r| r.1[si].cache.bytes_fetched)
+        };
+        let (base, bound) = (fetched(Order::Request), fetched(Order::Hilbert));
+        let orders = runs
+            .iter()
+            .map(|(o, r, _)| {
+                let s = r[si].cache;
+                let requested = records_read * RECORD_BYTES as u64;
+                OrderReport {
+                    order: *o,
+                    gathers,
+                    records_read,
+                    bytes_requested: requested,
+                    cache: s,
+                    hit_rate: s.hit_rate(),
+                    bytes_fetched: s.bytes_fetched,
+                    bytes_fetched_per_gather: ratio(s.bytes_fetched, gathers),
+                    fetched_per_requested: ratio(s.bytes_fetched, requested),
+                    fetched_vs_request: ratio(s.bytes_fetched, base),
+                    fetched_vs_hilbert: ratio(s.bytes_fetched, bound),
+                }
+            })
+            .collect();
+        let cache = sink.cache;
+        reports.push(BandwidthReport {
+            rays: queries.len() as u64,
+            escaped: queries.iter().filter(|q| q.hit.is_none()).count() as u64,
+            k,
+            max_radius_steps: steps,
+            cache,
+            cache_sets: cache.sets()?,
+            layout,
+            queue_slots: opts.queues.slots,
+            queue_geometry: opts.queues,
+            image_layout: sink.layout,
+            pruning: opts.pruning,
+            map_photons: map.len(),
+            image_bytes: crate::photon_map::HEADER_BYTES as u64 + map.len() * RECORD_BYTES as u64,
+            laid_out_image_bytes: crate::photon_map::HEADER_BYTES as u64
+                + sink.layout.slots(map.len()) * RECORD_BYTES as u64,
+            distinct_lines: distinct,
+            compulsory_bytes: distinct * cache.line_bytes as u64,
+            queues,
+            orders,
+        });
+    }
+    Ok(reports)
 }
 
 #[cfg(test)]

@@ -28,15 +28,19 @@ pub enum Order {
     /// The tiled stream (no direction binning) through the hashed queues: the queues' effect
     /// alone.
     TiledHashed,
+    /// The bound (issue 11): every gather of the frame sorted by the 3-D Hilbert index of its
+    /// hit point ([`hilbert_index`]), unbounded reordering storage.
+    Hilbert,
 }
 
 impl Order {
-    pub const ALL: [Order; 5] = [
+    pub const ALL: [Order; 6] = [
         Order::Request,
         Order::Tiled,
         Order::Binned,
         Order::Hashed,
         Order::TiledHashed,
+        Order::Hilbert,
     ];
 
     pub fn name(self) -> &'static str {
@@ -46,6 +50,7 @@ impl Order {
             Order::Binned => "binned",
             Order::Hashed => "hashed",
             Order::TiledHashed => "tiled_hashed",
+            Order::Hilbert => "hilbert",
         }
     }
 }
@@ -98,6 +103,193 @@ pub fn binned_order(queries: &[FgQuery], direction_bins: u32) -> Vec<usize> {
         );
     }
     out
+}
+
+/// The index of `(x, y, z)` (16 bits each) along the 3-D Hilbert curve of order 16 (48 bits;
+/// Skilling's transpose algorithm, "Programming the Hilbert curve", AIP Conf. Proc. 707, 2004):
+/// points adjacent along the curve are adjacent in space.
+pub fn hilbert_index(p: [u16; 3]) -> u64 {
+    const BITS: u32 = 16;
+    let mut x = [u32::from(p[0]), u32::from(p[1]), u32::from(p[2])];
+    // Inverse undo of excess work.
+    let m = 1u32 << (BITS - 1);
+    let mut q = m;
+    while q > 1 {
+        let pm = q - 1;
+        for i in 0..3 {
+            if x[i] & q != 0 {
+                x[0] ^= pm;
+            } else {
+                let t = (x[0] ^ x[i]) & pm;
+                x[0] ^= t;
+                x[i] ^= t;
+            }
+        }
+        q >>= 1;
+    }
+    // Gray encode.
+    for i in 1..3 {
+        x[i] ^= x[i - 1];
+    }
+    let mut t = 0;
+    let mut q = m;
+    while q > 1 {
+        if x[2] & q != 0 {
+            t ^= q - 1;
+        }
+        q >>= 1;
+    }
+    for v in &mut x {
+        *v ^= t;
+    }
+    // Interleave the transposed bits, most significant first, axis 0 first.
+    let mut h = 0u64;
+    for b in (0..BITS).rev() {
+        for v in &x {
+            h = (h << 1) | u64::from((v >> b) & 1);
+        }
+    }
+    h
+}
+
+/// `hilbert`: the rays that hit by `(hilbert_index(y), pixel, seq)`, then the escaped ones by
+/// `(pixel, seq)` (they cause no access).
+pub fn hilbert_order(queries: &[FgQuery]) -> Vec<usize> {
+    sorted_by(queries, |q| match q.hit {
+        Some((y, _)) => (0u8, hilbert_index([y.x, y.y, y.z]), q.pixel, q.seq),
+        None => (1, 0, q.pixel, q.seq),
+    })
+}
+
+/// The hashed queues' geometry in the study: `count` final-gather queues of `slots` slots,
+/// a request's queue `(c(x) + 3 c(y) + 9 c(z)) mod count` with `c(v) = v >> hash_shift` (the
+/// gatherer's `hash::queue_of` for 17 queues and `HASH_SHIFT`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, serde::Deserialize)]
+pub struct QueueGeometry {
+    pub count: usize,
+    pub slots: usize,
+    pub hash_shift: u32,
+}
+
+impl Default for QueueGeometry {
+    /// The chapter's 17 x 128 and the gatherer's `HASH_SHIFT`.
+    fn default() -> Self {
+        QueueGeometry {
+            count: crate::params::FG_QUEUES,
+            slots: crate::params::QUEUE_SLOTS,
+            hash_shift: crate::params::HASH_SHIFT,
+        }
+    }
+}
+
+impl QueueGeometry {
+    /// The gatherer's own geometry (then [`HashedQueues`] itself serves).
+    pub fn is_gatherers(&self) -> bool {
+        self.count == crate::params::FG_QUEUES && self.hash_shift == crate::params::HASH_SHIFT
+    }
+
+    /// The queue of hit point `y`.
+    pub fn queue_of(&self, y: crate::num::QPos) -> usize {
+        let c = |v: u16| u64::from(v) >> self.hash_shift.min(16);
+        ((c(y.x) + 3 * c(y.y) + 9 * c(y.z)) % self.count.max(1) as u64) as usize
+    }
+}
+
+/// [`HashedQueues`]' lazy use under the chapter's policy, final-gather queues only, for any
+/// [`QueueGeometry`] (the gatherer's has 17 queues wired in): the same selection (fullest
+/// queue, ties to the lowest index, chosen as soon as the selected queue is empty), one job at
+/// a time when an arrival finds its queue full, tile ends ignored. Tested to serve exactly as
+/// [`HashedQueues`] for 17 queues.
+pub struct LazyQueues {
+    slots: usize,
+    queues: Vec<std::collections::VecDeque<usize>>,
+    selected: Option<usize>,
+    held: usize,
+    served: Vec<usize>,
+    stats: QueueStats,
+}
+
+impl LazyQueues {
+    pub fn new(count: usize, slots: usize) -> Self {
+        LazyQueues {
+            slots: slots.max(1),
+            queues: vec![std::collections::VecDeque::new(); count.max(1)],
+            selected: None,
+            held: 0,
+            served: Vec::new(),
+            stats: QueueStats::default(),
+        }
+    }
+
+    fn settle(&mut self) {
+        if self.selected.is_some_and(|q| !self.queues[q].is_empty()) {
+            return;
+        }
+        let mut best: Option<usize> = None;
+        for (q, v) in self.queues.iter().enumerate() {
+            if !v.is_empty() && best.is_none_or(|b| v.len() > self.queues[b].len()) {
+                best = Some(q);
+            }
+        }
+        self.selected = best;
+        if let Some(b) = best {
+            self.stats.selections += 1;
+            let n = self.queues[b].len();
+            if self.queues.iter().filter(|v| v.len() == n).count() > 1 {
+                self.stats.tied_selections += 1;
+            }
+        }
+    }
+
+    fn serve_next(&mut self) -> bool {
+        self.settle();
+        let r = self.selected.and_then(|q| self.queues[q].pop_front());
+        if let Some(r) = r {
+            self.held -= 1;
+            self.served.push(r);
+        }
+        self.settle();
+        r.is_some()
+    }
+
+    pub fn push(&mut self, request: usize, queue: usize) {
+        let queue = queue % self.queues.len();
+        if self.queues[queue].len() >= self.slots {
+            self.stats.full_arrivals += 1;
+            while self.queues[queue].len() >= self.slots {
+                self.serve_next();
+            }
+        }
+        self.queues[queue].push_back(request);
+        self.held += 1;
+        self.stats.requests += 1;
+        self.stats.max_held = self.stats.max_held.max(self.held as u64);
+        self.settle();
+    }
+
+    pub fn finish(mut self) -> (Vec<usize>, QueueStats) {
+        while self.serve_next() {}
+        (self.served, self.stats)
+    }
+}
+
+/// The gathers of `stream` through queues of geometry `g` under the chapter's policy: the
+/// gatherer's [`HashedQueues`] for its own geometry, [`LazyQueues`] otherwise.
+pub fn through_queues_geometry(
+    queries: &[FgQuery],
+    stream: &[usize],
+    g: &QueueGeometry,
+) -> (Vec<usize>, QueueStats) {
+    if g.is_gatherers() {
+        return through_queues(queries, stream, g.slots);
+    }
+    let mut lq = LazyQueues::new(g.count, g.slots);
+    for &i in stream {
+        if let Some((y, _)) = queries[i].hit {
+            lq.push(i, g.queue_of(y));
+        }
+    }
+    lq.finish()
 }
 
 /// `hashed`: the gathers of the binned stream (escaped rays do not enter the gatherer's queues)
@@ -183,6 +375,30 @@ mod tests {
         ];
         assert_eq!(request_order(&qs), vec![0, 1, 2]);
         assert_eq!(tiled_order(&qs), vec![0, 2, 1]);
+    }
+
+    #[test]
+    fn hilbert_index_is_a_bijection_of_unit_steps() {
+        // Order 16 restricted to the 8 x 8 x 8 corner cube: consecutive indices 0..512 are
+        // points one unit step apart (the curve fills sub-cubes one after another).
+        let mut pts: Vec<(u64, [u16; 3])> = Vec::new();
+        for x in 0..8u16 {
+            for y in 0..8u16 {
+                for z in 0..8u16 {
+                    pts.push((hilbert_index([x, y, z]), [x, y, z]));
+                }
+            }
+        }
+        pts.sort_unstable();
+        assert_eq!(pts[0].0, 0);
+        for w in pts.windows(2) {
+            assert_eq!(w[1].0, w[0].0 + 1, "{w:?}");
+            let d: u32 = (0..3)
+                .map(|a| u32::from(w[0].1[a].abs_diff(w[1].1[a])))
+                .sum();
+            assert_eq!(d, 1, "{w:?}");
+        }
+        assert_eq!(hilbert_index([u16::MAX; 3]) >> 48, 0);
     }
 
     #[test]
