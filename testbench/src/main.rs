@@ -30,6 +30,7 @@ enum Cmd {
     Render(cli::render::Args),
     Reference(cli::reference::Args),
     Sweep(cli::sweep::Args),
+    Bandwidth(cli::bandwidth::Args),
     GenRtl(cli::gen_rtl::Args),
 }
 
@@ -59,6 +60,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
         Cmd::Render(a) => cli::render::run(a),
         Cmd::Reference(a) => cli::reference::run(a),
         Cmd::Sweep(a) => cli::sweep::run(a),
+        Cmd::Bandwidth(a) => cli::bandwidth::run(a),
         Cmd::GenRtl(a) => cli::gen_rtl::run(a),
     }
 }

@@ -101,10 +101,13 @@ pub struct RunFigures {
     pub controller_storage: StorageFigures,
     pub render: RenderStats,
     /// Photon-map bytes fetched through the cache model by the frame's final gathers, per
-    /// order (docs/bandwidth.md); `null` unless measured.
-    pub photon_map_bytes: Option<std::collections::BTreeMap<String, u64>>,
-    /// The whole bandwidth study (docs/bandwidth.md); `null` unless measured.
+    /// image layout (`heap`, `blocked:L`) and order (docs/bandwidth.md); `null` unless measured.
+    pub photon_map_bytes:
+        Option<std::collections::BTreeMap<String, std::collections::BTreeMap<String, u64>>>,
+    /// The whole bandwidth study of the heap image (docs/bandwidth.md); `null` unless measured.
     pub bandwidth: Option<crate::bandwidth::BandwidthReport>,
+    /// The same for the other image layouts measured (the blocked layout of one cache line).
+    pub bandwidth_layouts: Vec<crate::bandwidth::BandwidthReport>,
     /// Mean photons examined per gather, by kind.
     pub photons_examined_per_fg_gather: f64,
     pub photons_examined_per_caustic_gather: f64,
@@ -208,6 +211,71 @@ fn figures(name: &'static str, map: &PhotonMap, image: &[u8]) -> MapFigures {
     }
 }
 
+/// One frame's final gathers as the bandwidth study takes them (`pmsim bandwidth`).
+pub struct FrameGathers {
+    /// The global map's heap image.
+    pub image: Vec<u8>,
+    /// The frame's final-gather rays, as the render's controller sent them.
+    pub queries: Vec<crate::bandwidth::FgQuery>,
+    pub k: usize,
+    pub max_radius: f64,
+    pub layout: crate::bandwidth::FrameLayout,
+    /// Stored photons in the global map.
+    pub photons: u64,
+    /// Photons examined per final-gather gather in the render (the hardware's traversal).
+    pub photons_examined_per_fg_gather: f64,
+}
+
+/// Traces `scene`'s photons and renders it in packet numerics, collecting the final-gather
+/// rays (as `run_with` with `bandwidth` does) but not analysing them.
+pub fn frame_gathers(scene: &Scene, progress: &dyn Progress) -> Result<FrameGathers, DriverError> {
+    let run = scene.run();
+    progress.phase("photon tracing", 0);
+    let traced = trace_photons(scene, &TraceOptions::from_run(run))?;
+    let g_img = traced.global.to_image();
+    let c_img = traced.caustic.as_ref().map(|c| c.to_image());
+    let k = run.k as usize;
+    let maps = Maps::Packet(Gatherer {
+        global: ImageMap::new(MapView::parse(&g_img)?, k, run.max_radius)?,
+        caustic: match &c_img {
+            Some(img) => Some(ImageMap::new(MapView::parse(img)?, k, run.max_radius)?),
+            None => None,
+        },
+        params: run.energy_table,
+    });
+    let bvh = scene.bvh();
+    let cam = scene.camera();
+    let tiles = u64::from(cam.width.div_ceil(run.tile_width.max(1)))
+        * u64::from(cam.height.div_ceil(run.tile_height.max(1)));
+    progress.phase("rendering tiles", tiles);
+    let options = RenderOptions {
+        bandwidth: true,
+        ..RenderOptions::new(Numerics::Packet)
+    };
+    let out = render(scene, &bvh, &maps, &options, &|n| progress.advance(n))?;
+    let g = &out.stats.final_gather;
+    let per = if g.gathers == 0 {
+        0.0
+    } else {
+        g.photons_examined as f64 / g.gathers as f64
+    };
+    drop(maps);
+    Ok(FrameGathers {
+        photons: traced.global.len() as u64,
+        image: g_img,
+        queries: out.queries,
+        k,
+        max_radius: run.max_radius,
+        layout: crate::bandwidth::FrameLayout {
+            width: cam.width,
+            tile_width: run.tile_width,
+            tile_height: run.tile_height,
+            direction_bins: run.direction_bins,
+        },
+        photons_examined_per_fg_gather: per,
+    })
+}
+
 /// Trace, build and render `scene`; with `record`, write the packet streams of every tile and
 /// the photon-map images there (docs/streams.md).
 pub fn run(
@@ -289,13 +357,28 @@ pub fn run_with(
             tile_height: run.tile_height,
             direction_bins: run.direction_bins,
         };
-        Some(crate::bandwidth::analyse(
+        // The heap image (the hardware's) and the blocked layout of one cache line, in one
+        // pass of traces (docs/bandwidth.md).
+        let cache = crate::bandwidth::CacheConfig::default();
+        let sinks = [
+            crate::bandwidth::Sink {
+                layout: crate::photon_map::ImageLayout::Heap,
+                cache,
+            },
+            crate::bandwidth::Sink {
+                layout: crate::photon_map::ImageLayout::blocked_for_line(cache.line_bytes),
+                cache,
+            },
+        ];
+        Some(crate::bandwidth::analyse_many(
             &out.queries,
             &MapView::parse(&g_img)?,
             k,
             run.max_radius,
-            crate::bandwidth::CacheConfig::default(),
             layout,
+            &crate::bandwidth::StudyOptions::default(),
+            &sinks,
+            &|_| {},
         )?)
     } else {
         None
@@ -345,15 +428,30 @@ pub fn run_with(
     if stats.is_ravg.gathers > 0 {
         units.push("photon gatherer: importance-sampling/Ravg gathers in the indirect map".into());
     }
-    let photon_map_bytes = bandwidth.as_ref().map(|b| {
-        b.orders
+    let photon_map_bytes = bandwidth.as_ref().map(|reports| {
+        reports
             .iter()
-            .map(|o| (o.order.name().to_string(), o.bytes_fetched))
+            .map(|b| {
+                let by_order = b
+                    .orders
+                    .iter()
+                    .map(|o| (o.order.name().to_string(), o.bytes_fetched))
+                    .collect();
+                (b.image_layout.name(), by_order)
+            })
             .collect()
     });
+    let (bandwidth, bandwidth_layouts) = match bandwidth {
+        Some(mut v) if !v.is_empty() => {
+            let heap = v.remove(0);
+            (Some(heap), v)
+        }
+        _ => (None, Vec::new()),
+    };
     let figs = RunFigures {
         photon_map_bytes,
         bandwidth,
+        bandwidth_layouts,
         p,
         r_fg,
         l_ic,

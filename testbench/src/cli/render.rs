@@ -280,19 +280,25 @@ pub fn run(a: &Args) -> Result<ExitCode> {
         figs.controller_storage.mean.chapter_total / 1024.0,
         figs.controller_storage.worst_tile.chapter_total / 1024.0
     );
-    if let Some(b) = &figs.bandwidth {
+    for b in figs.bandwidth.iter().chain(&figs.bandwidth_layouts) {
         println!(
-            "  photon-map traffic ({} KB cache, {}-byte lines, {} ways): {}",
+            "  photon-map traffic, {} image ({} KB cache, {}-byte lines, {} ways; {:.1} records/gather, compulsory {:.1} MB): {}",
+            b.image_layout.name(),
             b.cache.bytes / 1024,
             b.cache.line_bytes,
             b.cache.ways,
             b.orders
+                .first()
+                .map_or(0.0, |o| o.records_read as f64 / o.gathers.max(1) as f64),
+            b.compulsory_bytes as f64 / 1e6,
+            b.orders
                 .iter()
                 .map(|o| format!(
-                    "{} {:.1} MB (x{:.3})",
+                    "{} {:.1} MB (x{:.3} of request, x{:.2} of hilbert)",
                     o.order.name(),
                     o.bytes_fetched as f64 / 1e6,
-                    o.fetched_vs_request
+                    o.fetched_vs_request,
+                    o.fetched_vs_hilbert
                 ))
                 .collect::<Vec<_>>()
                 .join(", ")

@@ -1,6 +1,7 @@
 //! Studies that need no RTL: image metrics ([`metrics`]), the error-against-cost sweep
-//! ([`sweep`]) and the kNN benchmark against kiddo ([`knn_bench`]).
+//! ([`sweep`]), the photon-map bandwidth design space ([`bandwidth`]) and the kNN benchmark against kiddo ([`knn_bench`]).
 
+pub mod bandwidth;
 pub mod knn_bench;
 pub mod metrics;
 pub mod sweep;
