@@ -490,6 +490,9 @@ fn cornell_box_frame_figures() {
         // flush at tile ends); under the legacy policy they were 6 110 912 and 6 237 120.
         (Order::Hashed, 6_228_928),
         (Order::TiledHashed, 6_308_864),
+        // The bound (issue 11): the whole frame in Hilbert order of the hit points, 14.4 x
+        // fewer bytes than request order with the same 16 KiB cache.
+        (Order::Hilbert, 426_496),
     ];
     let got: Vec<(Order, u64)> = want.iter().map(|&(o, _)| (o, fetched(o))).collect();
     assert_eq!(got, want, "bytes fetched per order");
@@ -497,6 +500,57 @@ fn cornell_box_frame_figures() {
     assert_eq!(
         r.order(Order::Binned).map(|o| o.fetched_vs_request),
         Some(4_354_816.0 / 6_120_832.0)
+    );
+    // The blocked layout moves only addresses: the same gathers and records, other lines.
+    let sinks = [
+        Sink {
+            layout: ImageLayout::Heap,
+            cache: CacheConfig::default(),
+        },
+        Sink {
+            layout: ImageLayout::blocked_for_line(64),
+            cache: CacheConfig::default(),
+        },
+    ];
+    let both = analyse_many(
+        &qs,
+        &map,
+        50,
+        radius,
+        lay,
+        &StudyOptions::default(),
+        &sinks,
+        &|_| {},
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    let heap_bytes: Vec<u64> = both[0].orders.iter().map(|o| o.bytes_fetched).collect();
+    assert_eq!(
+        heap_bytes,
+        r.orders.iter().map(|o| o.bytes_fetched).collect::<Vec<_>>()
+    );
+    check_invariants(&both[1], &qs);
+    // Measured, deterministic: the blocked image's holes (a 4-slot block holds 3 nodes, the
+    // last block level one node per block) cost lines: 2.5 x the heap's compulsory bytes,
+    // and more in every order (docs/bandwidth.md).
+    assert_eq!(
+        (both[1].compulsory_bytes, r.compulsory_bytes),
+        (349_376, 138_624)
+    );
+    let blocked = |o| both[1].order(o).map_or(0, |x| x.bytes_fetched);
+    assert_eq!(
+        (blocked(Order::Request), blocked(Order::Hilbert)),
+        (7_805_952, 744_192)
+    );
+    println!(
+        "  blocked:2: compulsory {} B (heap {} B); {}",
+        both[1].compulsory_bytes,
+        r.compulsory_bytes,
+        both[1]
+            .orders
+            .iter()
+            .map(|o| format!("{} {} B", o.order.name(), o.bytes_fetched))
+            .collect::<Vec<_>>()
+            .join(", ")
     );
     println!(
         "Cornell box 32x32, N_FG 8, {} photons ({} KiB image), k 50, cache {} KiB / {} B lines / {} ways: {} rays, {} escaped, {} distinct lines",
@@ -511,12 +565,12 @@ fn cornell_box_frame_figures() {
     );
     for o in &r.orders {
         println!(
-            "  {:>8}: {} gathers, {} records, {:.3} hit rate, {} KiB fetched ({:.0} B/gather), x{:.3} of request",
+            "  {:>8}: {} gathers, {} records, {:.3} hit rate, {} B fetched ({:.0} B/gather), x{:.3} of request",
             o.order.name(),
             o.gathers,
             o.records_read,
             o.hit_rate,
-            o.bytes_fetched / 1024,
+            o.bytes_fetched,
             o.bytes_fetched_per_gather,
             o.fetched_vs_request
         );

@@ -451,15 +451,18 @@ pub fn plot(rows: &[Row], path: &Path, title: &str) -> Result<()> {
         }
     }
     let layouts = uniq;
+    // x: log2 of the cache bytes (the grid's sizes are powers of two; ticks at each).
+    let lg = |b: usize| (b as f64).log2();
     let (xlo, xhi) = sel.iter().fold((f64::MAX, f64::MIN), |(a, b), r| {
-        (a.min(r.cache.bytes as f64), b.max(r.cache.bytes as f64))
+        (a.min(lg(r.cache.bytes)), b.max(lg(r.cache.bytes)))
     });
     let ys = sel
         .iter()
         .flat_map(|r| [r.bytes_fetched as f64, r.compulsory_bytes as f64]);
     let (ylo, yhi) = ys.fold((f64::MAX, f64::MIN), |(a, b), y| (a.min(y), b.max(y)));
-    let (xlo, xhi) = (xlo / 1.3, (xhi * 1.3).max(xlo * 2.0));
-    let (ylo, yhi) = ((ylo / 1.5).max(1.0), (yhi * 1.5).max(ylo * 2.0 + 2.0));
+    let (xlo, xhi) = (xlo - 0.3, (xhi + 0.3).max(xlo + 1.0));
+    // Room below the curves for the legend.
+    let (ylo, yhi) = ((ylo / 40.0).max(1.0), (yhi * 1.5).max(ylo * 2.0 + 2.0));
     let root = BitMapBackend::new(path, (1100, 720)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| pe(&e))?;
     let mut b = ChartBuilder::on(&root);
@@ -470,20 +473,25 @@ pub fn plot(rows: &[Row], path: &Path, title: &str) -> Result<()> {
         b.caption(title, ("sans-serif", 20));
     }
     let mut chart = b
-        .build_cartesian_2d((xlo..xhi).log_scale(), (ylo..yhi).log_scale())
+        .build_cartesian_2d(xlo..xhi, (ylo..yhi).log_scale())
         .map_err(|e| pe(&e))?;
     let mut mesh = chart.configure_mesh();
     if text {
+        let ticks = ((xhi.floor() - xlo.ceil()) as usize + 1).max(2);
         mesh.x_desc(format!(
             "cache bytes ({} B lines, {} ways; log)",
             first.cache.line_bytes, first.cache.ways
         ))
         .y_desc("photon-map bytes fetched per frame (log)")
+        .x_labels(ticks)
         .x_label_formatter(&|v| {
-            if *v >= 1024.0 * 1024.0 {
-                format!("{:.0} MiB", v / 1048576.0)
+            let b = 2f64.powf(v.round());
+            if b >= 1024.0 * 1024.0 {
+                format!("{:.0} MiB", b / 1048576.0)
+            } else if b >= 1024.0 {
+                format!("{:.0} KiB", b / 1024.0)
             } else {
-                format!("{:.0} KiB", v / 1024.0)
+                format!("{b:.0} B")
             }
         })
         .y_label_formatter(&|v| format!("{:.1e}", v));
@@ -496,7 +504,7 @@ pub fn plot(rows: &[Row], path: &Path, title: &str) -> Result<()> {
             let mut pts: Vec<(f64, f64)> = sel
                 .iter()
                 .filter(|r| r.layout == layout && r.order == order)
-                .map(|r| (r.cache.bytes as f64, r.bytes_fetched as f64))
+                .map(|r| (lg(r.cache.bytes), r.bytes_fetched as f64))
                 .collect();
             pts.sort_by(|a, b| a.0.total_cmp(&b.0));
             let color = Palette99::pick(oi).to_rgba();
@@ -524,7 +532,7 @@ pub fn plot(rows: &[Row], path: &Path, title: &str) -> Result<()> {
         let mut comp: Vec<(f64, f64)> = sel
             .iter()
             .filter(|r| r.layout == layout && r.order == Order::Request)
-            .map(|r| (r.cache.bytes as f64, r.compulsory_bytes as f64))
+            .map(|r| (lg(r.cache.bytes), r.compulsory_bytes as f64))
             .collect();
         comp.sort_by(|a, b| a.0.total_cmp(&b.0));
         let style = BLACK.stroke_width(if li == 0 { 2 } else { 1 });
@@ -541,7 +549,7 @@ pub fn plot(rows: &[Row], path: &Path, title: &str) -> Result<()> {
             .configure_series_labels()
             .background_style(WHITE.mix(0.85))
             .border_style(BLACK)
-            .label_font(("sans-serif", 13))
+            .label_font(("sans-serif", 12))
             .position(SeriesLabelPosition::LowerLeft)
             .draw()
             .map_err(|e| pe(&e))?;
