@@ -694,11 +694,15 @@ fn layouts_and_best_first_search_return_exactly_the_brute_force() {
         heap,
         "the heap layout is the default image"
     );
+    let n = pm.len() as u64;
     let blocked: Vec<Vec<u8>> = (1..=4)
-        .map(|levels| {
-            pm.to_image_with_layout(ImageLayout::Blocked { levels })
-                .unwrap_or_else(|e| panic!("{e}"))
+        .flat_map(|levels| {
+            [
+                ImageLayout::Blocked { levels },
+                ImageLayout::bottom_blocked(levels, n),
+            ]
         })
+        .map(|l| pm.to_image_with_layout(l).unwrap_or_else(|e| panic!("{e}")))
         .collect();
     // The hardware's reader refuses a blocked image (its flag bit is not the heap's).
     assert!(MapView::parse(&blocked[1]).is_err());
@@ -706,6 +710,11 @@ fn layouts_and_best_first_search_return_exactly_the_brute_force() {
         .iter()
         .map(|b| LaidOutView::parse(b).unwrap_or_else(|e| panic!("{e}")))
         .collect();
+    assert_eq!(views[3].layout(), ImageLayout::bottom_blocked(2, n));
+    assert_eq!(
+        LaidOutView::parse(&heap).map(|v| v.layout()).ok(),
+        Some(ImageLayout::Heap)
+    );
     let faces = [
         (DVec3::new(-1.0, 0.0, 0.0), DVec3::X),
         (DVec3::new(0.0, -1.0, 0.0), DVec3::Y),

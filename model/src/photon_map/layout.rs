@@ -26,6 +26,8 @@ use serde::Serialize;
 
 /// Header flag bit 1: the records are in [`ImageLayout::Blocked`] order.
 pub const FLAG_BLOCKED: u32 = 1 << 1;
+/// Header flag bit 2 (with bit 1): the blocks are aligned to the bottom of the tree.
+pub const FLAG_BOTTOM: u32 = 1 << 2;
 /// Header flag bits 15:8: the blocked layout's `levels`.
 pub const LEVELS_SHIFT: u32 = 8;
 /// Largest `levels` of [`ImageLayout::Blocked`] (blocks of 2^12 slots, 64 KiB).
@@ -41,13 +43,19 @@ pub enum ImageLayout {
     /// Subtrees of `levels` levels in blocks of `2^levels` slots, breadth first within and
     /// between blocks (`levels` 1 to [`MAX_BLOCK_LEVELS`]).
     Blocked { levels: u32 },
+    /// As `Blocked`, but the cuts aligned to the bottom of the tree: the deepest level `depth`
+    /// (`floor(log2 count)`) ends a block level, so only the top block is short
+    /// ([`ImageLayout::bottom_blocked`]).
+    BottomBlocked { levels: u32, depth: u32 },
 }
 
 impl ImageLayout {
     /// Errors on `Blocked` levels outside 1..=[`MAX_BLOCK_LEVELS`].
     pub fn validate(self) -> Result<ImageLayout, PhotonError> {
         match self {
-            ImageLayout::Blocked { levels } if !(1..=MAX_BLOCK_LEVELS).contains(&levels) => {
+            ImageLayout::Blocked { levels } | ImageLayout::BottomBlocked { levels, .. }
+                if !(1..=MAX_BLOCK_LEVELS).contains(&levels) =>
+            {
                 Err(PhotonError::Value {
                     quantity: "layout.levels",
                     value: f64::from(levels),
@@ -66,11 +74,20 @@ impl ImageLayout {
         }
     }
 
-    /// A short name: `heap`, `blocked:L`.
+    /// The bottom-aligned blocked layout for an image of `count` nodes.
+    pub fn bottom_blocked(levels: u32, count: u64) -> ImageLayout {
+        ImageLayout::BottomBlocked {
+            levels,
+            depth: 63 - count.max(1).leading_zeros(),
+        }
+    }
+
+    /// A short name: `heap`, `blocked:L`, `bottom:L`.
     pub fn name(self) -> String {
         match self {
             ImageLayout::Heap => "heap".into(),
             ImageLayout::Blocked { levels } => format!("blocked:{levels}"),
+            ImageLayout::BottomBlocked { levels, .. } => format!("bottom:{levels}"),
         }
     }
 
@@ -93,6 +110,31 @@ impl ImageLayout {
                 let block = above as u64 + (root - (1u64 << (bd * h)));
                 block * fan + (local - 1)
             }
+            ImageLayout::BottomBlocked { levels: h, depth } => {
+                let node = node.max(1);
+                let h = u64::from(h.max(1));
+                // p virtual levels above the root make the tree's levels a multiple of h; the
+                // real tree is the leftmost subtree at virtual depth p, and only its blocks are
+                // numbered (the first 2^(b h - p) of each virtual block level b >= 1).
+                let p = (h - (u64::from(depth) + 1) % h) % h;
+                let d = u64::from(63 - node.leading_zeros());
+                let v = node + (1u64 << d) * ((1u64 << p) - 1);
+                let dv = d + p;
+                let bd = dv / h;
+                let rel = dv - bd * h;
+                let root = v >> rel;
+                let local = (1u64 << rel) | (v & ((1u64 << rel) - 1));
+                let fan = 1u64 << h;
+                let above = if bd == 0 {
+                    0
+                } else {
+                    // 1 + sum_{j=1}^{bd-1} 2^(j h - p)
+                    let sum = ((1u128 << (h * bd)) - (1u128 << h)) / u128::from(fan - 1);
+                    1 + (sum >> p) as u64
+                };
+                let block = above + (root - (1u64 << (bd * h)));
+                block * fan + (local - 1)
+            }
         }
     }
 
@@ -105,7 +147,7 @@ impl ImageLayout {
     pub fn slots(self, count: u64) -> u64 {
         match self {
             ImageLayout::Heap => count,
-            ImageLayout::Blocked { .. } => {
+            ImageLayout::Blocked { .. } | ImageLayout::BottomBlocked { .. } => {
                 // The highest slot belongs to the last node of some depth: check each depth's.
                 let mut top = 0;
                 let mut d = 0u32;
@@ -123,6 +165,9 @@ impl ImageLayout {
         match self {
             ImageLayout::Heap => 0,
             ImageLayout::Blocked { levels } => FLAG_BLOCKED | (levels << LEVELS_SHIFT),
+            ImageLayout::BottomBlocked { levels, .. } => {
+                FLAG_BLOCKED | FLAG_BOTTOM | (levels << LEVELS_SHIFT)
+            }
         }
     }
 }
@@ -172,9 +217,15 @@ impl<'a> LaidOutView<'a> {
             });
         }
         let flags = u32::from_le_bytes([bytes[12], bytes[13], bytes[14], bytes[15]]);
+        let count_field = u64::from(u32::from_le_bytes([
+            bytes[8], bytes[9], bytes[10], bytes[11],
+        ]));
         let layout = if flags & FLAG_BLOCKED != 0 {
-            ImageLayout::Blocked {
-                levels: (flags >> LEVELS_SHIFT) & 0xFF,
+            let levels = (flags >> LEVELS_SHIFT) & 0xFF;
+            if flags & FLAG_BOTTOM != 0 {
+                ImageLayout::bottom_blocked(levels, count_field)
+            } else {
+                ImageLayout::Blocked { levels }
             }
             .validate()
             .map_err(|_| PhotonError::Header {
@@ -187,7 +238,7 @@ impl<'a> LaidOutView<'a> {
         };
         // Every other header field as MapView checks it: a header-only heap image.
         let mut hdr = bytes[..HEADER_BYTES].to_vec();
-        let rest = flags & !(FLAG_BLOCKED | (0xFF << LEVELS_SHIFT));
+        let rest = flags & !(FLAG_BLOCKED | FLAG_BOTTOM | (0xFF << LEVELS_SHIFT));
         let rest = if layout == ImageLayout::Heap {
             flags
         } else {
@@ -262,27 +313,50 @@ mod tests {
     #[test]
     fn blocked_slots_are_a_permutation_packed_into_blocks() {
         for levels in 1..=5u32 {
-            let l = ImageLayout::Blocked { levels };
             let fan = 1u64 << levels;
             for n in [1u64, 2, 3, 7, 8, 100, 1000, 4095, 4096] {
-                let mut seen = std::collections::HashSet::new();
-                for node in 1..=n {
-                    let s = l.slot(node);
-                    assert!(s < l.slots(n), "levels {levels} n {n} node {node}");
-                    assert!(
-                        seen.insert(s),
-                        "levels {levels} node {node} shares slot {s}"
-                    );
-                    // The last slot of every block stays empty.
-                    assert_ne!(s % fan, fan - 1);
-                    // A node and its children within the same block level share the block.
-                    let d = 63 - node.leading_zeros();
-                    if (d + 1) % levels != 0 && 2 * node <= n {
-                        assert_eq!(l.slot(2 * node) / fan, s / fan);
+                for l in [
+                    ImageLayout::Blocked { levels },
+                    ImageLayout::bottom_blocked(levels, n),
+                ] {
+                    let mut seen = std::collections::HashSet::new();
+                    for node in 1..=n {
+                        let s = l.slot(node);
+                        assert!(s < l.slots(n), "levels {levels} n {n} node {node}");
+                        assert!(
+                            seen.insert(s),
+                            "levels {levels} node {node} shares slot {s}"
+                        );
+                        // The last slot of every block stays empty.
+                        assert_ne!(s % fan, fan - 1);
+                        // A node and its children within the same block level share the block.
+                        let d = 63 - node.leading_zeros();
+                        let shift = match l {
+                            ImageLayout::BottomBlocked { depth, .. } => {
+                                (levels - (depth + 1) % levels) % levels
+                            }
+                            _ => 0,
+                        };
+                        if (d + shift + 1) % levels != 0 && 2 * node <= n {
+                            assert_eq!(l.slot(2 * node) / fan, s / fan, "{l:?} n {n} node {node}");
+                        }
                     }
+                    // Compact: fewer than one block of holes per block level beyond the padding.
+                    assert!(
+                        l.slots(n) <= 2 * n * fan + fan,
+                        "{l:?} n {n}: {}",
+                        l.slots(n)
+                    );
                 }
             }
         }
+        // Bottom-aligned, 2 levels, 7 nodes (3 levels): the root alone in the top block, then
+        // (2, 4, 5) and (3, 6, 7).
+        let b = ImageLayout::bottom_blocked(2, 7);
+        assert_eq!(
+            (1..=7).map(|i| b.slot(i)).collect::<Vec<_>>(),
+            vec![1, 4, 8, 5, 6, 9, 10]
+        );
         // Two levels: the root's block holds nodes 1, 2, 3; node 4's block is the next one.
         let l = ImageLayout::Blocked { levels: 2 };
         assert_eq!((l.slot(1), l.slot(2), l.slot(3), l.slot(4)), (0, 1, 2, 4));

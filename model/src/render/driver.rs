@@ -106,7 +106,7 @@ pub struct RunFigures {
         Option<std::collections::BTreeMap<String, std::collections::BTreeMap<String, u64>>>,
     /// The whole bandwidth study of the heap image (docs/bandwidth.md); `null` unless measured.
     pub bandwidth: Option<crate::bandwidth::BandwidthReport>,
-    /// The same for the other image layouts measured (the blocked layout of one cache line).
+    /// The same for the other image layouts measured (`bottom:4`).
     pub bandwidth_layouts: Vec<crate::bandwidth::BandwidthReport>,
     /// Mean photons examined per gather, by kind.
     pub photons_examined_per_fg_gather: f64,
@@ -357,16 +357,17 @@ pub fn run_with(
             tile_height: run.tile_height,
             direction_bins: run.direction_bins,
         };
-        // The heap image (the hardware's) and the blocked layout of one cache line, in one
-        // pass of traces (docs/bandwidth.md).
+        // The heap image (the hardware's) and the bottom-aligned blocked layout of four
+        // levels (the best measured, docs/bandwidth.md "Layouts"), in one pass of traces.
         let cache = crate::bandwidth::CacheConfig::default();
+        let nodes = MapView::parse(&g_img)?.len();
         let sinks = [
             crate::bandwidth::Sink {
                 layout: crate::photon_map::ImageLayout::Heap,
                 cache,
             },
             crate::bandwidth::Sink {
-                layout: crate::photon_map::ImageLayout::blocked_for_line(cache.line_bytes),
+                layout: crate::photon_map::ImageLayout::bottom_blocked(4, nodes),
                 cache,
             },
         ];

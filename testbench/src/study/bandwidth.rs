@@ -37,13 +37,21 @@ pub const KEYS: [&str; 8] = [
 pub enum LayoutSpec {
     Fixed(ImageLayout),
     PerLine,
+    /// `bottom:L` (`None`: one block per line), aligned to the map's depth.
+    Bottom(Option<u32>),
 }
 
 impl LayoutSpec {
-    pub fn at(self, line_bytes: usize) -> ImageLayout {
+    /// The layout at a point with lines of `line_bytes`, for a map of `count` nodes.
+    pub fn at(self, line_bytes: usize, count: u64) -> ImageLayout {
+        let per_line = || match ImageLayout::blocked_for_line(line_bytes) {
+            ImageLayout::Blocked { levels } => levels,
+            _ => 2,
+        };
         match self {
             LayoutSpec::Fixed(l) => l,
             LayoutSpec::PerLine => ImageLayout::blocked_for_line(line_bytes),
+            LayoutSpec::Bottom(l) => ImageLayout::bottom_blocked(l.unwrap_or_else(per_line), count),
         }
     }
 }
@@ -87,7 +95,8 @@ fn int_value<T: std::str::FromStr>(key: &str, v: &str, what: &str) -> Result<T> 
 impl Grid {
     /// `key=v1,v2;key=v3,...` over [`KEYS`]: `cache` and `line` byte counts (`16k`, `1m`),
     /// `ways`, `queues` as `COUNTxSLOTS`, `hash_shift`, `bins` (direction bins per axis),
-    /// `layout` (`heap`, `blocked` = one block per line, `blocked:L`), `pruning` (`plane`,
+    /// `layout` (`heap`, `blocked` = one block per line, `blocked:L`, `bottom`, `bottom:L`: the
+    /// same aligned to the bottom of the tree), `pruning` (`plane`,
     /// `cell`, `best_first`). Keys not given take the defaults of [`DEFAULT_GRID`] (and the
     /// gatherer's `HASH_SHIFT`). Errors name the key and the value.
     pub fn parse(spec: &str) -> Result<Grid> {
@@ -180,13 +189,24 @@ impl Grid {
                         .map(|v| match *v {
                             "heap" => Ok(LayoutSpec::Fixed(ImageLayout::Heap)),
                             "blocked" => Ok(LayoutSpec::PerLine),
+                            "bottom" => Ok(LayoutSpec::Bottom(None)),
+                            _ if v.starts_with("bottom:") => {
+                                let l = v["bottom:".len()..]
+                                    .parse::<u32>()
+                                    .ok()
+                                    .filter(|l| (1..=12).contains(l))
+                                    .with_context(|| {
+                                        format!("--grid: layout: `{v}`: bottom:LEVELS takes 1 to 12 levels")
+                                    })?;
+                                Ok(LayoutSpec::Bottom(Some(l)))
+                            }
                             _ => {
                                 let l = v
                                     .strip_prefix("blocked:")
                                     .and_then(|l| l.parse::<u32>().ok())
                                     .with_context(|| {
                                         format!(
-                                            "--grid: layout: `{v}` is not heap, blocked or blocked:LEVELS"
+                                            "--grid: layout: `{v}` is not heap, blocked, blocked:LEVELS, bottom or bottom:LEVELS"
                                         )
                                     })?;
                                 let l = ImageLayout::Blocked { levels: l }
@@ -343,7 +363,7 @@ pub fn run_grid(
         for &line in &grid.line {
             for &ways in &grid.ways {
                 for &bytes in &grid.cache {
-                    let l = layout.at(line);
+                    let l = layout.at(line, map.len());
                     let s = Sink {
                         layout: l,
                         cache: CacheConfig {
