@@ -257,6 +257,26 @@ fn setup(
     setup_of(global, caustic, k, radius, n, place, &[0, 1, 2], 0.9, rng)
 }
 
+/// `n` jobs of `kinds` near the stored photons of the Cornell box (20k global photons, no
+/// caustic map, k = 50, the scene's radius): full lists.
+fn cornell_setup(seed: u64, n: usize, kinds: &[u8], hit_p: f64) -> (Setup, GatherStats) {
+    let s = load("cornell_box.toml");
+    let (g, c) = images(&s, 20_000, 0);
+    let mut rng = Pcg64::seed_from_u64(seed);
+    let radius = s.run().max_radius;
+    setup_of(
+        &g,
+        c.as_deref(),
+        50,
+        radius,
+        n,
+        Place::NearPhotons,
+        kinds,
+        hit_p,
+        &mut rng,
+    )
+}
+
 #[allow(clippy::too_many_arguments)]
 fn setup_of(
     global: &[u8],
@@ -600,18 +620,7 @@ fn edge_cases_in_lockstep() {
 #[test]
 fn cornell_jobs_in_lockstep() {
     let seed = seed("cornell_lockstep");
-    let s = load("cornell_box.toml");
-    let (g, c) = images(&s, 20_000, 0);
-    let mut rng = Pcg64::seed_from_u64(seed);
-    let (st, stats) = setup(
-        &g,
-        c.as_deref(),
-        50,
-        s.run().max_radius,
-        120,
-        Place::NearPhotons,
-        &mut rng,
-    );
+    let (st, stats) = cornell_setup(seed, 120, &[0, 1, 2], 0.9);
     assert!(
         stats.photons_used > 20 * stats.gathers,
         "lists are mostly full"
@@ -874,8 +883,10 @@ fn an_unrequested_response_trips_the_sva() {
 #[test]
 fn watchdog_reports_a_stuck_processor() {
     let seed = seed("watchdog");
-    let st = small_setup(seed, 30);
     let mut m = PgProcessor::new(&Params::HARDWARE);
+    // More jobs than threads, so that the processor fills up.
+    let jobs = 2 * m.threads() + 2;
+    let st = small_setup(seed, jobs);
     let ports = m.p.clone();
     let log = Rc::new(RefCell::new(PgLog::default()));
     let make = || {
@@ -895,8 +906,10 @@ fn watchdog_reports_a_stuck_processor() {
     // freed when its list had been read and took one more.
     let threads = m.threads();
     assert!(
-        why.contains(&format!("{} of 30 jobs accepted, 0 answered", threads + 1))
-            && why.contains("busy true, job_ready false, res_valid true"),
+        why.contains(&format!(
+            "{} of {jobs} jobs accepted, 0 answered",
+            threads + 1
+        )) && why.contains("busy true, job_ready false, res_valid true"),
         "{why}"
     );
     assert!(o.cycles < 50_000);
@@ -912,20 +925,7 @@ fn watchdog_reports_a_stuck_processor() {
 #[test]
 fn cycle_model_figures_on_the_cornell_box() {
     let seed = seed("cornell_model");
-    let s = load("cornell_box.toml");
-    let (g, c) = images(&s, 20_000, 0);
-    let mut rng = Pcg64::seed_from_u64(seed);
-    let (st, stats) = setup_of(
-        &g,
-        c.as_deref(),
-        50,
-        s.run().max_radius,
-        400,
-        Place::NearPhotons,
-        &[job_kind::FINAL_GATHER, job_kind::IS_RAVG],
-        1.0,
-        &mut rng,
-    );
+    let (st, stats) = cornell_setup(seed, 400, &[job_kind::FINAL_GATHER, job_kind::IS_RAVG], 1.0);
     let jobs = st.jobs.len() as f64;
     assert_eq!(stats.gathers, st.jobs.len() as u64, "every job searches");
     println!(

@@ -4,6 +4,7 @@
 //! (see each block's header comment); the untimed models stay with their unit
 //! ([`crate::gatherer`], [`crate::photon_map`], [`crate::controller`]).
 
+pub mod controller;
 pub mod ctrl_accum;
 pub mod ctrl_fg_dir;
 pub mod ctrl_irr_cache;
