@@ -50,6 +50,9 @@ module pm_controller
   import pm_pg_pkg::cos_q14;
   import pm_pg_pkg::mul_q14;
   import pm_pg_pkg::clamp_nonneg;
+  import pm_pg_pkg::PG_CJ;
+  import pm_pg_pkg::PG_CJ_THETA;
+  import pm_pg_pkg::PG_CJ_PHI;
 (
   input  logic           clk_i,
   input  logic           rst_ni,
@@ -58,6 +61,9 @@ module pm_controller
   input  logic [6:0]     cfg_n_fg_i,
   input  logic [15:0]    cfg_w_ic_i,
   input  logic [63:0]    cfg_seed_i,
+  input  logic           cfg_is_i,
+  input  logic [11:0]    cfg_floor_i,
+  input  logic [33:0]    cfg_kw_i,
   input  logic           eye_valid_i,
   output logic           eye_ready_o,
   input  rc_eye_result_t eye_i,
@@ -82,12 +88,16 @@ module pm_controller
     PhWait,   // the tile's slot fills
     PhRd,     // request pass: read pixel pix_q
     PhPx,     // request pass: init and requests of pixel pix_q
-    PhGenRd,  // ray pass: read pixel pix_q
+    PhGenRd,  // ray pass: read pixel pix_q (and its IS/Ravg answer), once every answer is in
     PhGen,    // ray pass: the N_FG rays of pixel pix_q (none without a hit)
     PhStart,  // the last ray leaves the direction unit; then the ray store sends
     PhSend,   // rays out, results in
     PhRead    // read-out, then release
   } phase_e;
+
+  // An IS/Ravg answer as stored: the record radius and the C_J binary16 cells (Table 7.6 type
+  // 2 less tag, type and offset).
+  localparam int unsigned IsW = 16 + 16 * PG_CJ;
 
   localparam logic [2:0] OpInit    = 3'd0;
   localparam logic [2:0] OpCaustic = 3'd1;
@@ -111,6 +121,10 @@ module pm_controller
   logic [CntW-1:0] ncaus_q, ncaus_d, nrays_q, nrays_d, nrecv_q, nrecv_d;
   logic [31:0]   sr_dir_q, sr_dir_d;
   logic [15:0]   sr_wic_q, sr_wic_d;
+  logic [15:0]   fgwic_q, fgwic_d;
+  logic [23:0]   hc_q, hc_d;
+  logic          loaded_q, loaded_d, smp_q, smp_d;
+  logic [8:0]    nhit_q, nhit_d, nisr_q, nisr_d;
 
   // Children's wires.
   logic           ts_rd_valid, ts_rd_ready, ts_out_valid, ts_out_ready;
@@ -134,14 +148,23 @@ module pm_controller
   logic [7:0]     ac_pixel;
   rgb16_t         ac_a, ac_b;
 
-  // The IS/Ravg fields of the result bus (stage 1 takes no IS/Ravg result).
+  // The record radius is kept for irradiance caching (stage 3).
   /* verilator lint_off UNUSEDSIGNAL */
-  logic unused_res;
+  logic [15:0] unused_radius;
   /* verilator lint_on UNUSEDSIGNAL */
-  assign unused_res = ^res_i[PG_RES_W-1:107];
+
+  // Importance sampling: the tile's IS/Ravg answers, the combined table, the cell's sample.
+  logic           res_is, is_we, is_re, is_in;
+  logic [IsW-1:0] is_rdata;
+  logic           it_load_valid, it_load_ready, it_smp_valid, it_smp_ready;
+  logic           it_res_valid, it_res_ready;
+  logic [7:0]     it_cell;
+  logic [15:0]    it_w_ic;
+  logic [23:0]    fu, fv;
+  assign unused_radius = is_rdata[15:0];
 
   logic own_valid, hit, advance, gadvance, hash_en, res_fire, last_px, send_done, read_done;
-  logic [63:0] ctr_u, ctr_v, mx, mk, fin, prod;
+  logic [63:0] ctr_u, ctr_v, ctr_c, mx, mk, fin, prod;
 
   // SplitMix64's finaliser, its last step.
   function automatic logic [63:0] mix_fin(input logic [63:0] z);
@@ -176,25 +199,33 @@ module pm_controller
   assign advance   = phase_q == PhPx && init_q && px_q;
   assign gadvance  = phase_q == PhGen && (!hit || rays_q == cfg_n_fg_i);
   assign hash_en   = phase_q == PhGen && hit && rays_q != cfg_n_fg_i && !hdone_q;
+  assign res_is    = res_i[2:1] == PG_RES_IS_RAVG;
+  // Every IS/Ravg answer of the tile is in (none is asked for without importance sampling).
+  assign is_in     = nisr_q == nhit_q;
   assign last_px   = pix_q == 9'd255;
   assign res_ready_o = ac_ready && !own_valid;
   assign res_fire  = res_valid_i && res_ready_o;
+  assign is_we     = res_fire && res_is;
   assign send_done = phase_q == PhSend && !rs_sending && !ts_out_valid
                      && nrecv_q == ncaus_q + nrays_q;
   assign read_done = phase_q == PhRead && pix_q == 9'd256 && ac_ready;
 
-  // The counter of hash24: tile << 32 | ofs << 24 | ray << 8 | dim (dim 1 = U, 2 = V).
+  // The counter of hash24: tile << 32 | ofs << 24 | ray << 8 | dim (dim 0 = Cell, 1 = U,
+  // 2 = V).
   assign ctr_u = {tile_q, 32'b0} | {32'b0, pix_q[7:0], 24'b0} | {49'b0, rays_q, 8'd1};
   assign ctr_v = {tile_q, 32'b0} | {32'b0, pix_q[7:0], 24'b0} | {49'b0, rays_q, 8'd2};
+  assign ctr_c = {tile_q, 32'b0} | {32'b0, pix_q[7:0], 24'b0} | {49'b0, rays_q, 8'd0};
   assign fin   = mix_fin(hz_q);
 
-  // One multiplier for both mix64 rounds of both uniforms (steps 0..7, step 8 takes v).
+  // One multiplier for both mix64 rounds of the uniforms (steps 0..7, step 8 takes v; with
+  // importance sampling step 8 also starts the cell's uniform, steps 8..11, step 12 takes it).
   always_comb begin
     logic [63:0] a;
     a = '0;
     unique case (hstep_q)
       4'd0: a = ctr_u;
       4'd4: a = ctr_v;
+      4'd8: a = ctr_c;
       default: a = cfg_seed_i ^ fin;
     endcase
     if (hstep_q[0]) begin
@@ -227,12 +258,25 @@ module pm_controller
     nrecv_d  = nrecv_q;
     sr_dir_d = sr_dir_q;
     sr_wic_d = sr_wic_q;
+    fgwic_d  = fgwic_q;
+    hc_d     = hc_q;
+    loaded_d = loaded_q;
+    smp_d    = smp_q;
+    nhit_d   = nhit_q;
+    nisr_d   = nisr_q;
     if (hash_en) begin
-      if (hstep_q == 4'd8) begin
+      if (hstep_q == 4'd8 && !cfg_is_i) begin
         hv_d    = fin[63:40];
         hdone_d = 1'b1;
         hstep_d = '0;
+      end else if (hstep_q == 4'd12) begin
+        hc_d    = fin[63:40];
+        hdone_d = 1'b1;
+        hstep_d = '0;
       end else begin
+        if (hstep_q == 4'd8) begin
+          hv_d = fin[63:40];
+        end
         hz_d    = prod;
         hstep_d = hstep_q + 4'd1;
         if (hstep_q == 4'd4) begin
@@ -242,13 +286,24 @@ module pm_controller
     end
     if (fg_in_valid && fg_in_ready) begin
       hdone_d = 1'b0;
+      smp_d   = 1'b0;
       rays_d  = rays_q + 7'd1;
       fgpix_d = pix_q[7:0];
+      fgwic_d = cfg_is_i ? it_w_ic : cfg_w_ic_i;
+    end
+    if (it_load_valid && it_load_ready) begin
+      loaded_d = 1'b1;
+    end
+    if (it_smp_valid && it_smp_ready) begin
+      smp_d = 1'b1;
+    end
+    if (is_we) begin
+      nisr_d = nisr_q + 9'd1;
     end
     if (rs_in_valid && rs_in_ready) begin
       nrays_d = nrays_q + 1'b1;
     end
-    if (res_fire) begin
+    if (res_fire && !res_is) begin
       nrecv_d = nrecv_q + 1'b1;
     end
     if (ts_rd_valid && ts_rd_ready && phase_q == PhSend) begin
@@ -275,6 +330,9 @@ module pm_controller
           if (hit && cfg_caustic_i) begin
             ncaus_d = ncaus_q + 1'b1;
           end
+          if (hit && cfg_is_i) begin
+            nhit_d = nhit_q + 9'd1;
+          end
         end
         if (advance) begin
           init_d  = 1'b0;
@@ -284,13 +342,14 @@ module pm_controller
         end
       end
       PhGenRd: begin
-        if (ts_rd_ready) begin
+        if (ts_rd_valid && ts_rd_ready) begin
           phase_d = PhGen;
         end
       end
       PhGen: begin
         if (gadvance) begin
-          rays_d  = '0;
+          rays_d   = '0;
+          loaded_d = 1'b0;
           pix_d   = pix_q + 9'd1;
           phase_d = last_px ? PhStart : PhGenRd;
         end
@@ -318,13 +377,15 @@ module pm_controller
           ncaus_d = '0;
           nrays_d = '0;
           nrecv_d = '0;
+          nhit_d  = '0;
+          nisr_d  = '0;
         end
       end
     endcase
   end
 
   // The central table and its one read port: the scan's pixel, or the sent ray's pixel.
-  assign ts_rd_valid  = phase_q == PhRd || phase_q == PhGenRd
+  assign ts_rd_valid  = phase_q == PhRd || (phase_q == PhGenRd && is_in)
                         || (phase_q == PhSend && rs_out_valid);
   assign ts_rd_pixel  = phase_q == PhSend ? rs_out_pixel : pix_q[7:0];
   assign ts_out_ready = (phase_q == PhSend && ray_ready_i) || advance || gadvance;
@@ -354,7 +415,7 @@ module pm_controller
     .clk_i,
     .rst_ni,
     .cfg_caustic_i,
-    .cfg_is_i     (1'b0),
+    .cfg_is_i,
     .px_valid_i   (rq_px_valid),
     .px_ready_o   (rq_px_ready),
     .px_i         (ts_out),
@@ -363,7 +424,61 @@ module pm_controller
     .req_o
   );
 
-  assign fg_in_valid  = hdone_q;
+  // The tile's IS/Ravg answers by pixel, written as they come, read with the pixel in the
+  // ray pass.
+  assign is_re = phase_q == PhGenRd && is_in && ts_rd_ready;
+
+  pm_sram_1r1w #(
+    .Width(IsW),
+    .Depth(256)
+  ) u_is_store (
+    .clk_i,
+    .rst_ni,
+    .we_i   (is_we),
+    .waddr_i(res_i[10:3]),
+    .wdata_i(res_i[PG_RES_IS_RAVG_W-1:11]),
+    .re_i   (is_re),
+    .raddr_i(pix_q[7:0]),
+    .rdata_o(is_rdata)
+  );
+
+  // The pixel's combined table, loaded once its word is read; one sample per ray from the
+  // cell's uniform.
+  assign it_load_valid = phase_q == PhGen && cfg_is_i && hit && !loaded_q;
+  assign it_smp_valid  = phase_q == PhGen && cfg_is_i && loaded_q && hdone_q && !smp_q;
+  assign it_res_ready  = fg_in_ready && hdone_q;
+
+  pm_ctrl_is_table u_is_table (
+    .clk_i,
+    .rst_ni,
+    .cfg_floor_i,
+    .load_valid_i(it_load_valid),
+    .load_ready_o(it_load_ready),
+    .cells_i     (is_rdata[IsW-1:16]),
+    .cfg_kw_i,
+    .smp_valid_i (it_smp_valid),
+    .smp_ready_o (it_smp_ready),
+    .u_i         (hc_q),
+    .res_valid_o (it_res_valid),
+    .res_ready_i (it_res_ready),
+    .cell_o      (it_cell),
+    .w_ic_o      (it_w_ic)
+  );
+
+  // datapath::cell_uv: the sample's coordinates within the picked cell.
+  always_comb begin
+    logic [7:0] row, col;
+    row = it_cell / 8'(PG_CJ_PHI);
+    col = it_cell % 8'(PG_CJ_PHI);
+    fu  = hu_q;
+    fv  = hv_q;
+    if (cfg_is_i) begin
+      fu = 24'(({row, hu_q}) / 32'(PG_CJ_THETA));
+      fv = 24'(({col, hv_q}) / 32'(PG_CJ_PHI));
+    end
+  end
+
+  assign fg_in_valid  = hdone_q && (!cfg_is_i || it_res_valid);
   assign fg_out_ready = rs_in_ready;
 
   pm_ctrl_fg_dir u_fg_dir (
@@ -373,8 +488,8 @@ module pm_controller
     .in_ready_o (fg_in_ready),
     .n_theta_i  (ts_out.n.theta),
     .n_phi_i    (ts_out.n.phi),
-    .u_i        (hu_q),
-    .v_i        (hv_q),
+    .u_i        (fu),
+    .v_i        (fv),
     .out_valid_o(fg_out_valid),
     .out_ready_i(fg_out_ready),
     .theta_o    (fg_theta),
@@ -393,7 +508,7 @@ module pm_controller
     .in_ready_o (rs_in_ready),
     .in_pixel_i (fgpix_q),
     .in_dir_i   ({fg_phi, fg_theta}),
-    .in_w_ic_i  (cfg_w_ic_i),
+    .in_w_ic_i  (fgwic_q),
     .start_i    (rs_start),
     .sending_o  (rs_sending),
     .count_o    (rs_count),
@@ -407,7 +522,7 @@ module pm_controller
   // The accumulator's command port: the controller's own init and read commands first, then
   // the results.
   always_comb begin
-    ac_valid = own_valid || res_valid_i;
+    ac_valid = own_valid || (res_valid_i && !res_is);
     ac_op    = OpInit;
     ac_tag   = cur_q;
     ac_pixel = pix_q[7:0];
@@ -501,6 +616,12 @@ module pm_controller
       nrecv_q  <= '0;
       sr_dir_q <= '0;
       sr_wic_q <= '0;
+      fgwic_q  <= '0;
+      hc_q     <= '0;
+      loaded_q <= 1'b0;
+      smp_q    <= 1'b0;
+      nhit_q   <= '0;
+      nisr_q   <= '0;
     end else begin
       phase_q  <= phase_d;
       cur_q    <= cur_d;
@@ -520,16 +641,26 @@ module pm_controller
       nrecv_q  <= nrecv_d;
       sr_dir_q <= sr_dir_d;
       sr_wic_q <= sr_wic_d;
+      fgwic_q  <= fgwic_d;
+      hc_q     <= hc_d;
+      loaded_q <= loaded_d;
+      smp_q    <= smp_d;
+      nhit_q   <= nhit_d;
+      nisr_q   <= nisr_d;
     end
   end
 
   `ASSUME(m_n_fg_range, cfg_n_fg_i != '0 && cfg_n_fg_i <= 7'd64)
   `ASSUME(m_res_stable, res_valid_i && !res_ready_o |=> res_valid_i && $stable(res_i))
-  // Stage 1: no IS/Ravg request is issued, so no IS/Ravg result may come back; results are
-  // of the tile being worked on.
-  `ASSUME(m_res_type, res_valid_i |-> res_i[2:1] != PG_RES_IS_RAVG)
+  // IS/Ravg results only with importance sampling, one per hit pixel; results are of the tile
+  // being worked on.
+  `ASSUME(m_res_type, res_valid_i && res_is |-> cfg_is_i)
+  `ASSUME(m_res_is_expected, is_we |-> nisr_q < nhit_q)
   `ASSUME(m_res_tag, res_valid_i |-> res_i[0] == cur_q)
-  `ASSUME(m_res_expected, res_fire |-> nrecv_q < ncaus_q + nrays_q)
+  `ASSUME(m_res_expected, res_fire && !res_is |-> nrecv_q < ncaus_q + nrays_q)
+  // A sample is only offered with the pixel's table loaded and the cell's uniform ready.
+  `ASSERT(a_smp_loaded, it_smp_valid |-> loaded_q && hdone_q)
+  `ASSERT(a_is_answers_in, phase_q == PhGen |-> is_in)
   `ASSERT(a_ray_stable, ray_valid_o && !ray_ready_i |=> ray_valid_o && $stable(ray_o))
   `ASSERT(a_pix_stable, pix_valid_o && !pix_ready_i |=> pix_valid_o && $stable(pix_rgb_o)
     && $stable(pix_pixel_o) && $stable(pix_tag_o))

@@ -285,9 +285,9 @@ mod rtl {
         });
     }
 
-    /// `pmsim cosim controller` (stage 1) refuses what its top does not do, before any render.
+    /// `pmsim cosim controller` (stage 2) refuses what its top does not do, before any render.
     #[test]
-    fn cosim_controller_refuses_what_stage_1_does_not_do() {
+    fn cosim_controller_refuses_what_stage_2_does_not_do() {
         let sc = scene("cornell_box.toml");
         let s = sc.to_str().unwrap();
         let off = [
@@ -303,8 +303,8 @@ mod rtl {
         };
         refused(&run(&[]), &["irradiance caching", "irradiance_cache=false"]);
         refused(
-            &run(&["--set", "irradiance_cache=false"]),
-            &["importance sampling", "importance_sampling=false"],
+            &run(&["--set", "importance_sampling=false"]),
+            &["irradiance caching", "irradiance_cache=false"],
         );
         let mut a = off.to_vec();
         a.extend(["--size", "40x32"]);

@@ -1,11 +1,12 @@
-//! Lockstep of `pm_controller` (the controller top, seed section 7.3.3; stage 1 of issue 12:
-//! irradiance caching and importance sampling off) against `pm_model::hw::controller`, every
-//! output every cycle, with the stimulus's scoreboard of the golden tile flow: recorded tiles
-//! of both scenes (requests and rays exactly as recorded, pixels bit-identical to the golden
-//! render), random tiles with answers in reverse order under long stalls, a tile without a hit
+//! Lockstep of `pm_controller` (the controller top, seed section 7.3.3; stage 2 of issue 12:
+//! irradiance caching off, importance sampling on or off) against `pm_model::hw::controller`,
+//! every output every cycle, with the stimulus's scoreboard of the golden tile flow: recorded
+//! tiles of both scenes with importance sampling off and on (requests and rays exactly as
+//! recorded, pixels bit-identical to the golden render), random tiles with answers in reverse
+//! order under long stalls (with and without importance sampling), a tile without a hit
 //! pixel, rays that all escape, generation order; a flipped output bit caught at its cycle, a
-//! flipped weight bit and a wrong hash dimension in the model caught at the first cycle they
-//! show; the watchdog on a gatherer that never answers; configurations the top does not do
+//! flipped weight bit, a wrong hash dimension and a wrong cell pick in the model caught at the
+//! first cycle they show; the watchdog on a gatherer that never answers; configurations the top does not do
 //! refused. Seeds from `PM_SEED` (printed).
 #![cfg(pm_rtl)]
 
@@ -106,14 +107,14 @@ fn ports_match_the_verilated_header() {
     Rtl::check_ports(&PM_CONTROLLER, &ControllerPorts::new().map).unwrap();
 }
 
-/// Whole recorded tiles of both scenes (32 x 32, 4000 photons per map, N_FG 4, caching and
-/// importance sampling off): the golden flow's requests and rays equal the recorded streams
-/// and its pixels the golden image, and the RTL and model produce exactly them.
-#[test]
-fn recorded_tiles_of_both_scenes_finish_bit_identical_to_the_golden_render() {
+/// Whole recorded tiles of both scenes (32 x 32, 4000 photons per map, N_FG 4, caching off,
+/// importance sampling as `is`): the golden flow's requests and rays equal the recorded
+/// streams and its pixels the golden image, and the RTL and model produce exactly them.
+fn recorded_tiles_of_both_scenes(is: bool) {
     use pm_testbench::stim::controller::{check_against_recording, recorded_tiles, scene_config};
     use pm_testbench::stim::ctrl_tile_store::record_scene;
     for scene in ["cornell_box.toml", "cornell_caustics.toml"] {
+        let is_set = format!("importance_sampling={is}");
         let (sc, img, rec) = record_scene(
             scene,
             &[
@@ -121,17 +122,23 @@ fn recorded_tiles_of_both_scenes_finish_bit_identical_to_the_golden_render() {
                 "caustic_photons=4000",
                 "final_gather_rays=4",
                 "irradiance_cache=false",
-                "importance_sampling=false",
+                &is_set,
             ],
             32,
             32,
         )
         .unwrap();
-        let (ctrl, ctrl_seed, bins) = scene_config(&sc).unwrap();
+        let (ctrl, ctrl_seed, bins, is_on) = scene_config(&sc).unwrap();
+        assert_eq!(is_on, is);
         let t = recorded_tiles(&rec, 4).unwrap();
+        if is {
+            let n = t.iter().flat_map(|t| &t.is_ravg).flatten().count();
+            assert!(n > 0, "{scene}: no recorded IS/Ravg result");
+        }
         let mut c = ControllerStimCfg::new(seed(), ctrl);
         c.ctrl_seed = ctrl_seed;
         c.bins = bins;
+        c.is = is;
         c.caustic = rec.caustic;
         c.answers = Answers::Recorded;
         // The expectations against the recording and the golden image, before the RTL runs.
@@ -146,10 +153,39 @@ fn recorded_tiles_of_both_scenes_finish_bit_identical_to_the_golden_render() {
         let (o, counts) = lockstep(c, t, None, None);
         must_pass(&o, &counts, 4);
         println!(
-            "{scene}: 4 tiles, {} rays, {} results, {} cycles (tile ends {:?}), 0 mismatches",
+            "{scene} (importance sampling {is}): 4 tiles, {} rays, {} results, {} cycles \
+             (tile ends {:?}), 0 mismatches",
             counts.1, counts.2, o.cycles, counts.4
         );
     }
+}
+
+#[test]
+fn recorded_tiles_of_both_scenes_finish_bit_identical_to_the_golden_render() {
+    recorded_tiles_of_both_scenes(false);
+}
+
+#[test]
+fn recorded_tiles_with_importance_sampling_finish_bit_identical_to_the_golden_render() {
+    recorded_tiles_of_both_scenes(true);
+}
+
+/// Importance sampling on random tiles and random IS/Ravg answers (tables without energy
+/// among them): answers held and returned last first (the IS/Ravg answers after random
+/// delays, as the ray pass waits for them), consumers stalling for up to 3000 cycles, a tile
+/// without a hit pixel.
+#[test]
+fn importance_sampling_on_random_tiles_under_stalls() {
+    let s = seed() ^ 0x15;
+    println!("seed {s}");
+    let mut c = small_cfg(s);
+    c.is = true;
+    c.order = Order::Reverse;
+    c.req_drain = ReadyPattern::new(3000, 3);
+    c.ray_drain = ReadyPattern::new(3000, 3);
+    c.pix_drain = ReadyPattern::new(3000, 3);
+    let (o, n) = lockstep(c, tiles(s, &[25, 0, 10]), None, None);
+    must_pass(&o, &n, 3);
 }
 
 #[test]
@@ -222,8 +258,13 @@ fn first_difference(c: &ControllerStimCfg, t: &[TileIn], mutation: ControllerMut
 
 #[test]
 fn model_mutations_are_caught_where_they_show() {
-    for m in [ControllerMutation::WaccBit, ControllerMutation::HashDim] {
-        let c = small_cfg(seed() ^ 7);
+    for m in [
+        ControllerMutation::WaccBit,
+        ControllerMutation::HashDim,
+        ControllerMutation::CellPick,
+    ] {
+        let mut c = small_cfg(seed() ^ 7);
+        c.is = m == ControllerMutation::CellPick;
         let t = tiles(seed() ^ 7, &[25]);
         let want = first_difference(&c, &t, m);
         let (o, _) = lockstep(c, t, None, Some(m));
@@ -299,13 +340,10 @@ fn configurations_the_top_does_not_do_are_refused() {
     use pm_testbench::stim::controller::scene_config;
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenes/cornell_box.toml");
     for (o, what) in [
+        (Vec::new(), "irradiance caching"),
         (
             vec!["importance_sampling=false".to_string()],
             "irradiance caching",
-        ),
-        (
-            vec!["irradiance_cache=false".to_string()],
-            "importance sampling",
         ),
     ] {
         let mut sc = pm_model::scene::load_with_run_overrides(&path, &o).unwrap();

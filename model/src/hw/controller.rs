@@ -10,9 +10,11 @@
 
 use super::ctrl_accum::{op, AccumPorts, CtrlAccum};
 use super::ctrl_fg_dir::CtrlFgDir;
+use super::ctrl_is_table::CtrlIsTable;
 use super::ctrl_ray_store::{CtrlRayStore, RayStorePorts};
 use super::ctrl_req_issue::{req_w, CtrlReqIssue, ReqIssuePorts};
 use super::ctrl_tile_store::{eye_w, pack_pixels, CtrlTileStore, TileStorePorts};
+use super::sram_1r1w::{Sram1r1w, Sram1r1wPorts};
 use crate::controller::datapath as cdp;
 use crate::controller::packets::FgRay;
 use crate::gatherer::packets::GatherResult;
@@ -45,6 +47,9 @@ crate::ports! {
         // lays buffers out in header order within a storage class): declared here first.
         res_i: input(res_w()).handshake("res_valid_i", Some("res_ready_o")),
         cfg_seed_i: input(64),
+        cfg_is_i: input(1),
+        cfg_floor_i: input(12),
+        cfg_kw_i: input(34),
         eye_valid_i: input(1),
         eye_ready_o: output(1),
         eye_i: input(eye_w()).handshake("eye_valid_i", Some("eye_ready_o")),
@@ -99,7 +104,18 @@ pub enum ControllerMutation {
     WaccBit,
     /// The V uniform hashed with the U dimension code.
     HashDim,
+    /// The cell picked by the IS table taken as its neighbour (`cell ^ 1`) for the sample's
+    /// coordinates.
+    CellPick,
 }
+
+/// Width of a stored IS/Ravg answer: the record radius and the `C_J` binary16 cells.
+pub fn is_w() -> usize {
+    16 + 16 * Params::HARDWARE.c_j()
+}
+
+/// First bit of the IS/Ravg answer's radius on the result bus (after tag, type and offset).
+const RES_IS_AT: usize = 11;
 
 /// The top's own registers.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -122,6 +138,12 @@ pub struct Regs {
     pub nrecv: u32,
     pub sr_dir: u32,
     pub sr_wic: u16,
+    pub fgwic: u16,
+    pub hc: u32,
+    pub loaded: bool,
+    pub smp: bool,
+    pub nhit: u32,
+    pub nisr: u32,
 }
 
 /// Combinational signals of the top for one cycle's inputs.
@@ -135,6 +157,11 @@ struct Glue {
     res_fire: bool,
     send_done: bool,
     read_done: bool,
+    res_is: bool,
+    is_in: bool,
+    it_load_fire: bool,
+    it_smp_fire: bool,
+    it_w_ic: u16,
     ts_rd_valid: bool,
     ts_rd_ready: bool,
     ts_out_valid: bool,
@@ -161,6 +188,8 @@ pub struct Controller {
     pub u_fg_dir: Instance<CtrlFgDir>,
     pub u_ray_store: Instance<CtrlRayStore>,
     pub u_accum: Instance<CtrlAccum>,
+    pub u_is_store: Instance<Sram1r1w>,
+    pub u_is_table: Instance<CtrlIsTable>,
     pub mutation: Option<ControllerMutation>,
     // Shared copies of the port structs (their maps are not cloned every cycle).
     pp: Arc<ControllerPorts>,
@@ -168,6 +197,7 @@ pub struct Controller {
     qp: Arc<ReqIssuePorts>,
     sp: Arc<RayStorePorts>,
     ap: Arc<AccumPorts>,
+    ip: Arc<Sram1r1wPorts>,
 }
 
 impl Default for Controller {
@@ -257,8 +287,8 @@ pub fn assemble_ray(px: &[u32], dir: u32, w_ic: u16, out: &mut [u32]) {
 }
 
 /// One step of the RTL's hash: the multiplier's product at step `step` from register `hz`
-/// with the counters of dims U and V (`ctr_u`, `ctr_v`) and the seed.
-pub fn hash_product(step: u32, hz: u64, ctr_u: u64, ctr_v: u64, seed: u64) -> u64 {
+/// with the counters of dims U, V and Cell (`ctr_u`, `ctr_v`, `ctr_c`) and the seed.
+pub fn hash_product(step: u32, hz: u64, ctr_u: u64, ctr_v: u64, ctr_c: u64, seed: u64) -> u64 {
     let fin = hz ^ (hz >> 31);
     if step & 1 == 1 {
         (hz ^ (hz >> 27)).wrapping_mul(MIX_C2)
@@ -266,6 +296,7 @@ pub fn hash_product(step: u32, hz: u64, ctr_u: u64, ctr_v: u64, seed: u64) -> u6
         let a = match step {
             0 => ctr_u,
             4 => ctr_v,
+            8 => ctr_c,
             _ => seed ^ fin,
         };
         (a ^ (a >> 30)).wrapping_mul(MIX_C1)
@@ -295,11 +326,14 @@ impl Controller {
             qp: Arc::new(rq.p.clone()),
             sp: Arc::new(rs.p.clone()),
             ap: Arc::new(ac.p.clone()),
+            ip: Arc::new(Sram1r1wPorts::new(is_w(), 256)),
             u_tile_store: Instance::new(ts),
             u_req_issue: Instance::new(rq),
             u_fg_dir: Instance::new(CtrlFgDir::new()),
             u_ray_store: Instance::new(rs),
             u_accum: Instance::new(ac),
+            u_is_store: Instance::new(Sram1r1w::new(is_w(), 256)),
+            u_is_table: Instance::new(CtrlIsTable::new(&Params::HARDWARE)),
             mutation: None,
         }
     }
@@ -307,17 +341,63 @@ impl Controller {
     /// Drive the children's inputs from the top's inputs, registers and the other children's
     /// outputs, evaluating each once its inputs are known (register-only outputs first).
     fn settle(&mut self, inp: &[u32]) -> Glue {
-        let (p, tp, qp, sp, ap) = (
+        let (p, tp, qp, sp, ap, ip) = (
             self.pp.clone(),
             self.tp.clone(),
             self.qp.clone(),
             self.sp.clone(),
             self.ap.clone(),
+            self.ip.clone(),
         );
         let r = self.r;
         let rst = p.rst_ni.get(inp);
         let n_fg = p.cfg_n_fg_i.get(inp) as u32;
+        let is = p.cfg_is_i.bit(inp);
         let mut g = Glue::default();
+
+        // The IS answer store and the IS table: their outputs used below are register-only.
+        let ih = self.u_is_table.model.h;
+        {
+            let t = &mut self.u_is_table;
+            ih.rst_n.set(&mut t.inp, rst);
+            ih.floor.wire(&mut t.inp, p.cfg_floor_i, inp);
+            ih.kw.wire(&mut t.inp, p.cfg_kw_i, inp);
+            ih.u.set(&mut t.inp, r.hc.into());
+            ih.load_valid.set(&mut t.inp, 0);
+            t.eval();
+        }
+        ip.rst_ni.set(&mut self.u_is_store.inp, rst);
+        self.u_is_store.eval();
+        {
+            let rd = ip.rdata_o.words(&self.u_is_store.out).to_vec();
+            let mut cells = vec![0u32; 16 * Params::HARDWARE.c_j() / 32];
+            for (k, c) in cells.iter_mut().enumerate() {
+                *c = get_bits(&rd, 16 + 32 * k, 32) as u32;
+            }
+            let t = &mut self.u_is_table;
+            ih.cells.words_mut(&mut t.inp).copy_from_slice(&cells);
+        }
+        let it_res_valid = ih.res_valid.bit(&self.u_is_table.out);
+        let it_cell = ih.cell.get(&self.u_is_table.out) as u32;
+        g.it_w_ic = ih.w_ic.get(&self.u_is_table.out) as u16;
+        let (fu, fv) = if is {
+            let c = match self.mutation {
+                Some(ControllerMutation::CellPick) => it_cell ^ 1,
+                _ => it_cell,
+            };
+            let (ct, cp) = (
+                Params::HARDWARE.c_j_theta as u64,
+                Params::HARDWARE.c_j_phi as u64,
+            );
+            let (row, col) = (u64::from(c) / cp, u64::from(c) % cp);
+            (
+                ((row << 24 | u64::from(r.hu)) / ct) as u32 & 0xff_ffff,
+                ((col << 24 | u64::from(r.hv)) / cp) as u32 & 0xff_ffff,
+            )
+        } else {
+            (r.hu, r.hv)
+        };
+        let fg_in_valid = r.hdone && (!is || it_res_valid);
 
         // The register-only outputs: evaluate every child with its reset and static inputs.
         {
@@ -332,23 +412,23 @@ impl Controller {
             let q = &mut self.u_req_issue;
             qp.rst_ni.set(&mut q.inp, rst);
             qp.cfg_caustic_i.wire(&mut q.inp, p.cfg_caustic_i, inp);
-            qp.cfg_is_i.set(&mut q.inp, 0);
+            qp.cfg_is_i.wire(&mut q.inp, p.cfg_is_i, inp);
             qp.req_ready_i.wire(&mut q.inp, p.req_ready_i, inp);
         }
         {
             let f = &mut self.u_fg_dir;
             let fh = f.model.h;
             fh.rst_n.set(&mut f.inp, rst);
-            fh.u.set(&mut f.inp, r.hu.into());
-            fh.v.set(&mut f.inp, r.hv.into());
-            fh.in_valid.set(&mut f.inp, r.hdone as u64);
+            fh.u.set(&mut f.inp, fu.into());
+            fh.v.set(&mut f.inp, fv.into());
+            fh.in_valid.set(&mut f.inp, fg_in_valid as u64);
         }
         {
             let s = &mut self.u_ray_store;
             sp.rst_ni.set(&mut s.inp, rst);
             sp.cfg_bins_i.wire(&mut s.inp, p.cfg_bins_i, inp);
             sp.in_pixel_i.set(&mut s.inp, r.fgpix.into());
-            sp.in_w_ic_i.wire(&mut s.inp, p.cfg_w_ic_i, inp);
+            sp.in_w_ic_i.set(&mut s.inp, r.fgwic.into());
         }
         {
             let a = &mut self.u_accum;
@@ -386,6 +466,8 @@ impl Controller {
         let res_valid = p.res_valid_i.bit(inp);
         let res_ready = ac_ready && !g.own_valid;
         g.res_fire = res_valid && res_ready;
+        g.res_is = get_bits(p.res_i.words(inp), 1, 2) == 2;
+        g.is_in = r.nisr == r.nhit;
         g.send_done = phase == Phase::Send
             && !g.rs_sending
             && !g.ts_out_valid
@@ -394,8 +476,9 @@ impl Controller {
 
         // The central table's read port and release.
         let ray_ready = p.ray_ready_i.bit(inp);
-        g.ts_rd_valid =
-            phase == Phase::Rd || phase == Phase::GenRd || (phase == Phase::Send && rs_out_valid);
+        g.ts_rd_valid = phase == Phase::Rd
+            || (phase == Phase::GenRd && g.is_in)
+            || (phase == Phase::Send && rs_out_valid);
         let rd_pixel = if phase == Phase::Send {
             rs_out_pixel
         } else {
@@ -412,6 +495,37 @@ impl Controller {
             t.eval();
         }
         g.ts_rd_ready = tp.rd_ready_o.bit(&self.u_tile_store.out);
+
+        // The IS answer store: written by each IS/Ravg result, read with the pixel.
+        {
+            let m = &mut self.u_is_store;
+            let res = p.res_i.words(inp);
+            let we = g.res_fire && g.res_is;
+            ip.we_i.set(&mut m.inp, we as u64);
+            ip.waddr_i.set(&mut m.inp, get_bits(res, 3, 8));
+            let wd = ip.wdata_i.words_mut(&mut m.inp);
+            for (k, w) in wd.iter_mut().enumerate() {
+                let n = (is_w() - 32 * k).min(32);
+                *w = get_bits(res, RES_IS_AT + 32 * k, n) as u32;
+            }
+            let re = phase == Phase::GenRd && g.is_in && g.ts_rd_ready;
+            ip.re_i.set(&mut m.inp, re as u64);
+            ip.raddr_i.set(&mut m.inp, u64::from(r.pix & 0xff));
+        }
+
+        // The IS table: load the pixel's answer, one sample per ray.
+        {
+            let t = &mut self.u_is_table;
+            let load = gen && is && g.hit && !r.loaded;
+            let smp = gen && is && r.loaded && r.hdone && !r.smp;
+            ih.load_valid.set(&mut t.inp, load as u64);
+            ih.smp_valid.set(&mut t.inp, smp as u64);
+            ih.res_ready
+                .set(&mut t.inp, (g.fg_in_ready && r.hdone) as u64);
+            t.eval();
+            g.it_load_fire = load && ih.load_ready.bit(&t.out);
+            g.it_smp_fire = smp && ih.smp_ready.bit(&t.out);
+        }
 
         // The ray store.
         let rs_start = phase == Phase::Start && g.fg_in_ready;
@@ -437,7 +551,7 @@ impl Controller {
             fh.out_ready.set(&mut f.inp, rs_in_ready as u64);
             f.eval();
         }
-        g.fg_in_fire = r.hdone && g.fg_in_ready;
+        g.fg_in_fire = fg_in_valid && g.fg_in_ready;
 
         // The accumulator's command port: own commands first, then results.
         {
@@ -460,7 +574,7 @@ impl Controller {
                 cb = if fg { get_bits(res, 59, 48) } else { 0 };
             }
             ap.cmd_valid_i
-                .set(&mut a.inp, (g.own_valid || res_valid) as u64);
+                .set(&mut a.inp, (g.own_valid || (res_valid && !g.res_is)) as u64);
             ap.cmd_op_i.set(&mut a.inp, cop);
             ap.cmd_tag_i.set(&mut a.inp, tag);
             ap.cmd_pixel_i.set(&mut a.inp, pixel);
@@ -492,6 +606,7 @@ impl Controller {
             r.hz,
             counter(r.tile, r.pix, r.rays, 1),
             counter(r.tile, r.pix, r.rays, dim_v),
+            counter(r.tile, r.pix, r.rays, 0),
             seed,
         );
         g
@@ -552,10 +667,15 @@ impl CycleModel for Controller {
         let g = self.settle(inp);
         let r = self.r;
         let caustic = p.cfg_caustic_i.bit(inp);
+        let is = p.cfg_is_i.bit(inp);
         let mut d = r;
         if g.hash_en {
-            if r.hstep == 8 {
+            if r.hstep == 8 && !is {
                 d.hv = (g.fin >> 40) as u32;
+                d.hdone = true;
+                d.hstep = 0;
+            } else if r.hstep == 12 {
+                d.hc = (g.fin >> 40) as u32;
                 d.hdone = true;
                 d.hstep = 0;
             } else {
@@ -564,17 +684,35 @@ impl CycleModel for Controller {
                 if r.hstep == 4 {
                     d.hu = (g.fin >> 40) as u32;
                 }
+                if r.hstep == 8 {
+                    d.hv = (g.fin >> 40) as u32;
+                }
             }
         }
         if g.fg_in_fire {
             d.hdone = false;
+            d.smp = false;
             d.rays = r.rays + 1;
             d.fgpix = r.pix & 0xff;
+            d.fgwic = if is {
+                g.it_w_ic
+            } else {
+                p.cfg_w_ic_i.get(inp) as u16
+            };
+        }
+        if g.it_load_fire {
+            d.loaded = true;
+        }
+        if g.it_smp_fire {
+            d.smp = true;
+        }
+        if g.res_fire && g.res_is {
+            d.nisr = (r.nisr + 1) & 0x1ff;
         }
         if g.rs_in_fire {
             d.nrays = (r.nrays + 1) & CNT_MASK;
         }
-        if g.res_fire {
+        if g.res_fire && !g.res_is {
             d.nrecv = (r.nrecv + 1) & CNT_MASK;
         }
         if g.ts_rd_valid && g.ts_rd_ready && r.phase == Phase::Send {
@@ -601,6 +739,9 @@ impl CycleModel for Controller {
                     if g.hit && caustic {
                         d.ncaus = (r.ncaus + 1) & CNT_MASK;
                     }
+                    if g.hit && is {
+                        d.nhit = (r.nhit + 1) & 0x1ff;
+                    }
                 }
                 if g.advance {
                     d.init = false;
@@ -613,13 +754,14 @@ impl CycleModel for Controller {
                 }
             }
             Phase::GenRd => {
-                if g.ts_rd_ready {
+                if g.ts_rd_valid && g.ts_rd_ready {
                     d.phase = Phase::Gen;
                 }
             }
             Phase::Gen => {
                 if g.gadvance {
                     d.rays = 0;
+                    d.loaded = false;
                     d.pix = r.pix + 1;
                     d.phase = if r.pix == 255 {
                         Phase::Start
@@ -651,6 +793,8 @@ impl CycleModel for Controller {
                     d.ncaus = 0;
                     d.nrays = 0;
                     d.nrecv = 0;
+                    d.nhit = 0;
+                    d.nisr = 0;
                 }
             }
         }
@@ -659,6 +803,8 @@ impl CycleModel for Controller {
         self.u_fg_dir.tick();
         self.u_ray_store.tick();
         self.u_accum.tick();
+        self.u_is_store.tick();
+        self.u_is_table.tick();
         if p.rst_ni.get(inp) == 1 {
             self.r = d;
         }
@@ -727,7 +873,7 @@ mod tests {
                 if step == 4 {
                     hu = ((hz ^ (hz >> 31)) >> 40) as u32;
                 }
-                hz = hash_product(step, hz, cu, cv, seed);
+                hz = hash_product(step, hz, cu, cv, counter(tile, pix, ray, 0), seed);
             }
             let hv = ((hz ^ (hz >> 31)) >> 40) as u32;
             let ofs = PixelOffset {

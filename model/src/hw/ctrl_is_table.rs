@@ -196,6 +196,7 @@ impl IsTable {
 }
 
 /// The block as a top of its own (`pm_ctrl_is_table`).
+#[derive(Clone, Debug)]
 pub struct CtrlIsTable {
     ports: PortMap,
     pub h: IsTablePorts,

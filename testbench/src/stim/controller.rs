@@ -5,10 +5,11 @@
 //! recorded results, random ones, or zeros as for rays that all escape), returned out of order
 //! after random delays (or all held and returned in reverse), consumers that stall.
 //!
-//! The scoreboard is the golden tile flow of stage 1 (caching and importance sampling off,
-//! `render/tile.rs`): per tile the caustic requests in pixel order
+//! The scoreboard is the golden tile flow with caching off (`render/tile.rs`), importance
+//! sampling on or off: per tile the caustic and IS/Ravg requests in pixel order
 //! (`stim::ctrl_req_issue::golden_requests`), the rays of every hit pixel
-//! (`datapath::fg_ray`) in `controller::reorder::send_order`, each as its Table 7.5 packet
+//! (`datapath::fg_ray`, with the pixel's `HwTable` when importance sampling is on) in
+//! `controller::reorder::send_order`, each as its Table 7.5 packet
 //! (`datapath::fg_origin`, `rgb_scale(pixel_weight(W_acc, f_d), W_IC)`), and every pixel as
 //! `render::accum::Accum` of `L_direct` and the results given. With a recording, those
 //! expectations are first checked against the recorded streams and the pixels against the
@@ -16,10 +17,10 @@
 
 use super::common::{Producer, ReadyPattern, RESET_CYCLES};
 use crate::harness::lockstep::Stimulus;
-use pm_model::controller::datapath::{self as cdp, CtrlConfig};
+use pm_model::controller::datapath::{self as cdp, CtrlConfig, HwTable};
 use pm_model::controller::packets::FgRay;
 use pm_model::controller::reorder::send_order;
-use pm_model::gatherer::packets::{CausticResult, FgResult, GatherResult};
+use pm_model::gatherer::packets::{CausticResult, FgResult, GatherResult, IsRavgResult};
 use pm_model::hw::controller::{res_w, ControllerPorts};
 use pm_model::num::{Fp16, QDir};
 use pm_model::packet::{decode, encode, Family, PacketBits, PixelOffset, Rgb16};
@@ -62,6 +63,8 @@ pub struct TileIn {
     /// Recorded Table 7.6 results: caustic per pixel address, final gather in send order.
     pub caustic: Vec<Option<Rgb16>>,
     pub fg: Vec<(Rgb16, Rgb16)>,
+    /// Recorded IS/Ravg results per pixel address: `R_avg` and the energy table's cells.
+    pub is_ravg: Vec<Option<(Fp16, Vec<Fp16>)>>,
 }
 
 /// Configuration of [`ControllerStim`].
@@ -72,6 +75,9 @@ pub struct ControllerStimCfg {
     /// The pass's random seed (`tile.rs` `ctrl_seed`).
     pub ctrl_seed: u64,
     pub caustic: bool,
+    /// Importance sampling (`cfg_is_i`): an IS/Ravg request per hit pixel, its answer's table
+    /// drawing the pixel's rays.
+    pub is: bool,
     /// `direction_bins` (1 for `reorder = "none"`).
     pub bins: u32,
     pub answers: Answers,
@@ -98,6 +104,7 @@ impl ControllerStimCfg {
             ctrl,
             ctrl_seed: pm_model::sampling::mix64(seed),
             caustic: true,
+            is: false,
             bins: 8,
             answers: Answers::Random,
             order: Order::Random,
@@ -118,7 +125,7 @@ impl ControllerStimCfg {
 pub struct Expect {
     pub reqs: Vec<Vec<u32>>,
     pub rays: Vec<Vec<u32>>,
-    /// Per request its answer (caustic result words).
+    /// Per request its answer (caustic or IS/Ravg result words).
     pub req_answers: Vec<Vec<u32>>,
     /// Per ray (in send order) its answer.
     pub ray_answers: Vec<Vec<u32>>,
@@ -154,21 +161,52 @@ fn bus(w: Vec<u32>) -> Vec<u32> {
     v
 }
 
-/// The golden tile flow of stage 1 for tile `k` (hash tile index `k`, tag `k mod 2`).
+/// Random energy cells: zeros, subnormals and normals, now and then a table without energy.
+fn random_cells(r: &mut Pcg64) -> Vec<Fp16> {
+    let empty = r.random_range(0..8) == 0;
+    (0..Params::HARDWARE.c_j())
+        .map(|_| match r.random_range(0..5) {
+            _ if empty => Fp16::ZERO,
+            0 => Fp16::ZERO,
+            1 => Fp16::from_bits(r.random_range(0..0x400)),
+            _ => Fp16::from_bits(r.random_range(0x1000..0x6000)),
+        })
+        .collect()
+}
+
+/// The golden tile flow (caching off; importance sampling as `c.is`) for tile `k` (hash tile
+/// index `k`, tag `k mod 2`).
 pub fn expect_tile(c: &ControllerStimCfg, k: u32, t: &TileIn, r: &mut Pcg64) -> Expect {
     let params = &Params::HARDWARE;
     let tag = k % 2 == 1;
     let mut x = Expect::default();
     let mut acc: Vec<Accum> = vec![Accum::default(); 256];
-    let mut stored: Vec<(usize, QDir)> = Vec::new();
-    let w_ic = cdp::w_ic(None, &c.ctrl);
+    let mut stored: Vec<(usize, QDir, Fp16)> = Vec::new();
     for e in &t.eye {
         let p = usize::from(e.ofs.yo << 4 | e.ofs.xo);
         acc[p] = Accum::default();
         acc[p].add_fp16(e.l_direct);
-        let reqs = super::ctrl_req_issue::golden_requests(e, c.caustic, false);
-        for q in reqs {
+        let reqs = super::ctrl_req_issue::golden_requests(e, c.caustic, c.is);
+        let mut table = None;
+        for (j, q) in reqs.into_iter().enumerate() {
             x.reqs.push(q);
+            if c.is && j == usize::from(c.caustic) {
+                let (r_avg, cells) = match (c.answers, t.is_ravg.get(p).cloned().flatten()) {
+                    (Answers::Recorded, Some(v)) => v,
+                    (Answers::Recorded, None) => panic!("tile {k}: no recorded IS/Ravg result"),
+                    _ => (Fp16::from_bits(r.random_range(0..0x7c00)), random_cells(r)),
+                };
+                table = Some(HwTable::new(&cells, c.ctrl.floor_q8));
+                let res = GatherResult::IsRavg(IsRavgResult {
+                    tag,
+                    ofs: e.ofs,
+                    r_avg,
+                    p_li: cells,
+                });
+                x.req_answers
+                    .push(bus(words(&res.encode(params).expect("results encode"))));
+                continue;
+            }
             let fp = match (c.answers, t.caustic.get(p).copied().flatten()) {
                 (Answers::Recorded, Some(v)) => v,
                 (Answers::Recorded, None) => panic!("tile {k}: no recorded caustic result"),
@@ -185,8 +223,16 @@ pub fn expect_tile(c: &ControllerStimCfg, k: u32, t: &TileIn, r: &mut Pcg64) -> 
         }
         if e.hit {
             for ray in 0..c.ctrl.n_fg {
-                let (code, _) = cdp::fg_ray(c.ctrl_seed, k, e.ofs, ray as u16, e.n, None, &c.ctrl);
-                stored.push((p, code));
+                let (code, w_ic) = cdp::fg_ray(
+                    c.ctrl_seed,
+                    k,
+                    e.ofs,
+                    ray as u16,
+                    e.n,
+                    table.as_ref(),
+                    &c.ctrl,
+                );
+                stored.push((p, code, w_ic));
             }
         }
     }
@@ -203,7 +249,7 @@ pub fn expect_tile(c: &ControllerStimCfg, k: u32, t: &TileIn, r: &mut Pcg64) -> 
         .map(|e| (usize::from(e.ofs.yo << 4 | e.ofs.xo), e))
         .collect();
     for (i, &o) in order.iter().enumerate() {
-        let (p, code) = stored[o];
+        let (p, code, w_ic) = stored[o];
         let e = by_pix[&p];
         let w = pm_model::render::rgb16(glam::DVec3::new(
             e.w_acc.r.to_f64(),
@@ -263,10 +309,11 @@ pub fn random_tile(r: &mut Pcg64, k: u32, hit_pct: u32) -> TileIn {
         eye,
         caustic: Vec::new(),
         fg: Vec::new(),
+        is_ravg: Vec::new(),
     }
 }
 
-/// The recorded tiles `0..n` of a render with caching and importance sampling off (`rec`,
+/// The recorded tiles `0..n` of a render with caching off (`rec`,
 /// read by `stim::ctrl_tile_store::read_recording`), with their recorded answers.
 pub fn recorded_tiles(
     rec: &super::ctrl_tile_store::Recording,
@@ -293,19 +340,24 @@ pub fn recorded_tiles(
         );
         let mut caustic = vec![None; 256];
         let mut fg = Vec::new();
+        let mut is_ravg = vec![None; 256];
         for w in rec.stream(t, "pg_to_ctrl") {
             match GatherResult::decode(&bits(w, 32 * w.len()), params)? {
                 GatherResult::Caustic(c) => {
                     caustic[usize::from(c.ofs.yo << 4 | c.ofs.xo)] = Some(c.fp_part)
                 }
                 GatherResult::FinalGather(f) => fg.push((f.fp_part, f.e_part)),
-                GatherResult::IsRavg(_) => anyhow::bail!(
-                    "tile {t}: an IS/Ravg result: pm_controller (stage 1) runs with \
-                     irradiance_cache = false and importance_sampling = false only"
-                ),
+                GatherResult::IsRavg(r) => {
+                    is_ravg[usize::from(r.ofs.yo << 4 | r.ofs.xo)] = Some((r.r_avg, r.p_li))
+                }
             }
         }
-        out.push(TileIn { eye, caustic, fg });
+        out.push(TileIn {
+            eye,
+            caustic,
+            fg,
+            is_ravg,
+        });
     }
     Ok(out)
 }
@@ -487,7 +539,13 @@ impl ControllerStim {
         if self.c.drop_answers {
             return;
         }
+        // The ray pass waits for the IS/Ravg answers: they are never held for the reverse.
+        let is_ravg = ans[0] >> 1 & 3 == 2;
         match self.c.order {
+            Order::Reverse if is_ravg => {
+                let d = self.rng.random_range(0..=self.c.max_delay);
+                self.pending.push((cycle + d, ans));
+            }
             Order::Random => {
                 let d = self.rng.random_range(0..=self.c.max_delay);
                 self.pending.push((cycle + d, ans));
@@ -507,6 +565,9 @@ impl Stimulus for ControllerStim {
         h.cfg_w_ic_i
             .set(inp, cdp::w_ic(None, &self.c.ctrl).to_bits().into());
         h.cfg_seed_i.set(inp, self.c.ctrl_seed);
+        h.cfg_is_i.set(inp, self.c.is as u64);
+        h.cfg_floor_i.set(inp, self.c.ctrl.floor_q8.into());
+        h.cfg_kw_i.set(inp, self.c.ctrl.kw);
         self.idle += 1;
         let live = cycle > RESET_CYCLES;
         if live {
@@ -627,9 +688,11 @@ impl Stimulus for ControllerStim {
                 self.tiles_done, self.reqs, self.rays, self.results, self.pixels
             ));
         }
-        // A scan of a tile of hit pixels hands nothing over for up to 256 N_FG 60 cycles.
+        // A scan of a tile of hit pixels hands nothing over for up to 256 N_FG 60 cycles
+        // (with importance sampling a 96-cycle load per pixel and up to 2 x 60 a ray).
+        let per_ray = if self.c.is { 128 } else { 64 };
         let limit = self.c.watchdog
-            + 256 * 64 * u64::from(self.c.ctrl.n_fg)
+            + 256 * (96 + per_ray * u64::from(self.c.ctrl.n_fg))
             + self.c.max_delay
             + 2 * self
                 .c
@@ -653,18 +716,16 @@ impl Stimulus for ControllerStim {
     }
 }
 
-/// The stage-1 configuration of a scene: refuses what the top does not do yet.
-pub fn scene_config(scene: &pm_model::scene::Scene) -> anyhow::Result<(CtrlConfig, u64, u32)> {
+/// The top's configuration of a scene (the controller config, the pass's seed, the bins and
+/// whether importance sampling is on): refuses what the top does not do yet.
+pub fn scene_config(
+    scene: &pm_model::scene::Scene,
+) -> anyhow::Result<(CtrlConfig, u64, u32, bool)> {
     let run = scene.run();
     anyhow::ensure!(
         !run.irradiance_cache,
         "pm_controller does not do irradiance caching yet (issue 12, stage 3): run with \
          --set irradiance_cache=false"
-    );
-    anyhow::ensure!(
-        !run.importance_sampling,
-        "pm_controller does not do importance sampling yet (issue 12, stage 2): run with \
-         --set importance_sampling=false"
     );
     anyhow::ensure!(
         run.pixel_samples.max(1) == 1,
@@ -710,7 +771,12 @@ pub fn scene_config(scene: &pm_model::scene::Scene) -> anyhow::Result<(CtrlConfi
         (1..=8).contains(&bins),
         "direction_bins must be 1..=8 for pm_ctrl_ray_store, not {bins}"
     );
-    Ok((ctrl, pm_model::sampling::mix64(run.render_seed), bins))
+    Ok((
+        ctrl,
+        pm_model::sampling::mix64(run.render_seed),
+        bins,
+        run.importance_sampling,
+    ))
 }
 
 /// Make a pixel offset from an address.
