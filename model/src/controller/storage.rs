@@ -135,6 +135,12 @@ pub fn rtl_memories() -> Vec<RtlMemory> {
             2 * ctrl_ray_store::PTR_W,
             ctrl_ray_store::BINS,
         ),
+        m(
+            "pm_controller",
+            "IS/Ravg answers (record radius and energy cells)",
+            crate::hw::controller::is_w(),
+            crate::params::TILE_PIXELS,
+        ),
     ]
 }
 
@@ -153,6 +159,9 @@ pub struct RtlStorage {
     pub records: f64,
     /// The ray store with its list pointers (`10 P R_FG N_FG`).
     pub fg_rays: f64,
+    /// The tile's IS/Ravg answers, kept from the request pass to the ray pass (the chapter's
+    /// `2P` radius and the `S_B`-byte energy table of `2P(27 + S_B)`, one tile's worth).
+    pub is_answers: f64,
     pub links: f64,
     pub total: f64,
     /// The chapter's formula with `L_IC = 0`, `R_FG = 1` and the ray store's `N_FG`.
@@ -172,13 +181,15 @@ impl RtlStorage {
         let n_fg = crate::hw::ctrl_ray_store::MAX_RAYS / p;
         let (central_tables, accumulators) = (bytes("pm_ctrl_tile_store"), bytes("pm_ctrl_accum"));
         let (records, fg_rays) = (bytes("pm_ctrl_irr_cache"), bytes("pm_ctrl_ray_store"));
+        let is_answers = bytes("pm_controller");
         RtlStorage {
             central_tables,
             accumulators,
             records,
             fg_rays,
+            is_answers,
             links: 0.0,
-            total: central_tables + accumulators + records + fg_rays,
+            total: central_tables + accumulators + records + fg_rays + is_answers,
             chapter_at_capacity: ControllerStorage::new(p as u32, 0.0, 1.0, n_fg as u32)
                 .chapter_total,
             memories: mem,
@@ -225,6 +236,7 @@ mod tests {
         assert_eq!(kb("pm_ctrl_accum"), 2 * 512 * 144);
         assert_eq!(kb("pm_ctrl_irr_cache"), 256 * 120);
         assert_eq!(kb("pm_ctrl_ray_store"), 16384 * (56 + 14) + 64 * 28);
+        assert_eq!(kb("pm_controller"), 256 * (16 + 32 * 16));
         // Central table: the Table 7.2 packet less its tag and offset (the address), 36.1
         // bytes a pixel, against the chapter's 27 + S_B = 37 with a 6-byte frame buffer.
         let f = ControllerStorage::new(256, 0.0, 1.0, 64);
@@ -235,7 +247,7 @@ mod tests {
         assert_eq!(r.chapter_at_capacity, f.chapter_total);
         assert_eq!(
             r.total,
-            r.central_tables + r.accumulators + r.records + r.fg_rays
+            r.central_tables + r.accumulators + r.records + r.fg_rays + r.is_answers
         );
     }
 }

@@ -822,6 +822,10 @@ impl CycleModel for Controller {
             ("ncaus_q", 15),
             ("nrays_q", 15),
             ("nrecv_q", 15),
+            ("loaded_q", 1),
+            ("smp_q", 1),
+            ("nhit_q", 9),
+            ("nisr_q", 9),
         ]
         .into_iter()
         .map(|(n, w)| TraceSignal {
@@ -844,6 +848,10 @@ impl CycleModel for Controller {
             r.ncaus.into(),
             r.nrays.into(),
             r.nrecv.into(),
+            r.loaded as u64,
+            r.smp as u64,
+            r.nhit.into(),
+            r.nisr.into(),
         ]);
     }
 
@@ -858,7 +866,8 @@ mod tests {
     use crate::controller::rng::{hash24, Dim};
     use crate::packet::{encode, PixelOffset};
 
-    /// The RTL's nine hash steps give `hash24` of dims U and V.
+    /// The RTL's nine hash steps give `hash24` of dims U and V; with importance sampling four
+    /// more give dim Cell.
     #[test]
     fn stepped_hash_is_hash24() {
         let mut s = 3u64;
@@ -868,20 +877,24 @@ mod tests {
                 (s as u32 >> 12, (s >> 20) as u32 & 0xff, i as u32 % 64, s);
             let (cu, cv) = (counter(tile, pix, ray, 1), counter(tile, pix, ray, 2));
             let mut hz = 0u64;
-            let mut hu = 0;
-            for step in 0..8 {
+            let (mut hu, mut hv) = (0, 0);
+            for step in 0..12 {
                 if step == 4 {
                     hu = ((hz ^ (hz >> 31)) >> 40) as u32;
                 }
+                if step == 8 {
+                    hv = ((hz ^ (hz >> 31)) >> 40) as u32;
+                }
                 hz = hash_product(step, hz, cu, cv, counter(tile, pix, ray, 0), seed);
             }
-            let hv = ((hz ^ (hz >> 31)) >> 40) as u32;
+            let hc = ((hz ^ (hz >> 31)) >> 40) as u32;
             let ofs = PixelOffset {
                 xo: (pix & 15) as u8,
                 yo: (pix >> 4) as u8,
             };
             assert_eq!(hu, hash24(seed, tile, ofs, ray as u16, Dim::U));
             assert_eq!(hv, hash24(seed, tile, ofs, ray as u16, Dim::V));
+            assert_eq!(hc, hash24(seed, tile, ofs, ray as u16, Dim::Cell));
         }
     }
 
