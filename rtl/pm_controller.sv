@@ -1,15 +1,21 @@
 // The controller top (seed section 7.3.3; docs/controller.md, "Tile flow" and "RTL"): the
-// controller blocks composed into the tile flow, stage 1 of issue 12 (irradiance caching and
-// importance sampling off). Per tile, in order:
+// controller blocks composed into the tile flow, stage 2 of issue 12 (irradiance caching off,
+// importance sampling on or off, cfg_is_i). Per tile, in order:
 // - the ray caster's Table 7.2 packets fill the central table (pm_ctrl_tile_store, two tiles in
 //   flight: the next tile fills while this one is worked on);
 // - request pass, pixel by pixel in address order ({yo, xo}, row-major): the frame buffer is
 //   initialised (pm_ctrl_accum OpInit) and the pixel goes to pm_ctrl_req_issue (the caustic
-//   request, Table 7.4);
-// - ray pass, the same order: a hit pixel gets N_FG cosine-distributed directions: the counter
-//   hash controller::rng::hash24 (SplitMix64's finaliser, one 64-bit multiply per cycle) gives
-//   (u, v), pm_ctrl_fg_dir the direction code, pm_ctrl_ray_store stores the ray (two passes so
-//   that stages 2 and 3 can wait for the tile's IS/Ravg answers between them);
+//   request and, with importance sampling, the IS/Ravg request, Table 7.4);
+// - the IS/Ravg answers (Table 7.6 type 2, any order) are written by pixel into u_is_store
+//   (pm_sram_1r1w, 256 x (16 + 16 C_J): the record radius, kept for stage 3, and the cells);
+//   the ray pass starts once every one of them is in;
+// - ray pass, the same order: a hit pixel gets N_FG directions: the counter hash
+//   controller::rng::hash24 (SplitMix64's finaliser, one 64-bit multiply per cycle) gives
+//   (u, v) and, with importance sampling, the cell's uniform (Dim::Cell); the pixel's answer
+//   is loaded into pm_ctrl_is_table, which picks the cell and W_IC per ray, and
+//   datapath::cell_uv maps (u, v) into the cell; pm_ctrl_fg_dir gives the direction code,
+//   pm_ctrl_ray_store stores the ray with its W_IC (without importance sampling the
+//   cosine-distributed (u, v) and cfg_w_ic_i);
 // - send: the ray store's rays leave direction-binned; each ray's pixel is read back from the
 //   central table and the Table 7.5 packet is assembled (origin datapath::fg_origin, W_acc =
 //   rgb_scale(pixel_weight(W_acc, f_d), W_IC));
@@ -17,31 +23,36 @@
 // - read-out: when every result is in, every pixel's frame buffer leaves rounded to binary16
 //   on pix_*, and the tile's slot is released.
 // Bit-exact to the golden tile loop (model/src/render/tile.rs with irradiance_cache = false,
-// importance_sampling = false); cycle model model/src/hw/controller.rs; stimulus
+// controller::datapath::fg_ray); cycle model model/src/hw/controller.rs; stimulus
 // testbench/src/stim/controller.rs; test testbench/tests/controller.rs.
 //
 // Not in this stage (the environment must keep them off; the testbench and pmsim refuse
-// configurations with them on): importance sampling (IS/Ravg answers, pm_ctrl_is_table),
-// irradiance caching (pm_ctrl_irr_cache, the link store), edge tiles (every tile has 256
+// configurations with them on): irradiance caching (pm_ctrl_irr_cache, the link store), edge tiles (every tile has 256
 // pixels), several pixel samples.
 //
 // Timing contract:
 // - Config (cfg_*_i) is static while any tile is in the controller. cfg_w_ic_i is W_IC
 //   without a table (datapath::w_ic(None), the embedded CPU's constant), cfg_seed_i the
-//   pass's random seed (tile.rs ctrl_seed), cfg_n_fg_i in 1..64, cfg_bins_i in 1..8.
+//   pass's random seed (tile.rs ctrl_seed), cfg_n_fg_i in 1..64, cfg_bins_i in 1..8;
+//   cfg_is_i importance sampling, cfg_floor_i and cfg_kw_i pm_ctrl_is_table's (CtrlConfig
+//   floor_q8 and kw).
 // - eye_*: Table 7.2 packets, tile after tile (tags alternating, tile k's packets carry tag
 //   k mod 2), as pm_ctrl_tile_store takes them; eye_ready_o is low while the packet's slot
 //   holds an unfinished tile.
 // - req_*: Table 7.4 requests, held until req_ready_i, in scan order.
 // - ray_*: Table 7.5 rays, held until ray_ready_i; one per cycle at full rate. ray_o is
 //   combinational from the central table's read register (the fp16 products).
-// - res_*: Table 7.6 results of this tile's requests and rays, any order, any delay;
+// - res_*: Table 7.6 results of this tile's requests and rays, any order, any delay (the ray
+//   pass waits for the IS/Ravg ones, so they must not be held behind the rays' results);
 //   res_ready_o depends on registers only (low while the controller's own init or read
 //   command takes the accumulator's port).
 // - pix_*: the finished tile's pixels, address order, held until pix_ready_i.
 // - tiles_o: tiles finished (the hash's tile index of the tile being worked on).
 // - Per hit pixel about N_FG (58 + 2) cycles (one pm_ctrl_fg_dir); the hash of the next ray
-//   (9 cycles) overlaps the direction unit's work.
+//   (9 cycles) overlaps the direction unit's work. With importance sampling, per hit pixel a
+//   table load (3 C_J = 96 cycles, overlapping the first ray's hash), and per ray 13 hash
+//   steps and a sample of 1 + (c + 1) + 26 cycles before the direction unit takes it; the next
+//   ray's hash and sample start when the direction unit takes a ray.
 `include "pm_assert.svh"
 
 module pm_controller
