@@ -42,6 +42,10 @@
 // - req_*: Table 7.4 requests, held until req_ready_i, in scan order.
 // - ray_*: Table 7.5 rays, held until ray_ready_i; one per cycle at full rate. ray_o is
 //   combinational from the central table's read register (the fp16 products).
+// - fg_end_*: the tile's last Table 7.5 ray has left (once per tile, also for a tile without
+//   rays), held until fg_end_ready_i. The ray caster forwards it behind that ray's Table 7.3
+//   hit as the photon gatherer's tile_end (its hashed queues flush); the tile's send phase
+//   ends only once it is taken. fg_end_valid_o depends on registers only.
 // - res_*: Table 7.6 results of this tile's requests and rays, any order, any delay (the ray
 //   pass waits for the IS/Ravg ones, so they must not be held behind the rays' results);
 //   res_ready_o depends on registers only (low while the controller's own init or read
@@ -84,6 +88,8 @@ module pm_controller
   output logic           ray_valid_o,
   input  logic           ray_ready_i,
   output ctrl_fg_ray_t   ray_o,
+  output logic           fg_end_valid_o,
+  input  logic           fg_end_ready_i,
   input  logic           res_valid_i,
   output logic           res_ready_o,
   input  pg_res_bus_t    res_i,
@@ -136,6 +142,7 @@ module pm_controller
   logic [23:0]   hc_q, hc_d;
   logic          loaded_q, loaded_d, smp_q, smp_d;
   logic [8:0]    nhit_q, nhit_d, nisr_q, nisr_d;
+  logic          end_q, end_d;
 
   // Children's wires.
   logic           ts_rd_valid, ts_rd_ready, ts_out_valid, ts_out_ready;
@@ -175,6 +182,7 @@ module pm_controller
   assign unused_radius = is_rdata[15:0];
 
   logic own_valid, hit, advance, gadvance, hash_en, res_fire, last_px, send_done, read_done;
+  logic end_fire;
   logic [63:0] ctr_u, ctr_v, ctr_c, mx, mk, fin, prod;
 
   // SplitMix64's finaliser, its last step.
@@ -217,8 +225,11 @@ module pm_controller
   assign res_ready_o = ac_ready && !own_valid;
   assign res_fire  = res_valid_i && res_ready_o;
   assign is_we     = res_fire && res_is;
+  // The last ray has left once the ray store is empty and no ray waits on the table's output.
+  assign fg_end_valid_o = phase_q == PhSend && !rs_sending && !ts_out_valid && !end_q;
+  assign end_fire  = fg_end_valid_o && fg_end_ready_i;
   assign send_done = phase_q == PhSend && !rs_sending && !ts_out_valid
-                     && nrecv_q == ncaus_q + nrays_q;
+                     && nrecv_q == ncaus_q + nrays_q && (end_q || end_fire);
   assign read_done = phase_q == PhRead && pix_q == 9'd256 && ac_ready;
 
   // The counter of hash24: tile << 32 | ofs << 24 | ray << 8 | dim (dim 0 = Cell, 1 = U,
@@ -273,6 +284,7 @@ module pm_controller
     hc_d     = hc_q;
     loaded_d = loaded_q;
     smp_d    = smp_q;
+    end_d    = end_q || end_fire;
     nhit_d   = nhit_q;
     nisr_d   = nisr_q;
     if (hash_en) begin
@@ -374,6 +386,7 @@ module pm_controller
         if (send_done) begin
           phase_d = PhRead;
           pix_d   = '0;
+          end_d   = 1'b0;
         end
       end
       default: begin  // PhRead
@@ -633,6 +646,7 @@ module pm_controller
       smp_q    <= 1'b0;
       nhit_q   <= '0;
       nisr_q   <= '0;
+      end_q    <= 1'b0;
     end else begin
       phase_q  <= phase_d;
       cur_q    <= cur_d;
@@ -658,6 +672,7 @@ module pm_controller
       smp_q    <= smp_d;
       nhit_q   <= nhit_d;
       nisr_q   <= nisr_d;
+      end_q    <= end_d;
     end
   end
 
@@ -672,6 +687,7 @@ module pm_controller
   // A sample is only offered with the pixel's table loaded and the cell's uniform ready.
   `ASSERT(a_smp_loaded, it_smp_valid |-> loaded_q && hdone_q)
   `ASSERT(a_is_answers_in, phase_q == PhGen |-> is_in)
+  `ASSERT(a_end_once, end_fire |=> !fg_end_valid_o)
   `ASSERT(a_ray_stable, ray_valid_o && !ray_ready_i |=> ray_valid_o && $stable(ray_o))
   `ASSERT(a_pix_stable, pix_valid_o && !pix_ready_i |=> pix_valid_o && $stable(pix_rgb_o)
     && $stable(pix_pixel_o) && $stable(pix_tag_o))

@@ -61,6 +61,8 @@ crate::ports! {
         ray_valid_o: output(1),
         ray_ready_i: input(1),
         ray_o: output(ray_w()).handshake("ray_valid_o", Some("ray_ready_i")),
+        fg_end_valid_o: output(1),
+        fg_end_ready_i: input(1),
         res_valid_i: input(1),
         res_ready_o: output(1),
         pix_valid_o: output(1),
@@ -146,6 +148,8 @@ pub struct Regs {
     pub smp: bool,
     pub nhit: u32,
     pub nisr: u32,
+    /// `end_q`: this tile's `fg_end` has been taken.
+    pub end: bool,
 }
 
 /// Combinational signals of the top for one cycle's inputs.
@@ -159,6 +163,8 @@ struct Glue {
     res_fire: bool,
     send_done: bool,
     read_done: bool,
+    end_valid: bool,
+    end_fire: bool,
     res_is: bool,
     is_in: bool,
     it_load_fire: bool,
@@ -470,10 +476,11 @@ impl Controller {
         g.res_fire = res_valid && res_ready;
         g.res_is = get_bits(p.res_i.words(inp), 1, 2) == 2;
         g.is_in = r.nisr == r.nhit;
-        g.send_done = phase == Phase::Send
-            && !g.rs_sending
-            && !g.ts_out_valid
-            && r.nrecv == (r.ncaus + r.nrays) & CNT_MASK;
+        let rays_out = phase == Phase::Send && !g.rs_sending && !g.ts_out_valid;
+        g.end_valid = rays_out && !r.end;
+        g.end_fire = g.end_valid && p.fg_end_ready_i.bit(inp);
+        g.send_done =
+            rays_out && r.nrecv == (r.ncaus + r.nrays) & CNT_MASK && (r.end || g.end_fire);
         g.read_done = phase == Phase::Read && r.pix == 256 && ac_ready;
 
         // The central table's read port and release.
@@ -659,6 +666,7 @@ impl CycleModel for Controller {
         p.pix_pixel_o.wire(out, ap.out_pixel_o, &a.out);
         p.pix_rgb_o.wire(out, ap.out_rgb_o, &a.out);
         p.tiles_o.set(out, r.tile.into());
+        p.fg_end_valid_o.set(out, g.end_valid as u64);
     }
 
     fn tick(&mut self, inp: &[u32]) {
@@ -671,6 +679,7 @@ impl CycleModel for Controller {
         let caustic = p.cfg_caustic_i.bit(inp);
         let is = p.cfg_is_i.bit(inp);
         let mut d = r;
+        d.end = r.end || g.end_fire;
         if g.hash_en {
             if r.hstep == 8 && !is {
                 d.hv = (g.fin >> 40) as u32;
@@ -781,6 +790,7 @@ impl CycleModel for Controller {
                 if g.send_done {
                     d.phase = Phase::Read;
                     d.pix = 0;
+                    d.end = false;
                 }
             }
             Phase::Read => {

@@ -423,12 +423,15 @@ pub struct ControllerStim {
     /// Reverse order: answers of the tile held until its rays are out.
     held: Vec<Vec<u32>>,
     drove: (bool, bool, bool),
+    drove_end: bool,
     idle: u64,
     pub tiles_done: usize,
     pub reqs: u64,
     pub rays: u64,
     pub results: u64,
     pub pixels: u64,
+    /// `fg_end` handshakes (one per tile, after its last ray).
+    pub ends: u64,
     /// Cycle of each tile's last pixel.
     pub tile_end: Vec<u64>,
     pub wrong: Vec<String>,
@@ -481,6 +484,8 @@ impl ControllerStim {
             wrong: Vec::new(),
             watchdog_fired: false,
             violated: None,
+            ends: 0,
+            drove_end: false,
             c,
         }
     }
@@ -617,6 +622,24 @@ impl Stimulus for ControllerStim {
                     }
                 }
             }
+            if self.drove_end && h.fg_end_valid_o.get(prev_out) == 1 {
+                // The end follows the tile's last ray: every ray of this tile is out.
+                let k = self.ends as usize;
+                let rays = self.expect.get(k).map_or(0, |x| x.rays.len());
+                // (ray_k only moves on at the next tile's first ray.)
+                let out = match self.ray_k.0.cmp(&k) {
+                    std::cmp::Ordering::Equal => self.ray_k.1,
+                    std::cmp::Ordering::Less => 0,
+                    std::cmp::Ordering::Greater => usize::MAX,
+                };
+                if out != rays {
+                    self.note(format!(
+                        "cycle {cycle}: tile {k}: fg_end after {out} of its {rays} rays"
+                    ));
+                }
+                self.ends += 1;
+                self.idle = 0;
+            }
             if dp && h.pix_valid_o.get(prev_out) == 1 {
                 let got = (
                     h.pix_tag_o.get(prev_out) == 1,
@@ -678,7 +701,12 @@ impl Stimulus for ControllerStim {
         h.req_ready_i.set(inp, rq as u64);
         h.ray_ready_i.set(inp, rr as u64);
         h.pix_ready_i.set(inp, rp as u64);
+        // The end is held for a cycle now and then (no random draw: the other ports'
+        // sequences stay those of the recorded runs).
+        let re = live && cycle % 4 != 1;
+        h.fg_end_ready_i.set(inp, re as u64);
         self.drove = (rq, rr, rp);
+        self.drove_end = re;
     }
 
     fn finished(&self) -> Option<String> {
