@@ -35,7 +35,10 @@
 //   without a table (datapath::w_ic(None), the embedded CPU's constant), cfg_seed_i the
 //   pass's random seed (tile.rs ctrl_seed), cfg_n_fg_i in 1..64, cfg_bins_i in 1..8;
 //   cfg_is_i importance sampling, cfg_floor_i and cfg_kw_i pm_ctrl_is_table's (CtrlConfig
-//   floor_q8 and kw).
+//   floor_q8 and kw). cfg_tile0_i is the frame index of the first tile after reset (the hash's
+//   tile coordinate is cfg_tile0_i + tiles_o), so that a frame's tiles can run in groups, each
+//   from reset, on several simulators or chips; it must be even (the tag of tile k is k mod 2).
+
 // - eye_*: Table 7.2 packets, tile after tile (tags alternating, tile k's packets carry tag
 //   k mod 2), as pm_ctrl_tile_store takes them; eye_ready_o is low while the packet's slot
 //   holds an unfinished tile.
@@ -79,6 +82,7 @@ module pm_controller
   input  logic           cfg_is_i,
   input  logic [11:0]    cfg_floor_i,
   input  logic [33:0]    cfg_kw_i,
+  input  logic [31:0]    cfg_tile0_i,
   input  logic           eye_valid_i,
   output logic           eye_ready_o,
   input  rc_eye_result_t eye_i,
@@ -183,6 +187,7 @@ module pm_controller
 
   logic own_valid, hit, advance, gadvance, hash_en, res_fire, last_px, send_done, read_done;
   logic end_fire;
+  logic [31:0] tile_idx;
   logic [63:0] ctr_u, ctr_v, ctr_c, mx, mk, fin, prod;
 
   // SplitMix64's finaliser, its last step.
@@ -234,9 +239,10 @@ module pm_controller
 
   // The counter of hash24: tile << 32 | ofs << 24 | ray << 8 | dim (dim 0 = Cell, 1 = U,
   // 2 = V).
-  assign ctr_u = {tile_q, 32'b0} | {32'b0, pix_q[7:0], 24'b0} | {49'b0, rays_q, 8'd1};
-  assign ctr_v = {tile_q, 32'b0} | {32'b0, pix_q[7:0], 24'b0} | {49'b0, rays_q, 8'd2};
-  assign ctr_c = {tile_q, 32'b0} | {32'b0, pix_q[7:0], 24'b0} | {49'b0, rays_q, 8'd0};
+  assign tile_idx = cfg_tile0_i + tile_q;
+  assign ctr_u = {tile_idx, 32'b0} | {32'b0, pix_q[7:0], 24'b0} | {49'b0, rays_q, 8'd1};
+  assign ctr_v = {tile_idx, 32'b0} | {32'b0, pix_q[7:0], 24'b0} | {49'b0, rays_q, 8'd2};
+  assign ctr_c = {tile_idx, 32'b0} | {32'b0, pix_q[7:0], 24'b0} | {49'b0, rays_q, 8'd0};
   assign fin   = mix_fin(hz_q);
 
   // One multiplier for both mix64 rounds of the uniforms (steps 0..7, step 8 takes v; with

@@ -173,7 +173,7 @@ fn recorded_tiles_with_importance_sampling_finish_bit_identical_to_the_golden_re
 /// Importance sampling on random tiles and random IS/Ravg answers (tables without energy
 /// among them): answers held and returned last first (the IS/Ravg answers after random
 /// delays, as the ray pass waits for them), consumers stalling for up to 3000 cycles, a tile
-/// without a hit pixel.
+/// without a hit pixel; the tiles are frame tiles 10..13 (`cfg_tile0_i`).
 #[test]
 fn importance_sampling_on_random_tiles_under_stalls() {
     let s = seed() ^ 0x15;
@@ -181,6 +181,8 @@ fn importance_sampling_on_random_tiles_under_stalls() {
     let mut c = small_cfg(s);
     c.is = true;
     c.order = Order::Reverse;
+    // A group of tiles that starts mid-frame (the hash's tile coordinate is tile0 + k).
+    c.tile0 = 10;
     c.req_drain = ReadyPattern::new(3000, 3);
     c.ray_drain = ReadyPattern::new(3000, 3);
     c.pix_drain = ReadyPattern::new(3000, 3);

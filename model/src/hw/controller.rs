@@ -52,6 +52,7 @@ crate::ports! {
         cfg_is_i: input(1),
         cfg_floor_i: input(12),
         cfg_kw_i: input(34),
+        cfg_tile0_i: input(32),
         eye_valid_i: input(1),
         eye_ready_o: output(1),
         eye_i: input(eye_w()).handshake("eye_valid_i", Some("eye_ready_o")),
@@ -605,6 +606,7 @@ impl Controller {
 
         // The hash's multiplier.
         let seed = p.cfg_seed_i.get(inp);
+        let tile = (p.cfg_tile0_i.get(inp) as u32).wrapping_add(r.tile);
         let dim_v = match self.mutation {
             Some(ControllerMutation::HashDim) => 1,
             _ => 2,
@@ -613,9 +615,9 @@ impl Controller {
         g.prod = hash_product(
             r.hstep,
             r.hz,
-            counter(r.tile, r.pix, r.rays, 1),
-            counter(r.tile, r.pix, r.rays, dim_v),
-            counter(r.tile, r.pix, r.rays, 0),
+            counter(tile, r.pix, r.rays, 1),
+            counter(tile, r.pix, r.rays, dim_v),
+            counter(tile, r.pix, r.rays, 0),
             seed,
         );
         g

@@ -95,6 +95,8 @@ pub struct ControllerStimCfg {
     /// Break the protocol at the first refused answer from this cycle on: change the word on
     /// offer (the RTL's `m_res_stable` must fire).
     pub violate_from: Option<u64>,
+    /// `cfg_tile0_i`: the frame index of the first tile (even).
+    pub tile0: u32,
 }
 
 impl ControllerStimCfg {
@@ -116,6 +118,7 @@ impl ControllerStimCfg {
             drop_answers: false,
             corrupt_ray: None,
             violate_from: None,
+            tile0: 0,
         }
     }
 }
@@ -225,7 +228,7 @@ pub fn expect_tile(c: &ControllerStimCfg, k: u32, t: &TileIn, r: &mut Pcg64) -> 
             for ray in 0..c.ctrl.n_fg {
                 let (code, w_ic) = cdp::fg_ray(
                     c.ctrl_seed,
-                    k,
+                    c.tile0 + k,
                     e.ofs,
                     ray as u16,
                     e.n,
@@ -573,6 +576,7 @@ impl Stimulus for ControllerStim {
         h.cfg_is_i.set(inp, self.c.is as u64);
         h.cfg_floor_i.set(inp, self.c.ctrl.floor_q8.into());
         h.cfg_kw_i.set(inp, self.c.ctrl.kw);
+        h.cfg_tile0_i.set(inp, self.c.tile0.into());
         self.idle += 1;
         let live = cycle > RESET_CYCLES;
         if live {
