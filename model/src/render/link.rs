@@ -18,7 +18,7 @@ use crate::num::{FormatError, Fp16, PositionFrame, QDir};
 use crate::packet::{decode, encode, Packet, PacketError, PartialBrdf, PixelOffset, Rgb16};
 use crate::params::Params;
 use crate::ray_caster::packets::{EyeResult, FgHit};
-use crate::ray_caster::trace::{DiffusePoint, EyeSample};
+use crate::ray_caster::trace::{DiffusePoint, EyeSample, RayCaster, RayCounts};
 use crate::sampling::{Domain, Stream as Rng};
 use glam::DVec3;
 
@@ -291,28 +291,15 @@ impl Link {
                 };
                 let bits = encode(&pkt, &self.params)?;
                 let ray_pkt: FgRay = self.cross(&pkt, Stream::CtrlRc, log)?;
-                let key = u64::from(tile) << 40 ^ crate::sampling::mix64(bits_key(&bits));
-                let mut rng = Rng::new(seed, Domain::FinalGather, key);
-                let s = rc.final_gather(
-                    self.frame.dequantize(ray_pkt.x),
-                    ray_pkt.omega_i.decode(),
-                    t_min,
-                    &mut rng,
+                let fh = trace_fg_ray(
+                    rc,
+                    &self.frame,
+                    tile,
+                    seed,
+                    &ray_pkt,
+                    &bits,
                     &mut stats.rays,
-                );
-                let atten = s.attenuation;
-                let mut fh = FgHit {
-                    tag: ray_pkt.tag,
-                    ofs: ray_pkt.ofs,
-                    hit: s.hit.is_some(),
-                    w_acc: rgb16(rgb64(ray_pkt.w_acc) * atten),
-                    w_ic: fp16_sat(ray_pkt.w_ic.to_f64() * atten.element_sum() / 3.0),
-                    ..FgHit::default()
-                };
-                if let Some(y) = &s.hit {
-                    fh.y = self.frame.quantize(y.x)?;
-                    fh.f_p = self.brdf(y)?;
-                }
+                )?;
                 let fh = self.cross(&fh, Stream::RcPg, log)?;
                 if let Some((q, pixel, seq)) = query {
                     q.push(crate::bandwidth::FgQuery {
@@ -330,6 +317,50 @@ impl Link {
         }
         Ok(())
     }
+}
+
+/// The ray caster's half of a final-gather ray in packet numerics (Table 7.5 in, Table 7.3
+/// out), as the render runs it and as the frame co-simulation's behavioural ray caster answers
+/// the controller RTL's rays (`pmsim cosim frame`): traced from the packet's decoded origin
+/// and direction, its random choices (glass) keyed by `tile` and the packet's bits `bits`
+/// rather than by arrival order, the weights attenuated along the path.
+pub fn trace_fg_ray(
+    rc: &RayCaster<'_>,
+    frame: &PositionFrame,
+    tile: u32,
+    fg_seed: u64,
+    ray: &FgRay,
+    bits: &crate::packet::PacketBits,
+    counts: &mut RayCounts,
+) -> Result<FgHit, FormatError> {
+    // Keep the ray off its own surface: the origin may be up to half a step per axis off.
+    let t_min = 4.0 * frame.step() + crate::ray_caster::trace::RAY_EPSILON;
+    let key = u64::from(tile) << 40 ^ crate::sampling::mix64(bits_key(bits));
+    let mut rng = Rng::new(fg_seed, Domain::FinalGather, key);
+    let s = rc.final_gather(
+        frame.dequantize(ray.x),
+        ray.omega_i.decode(),
+        t_min,
+        &mut rng,
+        counts,
+    );
+    let atten = s.attenuation;
+    let mut fh = FgHit {
+        tag: ray.tag,
+        ofs: ray.ofs,
+        hit: s.hit.is_some(),
+        w_acc: rgb16(rgb64(ray.w_acc) * atten),
+        w_ic: fp16_sat(ray.w_ic.to_f64() * atten.element_sum() / 3.0),
+        ..FgHit::default()
+    };
+    if let Some(y) = &s.hit {
+        fh.y = frame.quantize(y.x)?;
+        fh.f_p = PartialBrdf {
+            n: dir(y.n)?,
+            f_d: rgb16(y.f_d),
+        };
+    }
+    Ok(fh)
 }
 
 /// An IS/Ravg answer: the record radius (scene units), the energy table, whether `R_avg` was

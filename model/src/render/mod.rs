@@ -29,7 +29,7 @@ mod stats;
 pub mod streams;
 mod tile;
 
-pub use link::{fg_origin, rgb16};
+pub use link::{fg_origin, rgb16, trace_fg_ray};
 pub use stats::{ControllerStats, RenderStats};
 pub use streams::{Log, Recorded, Stream};
 pub use tile::{render, Queries, RenderOutput};

@@ -8,6 +8,8 @@ use anyhow::Result;
 #[cfg(pm_rtl)]
 use pm_testbench::cosim::controller::{cosim_controller, CosimArgs as CtrlArgs};
 #[cfg(pm_rtl)]
+use pm_testbench::cosim::frame::{cosim_frame, FrameArgs};
+#[cfg(pm_rtl)]
 use pm_testbench::cosim::gatherer::{cosim_gatherer, CosimArgs};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -17,6 +19,8 @@ use std::process::ExitCode;
 pub enum Unit {
     Gatherer,
     Controller,
+    /// A whole frame through the controller and gatherer RTL (docs/frame.md).
+    Frame,
 }
 
 /// Co-simulate a unit's RTL and model in lockstep on a render's recorded packet streams.
@@ -25,7 +29,11 @@ pub enum Unit {
 /// and the reordering-vs-one-FIFO figures. `controller`: the controller top on `rc_to_ctrl`
 /// with the recorded `pg_to_ctrl` results as answers (out of order, seeded delays), every
 /// output checked against the model, the recording and the golden image; default size 32x32;
-/// needs `--set irradiance_cache=false` (stage 2: importance sampling on or off).
+/// needs `--set irradiance_cache=false` (stage 2: importance sampling on or off). `frame`: the
+/// golden render first (recorded into OUT/golden), then every tile through `pm_controller` and
+/// `pm_photon_gatherer`, each in lockstep with its model, with a behavioural ray caster and
+/// DRAM between them; writes OUT/image.exr, image.png and stats.json, and ends with `frame WxH:
+/// T tiles, C cycles, M mismatches, image identical: yes|no`; default size 32x32.
 #[derive(clap::Args)]
 pub struct Args {
     #[arg(value_enum)]
@@ -63,6 +71,22 @@ pub struct Args {
     /// At most N final gathers and N controller requests per tile.
     #[arg(long, value_name = "N")]
     pub max_requests: Option<usize>,
+    /// frame: output folder (image, stats.json, the golden render's recording).
+    #[arg(long, value_name = "DIR", default_value = "out/cosim/frame")]
+    pub out: PathBuf,
+    /// frame: threads, each running groups of tiles on its own Verilated models (default: the
+    /// cores available). The bits and every cycle count are the same for any N.
+    #[arg(long, value_name = "N")]
+    pub jobs: Option<usize>,
+    /// frame: tiles per group (even); each group runs from reset.
+    #[arg(long, value_name = "N", default_value_t = 4)]
+    pub group: u32,
+    /// frame: run only group K (what a failing group's repro line names).
+    #[arg(long, value_name = "K")]
+    pub group_only: Option<usize>,
+    /// frame: the clock the frame time is given at, MHz.
+    #[arg(long, value_name = "F", default_value_t = 200.0)]
+    pub clock_mhz: f64,
 }
 
 #[cfg(not(pm_rtl))]
@@ -90,6 +114,34 @@ pub fn run(a: &Args) -> Result<ExitCode> {
                 seed: a.seed,
                 vcd: a.vcd.clone(),
                 watchdog: a.watchdog,
+            })
+        }
+        Unit::Frame => {
+            if a.double || a.no_fifo_compare || a.max_requests.is_some() || a.streams.is_some() {
+                return Err(pm_testbench::error::Error::flag(
+                    "--double/--no-fifo-compare/--max-requests/--streams",
+                    "do not apply to `cosim frame` (it renders its own streams)",
+                )
+                .into());
+            }
+            if a.tiles.is_some() || a.vcd.is_some() {
+                return Err(pm_testbench::error::Error::flag(
+                    "--tiles/--vcd",
+                    "not in `cosim frame` yet: use --group-only K for one group; waveforms of                      a frame are not written yet (docs/frame.md)",
+                )
+                .into());
+            }
+            cosim_frame(&FrameArgs {
+                scene: a.scene.clone(),
+                set: a.set.clone(),
+                size: a.size.clone(),
+                out: a.out.clone(),
+                jobs: a.jobs,
+                group: a.group,
+                seed: a.seed,
+                clock_mhz: a.clock_mhz,
+                watchdog: a.watchdog,
+                group_only: a.group_only,
             })
         }
         Unit::Gatherer => cosim_gatherer(&CosimArgs {

@@ -532,3 +532,69 @@ pub fn measure(
         lockstep: lock_s,
     })
 }
+
+/// One design in lockstep inside a loop its caller owns: a frame's units connected by a bus
+/// (`crate::cosim::frame`), where no single [`Stimulus`] drives one design. The caller fills
+/// [`Pair::inp`] each cycle; [`Pair::step`] runs the model and the RTL for the cycle with those
+/// inputs, compares every output port and keeps the last cycles for the report; [`Pair::out`]
+/// then holds the cycle's outputs (the model's, equal to the RTL's while the run passes).
+pub struct Pair<M: CycleModel> {
+    pub model: M,
+    rtl: Rtl,
+    pub inp: Vec<u32>,
+    pub out: Vec<u32>,
+    out_r: Vec<u32>,
+    ring: VecDeque<Record>,
+    hs: Handshakes,
+}
+
+impl<M: CycleModel> Pair<M> {
+    /// `model` beside a new instance of `fns` (ports checked against each other).
+    pub fn new(model: M, fns: &'static TopFns) -> anyhow::Result<Self> {
+        Rtl::check_ports(fns, model.ports())?;
+        let pm = model.ports();
+        let (iw, ow) = (pm.in_words(), pm.out_words());
+        let hs = Handshakes::new(pm);
+        Ok(Pair {
+            rtl: Rtl::new(fns, false),
+            inp: vec![0; iw],
+            out: vec![0; ow],
+            out_r: vec![0; ow],
+            ring: VecDeque::with_capacity(REPORT_RING as usize),
+            hs,
+            model,
+        })
+    }
+
+    /// One cycle with [`Pair::inp`]; the mismatch report (its repro line from `opts`) if an
+    /// output differs or an RTL assertion fired.
+    pub fn step(&mut self, cycle: u64, opts: &Options) -> Option<Box<Mismatch>> {
+        self.model.eval(&self.inp, &mut self.out);
+        self.rtl.cycle(&self.inp, &mut self.out_r);
+        self.model.tick(&self.inp);
+        let mut rec = if self.ring.len() as u64 == REPORT_RING {
+            self.ring.pop_front().unwrap_or_else(Record::empty)
+        } else {
+            Record::empty()
+        };
+        rec.fill(cycle, &self.inp, &self.out, &self.out_r, None);
+        self.ring.push_back(rec);
+        let sva = self.rtl.got_error();
+        if self.out != self.out_r || sva {
+            return Some(Box::new(report::build(
+                &self.model,
+                &self.ring,
+                cycle,
+                sva,
+                opts,
+            )));
+        }
+        self.hs.count(&self.inp, &self.out);
+        None
+    }
+
+    /// Completed handshakes per port group so far.
+    pub fn transactions(&self) -> Vec<(String, u64)> {
+        self.hs.totals()
+    }
+}
