@@ -142,6 +142,7 @@ pub fn run(a: &Args) -> Result<ExitCode> {
                 clock_mhz: a.clock_mhz,
                 watchdog: a.watchdog,
                 group_only: a.group_only,
+                ctrl_mutation: None,
             })
         }
         Unit::Gatherer => cosim_gatherer(&CosimArgs {

@@ -46,6 +46,8 @@ pub struct FrameArgs {
     pub watchdog: u64,
     /// Run only this group (the repro line of a failing group).
     pub group_only: Option<usize>,
+    /// A deliberate fault in the controller's model (tests: the lockstep must catch it).
+    pub ctrl_mutation: Option<pm_model::hw::controller::ControllerMutation>,
 }
 
 /// The default image size: 2 x 2 tiles, one group.
@@ -145,6 +147,7 @@ struct Shared<'a> {
     eye: Vec<Vec<Vec<u32>>>,
     watchdog: u64,
     repro: String,
+    mutation: Option<pm_model::hw::controller::ControllerMutation>,
 }
 
 fn run_group(
@@ -155,7 +158,9 @@ fn run_group(
     stop: &AtomicBool,
 ) -> Result<GroupOut> {
     let t0 = std::time::Instant::now();
-    let mut c = Pair::new(Controller::new(), &PM_CONTROLLER)?;
+    let mut cm = Controller::new();
+    cm.mutation = sh.mutation;
+    let mut c = Pair::new(cm, &PM_CONTROLLER)?;
     let mut g = Pair::new(real_model_n(PG_PROCESSORS), &PM_PHOTON_GATHERER)?;
     let eye = sh.eye[tile0 as usize..tile0 as usize + n].to_vec();
     let mut bus = Bus::new(
@@ -228,6 +233,25 @@ pub fn cosim_frame(a: &FrameArgs) -> Result<ExitCode> {
     let tiles = ((w / 16) * (h / 16)) as usize;
     let group = a.group as usize;
 
+    let all_groups = tiles.div_ceil(group);
+    let groups: Vec<(usize, u32, usize)> = (0..all_groups)
+        .filter(|&k| a.group_only.is_none_or(|g| g == k))
+        .map(|k| (k, (k * group) as u32, group.min(tiles - k * group)))
+        .collect();
+    if groups.is_empty() {
+        return Err(Error::flag(
+            "--group-only",
+            format!("the frame has groups 0..{all_groups}"),
+        )
+        .into());
+    }
+    // The tiles this run renders (all of them unless --group-only).
+    let mut wanted = vec![false; tiles];
+    for &(_, t0, n) in &groups {
+        wanted[t0 as usize..t0 as usize + n]
+            .iter_mut()
+            .for_each(|x| *x = true);
+    }
     // The golden render, recorded: its image, its photon maps and its Table 7.2 packets.
     std::fs::create_dir_all(&a.out).map_err(Error::path("creating", &a.out))?;
     let sdir = a.out.join("golden");
@@ -281,27 +305,9 @@ pub fn cosim_frame(a: &FrameArgs) -> Result<ExitCode> {
         eye,
         watchdog: a.watchdog,
         repro,
+        mutation: a.ctrl_mutation,
     };
 
-    let all_groups = tiles.div_ceil(group);
-    let groups: Vec<(usize, u32, usize)> = (0..all_groups)
-        .filter(|&k| a.group_only.is_none_or(|g| g == k))
-        .map(|k| (k, (k * group) as u32, group.min(tiles - k * group)))
-        .collect();
-    if groups.is_empty() {
-        return Err(Error::flag(
-            "--group-only",
-            format!("the frame has groups 0..{all_groups}"),
-        )
-        .into());
-    }
-    // The tiles this run renders (all of them unless --group-only).
-    let mut wanted = vec![false; tiles];
-    for &(_, t0, n) in &groups {
-        wanted[t0 as usize..t0 as usize + n]
-            .iter_mut()
-            .for_each(|x| *x = true);
-    }
     let jobs = a
         .jobs
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
