@@ -1,7 +1,7 @@
 //! `pmsim cosim frame` (testbench/src/cosim/frame/): a small frame of the Cornell box through
 //! the controller and gatherer RTL in lockstep with their models, bit-identical to the golden
-//! render; the same bits and per-tile cycles on one thread and on two; a fault in a model is
-//! caught; impossible flags are refused with the flag named.
+//! render; the same bits and per-tile cycles on one thread, on two, and from two shards merged;
+//! a fault in a model is caught; impossible flags are refused with the flag named.
 
 use pm_model::hw::controller::ControllerMutation;
 use pm_testbench::cosim::frame::{cosim_frame, FrameArgs};
@@ -33,6 +33,7 @@ fn args(out: &str, jobs: usize) -> FrameArgs {
         clock_mhz: 200.0,
         watchdog: 50_000,
         group_only: None,
+        shard: None,
         ctrl_mutation: None,
     }
 }
@@ -42,40 +43,88 @@ fn stats(a: &FrameArgs) -> serde_json::Value {
     serde_json::from_str(&s).unwrap()
 }
 
+/// (tile, cycle of its last pixel) of a run, by tile.
+fn tile_cycles(s: &serde_json::Value) -> Vec<(u64, u64)> {
+    let mut v: Vec<(u64, u64)> = s["tile_stats"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|t| {
+            (
+                t["tile"].as_u64().unwrap(),
+                t["done_cycle"].as_u64().unwrap(),
+            )
+        })
+        .collect();
+    v.sort();
+    v
+}
+
+fn same_image(a: &std::path::Path, b: &std::path::Path) -> bool {
+    let (a, b) = (
+        pm_model::image_io::read_exr(a).unwrap(),
+        pm_model::image_io::read_exr(b).unwrap(),
+    );
+    (a.width, a.height) == (b.width, b.height)
+        && (0..a.height).all(|y| {
+            (0..a.width).all(|x| {
+                let (p, q) = (a.get(x, y), b.get(x, y));
+                p.iter().zip(&q).all(|(u, v)| u.to_bits() == v.to_bits())
+            })
+        })
+}
+
+/// One thread, two threads, and two shards merged: the golden frame's bits and the same cycles
+/// per tile every time.
 #[test]
-fn a_frame_is_bit_identical_with_the_same_cycles_on_one_thread_and_two() {
+fn a_frame_is_bit_identical_on_one_thread_two_threads_and_two_merged_shards() {
     let one = args("one", 1);
     assert_eq!(cosim_frame(&one).unwrap(), ExitCode::SUCCESS);
     let two = args("two", 2);
     assert_eq!(cosim_frame(&two).unwrap(), ExitCode::SUCCESS);
+    let mut shards = Vec::new();
+    for i in 0..2 {
+        let mut a = args(&format!("shard{i}"), 1);
+        a.shard = Some((i, 2));
+        // A shard alone is a partial frame: its own tiles match, the run passes.
+        assert_eq!(cosim_frame(&a).unwrap(), ExitCode::SUCCESS);
+        assert_eq!(stats(&a)["tiles_rendered"], 2);
+        shards.push(a.out);
+    }
+    let merged = std::env::temp_dir().join(format!("pm_frame_cosim_{}_merged", std::process::id()));
+    assert_eq!(
+        pm_testbench::cosim::frame::part::merge(&shards, &merged).unwrap(),
+        ExitCode::SUCCESS
+    );
+    let sm: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(merged.join("stats.json")).unwrap()).unwrap();
     let (s1, s2) = (stats(&one), stats(&two));
-    for s in [&s1, &s2] {
+    for s in [&s1, &s2, &sm] {
         assert_eq!(s["image_identical"], true);
         assert_eq!(s["mismatches"], 0);
         assert_eq!(s["tiles"], 4);
+        assert_eq!(s["tiles_rendered"], 4);
         assert_eq!(s["differing_pixels"], 0);
+        assert_eq!(s["cycles"], s1["cycles"]);
+        assert_eq!(s["dram"], s1["dram"]);
+        assert_eq!(tile_cycles(s), tile_cycles(&s1));
     }
-    assert_eq!(s1["cycles"], s2["cycles"]);
-    let done = |s: &serde_json::Value| -> Vec<(u64, u64)> {
-        let mut v: Vec<(u64, u64)> = s["tile_stats"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|t| {
-                (
-                    t["tile"].as_u64().unwrap(),
-                    t["done_cycle"].as_u64().unwrap(),
-                )
-            })
-            .collect();
-        v.sort();
-        v
-    };
-    assert_eq!(done(&s1), done(&s2));
-    assert_eq!(done(&s1).len(), 4);
+    assert_eq!(tile_cycles(&s1).len(), 4);
     assert!(s1["cycles"].as_u64().unwrap() > 0);
-    // The frame the RTL wrote is the golden render's, bit for bit.
-    assert!(one.out.join("image.exr").is_file() && one.out.join("image.png").is_file());
+    // The frames the RTL wrote are the golden render's, bit for bit.
+    for d in [&one.out, &two.out, &merged] {
+        assert!(same_image(
+            &d.join("image.exr"),
+            &one.out.join("golden.exr")
+        ));
+    }
+    // A tile missing or twice is refused.
+    let e = pm_testbench::cosim::frame::part::merge(&shards[..1], &merged).unwrap_err();
+    assert!(format!("{e:#}").contains("missing"), "{e:#}");
+    let e =
+        pm_testbench::cosim::frame::part::merge(&[shards[0].clone(), shards[0].clone()], &merged)
+            .unwrap_err();
+    assert!(format!("{e:#}").contains("more than one part"), "{e:#}");
 }
 
 #[test]
@@ -103,6 +152,16 @@ fn impossible_flags_are_refused_by_name() {
     a.group_only = Some(9);
     let e = format!("{:#}", cosim_frame(&a).unwrap_err());
     assert!(e.contains("--group-only"), "{e}");
+    let mut a = args("flags", 1);
+    a.shard = Some((3, 2));
+    let e = format!("{:#}", cosim_frame(&a).unwrap_err());
+    assert!(e.contains("--shard"), "{e}");
+    assert!(pm_testbench::cosim::frame::parse_shard("2/2").is_err());
+    assert!(pm_testbench::cosim::frame::parse_shard("1/x").is_err());
+    assert_eq!(
+        pm_testbench::cosim::frame::parse_shard("1/4").unwrap(),
+        (1, 4)
+    );
     let mut a = args("flags", 1);
     a.size = Some("40x32".into());
     let e = format!("{:#}", cosim_frame(&a).unwrap_err());

@@ -248,7 +248,7 @@ impl Default for DramConfig {
 }
 
 /// The memory's counters.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct DramStats {
     /// Reads accepted.
     pub requests: u64,

@@ -79,11 +79,15 @@ pub struct Args {
     #[arg(long, value_name = "N")]
     pub jobs: Option<usize>,
     /// frame: tiles per group (even); each group runs from reset.
-    #[arg(long, value_name = "N", default_value_t = 4)]
+    #[arg(long, value_name = "N", default_value_t = 2)]
     pub group: u32,
     /// frame: run only group K (what a failing group's repro line names).
     #[arg(long, value_name = "K")]
     pub group_only: Option<usize>,
+    /// frame: run every N-th group from group I (`I/N`, 0 <= I < N): a partial frame in --out
+    /// for `pmsim merge` (a Slurm array runs one shard per task: scripts/slurm/).
+    #[arg(long, value_name = "I/N")]
+    pub shard: Option<String>,
     /// frame: the clock the frame time is given at, MHz.
     #[arg(long, value_name = "F", default_value_t = 200.0)]
     pub clock_mhz: f64,
@@ -142,6 +146,11 @@ pub fn run(a: &Args) -> Result<ExitCode> {
                 clock_mhz: a.clock_mhz,
                 watchdog: a.watchdog,
                 group_only: a.group_only,
+                shard: a
+                    .shard
+                    .as_deref()
+                    .map(pm_testbench::cosim::frame::parse_shard)
+                    .transpose()?,
                 ctrl_mutation: None,
             })
         }

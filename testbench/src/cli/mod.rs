@@ -1,5 +1,5 @@
 //! `pmsim`'s subcommands, one file each: its clap `Args` (help texts and defaults) and its
-//! `run`. `src/main.rs` only lists them. RTL commands: [`selftest`], [`fp16`], [`cosim`],
+//! `run`. `src/main.rs` only lists them. RTL commands: [`selftest`], [`fp16`], [`cosim`], [`merge`],
 //! [`bench`] (`lockstep`, `gatherer`); model commands: [`render`], [`reference`], [`sweep`], [`bandwidth`],
 //! [`packets`], [`gen_rtl`], [`bench`] (`knn`). Without Verilator at build time (no `pm_rtl`
 //! cfg, see `build.rs`) the RTL commands fail with [`needs_verilator`]'s one line.
@@ -9,6 +9,7 @@ pub mod bench;
 pub mod cosim;
 pub mod fp16;
 pub mod gen_rtl;
+pub mod merge;
 pub mod packets;
 pub mod reference;
 pub mod render;

@@ -98,7 +98,7 @@ struct PgH {
 }
 
 /// Per-unit activity counters of a run (cycles in which each handshake or state held).
-#[derive(Clone, Debug, Default, serde::Serialize)]
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Activity {
     pub eye_packets: u64,
     pub requests: u64,
@@ -119,6 +119,26 @@ pub struct Activity {
     pub occupancy_max: u64,
     /// Occupancy sampled every `OCC_EVERY` cycles, for the chart.
     pub occupancy_trace: Vec<u32>,
+}
+
+impl Activity {
+    /// Counters of two runs together (the trace of `o` after this one's).
+    pub fn add(&mut self, o: &Activity) {
+        self.eye_packets += o.eye_packets;
+        self.requests += o.requests;
+        self.rays += o.rays;
+        self.tile_ends += o.tile_ends;
+        self.results += o.results;
+        self.pixels += o.pixels;
+        self.ctrl_req_stall += o.ctrl_req_stall;
+        self.ctrl_ray_stall += o.ctrl_ray_stall;
+        self.pg_fg_refused += o.pg_fg_refused;
+        self.pg_req_refused += o.pg_req_refused;
+        self.pg_res_stall += o.pg_res_stall;
+        self.occupancy_sum += o.occupancy_sum;
+        self.occupancy_max = self.occupancy_max.max(o.occupancy_max);
+        self.occupancy_trace.extend(&o.occupancy_trace);
+    }
 }
 
 /// Occupancy trace sampling period, cycles.

@@ -12,16 +12,16 @@
 //! `src/cli/cosim.rs`.
 
 pub mod bus;
+pub mod part;
 
 use crate::cosim::gatherer::real_model_n;
 use crate::error::Error;
 use crate::harness::lockstep::{Options, Pair};
-use crate::harness::report::Mismatch;
 use crate::stim::controller::scene_config;
 use crate::verilated::{PM_CONTROLLER, PM_PHOTON_GATHERER};
 use anyhow::{Context, Result};
-use bus::{Activity, Bus, BusCfg, CtrlSetup, RayCasterCtx};
-use pm_model::gatherer::memory::DramStats;
+use bus::{Bus, BusCfg, CtrlSetup, RayCasterCtx};
+use part::{GroupRecord, Part, PART_FORMAT};
 use pm_model::hw::controller::Controller;
 use pm_model::hw::ctrl_tile_store::eye_w;
 use pm_model::params::PG_PROCESSORS;
@@ -46,69 +46,36 @@ pub struct FrameArgs {
     pub watchdog: u64,
     /// Run only this group (the repro line of a failing group).
     pub group_only: Option<usize>,
+    /// `(I, N)`: run only the groups `g` with `g mod N == I` (a partial frame for `pmsim merge`).
+    pub shard: Option<(usize, usize)>,
     /// A deliberate fault in the controller's model (tests: the lockstep must catch it).
     pub ctrl_mutation: Option<pm_model::hw::controller::ControllerMutation>,
 }
 
-/// The default image size: 2 x 2 tiles, one group.
+/// The default image size: 2 x 2 tiles, two groups of the default 2 tiles (one per core).
 pub const DEFAULT_SIZE: &str = "32x32";
+/// `cosim frame`'s `[run]` overrides of the scene, each replaced by a `--set` of its key: a
+/// frame that takes a few minutes on 2 cores (docs/frame.md "Defaults"). Irradiance caching
+/// is off because the controller RTL does not do it yet (issue 12, stage 3).
+pub const FRAME_DEFAULTS: &[(&str, &str)] = &[
+    ("final_gather_rays", "16"),
+    ("global_photons", "20000"),
+    ("caustic_photons", "5000"),
+    ("irradiance_cache", "false"),
+];
 /// The clock the frame time is given at, MHz (docs/frame.md).
 pub const DEFAULT_CLOCK_MHZ: f64 = 200.0;
 
-/// What one group of tiles ended with.
-#[derive(Debug, Default)]
-struct GroupOut {
-    group: usize,
-    tile0: u32,
-    cycles: u64,
-    /// Per tile: the cycle (from the group's reset) its last pixel left.
-    tile_done: Vec<u64>,
-    pixels: Vec<Vec<[u16; 3]>>,
-    act: Activity,
-    mem: DramStats,
-    pg_bytes: u64,
-    ctrl_transactions: Vec<(String, u64)>,
-    pg_transactions: Vec<(String, u64)>,
-    mismatch: Option<(String, Box<Mismatch>)>,
-    errors: Vec<String>,
-    stuck: Option<String>,
-    secs: f64,
-}
-
-/// One tile's figures in stats.json.
-#[derive(serde::Serialize)]
-struct TileStat {
-    tile: u32,
-    group: usize,
-    /// Cycle of the group (from reset) the tile's last pixel left.
-    done_cycle: u64,
-}
-
-#[derive(serde::Serialize)]
-struct FrameStats {
-    scene: String,
-    width: u32,
-    height: u32,
-    tiles: usize,
-    group_tiles: u32,
-    groups: usize,
-    jobs: usize,
-    /// Sum over groups of their cycles (each group from reset).
-    cycles: u64,
-    clock_mhz: f64,
-    frame_ms: f64,
-    dram: DramStats,
-    gatherer_line_bytes: u64,
-    mismatches: usize,
-    image_identical: bool,
-    differing_pixels: usize,
-    bus: BusCfg,
-    activity: Activity,
-    /// Fraction of the frame's cycles each unit's handshakes were busy.
-    utilisation: std::collections::BTreeMap<String, f64>,
-    tile_stats: Vec<TileStat>,
-    wall_seconds: f64,
-    lockstep_cycles_per_second: f64,
+/// `I/N` of `--shard`.
+pub fn parse_shard(s: &str) -> Result<(usize, usize)> {
+    let bad = |why: &str| Error::flag("--shard", format!("{s:?}: {why}"));
+    let (i, n) = s.split_once('/').ok_or_else(|| bad("give I/N, e.g. 0/4"))?;
+    let i: usize = i.trim().parse().map_err(|_| bad("I is not a number"))?;
+    let n: usize = n.trim().parse().map_err(|_| bad("N is not a number"))?;
+    if n == 0 || i >= n {
+        return Err(bad("need 0 <= I < N").into());
+    }
+    Ok((i, n))
 }
 
 fn check_flags(a: &FrameArgs) -> Result<()> {
@@ -121,6 +88,11 @@ fn check_flags(a: &FrameArgs) -> Result<()> {
             ),
         )
         .into());
+    }
+    if let Some((i, n)) = a.shard {
+        if n == 0 || i >= n {
+            return Err(Error::flag("--shard", format!("{i}/{n}: need 0 <= I < N")).into());
+        }
     }
     if a.jobs == Some(0) {
         return Err(Error::flag("--jobs", "0 threads run nothing: give at least 1").into());
@@ -156,8 +128,7 @@ fn run_group(
     tile0: u32,
     n: usize,
     stop: &AtomicBool,
-) -> Result<GroupOut> {
-    let t0 = std::time::Instant::now();
+) -> Result<GroupRecord> {
     let mut cm = Controller::new();
     cm.mutation = sh.mutation;
     let mut c = Pair::new(cm, &PM_CONTROLLER)?;
@@ -181,27 +152,30 @@ fn run_group(
     };
     let mut cprev = vec![0u32; c.out.len()];
     let mut gprev = vec![0u32; g.out.len()];
-    let mut out = GroupOut {
+    let mut out = GroupRecord {
         group,
         tile0,
-        ..GroupOut::default()
+        ..GroupRecord::default()
     };
     let mut cycle = 0u64;
     loop {
         bus.drive(cycle, &cprev, &gprev, &mut c.inp, &mut g.inp);
-        if let Some(m) = c.step(cycle, &opts) {
-            out.mismatch = Some(("pm_controller".into(), m));
-        } else if let Some(m) = g.step(cycle, &opts) {
-            out.mismatch = Some(("pm_photon_gatherer".into(), m));
-        }
+        let m = match c.step(cycle, &opts) {
+            Some(m) => Some(("pm_controller", m)),
+            None => g.step(cycle, &opts).map(|m| ("pm_photon_gatherer", m)),
+        };
         cycle += 1;
-        if out.mismatch.is_some() || bus.done() || bus.stuck.is_some() || !bus.errors.is_empty() {
+        if let Some((unit, m)) = m {
+            out.failures.push(format!("{unit}:\n{m}"));
+            break;
+        }
+        if bus.done() || bus.stuck.is_some() || !bus.errors.is_empty() {
             break;
         }
         cprev.copy_from_slice(&c.out);
         gprev.copy_from_slice(&g.out);
         if cycle % 65_536 == 0 && stop.load(Ordering::Relaxed) {
-            out.errors.push("stopped: another group failed".into());
+            out.failures.push("stopped: another group failed".into());
             break;
         }
     }
@@ -213,17 +187,22 @@ fn run_group(
     out.tile_done = std::mem::take(&mut bus.tile_done);
     out.pixels = std::mem::take(&mut bus.pixels);
     out.act = std::mem::take(&mut bus.act);
-    out.errors.extend(std::mem::take(&mut bus.errors));
-    out.stuck = bus.stuck.take();
-    out.secs = t0.elapsed().as_secs_f64();
+    out.failures.extend(std::mem::take(&mut bus.errors));
+    out.failures.extend(bus.stuck.take());
     Ok(out)
 }
 
 /// Run `pmsim cosim frame`.
 pub fn cosim_frame(a: &FrameArgs) -> Result<ExitCode> {
     check_flags(a)?;
-    let t_all = std::time::Instant::now();
-    let mut scene = pm_model::scene::load_with_run_overrides(&a.scene, &a.set)
+    // The frame's defaults, then the user's overrides (a key set twice: the last one wins).
+    let mut sets: Vec<String> = FRAME_DEFAULTS
+        .iter()
+        .filter(|(k, _)| !a.set.iter().any(|s| s.split('=').next() == Some(*k)))
+        .map(|(k, v)| format!("{k}={v}"))
+        .collect();
+    sets.extend(a.set.iter().cloned());
+    let mut scene = pm_model::scene::load_with_run_overrides(&a.scene, &sets)
         .map_err(|e| Error::Model(e.into()))?;
     let size = a.size.as_deref().unwrap_or(DEFAULT_SIZE);
     let (w, h) = crate::study::sweep::parse_size(size)?;
@@ -236,29 +215,25 @@ pub fn cosim_frame(a: &FrameArgs) -> Result<ExitCode> {
     let all_groups = tiles.div_ceil(group);
     let groups: Vec<(usize, u32, usize)> = (0..all_groups)
         .filter(|&k| a.group_only.is_none_or(|g| g == k))
+        .filter(|&k| a.shard.is_none_or(|(i, n)| k % n == i))
         .map(|k| (k, (k * group) as u32, group.min(tiles - k * group)))
         .collect();
     if groups.is_empty() {
         return Err(Error::flag(
-            "--group-only",
-            format!("the frame has groups 0..{all_groups}"),
+            "--group-only/--shard",
+            format!("no group selected: the frame has groups 0..{all_groups}"),
         )
         .into());
-    }
-    // The tiles this run renders (all of them unless --group-only).
-    let mut wanted = vec![false; tiles];
-    for &(_, t0, n) in &groups {
-        wanted[t0 as usize..t0 as usize + n]
-            .iter_mut()
-            .for_each(|x| *x = true);
     }
     // The golden render, recorded: its image, its photon maps and its Table 7.2 packets.
     std::fs::create_dir_all(&a.out).map_err(Error::path("creating", &a.out))?;
     let sdir = a.out.join("golden");
     std::fs::create_dir_all(&sdir).map_err(Error::path("creating", &sdir))?;
     println!(
-        "cosim frame: {} at {w}x{h}, {tiles} tiles in groups of {group}; golden render first",
-        a.scene.display()
+        "cosim frame: {} at {w}x{h}, {tiles} tiles in groups of {group}, with --set {}; golden \
+         render first",
+        a.scene.display(),
+        sets.join(" --set ")
     );
     let opts = pm_model::render::RenderOptions {
         record: Some(&sdir),
@@ -283,7 +258,7 @@ pub fn cosim_frame(a: &FrameArgs) -> Result<ExitCode> {
     let rc = pm_model::ray_caster::trace::RayCaster::new(&scene, &bvh);
     let run = scene.run();
     let mut repro = format!("pmsim cosim frame {} --size {w}x{h}", a.scene.display());
-    for s in &a.set {
+    for s in &sets {
         repro.push_str(&format!(" --set {s}"));
     }
     repro.push_str(&format!(" --group {} --seed {}", a.group, a.seed));
@@ -319,7 +294,7 @@ pub fn cosim_frame(a: &FrameArgs) -> Result<ExitCode> {
     );
     let next = AtomicUsize::new(0);
     let stop = AtomicBool::new(false);
-    let results: Mutex<Vec<Result<GroupOut>>> = Mutex::new(Vec::new());
+    let results: Mutex<Vec<Result<GroupRecord>>> = Mutex::new(Vec::new());
     let t_sim = std::time::Instant::now();
     std::thread::scope(|s| {
         for _ in 0..jobs {
@@ -331,11 +306,10 @@ pub fn cosim_frame(a: &FrameArgs) -> Result<ExitCode> {
                 if stop.load(Ordering::Relaxed) {
                     break;
                 }
+                let t = std::time::Instant::now();
                 let r = run_group(&sh, gi, t0, n, &stop);
-                let failed = match &r {
-                    Ok(o) => o.mismatch.is_some() || o.stuck.is_some() || !o.errors.is_empty(),
-                    Err(_) => true,
-                };
+                let secs = t.elapsed().as_secs_f64();
+                let failed = r.as_ref().map_or(true, |o| !o.failures.is_empty());
                 if failed {
                     stop.store(true, Ordering::Relaxed);
                 }
@@ -344,8 +318,8 @@ pub fn cosim_frame(a: &FrameArgs) -> Result<ExitCode> {
                         "group {gi} (tiles {t0}..{}): {} cycles, {:.1} s, {:.0} cycles/s{}",
                         t0 as usize + n,
                         o.cycles,
-                        o.secs,
-                        o.cycles as f64 / o.secs.max(1e-9),
+                        secs,
+                        o.cycles as f64 / secs.max(1e-9),
                         if failed { ", FAILED" } else { "" }
                     );
                 }
@@ -354,180 +328,33 @@ pub fn cosim_frame(a: &FrameArgs) -> Result<ExitCode> {
         }
     });
     let sim_secs = t_sim.elapsed().as_secs_f64();
-    let mut outs = Vec::new();
+    let mut recs = Vec::new();
     for r in results.into_inner().expect("results lock") {
-        outs.push(r?);
+        recs.push(r?);
     }
-    outs.sort_by_key(|o| o.group);
-
-    // The RTL's frame, beside the golden one.
-    let mut img = pm_model::image_io::Image::new(w, h);
-    let mut done = vec![false; tiles];
-    let tiles_x = w / 16;
-    for o in &outs {
-        for (k, px) in o.pixels.iter().enumerate() {
-            if px.len() != 256 {
-                continue;
-            }
-            let t = o.tile0 + k as u32;
-            done[t as usize] = true;
-            let (x0, y0) = ((t % tiles_x) * 16, (t / tiles_x) * 16);
-            for (i, p) in px.iter().enumerate() {
-                let f = |b: u16| pm_model::num::Fp16::from_bits(b).to_f32();
-                img.set(
-                    x0 + i as u32 % 16,
-                    y0 + i as u32 / 16,
-                    [f(p[0]), f(p[1]), f(p[2])],
-                );
-            }
-        }
-    }
-    let mut differing = 0usize;
-    for y in 0..h {
-        for x in 0..w {
-            if !wanted[((y / 16) * tiles_x + x / 16) as usize] {
-                continue;
-            }
-            let (a, b) = (img.get(x, y), golden.get(x, y));
-            if a.iter()
-                .zip(b.iter())
-                .any(|(p, q)| p.to_bits() != q.to_bits())
-            {
-                differing += 1;
-            }
-        }
-    }
-    let complete = done.iter().zip(&wanted).all(|(&d, &w)| d || !w);
-    let identical = complete && differing == 0;
-    pm_model::image_io::write_exr(&img, &a.out.join("image.exr")).map_err(pm_model::Error::from)?;
-    pm_model::image_io::write_png(&img, &a.out.join("image.png")).map_err(pm_model::Error::from)?;
-
-    let mut mismatches = 0usize;
-    for o in &outs {
-        if let Some((unit, m)) = &o.mismatch {
-            println!("group {} ({unit}):\n{m}", o.group);
-            mismatches += 1;
-        }
-        for e in &o.errors {
-            println!("group {}: {e}", o.group);
-            mismatches += 1;
-        }
-        if let Some(s) = &o.stuck {
-            println!("group {}: {s}", o.group);
-            mismatches += 1;
-        }
-    }
-    let cycles: u64 = outs.iter().map(|o| o.cycles).sum();
-    let mut act = Activity::default();
-    let mut dram = DramStats::default();
-    let mut pg_bytes = 0;
-    let mut util: std::collections::BTreeMap<String, f64> = Default::default();
-    for o in &outs {
-        let x = &o.act;
-        act.eye_packets += x.eye_packets;
-        act.requests += x.requests;
-        act.rays += x.rays;
-        act.tile_ends += x.tile_ends;
-        act.results += x.results;
-        act.pixels += x.pixels;
-        act.ctrl_req_stall += x.ctrl_req_stall;
-        act.ctrl_ray_stall += x.ctrl_ray_stall;
-        act.pg_fg_refused += x.pg_fg_refused;
-        act.pg_req_refused += x.pg_req_refused;
-        act.pg_res_stall += x.pg_res_stall;
-        act.occupancy_sum += x.occupancy_sum;
-        act.occupancy_max = act.occupancy_max.max(x.occupancy_max);
-        act.occupancy_trace.extend(&x.occupancy_trace);
-        dram.requests += o.mem.requests;
-        dram.bytes += o.mem.bytes;
-        pg_bytes += o.pg_bytes;
-        for (name, n) in o
-            .ctrl_transactions
-            .iter()
-            .map(|(k, v)| (format!("pm_controller {k}"), v))
-            .chain(
-                o.pg_transactions
-                    .iter()
-                    .map(|(k, v)| (format!("pm_photon_gatherer {k}"), v)),
-            )
-        {
-            *util.entry(name).or_default() += *n as f64;
-        }
-    }
-    for v in util.values_mut() {
-        *v /= cycles.max(1) as f64;
-    }
-    let tile_stats: Vec<TileStat> = outs
-        .iter()
-        .flat_map(|o| {
-            o.tile_done.iter().enumerate().map(move |(k, &c)| TileStat {
-                tile: o.tile0 + k as u32,
-                group: o.group,
-                done_cycle: c,
-            })
-        })
-        .collect();
-    let frame_ms = cycles as f64 / (a.clock_mhz * 1e3);
-    let stats = FrameStats {
+    recs.sort_by_key(|g| g.group);
+    let cycles: u64 = recs.iter().map(|g| g.cycles).sum();
+    println!(
+        "lockstep: {cycles} cycles in {sim_secs:.1} s on {jobs} thread(s), {:.0} cycles/s",
+        cycles as f64 / sim_secs.max(1e-9)
+    );
+    let part = Part {
+        format: PART_FORMAT.into(),
         scene: a.scene.display().to_string(),
         width: w,
         height: h,
-        tiles,
+        set: sets.clone(),
         group_tiles: a.group,
-        groups: groups.len(),
-        jobs,
-        cycles,
+        groups_total: all_groups,
+        shard: a.shard.map_or([0, 1], |(i, n)| [i, n]),
         clock_mhz: a.clock_mhz,
-        frame_ms,
-        dram,
-        gatherer_line_bytes: pg_bytes,
-        mismatches,
-        image_identical: identical,
-        differing_pixels: differing,
-        bus: BusCfg::default(),
-        activity: act,
-        utilisation: util,
-        tile_stats,
-        wall_seconds: t_all.elapsed().as_secs_f64(),
-        lockstep_cycles_per_second: cycles as f64 / sim_secs.max(1e-9),
+        groups: recs,
     };
-    let sp = a.out.join("stats.json");
-    let json = serde_json::to_string_pretty(&stats).context("stats.json")?;
-    std::fs::write(&sp, json).map_err(Error::path("writing", &sp))?;
-    println!(
-        "{} rays, {} requests, {} results; DRAM {} bytes; frame time {frame_ms:.3} ms at {} MHz; \
-         {:.0} cycles/s in lockstep over {jobs} thread(s); {} and {} in {}",
-        stats.activity.rays,
-        stats.activity.requests,
-        stats.activity.results,
-        stats.dram.bytes,
-        a.clock_mhz,
-        stats.lockstep_cycles_per_second,
-        a.out.join("image.exr").display(),
-        sp.display(),
-        a.out.display()
-    );
-    if !complete {
-        println!(
-            "{} of the {} tiles asked for finished: the image is not complete",
-            done.iter().filter(|&&d| d).count(),
-            wanted.iter().filter(|&&w| w).count()
-        );
-    } else if differing > 0 {
-        println!(
-            "{differing} pixels differ from the golden render ({})",
-            sdir.display()
-        );
-    }
-    println!(
-        "frame {w}x{h}: {tiles} tiles, {cycles} cycles, {mismatches} mismatches, image identical: {}",
-        if identical { "yes" } else { "no" }
-    );
-    Ok(if identical && mismatches == 0 {
-        ExitCode::SUCCESS
-    } else {
-        ExitCode::FAILURE
-    })
+    part::write_part(&a.out, &part)?;
+    pm_model::image_io::write_exr(&golden, &a.out.join("golden.exr"))
+        .map_err(pm_model::Error::from)?;
+    let whole = a.shard.is_none() && a.group_only.is_none();
+    part::finish(&[part], &golden, &a.out, BusCfg::default(), whole)
 }
 
 /// Words of a recorded packet for a port of `n` bits.
