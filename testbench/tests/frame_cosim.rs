@@ -34,6 +34,7 @@ fn args(out: &str, jobs: usize) -> FrameArgs {
         watchdog: 50_000,
         group_only: None,
         shard: None,
+        vcd: None,
         ctrl_mutation: None,
     }
 }

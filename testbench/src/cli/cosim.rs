@@ -56,7 +56,8 @@ pub struct Args {
     pub tiles: Option<usize>,
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Waveforms of the last 2000 cycles before a mismatch in DIR.
+    /// Waveforms of the last 2000 cycles before a mismatch in DIR (frame: every cycle of the
+    /// `--group-only` group, both units, DIR/pm_controller/ and DIR/pm_photon_gatherer/).
     #[arg(long, value_name = "DIR")]
     pub vcd: Option<PathBuf>,
     /// Cycles without progress before the watchdog stops the run.
@@ -128,10 +129,10 @@ pub fn run(a: &Args) -> Result<ExitCode> {
                 )
                 .into());
             }
-            if a.tiles.is_some() || a.vcd.is_some() {
+            if a.tiles.is_some() {
                 return Err(pm_testbench::error::Error::flag(
-                    "--tiles/--vcd",
-                    "not in `cosim frame` yet: use --group-only K for one group; waveforms of                      a frame are not written yet (docs/frame.md)",
+                    "--tiles",
+                    "not in `cosim frame`: --group-only K runs one group, --shard I/N a part",
                 )
                 .into());
             }
@@ -151,6 +152,7 @@ pub fn run(a: &Args) -> Result<ExitCode> {
                     .as_deref()
                     .map(pm_testbench::cosim::frame::parse_shard)
                     .transpose()?,
+                vcd: a.vcd.clone(),
                 ctrl_mutation: None,
             })
         }

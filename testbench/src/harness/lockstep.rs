@@ -546,6 +546,9 @@ pub struct Pair<M: CycleModel> {
     out_r: Vec<u32>,
     ring: VecDeque<Record>,
     hs: Handshakes,
+    /// Full waveforms: the model's writer and its post-edge buffers.
+    vcd: Option<(ModelVcd, Vec<u32>, Vec<u64>)>,
+    vcd_error: Option<anyhow::Error>,
 }
 
 impl<M: CycleModel> Pair<M> {
@@ -562,8 +565,39 @@ impl<M: CycleModel> Pair<M> {
             out_r: vec![0; ow],
             ring: VecDeque::with_capacity(REPORT_RING as usize),
             hs,
+            vcd: None,
+            vcd_error: None,
             model,
         })
+    }
+
+    /// As [`Pair::new`], with every cycle's waveforms into `dir/rtl.vcd` (Verilator) and
+    /// `dir/model.vcd` (the same names and hierarchy); returns the two paths too.
+    pub fn traced(
+        model: M,
+        fns: &'static TopFns,
+        dir: &Path,
+    ) -> anyhow::Result<(Self, [PathBuf; 2])> {
+        crate::harness::vcd::check_dir(dir)?;
+        let mut p = Self::new(model, fns)?;
+        p.rtl = Rtl::new(fns, true);
+        let (r, m) = (dir.join("rtl.vcd"), dir.join("model.vcd"));
+        p.rtl.vcd_open(&r)?;
+        let v = ModelVcd::create(&m, &p.model)?;
+        p.vcd = Some((v, vec![0; p.out.len()], Vec::new()));
+        Ok((p, [r, m]))
+    }
+
+    /// Close the waveforms (if any), flushing both files.
+    pub fn finish(&mut self) -> anyhow::Result<()> {
+        self.rtl.vcd_close();
+        if let Some((v, _, _)) = self.vcd.take() {
+            v.finish()?;
+        }
+        match self.vcd_error.take() {
+            Some(e) => Err(e.context("the model's waveform stopped")),
+            None => Ok(()),
+        }
     }
 
     /// One cycle with [`Pair::inp`]; the mismatch report (its repro line from `opts`) if an
@@ -572,6 +606,16 @@ impl<M: CycleModel> Pair<M> {
         self.model.eval(&self.inp, &mut self.out);
         self.rtl.cycle(&self.inp, &mut self.out_r);
         self.model.tick(&self.inp);
+        if let Some((v, post, trace)) = &mut self.vcd {
+            self.model.eval(&self.inp, post);
+            self.model.trace_values(trace);
+            // A waveform that cannot be written is not a mismatch: the waves stop, and
+            // `finish` reports why.
+            if let Err(e) = v.cycle(cycle, &self.inp, &self.out, post, trace) {
+                self.vcd = None;
+                self.vcd_error = Some(e);
+            }
+        }
         let mut rec = if self.ring.len() as u64 == REPORT_RING {
             self.ring.pop_front().unwrap_or_else(Record::empty)
         } else {

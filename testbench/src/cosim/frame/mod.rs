@@ -48,6 +48,9 @@ pub struct FrameArgs {
     pub group_only: Option<usize>,
     /// `(I, N)`: run only the groups `g` with `g mod N == I` (a partial frame for `pmsim merge`).
     pub shard: Option<(usize, usize)>,
+    /// Every cycle's waveforms of both units into `DIR/pm_controller/` and
+    /// `DIR/pm_photon_gatherer/` (`rtl.vcd`, `model.vcd`); needs `group_only`.
+    pub vcd: Option<PathBuf>,
     /// A deliberate fault in the controller's model (tests: the lockstep must catch it).
     pub ctrl_mutation: Option<pm_model::hw::controller::ControllerMutation>,
 }
@@ -94,6 +97,13 @@ fn check_flags(a: &FrameArgs) -> Result<()> {
             return Err(Error::flag("--shard", format!("{i}/{n}: need 0 <= I < N")).into());
         }
     }
+    if a.vcd.is_some() && a.group_only.is_none() {
+        return Err(Error::flag(
+            "--vcd",
+            "a frame's waveforms would be tens of GB: choose one group with --group-only K",
+        )
+        .into());
+    }
     if a.jobs == Some(0) {
         return Err(Error::flag("--jobs", "0 threads run nothing: give at least 1").into());
     }
@@ -120,6 +130,7 @@ struct Shared<'a> {
     watchdog: u64,
     repro: String,
     mutation: Option<pm_model::hw::controller::ControllerMutation>,
+    vcd: Option<PathBuf>,
 }
 
 fn run_group(
@@ -131,8 +142,21 @@ fn run_group(
 ) -> Result<GroupRecord> {
     let mut cm = Controller::new();
     cm.mutation = sh.mutation;
-    let mut c = Pair::new(cm, &PM_CONTROLLER)?;
-    let mut g = Pair::new(real_model_n(PG_PROCESSORS), &PM_PHOTON_GATHERER)?;
+    let gm = real_model_n(PG_PROCESSORS);
+    let (mut c, mut g) = match &sh.vcd {
+        Some(d) => {
+            let (c, fc) = Pair::traced(cm, &PM_CONTROLLER, &d.join("pm_controller"))?;
+            let (g, fg) = Pair::traced(gm, &PM_PHOTON_GATHERER, &d.join("pm_photon_gatherer"))?;
+            for f in fc.iter().chain(&fg) {
+                println!("waveform: {}", f.display());
+            }
+            (c, g)
+        }
+        None => (
+            Pair::new(cm, &PM_CONTROLLER)?,
+            Pair::new(gm, &PM_PHOTON_GATHERER)?,
+        ),
+    };
     let eye = sh.eye[tile0 as usize..tile0 as usize + n].to_vec();
     let mut bus = Bus::new(
         BusCfg::default(),
@@ -179,6 +203,8 @@ fn run_group(
             break;
         }
     }
+    c.finish()?;
+    g.finish()?;
     out.cycles = cycle;
     out.pg_bytes = bus.pg_bytes(&g.out);
     out.mem = bus.mem_stats();
@@ -281,6 +307,7 @@ pub fn cosim_frame(a: &FrameArgs) -> Result<ExitCode> {
         watchdog: a.watchdog,
         repro,
         mutation: a.ctrl_mutation,
+        vcd: a.vcd.clone(),
     };
 
     let jobs = a
