@@ -132,11 +132,26 @@ fn a_frame_is_bit_identical_on_one_thread_two_threads_and_two_merged_shards() {
 fn a_fault_in_the_controller_model_stops_the_frame_at_a_mismatch() {
     let mut a = args("fault", 1);
     a.group_only = Some(1);
-    a.ctrl_mutation = Some(ControllerMutation::WaccBit);
+    // The V uniform hashed with the wrong dimension: the first ray of the send phase differs.
+    a.ctrl_mutation = Some(ControllerMutation::HashDim);
     assert_eq!(cosim_frame(&a).unwrap(), ExitCode::FAILURE);
     let s = stats(&a);
     assert_eq!(s["mismatches"], 1);
     assert_eq!(s["image_identical"], false);
+    assert!(s["cycles"].as_u64().unwrap() > 10_000, "{}", s["cycles"]);
+    // The window before the mismatch, from both sides of both units.
+    for unit in ["pm_controller", "pm_photon_gatherer"] {
+        for side in ["rtl.vcd", "model.vcd"] {
+            let f = a.out.join("waves/group-1").join(unit).join(side);
+            let text = std::fs::read_to_string(&f).unwrap_or_default();
+            assert!(text.contains("$enddefinitions"), "{}", f.display());
+            assert!(
+                text.lines().any(|l| l.starts_with('#')),
+                "{} has no times",
+                f.display()
+            );
+        }
+    }
 }
 
 #[test]

@@ -549,6 +549,8 @@ pub struct Pair<M: CycleModel> {
     /// Full waveforms: the model's writer and its post-edge buffers.
     vcd: Option<(ModelVcd, Vec<u32>, Vec<u64>)>,
     vcd_error: Option<anyhow::Error>,
+    /// Waveforms to open at this cycle.
+    trace_at: Option<(u64, [PathBuf; 2])>,
 }
 
 impl<M: CycleModel> Pair<M> {
@@ -567,25 +569,33 @@ impl<M: CycleModel> Pair<M> {
             hs,
             vcd: None,
             vcd_error: None,
+            trace_at: None,
             model,
         })
     }
 
-    /// As [`Pair::new`], with every cycle's waveforms into `dir/rtl.vcd` (Verilator) and
-    /// `dir/model.vcd` (the same names and hierarchy); returns the two paths too.
+    /// As [`Pair::new`], with the waveforms of every cycle from `from` on into `dir/rtl.vcd`
+    /// (Verilator) and `dir/model.vcd` (the same names and hierarchy); returns the two paths
+    /// too. The files are created when cycle `from` is stepped.
     pub fn traced(
         model: M,
         fns: &'static TopFns,
         dir: &Path,
+        from: u64,
     ) -> anyhow::Result<(Self, [PathBuf; 2])> {
         crate::harness::vcd::check_dir(dir)?;
         let mut p = Self::new(model, fns)?;
         p.rtl = Rtl::new(fns, true);
-        let (r, m) = (dir.join("rtl.vcd"), dir.join("model.vcd"));
-        p.rtl.vcd_open(&r)?;
-        let v = ModelVcd::create(&m, &p.model)?;
-        p.vcd = Some((v, vec![0; p.out.len()], Vec::new()));
-        Ok((p, [r, m]))
+        let files = [dir.join("rtl.vcd"), dir.join("model.vcd")];
+        p.trace_at = Some((from, files.clone()));
+        Ok((p, files))
+    }
+
+    fn open_waves(&mut self, files: &[PathBuf; 2]) -> anyhow::Result<()> {
+        self.rtl.vcd_open(&files[0])?;
+        let v = ModelVcd::create(&files[1], &self.model)?;
+        self.vcd = Some((v, vec![0; self.out.len()], Vec::new()));
+        Ok(())
     }
 
     /// Close the waveforms (if any), flushing both files.
@@ -603,6 +613,13 @@ impl<M: CycleModel> Pair<M> {
     /// One cycle with [`Pair::inp`]; the mismatch report (its repro line from `opts`) if an
     /// output differs or an RTL assertion fired.
     pub fn step(&mut self, cycle: u64, opts: &Options) -> Option<Box<Mismatch>> {
+        if self.trace_at.as_ref().is_some_and(|t| t.0 == cycle) {
+            if let Some((_, files)) = self.trace_at.take() {
+                if let Err(e) = self.open_waves(&files) {
+                    self.vcd_error = Some(e);
+                }
+            }
+        }
         self.model.eval(&self.inp, &mut self.out);
         self.rtl.cycle(&self.inp, &mut self.out_r);
         self.model.tick(&self.inp);

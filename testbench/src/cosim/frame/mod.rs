@@ -27,7 +27,7 @@ use pm_model::hw::ctrl_tile_store::eye_w;
 use pm_model::params::PG_PROCESSORS;
 use pm_model::render::streams::{self, Stream};
 use pm_model::sim::CycleModel;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::Mutex;
@@ -130,23 +130,28 @@ struct Shared<'a> {
     watchdog: u64,
     repro: String,
     mutation: Option<pm_model::hw::controller::ControllerMutation>,
-    vcd: Option<PathBuf>,
 }
 
+/// Cycles of waveforms written before a mismatch.
+pub const WAVE_WINDOW: u64 = 2000;
+
+/// Run one group; `waves`: write both units' waveforms into this folder from this cycle on.
 fn run_group(
     sh: &Shared<'_>,
     group: usize,
     tile0: u32,
     n: usize,
     stop: &AtomicBool,
+    waves: Option<(&Path, u64)>,
 ) -> Result<GroupRecord> {
     let mut cm = Controller::new();
     cm.mutation = sh.mutation;
     let gm = real_model_n(PG_PROCESSORS);
-    let (mut c, mut g) = match &sh.vcd {
-        Some(d) => {
-            let (c, fc) = Pair::traced(cm, &PM_CONTROLLER, &d.join("pm_controller"))?;
-            let (g, fg) = Pair::traced(gm, &PM_PHOTON_GATHERER, &d.join("pm_photon_gatherer"))?;
+    let (mut c, mut g) = match waves {
+        Some((d, from)) => {
+            let (c, fc) = Pair::traced(cm, &PM_CONTROLLER, &d.join("pm_controller"), from)?;
+            let (g, fg) =
+                Pair::traced(gm, &PM_PHOTON_GATHERER, &d.join("pm_photon_gatherer"), from)?;
             for f in fc.iter().chain(&fg) {
                 println!("waveform: {}", f.display());
             }
@@ -184,13 +189,19 @@ fn run_group(
     let mut cycle = 0u64;
     loop {
         bus.drive(cycle, &cprev, &gprev, &mut c.inp, &mut g.inp);
-        let m = match c.step(cycle, &opts) {
-            Some(m) => Some(("pm_controller", m)),
-            None => g.step(cycle, &opts).map(|m| ("pm_photon_gatherer", m)),
-        };
+        // Both units step every cycle, so that both waveforms hold a failing cycle.
+        let mc = c.step(cycle, &opts);
+        let mg = g.step(cycle, &opts);
         cycle += 1;
-        if let Some((unit, m)) = m {
-            out.failures.push(format!("{unit}:\n{m}"));
+        let ms: Vec<_> = [("pm_controller", mc), ("pm_photon_gatherer", mg)]
+            .into_iter()
+            .filter_map(|(u, m)| m.map(|m| (u, m)))
+            .collect();
+        if !ms.is_empty() {
+            for (unit, m) in ms {
+                out.failures.push(format!("{unit}:\n{m}"));
+                out.mismatch_cycle = Some(m.cycle);
+            }
             break;
         }
         if bus.done() || bus.stuck.is_some() || !bus.errors.is_empty() {
@@ -307,7 +318,6 @@ pub fn cosim_frame(a: &FrameArgs) -> Result<ExitCode> {
         watchdog: a.watchdog,
         repro,
         mutation: a.ctrl_mutation,
-        vcd: a.vcd.clone(),
     };
 
     let jobs = a
@@ -334,7 +344,25 @@ pub fn cosim_frame(a: &FrameArgs) -> Result<ExitCode> {
                     break;
                 }
                 let t = std::time::Instant::now();
-                let r = run_group(&sh, gi, t0, n, &stop);
+                let waves = a.vcd.as_deref().map(|d| (d, 0));
+                let r = run_group(&sh, gi, t0, n, &stop, waves);
+                // The window before a mismatch, always: the group again (it is deterministic),
+                // with both units traced for the last cycles.
+                if a.vcd.is_none() {
+                    if let Ok(Some(f)) = r.as_ref().map(|o| o.mismatch_cycle) {
+                        let d = a.out.join("waves").join(format!("group-{gi}"));
+                        let from = f.saturating_sub(WAVE_WINDOW - 1);
+                        let never = AtomicBool::new(false);
+                        let note = match run_group(&sh, gi, t0, n, &never, Some((&d, from))) {
+                            Ok(_) => format!(
+                                "waveforms of cycles {from}..={f} of both units in {}",
+                                d.display()
+                            ),
+                            Err(e) => format!("the mismatch window's waveforms failed: {e:#}"),
+                        };
+                        println!("group {gi}: {note}");
+                    }
+                }
                 let secs = t.elapsed().as_secs_f64();
                 let failed = r.as_ref().map_or(true, |o| !o.failures.is_empty());
                 if failed {

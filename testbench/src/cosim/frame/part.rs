@@ -41,6 +41,8 @@ pub struct GroupRecord {
     pub pg_transactions: Vec<(String, u64)>,
     /// Mismatch reports, bus errors, watchdog: each one a mismatch of the frame.
     pub failures: Vec<String>,
+    /// The cycle of the lockstep mismatch, if one stopped the group.
+    pub mismatch_cycle: Option<u64>,
 }
 
 /// One run's groups and the frame they belong to.
