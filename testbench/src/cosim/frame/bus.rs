@@ -552,3 +552,25 @@ impl<'a> Bus<'a> {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use pm_model::hw::controller::res_w;
+    use pm_model::hw::ctrl_req_issue::req_w;
+    use pm_model::sim::CycleModel;
+
+    /// The links copy words from one unit's port to the other's: the widths must agree, and
+    /// the ray caster's hit is the gatherer's `fg_i`.
+    #[test]
+    fn the_links_join_ports_of_equal_width() {
+        let g = crate::cosim::gatherer::real_model_n(pm_model::params::PG_PROCESSORS);
+        let pm = g.ports();
+        let c = ControllerPorts::new();
+        assert_eq!(pm.handle("req_i").width, req_w());
+        assert_eq!(c.req_o.width, req_w());
+        assert_eq!(pm.handle("res_o").width, res_w());
+        assert_eq!(c.res_i.width, res_w());
+        assert_eq!(pm.handle("fg_i").width, RC_FG_HIT_W);
+    }
+}
