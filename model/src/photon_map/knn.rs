@@ -376,43 +376,71 @@ pub fn gather_with<R: NodeReader + ?Sized>(
                 }
             },
         };
-        let rec = reader.read(node)?;
-        c.photons_examined += 1;
-        c.bytes_read += RECORD_BYTES as u64;
-        examine(q, &mut near, &mut c, node, &rec);
-        let has_children = 2 * node <= n;
-        match (rec.axis.index(), has_children) {
-            (None, false) => {}
-            (Some(a), true) => {
-                let delta = i64::from(x[a]) - i64::from(rec.photon.coords()[a]);
-                let (near_child, far_child) = if delta <= 0 {
-                    (2 * node, 2 * node + 1)
-                } else {
-                    (2 * node + 1, 2 * node)
-                };
-                if far_child <= n {
-                    let d = delta.unsigned_abs();
-                    let entry = match q.pruning {
-                        Pruning::Plane => (far_child, d * d, cur_off),
-                        Pruning::Cell | Pruning::BestFirst => {
-                            let mut off = cur_off;
-                            let old = off[a];
-                            off[a] = d;
-                            (far_child, cur2 - old * old + d * d, off)
-                        }
-                    };
-                    stack.push(entry);
-                    c.max_stack_depth = c.max_stack_depth.max(stack.len() as u64);
-                }
-                if near_child <= n {
-                    next = Some(near_child);
-                }
-            }
-            (None, true) => return Err(shape_error(node, true)),
-            (Some(_), false) => return Err(shape_error(node, false)),
+        let (near_child, far) = visit(reader, q, &x, (node, cur2, cur_off), &mut near, &mut c)?;
+        if let Some(f) = far {
+            let entry = match q.pruning {
+                Pruning::Plane => (f.node, f.plane2, cur_off),
+                Pruning::Cell | Pruning::BestFirst => (f.node, f.cell2, f.off),
+            };
+            stack.push(entry);
+            c.max_stack_depth = c.max_stack_depth.max(stack.len() as u64);
         }
+        next = near_child;
     }
     Ok(finish(near, c))
+}
+
+/// The far child of a visited node: its bounds (the splitting plane's `delta^2`, and the cell
+/// distance^2 with its per-axis offsets).
+struct Far {
+    node: u64,
+    plane2: u64,
+    cell2: u64,
+    off: [u64; 3],
+}
+
+/// Visit `node` (entered with cell distance^2 `cur2` and offsets `off`): read and examine its
+/// record, and return its near child (searched next) and its far child (deferred), each if it
+/// exists. The step both traversals share.
+fn visit<R: NodeReader + ?Sized>(
+    reader: &R,
+    q: &Query,
+    x: &[u16; 3],
+    (node, cur2, off): (u64, u64, [u64; 3]),
+    near: &mut Nearest,
+    c: &mut GatherCounters,
+) -> Result<(Option<u64>, Option<Far>), PhotonError> {
+    let n = reader.node_count();
+    let rec = reader.read(node)?;
+    c.photons_examined += 1;
+    c.bytes_read += RECORD_BYTES as u64;
+    examine(q, near, c, node, &rec);
+    match (rec.axis.index(), 2 * node <= n) {
+        (None, false) => Ok((None, None)),
+        (Some(a), true) => {
+            let delta = i64::from(x[a]) - i64::from(rec.photon.coords()[a]);
+            let (near_child, far_child) = if delta <= 0 {
+                (2 * node, 2 * node + 1)
+            } else {
+                (2 * node + 1, 2 * node)
+            };
+            let far = (far_child <= n).then(|| {
+                let d = delta.unsigned_abs();
+                let mut far_off = off;
+                let old = far_off[a];
+                far_off[a] = d;
+                Far {
+                    node: far_child,
+                    plane2: d * d,
+                    cell2: cur2 - old * old + d * d,
+                    off: far_off,
+                }
+            });
+            Ok(((near_child <= n).then_some(near_child), far))
+        }
+        (None, true) => Err(shape_error(node, true)),
+        (Some(_), false) => Err(shape_error(node, false)),
+    }
 }
 
 /// [`Pruning::BestFirst`]: the traversal of [`gather_with`] with the `Cell` bound, but a popped
@@ -460,35 +488,12 @@ fn gather_best_first<R: NodeReader + ?Sized>(
             },
         };
         c.nodes_visited += 1;
-        let rec = reader.read(node)?;
-        c.photons_examined += 1;
-        c.bytes_read += RECORD_BYTES as u64;
-        examine(q, &mut near, &mut c, node, &rec);
-        let has_children = 2 * node <= n;
-        match (rec.axis.index(), has_children) {
-            (None, false) => {}
-            (Some(a), true) => {
-                let delta = i64::from(x[a]) - i64::from(rec.photon.coords()[a]);
-                let (near_child, far_child) = if delta <= 0 {
-                    (2 * node, 2 * node + 1)
-                } else {
-                    (2 * node + 1, 2 * node)
-                };
-                if far_child <= n {
-                    let d = delta.unsigned_abs();
-                    let mut far_off = off;
-                    let old = far_off[a];
-                    far_off[a] = d;
-                    heap.push(Reverse((cur2 - old * old + d * d, far_child, far_off)));
-                    c.max_stack_depth = c.max_stack_depth.max(heap.len() as u64);
-                }
-                if near_child <= n {
-                    next = Some((cur2, near_child, off));
-                }
-            }
-            (None, true) => return Err(shape_error(node, true)),
-            (Some(_), false) => return Err(shape_error(node, false)),
+        let (near_child, far) = visit(reader, q, &x, (node, cur2, off), &mut near, &mut c)?;
+        if let Some(f) = far {
+            heap.push(Reverse((f.cell2, f.node, f.off)));
+            c.max_stack_depth = c.max_stack_depth.max(heap.len() as u64);
         }
+        next = near_child.map(|nc| (cur2, nc, off));
     }
     Ok(finish(near, c))
 }
