@@ -134,19 +134,9 @@ fn plot(runs: &[ModelRun], path: &Path, scene: &Path) -> Result<()> {
     let ylo = ys.iter().copied().fold(f64::MAX, f64::min).max(1e-3) / 1.5;
     let yhi = ys.iter().copied().fold(1.0, f64::max) * 1.5;
     let xhi = runs.iter().map(|r| r.processors).max().unwrap_or(16) as f64 * 1.4;
-    let root = BitMapBackend::new(path, (960, 640)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| pe(&e))?;
-    let mut b = ChartBuilder::on(&root);
-    b.margin(16)
-        .x_label_area_size(if text { 44 } else { 8 })
-        .y_label_area_size(if text { 70 } else { 8 });
-    if text {
-        b.caption(
-            format!("pmsim scaling gatherer {}: one tile", scene.display()),
-            ("sans-serif", 22),
-        );
-    }
-    let mut chart = b
+    let root = crate::study::chart::canvas(path, (960, 640))?;
+    let caption = format!("pmsim scaling gatherer {}: one tile", scene.display());
+    let mut chart = crate::study::chart::builder(&root, text, &caption, 22, 70)
         .build_cartesian_2d((0.7..xhi).log_scale(), (ylo..yhi).log_scale())
         .map_err(|e| pe(&e))?;
     let mut mesh = chart.configure_mesh();

@@ -483,16 +483,8 @@ pub fn plot(rows: &[Row], path: &Path, title: &str) -> Result<()> {
     let (xlo, xhi) = (xlo - 0.3, (xhi + 0.3).max(xlo + 1.0));
     // Room below the curves for the legend.
     let (ylo, yhi) = ((ylo / 40.0).max(1.0), (yhi * 1.5).max(ylo * 2.0 + 2.0));
-    let root = BitMapBackend::new(path, (1100, 720)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| pe(&e))?;
-    let mut b = ChartBuilder::on(&root);
-    b.margin(16)
-        .x_label_area_size(if text { 44 } else { 8 })
-        .y_label_area_size(if text { 80 } else { 8 });
-    if text {
-        b.caption(title, ("sans-serif", 20));
-    }
-    let mut chart = b
+    let root = crate::study::chart::canvas(path, (1100, 720))?;
+    let mut chart = crate::study::chart::builder(&root, text, title, 20, 80)
         .build_cartesian_2d(xlo..xhi, (ylo..yhi).log_scale())
         .map_err(|e| pe(&e))?;
     let mut mesh = chart.configure_mesh();

@@ -7,7 +7,7 @@
 //!
 //! Partners: `mod.rs` (the run), `bus.rs` ([`Activity`]), `src/cli/merge.rs`.
 
-use super::bus::{Activity, BusCfg};
+use super::bus::{Activity, BusCfg, OCC_EVERY};
 use crate::error::Error;
 use anyhow::{bail, Context, Result};
 use pm_model::gatherer::memory::DramStats;
@@ -319,6 +319,11 @@ pub fn finish(
         occupancy_mean,
         tile_stats,
     };
+    occupancy_chart(
+        &stats.activity.occupancy_trace,
+        &out.join("occupancy.png"),
+        &first.scene,
+    )?;
     let sp = out.join("stats.json");
     let json = serde_json::to_string_pretty(&stats).context("stats.json")?;
     std::fs::write(&sp, json).map_err(Error::path("writing", &sp))?;
@@ -355,6 +360,38 @@ pub fn finish(
     } else {
         ExitCode::FAILURE
     })
+}
+
+/// `occupancy.png`: the gatherer's queue occupancy (hashed and request queues, summed) over the
+/// frame's cycles, one point every [`OCC_EVERY`] cycles, the groups one after another.
+fn occupancy_chart(trace: &[u32], path: &Path, scene: &str) -> Result<()> {
+    use crate::study::chart;
+    use plotters::prelude::*;
+    let text = chart::font();
+    let xhi = (trace.len().max(2) as u64 * OCC_EVERY) as f64;
+    let yhi = f64::from(trace.iter().copied().max().unwrap_or(0).max(1)) * 1.1;
+    let root = chart::canvas(path, (960, 480))?;
+    let caption = format!("pmsim cosim frame {scene}: gatherer queue occupancy");
+    let mut c = chart::builder(&root, text, &caption, 20, 60)
+        .build_cartesian_2d(0f64..xhi, 0f64..yhi)
+        .map_err(|e| chart::error(path, &e))?;
+    let mut mesh = c.configure_mesh();
+    if text {
+        mesh.x_desc("cycle of the frame (groups one after another)")
+            .y_desc("entries in the queues")
+            .x_label_formatter(&|v| format!("{v:.1e}"));
+    } else {
+        mesh.x_labels(0).y_labels(0);
+    }
+    mesh.draw().map_err(|e| chart::error(path, &e))?;
+    let pts = trace
+        .iter()
+        .enumerate()
+        .map(|(k, &v)| ((k as u64 * OCC_EVERY) as f64, f64::from(v)));
+    c.draw_series(LineSeries::new(pts, BLUE.stroke_width(1)))
+        .map_err(|e| chart::error(path, &e))?;
+    root.present().map_err(|e| chart::error(path, &e))?;
+    Ok(())
 }
 
 /// `pmsim merge DIR... --out OUT`: the shards' parts put together; every shard's golden

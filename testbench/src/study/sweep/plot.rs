@@ -4,34 +4,7 @@ use super::{pareto_front, Row};
 use anyhow::Result;
 use std::path::Path;
 
-/// Registers a system sans-serif font for the chart's text (plotters' `ab_glyph` backend
-/// needs one); false if none was found, in which case the chart is drawn without text.
-pub(crate) fn font() -> bool {
-    static FONT: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
-    *FONT.get_or_init(|| {
-        const CANDIDATES: [&str; 4] = [
-            "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
-            "/usr/share/fonts/TTF/DejaVuSans.ttf",
-            "/usr/share/fonts/dejavu/DejaVuSans.ttf",
-            "/usr/share/fonts/truetype/liberation/LiberationSans-Regular.ttf",
-        ];
-        for c in CANDIDATES {
-            if let Ok(bytes) = std::fs::read(c) {
-                let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
-                if plotters::style::register_font(
-                    "sans-serif",
-                    plotters::style::FontStyle::Normal,
-                    bytes,
-                )
-                .is_ok()
-                {
-                    return true;
-                }
-            }
-        }
-        false
-    })
-}
+pub(crate) use crate::study::chart::font;
 
 /// `sweep.png`: relative RMSE (both images clamped to [0, 1]) against photons examined (log
 /// axis); per method its points and a line through its own Pareto front; the overall Pareto
@@ -70,19 +43,9 @@ pub fn plot(rows: &[Row], path: &Path, scene: &Path) -> Result<()> {
         yhi = ylo + 1.0;
     }
     let yhi = yhi + (yhi - ylo) * 0.1;
-    let root = BitMapBackend::new(path, (960, 640)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| pe(&e))?;
-    let mut b = ChartBuilder::on(&root);
-    b.margin(16)
-        .x_label_area_size(if text { 44 } else { 8 })
-        .y_label_area_size(if text { 70 } else { 8 });
-    if text {
-        b.caption(
-            format!("pmsim sweep {}: error against cost", scene.display()),
-            ("sans-serif", 22),
-        );
-    }
-    let mut chart = b
+    let root = crate::study::chart::canvas(path, (960, 640))?;
+    let caption = format!("pmsim sweep {}: error against cost", scene.display());
+    let mut chart = crate::study::chart::builder(&root, text, &caption, 22, 70)
         .build_cartesian_2d((xlo..xhi).log_scale(), ylo..yhi)
         .map_err(|e| pe(&e))?;
     let mut mesh = chart.configure_mesh();
