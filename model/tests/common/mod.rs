@@ -6,6 +6,7 @@
 #![allow(dead_code)] // each test crate uses part of it
 
 pub mod oracle;
+pub mod photon;
 
 use proptest::test_runner::{Config, RngSeed};
 
