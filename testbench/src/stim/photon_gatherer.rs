@@ -10,8 +10,9 @@ use crate::harness::lockstep::Stimulus;
 use crate::stim::common::{Producer, ReadyPattern, RESET_CYCLES};
 use pm_model::gatherer::memory::{Dram, DramConfig, DramStalls, DramStats};
 use pm_model::hw::pg_queues::{JobKind, COUNT_W, JOB_WORDS};
+use pm_model::hw::photon_gatherer::GathererPorts;
 use pm_model::params::{CACHE_LINE_BYTES, FG_QUEUES};
-use pm_model::sim::{get_bits, PortHandle, PortMap};
+use pm_model::sim::{get_bits, PortMap};
 use rand::SeedableRng;
 use rand_pcg::Pcg64;
 use std::cell::RefCell;
@@ -138,36 +139,11 @@ impl Scoreboard {
     }
 }
 
-struct H {
-    rst_ni: PortHandle,
-    reorder: PortHandle,
-    cfg: PortHandle,
-    res_valid: PortHandle,
-    res_ready: PortHandle,
-    res: PortHandle,
-    mreq_valid: PortHandle,
-    mreq_ready: PortHandle,
-    mreq_addr: PortHandle,
-    mreq_id: PortHandle,
-    mrsp_valid: PortHandle,
-    mrsp_id: PortHandle,
-    mrsp_data: PortHandle,
-    hits: PortHandle,
-    misses: PortHandle,
-    bytes: PortHandle,
-    counts: PortHandle,
-    sel_valid: PortHandle,
-    sel: PortHandle,
-    flush: PortHandle,
-    busy: PortHandle,
-    cache_mshrs: PortHandle,
-}
-
 /// Drives `pm_photon_gatherer` with `tiles`.
 pub struct GathererStim {
     cfg: GathererCfg,
     rng: Pcg64,
-    h: H,
+    h: GathererPorts,
     tiles: Rc<Vec<Tile>>,
     oracle: Rc<Oracle>,
     image: Rc<Image>,
@@ -193,7 +169,6 @@ impl GathererStim {
         oracle: Rc<Oracle>,
         image: Rc<Image>,
     ) -> Self {
-        let g = |s: &str| ports.handle(s);
         let mem = Dram::new(cfg.mem).expect("memory configuration");
         let board = Scoreboard {
             tiles: tiles
@@ -210,30 +185,7 @@ impl GathererStim {
         };
         GathererStim {
             rng: Pcg64::seed_from_u64(cfg.seed),
-            h: H {
-                rst_ni: g("rst_ni"),
-                reorder: g("cfg_reorder_i"),
-                cfg: g("cfg_i"),
-                res_valid: g("res_valid_o"),
-                res_ready: g("res_ready_i"),
-                res: g("res_o"),
-                mreq_valid: g("mem_req_valid_o"),
-                mreq_ready: g("mem_req_ready_i"),
-                mreq_addr: g("mem_req_addr_o"),
-                mreq_id: g("mem_req_id_o"),
-                mrsp_valid: g("mem_rsp_valid_i"),
-                mrsp_id: g("mem_rsp_id_i"),
-                mrsp_data: g("mem_rsp_data_i"),
-                hits: g("hits_o"),
-                misses: g("misses_o"),
-                bytes: g("bytes_o"),
-                counts: g("counts_o"),
-                sel_valid: g("sel_valid_o"),
-                sel: g("sel_o"),
-                flush: g("flush_o"),
-                busy: g("proc_busy_o"),
-                cache_mshrs: g("cache_mshrs_o"),
-            },
+            h: GathererPorts::new(ports),
             fg: Producer::new(ports, "fg_valid_i", "fg_ready_o", Some("fg_i")),
             req: Producer::new(ports, "req_valid_i", "req_ready_o", Some("req_i")),
             te: Producer::new(ports, "tile_end_valid_i", "tile_end_ready_o", None),

@@ -22,11 +22,12 @@ use pm_model::controller::packets::FgRay;
 use pm_model::gatherer::memory::{Dram, DramConfig, DramStats};
 use pm_model::hw::controller::{ray_w, ControllerPorts};
 use pm_model::hw::pg_queues::{COUNT_W, RC_FG_HIT_W};
+use pm_model::hw::photon_gatherer::GathererPorts;
 use pm_model::num::PositionFrame;
 use pm_model::packet::{decode, encode, PacketBits};
 use pm_model::params::{Params, FG_QUEUES};
 use pm_model::ray_caster::trace::{RayCaster, RayCounts};
-use pm_model::sim::{get_bits, PortHandle, PortMap};
+use pm_model::sim::{get_bits, PortMap};
 use std::collections::VecDeque;
 
 /// The interconnect's parameters (documented defaults in docs/frame.md).
@@ -75,26 +76,6 @@ pub struct RayCasterCtx<'a> {
 enum RcItem {
     Hit(Vec<u32>),
     End,
-}
-
-/// Handles of the gatherer's ports the bus drives or reads.
-#[derive(Clone, Copy)]
-struct PgH {
-    rst_ni: PortHandle,
-    reorder: PortHandle,
-    cfg: PortHandle,
-    res_valid: PortHandle,
-    res_ready: PortHandle,
-    res: PortHandle,
-    mreq_valid: PortHandle,
-    mreq_ready: PortHandle,
-    mreq_addr: PortHandle,
-    mreq_id: PortHandle,
-    mrsp_valid: PortHandle,
-    mrsp_id: PortHandle,
-    mrsp_data: PortHandle,
-    counts: PortHandle,
-    bytes: PortHandle,
 }
 
 /// Per-unit activity counters of a run (cycles in which each handshake or state held).
@@ -155,7 +136,7 @@ pub struct Bus<'a> {
     tile0: u32,
     tiles: usize,
     ch: ControllerPorts,
-    ph: PgH,
+    ph: GathererPorts,
     eye: VecDeque<Vec<u32>>,
     eye_p: Producer,
     req_q: VecDeque<Vec<u32>>,
@@ -213,7 +194,6 @@ impl<'a> Bus<'a> {
         eye: Vec<Vec<Vec<u32>>>,
         watchdog: u64,
     ) -> Result<Self, pm_model::gatherer::memory::DramError> {
-        let g = |s: &str| pg_ports.handle(s);
         let tiles = eye.len();
         let n_fg = u64::from(setup.ctrl.n_fg);
         Ok(Bus {
@@ -227,23 +207,7 @@ impl<'a> Bus<'a> {
             tile0,
             tiles,
             ch: ControllerPorts::new(),
-            ph: PgH {
-                rst_ni: g("rst_ni"),
-                reorder: g("cfg_reorder_i"),
-                cfg: g("cfg_i"),
-                res_valid: g("res_valid_o"),
-                res_ready: g("res_ready_i"),
-                res: g("res_o"),
-                mreq_valid: g("mem_req_valid_o"),
-                mreq_ready: g("mem_req_ready_i"),
-                mreq_addr: g("mem_req_addr_o"),
-                mreq_id: g("mem_req_id_o"),
-                mrsp_valid: g("mem_rsp_valid_i"),
-                mrsp_id: g("mem_rsp_id_i"),
-                mrsp_data: g("mem_rsp_data_i"),
-                counts: g("counts_o"),
-                bytes: g("bytes_o"),
-            },
+            ph: GathererPorts::new(pg_ports),
             eye: eye.into_iter().flatten().collect(),
             eye_p: {
                 let c = ControllerPorts::new();
