@@ -79,6 +79,10 @@ module pm_controller
   input  logic           cfg_is_i,
   input  logic [11:0]    cfg_floor_i,
   input  logic [33:0]    cfg_kw_i,
+  input  logic           cfg_ic_i,
+  input  logic [19:0]    cfg_eps_max_i,
+  input  logic [32:0]    cfg_kinv_i,
+  input  logic [15:0]    cfg_r_fb_i,
   input  logic           eye_valid_i,
   output logic           eye_ready_o,
   input  rc_eye_result_t eye_i,
@@ -101,7 +105,7 @@ module pm_controller
   output logic [31:0]    tiles_o
 );
 
-  typedef enum logic [2:0] {
+  typedef enum logic [3:0] {
     PhWait,   // the tile's slot fills
     PhRd,     // request pass: read pixel pix_q
     PhPx,     // request pass: init and requests of pixel pix_q
@@ -109,7 +113,9 @@ module pm_controller
     PhGen,    // ray pass: the N_FG rays of pixel pix_q (none without a hit)
     PhStart,  // the last ray leaves the direction unit; then the ray store sends
     PhSend,   // rays out, results in
-    PhRead    // read-out, then release
+    PhRead,   // read-out, then release
+    PhIc,     // ray pass, caching on: pixel pix_q's lookup, its links into the link store
+    PhLink    // the records' lists walked into the accumulator (OpLink), caching on
   } phase_e;
 
   // An IS/Ravg answer as stored: the record radius and the C_J binary16 cells (Table 7.6 type
@@ -119,10 +125,17 @@ module pm_controller
   localparam logic [2:0] OpInit    = 3'd0;
   localparam logic [2:0] OpCaustic = 3'd1;
   localparam logic [2:0] OpFg      = 3'd2;
+  localparam logic [2:0] OpLink    = 3'd3;
   localparam logic [2:0] OpRead    = 3'd4;
   localparam logic [63:0] MixC1 = 64'hbf58_476d_1ce4_e5b9;
   localparam logic [63:0] MixC2 = 64'h94d0_49bb_1331_11eb;
   localparam int unsigned CntW = 15;
+  // The link store: a tile with k records has at most k (256 - k) <= 128^2 links (each
+  // dependent pixel links to at most every record before it). A link: the dependent pixel
+  // [7:0], the RGB binary16 weight [55:8], next [71:56] ({valid, 1'b0, index}).
+  localparam int unsigned Links = 16384;
+  localparam int unsigned LinkAw = 14;
+  localparam int unsigned LinkW = 72;
 
   phase_e        phase_q, phase_d;
   logic          cur_q, cur_d;
@@ -143,6 +156,12 @@ module pm_controller
   logic          loaded_q, loaded_d, smp_q, smp_d;
   logic [8:0]    nhit_q, nhit_d, nisr_q, nisr_d;
   logic          end_q, end_d;
+  // Irradiance caching: the lookup's query taken, the head read of the link on offer done,
+  // the records with a list, the links stored, the walk's step.
+  logic          icq_q, icq_d, lk_q, lk_d;
+  logic [255:0]  rl_q, rl_d;
+  logic [LinkAw:0] nlinks_q, nlinks_d;
+  logic [1:0]    lw_q, lw_d;
 
   // Children's wires.
   logic           ts_rd_valid, ts_rd_ready, ts_out_valid, ts_out_ready;
@@ -166,10 +185,21 @@ module pm_controller
   logic [7:0]     ac_pixel;
   rgb16_t         ac_a, ac_b;
 
-  // The record radius is kept for irradiance caching (stage 3).
+  // Irradiance caching: the lookup, the list heads and the link store.
+  logic           ic_q_valid, ic_q_ready, ic_out_valid, ic_out_ready, ic_out_last, ic_out_fg;
+  logic [7:0]     ic_out_rec;
+  logic [15:0]    ic_out_w, ic_r;
+  logic           ic_link, ic_end, icadv;
+  logic           hd_req, hd_we;
+  logic [7:0]     hd_addr;
+  logic [LinkAw-1:0] hd_rdata;
+  logic           ls_req, ls_we;
+  logic [LinkAw-1:0] ls_addr;
+  logic [LinkW-1:0] ls_wdata;
   /* verilator lint_off UNUSEDSIGNAL */
-  logic [15:0] unused_radius;
+  logic [LinkW-1:0] ls_rdata;  // bit 70 is always 0
   /* verilator lint_on UNUSEDSIGNAL */
+  logic           need_is;
 
   // Importance sampling: the tile's IS/Ravg answers, the combined table, the cell's sample.
   logic           res_is, is_we, is_re, is_in;
@@ -179,7 +209,6 @@ module pm_controller
   logic [7:0]     it_cell;
   logic [15:0]    it_w_ic;
   logic [23:0]    fu, fv;
-  assign unused_radius = is_rdata[15:0];
 
   logic own_valid, hit, advance, gadvance, hash_en, res_fire, last_px, send_done, read_done;
   logic end_fire;
@@ -214,12 +243,15 @@ module pm_controller
   endfunction
 
   assign hit       = ts_out.flags.hit;
-  assign own_valid = (phase_q == PhPx && !init_q) || (phase_q == PhRead && pix_q != 9'd256);
+  assign own_valid = (phase_q == PhPx && !init_q) || (phase_q == PhRead && pix_q != 9'd256)
+                     || (phase_q == PhLink && lw_q == 2'd2);
   assign advance   = phase_q == PhPx && init_q && px_q;
   assign gadvance  = phase_q == PhGen && (!hit || rays_q == cfg_n_fg_i);
   assign hash_en   = phase_q == PhGen && hit && rays_q != cfg_n_fg_i && !hdone_q;
   assign res_is    = res_i[2:1] == PG_RES_IS_RAVG;
-  // Every IS/Ravg answer of the tile is in (none is asked for without importance sampling).
+  // An IS/Ravg request per hit pixel with caching or importance sampling on.
+  assign need_is   = cfg_is_i || cfg_ic_i;
+  // Every IS/Ravg answer of the tile is in (none is asked for with both off).
   assign is_in     = nisr_q == nhit_q;
   assign last_px   = pix_q == 9'd255;
   assign res_ready_o = ac_ready && !own_valid;
@@ -287,6 +319,11 @@ module pm_controller
     end_d    = end_q || end_fire;
     nhit_d   = nhit_q;
     nisr_d   = nisr_q;
+    icq_d    = icq_q;
+    lk_d     = lk_q;
+    rl_d     = rl_q;
+    nlinks_d = nlinks_q;
+    lw_d     = lw_q;
     if (hash_en) begin
       if (hstep_q == 4'd8 && !cfg_is_i) begin
         hv_d    = fin[63:40];
@@ -353,7 +390,7 @@ module pm_controller
           if (hit && cfg_caustic_i) begin
             ncaus_d = ncaus_q + 1'b1;
           end
-          if (hit && cfg_is_i) begin
+          if (hit && need_is) begin
             nhit_d = nhit_q + 9'd1;
           end
         end
@@ -366,7 +403,30 @@ module pm_controller
       end
       PhGenRd: begin
         if (ts_rd_valid && ts_rd_ready) begin
-          phase_d = PhGen;
+          phase_d = cfg_ic_i ? PhIc : PhGen;
+        end
+      end
+      PhIc: begin
+        if (ic_q_valid && ic_q_ready) begin
+          icq_d = 1'b1;
+        end
+        // A link: its record's head read first, then the link and the new head written.
+        if (ic_link) begin
+          lk_d = !lk_q;
+          if (lk_q) begin
+            rl_d[ic_out_rec] = 1'b1;
+            nlinks_d = nlinks_q + 1'b1;
+          end
+        end
+        if (ic_end) begin
+          icq_d = 1'b0;
+          if (ic_out_fg) begin
+            phase_d = PhGen;
+          end
+        end
+        if (icadv) begin
+          pix_d   = pix_q + 9'd1;
+          phase_d = last_px ? PhStart : PhGenRd;
         end
       end
       PhGen: begin
@@ -384,10 +444,32 @@ module pm_controller
       end
       PhSend: begin
         if (send_done) begin
-          phase_d = PhRead;
+          phase_d = cfg_ic_i ? PhLink : PhRead;
           pix_d   = '0;
           end_d   = 1'b0;
         end
+      end
+      PhLink: begin
+        // Record by record (pix_q): its head, then its links one per cycle into OpLink.
+        unique case (lw_q)
+          2'd0: begin
+            if (pix_q == 9'd256) begin
+              phase_d = PhRead;
+              pix_d   = '0;
+            end else if (rl_q[pix_q[7:0]]) begin
+              lw_d = 2'd1;
+            end else begin
+              pix_d = pix_q + 9'd1;
+            end
+          end
+          2'd1: lw_d = 2'd2;
+          default: begin
+            if (own_valid && ac_ready && !ls_rdata[71]) begin
+              lw_d  = 2'd0;
+              pix_d = pix_q + 9'd1;
+            end
+          end
+        endcase
       end
       default: begin  // PhRead
         if (own_valid && ac_ready) begin
@@ -403,6 +485,8 @@ module pm_controller
           nrecv_d = '0;
           nhit_d  = '0;
           nisr_d  = '0;
+          rl_d    = '0;
+          nlinks_d = '0;
         end
       end
     endcase
@@ -412,7 +496,7 @@ module pm_controller
   assign ts_rd_valid  = phase_q == PhRd || (phase_q == PhGenRd && is_in)
                         || (phase_q == PhSend && rs_out_valid);
   assign ts_rd_pixel  = phase_q == PhSend ? rs_out_pixel : pix_q[7:0];
-  assign ts_out_ready = (phase_q == PhSend && ray_ready_i) || advance || gadvance;
+  assign ts_out_ready = (phase_q == PhSend && ray_ready_i) || advance || gadvance || icadv;
   assign ts_release   = read_done ? (cur_q ? 2'b10 : 2'b01) : 2'b00;
 
   pm_ctrl_tile_store u_tile_store (
@@ -439,7 +523,7 @@ module pm_controller
     .clk_i,
     .rst_ni,
     .cfg_caustic_i,
-    .cfg_is_i,
+    .cfg_is_i     (need_is),
     .px_valid_i   (rq_px_valid),
     .px_ready_o   (rq_px_ready),
     .px_i         (ts_out),
@@ -543,6 +627,100 @@ module pm_controller
     .out_w_ic_o (rs_out_w_ic)
   );
 
+  // Irradiance caching (datapath::ic_lookup in arrival order, tile.rs step 3): the hit pixel's
+  // query (its radius from the IS/Ravg answer, the fallback when not a positive normal
+  // binary16); a link is taken in two cycles (its record's head read, then the link written
+  // at nlinks_q with next = the old head and the head set to it); the end marker says
+  // whether the pixel final-gathers (PhGen) or not (the next pixel).
+  assign ic_r = (!is_rdata[15] && is_rdata[14:10] != '0 && is_rdata[14:10] != 5'h1f)
+                ? is_rdata[15:0] : cfg_r_fb_i;
+  assign ic_q_valid   = phase_q == PhIc && hit && !icq_q;
+  assign ic_link      = phase_q == PhIc && ic_out_valid && !ic_out_last;
+  assign ic_end       = phase_q == PhIc && ic_out_valid && ic_out_last;
+  assign ic_out_ready = ic_end || (ic_link && lk_q);
+  assign icadv        = phase_q == PhIc && (!hit || (ic_end && !ic_out_fg));
+
+  pm_ctrl_irr_cache u_irr_cache (
+    .clk_i,
+    .rst_ni,
+    .cfg_enable_i (cfg_ic_i),
+    .cfg_eps_max_i,
+    .cfg_kinv_i,
+    .clear_i      (phase_q == PhWait),
+    .q_valid_i    (ic_q_valid),
+    .q_ready_o    (ic_q_ready),
+    .q_pixel_i    (pix_q[7:0]),
+    .q_x_i        (ts_out.x),
+    .q_n_i        (ts_out.n),
+    .q_r_i        (ic_r),
+    .out_valid_o  (ic_out_valid),
+    .out_ready_i  (ic_out_ready),
+    .out_last_o   (ic_out_last),
+    .out_fg_o     (ic_out_fg),
+    .out_rec_o    (ic_out_rec),
+    .out_w_o      (ic_out_w)
+  );
+
+  // The records' list heads (pm_sram_1rw, 256 x 14; rl_q says which records have one this
+  // tile): read and written by the links as they come, read by the walk.
+  always_comb begin
+    hd_req  = 1'b0;
+    hd_we   = 1'b0;
+    hd_addr = ic_out_rec;
+    if (ic_link) begin
+      hd_req = 1'b1;
+      hd_we  = lk_q;
+    end else if (phase_q == PhLink) begin
+      hd_addr = pix_q[7:0];
+      hd_req  = lw_q == 2'd0 && pix_q != 9'd256 && rl_q[pix_q[7:0]];
+    end
+  end
+
+  pm_sram_1rw #(
+    .Width(LinkAw),
+    .Depth(256)
+  ) u_heads (
+    .clk_i,
+    .rst_ni,
+    .req_i  (hd_req),
+    .we_i   (hd_we),
+    .addr_i (hd_addr),
+    .wdata_i(nlinks_q[LinkAw-1:0]),
+    .rdata_o(hd_rdata)
+  );
+
+  // The link store (pm_sram_1rw, Links x 72): written in the lookups' order, read by the
+  // walk (the head, then each next while the accumulator takes the links).
+  always_comb begin
+    ls_req   = 1'b0;
+    ls_we    = 1'b0;
+    ls_addr  = nlinks_q[LinkAw-1:0];
+    ls_wdata = {rl_q[ic_out_rec], 1'b0, rl_q[ic_out_rec] ? hd_rdata : '0, wacc, pix_q[7:0]};
+    if (ic_link && lk_q) begin
+      ls_req = 1'b1;
+      ls_we  = 1'b1;
+    end else if (phase_q == PhLink && lw_q == 2'd1) begin
+      ls_req  = 1'b1;
+      ls_addr = hd_rdata;
+    end else if (phase_q == PhLink && lw_q == 2'd2 && ac_ready && ls_rdata[71]) begin
+      ls_req  = 1'b1;
+      ls_addr = ls_rdata[56 +: LinkAw];
+    end
+  end
+
+  pm_sram_1rw #(
+    .Width(LinkW),
+    .Depth(Links)
+  ) u_links (
+    .clk_i,
+    .rst_ni,
+    .req_i  (ls_req),
+    .we_i   (ls_we),
+    .addr_i (ls_addr),
+    .wdata_i(ls_wdata),
+    .rdata_o(ls_rdata)
+  );
+
   // The accumulator's command port: the controller's own init and read commands first, then
   // the results.
   always_comb begin
@@ -555,6 +733,10 @@ module pm_controller
     if (phase_q == PhRead) begin
       ac_op = OpRead;
       ac_a  = '0;
+    end else if (phase_q == PhLink) begin
+      ac_op    = OpLink;
+      ac_pixel = ls_rdata[7:0];
+      ac_a     = ls_rdata[55:8];
     end else if (!own_valid) begin
       ac_op    = (res_i[2:1] == PG_RES_FG) ? OpFg : OpCaustic;
       ac_tag   = res_i[0];
@@ -572,7 +754,7 @@ module pm_controller
     .cmd_op_i   (ac_op),
     .cmd_tag_i  (ac_tag),
     .cmd_pixel_i(ac_pixel),
-    .cmd_rec_i  (8'd0),
+    .cmd_rec_i  (pix_q[7:0]),
     .cmd_a_i    (ac_a),
     .cmd_b_i    (ac_b),
     .out_valid_o(pix_valid_o),
@@ -598,9 +780,10 @@ module pm_controller
       .prod_o(p0)
     );
     assign wf[c*16 +: 16] = clamp_nonneg(p0);
+    // At send time the ray's W_IC; in a lookup the link's weight (rgb_scale(wf, w)).
     pm_fp16_mul u_w (
       .a_i   (wf[c*16 +: 16]),
-      .b_i   (sr_wic_q),
+      .b_i   (phase_q == PhIc ? ic_out_w : sr_wic_q),
       .prod_o(p1)
     );
     assign wacc[c*16 +: 16] = clamp_nonneg(p1);
@@ -632,7 +815,7 @@ module pm_controller
       hstep_q  <= '0;
       hz_q     <= '0;
       hu_q     <= '0;
-      hv_q     <= '0;
+      rl_q     <= '0;
       hdone_q  <= 1'b0;
       fgpix_q  <= '0;
       ncaus_q  <= '0;
@@ -647,6 +830,11 @@ module pm_controller
       nhit_q   <= '0;
       nisr_q   <= '0;
       end_q    <= 1'b0;
+      icq_q    <= 1'b0;
+      lk_q     <= 1'b0;
+      rl_q     <= '0;
+      nlinks_q <= '0;
+      lw_q     <= '0;
     end else begin
       phase_q  <= phase_d;
       cur_q    <= cur_d;
@@ -673,6 +861,11 @@ module pm_controller
       nhit_q   <= nhit_d;
       nisr_q   <= nisr_d;
       end_q    <= end_d;
+      icq_q    <= icq_d;
+      lk_q     <= lk_d;
+      rl_q     <= rl_d;
+      nlinks_q <= nlinks_d;
+      lw_q     <= lw_d;
     end
   end
 
@@ -680,13 +873,25 @@ module pm_controller
   `ASSUME(m_res_stable, res_valid_i && !res_ready_o |=> res_valid_i && $stable(res_i))
   // IS/Ravg results only with importance sampling, one per hit pixel; results are of the tile
   // being worked on.
-  `ASSUME(m_res_type, res_valid_i && res_is |-> cfg_is_i)
+  `ASSUME(m_res_type, res_valid_i && res_is |-> need_is)
   `ASSUME(m_res_is_expected, is_we |-> nisr_q < nhit_q)
   `ASSUME(m_res_tag, res_valid_i |-> res_i[0] == cur_q)
   `ASSUME(m_res_expected, res_fire && !res_is |-> nrecv_q < ncaus_q + nrays_q)
   // A sample is only offered with the pixel's table loaded and the cell's uniform ready.
   `ASSERT(a_smp_loaded, it_smp_valid |-> loaded_q && hdone_q)
-  `ASSERT(a_is_answers_in, phase_q == PhGen |-> is_in)
+  `ASSERT(a_is_answers_in, phase_q == PhGen || phase_q == PhIc |-> is_in)
+  // Irradiance caching: a lookup only with caching on, a link always finds room (at most
+  // 128^2 a tile), a record's list only for a record of this tile, the walk only once every
+  // result is in, and the lookups' handshakes held.
+  `ASSERT(a_ic_on, phase_q == PhIc || phase_q == PhLink |-> cfg_ic_i)
+  `ASSERT(a_link_room, ic_link && lk_q |-> nlinks_q < (LinkAw+1)'(Links))
+  `ASSERT(a_links_range, nlinks_q <= (LinkAw+1)'(Links))
+  `ASSERT(a_ic_query_stable, ic_q_valid && !ic_q_ready |=> ic_q_valid && $stable(pix_q)
+    && $stable(ic_r))
+  `ASSERT(a_ic_link_held, ic_link && !lk_q |=> ic_link && lk_q && $stable(ic_out_rec)
+    && $stable(ic_out_w))
+  `ASSERT(a_walk_after_results, phase_q == PhLink |-> nrecv_q == ncaus_q + nrays_q)
+  `ASSERT(a_walk_head, phase_q == PhLink && lw_q != 2'd0 |-> rl_q[pix_q[7:0]])
   `ASSERT(a_end_once, end_fire |=> !fg_end_valid_o)
   `ASSERT(a_ray_stable, ray_valid_o && !ray_ready_i |=> ray_valid_o && $stable(ray_o))
   `ASSERT(a_pix_stable, pix_valid_o && !pix_ready_i |=> pix_valid_o && $stable(pix_rgb_o)

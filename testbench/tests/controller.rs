@@ -1,13 +1,15 @@
-//! Lockstep of `pm_controller` (the controller top, seed section 7.3.3; stage 2 of issue 12:
-//! irradiance caching off, importance sampling on or off) against `pm_model::hw::controller`,
+//! Lockstep of `pm_controller` (the controller top, seed section 7.3.3; stage 3 of issue 12:
+//! irradiance caching and importance sampling on or off) against `pm_model::hw::controller`,
 //! every output every cycle, with the stimulus's scoreboard of the golden tile flow: recorded
-//! tiles of both scenes with importance sampling off and on (requests and rays exactly as
-//! recorded, pixels bit-identical to the golden render), random tiles with answers in reverse
-//! order under long stalls (with and without importance sampling), a tile without a hit
-//! pixel, rays that all escape, generation order; a flipped output bit caught at its cycle, a
-//! flipped weight bit, a wrong hash dimension and a wrong cell pick in the model caught at the
-//! first cycle they show; the watchdog on a gatherer that never answers; configurations the top does not do
-//! refused. Seeds from `PM_SEED` (printed).
+//! tiles of both scenes with caching off (importance sampling off and on) and with the scenes'
+//! defaults (caching and importance sampling on; requests and rays exactly as recorded, pixels
+//! bit-identical to the golden render), random tiles with answers in reverse order under long
+//! stalls (with and without importance sampling; with caching every pixel a record, or every
+//! pixel but the first linked, or a mix), a tile without a hit pixel, rays that all escape,
+//! generation order; a flipped output bit caught at its cycle, a flipped weight bit, a wrong
+//! hash dimension, a wrong cell pick, a dropped link and a flipped link-weight bit in the model
+//! caught at the first cycle they show; the watchdog on a gatherer that never answers;
+//! configurations the top does not do refused. Seeds from `PM_SEED` (printed).
 #![cfg(pm_rtl)]
 
 use pm_model::controller::datapath::CtrlConfig;
@@ -107,29 +109,24 @@ fn ports_match_the_verilated_header() {
     Rtl::check_ports(&PM_CONTROLLER, &ControllerPorts::new().map).unwrap();
 }
 
-/// Whole recorded tiles of both scenes (32 x 32, 4000 photons per map, N_FG 4, caching off,
-/// importance sampling as `is`): the golden flow's requests and rays equal the recorded
-/// streams and its pixels the golden image, and the RTL and model produce exactly them.
-fn recorded_tiles_of_both_scenes(is: bool) {
+/// Whole recorded tiles of both scenes (32 x 32, 4000 photons per map, N_FG 4; `sets`
+/// overriding caching and importance sampling, else the scenes' defaults, both on, which
+/// `want` (is, ic) states): the golden flow's requests and rays equal the recorded streams and
+/// its pixels the golden image, and the RTL and model produce exactly them.
+fn recorded_tiles_of_both_scenes(sets: &[&str], want: (bool, bool)) {
     use pm_testbench::stim::controller::{check_against_recording, recorded_tiles, scene_config};
     use pm_testbench::stim::ctrl_tile_store::record_scene;
+    let (is, ic) = want;
     for scene in ["cornell_box.toml", "cornell_caustics.toml"] {
-        let is_set = format!("importance_sampling={is}");
-        let (sc, img, rec) = record_scene(
-            scene,
-            &[
-                "global_photons=4000",
-                "caustic_photons=4000",
-                "final_gather_rays=4",
-                "irradiance_cache=false",
-                &is_set,
-            ],
-            32,
-            32,
-        )
-        .unwrap();
-        let (ctrl, ctrl_seed, bins, is_on) = scene_config(&sc).unwrap();
-        assert_eq!(is_on, is);
+        let mut set = vec![
+            "global_photons=4000",
+            "caustic_photons=4000",
+            "final_gather_rays=4",
+        ];
+        set.extend_from_slice(sets);
+        let (sc, img, rec) = record_scene(scene, &set, 32, 32).unwrap();
+        let (ctrl, ctrl_seed, bins, is_on, ic_on) = scene_config(&sc).unwrap();
+        assert_eq!((is_on, ic_on), want, "{scene}");
         let t = recorded_tiles(&rec, 4).unwrap();
         if is {
             let n = t.iter().flat_map(|t| &t.is_ravg).flatten().count();
@@ -139,6 +136,7 @@ fn recorded_tiles_of_both_scenes(is: bool) {
         c.ctrl_seed = ctrl_seed;
         c.bins = bins;
         c.is = is;
+        c.ic = ic;
         c.caustic = rec.caustic;
         c.answers = Answers::Recorded;
         // The expectations against the recording and the golden image, before the RTL runs.
@@ -150,11 +148,23 @@ fn recorded_tiles_of_both_scenes(is: bool) {
             assert!(d.is_empty(), "{scene}: {d:?}");
             assert!(!x.rays.is_empty(), "{scene} tile {k}: no rays");
         }
+        let (records, links) = stim
+            .expectations()
+            .iter()
+            .fold((0, 0), |a, x| (a.0 + x.records, a.1 + x.links));
+        if ic {
+            // The lookups both link and make records.
+            assert!(
+                records > 0 && links > 0,
+                "{scene}: {records} records, {links} links"
+            );
+        }
         let (o, counts) = lockstep(c, t, None, None);
         must_pass(&o, &counts, 4);
         println!(
-            "{scene} (importance sampling {is}): 4 tiles, {} rays, {} results, {} cycles \
-             (tile ends {:?}), 0 mismatches",
+            "{scene} (importance sampling {is}, caching {ic}): 4 tiles, {records} \
+             final-gathering pixels, {links} links, {} rays, {} results, {} cycles (tile ends \
+             {:?}), 0 mismatches",
             counts.1, counts.2, o.cycles, counts.4
         );
     }
@@ -162,12 +172,103 @@ fn recorded_tiles_of_both_scenes(is: bool) {
 
 #[test]
 fn recorded_tiles_of_both_scenes_finish_bit_identical_to_the_golden_render() {
-    recorded_tiles_of_both_scenes(false);
+    recorded_tiles_of_both_scenes(
+        &["irradiance_cache=false", "importance_sampling=false"],
+        (false, false),
+    );
 }
 
 #[test]
 fn recorded_tiles_with_importance_sampling_finish_bit_identical_to_the_golden_render() {
-    recorded_tiles_of_both_scenes(true);
+    recorded_tiles_of_both_scenes(
+        &["irradiance_cache=false", "importance_sampling=true"],
+        (true, false),
+    );
+}
+
+/// The scenes' defaults: irradiance caching and importance sampling on.
+#[test]
+fn recorded_tiles_with_irradiance_caching_finish_bit_identical_to_the_golden_render() {
+    recorded_tiles_of_both_scenes(&[], (true, true));
+}
+
+/// A small configuration with irradiance caching at `eps_max` (importance sampling off).
+fn ic_cfg(seed: u64, eps_max: f64) -> ControllerStimCfg {
+    let ctrl = CtrlConfig::new(eps_max, 0.1, 2.0, 0.1, 2, &Params::HARDWARE).unwrap();
+    let mut c = ControllerStimCfg::new(seed, ctrl);
+    c.ic = true;
+    c
+}
+
+/// Random tiles with caching on: the smallest `eps_max` (2^-16: no record is ever usable,
+/// every hit pixel a record), the largest (15.99, with every `R_avg` the frame's extent: every
+/// hit pixel after the first links to the first), and one between with importance sampling
+/// (positions and normals clustered, `R_avg` 0.02 of the extent: some pixels link, to one
+/// record or several, others become records); answers held and returned last
+/// first, consumers stalling for up to 3000 cycles, a tile without a hit pixel.
+#[test]
+fn irradiance_caching_on_random_tiles_every_pixel_a_record_or_linked() {
+    let s = seed() ^ 0x1c;
+    println!("seed {s}");
+    for (k, eps_max, is) in [
+        (0u64, 1.0 / 65536.0, false),
+        (1, 15.99, false),
+        (2, 0.5, true),
+    ] {
+        let mut c = ic_cfg(s ^ k, eps_max);
+        c.is = is;
+        let mut t = tiles(s ^ k, &[40, 0, 100]);
+        match k {
+            1 => c.r_avg = Some(pm_model::num::Fp16::ONE),
+            2 => {
+                c.r_avg = Some(pm_model::num::Fp16::from_f64(0.02));
+                let mut r = rand_pcg::Pcg64::seed_from_u64(s);
+                for e in t
+                    .iter_mut()
+                    .flat_map(|t| t.eye.iter_mut())
+                    .filter(|e| e.hit)
+                {
+                    use rand::Rng;
+                    e.x.x = r.random_range(30000..33000);
+                    e.x.y = r.random_range(30000..33000);
+                    e.x.z = r.random_range(30000..33000);
+                    e.n.theta = r.random_range(0x3000..0x3800);
+                    e.n.phi = r.random_range(0..0x400);
+                }
+            }
+            _ => {}
+        }
+        c.order = Order::Reverse;
+        c.req_drain = ReadyPattern::new(3000, 3);
+        c.ray_drain = ReadyPattern::new(3000, 3);
+        c.pix_drain = ReadyPattern::new(3000, 3);
+        let stim = ControllerStim::new(&ControllerPorts::new().map, c.clone(), &t);
+        let x = stim.expectations();
+        let hits: Vec<usize> = t
+            .iter()
+            .map(|t| t.eye.iter().filter(|e| e.hit).count())
+            .collect();
+        let (records, links): (Vec<usize>, Vec<usize>) =
+            x.iter().map(|x| (x.records, x.links)).unzip();
+        match k {
+            0 => assert_eq!(records, hits, "every hit pixel a record"),
+            1 => {
+                // The first hit pixel is the record; each other links to it alone.
+                assert_eq!(records, vec![1, 0, 1]);
+                assert_eq!(links, vec![hits[0] - 1, 0, hits[2] - 1]);
+            }
+            _ => assert!(
+                records[2] > 1 && links[2] > records[2],
+                "{records:?} records, {links:?} links"
+            ),
+        }
+        let (o, n) = lockstep(c, t, None, None);
+        must_pass(&o, &n, 3);
+        println!(
+            "eps_max {eps_max}: {records:?} records, {links:?} links, {} cycles",
+            o.cycles
+        );
+    }
 }
 
 /// Importance sampling on random tiles and random IS/Ravg answers (tables without energy
@@ -262,8 +363,18 @@ fn model_mutations_are_caught_where_they_show() {
         ControllerMutation::WaccBit,
         ControllerMutation::HashDim,
         ControllerMutation::CellPick,
+        ControllerMutation::DropLink,
+        ControllerMutation::LinkWeightBit,
     ] {
-        let mut c = small_cfg(seed() ^ 7);
+        let link = matches!(
+            m,
+            ControllerMutation::DropLink | ControllerMutation::LinkWeightBit
+        );
+        let mut c = if link {
+            ic_cfg(seed() ^ 7, 1.5)
+        } else {
+            small_cfg(seed() ^ 7)
+        };
         c.is = m == ControllerMutation::CellPick;
         let t = tiles(seed() ^ 7, &[25]);
         let want = first_difference(&c, &t, m);
@@ -339,24 +450,22 @@ fn the_watchdog_ends_a_run_whose_answers_never_come() {
 fn configurations_the_top_does_not_do_are_refused() {
     use pm_testbench::stim::controller::scene_config;
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenes/cornell_box.toml");
-    for (o, what) in [
-        (Vec::new(), "irradiance caching"),
+    // The defaults (caching and importance sampling on) are taken.
+    let mut sc = pm_model::scene::load_with_run_overrides(&path, &[]).unwrap();
+    sc.set_image_size(32, 32);
+    let (_, _, _, is, ic) = scene_config(&sc).unwrap();
+    assert!(is && ic);
+    for (o, size, what) in [
+        (Vec::new(), (40, 32), "full tiles"),
         (
-            vec!["importance_sampling=false".to_string()],
-            "irradiance caching",
+            vec!["pixel_samples=2".to_string()],
+            (32, 32),
+            "pixel sample",
         ),
     ] {
         let mut sc = pm_model::scene::load_with_run_overrides(&path, &o).unwrap();
-        sc.set_image_size(32, 32);
+        sc.set_image_size(size.0, size.1);
         let e = scene_config(&sc).unwrap_err().to_string();
         assert!(e.contains(what), "{e}");
     }
-    let o = vec![
-        "irradiance_cache=false".to_string(),
-        "importance_sampling=false".to_string(),
-    ];
-    let mut sc = pm_model::scene::load_with_run_overrides(&path, &o).unwrap();
-    sc.set_image_size(40, 32);
-    let e = scene_config(&sc).unwrap_err().to_string();
-    assert!(e.contains("full tiles"), "{e}");
 }

@@ -12,11 +12,13 @@
 
 use super::ctrl_accum::{op, AccumPorts, CtrlAccum};
 use super::ctrl_fg_dir::CtrlFgDir;
+use super::ctrl_irr_cache::{IrrCache, IrrCacheIn};
 use super::ctrl_is_table::CtrlIsTable;
 use super::ctrl_ray_store::{CtrlRayStore, RayStorePorts};
 use super::ctrl_req_issue::{req_w, CtrlReqIssue, ReqIssuePorts};
 use super::ctrl_tile_store::{eye_w, pack_pixels, CtrlTileStore, TileStorePorts};
 use super::sram_1r1w::{Sram1r1w, Sram1r1wPorts};
+use super::sram_1rw::Sram1rw;
 use crate::controller::datapath as cdp;
 use crate::controller::packets::FgRay;
 use crate::gatherer::packets::GatherResult;
@@ -52,6 +54,10 @@ crate::ports! {
         cfg_is_i: input(1),
         cfg_floor_i: input(12),
         cfg_kw_i: input(34),
+        cfg_ic_i: input(1),
+        cfg_eps_max_i: input(20),
+        cfg_kinv_i: input(33),
+        cfg_r_fb_i: input(16),
         eye_valid_i: input(1),
         eye_ready_o: output(1),
         eye_i: input(eye_w()).handshake("eye_valid_i", Some("eye_ready_o")),
@@ -94,6 +100,10 @@ pub enum Phase {
     Send = 6,
     /// Read-out, then release.
     Read = 7,
+    /// Ray pass, caching on: pixel `pix`'s lookup, its links into the link store.
+    Ic = 8,
+    /// The records' lists walked into the accumulator (`OpLink`), caching on.
+    Link = 9,
 }
 
 const MIX_C1: u64 = 0xbf58_476d_1ce4_e5b9;
@@ -111,7 +121,22 @@ pub enum ControllerMutation {
     /// The cell picked by the IS table taken as its neighbour (`cell ^ 1`) for the sample's
     /// coordinates.
     CellPick,
+    /// The run's first link is not stored (its handshake with the lookup still completes).
+    DropLink,
+    /// Bit 10 (the exponent's lowest bit) of each channel of the run's first stored link's
+    /// weight flipped (in every channel, so that a record whose irradiance is zero in one
+    /// channel still shows it).
+    LinkWeightBit,
 }
+
+/// Links the link store holds: a tile with `k` records has at most `k (256 - k) <= 128^2`
+/// (each dependent pixel links to at most every record before it).
+pub const LINKS: usize = 16384;
+/// Bits of a link: the dependent pixel (8), the RGB binary16 weight (48), next (16: valid,
+/// 0, the 14-bit index).
+pub const LINK_W: usize = 72;
+/// Bits of a list head (a link index).
+pub const HEAD_W: usize = 14;
 
 /// Width of a stored IS/Ravg answer: the record radius and the `C_J` binary16 cells.
 pub fn is_w() -> usize {
@@ -150,6 +175,22 @@ pub struct Regs {
     pub nisr: u32,
     /// `end_q`: this tile's `fg_end` has been taken.
     pub end: bool,
+    /// `icq_q`: the pixel's lookup query has been taken.
+    pub icq: bool,
+    /// `lk_q`: the head of the link on offer has been read.
+    pub lk: bool,
+    /// `rl_q`: the records with a list this tile (bit `p` of word `p / 64`).
+    pub rl: [u64; 4],
+    /// `nlinks_q`: links stored this tile.
+    pub nlinks: u32,
+    /// `lw_q`: the walk's step (0 the record's scan, 1 its head read, 2 its links).
+    pub lw: u32,
+}
+
+impl Regs {
+    fn rl_bit(&self, p: u32) -> bool {
+        self.rl[(p as usize & 0xff) / 64] >> (p % 64) & 1 == 1
+    }
 }
 
 /// Combinational signals of the top for one cycle's inputs.
@@ -184,6 +225,15 @@ struct Glue {
     full: u64,
     prod: u64,
     fin: u64,
+    ic: bool,
+    ic_q_valid: bool,
+    ic_link: bool,
+    ic_end: bool,
+    icadv: bool,
+    ic_r: u16,
+    ac_ready: bool,
+    /// The central table's word on its output (the pixel of the lookup).
+    ts_out: [u32; 10],
 }
 
 /// The controller top.
@@ -198,7 +248,12 @@ pub struct Controller {
     pub u_accum: Instance<CtrlAccum>,
     pub u_is_store: Instance<Sram1r1w>,
     pub u_is_table: Instance<CtrlIsTable>,
+    pub u_irr_cache: IrrCache,
+    pub u_heads: Sram1rw,
+    pub u_links: Sram1rw,
     pub mutation: Option<ControllerMutation>,
+    /// The link mutations act once a run.
+    mutated: bool,
     // Shared copies of the port structs (their maps are not cloned every cycle).
     pp: Arc<ControllerPorts>,
     tp: Arc<TileStorePorts>,
@@ -294,6 +349,21 @@ pub fn assemble_ray(px: &[u32], dir: u32, w_ic: u16, out: &mut [u32]) {
     set_bits(out, ray::W_IC, 16, w_ic.into());
 }
 
+/// `rgb_scale(pixel_weight(sat(W_acc), f_d), w)` of the pixel whose Table 7.2 word is `px`:
+/// a link's RGB weight for normalised weight `w` (the ray's `W_acc` for `w = W_IC`).
+pub fn link_weight_rgb(px: &[u32], w: u16) -> Rgb16 {
+    let a = rgb_at(px, eye::W_ACC);
+    let a = Rgb16 {
+        r: sat16(a.r),
+        g: sat16(a.g),
+        b: sat16(a.b),
+    };
+    cdp::rgb_scale(
+        cdp::pixel_weight(a, rgb_at(px, eye::F_D)),
+        Fp16::from_bits(w),
+    )
+}
+
 /// One step of the RTL's hash: the multiplier's product at step `step` from register `hz`
 /// with the counters of dims U, V and Cell (`ctr_u`, `ctr_v`, `ctr_c`) and the seed.
 pub fn hash_product(step: u32, hz: u64, ctr_u: u64, ctr_v: u64, ctr_c: u64, seed: u64) -> u64 {
@@ -342,7 +412,11 @@ impl Controller {
             u_accum: Instance::new(ac),
             u_is_store: Instance::new(Sram1r1w::new(is_w(), 256)),
             u_is_table: Instance::new(CtrlIsTable::new(&Params::HARDWARE)),
+            u_irr_cache: IrrCache::new(),
+            u_heads: Sram1rw::new(HEAD_W, 256),
+            u_links: Sram1rw::new(LINK_W, LINKS),
             mutation: None,
+            mutated: false,
         }
     }
 
@@ -420,7 +494,8 @@ impl Controller {
             let q = &mut self.u_req_issue;
             qp.rst_ni.set(&mut q.inp, rst);
             qp.cfg_caustic_i.wire(&mut q.inp, p.cfg_caustic_i, inp);
-            qp.cfg_is_i.wire(&mut q.inp, p.cfg_is_i, inp);
+            qp.cfg_is_i
+                .set(&mut q.inp, (is || p.cfg_ic_i.bit(inp)) as u64);
             qp.req_ready_i.wire(&mut q.inp, p.req_ready_i, inp);
         }
         {
@@ -441,7 +516,7 @@ impl Controller {
         {
             let a = &mut self.u_accum;
             ap.rst_ni.set(&mut a.inp, rst);
-            ap.cmd_rec_i.set(&mut a.inp, 0);
+            ap.cmd_rec_i.set(&mut a.inp, u64::from(r.pix & 0xff));
             ap.out_ready_i.wire(&mut a.inp, p.pix_ready_i, inp);
         }
         self.u_tile_store.eval();
@@ -466,7 +541,9 @@ impl Controller {
         let fg_out_valid = fh.out_valid.bit(&self.u_fg_dir.out);
 
         let (phase, px_ph) = (r.phase, r.phase == Phase::Px);
-        g.own_valid = (px_ph && !r.init) || (phase == Phase::Read && r.pix != 256);
+        g.own_valid = (px_ph && !r.init)
+            || (phase == Phase::Read && r.pix != 256)
+            || (phase == Phase::Link && r.lw == 2);
         g.advance = px_ph && r.init && r.px;
         let gen = phase == Phase::Gen;
         g.gadvance = gen && (!g.hit || r.rays == n_fg);
@@ -488,12 +565,32 @@ impl Controller {
         g.ts_rd_valid = phase == Phase::Rd
             || (phase == Phase::GenRd && g.is_in)
             || (phase == Phase::Send && rs_out_valid);
+        // Irradiance caching: the lookup's handshakes.
+        g.ic = p.cfg_ic_i.bit(inp);
+        {
+            let u = &self.u_irr_cache;
+            let icp = phase == Phase::Ic;
+            g.ic_q_valid = icp && g.hit && !r.icq;
+            g.ic_link = icp && u.out_valid() && !u.out_last;
+            g.ic_end = icp && u.out_valid() && u.out_last;
+            g.icadv = icp && (!g.hit || (g.ic_end && !u.out_fg));
+            let rad = get_bits(ip.rdata_o.words(&self.u_is_store.out), 0, 16) as u16;
+            let e = rad >> 10 & 0x1f;
+            g.ic_r = if rad & 0x8000 == 0 && e != 0 && e != 31 {
+                rad
+            } else {
+                p.cfg_r_fb_i.get(inp) as u16
+            };
+        }
+        g.ac_ready = ac_ready;
+        g.ts_out = ts_out;
         let rd_pixel = if phase == Phase::Send {
             rs_out_pixel
         } else {
             u64::from(r.pix & 0xff)
         };
-        let ts_out_ready = (phase == Phase::Send && ray_ready) || g.advance || g.gadvance;
+        let ts_out_ready =
+            (phase == Phase::Send && ray_ready) || g.advance || g.gadvance || g.icadv;
         let release = if g.read_done { 1u64 << r.cur as u32 } else { 0 };
         {
             let t = &mut self.u_tile_store;
@@ -571,9 +668,14 @@ impl Controller {
             let mut pixel = u64::from(r.pix & 0xff);
             let mut ca = get_bits(&ts_out, eye::L_DIRECT, 48);
             let mut cb = 0;
+            let lrd = self.u_links.rdata();
             if phase == Phase::Read {
                 cop = op::READ;
                 ca = 0;
+            } else if phase == Phase::Link {
+                cop = op::LINK;
+                pixel = get_bits(lrd, 0, 8);
+                ca = get_bits(lrd, 8, 48);
             } else if !g.own_valid {
                 let fg = get_bits(res, 1, 2) == 0;
                 cop = if fg { op::FG } else { op::CAUSTIC };
@@ -623,6 +725,82 @@ impl Controller {
 
     fn reset(&mut self) {
         self.r = Regs::default();
+        self.u_irr_cache.reset();
+    }
+
+    /// The clock edge of the lookup, the list heads and the link store (the RTL's u_irr_cache,
+    /// u_heads, u_links), from this cycle's registers and glue.
+    fn tick_ic(&mut self, inp: &[u32], g: &Glue, drop: bool, flip: bool) {
+        let p = self.pp.clone();
+        let r = self.r;
+        let link_wr = g.ic_link && r.lk;
+        let hd_rdata = get_bits(self.u_heads.rdata(), 0, HEAD_W) as u32;
+        let lrd = self.u_links.rdata().to_vec();
+        let rec = u32::from(self.u_irr_cache.out_rec);
+        // The heads: read then written by a link, read by the walk.
+        let (hd_req, hd_we, hd_addr) = if g.ic_link {
+            (true, r.lk && !drop, rec)
+        } else if r.phase == Phase::Link {
+            (
+                r.lw == 0 && r.pix != 256 && r.rl_bit(r.pix),
+                false,
+                r.pix & 0xff,
+            )
+        } else {
+            (false, false, rec)
+        };
+        self.u_heads
+            .clock(hd_req, hd_we, hd_addr as usize, &[r.nlinks & 0x3fff]);
+        // The link store: written by a link, read by the walk.
+        let next = if r.rl_bit(rec) {
+            1u64 << 15 | u64::from(hd_rdata)
+        } else {
+            0
+        };
+        let w = link_weight_rgb(&g.ts_out, self.u_irr_cache.out_w);
+        let mut wb = rgb_bits(w);
+        if flip {
+            wb ^= 1 << 10 | 1 << 26 | 1 << 42;
+        }
+        let mut wd = [0u32; 3];
+        set_bits(&mut wd, 0, 8, u64::from(r.pix & 0xff));
+        set_bits(&mut wd, 8, 48, wb);
+        set_bits(&mut wd, 56, 16, next);
+        let link = r.phase == Phase::Link;
+        if link_wr {
+            self.u_links
+                .clock(!drop, true, (r.nlinks & 0x3fff) as usize, &wd);
+        } else if link && r.lw == 1 {
+            self.u_links.clock(true, false, hd_rdata as usize, &wd);
+        } else if link && r.lw == 2 && g.ac_ready && get_bits(&lrd, 71, 1) == 1 {
+            self.u_links
+                .clock(true, false, get_bits(&lrd, 56, 14) as usize, &wd);
+        }
+        // The lookup.
+        let x = get_bits(&g.ts_out, eye::X, 48);
+        let n = get_bits(&g.ts_out, eye::N, 32);
+        let i = IrrCacheIn {
+            enable: g.ic,
+            eps_max: p.cfg_eps_max_i.get(inp) as u32,
+            kinv: p.cfg_kinv_i.get(inp),
+            clear: r.phase == Phase::Wait,
+            q_valid: g.ic_q_valid,
+            q_pixel: (r.pix & 0xff) as u8,
+            q_x: QPos {
+                x: x as u16,
+                y: (x >> 16) as u16,
+                z: (x >> 32) as u16,
+            },
+            q_n: QDir {
+                theta: n as u16,
+                phi: (n >> 16) as u16,
+            },
+            q_r: g.ic_r,
+            out_ready: g.ic_end || (g.ic_link && r.lk),
+        };
+        if p.rst_ni.get(inp) == 1 {
+            self.u_irr_cache.tick(&i);
+        }
     }
 }
 
@@ -653,6 +831,11 @@ impl CycleModel for Controller {
             .set(out, (r.phase == Phase::Send && g.ts_out_valid) as u64);
         let mut ray = [0u32; 5];
         assemble_ray(tp.out_o.words(&t.out), r.sr_dir, r.sr_wic, &mut ray);
+        if r.phase == Phase::Ic {
+            // The second multipliers compute the link's weight in a lookup.
+            let w = link_weight_rgb(tp.out_o.words(&t.out), self.u_irr_cache.out_w);
+            set_bits(&mut ray, ray::W_ACC, 48, rgb_bits(w));
+        }
         if self.mutation == Some(ControllerMutation::WaccBit) {
             ray[ray::W_ACC / 32] ^= 1 << (ray::W_ACC % 32);
         }
@@ -678,6 +861,14 @@ impl CycleModel for Controller {
         let r = self.r;
         let caustic = p.cfg_caustic_i.bit(inp);
         let is = p.cfg_is_i.bit(inp);
+        let need_is = is || g.ic;
+        // The link mutations, on the run's first link write.
+        let first_write = r.phase == Phase::Ic && g.ic_link && r.lk && !self.mutated;
+        let drop = first_write && self.mutation == Some(ControllerMutation::DropLink);
+        let flip = first_write && self.mutation == Some(ControllerMutation::LinkWeightBit);
+        if drop || flip {
+            self.mutated = true;
+        }
         let mut d = r;
         d.end = r.end || g.end_fire;
         if g.hash_en {
@@ -750,7 +941,7 @@ impl CycleModel for Controller {
                     if g.hit && caustic {
                         d.ncaus = (r.ncaus + 1) & CNT_MASK;
                     }
-                    if g.hit && is {
+                    if g.hit && need_is {
                         d.nhit = (r.nhit + 1) & 0x1ff;
                     }
                 }
@@ -766,7 +957,34 @@ impl CycleModel for Controller {
             }
             Phase::GenRd => {
                 if g.ts_rd_valid && g.ts_rd_ready {
-                    d.phase = Phase::Gen;
+                    d.phase = if g.ic { Phase::Ic } else { Phase::Gen };
+                }
+            }
+            Phase::Ic => {
+                if g.ic_q_valid && self.u_irr_cache.q_ready() {
+                    d.icq = true;
+                }
+                if g.ic_link {
+                    d.lk = !r.lk;
+                    if r.lk && !drop {
+                        let rec = u32::from(self.u_irr_cache.out_rec);
+                        d.rl[rec as usize / 64] |= 1 << (rec % 64);
+                        d.nlinks = (r.nlinks + 1) & 0x7fff;
+                    }
+                }
+                if g.ic_end {
+                    d.icq = false;
+                    if self.u_irr_cache.out_fg {
+                        d.phase = Phase::Gen;
+                    }
+                }
+                if g.icadv {
+                    d.pix = r.pix + 1;
+                    d.phase = if r.pix == 255 {
+                        Phase::Start
+                    } else {
+                        Phase::GenRd
+                    };
                 }
             }
             Phase::Gen => {
@@ -788,11 +1006,30 @@ impl CycleModel for Controller {
             }
             Phase::Send => {
                 if g.send_done {
-                    d.phase = Phase::Read;
+                    d.phase = if g.ic { Phase::Link } else { Phase::Read };
                     d.pix = 0;
                     d.end = false;
                 }
             }
+            Phase::Link => match r.lw {
+                0 => {
+                    if r.pix == 256 {
+                        d.phase = Phase::Read;
+                        d.pix = 0;
+                    } else if r.rl_bit(r.pix) {
+                        d.lw = 1;
+                    } else {
+                        d.pix = r.pix + 1;
+                    }
+                }
+                1 => d.lw = 2,
+                _ => {
+                    if g.ac_fire_own && get_bits(self.u_links.rdata(), 71, 1) == 0 {
+                        d.lw = 0;
+                        d.pix = r.pix + 1;
+                    }
+                }
+            },
             Phase::Read => {
                 if g.ac_fire_own {
                     d.pix = r.pix + 1;
@@ -807,9 +1044,12 @@ impl CycleModel for Controller {
                     d.nrecv = 0;
                     d.nhit = 0;
                     d.nisr = 0;
+                    d.rl = [0; 4];
+                    d.nlinks = 0;
                 }
             }
         }
+        self.tick_ic(inp, &g, drop, flip);
         self.u_tile_store.tick();
         self.u_req_issue.tick();
         self.u_fg_dir.tick();
@@ -824,7 +1064,7 @@ impl CycleModel for Controller {
 
     fn trace_signals(&self) -> Vec<TraceSignal> {
         [
-            ("phase_q", 3),
+            ("phase_q", 4),
             ("cur_q", 1),
             ("tile_q", 32),
             ("pix_q", 9),
@@ -838,6 +1078,10 @@ impl CycleModel for Controller {
             ("smp_q", 1),
             ("nhit_q", 9),
             ("nisr_q", 9),
+            ("icq_q", 1),
+            ("lk_q", 1),
+            ("nlinks_q", 15),
+            ("lw_q", 2),
         ]
         .into_iter()
         .map(|(n, w)| TraceSignal {
@@ -864,6 +1108,10 @@ impl CycleModel for Controller {
             r.smp as u64,
             r.nhit.into(),
             r.nisr.into(),
+            r.icq as u64,
+            r.lk as u64,
+            r.nlinks.into(),
+            r.lw.into(),
         ]);
     }
 

@@ -1,8 +1,8 @@
 //! `pmsim cosim`: a unit's RTL and cycle model in lockstep on a render's recorded packet
 //! streams; `gatherer` is the photon gatherer top (`rtl/pm_photon_gatherer.sv`, or
 //! `rtl/pm_photon_gatherer_double.sv` with `--double`), run by `pm_testbench::cosim::gatherer`;
-//! `controller` is the controller top (`rtl/pm_controller.sv`, stage 2: caching off, importance
-//! sampling on or off), run by `pm_testbench::cosim::controller`.
+//! `controller` is the controller top (`rtl/pm_controller.sv`, stage 3: irradiance caching and
+//! importance sampling on or off), run by `pm_testbench::cosim::controller`.
 
 use anyhow::Result;
 #[cfg(pm_rtl)]
@@ -25,7 +25,8 @@ pub enum Unit {
 /// and the reordering-vs-one-FIFO figures. `controller`: the controller top on `rc_to_ctrl`
 /// with the recorded `pg_to_ctrl` results as answers (out of order, seeded delays), every
 /// output checked against the model, the recording and the golden image; default size 32x32;
-/// needs `--set irradiance_cache=false` (stage 2: importance sampling on or off).
+/// irradiance caching and importance sampling as the scene sets them (stage 3; full tiles and
+/// one pixel sample only).
 #[derive(clap::Args)]
 pub struct Args {
     #[arg(value_enum)]

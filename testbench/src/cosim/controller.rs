@@ -1,5 +1,5 @@
-//! `pmsim cosim controller`: the controller top (`pm_controller`, seed section 7.3.3; stage 2
-//! of issue 12: caching off, importance sampling on or off) in lockstep with its cycle model on the
+//! `pmsim cosim controller`: the controller top (`pm_controller`, seed section 7.3.3; stage 3
+//! of issue 12: irradiance caching and importance sampling on or off, as the scene says) in lockstep with its cycle model on the
 //! recorded tiles of a render (docs/streams.md): the Table 7.2 packets (`rc_to_ctrl`) in, the
 //! recorded Table 7.6 results (`pg_to_ctrl`) returned as answers out of order after random
 //! delays (seeded), and every output checked three ways: against the cycle model every cycle,
@@ -80,7 +80,8 @@ pub fn cosim_controller(a: &CosimArgs) -> Result<ExitCode> {
         let (w, h) = crate::study::sweep::parse_size(size)?;
         scene.set_image_size(w, h);
     }
-    let (ctrl, ctrl_seed, bins, is) = scene_config(&scene).context("pm_controller (stage 2)")?;
+    let (ctrl, ctrl_seed, bins, is, ic) =
+        scene_config(&scene).context("pm_controller (stage 3)")?;
     let (dir, img) = match &a.streams {
         Some(d) => {
             let rec = streams::read(d).map_err(Error::from)?;
@@ -125,6 +126,7 @@ pub fn cosim_controller(a: &CosimArgs) -> Result<ExitCode> {
     c.ctrl_seed = ctrl_seed;
     c.bins = bins;
     c.is = is;
+    c.ic = ic;
     c.caustic = rec.caustic;
     c.answers = Answers::Recorded;
     c.watchdog = a.watchdog;
@@ -149,7 +151,7 @@ pub fn cosim_controller(a: &CosimArgs) -> Result<ExitCode> {
         .fold((0, 0), |s, x| (s.0 + x.reqs.len(), s.1 + x.rays.len()));
     println!(
         "cosim controller: {n} tiles, {reqs} requests, {rays} rays from {}; N_FG {}, {} bins, \
-         caustic map {}; golden image: {}",
+         caustic map {}, irradiance caching {ic}, importance sampling {is}; golden image: {}",
         dir.display(),
         ctrl.n_fg,
         bins * bins,

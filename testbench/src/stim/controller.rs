@@ -5,19 +5,21 @@
 //! recorded results, random ones, or zeros as for rays that all escape), returned out of order
 //! after random delays (or all held and returned in reverse), consumers that stall.
 //!
-//! The scoreboard is the golden tile flow with caching off (`render/tile.rs`), importance
-//! sampling on or off: per tile the caustic and IS/Ravg requests in pixel order
-//! (`stim::ctrl_req_issue::golden_requests`), the rays of every hit pixel
-//! (`datapath::fg_ray`, with the pixel's `HwTable` when importance sampling is on) in
-//! `controller::reorder::send_order`, each as its Table 7.5 packet
-//! (`datapath::fg_origin`, `rgb_scale(pixel_weight(W_acc, f_d), W_IC)`), and every pixel as
-//! `render::accum::Accum` of `L_direct` and the results given. With a recording, those
+//! The scoreboard is the golden tile flow (`render/tile.rs`), irradiance caching and
+//! importance sampling on or off: per tile the caustic and IS/Ravg requests in pixel order
+//! (`stim::ctrl_req_issue::golden_requests`), with caching the lookups in pixel order
+//! (`datapath::ic_lookup`: a pixel with usable records links to them, one without becomes a
+//! record), the rays of every final-gathering pixel (`datapath::fg_ray`, with the pixel's
+//! `HwTable` when importance sampling is on) in `controller::reorder::send_order`, each as its
+//! Table 7.5 packet (`datapath::fg_origin`, `rgb_scale(pixel_weight(W_acc, f_d), W_IC)`), and
+//! every pixel as `render::accum::Accum` of `L_direct`, the results given and its links'
+//! `rgb_mul(weight, E_j)`. With a recording, those
 //! expectations are first checked against the recorded streams and the pixels against the
 //! golden render's image ([`recorded_tiles`]).
 
 use super::common::{Producer, ReadyPattern, RESET_CYCLES};
 use crate::harness::lockstep::Stimulus;
-use pm_model::controller::datapath::{self as cdp, CtrlConfig, HwTable};
+use pm_model::controller::datapath::{self as cdp, CtrlConfig, HwRecord, HwTable};
 use pm_model::controller::packets::FgRay;
 use pm_model::controller::reorder::send_order;
 use pm_model::gatherer::packets::{CausticResult, FgResult, GatherResult, IsRavgResult};
@@ -78,6 +80,12 @@ pub struct ControllerStimCfg {
     /// Importance sampling (`cfg_is_i`): an IS/Ravg request per hit pixel, its answer's table
     /// drawing the pixel's rays.
     pub is: bool,
+    /// Irradiance caching (`cfg_ic_i`): an IS/Ravg request per hit pixel, its `R_avg` the
+    /// record radius; only the pixels without usable records final-gather.
+    pub ic: bool,
+    /// Random answers: every IS/Ravg answer's `R_avg` (`None`: random binary16s, subnormals
+    /// and large values among them).
+    pub r_avg: Option<Fp16>,
     /// `direction_bins` (1 for `reorder = "none"`).
     pub bins: u32,
     pub answers: Answers,
@@ -105,6 +113,8 @@ impl ControllerStimCfg {
             ctrl_seed: pm_model::sampling::mix64(seed),
             caustic: true,
             is: false,
+            ic: false,
+            r_avg: None,
             bins: 8,
             answers: Answers::Random,
             order: Order::Random,
@@ -131,6 +141,9 @@ pub struct Expect {
     pub ray_answers: Vec<Vec<u32>>,
     /// Per pixel address (tag, pixel, rgb bits) of the finished tile.
     pub pixels: Vec<(bool, u8, u64)>,
+    /// Irradiance caching: the tile's records (final-gathering pixels) and links.
+    pub records: usize,
+    pub links: usize,
 }
 
 fn words(b: &PacketBits) -> Vec<u32> {
@@ -174,29 +187,39 @@ fn random_cells(r: &mut Pcg64) -> Vec<Fp16> {
         .collect()
 }
 
-/// The golden tile flow (caching off; importance sampling as `c.is`) for tile `k` (hash tile
-/// index `k`, tag `k mod 2`).
+/// The golden tile flow (caching as `c.ic`, importance sampling as `c.is`) for tile `k` (hash
+/// tile index `k`, tag `k mod 2`).
 pub fn expect_tile(c: &ControllerStimCfg, k: u32, t: &TileIn, r: &mut Pcg64) -> Expect {
     let params = &Params::HARDWARE;
     let tag = k % 2 == 1;
+    let need_is = c.is || c.ic;
     let mut x = Expect::default();
     let mut acc: Vec<Accum> = vec![Accum::default(); 256];
+    let mut irr: Vec<Accum> = vec![Accum::default(); 256];
     let mut stored: Vec<(usize, QDir, Fp16)> = Vec::new();
+    let mut tables: Vec<Option<HwTable>> = vec![None; 256];
+    let mut radius: Vec<Fp16> = vec![Fp16::ZERO; 256];
     for e in &t.eye {
         let p = usize::from(e.ofs.yo << 4 | e.ofs.xo);
         acc[p] = Accum::default();
         acc[p].add_fp16(e.l_direct);
-        let reqs = super::ctrl_req_issue::golden_requests(e, c.caustic, c.is);
-        let mut table = None;
+        let reqs = super::ctrl_req_issue::golden_requests(e, c.caustic, need_is);
         for (j, q) in reqs.into_iter().enumerate() {
             x.reqs.push(q);
-            if c.is && j == usize::from(c.caustic) {
+            if need_is && j == usize::from(c.caustic) {
                 let (r_avg, cells) = match (c.answers, t.is_ravg.get(p).cloned().flatten()) {
                     (Answers::Recorded, Some(v)) => v,
                     (Answers::Recorded, None) => panic!("tile {k}: no recorded IS/Ravg result"),
-                    _ => (Fp16::from_bits(r.random_range(0..0x7c00)), random_cells(r)),
+                    _ => (
+                        c.r_avg
+                            .unwrap_or_else(|| Fp16::from_bits(r.random_range(0..0x7c00))),
+                        random_cells(r),
+                    ),
                 };
-                table = Some(HwTable::new(&cells, c.ctrl.floor_q8));
+                if c.is {
+                    tables[p] = Some(HwTable::new(&cells, c.ctrl.floor_q8));
+                }
+                radius[p] = cdp::record_radius(r_avg, &c.ctrl).0;
                 let res = GatherResult::IsRavg(IsRavgResult {
                     tag,
                     ofs: e.ofs,
@@ -221,19 +244,49 @@ pub fn expect_tile(c: &ControllerStimCfg, k: u32, t: &TileIn, r: &mut Pcg64) -> 
             x.req_answers
                 .push(bus(words(&res.encode(params).expect("results encode"))));
         }
-        if e.hit {
-            for ray in 0..c.ctrl.n_fg {
-                let (code, w_ic) = cdp::fg_ray(
-                    c.ctrl_seed,
-                    k,
-                    e.ofs,
-                    ray as u16,
-                    e.n,
-                    table.as_ref(),
-                    &c.ctrl,
-                );
-                stored.push((p, code, w_ic));
+    }
+    let rgb_w = |e: &EyeResult| {
+        pm_model::render::rgb16(glam::DVec3::new(
+            e.w_acc.r.to_f64(),
+            e.w_acc.g.to_f64(),
+            e.w_acc.b.to_f64(),
+        ))
+    };
+    // Irradiance caching in arrival order (tile.rs step 3), then the final-gathering pixels'
+    // rays.
+    let mut records: Vec<HwRecord> = Vec::new();
+    let mut links: Vec<Vec<(usize, Rgb16)>> = vec![Vec::new(); 256];
+    for e in t.eye.iter().filter(|e| e.hit) {
+        let p = usize::from(e.ofs.yo << 4 | e.ofs.xo);
+        if c.ic {
+            let uses = cdp::ic_lookup(e.x, e.n, &records, &c.ctrl);
+            if !uses.is_empty() {
+                let wf = cdp::pixel_weight(rgb_w(e), e.f_p.f_d);
+                for (j, w) in uses {
+                    links[usize::from(records[j].pixel)].push((p, cdp::rgb_scale(wf, w)));
+                    x.links += 1;
+                }
+                continue;
             }
+            records.push(HwRecord {
+                pixel: p as u8,
+                x: e.x,
+                n: e.n,
+                r: radius[p],
+            });
+        }
+        x.records += 1;
+        for ray in 0..c.ctrl.n_fg {
+            let (code, w_ic) = cdp::fg_ray(
+                c.ctrl_seed,
+                k,
+                e.ofs,
+                ray as u16,
+                e.n,
+                tables[p].as_ref(),
+                &c.ctrl,
+            );
+            stored.push((p, code, w_ic));
         }
     }
     let codes: Vec<QDir> = stored.iter().map(|s| s.1).collect();
@@ -251,11 +304,7 @@ pub fn expect_tile(c: &ControllerStimCfg, k: u32, t: &TileIn, r: &mut Pcg64) -> 
     for (i, &o) in order.iter().enumerate() {
         let (p, code, w_ic) = stored[o];
         let e = by_pix[&p];
-        let w = pm_model::render::rgb16(glam::DVec3::new(
-            e.w_acc.r.to_f64(),
-            e.w_acc.g.to_f64(),
-            e.w_acc.b.to_f64(),
-        ));
+        let w = rgb_w(e);
         let ray = FgRay {
             tag,
             ofs: e.ofs,
@@ -275,6 +324,7 @@ pub fn expect_tile(c: &ControllerStimCfg, k: u32, t: &TileIn, r: &mut Pcg64) -> 
             Answers::Escape => (Rgb16::default(), Rgb16::default()),
         };
         acc[p].add_fp16(fp);
+        irr[p].add_fp16(ep);
         let res = GatherResult::FinalGather(FgResult {
             tag,
             ofs: e.ofs,
@@ -283,6 +333,13 @@ pub fn expect_tile(c: &ControllerStimCfg, k: u32, t: &TileIn, r: &mut Pcg64) -> 
         });
         x.ray_answers
             .push(bus(words(&res.encode(params).expect("results encode"))));
+    }
+    // The records' irradiance through the linked lists (tile.rs step 6).
+    for (rec, list) in links.iter().enumerate() {
+        let e16 = irr[rec].fp16();
+        for &(dep, w) in list {
+            acc[dep].add_fp16(cdp::rgb_mul(w, e16));
+        }
     }
     x.pixels = (0..256)
         .map(|p| (tag, p as u8, rgb_bits(acc[p].fp16())))
@@ -573,6 +630,11 @@ impl Stimulus for ControllerStim {
         h.cfg_is_i.set(inp, self.c.is as u64);
         h.cfg_floor_i.set(inp, self.c.ctrl.floor_q8.into());
         h.cfg_kw_i.set(inp, self.c.ctrl.kw);
+        h.cfg_ic_i.set(inp, self.c.ic as u64);
+        h.cfg_eps_max_i.set(inp, self.c.ctrl.eps_max_q16.into());
+        h.cfg_kinv_i.set(inp, self.c.ctrl.eps_kinv);
+        h.cfg_r_fb_i
+            .set(inp, self.c.ctrl.r_fallback.to_bits().into());
         self.idle += 1;
         let live = cycle > RESET_CYCLES;
         if live {
@@ -718,9 +780,12 @@ impl Stimulus for ControllerStim {
         }
         // A scan of a tile of hit pixels hands nothing over for up to 256 N_FG 60 cycles
         // (with importance sampling a 96-cycle load per pixel and up to 2 x 60 a ray).
+        // With caching a lookup against up to 256 records takes 4 cycles a record and 3 a
+        // link besides the 41-cycle division.
         let per_ray = if self.c.is { 128 } else { 64 };
+        let per_lookup = if self.c.ic { 64 + 7 * 256 } else { 0 };
         let limit = self.c.watchdog
-            + 256 * (96 + per_ray * u64::from(self.c.ctrl.n_fg))
+            + 256 * (96 + per_lookup + per_ray * u64::from(self.c.ctrl.n_fg))
             + self.c.max_delay
             + 2 * self
                 .c
@@ -744,17 +809,13 @@ impl Stimulus for ControllerStim {
     }
 }
 
-/// The top's configuration of a scene (the controller config, the pass's seed, the bins and
-/// whether importance sampling is on): refuses what the top does not do yet.
+/// The top's configuration of a scene (the controller config, the pass's seed, the bins,
+/// whether importance sampling is on and whether irradiance caching is on): refuses what the
+/// top does not do yet.
 pub fn scene_config(
     scene: &pm_model::scene::Scene,
-) -> anyhow::Result<(CtrlConfig, u64, u32, bool)> {
+) -> anyhow::Result<(CtrlConfig, u64, u32, bool, bool)> {
     let run = scene.run();
-    anyhow::ensure!(
-        !run.irradiance_cache,
-        "pm_controller does not do irradiance caching yet (issue 12, stage 3): run with \
-         --set irradiance_cache=false"
-    );
     anyhow::ensure!(
         run.pixel_samples.max(1) == 1,
         "pm_controller runs one pixel sample per pass: pixel_samples must be 1, not {}",
@@ -804,6 +865,7 @@ pub fn scene_config(
         pm_model::sampling::mix64(run.render_seed),
         bins,
         run.importance_sampling,
+        run.irradiance_cache,
     ))
 }
 
