@@ -82,8 +82,8 @@ impl RtlMemory {
 }
 
 /// The memories of the controller's RTL blocks, from their cycle models (whose widths and
-/// depths are the RTL's: the lockstep tests compare every word read). SRAM (`pm_sram_1r1w`)
-/// unless the name says flip-flops.
+/// depths are the RTL's: the lockstep tests compare every word read). SRAM (`pm_sram_1r1w`,
+/// `pm_sram_1rw`) unless the name says flip-flops.
 pub fn rtl_memories() -> Vec<RtlMemory> {
     use crate::hw::{ctrl_accum, ctrl_irr_cache, ctrl_ray_store, ctrl_tile_store};
     let m = |module, name, width_bits, depth| RtlMemory {
@@ -141,12 +141,30 @@ pub fn rtl_memories() -> Vec<RtlMemory> {
             crate::hw::controller::is_w(),
             crate::params::TILE_PIXELS,
         ),
+        m(
+            "pm_controller",
+            LINK_STORE,
+            crate::hw::controller::LINK_W,
+            crate::hw::controller::LINKS,
+        ),
+        m(
+            "pm_controller",
+            LIST_HEADS,
+            crate::hw::controller::HEAD_W,
+            crate::params::TILE_PIXELS,
+        ),
     ]
 }
 
+/// The link store's name in [`rtl_memories`].
+pub const LINK_STORE: &str = "links (dependent pixel, RGB binary16 weight, next)";
+/// The records' list heads' name in [`rtl_memories`].
+pub const LIST_HEADS: &str = "list heads (a link index per record)";
+
 /// What the controller's RTL holds, bytes, by the chapter formula's terms, next to the
-/// formula at the capacity the RTL is built for (`R_FG = 1`, `N_FG` = the ray store's rays per
-/// pixel). The links' lists have no RTL yet (`links` 0).
+/// formula at the capacity the RTL is built for: each store for its own worst tile (`R_FG =
+/// 1`, `N_FG` = the ray store's rays per pixel; `L_IC` = the link store's links per pixel, 64:
+/// a tile with `k` records has at most `k (256 - k)` links).
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct RtlStorage {
     pub memories: Vec<RtlMemory>,
@@ -162,9 +180,11 @@ pub struct RtlStorage {
     /// The tile's IS/Ravg answers, kept from the request pass to the ray pass (the chapter's
     /// `2P` radius and the `S_B`-byte energy table of `2P(27 + S_B)`, one tile's worth).
     pub is_answers: f64,
+    /// The link store and the records' list heads (`9 P L_IC`).
     pub links: f64,
     pub total: f64,
-    /// The chapter's formula with `L_IC = 0`, `R_FG = 1` and the ray store's `N_FG`.
+    /// The chapter's formula with `L_IC` the link store's links per pixel, `R_FG = 1` and the
+    /// ray store's `N_FG`.
     pub chapter_at_capacity: f64,
 }
 
@@ -173,12 +193,18 @@ impl RtlStorage {
         let mem = rtl_memories();
         let bytes = |module: &str| {
             mem.iter()
-                .filter(|m| m.module == module)
+                .filter(|m| m.module == module && m.name != LINK_STORE && m.name != LIST_HEADS)
                 .map(|m| m.bits() as f64 / 8.0)
                 .sum::<f64>()
         };
+        let links = mem
+            .iter()
+            .filter(|m| m.name == LINK_STORE || m.name == LIST_HEADS)
+            .map(|m| m.bits() as f64 / 8.0)
+            .sum::<f64>();
         let p = crate::params::TILE_PIXELS;
         let n_fg = crate::hw::ctrl_ray_store::MAX_RAYS / p;
+        let l_ic = (crate::hw::controller::LINKS / p) as f64;
         let (central_tables, accumulators) = (bytes("pm_ctrl_tile_store"), bytes("pm_ctrl_accum"));
         let (records, fg_rays) = (bytes("pm_ctrl_irr_cache"), bytes("pm_ctrl_ray_store"));
         let is_answers = bytes("pm_controller");
@@ -188,9 +214,9 @@ impl RtlStorage {
             records,
             fg_rays,
             is_answers,
-            links: 0.0,
-            total: central_tables + accumulators + records + fg_rays + is_answers,
-            chapter_at_capacity: ControllerStorage::new(p as u32, 0.0, 1.0, n_fg as u32)
+            links,
+            total: central_tables + accumulators + records + fg_rays + is_answers + links,
+            chapter_at_capacity: ControllerStorage::new(p as u32, l_ic, 1.0, n_fg as u32)
                 .chapter_total,
             memories: mem,
         }
@@ -236,10 +262,16 @@ mod tests {
         assert_eq!(kb("pm_ctrl_accum"), 2 * 512 * 144);
         assert_eq!(kb("pm_ctrl_irr_cache"), 256 * 120);
         assert_eq!(kb("pm_ctrl_ray_store"), 16384 * (56 + 14) + 64 * 28);
-        assert_eq!(kb("pm_controller"), 256 * (16 + 32 * 16));
+        assert_eq!(
+            kb("pm_controller"),
+            256 * (16 + 32 * 16) + 16384 * 72 + 256 * 14
+        );
+        // The link store: 9 bytes a link as the chapter's 9 P L_IC, at 64 links a pixel
+        // (128 x 128 links: a tile's worst), with 448 bytes of list heads.
+        let f = ControllerStorage::new(256, 64.0, 1.0, 64);
+        assert_eq!(r.links, f.links + 256.0 * 14.0 / 8.0);
         // Central table: the Table 7.2 packet less its tag and offset (the address), 36.1
         // bytes a pixel, against the chapter's 27 + S_B = 37 with a 6-byte frame buffer.
-        let f = ControllerStorage::new(256, 0.0, 1.0, 64);
         assert!(r.central_tables < f.central_tables);
         assert!(r.central_tables + 2.0 * 256.0 * 6.0 > f.central_tables);
         // Rays: 70 bits against the chapter's 10 bytes, at the ray store's capacity.
@@ -247,7 +279,7 @@ mod tests {
         assert_eq!(r.chapter_at_capacity, f.chapter_total);
         assert_eq!(
             r.total,
-            r.central_tables + r.accumulators + r.records + r.fg_rays + r.is_answers
+            r.central_tables + r.accumulators + r.records + r.fg_rays + r.is_answers + r.links
         );
     }
 }
