@@ -1,15 +1,22 @@
 // The controller top (seed section 7.3.3; docs/controller.md, "Tile flow" and "RTL"): the
-// controller blocks composed into the tile flow, stage 2 of issue 12 (irradiance caching off,
-// importance sampling on or off, cfg_is_i). Per tile, in order:
+// controller blocks composed into the tile flow, stage 3 of issue 12 (irradiance caching on or
+// off, cfg_ic_i; importance sampling on or off, cfg_is_i). Per tile, in order:
 // - the ray caster's Table 7.2 packets fill the central table (pm_ctrl_tile_store, two tiles in
 //   flight: the next tile fills while this one is worked on);
 // - request pass, pixel by pixel in address order ({yo, xo}, row-major): the frame buffer is
 //   initialised (pm_ctrl_accum OpInit) and the pixel goes to pm_ctrl_req_issue (the caustic
-//   request and, with importance sampling, the IS/Ravg request, Table 7.4);
+//   request and, with caching or importance sampling, the IS/Ravg request, Table 7.4);
 // - the IS/Ravg answers (Table 7.6 type 2, any order) are written by pixel into u_is_store
-//   (pm_sram_1r1w, 256 x (16 + 16 C_J): the record radius, kept for stage 3, and the cells);
-//   the ray pass starts once every one of them is in;
-// - ray pass, the same order: a hit pixel gets N_FG directions: the counter hash
+//   (pm_sram_1r1w, 256 x (16 + 16 C_J): the record radius and the cells); the ray pass
+//   starts once every one of them is in;
+// - ray pass, the same order (the golden arrival order). With caching (PhIc) a hit pixel is
+//   first looked up in pm_ctrl_irr_cache (datapath::ic_lookup; its radius R_avg from
+//   u_is_store, cfg_r_fb_i when not a positive normal binary16): each link it hands over (a
+//   usable record, its normalised weight w) goes into the link store u_links (pm_sram_1rw,
+//   16384 x 72: the dependent pixel, the RGB weight rgb_scale(pixel_weight(W_acc, f_d), w),
+//   next) at the head of its record's list (u_heads, pm_sram_1rw, 256 x 14, and rl_q, which
+//   records have a list); a pixel with links does not gather, one without (the cache made it
+//   a record) does. A final-gathering hit pixel gets N_FG directions: the counter hash
 //   controller::rng::hash24 (SplitMix64's finaliser, one 64-bit multiply per cycle) gives
 //   (u, v) and, with importance sampling, the cell's uniform (Dim::Cell); the pixel's answer
 //   is loaded into pm_ctrl_is_table, which picks the cell and W_IC per ray, and
@@ -20,22 +27,26 @@
 //   central table and the Table 7.5 packet is assembled (origin datapath::fg_origin, W_acc =
 //   rgb_scale(pixel_weight(W_acc, f_d), W_IC));
 // - the Table 7.6 results (caustic and final-gather, any order) go into pm_ctrl_accum;
-// - read-out: when every result is in, every pixel's frame buffer leaves rounded to binary16
-//   on pix_*, and the tile's slot is released.
-// Bit-exact to the golden tile loop (model/src/render/tile.rs with irradiance_cache = false,
-// controller::datapath::fg_ray); cycle model model/src/hw/controller.rs; stimulus
+// - with caching, when every result is in (PhLink): record by record in address order, its
+//   list walked from its head into pm_ctrl_accum's OpLink (the record's irradiance rounded
+//   to binary16, times the link's weight, into the dependent pixel's frame buffer);
+// - read-out: every pixel's frame buffer leaves rounded to binary16 on pix_*, and the tile's
+//   slot is released.
+// Bit-exact to the golden tile loop (model/src/render/tile.rs, controller::datapath::ic_lookup
+// and fg_ray); cycle model model/src/hw/controller.rs; stimulus
 // testbench/src/stim/controller.rs; test testbench/tests/controller.rs.
 //
 // Not in this stage (the environment must keep them off; the testbench and pmsim refuse
-// configurations with them on): irradiance caching (pm_ctrl_irr_cache, the link store), edge tiles (every tile has 256
-// pixels), several pixel samples.
+// configurations with them on): edge tiles (every tile has 256 pixels), several pixel samples.
 //
 // Timing contract:
 // - Config (cfg_*_i) is static while any tile is in the controller. cfg_w_ic_i is W_IC
 //   without a table (datapath::w_ic(None), the embedded CPU's constant), cfg_seed_i the
 //   pass's random seed (tile.rs ctrl_seed), cfg_n_fg_i in 1..64, cfg_bins_i in 1..8;
 //   cfg_is_i importance sampling, cfg_floor_i and cfg_kw_i pm_ctrl_is_table's (CtrlConfig
-//   floor_q8 and kw).
+//   floor_q8 and kw); cfg_ic_i irradiance caching, cfg_eps_max_i and cfg_kinv_i
+//   pm_ctrl_irr_cache's (CtrlConfig eps_max_q16 and eps_kinv), cfg_r_fb_i the record radius
+//   when R_avg is unknown (CtrlConfig r_fallback, a normal binary16).
 // - eye_*: Table 7.2 packets, tile after tile (tags alternating, tile k's packets carry tag
 //   k mod 2), as pm_ctrl_tile_store takes them; eye_ready_o is low while the packet's slot
 //   holds an unfinished tile.
@@ -47,7 +58,8 @@
 //   hit as the photon gatherer's tile_end (its hashed queues flush); the tile's send phase
 //   ends only once it is taken. fg_end_valid_o depends on registers only.
 // - res_*: Table 7.6 results of this tile's requests and rays, any order, any delay (the ray
-//   pass waits for the IS/Ravg ones, so they must not be held behind the rays' results);
+//   pass waits for the IS/Ravg ones, so they must not be held behind the rays' results; one
+//   per hit pixel with caching or importance sampling on);
 //   res_ready_o depends on registers only (low while the controller's own init or read
 //   command takes the accumulator's port).
 // - pix_*: the finished tile's pixels, address order, held until pix_ready_i.
@@ -57,6 +69,11 @@
 //   table load (3 C_J = 96 cycles, overlapping the first ray's hash), and per ray 13 hash
 //   steps and a sample of 1 + (c + 1) + 26 cycles before the direction unit takes it; the next
 //   ray's hash and sample start when the direction unit takes a ray.
+// - With caching, per pixel of the ray pass one cycle without a hit; with one, the lookup
+//   (pm_ctrl_irr_cache: 1 cycle against an empty list, else 2 per record, and if any is
+//   usable 41 divider cycles and 2 per record again) and 2 cycles per link (head read, link
+//   and head written); per tile after the results, the walk: 1 cycle per pixel, 2 more per
+//   record with a list and 1 per link (the accumulator takes one OpLink a cycle).
 `include "pm_assert.svh"
 
 module pm_controller
@@ -200,6 +217,8 @@ module pm_controller
   logic [LinkW-1:0] ls_rdata;  // bit 70 is always 0
   /* verilator lint_on UNUSEDSIGNAL */
   logic           need_is;
+  // The send-time W_acc products (also a lookup's link weight).
+  rgb16_t         wf, wacc;
 
   // Importance sampling: the tile's IS/Ravg answers, the combined table, the cell's sample.
   logic           res_is, is_we, is_re, is_in;
@@ -766,7 +785,6 @@ module pm_controller
 
   // Table 7.5 assembly at send time from the central table's word of the ray's pixel.
   logic signed [15:0] st, ct, sp, cp;
-  rgb16_t wf, wacc;
   assign st = sin_q14({1'b0, ts_out.n.theta[15:4]});
   assign ct = cos_q14({1'b0, ts_out.n.theta[15:4]});
   assign sp = sin_q14(ts_out.n.phi[15:3]);

@@ -1,9 +1,11 @@
 //! Cycle model of `rtl/pm_controller.sv`, the controller top (seed section 7.3.3;
-//! docs/controller.md, "Tile flow" and "RTL"), stage 2 of issue 12: irradiance caching off,
+//! docs/controller.md, "Tile flow" and "RTL"), stage 3 of issue 12: irradiance caching and
 //! importance sampling on or off. The children are [`Instance`]s of their blocks' models
 //! ([`CtrlTileStore`], [`CtrlReqIssue`], [`CtrlFgDir`], [`CtrlRayStore`], [`CtrlAccum`], the
-//! IS/Ravg answer store [`Sram1r1w`] and [`CtrlIsTable`]) wired as the RTL wires them; the
-//! top's own registers are the tile sequencer, the counter hash
+//! IS/Ravg answer store [`Sram1r1w`] and [`CtrlIsTable`]) wired as the RTL wires them, and,
+//! clocked directly, the irradiance cache's unit [`IrrCache`] and the list heads and link
+//! store ([`Sram1rw`]); the top's own registers are the tile sequencer (with caching the
+//! lookup's handshake state, the records with a list, the link count and the walk's step), the counter hash
 //! ([`crate::controller::rng::hash24`] stepped as the RTL steps it, one 64-bit multiply a
 //! cycle, dims U, V and with importance sampling Cell), the sample's handshake state
 //! ([`cdp::cell_uv`] before the direction unit) and the send latch; the Table 7.5 packet is assembled from the central table's word
