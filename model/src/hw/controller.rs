@@ -1160,6 +1160,11 @@ mod tests {
         }
     }
 
+    /// The golden tile loop's `rgb16` of the decoded `W_acc` (tile.rs step 3).
+    fn pm_model_rgb16(c: Rgb16) -> Rgb16 {
+        crate::render::rgb16(glam::DVec3::new(c.r.to_f64(), c.g.to_f64(), c.b.to_f64()))
+    }
+
     /// The hand-placed fields of the assembled ray are the catalogue's Table 7.5 layout.
     #[test]
     fn assembled_ray_is_the_table_7_5_packet() {
@@ -1233,6 +1238,15 @@ mod tests {
             };
             let bits = encode(&want, &Params::HARDWARE).unwrap();
             assert_eq!(&out[..], bits.as_raw_slice());
+            // A link's weight comes from the same multipliers: for w = W_IC it is the ray's
+            // W_acc, and for any w the golden loop's rgb_scale(pixel_weight(W_acc, f_d), w).
+            assert_eq!(link_weight_rgb(&px, w_ic.to_bits()), want.w_acc);
+            let w = Fp16::from_bits(next(0x3c01) as u16);
+            let golden_w = pm_model_rgb16(e.w_acc);
+            assert_eq!(
+                link_weight_rgb(&px, w.to_bits()),
+                cdp::rgb_scale(cdp::pixel_weight(golden_w, e.f_p.f_d), w)
+            );
             checked += 1;
         }
         assert_eq!(checked, 500);
