@@ -285,36 +285,23 @@ mod rtl {
         });
     }
 
-    /// `pmsim cosim controller` (stage 2) refuses what its top does not do, before any render.
+    /// `pmsim cosim controller` (stage 3) refuses what its top does not do, before any render.
     #[test]
-    fn cosim_controller_refuses_what_stage_2_does_not_do() {
+    fn cosim_controller_refuses_what_stage_3_does_not_do() {
         let sc = scene("cornell_box.toml");
         let s = sc.to_str().unwrap();
-        let off = [
-            "--set",
-            "irradiance_cache=false",
-            "--set",
-            "importance_sampling=false",
-        ];
         let run = |extra: &[&str]| {
             let mut a = vec!["cosim", "controller", s];
             a.extend_from_slice(extra);
             pmsim_in(&root(), &a)
         };
-        refused(&run(&[]), &["irradiance caching", "irradiance_cache=false"]);
         refused(
-            &run(&["--set", "importance_sampling=false"]),
-            &["irradiance caching", "irradiance_cache=false"],
+            &run(&["--set", "pixel_samples=2"]),
+            &["pixel sample", "pixel_samples"],
         );
-        let mut a = off.to_vec();
-        a.extend(["--size", "40x32"]);
-        refused(&run(&a), &["full tiles", "40 x 32"]);
-        let mut a = off.to_vec();
-        a.extend(["--tiles", "0"]);
-        refused(&run(&a), &["--tiles"]);
-        let mut a = off.to_vec();
-        a.push("--double");
-        refused(&run(&a), &["cosim gatherer"]);
+        refused(&run(&["--size", "40x32"]), &["full tiles", "40 x 32"]);
+        refused(&run(&["--tiles", "0"]), &["--tiles"]);
+        refused(&run(&["--double"]), &["cosim gatherer"]);
     }
 
     #[test]
