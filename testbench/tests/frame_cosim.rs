@@ -12,13 +12,12 @@ fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
 }
 
-/// 32 x 32 (4 tiles in 2 groups), 2 final-gather rays, 2000 photons per map, caching off
-/// (stage 2 of the controller RTL).
+/// 32 x 32 (4 tiles in 2 groups), 2 final-gather rays, 2000 photons per map; irradiance caching
+/// and importance sampling on (the scene's own).
 fn args(out: &str, jobs: usize) -> FrameArgs {
     FrameArgs {
         scene: root().join("scenes/cornell_box.toml"),
         set: [
-            "irradiance_cache=false",
             "final_gather_rays=2",
             "global_photons=2000",
             "caustic_photons=2000",

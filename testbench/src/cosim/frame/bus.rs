@@ -61,6 +61,8 @@ pub struct CtrlSetup {
     pub ctrl_seed: u64,
     pub bins: u32,
     pub is: bool,
+    /// Irradiance caching (`cfg_ic_i`).
+    pub ic: bool,
     pub caustic: bool,
 }
 
@@ -294,6 +296,10 @@ impl<'a> Bus<'a> {
         c.cfg_floor_i.set(c_inp, s.ctrl.floor_q8.into());
         c.cfg_kw_i.set(c_inp, s.ctrl.kw);
         c.cfg_tile0_i.set(c_inp, self.tile0.into());
+        c.cfg_ic_i.set(c_inp, s.ic as u64);
+        c.cfg_eps_max_i.set(c_inp, s.ctrl.eps_max_q16.into());
+        c.cfg_kinv_i.set(c_inp, s.ctrl.eps_kinv);
+        c.cfg_r_fb_i.set(c_inp, s.ctrl.r_fallback.to_bits().into());
         p.rst_ni.set(p_inp, rst);
         p.reorder.set(p_inp, 1);
         let cw = p.cfg.words_mut(p_inp);

@@ -58,13 +58,11 @@ pub struct FrameArgs {
 /// The default image size: 2 x 2 tiles, two groups of the default 2 tiles (one per core).
 pub const DEFAULT_SIZE: &str = "32x32";
 /// `cosim frame`'s `[run]` overrides of the scene, each replaced by a `--set` of its key: a
-/// frame that takes a few minutes on 2 cores (docs/frame.md "Defaults"). Irradiance caching
-/// is off because the controller RTL does not do it yet (issue 12, stage 3).
+/// frame that takes a few minutes on 2 cores (docs/frame.md "Defaults").
 pub const FRAME_DEFAULTS: &[(&str, &str)] = &[
     ("final_gather_rays", "16"),
     ("global_photons", "20000"),
     ("caustic_photons", "5000"),
-    ("irradiance_cache", "false"),
 ];
 /// The clock the frame time is given at, MHz (docs/frame.md).
 pub const DEFAULT_CLOCK_MHZ: f64 = 200.0;
@@ -244,7 +242,7 @@ pub fn cosim_frame(a: &FrameArgs) -> Result<ExitCode> {
     let size = a.size.as_deref().unwrap_or(DEFAULT_SIZE);
     let (w, h) = crate::study::sweep::parse_size(size)?;
     scene.set_image_size(w, h);
-    let (ctrl, ctrl_seed, bins, is) =
+    let (ctrl, ctrl_seed, bins, is, ic) =
         scene_config(&scene).context("the controller RTL (pm_controller) cannot run this frame")?;
     let tiles = ((w / 16) * (h / 16)) as usize;
     let group = a.group as usize;
@@ -305,6 +303,7 @@ pub fn cosim_frame(a: &FrameArgs) -> Result<ExitCode> {
             ctrl_seed,
             bins,
             is,
+            ic,
             caustic: rec.maps.contains_key("caustic"),
         },
         pg_cfg,
