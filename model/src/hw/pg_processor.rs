@@ -262,12 +262,49 @@ struct Finish {
 /// Most threads a processor can have (one read tag each).
 const MAX_THREADS: usize = 1 << PG_MEM_ID_W;
 
+/// The threads' registers, with the set of threads written since the set was last cleared:
+/// writes go through `IndexMut`, which marks the thread, so that [`Regs::sync_from`] copies
+/// only the threads the last edge wrote (most threads wait for memory and keep their state).
+/// Reads index it by thread or take the first threads (`th[..nt]`).
+#[derive(Clone, Copy, Debug)]
+struct Threads {
+    t: [Thread; MAX_THREADS],
+    /// Bit i: thread i was written.
+    dirty: u64,
+}
+
+const _: () = assert!(
+    MAX_THREADS <= u64::BITS as usize,
+    "one dirty bit per thread"
+);
+
+impl std::ops::Index<usize> for Threads {
+    type Output = Thread;
+    fn index(&self, i: usize) -> &Thread {
+        &self.t[i]
+    }
+}
+
+impl std::ops::Index<std::ops::RangeTo<usize>> for Threads {
+    type Output = [Thread];
+    fn index(&self, r: std::ops::RangeTo<usize>) -> &[Thread] {
+        &self.t[r]
+    }
+}
+
+impl std::ops::IndexMut<usize> for Threads {
+    fn index_mut(&mut self, i: usize) -> &mut Thread {
+        self.dirty |= 1 << i;
+        &mut self.t[i]
+    }
+}
+
 /// Every register with a reset (the memories' contents and read registers have none). Fixed
 /// sizes (the first `threads` threads, `c_j` cells are used), so that a copy per cycle does
 /// not allocate.
 #[derive(Clone, Debug)]
 struct Regs {
-    th: [Thread; MAX_THREADS],
+    th: Threads,
     su1_v: bool,
     su1_th: usize,
     su1_dir: QDir,
@@ -295,7 +332,10 @@ struct Regs {
 impl Regs {
     fn new() -> Regs {
         Regs {
-            th: [Thread::default(); MAX_THREADS],
+            th: Threads {
+                t: [Thread::default(); MAX_THREADS],
+                dirty: 0,
+            },
             su1_v: false,
             su1_th: 0,
             su1_dir: QDir { theta: 0, phi: 0 },
@@ -321,6 +361,64 @@ impl Regs {
             },
             f_cell: [Fp16::ZERO; MAX_TABLE_CELLS],
         }
+    }
+
+    /// Make `self`, which holds the registers of the edge before `o`'s, equal to `o`: the
+    /// threads `o`'s edge wrote and every other register (the destructuring names every field,
+    /// so a new register cannot be forgotten here). Clears the written set for the next edge.
+    fn sync_from(&mut self, o: &Regs) {
+        let Regs {
+            th,
+            su1_v,
+            su1_th,
+            su1_dir,
+            su2_v,
+            su2_th,
+            su2_sc,
+            rq_v,
+            rq_addr,
+            rq_id,
+            rq_ptr,
+            rsp_full,
+            sc_ptr,
+            pop_ptr,
+            pk_v,
+            pk_th,
+            s1,
+            s2,
+            s3,
+            ins,
+            f,
+            f_cell,
+        } = o;
+        let mut d = th.dirty;
+        while d != 0 {
+            let i = d.trailing_zeros() as usize;
+            self.th.t[i] = th.t[i];
+            d &= d - 1;
+        }
+        self.th.dirty = 0;
+        self.su1_v = *su1_v;
+        self.su1_th = *su1_th;
+        self.su1_dir = *su1_dir;
+        self.su2_v = *su2_v;
+        self.su2_th = *su2_th;
+        self.su2_sc = *su2_sc;
+        self.rq_v = *rq_v;
+        self.rq_addr = *rq_addr;
+        self.rq_id = *rq_id;
+        self.rq_ptr = *rq_ptr;
+        self.rsp_full = *rsp_full;
+        self.sc_ptr = *sc_ptr;
+        self.pop_ptr = *pop_ptr;
+        self.pk_v = *pk_v;
+        self.pk_th = *pk_th;
+        self.s1 = *s1;
+        self.s2 = *s2;
+        self.s3 = *s3;
+        self.ins = *ins;
+        self.f.clone_from(f);
+        self.f_cell = *f_cell;
     }
 }
 
@@ -517,8 +615,11 @@ pub struct PgProcessor {
     cfg_words: Vec<u32>,
     maps: [PgMapConfig; 2],
     r: Regs,
-    /// The next registers (computed from `r` at each edge, then swapped in).
+    /// The next registers (computed from `r` at each edge, then swapped in). Between edges it
+    /// holds the registers before the last edge, which [`Regs::sync_from`] brings up to `r`.
     next: Regs,
+    /// `next` is not the edge before `r` (after a reset): the next edge copies all of `r`.
+    next_stale: bool,
     m: Mems,
     /// Deliberate model bug for mutation tests (never set outside them).
     pub mutation: Option<ProcMutation>,
@@ -570,6 +671,7 @@ impl PgProcessor {
             maps: [PgMapConfig::default(); 2],
             r: Regs::new(),
             next: Regs::new(),
+            next_stale: false,
             m: Mems {
                 job: vec![vec![0; jw]; threads],
                 job_rdata: vec![0; jw],
@@ -632,6 +734,7 @@ impl PgProcessor {
     /// The asynchronous reset: every register with a reset value.
     fn reset(&mut self) {
         self.r = Regs::new();
+        self.next_stale = true;
     }
 
     /// The outputs for the current registers.
@@ -688,7 +791,12 @@ impl PgProcessor {
     /// the registers before the edge (`o`) into `n`; memory reads see the arrays before this
     /// edge's writes (read-first).
     fn step(&mut self, inp: &[u32]) {
-        self.next.clone_from(&self.r);
+        if std::mem::take(&mut self.next_stale) {
+            self.next.clone_from(&self.r);
+            self.next.th.dirty = 0;
+        } else {
+            self.next.sync_from(&self.r);
+        }
         let PgProcessor {
             p,
             params,
