@@ -16,6 +16,9 @@
 //!   a `clk_i`), and `verilated_tops.rs`: the `extern "C"` declarations, one `TopFns` static per
 //!   top named after the module (`pm_pg_queues` -> `PM_PG_QUEUES`) and the table `TOPS`;
 //!   `src/verilated.rs` includes it.
+//! - Between the frontends and the C++ compiles, the generated trigger of the input
+//!   combinational region is patched so that the shim can skip that region when it evaluates a
+//!   clock edge (`skip_edge_ico`: exact, and 8 % of the photon gatherer's time).
 //! - The Verilator runtime objects named by the generated `_classes.mk` files, once.
 //! - Under `cargo clippy` (which links nothing) only the frontends run: the bindings need the
 //!   headers, not the compiled models.
@@ -316,27 +319,151 @@ fn verilate(tops: &[String], files: &[PathBuf], rtl: &Path, out: &Path, frontend
         );
         let _ = writeln!(
             mk,
-            "obj_{t}/V{t}__ALL.a: obj_{t}/V{t}.mk\n\t+$(MAKE) -s -C obj_{t} -f V{t}.mk {MAKE_OPT}"
+            "obj_{t}/V{t}__ALL.a: obj_{t}/V{t}.mk obj_{t}/{ICO_STAMP}\n\t+$(MAKE) -s -C obj_{t} -f V{t}.mk {MAKE_OPT}"
         );
     }
     let path = out.join("pmsim_verilate.mk");
     write(&path, &mk);
-    let mut cmd = Command::new("make");
-    cmd.arg("-f").arg(&path).arg("-C").arg(out);
-    match env::var("CARGO_MAKEFLAGS") {
-        // cargo's jobserver: make takes its job slots from the same pool as rustc.
-        Ok(f) => {
-            cmd.env("MAKEFLAGS", f);
+    let make = |goals: &[String]| {
+        let mut cmd = Command::new("make");
+        cmd.arg("-f").arg(&path).arg("-C").arg(out).args(goals);
+        match env::var("CARGO_MAKEFLAGS") {
+            // cargo's jobserver: make takes its job slots from the same pool as rustc.
+            Ok(f) => {
+                cmd.env("MAKEFLAGS", f);
+            }
+            Err(_) => {
+                cmd.arg(format!(
+                    "-j{}",
+                    env::var("NUM_JOBS").unwrap_or_else(|_| "2".into())
+                ));
+            }
         }
-        Err(_) => {
-            cmd.arg(format!(
-                "-j{}",
-                env::var("NUM_JOBS").unwrap_or_else(|_| "2".into())
-            ));
+        cmd.env_remove("MFLAGS");
+        run_text(&mut cmd);
+    };
+    // The frontends first, then the generated C++ is patched (the edge evaluation without the
+    // input region, see `skip_edge_ico`), then compiled.
+    let fronts: Vec<String> = tops.iter().map(|t| format!("obj_{t}/V{t}.mk")).collect();
+    make(&fronts);
+    for t in tops {
+        skip_edge_ico(&mdir(out, t), t);
+    }
+    if !frontend_only {
+        make(&["all".to_string()]);
+    }
+}
+
+/// Written by [`skip_edge_ico`] in each object directory (what it did); a patch renews it, so
+/// that the patched source is compiled even when the frontend did not run again.
+const ICO_STAMP: &str = "pmsim_ico.stamp";
+
+/// The statement of Verilator 5.006's `_eval_triggers__ico` that triggers the input
+/// combinational region ("ico") on the first pass of every `eval()`.
+const ICO_TRIGGER: &str = "vlSelf->__VicoTriggered.at(0U) = (0U == vlSelf->__VicoIterCount);";
+
+/// Let the shim skip the input combinational region in the evaluation of a clock edge.
+///
+/// Verilator 5.006 runs that region (the logic that reads top inputs, replicated there from the
+/// clocked region) at the start of every `eval()`. The shim's cycle evaluates twice: inputs with
+/// the clock low (the region is needed: the inputs changed), then the rising edge, where only
+/// `clk_i` changed, so the region recomputes exactly what it computed a moment before; the
+/// clocked region then recomputes whatever the edge changes. For the photon gatherer the region
+/// is about 16 % of the Verilated model's time, so the edge's copy costs 8 %. The trigger is made
+/// `... && !pmsim_skip_ico_<top>`, a thread-local flag the shim sets around the edge (and
+/// not while a VCD is written, so traced runs evaluate as before).
+///
+/// Applied only where it is exact and recognised: the top has a clock, no function of the input
+/// region reads `clk_i` (the clock must not be data there), and the trigger statement is found
+/// once, as this version generates it. Otherwise the sources are left alone (a warning says so
+/// when the pattern is missing, e.g. another Verilator version) and the flag has no effect.
+fn skip_edge_ico(mdir: &Path, top: &str) {
+    let mut sources: Vec<(PathBuf, String)> = Vec::new();
+    for e in fs::read_dir(mdir).into_iter().flatten().flatten() {
+        let path = e.path();
+        let name = path
+            .file_name()
+            .unwrap_or_default()
+            .to_string_lossy()
+            .to_string();
+        if name.starts_with(&format!("V{top}___024root__DepSet_"))
+            && name.ends_with(".cpp")
+            && !name.ends_with("__Slow.cpp")
+        {
+            let text = fs::read_to_string(&path)
+                .unwrap_or_else(|e| fail(&format!("{}: {e}", path.display())));
+            sources.push((path, text));
         }
     }
-    cmd.env_remove("MFLAGS");
-    run_text(&mut cmd);
+    let stamp = mdir.join(ICO_STAMP);
+    let keep = |why: &str| write_if_changed(&stamp, why);
+    let flag = format!("pmsim_skip_ico_{top}");
+    let patched = format!("{} && !{flag};", ICO_TRIGGER.trim_end_matches(';'));
+    if sources.iter().any(|(_, t)| t.contains(&patched)) {
+        return keep("patched"); // already (the frontend did not run again)
+    }
+    let has_clk = fs::read_to_string(mdir.join(format!("V{top}.h")))
+        .is_ok_and(|h| h.contains("VL_IN8(&clk_i,"));
+    let hits: Vec<usize> = (0..sources.len())
+        .filter(|&i| sources[i].1.contains(ICO_TRIGGER))
+        .collect();
+    let clk_in_ico = sources
+        .iter()
+        .any(|(_, t)| ico_bodies(t).any(|b| b.contains("vlSelf->clk_i")));
+    if !has_clk {
+        return keep("not patched: no clock");
+    }
+    if !sources
+        .iter()
+        .any(|(_, t)| t.contains("___eval_triggers__ico("))
+    {
+        return keep("not patched: no input region");
+    }
+    if clk_in_ico {
+        return keep("not patched: the input region reads clk_i");
+    }
+    let [i] = hits[..] else {
+        println!(
+            "cargo:warning={top}: the input-region trigger of Verilator 5.006 was not found once \
+             ({} times); the clock edge evaluates it as well (slower, same results)",
+            hits.len()
+        );
+        return keep("not patched: trigger not found once");
+    };
+    let (path, text) = &sources[i];
+    if text.matches(ICO_TRIGGER).count() != 1 {
+        return keep("not patched: trigger found twice in one file");
+    }
+    let text = format!(
+        "// Patched by pm-testbench's build.rs (skip_edge_ico).\nextern thread_local bool \
+         {flag};\n{}",
+        text.replace(ICO_TRIGGER, &patched)
+    );
+    write(path, &text);
+    write(&stamp, "patched");
+}
+
+/// The bodies of the generated functions of the input region (`..._ico...(`), from their
+/// definition line to the closing brace in column 0.
+fn ico_bodies(text: &str) -> impl Iterator<Item = &str> {
+    let mut rest = text;
+    std::iter::from_fn(move || loop {
+        let start = rest.find("___ico_")?;
+        let line_start = rest[..start].rfind('\n').map_or(0, |p| p + 1);
+        let line_end = rest[start..].find('\n').map_or(rest.len(), |p| start + p);
+        let is_def = rest[line_start..line_end].trim_end().ends_with('{')
+            && !rest[line_start..].starts_with(' ');
+        if !is_def {
+            rest = &rest[line_end..];
+            continue;
+        }
+        let end = rest[line_end..]
+            .find("\n}")
+            .map_or(rest.len(), |p| line_end + p + 2);
+        let body = &rest[line_start..end];
+        rest = &rest[end..];
+        return Some(body);
+    })
 }
 
 /// For each file of `rtl/`, the other files whose module or package it names (an

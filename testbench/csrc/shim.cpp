@@ -14,6 +14,14 @@
 
 #include "pmsim_ports.h"
 
+#if PMSIM_HAS_CLK
+// Set around the evaluation of a clock edge: the input combinational region, which only the
+// inputs trigger and which the evaluation with the clock low has just run on the same inputs,
+// is skipped there. build.rs (skip_edge_ico) patches the generated trigger to read it where this
+// is exact; elsewhere it is read by nothing.
+thread_local bool PMSIM_CAT(pmsim_skip_ico, PMSIM_PREFIX) = false;
+#endif
+
 namespace {
 struct Sim {
   std::unique_ptr<VerilatedContext> ctx;
@@ -98,7 +106,10 @@ void PMSIM_FN(cycle)(void* p, const uint32_t* in, uint32_t* out) {
   pmsim_get_outputs(m, out);
   if (s->vcd) s->vcd->dump(s->cycle * 10);
   m->clk_i = 1;
+  // Not while tracing: the waveform's change detection is left exactly as Verilator made it.
+  PMSIM_CAT(pmsim_skip_ico, PMSIM_PREFIX) = !s->vcd;
   m->eval();
+  PMSIM_CAT(pmsim_skip_ico, PMSIM_PREFIX) = false;
   if (s->vcd) s->vcd->dump(s->cycle * 10 + 5);
   s->cycle++;
 }
