@@ -590,8 +590,18 @@ fn map_cfg(words: &[u32], base: usize) -> PgMapConfig {
 }
 
 /// Round robin: the first requester at or after `ptr` (0 if none), as the RTL's `rr_pick`.
+/// (A mask and a rotate-free search: the scan with a modulo per candidate was a hot spot of
+/// the model, called several times per cycle over 32 threads.)
 fn rr_pick(req: impl Fn(usize) -> bool, ptr: usize, n: usize) -> usize {
-    (0..n).map(|k| (ptr + k) % n).find(|&j| req(j)).unwrap_or(0)
+    debug_assert!((1..=64).contains(&n));
+    let mask = (0..n).fold(0u64, |m, j| m | (u64::from(req(j)) << j));
+    let at_or_after = mask & (u64::MAX << (ptr % n));
+    let pick = if at_or_after != 0 { at_or_after } else { mask };
+    if pick == 0 {
+        0
+    } else {
+        pick.trailing_zeros() as usize
+    }
 }
 
 /// The RTL's `bound_of`.
@@ -1595,5 +1605,44 @@ impl ProcModel for PgProcPort {
     }
     fn describe(&self) -> String {
         format!("pm_pg_processor {}", self.inst.model.describe())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::rr_pick;
+
+    /// The mask search picks what the plain round-robin scan picks, for every thread count up
+    /// to the tag space, every pointer and a spread of requester sets (empty, full, single
+    /// bits, pseudo-random).
+    #[test]
+    fn rr_pick_matches_the_scan() {
+        let scan = |m: u64, ptr: usize, n: usize| {
+            (0..n)
+                .map(|k| (ptr + k) % n)
+                .find(|&j| m >> j & 1 == 1)
+                .unwrap_or(0)
+        };
+        let mut x = 0x9e37_79b9_7f4a_7c15u64;
+        for n in 1..=32usize {
+            let all = (1u64 << n) - 1;
+            let mut masks = vec![0, all];
+            masks.extend((0..n).map(|b| 1u64 << b));
+            for _ in 0..64 {
+                x ^= x << 13;
+                x ^= x >> 7;
+                x ^= x << 17;
+                masks.push(x & all);
+            }
+            for &m in &masks {
+                for ptr in 0..n {
+                    assert_eq!(
+                        rr_pick(|j| m >> j & 1 == 1, ptr, n),
+                        scan(m, ptr, n),
+                        "n {n} ptr {ptr} mask {m:#x}"
+                    );
+                }
+            }
+        }
     }
 }
