@@ -567,39 +567,55 @@ module pm_pg_processor
       mc   = map_of(cfg_q, th_kind_q[ith_q[b]]);
       kk   = mc.k - 8'd1;
       kpos = kk[RowIW-1:0];
-      for (int i = 0; i < Row; i++) begin
-        e[i]  = ent_t'(rdata_q[i*EntW +: EntW]);
-        ev[i] = (32'(b * Row + i) < 32'(icnt_q[b]));
-        lt[i] = ev[i] && key_lt(e[i].d2, e[i].node, ic_q[b].d2, ic_q[b].node);
-      end
-      // Insertion at the first position whose entry is not below the new key; the entries
-      // from there on move up one place, the row's last entry is carried to the next bank.
-      nw[0] = lt[0] ? e[0] : ic_q[b];
-      for (int i = 1; i < Row; i++) begin
-        if (lt[i]) begin
-          nw[i] = e[i];
-        end else if (lt[i-1]) begin
-          nw[i] = ic_q[b];
-        end else begin
-          nw[i] = e[i-1];
+      // Defaults for a bank without an op: nothing is written, the carry is the stage's own
+      // entry, no bound update, no read-out. Only an op at this bank uses the row logic, so it
+      // is evaluated under iv_q (the same registers; the simulation skips it when idle).
+      e      = '{default: '0};
+      nw     = '{default: '0};
+      ev     = '{default: 1'b0};
+      lt     = '{default: 1'b0};
+      wdata  = '0;
+      we     = 1'b0;
+      c_out  = ic_q[b];
+      cv_out = 1'b0;
+      upd    = 1'b0;
+      upd_d2 = '0;
+      hit    = 1'b0;
+      if (iv_q[b]) begin
+        for (int i = 0; i < Row; i++) begin
+          e[i]  = ent_t'(rdata_q[i*EntW +: EntW]);
+          ev[i] = (32'(b * Row + i) < 32'(icnt_q[b]));
+          lt[i] = ev[i] && key_lt(e[i].d2, e[i].node, ic_q[b].d2, ic_q[b].node);
         end
+        // Insertion at the first position whose entry is not below the new key; the entries
+        // from there on move up one place, the row's last entry is carried to the next bank.
+        nw[0] = lt[0] ? e[0] : ic_q[b];
+        for (int i = 1; i < Row; i++) begin
+          if (lt[i]) begin
+            nw[i] = e[i];
+          end else if (lt[i-1]) begin
+            nw[i] = ic_q[b];
+          end else begin
+            nw[i] = e[i-1];
+          end
+        end
+        for (int i = 0; i < Row; i++) begin
+          wdata[i*EntW +: EntW] = nw[i];
+        end
+        we = iv_q[b] && !iro_q[b] && icv_q[b];
+        if (we) begin
+          c_out  = lt[Row-1] ? ic_q[b] : e[Row-1];
+          cv_out = lt[Row-1] || ev[Row-1];
+        end else begin
+          c_out  = ic_q[b];
+          cv_out = 1'b0;
+        end
+        // The bank holding position k - 1 sets the bound once k entries are held.
+        upd    = iv_q[b] && !iro_q[b] && (32'(kk[7:RowIW]) == b)
+              && (32'(icnt_q[b]) + 1 >= 32'(mc.k));
+        upd_d2 = icv_q[b] ? nw[kpos].d2 : e[kpos].d2;
+        hit    = iv_q[b] && iro_q[b] && (32'(irow_q[b]) == b);
       end
-      for (int i = 0; i < Row; i++) begin
-        wdata[i*EntW +: EntW] = nw[i];
-      end
-      we = iv_q[b] && !iro_q[b] && icv_q[b];
-      if (we) begin
-        c_out  = lt[Row-1] ? ic_q[b] : e[Row-1];
-        cv_out = lt[Row-1] || ev[Row-1];
-      end else begin
-        c_out  = ic_q[b];
-        cv_out = 1'b0;
-      end
-      // The bank holding position k - 1 sets the bound once k entries are held.
-      upd    = iv_q[b] && !iro_q[b] && (32'(kk[7:RowIW]) == b)
-            && (32'(icnt_q[b]) + 1 >= 32'(mc.k));
-      upd_d2 = icv_q[b] ? nw[kpos].d2 : e[kpos].d2;
-      hit    = iv_q[b] && iro_q[b] && (32'(irow_q[b]) == b);
     end
 
     assign nx_c[b]    = c_out;
