@@ -1,25 +1,36 @@
 // The controller's irradiance cache (seed section 7.3.3: "the octree data structure can
 // therefore be replaced by a simple unordered list"; chapter 5's records): the tile's record
-// list in a registered-read memory, and the lookup of one pixel against it in arrival order.
+// list in SRAM (pm_sram_1r1w, 256 x 120) and the lookup of one pixel against it in arrival
+// order, the error evaluation pipelined one record per cycle.
 // Bit-exact to pm_model::controller::datapath::ic_lookup (docs/controller.md, "Hardware
 // datapath"); cycle model model/src/hw/ctrl_irr_cache.rs; stimulus
 // testbench/src/stim/ctrl_irr_cache.rs; test testbench/tests/ctrl_irr_cache.rs.
 //
-// A query (q_valid_i && q_ready_o, in StIdle) carries the pixel's offset, position code,
-// normal code and record radius (binary16, fallback applied). Its normal is turned into Q1.14
-// from the sine ROM once, at the handshake.
-// - Pass 1, two cycles per record (StSumRd: memory read; StSumEv: the error
-//   eps = |x - x_j| / R_j + sqrt(1 - n.n_j) in Q16.16 and, if eps < eps_max, its weight added
-//   to the total).
-// - Total 0 (or an empty list): the pixel becomes a record (written at index count) and one
-//   end marker leaves with out_fg_o = 1. With cfg_enable_i low every pixel is such an end
-//   marker and nothing is stored.
-// - Otherwise StDiv: inv = floor(2^40 / total), one quotient bit per cycle (41 cycles); pass 2
-//   (StLinkRd, StLinkEv) recomputes each error and emits one link per usable record (out_rec_o
-//   = the record's pixel, out_w_o = its normalised binary16 weight) in list order, each held
-//   until out_ready_i; then the end marker with out_fg_o = 0.
-// clear_i (in StIdle) empties the list for a new tile. The list holds 256 records (a tile's
-// pixels); a record beyond that is not stored (the pixel still final-gathers).
+// Timing contract:
+// - A query (q_valid_i && q_ready_o, in StIdle) carries the pixel's offset, position code,
+//   normal code and record radius (binary16, fallback applied); its inputs are read only at
+//   the handshake. Its normal is turned into Q1.14 from the sine ROM there.
+// - With cfg_enable_i low every pixel is an end marker (out_fg_o = 1) the cycle after its
+//   handshake, and nothing is stored. With it high and an empty list, the same, and the pixel
+//   becomes the list's first record.
+// - Otherwise pass 1 (StSum) reads one record per cycle (count cycles) into the error
+//   pipeline: S1 the squared distance, the normals' dot product and the radius reciprocal
+//   RINV; S2-S4 the two restoring square roots (7, 6 and 6 of their 19 steps); S5 the
+//   distance times RINV; S6 the rounded shift by the radius exponent, the sum with the normal
+//   term, both saturated: eps = |x - x_j| / R_j + sqrt(1 - n.n_j) in Q16.16; S7 eps < eps_max
+//   and the weight. A usable record's weight is added to the total and (pixel, weight) is
+//   written into the link buffer (pm_sram_1r1w, 256 x 25). StDrain waits for the pipeline to
+//   empty (9 cycles after the last read).
+// - Total 0: the pixel becomes a record (written at index count) and one end marker leaves
+//   with out_fg_o = 1. Otherwise StDiv: inv = floor(2^40 / total), long division four
+//   quotient bits per cycle (11 cycles); then pass 2 emits one link per usable record (out_rec_o
+//   = the record's pixel, out_w_o = its normalised binary16 weight) in list order, read from
+//   the link buffer: the first the cycle after the divider, each next the cycle after the
+//   previous one is taken (the buffer is read one entry ahead); each is held until
+//   out_ready_i; then the end marker with out_fg_o = 0.
+// - clear_i (in StIdle) empties the list for a new tile. The list holds 256 records (a tile's
+//   pixels); a record beyond that is not stored (the pixel still final-gathers).
+// - out_* depend on registers only; q_ready_o is high in StIdle only.
 `include "pm_assert.svh"
 
 module pm_ctrl_irr_cache
@@ -50,17 +61,19 @@ module pm_ctrl_irr_cache
 
   typedef enum logic [2:0] {
     StIdle,
-    StSumRd,
-    StSumEv,
+    StSum,
+    StDrain,
     StDiv,
-    StLinkRd,
     StLinkEv,
     StLink,
     StEnd
   } state_e;
 
   localparam int unsigned Records = 256;
-  localparam int unsigned DivBits = INV_TOTAL_BITS + 1;
+  localparam int unsigned SlotW   = 120;
+  localparam int unsigned LinkW   = 25;
+  // Divider cycles: 44 dividend bits (2^40 in bits 43..0), four per cycle.
+  localparam int unsigned DivCycles = 11;
 
   // A record: pixel, radius, Q1.14 normal, position code.
   typedef struct packed {
@@ -72,22 +85,85 @@ module pm_ctrl_irr_cache
     logic [47:0]        x;
   } slot_t;
 
+  // A usable record of pass 1: its pixel and Q16.16 weight.
+  typedef struct packed {
+    logic [7:0]  pixel;
+    logic [16:0] w;
+  } link_t;
+
+  // One restoring square-root step's state.
+  typedef struct packed {
+    logic [37:0] rem;
+    logic [37:0] root;
+  } sq_t;
+
+  // Pipeline stage registers (v: the stage holds a record).
+  typedef struct packed {
+    logic        v;
+    logic [33:0] dd;    // squared distance, < 2^34
+    logic [19:0] om;    // max(16384 - n.n_j, 0), Q1.14
+    logic [15:0] rinv;  // RINV of the radius significand
+    logic [4:0]  ex;    // the radius's biased exponent
+    logic [7:0]  pixel;
+  } s1_t;
+
+  typedef struct packed {
+    logic        v;
+    sq_t         xs;    // square root of dd 2^4 (the distance in quarter steps)
+    sq_t         ns;    // square root of om 2^18 (the normal term)
+    logic [15:0] rinv;
+    logic [4:0]  ex;
+    logic [7:0]  pixel;
+  } ssq_t;
+
+  typedef struct packed {
+    logic        v;
+    logic [35:0] prod;  // distance times RINV
+    logic [18:0] b;     // the normal term, Q16.16
+    logic [4:0]  ex;
+    logic [7:0]  pixel;
+  } s5_t;
+
+  typedef struct packed {
+    logic        v;
+    logic [19:0] e;
+    logic [7:0]  pixel;
+  } s6_t;
+
+  typedef struct packed {
+    logic        v;
+    logic        usable;
+    logic [16:0] w;
+    logic [7:0]  pixel;
+  } s7_t;
+
   state_e state_q, state_d;
-  slot_t  mem_q [Records];
-  slot_t  rdata_q;
-  slot_t  wdata;
-  logic   we;
+  slot_t  rdata, wdata;
+  logic   we, re;
+  logic [7:0] raddr;
+  link_t  lb_rdata, lb_wdata;
+  logic   lb_we;
+  logic [7:0] lb_raddr;
   logic [8:0] count_q, count_d;
   logic [8:0] idx_q, idx_d;
+  logic [8:0] lcount_q, lcount_d;
+  logic [8:0] lidx_q, lidx_d;
+  logic       rv_q;
+  s1_t    s1_q, s1_d;
+  ssq_t   s2_q, s2_d, s3_q, s3_d, s4_q, s4_d;
+  s5_t    s5_q, s5_d;
+  s6_t    s6_q, s6_d;
+  s7_t    s7_q, s7_d;
   slot_t  qry_q, qry_d;
-  logic [47:0] total_q, total_d;
-  logic [40:0] rem_q, rem_d;
-  logic [40:0] quo_q, quo_d;
-  logic [5:0]  dbit_q, dbit_d;
+  logic [25:0] total_q, total_d;
+  logic [25:0] rem_q, rem_d;
+  logic [43:0] quo_q, quo_d;
+  logic [3:0]  dc_q, dc_d;
   logic [40:0] inv_q, inv_d;
   logic        last_q, last_d, fg_q, fg_d;
   logic [7:0]  rec_q, rec_d;
   logic [15:0] w_q, w_d;
+  logic        busy;
 
   assign q_ready_o   = (state_q == StIdle);
   assign out_valid_o = (state_q == StLink) || (state_q == StEnd);
@@ -96,56 +172,25 @@ module pm_ctrl_irr_cache
   assign out_rec_o   = rec_q;
   assign out_w_o     = w_q;
 
-  // Floor of the square root of a 38-bit value (datapath::isqrt), unrolled.
-  function automatic logic [18:0] isqrt38(input logic [37:0] x);
-    logic [37:0] rem;
-    logic [37:0] root;
+  // Restoring square-root steps first .. first + n - 1 of 19 on a 38-bit value
+  // (datapath::isqrt; step i tests bit 2^(36 - 2 i)).
+  function automatic sq_t sq_steps(input sq_t s, input int first, input int n);
+    sq_t t;
     logic [37:0] b;
-    rem  = x;
-    root = '0;
-    b    = 38'd1 << 36;
+    t = s;
     for (int i = 0; i < 19; i++) begin
-      if (rem >= root + b) begin
-        rem  = rem - (root + b);
-        root = (root >> 1) + b;
-      end else begin
-        root = root >> 1;
+      if (i >= first && i < first + n) begin
+        b = 38'd1 << (36 - 2 * i);
+        if (t.rem >= t.root + b) begin
+          t.rem  = t.rem - (t.root + b);
+          t.root = (t.root >> 1) + b;
+        end else begin
+          t.root = t.root >> 1;
+        end
       end
-      b = b >> 2;
     end
-    return root[18:0];
+    return t;
   endfunction
-
-  // The error of the query against a record, Q16.16 (datapath::ic_error_q16).
-  /* verilator lint_off UNUSEDSIGNAL */
-  function automatic logic [19:0] ic_eps(input slot_t q, input slot_t s);
-    logic signed [16:0] d0, d1, d2;
-    logic [35:0] dd;  // < 2^34
-    logic [18:0] dst;
-    logic [4:0]  ex;
-    logic [5:0]  sh;
-    logic [35:0] prod;
-    logic [35:0] a;
-    logic signed [31:0] dot;
-    logic [31:0] om;  // < 2^16
-    logic [18:0] b;
-    logic [20:0] sum;
-    d0   = $signed({1'b0, q.x[15:0]}) - $signed({1'b0, s.x[15:0]});
-    d1   = $signed({1'b0, q.x[31:16]}) - $signed({1'b0, s.x[31:16]});
-    d2   = $signed({1'b0, q.x[47:32]}) - $signed({1'b0, s.x[47:32]});
-    dd   = 36'(d0 * d0) + 36'(d1 * d1) + 36'(d2 * d2);
-    dst = isqrt38({dd[33:0], 4'b0});
-    ex   = s.r[14:10];
-    sh   = 6'(ex) + 6'd2;  // 17 + (ex - 15)
-    prod = 36'(dst) * 36'(RINV[s.r[9:0]]);
-    a    = (prod + (36'd1 << (sh - 6'd1))) >> sh;
-    dot  = dot_q14(q.n0, q.n1, q.n2, s.n0, s.n1, s.n2);
-    om   = (dot >= 32'sd16384) ? '0 : 32'(32'sd16384 - dot);
-    b    = isqrt38({om[19:0], 18'b0});
-    sum  = ((a > 36'(EPS_CAP)) ? 21'(EPS_CAP) : a[20:0]) + 21'(b);
-    return (sum > 21'(EPS_CAP)) ? 20'(EPS_CAP) : sum[19:0];
-  endfunction
-  /* verilator lint_on UNUSEDSIGNAL */
 
   // The weight of a usable record, Q16.16 (datapath::ic_weight_q16).
   function automatic logic [16:0] ic_weight(input logic [19:0] e, input logic [32:0] kinv);
@@ -154,31 +199,105 @@ module pm_ctrl_irr_cache
     return (t >= 54'd65536) ? 17'd0 : 17'd65536 - 17'(t);
   endfunction
 
-  always_comb begin
-    logic [19:0] e;
-    logic [16:0] w;
-    logic [40:0] b;
-    logic [5:0]  bi;
+  // A link's normalised binary16 weight (datapath::link_weight).
+  function automatic logic [15:0] link_w(input logic [16:0] w, input logic [40:0] inv);
     logic [63:0] lw;
+    lw = (64'(w) * 64'(inv) + 64'd8388608) >> 24;
+    return fix_to_fp16(lw, 16);
+  endfunction
+
+  // The error pipeline (pass 1), one record per cycle; no stall.
+  always_comb begin
+    logic signed [16:0] d0, d1, d2;
+    logic signed [31:0] dot;
+    /* verilator lint_off UNUSEDSIGNAL */
+    logic [31:0] om;  // <= 2^15 + a rounding step
+    /* verilator lint_on UNUSEDSIGNAL */
+    logic [5:0]  sh;
+    logic [35:0] a;
+    logic [20:0] sum;
+    d0 = $signed({1'b0, qry_q.x[15:0]}) - $signed({1'b0, rdata.x[15:0]});
+    d1 = $signed({1'b0, qry_q.x[31:16]}) - $signed({1'b0, rdata.x[31:16]});
+    d2 = $signed({1'b0, qry_q.x[47:32]}) - $signed({1'b0, rdata.x[47:32]});
+    dot = dot_q14(qry_q.n0, qry_q.n1, qry_q.n2, rdata.n0, rdata.n1, rdata.n2);
+    om  = (dot >= 32'sd16384) ? '0 : 32'(32'sd16384 - dot);
+    s1_d.v     = rv_q;
+    s1_d.dd    = 34'(36'(d0 * d0) + 36'(d1 * d1) + 36'(d2 * d2));
+    s1_d.om    = om[19:0];
+    s1_d.rinv  = RINV[rdata.r[9:0]];
+    s1_d.ex    = rdata.r[14:10];
+    s1_d.pixel = rdata.pixel;
+
+    s2_d.v       = s1_q.v;
+    s2_d.xs      = sq_steps('{rem: {s1_q.dd, 4'b0}, root: '0}, 0, 7);
+    s2_d.ns      = sq_steps('{rem: {s1_q.om, 18'b0}, root: '0}, 0, 7);
+    s2_d.rinv    = s1_q.rinv;
+    s2_d.ex      = s1_q.ex;
+    s2_d.pixel   = s1_q.pixel;
+
+    s3_d         = s2_q;
+    s3_d.xs      = sq_steps(s2_q.xs, 7, 6);
+    s3_d.ns      = sq_steps(s2_q.ns, 7, 6);
+
+    s4_d         = s3_q;
+    s4_d.xs      = sq_steps(s3_q.xs, 13, 6);
+    s4_d.ns      = sq_steps(s3_q.ns, 13, 6);
+
+    s5_d.v     = s4_q.v;
+    s5_d.prod  = 36'(s4_q.xs.root[18:0]) * 36'(s4_q.rinv);
+    s5_d.b     = s4_q.ns.root[18:0];
+    s5_d.ex    = s4_q.ex;
+    s5_d.pixel = s4_q.pixel;
+
+    sh  = 6'(s5_q.ex) + 6'd2;  // 17 + (ex - 15)
+    a   = (s5_q.prod + (36'd1 << (sh - 6'd1))) >> sh;
+    sum = ((a > 36'(EPS_CAP)) ? 21'(EPS_CAP) : a[20:0]) + 21'(s5_q.b);
+    s6_d.v     = s5_q.v;
+    s6_d.e     = (sum > 21'(EPS_CAP)) ? 20'(EPS_CAP) : sum[19:0];
+    s6_d.pixel = s5_q.pixel;
+
+    s7_d.v      = s6_q.v;
+    s7_d.usable = s6_q.e < cfg_eps_max_i;
+    s7_d.w      = ic_weight(s6_q.e, cfg_kinv_i);
+    s7_d.pixel  = s6_q.pixel;
+  end
+
+  assign busy = rv_q || s1_q.v || s2_q.v || s3_q.v || s4_q.v || s5_q.v || s6_q.v || s7_q.v;
+
+  always_comb begin
     logic signed [15:0] st, ct, sp, cp;
-    logic        last;
-    state_d = state_q;
-    count_d = count_q;
-    idx_d   = idx_q;
-    qry_d   = qry_q;
-    total_d = total_q;
-    rem_d   = rem_q;
-    quo_d   = quo_q;
-    dbit_d  = dbit_q;
-    inv_d   = inv_q;
-    last_d  = last_q;
-    fg_d    = fg_q;
-    rec_d   = rec_q;
-    w_d     = w_q;
-    we      = 1'b0;
-    wdata   = qry_q;
-    e = '0; w = '0; b = '0; bi = '0; lw = '0; last = 1'b0;
+    logic [25:0] r;
+    logic [43:0] q;
+    state_d  = state_q;
+    count_d  = count_q;
+    idx_d    = idx_q;
+    lcount_d = lcount_q;
+    lidx_d   = lidx_q;
+    qry_d    = qry_q;
+    total_d  = total_q;
+    rem_d    = rem_q;
+    quo_d    = quo_q;
+    dc_d     = dc_q;
+    inv_d    = inv_q;
+    last_d   = last_q;
+    fg_d     = fg_q;
+    rec_d    = rec_q;
+    w_d      = w_q;
+    we       = 1'b0;
+    wdata    = qry_q;
+    re       = 1'b0;
+    raddr    = idx_q[7:0];
+    lb_raddr = lidx_q[7:0];
+    lb_we    = 1'b0;
+    lb_wdata = '{pixel: s7_q.pixel, w: s7_q.w};
     st = '0; ct = '0; sp = '0; cp = '0;
+    r = '0; q = '0;
+    // Pass 1's tail: a usable record's weight into the total and the link buffer.
+    if (s7_q.v && s7_q.usable) begin
+      total_d  = total_q + 26'(s7_q.w);
+      lb_we    = 1'b1;
+      lcount_d = lcount_q + 9'd1;
+    end
     unique case (state_q)
       StIdle: begin
         if (clear_i) begin
@@ -194,12 +313,13 @@ module pm_ctrl_irr_cache
           qry_d.n0    = mul_q14(st, cp);
           qry_d.n1    = mul_q14(st, sp);
           qry_d.n2    = ct;
-          total_d = '0;
-          idx_d   = '0;
-          fg_d    = 1'b1;
-          last_d  = 1'b1;
+          total_d  = '0;
+          lcount_d = '0;
+          idx_d    = '0;
+          fg_d     = 1'b1;
+          last_d   = 1'b1;
           if (cfg_enable_i && count_q != '0) begin
-            state_d = StSumRd;
+            state_d = StSum;
           end else begin
             state_d = StEnd;
             if (cfg_enable_i && count_q != 9'(Records)) begin
@@ -210,16 +330,16 @@ module pm_ctrl_irr_cache
           end
         end
       end
-      StSumRd: state_d = StSumEv;
-      StSumEv: begin
-        e = ic_eps(qry_q, rdata_q);
-        if (e < cfg_eps_max_i) begin
-          total_d = total_q + 48'(ic_weight(e, cfg_kinv_i));
-        end
+      StSum: begin
+        re    = 1'b1;
         idx_d = idx_q + 9'd1;
         if (idx_d == count_q) begin
-          idx_d = '0;
-          if (total_d == '0) begin
+          state_d = StDrain;
+        end
+      end
+      StDrain: begin
+        if (!busy) begin
+          if (total_q == '0) begin
             if (count_q != 9'(Records)) begin
               we      = 1'b1;
               count_d = count_q + 9'd1;
@@ -228,51 +348,54 @@ module pm_ctrl_irr_cache
             last_d  = 1'b1;
             state_d = StEnd;
           end else begin
-            rem_d   = 41'd1 << INV_TOTAL_BITS;
+            rem_d   = '0;
             quo_d   = '0;
-            dbit_d  = 6'(DivBits);
+            dc_d    = '0;
             state_d = StDiv;
           end
-        end else begin
-          state_d = StSumRd;
         end
       end
       StDiv: begin
-        bi = dbit_q - 6'd1;
-        if ((89'(total_q) << bi) <= 89'(rem_q)) begin
-          b     = 41'(total_q) << bi;
-          rem_d = rem_q - b;
-          quo_d = quo_q | (41'd1 << bi);
+        // floor(2^40 / total): dividend bits 43 - 4 dc .. 40 - 4 dc (only bit 40 is one).
+        r = rem_q;
+        q = quo_q;
+        for (int k = 0; k < 4; k++) begin
+          r = {r[24:0], dc_q == '0 && k == 3};
+          q = {q[42:0], r >= total_q};
+          if (r >= total_q) begin
+            r = r - total_q;
+          end
         end
-        dbit_d = bi;
-        if (bi == '0) begin
-          inv_d   = quo_d;
-          state_d = StLinkRd;
+        rem_d = r;
+        quo_d = q;
+        dc_d  = dc_q + 4'd1;
+        lidx_d   = '0;
+        lb_raddr = '0;
+        if (dc_q == 4'(DivCycles - 1)) begin
+          inv_d   = q[40:0];
+          state_d = StLinkEv;
         end
       end
-      StLinkRd: state_d = StLinkEv;
-      StLinkEv, StLink: begin
-        last = (idx_q + 9'd1 == count_q);
-        if (state_q == StLinkEv) begin
-          e = ic_eps(qry_q, rdata_q);
-        end
-        if (state_q == StLinkEv && e < cfg_eps_max_i) begin
-          w      = ic_weight(e, cfg_kinv_i);
-          lw     = (64'(w) * 64'(inv_q) + 64'd8388608) >> 24;
-          rec_d  = rdata_q.pixel;
-          w_d    = fix_to_fp16(lw, 16);
-          last_d = 1'b0;
-          state_d = StLink;
-        end else if (state_q == StLinkEv || out_ready_i) begin
-          if (last) begin
+      StLinkEv: begin
+        rec_d   = lb_rdata.pixel;
+        w_d     = link_w(lb_rdata.w, inv_q);
+        last_d  = 1'b0;
+        state_d = StLink;
+        lb_raddr = 8'(lidx_q + 9'd1);
+      end
+      StLink: begin
+        if (out_ready_i) begin
+          if (lidx_q + 9'd1 == lcount_q) begin
             fg_d    = 1'b0;
             last_d  = 1'b1;
             state_d = StEnd;
           end else begin
-            idx_d   = idx_q + 9'd1;
-            state_d = StLinkRd;
+            rec_d  = lb_rdata.pixel;
+            w_d    = link_w(lb_rdata.w, inv_q);
+            lidx_d = lidx_q + 9'd1;
           end
         end
+        lb_raddr = 8'(lidx_d + 9'd1);
       end
       StEnd: begin
         if (out_ready_i) begin
@@ -283,43 +406,85 @@ module pm_ctrl_irr_cache
     endcase
   end
 
-  // The record list: one registered read, one write per cycle, contents not reset.
-  always_ff @(posedge clk_i) begin
-    rdata_q <= mem_q[idx_q[7:0]];
-    if (we) begin
-      mem_q[count_q[7:0]] <= wdata;
-    end
-  end
+  // The record list: read in pass 1, written by a new record.
+  pm_sram_1r1w #(
+    .Width(SlotW),
+    .Depth(Records)
+  ) u_records (
+    .clk_i,
+    .rst_ni,
+    .we_i   (we),
+    .waddr_i(count_q[7:0]),
+    .wdata_i(wdata),
+    .re_i   (re),
+    .raddr_i(raddr),
+    .rdata_o(rdata)
+  );
+
+  // The usable records of the pixel's pass 1, in list order, read by pass 2 one ahead.
+  pm_sram_1r1w #(
+    .Width(LinkW),
+    .Depth(Records)
+  ) u_link_buf (
+    .clk_i,
+    .rst_ni,
+    .we_i   (lb_we),
+    .waddr_i(lcount_q[7:0]),
+    .wdata_i(lb_wdata),
+    .re_i   (1'b1),
+    .raddr_i(lb_raddr),
+    .rdata_o(lb_rdata)
+  );
 
   always_ff @(posedge clk_i or negedge rst_ni) begin
     if (!rst_ni) begin
-      state_q <= StIdle;
-      count_q <= '0;
-      idx_q   <= '0;
-      qry_q   <= '0;
-      total_q <= '0;
-      rem_q   <= '0;
-      quo_q   <= '0;
-      dbit_q  <= '0;
-      inv_q   <= '0;
-      last_q  <= 1'b0;
-      fg_q    <= 1'b0;
-      rec_q   <= '0;
-      w_q     <= '0;
+      state_q  <= StIdle;
+      count_q  <= '0;
+      idx_q    <= '0;
+      lcount_q <= '0;
+      lidx_q   <= '0;
+      rv_q     <= 1'b0;
+      s1_q     <= '0;
+      s2_q     <= '0;
+      s3_q     <= '0;
+      s4_q     <= '0;
+      s5_q     <= '0;
+      s6_q     <= '0;
+      s7_q     <= '0;
+      qry_q    <= '0;
+      total_q  <= '0;
+      rem_q    <= '0;
+      quo_q    <= '0;
+      dc_q     <= '0;
+      inv_q    <= '0;
+      last_q   <= 1'b0;
+      fg_q     <= 1'b0;
+      rec_q    <= '0;
+      w_q      <= '0;
     end else begin
-      state_q <= state_d;
-      count_q <= count_d;
-      idx_q   <= idx_d;
-      qry_q   <= qry_d;
-      total_q <= total_d;
-      rem_q   <= rem_d;
-      quo_q   <= quo_d;
-      dbit_q  <= dbit_d;
-      inv_q   <= inv_d;
-      last_q  <= last_d;
-      fg_q    <= fg_d;
-      rec_q   <= rec_d;
-      w_q     <= w_d;
+      state_q  <= state_d;
+      count_q  <= count_d;
+      idx_q    <= idx_d;
+      lcount_q <= lcount_d;
+      lidx_q   <= lidx_d;
+      rv_q     <= re;
+      s1_q     <= s1_d;
+      s2_q     <= s2_d;
+      s3_q     <= s3_d;
+      s4_q     <= s4_d;
+      s5_q     <= s5_d;
+      s6_q     <= s6_d;
+      s7_q     <= s7_d;
+      qry_q    <= qry_d;
+      total_q  <= total_d;
+      rem_q    <= rem_d;
+      quo_q    <= quo_d;
+      dc_q     <= dc_d;
+      inv_q    <= inv_d;
+      last_q   <= last_d;
+      fg_q     <= fg_d;
+      rec_q    <= rec_d;
+      w_q      <= w_d;
     end
   end
 

@@ -118,6 +118,12 @@ pub fn rtl_memories() -> Vec<RtlMemory> {
             ctrl_irr_cache::RECORDS,
         ),
         m(
+            "pm_ctrl_irr_cache",
+            "link buffer (a lookup's usable records)",
+            ctrl_irr_cache::LINK_BITS,
+            ctrl_irr_cache::RECORDS,
+        ),
+        m(
             "pm_ctrl_ray_store",
             "final-gather rays",
             ctrl_ray_store::RAY_BITS,

@@ -1,17 +1,18 @@
 //! Cycle model of `rtl/pm_ctrl_irr_cache.sv`, the controller's irradiance cache (seed section
 //! 7.3.3: "the octree data structure can therefore be replaced by a simple unordered list"):
-//! the tile's record list in a registered-read memory and the lookup of one pixel against it,
-//! two passes over the list (the weight sum, then the normalised weights with a restoring
-//! divider between them), emitting one link per usable record and an end marker saying
-//! whether the pixel became a record (and final-gathers). The arithmetic is
-//! [`crate::controller::datapath::ic_lookup`]'s. Stimulus
-//! `testbench/src/stim/ctrl_irr_cache.rs`, test `testbench/tests/ctrl_irr_cache.rs`.
+//! the tile's record list in SRAM and the lookup of one pixel against it. Pass 1 streams the
+//! list through a seven-stage error pipeline, one record per cycle, summing the usable
+//! records' weights and keeping them (pixel, weight) in a link buffer; a long divider (four
+//! quotient bits per cycle) gives the reciprocal of the sum; pass 2 reads the link buffer and
+//! emits one link per usable record with its normalised weight, then an end marker saying
+//! whether the pixel became a record (and final-gathers). Register for register as the RTL
+//! (the same stage registers, the same square-root steps per stage). The arithmetic is
+//! [`crate::controller::datapath::ic_lookup`]'s. Stimulus `testbench/src/stim/ctrl_irr_cache.rs`,
+//! test `testbench/tests/ctrl_irr_cache.rs`.
 
-use crate::controller::datapath::{
-    dist_q2, ic_ratio_q16, isqrt, link_weight, EPS_CAP, INV_TOTAL_BITS,
-};
+use crate::controller::datapath::{link_weight, rinv_lut, EPS_CAP};
 use crate::gatherer::datapath::{dir_q14, dot_q14};
-use crate::num::{Fp16, QDir, QPos};
+use crate::num::{QDir, QPos};
 use crate::params::TILE_PIXELS;
 use crate::sim::{CycleModel, Port, PortHandle, PortMap};
 
@@ -20,21 +21,26 @@ pub const RECORDS: usize = TILE_PIXELS;
 /// Bits of a stored record (the RTL's `slot_t`): pixel 8, radius 16, Q1.14 normal 3 x 16,
 /// position code 48.
 pub const SLOT_BITS: usize = 8 + 16 + 3 * 16 + 48;
-/// Quotient bits of `floor(2^40 / total)`.
-pub const DIV_BITS: u32 = INV_TOTAL_BITS + 1;
+/// Bits of a link buffer entry (the RTL's `link_t`): pixel 8, Q16.16 weight 17.
+pub const LINK_BITS: usize = 8 + 17;
+/// Divider cycles: the 44 dividend bits of `2^40`, four per cycle.
+pub const DIV_CYCLES: u32 = 11;
+/// Stages of the error pipeline after the record read (S1..S7).
+pub const PIPE_STAGES: usize = 7;
 
 /// FSM states, in the RTL's encoding order.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum State {
     #[default]
     Idle,
-    /// Pass 1, read cycle / compute cycle.
-    SumRd,
-    SumEv,
+    /// Pass 1: one record read per cycle.
+    Sum,
+    /// Pass 1: waiting for the pipeline to empty.
+    Drain,
     Div,
-    /// Pass 2.
-    LinkRd,
+    /// Pass 2: the first link loaded from the link buffer.
     LinkEv,
+    /// Pass 2: a link held until taken.
     Link,
     End,
 }
@@ -51,13 +57,85 @@ pub struct Slot {
 /// A deliberate model fault, for proving that the lockstep catches it where it first shows.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum IrrMutation {
-    /// The first usable record of the run's pass 2 gives no link.
+    /// The first usable record of positive weight is not put into the link buffer (its
+    /// weight still counts in the total): one link fewer.
     DropLink,
     /// Bit `b` of the first link's weight is flipped.
     FlipWeightBit(u32),
 }
 
-/// The block's registers and memory.
+/// A restoring square root's state (`rem`, `root`), 38-bit.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+struct Sq {
+    rem: u64,
+    root: u64,
+}
+
+/// Steps `first .. first + n` of the 19-step restoring square root of a 38-bit value (the
+/// RTL's `sq_steps`; step `i` tests `2^(36 - 2 i)`).
+fn sq_steps(mut s: Sq, first: u32, n: u32) -> Sq {
+    for i in first..first + n {
+        let b = 1u64 << (36 - 2 * i);
+        if s.rem >= s.root + b {
+            s.rem -= s.root + b;
+            s.root = (s.root >> 1) + b;
+        } else {
+            s.root >>= 1;
+        }
+    }
+    s
+}
+
+/// Stage S1: squared distance, `max(16384 - n.n_j, 0)`, RINV, radius exponent.
+#[derive(Clone, Copy, Debug, Default)]
+struct S1 {
+    v: bool,
+    dd: u64,
+    om: u64,
+    rinv: u64,
+    ex: u32,
+    pixel: u8,
+}
+
+/// Stages S2..S4: the two square roots in progress.
+#[derive(Clone, Copy, Debug, Default)]
+struct SSq {
+    v: bool,
+    xs: Sq,
+    ns: Sq,
+    rinv: u64,
+    ex: u32,
+    pixel: u8,
+}
+
+/// Stage S5: distance times RINV, the normal term.
+#[derive(Clone, Copy, Debug, Default)]
+struct S5 {
+    v: bool,
+    prod: u64,
+    b: u64,
+    ex: u32,
+    pixel: u8,
+}
+
+/// Stage S6: the error, Q16.16.
+#[derive(Clone, Copy, Debug, Default)]
+struct S6 {
+    v: bool,
+    e: u32,
+    pixel: u8,
+}
+
+/// Stage S7: usable, weight.
+#[derive(Clone, Copy, Debug, Default)]
+struct S7 {
+    v: bool,
+    usable: bool,
+    w: u32,
+    pixel: u8,
+}
+
+/// The block's registers and memories.
 #[derive(Clone, Debug)]
 pub struct IrrCache {
     pub mutation: Option<IrrMutation>,
@@ -65,8 +143,20 @@ pub struct IrrCache {
     pub state: State,
     mem: Vec<Slot>,
     rdata: Slot,
+    lbuf: Vec<(u8, u32)>,
+    lb_rdata: (u8, u32),
     count: usize,
     idx: usize,
+    lcount: usize,
+    lidx: usize,
+    rv: bool,
+    s1: S1,
+    s2: SSq,
+    s3: SSq,
+    s4: SSq,
+    s5: S5,
+    s6: S6,
+    s7: S7,
     qx: QPos,
     qn: [i32; 3],
     qr: u16,
@@ -74,7 +164,7 @@ pub struct IrrCache {
     total: u64,
     rem: u64,
     quo: u64,
-    dbit: u32,
+    dc: u32,
     inv: u64,
     pub out_last: bool,
     pub out_fg: bool,
@@ -97,13 +187,6 @@ pub struct IrrCacheIn {
     pub out_ready: bool,
 }
 
-/// `eps` of the query against a stored record (`ic_error_q16` with stored Q1.14 normals).
-fn eps(qx: QPos, qn: [i32; 3], s: &Slot) -> u32 {
-    let a = ic_ratio_q16(dist_q2(qx, s.x), Fp16::from_bits(s.r));
-    let om = (16384 - dot_q14(qn, s.n)).max(0) as u64;
-    (a + isqrt(om << 18) as u32).min(EPS_CAP)
-}
-
 /// `ic_weight_q16`.
 fn weight(e: u32, kinv: u64) -> u32 {
     65536 - ((u64::from(e) * kinv + (1 << 15)) >> 16).min(65536) as u32
@@ -123,8 +206,20 @@ impl IrrCache {
             state: State::Idle,
             mem: vec![Slot::default(); RECORDS],
             rdata: Slot::default(),
+            lbuf: vec![(0, 0); RECORDS],
+            lb_rdata: (0, 0),
             count: 0,
             idx: 0,
+            lcount: 0,
+            lidx: 0,
+            rv: false,
+            s1: S1::default(),
+            s2: SSq::default(),
+            s3: SSq::default(),
+            s4: SSq::default(),
+            s5: S5::default(),
+            s6: S6::default(),
+            s7: S7::default(),
             qx: QPos::default(),
             qn: [0; 3],
             qr: 0,
@@ -132,7 +227,7 @@ impl IrrCache {
             total: 0,
             rem: 0,
             quo: 0,
-            dbit: 0,
+            dc: 0,
             inv: 0,
             out_last: false,
             out_fg: false,
@@ -141,12 +236,18 @@ impl IrrCache {
         }
     }
 
-    /// Reset: the registers; the memory keeps its contents (the RTL does not reset it).
+    /// Reset: the registers; the memories and their read registers keep their contents (the
+    /// RTL does not reset them).
     pub fn reset(&mut self) {
         let mem = std::mem::take(&mut self.mem);
+        let lbuf = std::mem::take(&mut self.lbuf);
+        let (rdata, lb_rdata) = (self.rdata, self.lb_rdata);
         let (m, done) = (self.mutation, self.mutated);
         *self = IrrCache::new();
         self.mem = mem;
+        self.lbuf = lbuf;
+        self.rdata = rdata;
+        self.lb_rdata = lb_rdata;
         self.mutation = m;
         self.mutated = done;
     }
@@ -161,15 +262,114 @@ impl IrrCache {
         self.count
     }
 
-    /// The read address presented this cycle (registered read).
-    fn raddr(&self) -> usize {
-        self.idx
+    fn busy(&self) -> bool {
+        self.rv
+            || self.s1.v
+            || self.s2.v
+            || self.s3.v
+            || self.s4.v
+            || self.s5.v
+            || self.s6.v
+            || self.s7.v
+    }
+
+    /// The error pipeline's next stage registers (from this cycle's ones).
+    fn pipe_next(&self, kinv: u64, emax: u32) -> (S1, SSq, SSq, SSq, S5, S6, S7) {
+        let r = &self.rdata;
+        let d = |p: u16, q: u16| {
+            let t = i64::from(p) - i64::from(q);
+            (t * t) as u64
+        };
+        let dot = dot_q14(self.qn, r.n);
+        let s1 = S1 {
+            v: self.rv,
+            dd: d(self.qx.x, r.x.x) + d(self.qx.y, r.x.y) + d(self.qx.z, r.x.z),
+            om: (16384 - dot).max(0) as u64 & 0xf_ffff,
+            rinv: u64::from(rinv_lut()[usize::from(r.r & 0x3ff)]),
+            ex: u32::from(r.r >> 10 & 0x1f),
+            pixel: r.pixel,
+        };
+        let p = &self.s1;
+        let s2 = SSq {
+            v: p.v,
+            xs: sq_steps(Sq { rem: p.dd << 4, root: 0 }, 0, 7),
+            ns: sq_steps(Sq { rem: p.om << 18, root: 0 }, 0, 7),
+            rinv: p.rinv,
+            ex: p.ex,
+            pixel: p.pixel,
+        };
+        let s3 = SSq {
+            xs: sq_steps(self.s2.xs, 7, 6),
+            ns: sq_steps(self.s2.ns, 7, 6),
+            ..self.s2
+        };
+        let s4 = SSq {
+            xs: sq_steps(self.s3.xs, 13, 6),
+            ns: sq_steps(self.s3.ns, 13, 6),
+            ..self.s3
+        };
+        let p = &self.s4;
+        let s5 = S5 {
+            v: p.v,
+            prod: (p.xs.root & 0x7_ffff) * p.rinv,
+            b: p.ns.root & 0x7_ffff,
+            ex: p.ex,
+            pixel: p.pixel,
+        };
+        let p = &self.s5;
+        // 17 + (ex - 15); the radius is a normal binary16, so 3..=32.
+        let sh = (p.ex + 2) & 0x3f;
+        let a = ((p.prod + (1u64 << (sh.wrapping_sub(1) & 0x3f))) & ((1 << 36) - 1)) >> sh;
+        let sum = a.min(u64::from(EPS_CAP)) + p.b;
+        let s6 = S6 {
+            v: p.v,
+            e: sum.min(u64::from(EPS_CAP)) as u32,
+            pixel: p.pixel,
+        };
+        let p = &self.s6;
+        let s7 = S7 {
+            v: p.v,
+            usable: p.e < emax,
+            w: weight(p.e, kinv),
+            pixel: p.pixel,
+        };
+        (s1, s2, s3, s4, s5, s6, s7)
+    }
+
+    /// The binary16 weight of a link buffer entry, with the first-link mutation.
+    fn link_out(&mut self, e: (u8, u32)) {
+        let mut flip = 0;
+        if let (Some(IrrMutation::FlipWeightBit(b)), false) = (self.mutation, self.mutated) {
+            flip = 1 << b;
+            self.mutated = true;
+        }
+        self.out_rec = e.0;
+        self.out_w = link_weight(e.1, self.inv).to_bits() ^ flip;
     }
 
     pub fn tick(&mut self, i: &IrrCacheIn) {
-        let rnext = self.mem[self.raddr() % RECORDS];
         let kinv = i.kinv & ((1 << 33) - 1);
         let emax = i.eps_max & 0xf_ffff;
+        let (s1, s2, s3, s4, s5, s6, s7) = self.pipe_next(kinv, emax);
+        let busy = self.busy();
+        let mut re = false;
+        let raddr = self.idx % RECORDS;
+        let mut lb_raddr = self.lidx;
+        let mut lb_we = None;
+        let mut insert = false;
+        // Pass 1's tail: a usable record into the total and the link buffer.
+        if self.s7.v && self.s7.usable {
+            self.total += u64::from(self.s7.w);
+            let drop = self.mutation == Some(IrrMutation::DropLink)
+                && !self.mutated
+                && self.s7.w > 0;
+            if drop {
+                self.mutated = true;
+            } else {
+                lb_we = Some((self.lcount, (self.s7.pixel, self.s7.w)));
+                self.lcount += 1;
+            }
+        }
         match self.state {
             State::Idle => {
                 if i.clear {
@@ -180,89 +380,74 @@ impl IrrCache {
                     self.qr = i.q_r;
                     self.qpixel = i.q_pixel;
                     self.total = 0;
+                    self.lcount = 0;
                     self.idx = 0;
-                    self.state = if i.enable && self.count > 0 {
-                        State::SumRd
-                    } else {
-                        State::End
-                    };
                     self.out_fg = true;
                     self.out_last = true;
-                    if i.enable && self.count == 0 {
-                        self.insert();
+                    if i.enable && self.count > 0 {
+                        self.state = State::Sum;
+                    } else {
+                        self.state = State::End;
+                        insert = i.enable;
                     }
                 }
             }
-            State::SumRd => self.state = State::SumEv,
-            State::SumEv => {
-                let e = eps(self.qx, self.qn, &self.rdata);
-                if e < emax {
-                    self.total += u64::from(weight(e, kinv));
-                }
+            State::Sum => {
+                re = true;
                 self.idx += 1;
                 if self.idx == self.count {
-                    self.idx = 0;
+                    self.state = State::Drain;
+                }
+            }
+            State::Drain => {
+                if !busy {
                     if self.total == 0 {
-                        self.insert();
+                        insert = true;
                         self.out_fg = true;
                         self.out_last = true;
                         self.state = State::End;
                     } else {
-                        self.rem = 1 << INV_TOTAL_BITS;
+                        self.rem = 0;
                         self.quo = 0;
-                        self.dbit = DIV_BITS;
+                        self.dc = 0;
                         self.state = State::Div;
                     }
-                } else {
-                    self.state = State::SumRd;
                 }
             }
             State::Div => {
-                let b = self.dbit - 1;
-                let d = u128::from(self.total) << b;
-                if u128::from(self.rem) >= d {
-                    self.rem -= d as u64;
-                    self.quo |= 1 << b;
+                let t = self.total;
+                for k in 0..4 {
+                    let r = self.rem << 1 | u64::from(self.dc == 0 && k == 3);
+                    let ge = r >= t;
+                    self.quo = (self.quo << 1 | u64::from(ge)) & ((1 << 44) - 1);
+                    self.rem = if ge { r - t } else { r };
                 }
-                self.dbit = b;
-                if b == 0 {
-                    self.inv = self.quo;
-                    self.state = State::LinkRd;
+                self.lidx = 0;
+                lb_raddr = 0;
+                if self.dc == DIV_CYCLES - 1 {
+                    self.inv = self.quo & ((1 << 41) - 1);
+                    self.state = State::LinkEv;
                 }
+                self.dc += 1;
             }
-            State::LinkRd => self.state = State::LinkEv,
             State::LinkEv => {
-                let e = eps(self.qx, self.qn, &self.rdata);
-                let last = self.idx + 1 == self.count;
-                let mut usable = e < emax;
-                let mut flip = 0;
-                if usable && !self.mutated {
-                    match self.mutation {
-                        Some(IrrMutation::DropLink) => {
-                            usable = false;
-                            self.mutated = true;
-                        }
-                        Some(IrrMutation::FlipWeightBit(b)) => {
-                            flip = 1 << b;
-                            self.mutated = true;
-                        }
-                        None => {}
-                    }
-                }
-                if usable {
-                    self.out_rec = self.rdata.pixel;
-                    self.out_w = link_weight(weight(e, kinv), self.inv).to_bits() ^ flip;
-                    self.out_last = false;
-                    self.state = State::Link;
-                } else {
-                    self.advance(last);
-                }
+                self.link_out(self.lb_rdata);
+                self.out_last = false;
+                self.state = State::Link;
+                lb_raddr = self.lidx + 1;
             }
             State::Link => {
                 if i.out_ready {
-                    let last = self.idx + 1 == self.count;
-                    self.advance(last);
+                    if self.lidx + 1 == self.lcount {
+                        self.out_fg = false;
+                        self.out_last = true;
+                        self.state = State::End;
+                    } else {
+                        self.link_out(self.lb_rdata);
+                        self.lidx += 1;
+                    }
                 }
+                lb_raddr = self.lidx + 1;
             }
             State::End => {
                 if i.out_ready {
@@ -270,22 +455,15 @@ impl IrrCache {
                 }
             }
         }
-        self.rdata = rnext;
-    }
-
-    fn advance(&mut self, last: bool) {
-        if last {
-            self.out_fg = false;
-            self.out_last = true;
-            self.state = State::End;
-        } else {
-            self.idx += 1;
-            self.state = State::LinkRd;
+        // The memories (read-first) and the pipeline registers.
+        if re {
+            self.rdata = self.mem[raddr];
         }
-    }
-
-    fn insert(&mut self) {
-        if self.count < RECORDS {
+        self.lb_rdata = self.lbuf[lb_raddr % RECORDS];
+        if let Some((a, e)) = lb_we {
+            self.lbuf[a % RECORDS] = e;
+        }
+        if insert && self.count < RECORDS {
             self.mem[self.count] = Slot {
                 x: self.qx,
                 n: self.qn,
@@ -294,6 +472,9 @@ impl IrrCache {
             };
             self.count += 1;
         }
+        self.rv = re;
+        (self.s1, self.s2, self.s3, self.s4) = (s1, s2, s3, s4);
+        (self.s5, self.s6, self.s7) = (s5, s6, s7);
     }
 }
 
@@ -456,6 +637,7 @@ impl CycleModel for CtrlIrrCache {
 mod tests {
     use super::*;
     use crate::controller::datapath::{ic_lookup, CtrlConfig, HwRecord};
+    use crate::num::Fp16;
     use crate::params::Params;
 
     /// A tile's pixels through the unit give the datapath's links and records.
