@@ -73,8 +73,8 @@
 //   steps and a sample of 1 + (c + 1) + 26 cycles before the direction unit takes it; the next
 //   ray's hash and sample start when the direction unit takes a ray.
 // - With caching, per pixel of the ray pass one cycle without a hit; with one, the lookup
-//   (pm_ctrl_irr_cache: 1 cycle against an empty list, else 2 per record, and if any is
-//   usable 41 divider cycles and 2 per record again) and 2 cycles per link (head read, link
+//   (pm_ctrl_irr_cache: 1 cycle against an empty list, else one per record and 10 more, and
+//   if any is usable 12 divider cycles, then the links) and 2 cycles per link (head read, link
 //   and head written); per tile after the results, the walk: 1 cycle per pixel, 2 more per
 //   record with a list and 1 per link (the accumulator takes one OpLink a cycle).
 `include "pm_assert.svh"

@@ -72,10 +72,6 @@ WAIVERS = {
 # Modules that --check (CI) does not synthesize, with the reason (printed on every run); the
 # report (no --check) synthesizes them all the same.
 SKIP_IN_CHECK = {
-    "pm_ctrl_irr_cache": "its error evaluation (|x - x_j| / R_j + sqrt(1 - n.n_j), Q16.16, in "
-    "one cycle) ran out of the 900 CPU-second limit in ABC; issue 12 pipelines it.",
-    "pm_controller": "contains pm_ctrl_irr_cache since stage 3 (issue 12), which alone runs out "
-    "of the 900 CPU-second limit; stage 2 without it took 173 CPU s.",
     "pm_photon_gatherer": "four pm_pg_processor (535 CPU s each when synthesized alone), "
     "pm_pg_queues and pm_pg_cache: expected near or past the 900 CPU-s limit (not measured); "
     "each is synthesized on its own.",

@@ -179,7 +179,8 @@ pub struct RtlStorage {
     /// Frame buffers and irradiance, exact sums (the chapter: 6 bytes per pixel, in its
     /// central table).
     pub accumulators: f64,
-    /// The record list (the chapter's `2P` for R_avg; here position, normal and radius).
+    /// The record list (the chapter's `2P` for R_avg; here position, normal and radius) and
+    /// the lookup's link buffer.
     pub records: f64,
     /// The ray store with its list pointers (`10 P R_FG N_FG`).
     pub fg_rays: f64,
@@ -266,7 +267,8 @@ mod tests {
         };
         assert_eq!(kb("pm_ctrl_tile_store"), 512 * 289);
         assert_eq!(kb("pm_ctrl_accum"), 2 * 512 * 144);
-        assert_eq!(kb("pm_ctrl_irr_cache"), 256 * 120);
+        // The record list and one lookup's link buffer (pixel, Q16.16 weight).
+        assert_eq!(kb("pm_ctrl_irr_cache"), 256 * 120 + 256 * 25);
         assert_eq!(kb("pm_ctrl_ray_store"), 16384 * (56 + 14) + 64 * 28);
         assert_eq!(
             kb("pm_controller"),
