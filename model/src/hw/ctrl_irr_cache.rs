@@ -292,8 +292,22 @@ impl IrrCache {
         let p = &self.s1;
         let s2 = SSq {
             v: p.v,
-            xs: sq_steps(Sq { rem: p.dd << 4, root: 0 }, 0, 7),
-            ns: sq_steps(Sq { rem: p.om << 18, root: 0 }, 0, 7),
+            xs: sq_steps(
+                Sq {
+                    rem: p.dd << 4,
+                    root: 0,
+                },
+                0,
+                7,
+            ),
+            ns: sq_steps(
+                Sq {
+                    rem: p.om << 18,
+                    root: 0,
+                },
+                0,
+                7,
+            ),
             rinv: p.rinv,
             ex: p.ex,
             pixel: p.pixel,
@@ -360,9 +374,8 @@ impl IrrCache {
         // Pass 1's tail: a usable record into the total and the link buffer.
         if self.s7.v && self.s7.usable {
             self.total += u64::from(self.s7.w);
-            let drop = self.mutation == Some(IrrMutation::DropLink)
-                && !self.mutated
-                && self.s7.w > 0;
+            let drop =
+                self.mutation == Some(IrrMutation::DropLink) && !self.mutated && self.s7.w > 0;
             if drop {
                 self.mutated = true;
             } else {
