@@ -552,3 +552,104 @@ fn recorded_streams_decode_and_add_up() {
     // Recording needs packets.
     assert!(run(&s, Numerics::F64, Some(&dir), &Quiet).is_err());
 }
+
+/// Pixels black in `img` (every channel <= 0) whose reference `r` is not (mean above 1 % of
+/// the reference's mean): the measure of `pmsim render --compare`'s `black_pixels`.
+fn black_where_reference_is_not(img: &Image, r: &Image) -> usize {
+    let mean = pm_model::image_io::mean_value(r);
+    img.pixels
+        .iter()
+        .zip(&r.pixels)
+        .filter(|(a, b)| {
+            a.iter().all(|&v| v <= 0.0)
+                && b.iter().map(|&v| f64::from(v)).sum::<f64>() / 3.0 > 0.01 * mean
+        })
+        .count()
+}
+
+/// `eye_samples = 1` without `shadow_strata` is the chapter's one eye ray per pixel, drawn
+/// exactly as before the keys existed (the controller RTL's co-simulations depend on it).
+#[test]
+fn one_eye_sample_is_the_chapter_eye_ray() {
+    let base = small_cornell();
+    let text = scene_text("cornell_box.toml");
+    let mut pinned = with_run(
+        &text,
+        &[
+            ("global_photons", "50000"),
+            ("final_gather_rays", "16"),
+            ("eye_samples", "1"),
+            ("shadow_strata", "false"),
+        ],
+    );
+    pinned.set_image_size(32, 32);
+    let a = render(&base, Numerics::Packet);
+    let b = render(&pinned, Numerics::Packet);
+    assert!(a.pixels == b.pixels, "eye_samples = 1 changed the image");
+}
+
+/// Stratified eye samples and shadow rays: the same mean as one sample per pixel (both are
+/// unbiased), and a smaller error against a converged path tracing, above all at edges.
+#[test]
+fn stratified_eye_samples_cut_the_error_and_keep_the_mean() {
+    let text = scene_text("cornell_box.toml");
+    let scene = |keys: &[(&str, &str)]| {
+        let mut k = vec![("global_photons", "50000"), ("final_gather_rays", "16")];
+        k.extend_from_slice(keys);
+        let mut s = with_run(&text, &k);
+        s.set_image_size(32, 32);
+        s
+    };
+    let one = scene(&[]);
+    let many = scene(&[("eye_samples", "16"), ("shadow_strata", "true")]);
+    let reference = pm_model::reference::render_reference(&one, 1024, 7, None);
+    let (a, figs_a) = run(&one, Numerics::Packet, None, &Quiet).unwrap();
+    let (b, figs_b) = run(&many, Numerics::Packet, None, &Quiet).unwrap();
+    assert!(b.is_finite());
+    // 16 eye rays per pixel, still one Table 7.2 packet per pixel.
+    assert_eq!(figs_b.render.rays.eye, 16 * figs_a.render.rays.eye);
+    assert_eq!(figs_b.render.packets_7_2, figs_a.render.packets_7_2);
+    let (ma, mb) = (
+        pm_model::image_io::mean_value(&a),
+        pm_model::image_io::mean_value(&b),
+    );
+    assert!((mb / ma - 1.0).abs() < 0.03, "means {ma} and {mb}");
+    let ea = pm_model::image_io::relative_rmse(&a, &reference).unwrap();
+    let eb = pm_model::image_io::relative_rmse(&b, &reference).unwrap();
+    eprintln!("relative RMSE: 1 eye sample {ea:.4}, 16 stratified {eb:.4}");
+    assert!(eb < 0.5 * ea, "16 stratified samples: {eb}, one: {ea}");
+}
+
+/// Glass (`cornell_caustics`): with several eye samples no pixel is black where the converged
+/// path tracing is not, while one eye ray per pixel leaves black pixels (an eye path that the
+/// Fresnel choice sends out of the open front of the box, or into the light's back).
+#[test]
+fn glass_has_no_black_pixels_where_the_reference_is_not() {
+    let text = scene_text("cornell_caustics.toml");
+    let scene = |keys: &[(&str, &str)]| {
+        let mut k = vec![
+            ("global_photons", "20000"),
+            ("caustic_photons", "20000"),
+            ("final_gather_rays", "8"),
+        ];
+        k.extend_from_slice(keys);
+        let mut s = with_run(&text, &k);
+        s.set_image_size(64, 64);
+        s
+    };
+    let one = scene(&[]);
+    let many = scene(&[("eye_samples", "16"), ("shadow_strata", "true")]);
+    let reference = pm_model::reference::render_reference(&one, 256, 7, None);
+    let (a, _) = run(&one, Numerics::Packet, None, &Quiet).unwrap();
+    let (b, _) = run(&many, Numerics::Packet, None, &Quiet).unwrap();
+    let (na, nb) = (
+        black_where_reference_is_not(&a, &reference),
+        black_where_reference_is_not(&b, &reference),
+    );
+    eprintln!("black pixels where the reference is not: 1 eye sample {na}, 16: {nb}");
+    assert!(
+        na > 0,
+        "one eye sample per pixel left no black pixel: the test sees nothing"
+    );
+    assert_eq!(nb, 0, "16 eye samples left {nb} black pixels");
+}

@@ -187,14 +187,26 @@ impl<'a> RayCaster<'a> {
         rng: &mut Stream,
         counts: &mut RayCounts,
     ) -> DVec3 {
-        let mut sum = DVec3::ZERO;
         let n_s = shadow_rays.max(1);
+        self.direct_from(p, n_s, &mut |_, _| rng.next_2d(), counts)
+    }
+
+    /// Direct light at a diffuse point from every light, `n_s` shadow rays each, the light
+    /// point of ray `r` of light `l` at quad coordinates `uv(l, r)`.
+    fn direct_from(
+        &self,
+        p: &DiffusePoint,
+        n_s: u32,
+        uv: &mut dyn FnMut(usize, u32) -> (f64, f64),
+        counts: &mut RayCounts,
+    ) -> DVec3 {
+        let mut sum = DVec3::ZERO;
         let origin = p.x + p.n * RAY_EPSILON;
-        for light in self.scene.lights() {
+        for (l, light) in self.scene.lights().iter().enumerate() {
             let ln = light.normal();
             let mut acc = DVec3::ZERO;
-            for _ in 0..n_s {
-                let (u, v) = rng.next_2d();
+            for r in 0..n_s {
+                let (u, v) = uv(l, r);
                 let q = light.quad.point(u, v);
                 let to = q - origin;
                 let d2 = to.length_squared();
@@ -240,6 +252,34 @@ impl<'a> RayCaster<'a> {
         let mut l = emitted;
         if let Some(p) = &hit {
             l += w * self.direct(p, shadow_rays, rng, counts);
+        }
+        EyeSample {
+            hit,
+            omega_o,
+            w_acc: w,
+            l_direct: l,
+        }
+    }
+
+    /// Trace an eye ray from the camera through image position `(px, py)` whose `n_s` shadow
+    /// rays per light take their light points from `uv(light, ray)` (stratified over the
+    /// light by the caller) instead of the stream.
+    pub fn eye_with_lights(
+        &self,
+        px: f64,
+        py: f64,
+        n_s: u32,
+        uv: &mut dyn FnMut(usize, u32) -> (f64, f64),
+        rng: &mut Stream,
+        counts: &mut RayCounts,
+    ) -> EyeSample {
+        let cam = self.scene.camera();
+        let d = cam.direction(px, py);
+        counts.eye += 1;
+        let (hit, omega_o, w, emitted) = self.follow(cam.position, d, 0.0, rng, counts, true);
+        let mut l = emitted;
+        if let Some(p) = &hit {
+            l += w * self.direct_from(p, n_s.max(1), uv, counts);
         }
         EyeSample {
             hit,

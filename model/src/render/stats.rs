@@ -20,6 +20,8 @@ pub struct ControllerStats {
     pub links: u64,
     /// Records considered by irradiance-cache lookups.
     pub records_considered: u64,
+    /// Shares taken from a neighbouring tile's finished record (`ic_scope = "neighbours"`).
+    pub neighbour_uses: u64,
     /// Records whose R_avg was unknown (no nearby photon carried one).
     pub ravg_unknown: u64,
     /// The largest per-tile final-gather fraction and links per pixel seen.
@@ -36,6 +38,7 @@ impl ControllerStats {
         self.ic_pixels += o.ic_pixels;
         self.links += o.links;
         self.records_considered += o.records_considered;
+        self.neighbour_uses += o.neighbour_uses;
         self.ravg_unknown += o.ravg_unknown;
         self.max_tile_r_fg = self.max_tile_r_fg.max(o.max_tile_r_fg);
         self.max_tile_l_ic = self.max_tile_l_ic.max(o.max_tile_l_ic);

@@ -21,7 +21,7 @@ use crate::packet::{PartialBrdf, PixelOffset, Rgb16};
 use crate::ray_caster::bvh::Bvh;
 use crate::ray_caster::trace::RayCaster;
 use crate::sampling::{Domain, Stream as Rng};
-use crate::scene::Scene;
+use crate::scene::{IcScope, Scene};
 use glam::DVec3;
 use rayon::prelude::*;
 
@@ -112,22 +112,58 @@ pub fn render(
         collect_queries: options.bandwidth,
     };
     let done = std::sync::atomic::AtomicU64::new(0);
-    let tiles: Vec<u32> = (0..tiles_x * tiles_y).collect();
-    let results: Vec<Result<TileOutput, RenderError>> = tiles
-        .par_iter()
-        .map(|&t| {
-            let r = lp.tile(t);
-            let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
-            progress(n);
-            r
-        })
-        .collect();
+    let run_tile = |t: u32, nb: &[&TileRecords]| {
+        let r = lp.tile(t, nb);
+        let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+        progress(n);
+        r
+    };
+    let results: Vec<Result<TileOutput, RenderError>> = if run.irradiance_cache
+        && run.ic_scope == IcScope::Neighbours
+    {
+        // Tile (x, y) needs the finished records of (x-1, y), (x-1, y-1), (x, y-1) and
+        // (x+1, y-1): the tiles of one wave `x + 2 y` are independent of each other.
+        let n = (tiles_x * tiles_y) as usize;
+        let mut out: Vec<Option<Result<TileOutput, RenderError>>> = (0..n).map(|_| None).collect();
+        let waves = tiles_x + 2 * tiles_y;
+        for wave in 0..waves {
+            let members: Vec<u32> = (0..tiles_y)
+                .filter_map(|ty| {
+                    let tx = wave.checked_sub(2 * ty)?;
+                    (tx < tiles_x).then_some(ty * tiles_x + tx)
+                })
+                .collect();
+            let empty = TileRecords::new();
+            let wave_out: Vec<(u32, Result<TileOutput, RenderError>)> = members
+                .par_iter()
+                .map(|&t| {
+                    let nb: Vec<&TileRecords> = neighbours(t, tiles_x)
+                        .into_iter()
+                        .map(|u| match &out[u as usize] {
+                            Some(Ok(o)) => &o.4,
+                            _ => &empty,
+                        })
+                        .collect();
+                    (t, run_tile(t, &nb))
+                })
+                .collect();
+            for (t, r) in wave_out {
+                out[t as usize] = Some(r);
+            }
+        }
+        out.into_iter()
+            .map(|r| r.expect("every tile is in one wave"))
+            .collect()
+    } else {
+        let tiles: Vec<u32> = (0..tiles_x * tiles_y).collect();
+        tiles.par_iter().map(|&t| run_tile(t, &[])).collect()
+    };
     let mut img = Image::new(w, h);
     let mut stats = RenderStats::default();
     let mut logs = Vec::new();
     let mut queries = Vec::new();
     for (t, r) in results.into_iter().enumerate() {
-        let (pix, s, log, q) = r?;
+        let (pix, s, log, q, _) = r?;
         stats.add(&s);
         if let Some(l) = log {
             logs.push(l);
@@ -162,9 +198,41 @@ pub struct RenderOutput {
     pub queries: Vec<crate::bandwidth::FgQuery>,
 }
 
-/// A tile's pixels (row-major within the tile), its counters, its recorded packets and its
-/// final-gather queries.
-type TileOutput = (Vec<[f32; 3]>, RenderStats, Log, Queries);
+/// A tile's pixels (row-major within the tile), its counters, its recorded packets, its
+/// final-gather queries and (with `ic_scope = "neighbours"`) its finished records.
+type TileOutput = (Vec<[f32; 3]>, RenderStats, Log, Queries, TileRecords);
+
+/// An irradiance-cache record of a finished tile, with its irradiance: what a later tile
+/// keeps of it with `ic_scope = "neighbours"`.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct DoneRecord {
+    /// Packet numerics: the hardware record (its `pixel` unused) and its irradiance.
+    hw: Option<(HwRecord, Rgb16)>,
+    /// f64 numerics: the record and its irradiance.
+    f: Option<(irradiance_cache::Record, DVec3)>,
+}
+
+/// A finished tile's records, per pixel sample (pass).
+pub(super) type TileRecords = Vec<Vec<DoneRecord>>;
+
+/// The tiles rendered before tile `t` that touch it: left, upper-left, upper, upper-right.
+fn neighbours(t: u32, tiles_x: u32) -> Vec<u32> {
+    let (tx, ty) = (t % tiles_x, t / tiles_x);
+    let mut v = Vec::new();
+    if tx > 0 {
+        v.push(t - 1);
+    }
+    if ty > 0 {
+        if tx > 0 {
+            v.push(t - tiles_x - 1);
+        }
+        v.push(t - tiles_x);
+        if tx + 1 < tiles_x {
+            v.push(t - tiles_x + 1);
+        }
+    }
+    v
+}
 
 /// What every tile of one render shares.
 pub(super) struct TileLoop<'a> {
@@ -204,8 +272,9 @@ pub(super) struct TileAcc {
 }
 
 impl TileLoop<'_> {
-    /// Tile `tile`, all its pixel samples.
-    fn tile(&self, tile: u32) -> Result<TileOutput, RenderError> {
+    /// Tile `tile`, all its pixel samples; `nb`: the neighbouring tiles' finished records
+    /// (`ic_scope = "neighbours"`, else empty).
+    fn tile(&self, tile: u32, nb: &[&TileRecords]) -> Result<TileOutput, RenderError> {
         let (scene, link, tiles_x) = (self.scene, self.link, self.tiles_x);
         let (record, collect_queries) = (self.record, self.collect_queries);
         let run = scene.run();
@@ -224,6 +293,7 @@ impl TileLoop<'_> {
             queries: (collect_queries && link.numerics == Numerics::Packet).then(Vec::new),
         };
         let mut sums: Vec<DVec3> = Vec::new();
+        let mut done: TileRecords = Vec::new();
         for s in 0..spp {
             let pass = Pass {
                 tile,
@@ -234,7 +304,16 @@ impl TileLoop<'_> {
                 ctrl_seed: crate::sampling::mix64(run.render_seed ^ u64::from(s) << 48),
                 fg_seed: run.render_seed ^ u64::from(s) << 48,
             };
-            let pix = self.pass(&pass, &mut acc)?;
+            let kept: Vec<DoneRecord> = nb
+                .iter()
+                .filter_map(|t| t.get(s as usize))
+                .flatten()
+                .copied()
+                .collect();
+            let (pix, recs) = self.pass(&pass, &kept, &mut acc)?;
+            if run.ic_scope == IcScope::Neighbours {
+                done.push(recs);
+            }
             if sums.is_empty() {
                 sums = pix;
             } else {
@@ -248,12 +327,18 @@ impl TileLoop<'_> {
                 [m.x as f32, m.y as f32, m.z as f32]
             })
             .collect();
-        Ok((out, acc.stats, acc.log, acc.queries))
+        Ok((out, acc.stats, acc.log, acc.queries, done))
     }
 
-    /// One pass of the controller over a tile with pixel sample `pass.s`; returns the pixels'
-    /// frame-buffer values (row-major within the tile).
-    fn pass(&self, pass: &Pass, acc: &mut TileAcc) -> Result<Vec<DVec3>, RenderError> {
+    /// One pass of the controller over a tile with pixel sample `pass.s`, its lookups also
+    /// seeing the finished records `kept` of the neighbouring tiles; returns the pixels'
+    /// frame-buffer values (row-major within the tile) and the pass's finished records.
+    fn pass(
+        &self,
+        pass: &Pass,
+        kept: &[DoneRecord],
+        acc: &mut TileAcc,
+    ) -> Result<(Vec<DVec3>, Vec<DoneRecord>), RenderError> {
         let (scene, rc, maps, link) = (self.scene, self.rc, self.maps, self.link);
         let (tile, tag, x0, y0, s) = (pass.tile, pass.tag, pass.x0, pass.y0, pass.s);
         let cam = scene.camera();
@@ -279,14 +364,18 @@ impl TileLoop<'_> {
                     Domain::Pixel,
                     pixel * u64::from(spp) + u64::from(s),
                 );
-                let (u, v) = rng.next_2d();
-                let e = rc.eye(
-                    f64::from(i) + u,
-                    f64::from(j) + v,
-                    run.shadow_rays,
-                    &mut rng,
-                    &mut acc.stats.rays,
-                );
+                let e = if run.eye_samples <= 1 && !run.shadow_strata {
+                    let (u, v) = rng.next_2d();
+                    rc.eye(
+                        f64::from(i) + u,
+                        f64::from(j) + v,
+                        run.shadow_rays,
+                        &mut rng,
+                        &mut acc.stats.rays,
+                    )
+                } else {
+                    eye_stratified(rc, run, i, j, &mut rng, &mut acc.stats.rays)
+                };
                 acc.stats.eye_samples += 1;
                 acc.stats.packets_7_2 += 1;
                 px.push(link.eye(tag, ofs, &e, &mut acc.log)?);
@@ -329,9 +418,20 @@ impl TileLoop<'_> {
 
         // 3. Irradiance caching in arrival order: a pixel with usable records links to them;
         //    one without becomes a record and final-gathers.
-        let mut ic = IrradianceCache::default();
-        let mut hw_records: Vec<HwRecord> = Vec::new();
+        // The neighbours' finished records come first in the list; their irradiance is known,
+        // so a pixel using one adds its share at once instead of linking.
+        let kept_hw: Vec<(HwRecord, Rgb16)> = kept.iter().filter_map(|r| r.hw).collect();
+        let kept_f: Vec<(irradiance_cache::Record, DVec3)> =
+            kept.iter().filter_map(|r| r.f).collect();
+        let mut ic = IrradianceCache {
+            records: kept_f.iter().map(|r| r.0).collect(),
+            ..IrradianceCache::default()
+        };
+        let mut hw_records: Vec<HwRecord> = kept_hw.iter().map(|r| r.0).collect();
+        let (n_kept_hw, n_kept_f) = (kept_hw.len(), kept_f.len());
         let mut links: Vec<Vec<(usize, Rgb16, DVec3)>> = vec![Vec::new(); px.len()];
+        // Shares of the neighbours' records: (pixel, packet value, f64 value).
+        let mut direct_uses: Vec<(usize, Rgb16, DVec3)> = Vec::new();
         let mut fg_pixels: Vec<usize> = Vec::new();
         for (i, st) in px.iter().enumerate() {
             let Some(hit) = st.hit else { continue };
@@ -344,6 +444,15 @@ impl TileLoop<'_> {
                         ctl.ic_pixels += 1;
                         let wf = cdp::pixel_weight(rgb16(st.w_acc), f_p.f_d);
                         for (r, w) in uses {
+                            if r < n_kept_hw {
+                                direct_uses.push((
+                                    i,
+                                    cdp::rgb_mul(cdp::rgb_scale(wf, w), kept_hw[r].1),
+                                    DVec3::ZERO,
+                                ));
+                                ctl.neighbour_uses += 1;
+                                continue;
+                            }
                             let rec = hw_records[r].pixel as usize;
                             links[rec].push((i, cdp::rgb_scale(wf, w), DVec3::ZERO));
                             ctl.links += 1;
@@ -366,10 +475,15 @@ impl TileLoop<'_> {
                 if !uses.is_empty() {
                     ctl.ic_pixels += 1;
                     for u in uses {
-                        let rec = ic.records[u.record].pixel as usize;
                         // The link's weight turns the record's irradiance into this pixel's
                         // radiance: W_acc * rho/pi * w.
                         let w = st.w_acc * hit.f_d * f64::from(u.weight);
+                        if u.record < n_kept_f {
+                            direct_uses.push((i, Rgb16::default(), w * kept_f[u.record].1));
+                            ctl.neighbour_uses += 1;
+                            continue;
+                        }
+                        let rec = ic.records[u.record].pixel as usize;
                         links[rec].push((i, rgb16(w), w));
                         ctl.links += 1;
                     }
@@ -461,16 +575,146 @@ impl TileLoop<'_> {
             }
         }
 
+        for &(dep, v16, v64) in &direct_uses {
+            match link.numerics {
+                Numerics::Packet => px[dep].fb.add_fp16(v16),
+                Numerics::F64 => px[dep].fb.add_f64(v64),
+            }
+        }
+        // The pass's own records with their irradiance, for the tiles after it.
+        let done: Vec<DoneRecord> = if run.ic_scope == IcScope::Neighbours {
+            let hw = hw_records[n_kept_hw..].iter().map(|r| DoneRecord {
+                hw: Some((*r, px[r.pixel as usize].irr.fp16())),
+                f: None,
+            });
+            let f = ic.records[n_kept_f..].iter().map(|r| DoneRecord {
+                hw: None,
+                f: Some((*r, px[r.pixel as usize].irr.f64())),
+            });
+            hw.chain(f).collect()
+        } else {
+            Vec::new()
+        };
+
         let p = px.len().max(1) as f64;
         ctl.max_tile_r_fg = ctl.fg_pixels as f64 / p;
         ctl.max_tile_l_ic = ctl.links as f64 / p;
         acc.stats.controller.add(&ctl);
-        Ok(px
-            .iter()
-            .map(|st| match link.numerics {
-                Numerics::Packet => rgb64(st.fb.fp16()),
-                Numerics::F64 => st.fb.f64(),
-            })
-            .collect())
+        Ok((
+            px.iter()
+                .map(|st| match link.numerics {
+                    Numerics::Packet => rgb64(st.fb.fp16()),
+                    Numerics::F64 => st.fb.f64(),
+                })
+                .collect(),
+            done,
+        ))
     }
+}
+
+/// `m x m` jittered strata (`m = floor(sqrt(n))`) then uniform points, `n` in all, each point
+/// on its own uniform over the unit square.
+fn jittered(n: u32, rng: &mut Rng) -> Vec<(f64, f64)> {
+    let m = (f64::from(n).sqrt().floor() as u32).max(1);
+    (0..n)
+        .map(|k| {
+            let (u, v) = rng.next_2d();
+            if k < m * m {
+                (
+                    (f64::from(k % m) + u) / f64::from(m),
+                    (f64::from(k / m) + v) / f64::from(m),
+                )
+            } else {
+                (u, v)
+            }
+        })
+        .collect()
+}
+
+/// A uniformly random permutation of `v` (Fisher-Yates).
+fn shuffle<T>(v: &mut [T], rng: &mut Rng) {
+    for i in (1..v.len()).rev() {
+        let j = ((rng.next_f64() * (i + 1) as f64) as usize).min(i);
+        v.swap(i, j);
+    }
+}
+
+/// The ray caster's answer for pixel `(i, j)` with `run.eye_samples` eye samples at
+/// jittered-stratified positions of the pixel (docs/render.md, "Anti-aliasing"): the direct
+/// light (emitters seen and shadow rays) is their mean; the pixel's diffuse hit is one of the
+/// samples that have one, chosen uniformly, its `w_acc` scaled by the fraction of samples
+/// with a hit, so that the controller's one indirect estimate at that hit is an unbiased
+/// estimate of the indirect light averaged over the pixel. With `run.shadow_strata`, the
+/// `eye_samples * shadow_rays` light points of each light are jittered-stratified over the
+/// light and randomly assigned to the samples' shadow rays (a random assignment keeps every
+/// ray's point uniform over the light, so the pixel's estimate stays unbiased).
+fn eye_stratified(
+    rc: &RayCaster<'_>,
+    run: &crate::scene::RunParams,
+    i: u32,
+    j: u32,
+    rng: &mut Rng,
+    counts: &mut crate::ray_caster::trace::RayCounts,
+) -> crate::ray_caster::trace::EyeSample {
+    let n_e = run.eye_samples.max(1);
+    let n_s = run.shadow_rays.max(1);
+    let lights = rc.scene.lights().len();
+    let positions = jittered(n_e, rng);
+    let light_points: Vec<Vec<(f64, f64)>> = if run.shadow_strata {
+        (0..lights)
+            .map(|_| {
+                let mut p = jittered(n_e * n_s, rng);
+                shuffle(&mut p, rng);
+                p
+            })
+            .collect()
+    } else {
+        Vec::new()
+    };
+    let mut l_direct = DVec3::ZERO;
+    // The hit is chosen by reservoir sampling (the k-th sample with a hit replaces the kept
+    // one with probability 1/k): one hit's storage per pixel in the ray caster.
+    let mut kept: Option<crate::ray_caster::trace::EyeSample> = None;
+    let mut n_hits = 0u32;
+    for (k, &(u, v)) in positions.iter().enumerate() {
+        let e = if run.shadow_strata {
+            let base = k as u32 * n_s;
+            let mut uv = |l: usize, r: u32| light_points[l][(base + r) as usize];
+            rc.eye_with_lights(
+                f64::from(i) + u,
+                f64::from(j) + v,
+                n_s,
+                &mut uv,
+                rng,
+                counts,
+            )
+        } else {
+            rc.eye(f64::from(i) + u, f64::from(j) + v, n_s, rng, counts)
+        };
+        l_direct += e.l_direct;
+        if e.hit.is_some() {
+            n_hits += 1;
+            if n_hits == 1 || rng.next_f64() * f64::from(n_hits) < 1.0 {
+                kept = Some(e);
+            }
+        }
+    }
+    let mut out = crate::ray_caster::trace::EyeSample {
+        hit: None,
+        omega_o: DVec3::Z,
+        w_acc: DVec3::ZERO,
+        l_direct: l_direct / f64::from(n_e),
+    };
+    if let Some(h) = kept {
+        out.hit = h.hit;
+        out.omega_o = h.omega_o;
+        out.w_acc = h.w_acc * (f64::from(n_hits) / f64::from(n_e));
+    } else if let Some(&(u, v)) = positions.first() {
+        // No sample found a diffuse surface: the packet still names a viewing direction.
+        out.omega_o = rc
+            .scene
+            .camera()
+            .direction(f64::from(i) + u, f64::from(j) + v);
+    }
+    out
 }

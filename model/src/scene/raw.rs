@@ -124,13 +124,24 @@ pub struct RawRun {
     pub photon_seed: u64,
     pub render_seed: u64,
     pub pixel_samples: u32,
+    pub eye_samples: u32,
+    pub shadow_strata: bool,
     pub filter: RawFilter,
     pub irradiance_cache: bool,
+    pub ic_scope: RawIcScope,
     pub eps_max: f64,
     pub importance_sampling: bool,
     pub is_floor: f64,
     pub reorder: RawReorder,
     pub direction_bins: u32,
+}
+
+#[derive(Deserialize, Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum RawIcScope {
+    #[default]
+    Tile,
+    Neighbours,
 }
 
 #[derive(Deserialize, Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -157,8 +168,11 @@ impl Default for RawRun {
             photon_seed: 1,
             render_seed: 2,
             pixel_samples: 1,
+            eye_samples: 1,
+            shadow_strata: false,
             filter: RawFilter::Box,
             irradiance_cache: true,
+            ic_scope: RawIcScope::Tile,
             eps_max: 0.05,
             importance_sampling: true,
             is_floor: 0.1,

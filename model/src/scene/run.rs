@@ -42,12 +42,24 @@ pub struct RunParams {
     pub photon_seed: u64,
     /// Seed of the rendering pass (pixel samples, final gather, shadow rays).
     pub render_seed: u64,
-    /// Samples per pixel.
+    /// Samples per pixel: whole passes of the controller over the tile, each with its own
+    /// central table, irradiance cache and final gathers.
     pub pixel_samples: u32,
+    /// Eye samples per pixel within one pass, traced by the ray caster at stratified
+    /// positions of the pixel: their direct light is averaged into the pixel's Table 7.2
+    /// packet, and one of them with a diffuse hit carries the pixel's hit (docs/render.md,
+    /// "Anti-aliasing"). 1: the chapter's one eye ray per pixel.
+    pub eye_samples: u32,
+    /// Stratify the shadow rays of a pixel over each light (jittered grid of
+    /// `eye_samples * shadow_rays` light points, randomly assigned to the rays) instead of
+    /// drawing each point independently.
+    pub shadow_strata: bool,
     /// Pixel filter.
     pub filter: PixelFilter,
     /// Irradiance caching in the controller (section 7.3.3, chapter 5).
     pub irradiance_cache: bool,
+    /// Which records a tile's irradiance-cache lookups see.
+    pub ic_scope: IcScope,
     /// Irradiance-cache error bound eps_max on `|x - x_j| / Ravg + sqrt(1 - n . n_j)`.
     pub eps_max: f64,
     /// Combined importance sampling of final-gather directions (chapter 6).
@@ -58,6 +70,18 @@ pub struct RunParams {
     pub reorder: Reorder,
     /// Direction bins per axis of the reordering (bins = direction_bins^2).
     pub direction_bins: u32,
+}
+
+/// The records an irradiance-cache lookup sees (docs/render.md, "Irradiance cache beyond one
+/// tile").
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum IcScope {
+    /// The chapter's design: the tile's own list, empty when the tile starts.
+    Tile,
+    /// The tile's own records and the finished records (with their irradiance) of the
+    /// tiles rendered before it that touch it: left, upper-left, upper, upper-right.
+    Neighbours,
 }
 
 /// The order of a tile's final-gather rays (section 7.3.3, chapter 3).
@@ -88,10 +112,16 @@ impl RunParams {
             photon_seed: r.photon_seed,
             render_seed: r.render_seed,
             pixel_samples: r.pixel_samples,
+            eye_samples: r.eye_samples,
+            shadow_strata: r.shadow_strata,
             filter: match r.filter {
                 raw::RawFilter::Box => PixelFilter::Box,
             },
             irradiance_cache: r.irradiance_cache,
+            ic_scope: match r.ic_scope {
+                raw::RawIcScope::Tile => IcScope::Tile,
+                raw::RawIcScope::Neighbours => IcScope::Neighbours,
+            },
             eps_max: r.eps_max,
             importance_sampling: r.importance_sampling,
             is_floor: r.is_floor,
@@ -123,12 +153,19 @@ impl Builder<'_> {
             ("c_j_theta", u64::from(r.c_j_theta)),
             ("c_j_phi", u64::from(r.c_j_phi)),
             ("pixel_samples", u64::from(r.pixel_samples)),
+            ("eye_samples", u64::from(r.eye_samples)),
             ("direction_bins", u64::from(r.direction_bins)),
         ];
         for (k, v) in at_least_one {
             if v == 0 {
                 return Err(self.value(&format!("run.{k}"), format!("{k} = 0: must be at least 1")));
             }
+        }
+        if r.eye_samples > 4096 {
+            return Err(self.value(
+                "run.eye_samples",
+                format!("eye_samples = {}: at most 4096", r.eye_samples),
+            ));
         }
         let k_max = crate::gatherer::config::K_MAX;
         if r.k as usize > k_max {

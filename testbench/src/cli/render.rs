@@ -9,7 +9,7 @@ use pm_model::image_io::{self, Image};
 use pm_model::render::driver::{self, Progress};
 use pm_model::render::{Numerics, RenderOptions};
 use pm_model::scene::{self, Scene};
-use pm_testbench::study::metrics::{clamp01, downsample};
+use pm_testbench::study::metrics::{clamp01, downsample, masked_errors};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::Mutex;
@@ -183,6 +183,7 @@ fn compare(img: &Image, r: &Image, reference: &Path) -> Result<serde_json::Value
         "rmse_4x4_blocks": e(image_io::rmse(&bi, &br))?,
         "relative_rmse_4x4_blocks": e(image_io::relative_rmse(&bi, &br))?,
         "relative_rmse_4x4_blocks_clamped": e(image_io::relative_rmse(&ci, &cr))?,
+        "emitters_left_out": masked_errors(img, r, 8),
     }))
 }
 
@@ -318,6 +319,16 @@ pub fn run(a: &Args) -> Result<ExitCode> {
             e["rmse_4x4_blocks"].as_f64().unwrap_or(f64::NAN),
             e["relative_rmse_4x4_blocks"].as_f64().unwrap_or(f64::NAN),
             e["relative_rmse_4x4_blocks_clamped"].as_f64().unwrap_or(f64::NAN)
+        );
+        let m = &e["emitters_left_out"];
+        println!(
+            "  emitter pixels left out ({}): relative RMSE {:.4} per pixel, {:.4} on 8x8 blocks (shifted 8x8 blocks: {:.4} across tile borders, {:.4} inside tiles); {} black pixels where the reference is not",
+            m["emitter_pixels"].as_u64().unwrap_or(0),
+            m["per_pixel"].as_f64().unwrap_or(f64::NAN),
+            m["blocks"].as_f64().unwrap_or(f64::NAN),
+            m["tile_border_blocks"].as_f64().unwrap_or(f64::NAN),
+            m["tile_interior_blocks"].as_f64().unwrap_or(f64::NAN),
+            m["black_pixels"].as_u64().unwrap_or(0)
         );
     }
     println!("wrote {}/image.exr, image.png, stats.json", out.display());

@@ -826,6 +826,17 @@ pub fn scene_config(
         run.pixel_samples
     );
     anyhow::ensure!(
+        run.eye_samples.max(1) == 1 && !run.shadow_strata,
+        "pm_controller's co-simulations take the chapter's one eye ray per pixel with \
+         independent shadow rays: eye_samples must be 1 (not {}) and shadow_strata false",
+        run.eye_samples
+    );
+    anyhow::ensure!(
+        !run.irradiance_cache || run.ic_scope == pm_model::scene::IcScope::Tile,
+        "pm_controller keeps the chapter's tile-local irradiance cache: ic_scope must be \
+         \"tile\", not \"neighbours\""
+    );
+    anyhow::ensure!(
         run.tile_width == 16 && run.tile_height == 16,
         "pm_controller takes 16 x 16 tiles, not {} x {}",
         run.tile_width,
