@@ -609,11 +609,13 @@ fn stratified_eye_samples_cut_the_error_and_keep_the_mean() {
     // 16 eye rays per pixel, still one Table 7.2 packet per pixel.
     assert_eq!(figs_b.render.rays.eye, 16 * figs_a.render.rays.eye);
     assert_eq!(figs_b.render.packets_7_2, figs_a.render.packets_7_2);
-    let (ma, mb) = (
+    let (ma, mb, mr) = (
         pm_model::image_io::mean_value(&a),
         pm_model::image_io::mean_value(&b),
+        pm_model::image_io::mean_value(&reference),
     );
-    assert!((mb / ma - 1.0).abs() < 0.03, "means {ma} and {mb}");
+    eprintln!("means: 1 eye sample {ma}, 16 {mb}, reference {mr}");
+    assert!((mb / mr - 1.0).abs() < 0.03, "means {mb} and {mr}");
     let ea = pm_model::image_io::relative_rmse(&a, &reference).unwrap();
     let eb = pm_model::image_io::relative_rmse(&b, &reference).unwrap();
     eprintln!("relative RMSE: 1 eye sample {ea:.4}, 16 stratified {eb:.4}");
@@ -622,7 +624,7 @@ fn stratified_eye_samples_cut_the_error_and_keep_the_mean() {
 
 /// Glass (`cornell_caustics`): with several eye samples no pixel is black where the converged
 /// path tracing is not, while one eye ray per pixel leaves black pixels (an eye path that the
-/// Fresnel choice sends out of the open front of the box, or into the light's back).
+/// Fresnel choice sends out of the open front of the box carries nothing).
 #[test]
 fn glass_has_no_black_pixels_where_the_reference_is_not() {
     let text = scene_text("cornell_caustics.toml");

@@ -154,7 +154,7 @@ fn read_reference(reference: &Path) -> Result<Image> {
 
 /// Error figures of `img` against the reference `r` read from `reference`. PSNR is `"inf"`
 /// for identical images (JSON has no infinity).
-fn compare(img: &Image, r: &Image, reference: &Path) -> Result<serde_json::Value> {
+pub fn compare(img: &Image, r: &Image, reference: &Path) -> Result<serde_json::Value> {
     if (r.width, r.height) != (img.width, img.height) {
         bail!(
             "{} is {}x{}, the render is {}x{}",
