@@ -464,6 +464,18 @@ fn configurations_the_top_does_not_do_are_refused() {
             (32, 32),
             "pixel sample",
         ),
+        // The golden render's options beyond the chapter (docs/render.md).
+        (vec!["eye_samples=4".to_string()], (32, 32), "eye_samples"),
+        (
+            vec!["shadow_strata=true".to_string()],
+            (32, 32),
+            "shadow_strata",
+        ),
+        (
+            vec!["ic_scope=\"neighbours\"".to_string()],
+            (32, 32),
+            "ic_scope",
+        ),
     ] {
         let mut sc = pm_model::scene::load_with_run_overrides(&path, &o).unwrap();
         sc.set_image_size(size.0, size.1);
