@@ -761,7 +761,7 @@ fn rust_bindings(tops: &[Top]) -> String {
         }
         let _ = writeln!(
             s,
-            "    fn {n}_vcd_open(p: *mut c_void, path: *const c_char) -> c_int;"
+            "    fn {n}_vcd_open(p: *mut c_void, path: *const c_char, period_ps: u64) -> c_int;"
         );
         let _ = writeln!(s, "    fn {n}_vcd_close(p: *mut c_void);");
         let _ = writeln!(s, "    fn {n}_got_error(p: *mut c_void) -> c_int;");

@@ -29,6 +29,8 @@ struct Sim {
   std::unique_ptr<VerilatedVcdC> vcd;
   bool traceable = false;
   uint64_t cycle = 0;
+  // The waveform's clock period in its time unit (1 ps, Verilator's default timescale).
+  uint64_t period = 10;
 };
 
 // Verilator 5.006 reports assertion failures to, and erases scopes from, the calling thread's
@@ -68,9 +70,12 @@ int PMSIM_FN(in_words)(void) { return PMSIM_IN_WORDS; }
 int PMSIM_FN(out_words)(void) { return PMSIM_OUT_WORDS; }
 
 // Open a VCD; dumping starts with the next cycle (all values are written at its first dump).
-int PMSIM_FN(vcd_open)(void* p, const char* path) {
+// period_ps: the clock period the waveform's times follow (even, >= 2; timescale 1 ps).
+int PMSIM_FN(vcd_open)(void* p, const char* path, uint64_t period_ps) {
   auto* s = enter(p);
   if (!s->traceable) return -1;
+  if (period_ps < 2 || period_ps % 2 != 0) return -3;
+  s->period = period_ps;
   if (s->vcd) s->vcd->close();
   s->vcd = std::make_unique<VerilatedVcdC>();
   s->top->trace(s->vcd.get(), 99);
@@ -96,7 +101,7 @@ void PMSIM_FN(eval)(void* p, const uint32_t* in, uint32_t* out) {
 
 #if PMSIM_HAS_CLK
 // One cycle: inputs with the clock low, outputs sampled, then the rising edge. VCD times are
-// 10 ps per cycle, the edge at +5.
+// one clock period per cycle (vcd_open's period_ps), the edge at half a period.
 void PMSIM_FN(cycle)(void* p, const uint32_t* in, uint32_t* out) {
   auto* s = enter(p);
   auto* m = s->top.get();
@@ -104,13 +109,13 @@ void PMSIM_FN(cycle)(void* p, const uint32_t* in, uint32_t* out) {
   pmsim_set_inputs(m, in);
   m->eval();
   pmsim_get_outputs(m, out);
-  if (s->vcd) s->vcd->dump(s->cycle * 10);
+  if (s->vcd) s->vcd->dump(s->cycle * s->period);
   m->clk_i = 1;
   // Not while tracing: the waveform's change detection is left exactly as Verilator made it.
   PMSIM_CAT(pmsim_skip_ico, PMSIM_PREFIX) = !s->vcd;
   m->eval();
   PMSIM_CAT(pmsim_skip_ico, PMSIM_PREFIX) = false;
-  if (s->vcd) s->vcd->dump(s->cycle * 10 + 5);
+  if (s->vcd) s->vcd->dump(s->cycle * s->period + s->period / 2);
   s->cycle++;
 }
 #endif

@@ -3,6 +3,7 @@
 //! Verilated headers; `csrc/shim.cpp` is the C++ side. [`Rtl`] is the safe wrapper that the
 //! harness (`crate::harness`) and the stimuli (`crate::stim`) drive.
 
+use crate::harness::vcd::WaveClock;
 use pm_model::sim::{PortDir, PortMap};
 use std::ffi::{c_char, c_int, c_void, CString};
 use std::path::Path;
@@ -21,7 +22,7 @@ pub const VERILATOR_VERSION: &str = env!("PMSIM_VERILATOR_VERSION");
 type NewFn = unsafe extern "C" fn(c_int) -> *mut c_void;
 type FreeFn = unsafe extern "C" fn(*mut c_void);
 type IoFn = unsafe extern "C" fn(*mut c_void, *const u32, *mut u32);
-type OpenFn = unsafe extern "C" fn(*mut c_void, *const c_char) -> c_int;
+type OpenFn = unsafe extern "C" fn(*mut c_void, *const c_char, u64) -> c_int;
 type IntFn = unsafe extern "C" fn(*mut c_void) -> c_int;
 
 /// The entry points of one Verilated top.
@@ -170,17 +171,20 @@ impl Rtl {
         unsafe { f(self.h, inp.as_ptr(), out.as_mut_ptr()) }
     }
 
-    /// Start writing a VCD of every following cycle.
-    pub fn vcd_open(&mut self, path: &Path) -> Result<(), RtlError> {
+    /// Start writing a VCD of every following cycle, one `clock` period per cycle.
+    pub fn vcd_open(&mut self, path: &Path, clock: WaveClock) -> Result<(), RtlError> {
         let err = |reason: &str| RtlError::Vcd {
             path: path.display().to_string(),
             reason: reason.to_string(),
         };
         let c = CString::new(path.to_string_lossy().as_bytes()).map_err(|_| err("NUL in path"))?;
         // SAFETY: `c` outlives the call; the shim copies the name.
-        match unsafe { (self.fns.vcd_open)(self.h, c.as_ptr()) } {
+        match unsafe { (self.fns.vcd_open)(self.h, c.as_ptr(), clock.period_ps()) } {
             0 => Ok(()),
             -1 => Err(err("the model was not created traceable")),
+            -3 => Err(err(
+                "the clock period must be an even number of picoseconds",
+            )),
             _ => Err(err("Verilator could not open the file")),
         }
     }
@@ -226,7 +230,8 @@ mod tests {
             );
             let mut r = Rtl::new(t, true);
             let (inp, mut out) = (vec![0u32; r.in_words()], vec![0u32; r.out_words()]);
-            r.vcd_open(&dir.join(format!("{}.vcd", t.name))).unwrap();
+            r.vcd_open(&dir.join(format!("{}.vcd", t.name)), WaveClock::default())
+                .unwrap();
             r.eval(&inp, &mut out);
             if t.has_clock() {
                 for _ in 0..4 {

@@ -29,11 +29,10 @@ fn args(out: &str, jobs: usize) -> FrameArgs {
         jobs: Some(jobs),
         group: 2,
         seed: 1,
-        clock_mhz: 200.0,
+        waves: Default::default(),
         watchdog: 50_000,
         group_only: None,
         shard: None,
-        vcd: None,
         ctrl_mutation: None,
     }
 }

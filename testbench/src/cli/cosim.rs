@@ -6,11 +6,19 @@
 
 use anyhow::Result;
 #[cfg(pm_rtl)]
+use pm_model::hw::controller::ControllerMutation;
+#[cfg(pm_rtl)]
+use pm_testbench::cosim::controller::parse_mutation;
+#[cfg(pm_rtl)]
 use pm_testbench::cosim::controller::{cosim_controller, CosimArgs as CtrlArgs};
 #[cfg(pm_rtl)]
 use pm_testbench::cosim::frame::{cosim_frame, FrameArgs};
 #[cfg(pm_rtl)]
 use pm_testbench::cosim::gatherer::{cosim_gatherer, CosimArgs};
+#[cfg(pm_rtl)]
+use pm_testbench::harness::lockstep::{parse_span, Injection};
+#[cfg(pm_rtl)]
+use pm_testbench::harness::vcd::WaveArgs;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -57,10 +65,28 @@ pub struct Args {
     pub tiles: Option<usize>,
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Waveforms of the last 2000 cycles before a mismatch in DIR (frame: every cycle of the
-    /// `--group-only` group, both units, DIR/pm_controller/ and DIR/pm_photon_gatherer/).
+    /// The waveform folder (DIR/rtl.vcd and DIR/model.vcd; frame: DIR/group-K/<unit>/). The
+    /// 2000 cycles before a mismatch are always written, by default into out/cosim/<unit>/waves
+    /// (frame: OUT/waves). With --wave-cycles or --wave-tiles, those cycles are written whether
+    /// the run passes or not (and a mismatch's window into DIR/mismatch/); frame: --vcd alone
+    /// traces every cycle of the --group-only group.
     #[arg(long, value_name = "DIR")]
     pub vcd: Option<PathBuf>,
+    /// Waveforms of cycles A..B (half-open) of the run (frame: of the --group-only group).
+    #[arg(long, value_name = "A..B")]
+    pub wave_cycles: Option<String>,
+    /// Waveforms of the cycles in which tiles A..B (half-open) are driven (frame: the groups
+    /// holding them, whole).
+    #[arg(long, value_name = "A..B")]
+    pub wave_tiles: Option<String>,
+    /// Flip one bit of a model output to prove the checker: CYCLE:PORT:BIT (gatherer,
+    /// controller).
+    #[arg(long, value_name = "CYCLE:PORT:BIT")]
+    pub inject_flip: Option<String>,
+    /// A deliberate fault in the controller's cycle model, to prove the checker (controller,
+    /// frame): wacc-bit, hash-dim, cell-pick, drop-link, link-weight-bit.
+    #[arg(long, value_name = "FAULT")]
+    pub mutate_controller: Option<String>,
     /// Cycles without progress before the watchdog stops the run.
     #[arg(long, default_value_t = 50_000)]
     pub watchdog: u64,
@@ -90,9 +116,39 @@ pub struct Args {
     /// for `pmsim merge` (a Slurm array runs one shard per task: scripts/slurm/).
     #[arg(long, value_name = "I/N")]
     pub shard: Option<String>,
-    /// frame: the clock the frame time is given at, MHz.
+    /// The clock, MHz: the frame time (frame) and the waveforms' times (a cycle is one period,
+    /// timescale 1 ps).
     #[arg(long, value_name = "F", default_value_t = 200.0)]
     pub clock_mhz: f64,
+}
+
+#[cfg(pm_rtl)]
+impl Args {
+    fn waves(&self) -> Result<WaveArgs> {
+        let span = |flag, s: &Option<String>| s.as_deref().map(|s| parse_span(flag, s)).transpose();
+        Ok(WaveArgs {
+            dir: self.vcd.clone(),
+            cycles: span("--wave-cycles", &self.wave_cycles)?,
+            tiles: span("--wave-tiles", &self.wave_tiles)?,
+            clock_mhz: self.clock_mhz,
+        })
+    }
+
+    fn mutation(&self) -> Result<Option<ControllerMutation>> {
+        Ok(self
+            .mutate_controller
+            .as_deref()
+            .map(parse_mutation)
+            .transpose()?)
+    }
+
+    fn inject(&self) -> Result<Option<Injection>> {
+        Ok(self
+            .inject_flip
+            .as_deref()
+            .map(Injection::parse)
+            .transpose()?)
+    }
 }
 
 #[cfg(not(pm_rtl))]
@@ -118,8 +174,10 @@ pub fn run(a: &Args) -> Result<ExitCode> {
                 size: a.size.clone(),
                 tiles: a.tiles,
                 seed: a.seed,
-                vcd: a.vcd.clone(),
+                waves: a.waves()?,
                 watchdog: a.watchdog,
+                inject: a.inject()?,
+                mutation: a.mutation()?,
             })
         }
         Unit::Frame => {
@@ -127,6 +185,14 @@ pub fn run(a: &Args) -> Result<ExitCode> {
                 return Err(pm_testbench::error::Error::flag(
                     "--double/--no-fifo-compare/--max-requests/--streams",
                     "do not apply to `cosim frame` (it renders its own streams)",
+                )
+                .into());
+            }
+            if a.inject_flip.is_some() {
+                return Err(pm_testbench::error::Error::flag(
+                    "--inject-flip",
+                    "not in `cosim frame` (two units): --mutate-controller FAULT proves its \
+                     checker",
                 )
                 .into());
             }
@@ -145,7 +211,7 @@ pub fn run(a: &Args) -> Result<ExitCode> {
                 jobs: a.jobs,
                 group: a.group,
                 seed: a.seed,
-                clock_mhz: a.clock_mhz,
+                waves: a.waves()?,
                 watchdog: a.watchdog,
                 group_only: a.group_only,
                 shard: a
@@ -153,10 +219,14 @@ pub fn run(a: &Args) -> Result<ExitCode> {
                     .as_deref()
                     .map(pm_testbench::cosim::frame::parse_shard)
                     .transpose()?,
-                vcd: a.vcd.clone(),
-                ctrl_mutation: None,
+                ctrl_mutation: a.mutation()?,
             })
         }
+        Unit::Gatherer if a.mutate_controller.is_some() => Err(pm_testbench::error::Error::flag(
+            "--mutate-controller",
+            "applies to `cosim controller` and `cosim frame`",
+        )
+        .into()),
         Unit::Gatherer => cosim_gatherer(&CosimArgs {
             scene: a.scene.clone(),
             set: a.set.clone(),
@@ -164,8 +234,9 @@ pub fn run(a: &Args) -> Result<ExitCode> {
             size: a.size.clone(),
             tiles: a.tiles,
             seed: a.seed,
-            vcd: a.vcd.clone(),
+            waves: a.waves()?,
             watchdog: a.watchdog,
+            inject: a.inject()?,
             compare_fifo: !a.no_fifo_compare,
             double: a.double,
             max_requests: a.max_requests,

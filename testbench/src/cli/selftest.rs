@@ -5,13 +5,12 @@
 
 use anyhow::Result;
 #[cfg(pm_rtl)]
-use anyhow::{bail, Context};
-#[cfg(pm_rtl)]
 use pm_model::{catalog, hw::selftest_top::SelftestTop, params::Params, sim::CycleModel};
 #[cfg(pm_rtl)]
 use pm_testbench::{
     error::Error,
     harness::lockstep::{self, Injection, Options, Stimulus, VcdMode},
+    harness::repro::CommandLine,
     stim::selftest_top::SelftestStim,
     verilated::{PM_SELFTEST_TOP, VERILATOR_VERSION},
 };
@@ -41,19 +40,6 @@ pub struct Args {
     pub history: usize,
 }
 
-#[cfg(pm_rtl)]
-fn parse_injection(s: &str) -> Result<Injection> {
-    let parts: Vec<&str> = s.split(':').collect();
-    if parts.len() != 3 {
-        bail!("--inject-flip takes CYCLE:PORT:BIT, got `{s}`");
-    }
-    Ok(Injection {
-        cycle: parts[0].parse().context("--inject-flip: CYCLE")?,
-        port: parts[1].to_string(),
-        bit: parts[2].parse().context("--inject-flip: BIT")?,
-    })
-}
-
 #[cfg(not(pm_rtl))]
 pub fn run(_: &Args) -> Result<ExitCode> {
     Err(super::needs_verilator("selftest"))
@@ -72,7 +58,7 @@ pub fn run(a: &Args) -> Result<ExitCode> {
     if cycles == 0 {
         return Err(Error::flag("--cycles", "0 cycles is no work: give at least 1").into());
     }
-    let inject = a.inject_flip.as_deref().map(parse_injection).transpose()?;
+    let inject = a.inject_flip.as_deref().map(Injection::parse).transpose()?;
     if let Some(i) = &inject {
         lockstep::check_injection(model.ports(), i)?;
         if i.cycle >= cycles {
@@ -92,10 +78,12 @@ pub fn run(a: &Args) -> Result<ExitCode> {
         (Some(d), None) => VcdMode::Full(d.clone()),
         (Some(d), Some(n)) => VcdMode::Window(d.clone(), n),
     };
-    let mut repro = format!("pmsim selftest --cycles {cycles} --seed {seed}");
-    if let Some(s) = &a.inject_flip {
-        repro.push_str(&format!(" --inject-flip {s}"));
-    }
+    let repro = CommandLine::pmsim(&["selftest"])
+        .opt("--cycles", cycles)
+        .opt("--seed", seed)
+        .opt_some("--inject-flip", a.inject_flip.as_deref())
+        .opt_ne("--history", a.history, 16)
+        .to_string();
     let make = move || Box::new(SelftestStim::new(&params, seed)) as Box<dyn Stimulus>;
     let opts = Options {
         cycles,
@@ -103,6 +91,7 @@ pub fn run(a: &Args) -> Result<ExitCode> {
         vcd: vcd_mode,
         inject,
         repro: repro.clone(),
+        ..Options::default()
     };
     println!(
         "selftest: pm_selftest_top (FIFO {} slots -> fp16 add/mul, loopback of {} packets), {cycles} cycles, seed {seed}, {VERILATOR_VERSION}",

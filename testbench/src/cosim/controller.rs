@@ -8,7 +8,9 @@
 //! streams itself, the finished pixels against the golden render's image bit for bit.
 
 use crate::error::Error;
-use crate::harness::lockstep::{self, Options, Stimulus, VcdMode};
+use crate::harness::lockstep::{self, Injection, Options, Stimulus, VcdMode};
+use crate::harness::repro::CommandLine;
+use crate::harness::vcd::WaveArgs;
 use crate::stim::controller::{
     check_against_recording, recorded_tiles, scene_config, Answers, ControllerStim,
     ControllerStimCfg,
@@ -16,7 +18,7 @@ use crate::stim::controller::{
 use crate::stim::ctrl_tile_store::read_recording;
 use crate::verilated::PM_CONTROLLER;
 use anyhow::{Context, Result};
-use pm_model::hw::controller::Controller;
+use pm_model::hw::controller::{Controller, ControllerMutation};
 use pm_model::render::streams;
 use pm_model::sim::CycleModel;
 use std::cell::RefCell;
@@ -33,8 +35,61 @@ pub struct CosimArgs {
     pub size: Option<String>,
     pub tiles: Option<usize>,
     pub seed: u64,
-    pub vcd: Option<PathBuf>,
+    pub waves: WaveArgs,
     pub watchdog: u64,
+    /// A bit of the model's outputs flipped (`--inject-flip`), to prove the checker.
+    pub inject: Option<Injection>,
+    /// A deliberate fault in the cycle model (`--mutate-controller`), to prove the checker.
+    pub mutation: Option<ControllerMutation>,
+}
+
+impl CosimArgs {
+    /// The command that repeats this run (the mismatch report's repro line).
+    pub fn command_line(&self) -> CommandLine {
+        let c = CommandLine::pmsim(&["cosim", "controller"])
+            .path(&self.scene)
+            .opt_some("--streams", self.streams.as_ref().map(|d| d.display()))
+            .opt_some("--size", self.size.as_deref())
+            .opts("--set", &self.set)
+            .opt_some("--tiles", self.tiles)
+            .opt("--seed", self.seed)
+            .opt_ne("--watchdog", self.watchdog, 50_000)
+            .opt_some("--inject-flip", self.inject.as_ref())
+            .opt_some("--mutate-controller", self.mutation.map(mutation_name));
+        self.waves.repro(c)
+    }
+}
+
+/// The `--mutate-controller` names of the model's faults.
+pub const MUTATIONS: &[(&str, ControllerMutation)] = &[
+    ("wacc-bit", ControllerMutation::WaccBit),
+    ("hash-dim", ControllerMutation::HashDim),
+    ("cell-pick", ControllerMutation::CellPick),
+    ("drop-link", ControllerMutation::DropLink),
+    ("link-weight-bit", ControllerMutation::LinkWeightBit),
+];
+
+/// The fault named `s` (`--mutate-controller`).
+pub fn parse_mutation(s: &str) -> Result<ControllerMutation, Error> {
+    MUTATIONS
+        .iter()
+        .find(|(n, _)| *n == s)
+        .map(|&(_, m)| m)
+        .ok_or_else(|| {
+            let names: Vec<&str> = MUTATIONS.iter().map(|(n, _)| *n).collect();
+            Error::flag(
+                "--mutate-controller",
+                format!("`{s}` is not a fault; give one of {}", names.join(", ")),
+            )
+        })
+}
+
+/// The `--mutate-controller` name of `m`.
+pub fn mutation_name(m: ControllerMutation) -> &'static str {
+    MUTATIONS
+        .iter()
+        .find(|(_, x)| *x == m)
+        .map_or("?", |(n, _)| n)
 }
 
 fn check_flags(a: &CosimArgs) -> Result<()> {
@@ -68,8 +123,12 @@ struct Counts {
 
 pub fn cosim_controller(a: &CosimArgs) -> Result<ExitCode> {
     check_flags(a)?;
-    if let Some(v) = &a.vcd {
-        crate::harness::vcd::check_dir(v)?;
+    let vcd = a
+        .waves
+        .mode(std::path::Path::new("out/cosim/controller/waves"))?;
+    let clock = a.waves.clock()?;
+    if let VcdMode::Window(d, _) | VcdMode::Span { dir: d, .. } = &vcd {
+        crate::harness::vcd::check_dir(d)?;
     }
     // The scene fixes the controller's configuration (N_FG, seed, bins); with --streams its
     // [run] (and --set) must be the recording's.
@@ -191,6 +250,9 @@ pub fn cosim_controller(a: &CosimArgs) -> Result<ExitCode> {
         fn finished(&self) -> Option<String> {
             self.0.finished()
         }
+        fn tile(&self) -> Option<u64> {
+            self.0.tile()
+        }
     }
     let ports = Controller::new().ports().clone();
     let (c2, t2, k2) = (c.clone(), tiles, counts.clone());
@@ -202,21 +264,22 @@ pub fn cosim_controller(a: &CosimArgs) -> Result<ExitCode> {
     };
     let opts = Options {
         cycles: u64::MAX,
-        vcd: match &a.vcd {
-            Some(d) => VcdMode::Window(d.clone(), 2000),
-            None => VcdMode::Off,
-        },
-        repro: format!(
-            "pmsim cosim controller {} --streams {} --tiles {n} --seed {}",
-            a.scene.display(),
-            dir.display(),
-            a.seed
-        ),
+        vcd,
+        inject: a.inject.clone(),
+        repro: a.command_line().to_string(),
+        clock,
         ..Options::default()
     };
-    let mut m = Controller::new();
+    let mutation = a.mutation;
+    let fresh = move || {
+        let mut m = Controller::new();
+        m.mutation = mutation;
+        m
+    };
     let t0 = std::time::Instant::now();
-    let o = lockstep::run(&mut m, &PM_CONTROLLER, &make, &opts)?;
+    // Serial lockstep: the controller's runs are short (about 10^5 cycles), and the threaded
+    // runner's fast path ran on past a mismatch of a faulty model until memory ran out.
+    let o = lockstep::run(&mut fresh(), &PM_CONTROLLER, &make, &opts)?;
     let secs = t0.elapsed().as_secs_f64();
     let k = counts.borrow();
     let mut prev = 0;
@@ -226,6 +289,15 @@ pub fn cosim_controller(a: &CosimArgs) -> Result<ExitCode> {
     }
     if let Some(mm) = &o.mismatch {
         println!("{mm}");
+    }
+    for f in &o.files {
+        println!("waveform: {}", f.display());
+    }
+    if let Some(e) = &o.vcd_error {
+        eprintln!("pmsim: error: the waveforms could not be written: {e}");
+    }
+    if a.inject.is_some() && !o.injected && o.mismatch.is_none() {
+        eprintln!("warning: --inject-flip: the run ended before the injection's cycle");
     }
     for w in &k.wrong {
         println!("scoreboard: {w}");

@@ -11,7 +11,9 @@
 //! image), and every figure printed says which.
 
 use crate::error::Error;
-use crate::harness::lockstep::{self, Options, Stimulus, VcdMode};
+use crate::harness::lockstep::{self, Injection, Options, Stimulus, VcdMode};
+use crate::harness::repro::CommandLine;
+use crate::harness::vcd::WaveArgs;
 use crate::stim::common::ReadyPattern;
 use crate::stim::photon_gatherer::{
     double_oracle, job_word, real_setup, synthetic_image, GathererCfg, GathererStim, Image, Oracle,
@@ -224,7 +226,7 @@ fn run_with<P: ProcModel + Send + 'static>(
     fns: &'static TopFns,
     tiles: Rc<Vec<Tile>>,
     cfg: GathererCfg,
-    vcd: VcdMode,
+    base: Options,
     oracle: Rc<Oracle>,
     image: Rc<Image>,
 ) -> Result<RunResult> {
@@ -246,23 +248,28 @@ fn run_with<P: ProcModel + Send + 'static>(
     };
     let opts = Options {
         cycles: u64::MAX,
-        vcd,
         repro: format!(
-            "pmsim cosim gatherer ... --seed {} (reorder {})",
-            cfg.seed, cfg.reorder
+            "{}   # the {} run",
+            base.repro,
+            if cfg.reorder {
+                "reordered (hashed queues)"
+            } else {
+                "one-FIFO"
+            }
         ),
-        ..Options::default()
+        ..base
     };
     let t = std::time::Instant::now();
-    // The model on its own thread unless waveforms are wanted (a mismatch is replayed serially
-    // for its report either way).
-    let (m, outcome) = if matches!(opts.vcd, VcdMode::Off) {
-        crate::harness::threaded::run(m, fresh, fns, &make, &opts)?
-    } else {
-        let mut m = m;
-        let o = lockstep::run(&mut m, fns, &make, &opts)?;
-        (m, o)
-    };
+    // The model on its own thread unless a span of waveforms is written during the run or a
+    // bit is injected (a mismatch is replayed serially for its report and window either way).
+    let (m, outcome) =
+        if matches!(opts.vcd, VcdMode::Off | VcdMode::Window(..)) && opts.inject.is_none() {
+            crate::harness::threaded::run(m, fresh, fns, &make, &opts)?
+        } else {
+            let mut m = m;
+            let o = lockstep::run(&mut m, fns, &make, &opts)?;
+            (m, o)
+        };
     let secs = t.elapsed().as_secs_f64();
     let board = last.borrow().clone().context("no stimulus was built")?;
     Ok(RunResult {
@@ -276,8 +283,23 @@ fn run_with<P: ProcModel + Send + 'static>(
 /// Run `tiles` through the gatherer top with `procs` in lockstep.
 pub fn run_tiles(
     tiles: Rc<Vec<Tile>>,
-    mut cfg: GathererCfg,
+    cfg: GathererCfg,
     vcd: VcdMode,
+    procs: &Procs,
+) -> Result<RunResult> {
+    let opts = Options {
+        vcd,
+        repro: format!("pmsim cosim gatherer ... --seed {}", cfg.seed),
+        ..Options::default()
+    };
+    run_tiles_with(tiles, cfg, opts, procs)
+}
+
+/// [`run_tiles`] with the harness's options (waveforms, injection, repro line, clock).
+pub fn run_tiles_with(
+    tiles: Rc<Vec<Tile>>,
+    mut cfg: GathererCfg,
+    opts: Options,
     procs: &Procs,
 ) -> Result<RunResult> {
     match procs {
@@ -286,7 +308,7 @@ pub fn run_tiles(
             &PM_PHOTON_GATHERER_DOUBLE,
             tiles,
             cfg,
-            vcd,
+            opts,
             double_oracle(),
             synthetic_image(),
         ),
@@ -297,7 +319,7 @@ pub fn run_tiles(
                 &PM_PHOTON_GATHERER,
                 tiles,
                 cfg,
-                vcd,
+                opts,
                 s.oracle.clone(),
                 s.image.clone(),
             )
@@ -404,13 +426,34 @@ pub struct CosimArgs {
     pub size: Option<String>,
     pub tiles: Option<usize>,
     pub seed: u64,
-    pub vcd: Option<PathBuf>,
+    pub waves: WaveArgs,
     pub watchdog: u64,
+    /// A bit of the model's outputs flipped (`--inject-flip`), to prove the checker.
+    pub inject: Option<Injection>,
     pub compare_fifo: bool,
     /// Use the processor test double instead of the photon processors.
     pub double: bool,
     /// At most this many final gathers and this many controller requests per tile.
     pub max_requests: Option<usize>,
+}
+
+impl CosimArgs {
+    /// The command that repeats this run (the mismatch report's repro line).
+    pub fn command_line(&self) -> CommandLine {
+        let c = CommandLine::pmsim(&["cosim", "gatherer"])
+            .path(&self.scene)
+            .opt_some("--streams", self.streams.as_ref().map(|d| d.display()))
+            .opt_some("--size", self.size.as_deref())
+            .opts("--set", &self.set)
+            .opt_some("--tiles", self.tiles)
+            .opt("--seed", self.seed)
+            .opt_ne("--watchdog", self.watchdog, 50_000)
+            .opt_some("--inject-flip", self.inject.as_ref())
+            .switch("--no-fifo-compare", !self.compare_fifo)
+            .switch("--double", self.double)
+            .opt_some("--max-requests", self.max_requests);
+        self.waves.repro(c)
+    }
 }
 
 /// Refuse flags that would do no work or be ignored (docs/streams.md "cosim").
@@ -480,8 +523,10 @@ pub fn recording(
 
 pub fn cosim_gatherer(a: &CosimArgs) -> Result<ExitCode> {
     check_flags(a)?;
-    if let Some(v) = &a.vcd {
-        crate::harness::vcd::check_dir(v)?;
+    let vcd = a.waves.mode(Path::new("out/cosim/gatherer/waves"))?;
+    let clock = a.waves.clock()?;
+    if let VcdMode::Window(d, _) | VcdMode::Span { dir: d, .. } = &vcd {
+        crate::harness::vcd::check_dir(d)?;
     }
     let dir = recording(
         &a.scene,
@@ -542,11 +587,14 @@ pub fn cosim_gatherer(a: &CosimArgs) -> Result<ExitCode> {
     let mut cfg = GathererCfg::new(a.seed);
     cfg.watchdog = a.watchdog;
     cfg.res_ready = ReadyPattern::new(200, 1);
-    let vcd = match &a.vcd {
-        Some(d) => VcdMode::Window(d.clone(), 2000),
-        None => VcdMode::Off,
+    let opts = Options {
+        vcd,
+        inject: a.inject.clone(),
+        repro: a.command_line().to_string(),
+        clock,
+        ..Options::default()
     };
-    let r = run_tiles(tiles.clone(), cfg.clone(), vcd, &procs)?;
+    let r = run_tiles_with(tiles.clone(), cfg.clone(), opts.clone(), &procs)?;
     let ok = report(&r, "reordered (17 hashed queues)");
     // The last line: the reordered run's figures.
     let last = {
@@ -566,7 +614,20 @@ pub fn cosim_gatherer(a: &CosimArgs) -> Result<ExitCode> {
     if a.compare_fifo {
         let mut c2 = cfg;
         c2.reorder = false;
-        let f = run_tiles(tiles, c2, VcdMode::Off, &procs)?;
+        // The one-FIFO run: the window before a mismatch into its own folder; no span, no
+        // injection (they are the reordered run's).
+        let fifo = Options {
+            vcd: match &opts.vcd {
+                VcdMode::Window(d, n)
+                | VcdMode::Span {
+                    dir: d, window: n, ..
+                } => VcdMode::Window(d.join("fifo"), *n),
+                v => v.clone(),
+            },
+            inject: None,
+            ..opts
+        };
+        let f = run_tiles_with(tiles, c2, fifo, &procs)?;
         let ok2 = report(&f, "one FIFO (cfg_reorder_i = 0)");
         let (b1, b2) = (r.board.borrow(), f.board.borrow());
         let mut s1 = b1.seen.clone();

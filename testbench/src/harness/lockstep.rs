@@ -4,7 +4,7 @@
 
 use crate::error::Error;
 use crate::harness::report::{self, Mismatch};
-use crate::harness::vcd::ModelVcd;
+use crate::harness::vcd::{ModelVcd, WaveClock};
 use crate::verilated::{Rtl, TopFns};
 use pm_model::sim::{CycleModel, PortDir, PortHandle, PortMap};
 use std::collections::VecDeque;
@@ -20,6 +20,11 @@ pub trait Stimulus {
     fn finished(&self) -> Option<String> {
         None
     }
+    /// The tile the stimulus is driving in this cycle (its first packet sent, its last
+    /// result not yet taken), for waveforms of a tile range; `None` if it has no tiles.
+    fn tile(&self) -> Option<u64> {
+        None
+    }
 }
 
 /// Waveform recording.
@@ -33,6 +38,53 @@ pub enum VcdMode {
     /// model's from a ring buffer, the RTL's by replaying the run with tracing switched on
     /// for the window alone.
     Window(PathBuf, u64),
+    /// The cycles of `span` into `DIR/rtl.vcd` and `DIR/model.vcd` whether the run passes or
+    /// not, and on a mismatch the last `window` cycles before it into `DIR/mismatch/`.
+    Span {
+        dir: PathBuf,
+        span: WaveSpan,
+        window: u64,
+    },
+}
+
+/// What a [`VcdMode::Span`] records: cycles `a..b`, or the cycles in which the stimulus
+/// drives a tile of `a..b` ([`Stimulus::tile`]), both half-open.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum WaveSpan {
+    Cycles(std::ops::Range<u64>),
+    Tiles(std::ops::Range<u64>),
+}
+
+impl WaveSpan {
+    /// Whether cycle `cycle`, with the stimulus on `tile`, is in the span.
+    pub fn contains(&self, cycle: u64, tile: Option<u64>) -> bool {
+        match self {
+            WaveSpan::Cycles(r) => r.contains(&cycle),
+            WaveSpan::Tiles(r) => tile.is_some_and(|t| r.contains(&t)),
+        }
+    }
+
+    /// No cycle after `cycle` (driving `tile`) can be in the span.
+    fn over(&self, cycle: u64, tile: Option<u64>) -> bool {
+        match self {
+            WaveSpan::Cycles(r) => cycle + 1 >= r.end,
+            WaveSpan::Tiles(r) => tile.is_some_and(|t| t >= r.end),
+        }
+    }
+}
+
+/// Parse `A..B` (half-open, A < B) of `--wave-cycles` / `--wave-tiles`.
+pub fn parse_span(flag: &'static str, s: &str) -> Result<std::ops::Range<u64>, Error> {
+    let bad = |why: &str| Error::flag(flag, format!("`{s}`: {why}"));
+    let (a, b) = s
+        .split_once("..")
+        .ok_or_else(|| bad("give a half-open range A..B, e.g. 1000..3000"))?;
+    let a: u64 = a.trim().parse().map_err(|_| bad("A is not a number"))?;
+    let b: u64 = b.trim().parse().map_err(|_| bad("B is not a number"))?;
+    if a >= b {
+        return Err(bad("the range is empty (A must be less than B)"));
+    }
+    Ok(a..b)
 }
 
 /// Fault injection into the model's outputs, to prove the checker.
@@ -41,6 +93,28 @@ pub struct Injection {
     pub cycle: u64,
     pub port: String,
     pub bit: usize,
+}
+
+impl Injection {
+    /// `CYCLE:PORT:BIT` of `--inject-flip`.
+    pub fn parse(s: &str) -> Result<Self, Error> {
+        let bad = |why: &str| Error::flag("--inject-flip", format!("`{s}`: {why}"));
+        let parts: Vec<&str> = s.split(':').collect();
+        let [cycle, port, bit] = parts[..] else {
+            return Err(bad("give CYCLE:PORT:BIT, e.g. 1200:ray_o:3"));
+        };
+        Ok(Injection {
+            cycle: cycle.parse().map_err(|_| bad("CYCLE is not a number"))?,
+            port: port.to_string(),
+            bit: bit.parse().map_err(|_| bad("BIT is not a number"))?,
+        })
+    }
+}
+
+impl std::fmt::Display for Injection {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}:{}:{}", self.cycle, self.port, self.bit)
+    }
 }
 
 /// Options of one lockstep run.
@@ -53,6 +127,8 @@ pub struct Options {
     pub inject: Option<Injection>,
     /// The command line that reproduces this run, for the report.
     pub repro: String,
+    /// The clock the waveforms' times follow.
+    pub clock: WaveClock,
 }
 
 impl Default for Options {
@@ -63,6 +139,7 @@ impl Default for Options {
             vcd: VcdMode::Off,
             inject: None,
             repro: String::new(),
+            clock: WaveClock::default(),
         }
     }
 }
@@ -203,22 +280,24 @@ pub fn run(
     Rtl::check_ports(fns, model.ports())?;
     // The waveform folder is checked before the run, so that a mismatch's waveforms can be
     // written when it comes.
-    if let VcdMode::Full(dir) | VcdMode::Window(dir, _) = &opts.vcd {
+    if let VcdMode::Full(dir) | VcdMode::Window(dir, _) | VcdMode::Span { dir, .. } = &opts.vcd {
         crate::harness::vcd::check_dir(dir)?;
     }
-    let full = matches!(opts.vcd, VcdMode::Full(_));
-    let mut rtl = Rtl::new(fns, full);
+    let traced = matches!(opts.vcd, VcdMode::Full(_) | VcdMode::Span { .. });
+    let mut rtl = Rtl::new(fns, traced);
     let mut model_vcd = None;
     let mut files = Vec::new();
+    // A span's files are opened at its first cycle and closed after its last.
+    let mut span_state = SpanState::Before;
     if let VcdMode::Full(dir) = &opts.vcd {
         let r = dir.join("rtl.vcd");
-        rtl.vcd_open(&r)?;
+        rtl.vcd_open(&r, opts.clock)?;
         let m = dir.join("model.vcd");
-        model_vcd = Some(ModelVcd::create(&m, model)?);
+        model_vcd = Some(ModelVcd::create(&m, model, opts.clock)?);
         files.extend([r, m]);
     }
     let ring_len = match &opts.vcd {
-        VcdMode::Window(_, n) => (*n).max(REPORT_RING),
+        VcdMode::Window(_, n) | VcdMode::Span { window: n, .. } => (*n).max(REPORT_RING),
         _ => REPORT_RING,
     };
     let record_post = !matches!(opts.vcd, VcdMode::Off);
@@ -243,6 +322,16 @@ pub fn run(
     let mut hs = Handshakes::new(&pm);
     for cycle in 0..opts.cycles {
         stim.drive(cycle, &prev, &mut inp);
+        if let VcdMode::Span { dir, span, .. } = &opts.vcd {
+            if span_state == SpanState::Before && span.contains(cycle, stim.tile()) {
+                let r = dir.join("rtl.vcd");
+                rtl.vcd_open(&r, opts.clock)?;
+                let m = dir.join("model.vcd");
+                model_vcd = Some(ModelVcd::create(&m, model, opts.clock)?);
+                files.extend([r, m]);
+                span_state = SpanState::In;
+            }
+        }
         model.eval(&inp, &mut out_m);
         if let Some((c, word, bit)) = inject {
             if c == cycle {
@@ -286,8 +375,15 @@ pub fn run(
                     vcd_error = Some(format!("{e:#}"));
                 }
             }
-            if let VcdMode::Window(dir, n) = &opts.vcd {
-                match write_window(model, fns, make_stim, &ring, cycle, *n, dir) {
+            let window = match &opts.vcd {
+                VcdMode::Window(dir, n) => Some((dir.clone(), *n)),
+                VcdMode::Span { dir, window, .. } if *window > 0 => {
+                    Some((dir.join("mismatch"), *window))
+                }
+                _ => None,
+            };
+            if let Some((dir, n)) = window {
+                match write_window(model, fns, make_stim, &ring, cycle, n, &dir, opts.clock) {
                     Ok(f) => files.extend(f),
                     Err(e) => vcd_error = Some(format!("{e:#}")),
                 }
@@ -304,6 +400,15 @@ pub fn run(
         }
         hs.count(&inp, &out_m);
         std::mem::swap(&mut prev, &mut out_m);
+        if let VcdMode::Span { span, .. } = &opts.vcd {
+            if span_state == SpanState::In && span.over(cycle, stim.tile()) {
+                rtl.vcd_close();
+                if let Some(v) = model_vcd.take() {
+                    v.finish()?;
+                }
+                span_state = SpanState::After;
+            }
+        }
         if let Some(reason) = stim.finished() {
             rtl.vcd_close();
             if let Some(v) = model_vcd.take() {
@@ -333,6 +438,14 @@ pub fn run(
         transactions: hs.totals(),
         stopped: None,
     })
+}
+
+/// Where a run is relative to its [`WaveSpan`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum SpanState {
+    Before,
+    In,
+    After,
 }
 
 /// The (cycle, output word, bit) of an injection: the port must be an output of the design
@@ -422,6 +535,7 @@ impl Handshakes {
 
 /// Write the window's waveforms: the model's from the ring buffer, the RTL's by replaying the
 /// whole run on a traceable instance and dumping only the window's cycles.
+#[allow(clippy::too_many_arguments)]
 fn write_window(
     model: &dyn CycleModel,
     fns: &'static TopFns,
@@ -430,11 +544,12 @@ fn write_window(
     fail: u64,
     window: u64,
     dir: &Path,
+    clock: WaveClock,
 ) -> anyhow::Result<Vec<PathBuf>> {
     std::fs::create_dir_all(dir).map_err(Error::path("creating", dir))?;
     let first = fail.saturating_sub(window.saturating_sub(1));
     let m = dir.join("model.vcd");
-    let mut v = ModelVcd::create(&m, model)?;
+    let mut v = ModelVcd::create(&m, model, clock)?;
     for r in ring.iter().filter(|r| r.cycle >= first) {
         v.cycle(r.cycle, &r.inp, &r.model, &r.model_post, &r.trace_post)?;
     }
@@ -449,7 +564,7 @@ fn write_window(
     let mut prev = vec![0u32; pm.out_words()];
     for cycle in 0..=fail {
         if cycle == first {
-            rtl.vcd_open(&r)?;
+            rtl.vcd_open(&r, clock)?;
         }
         stim.drive(cycle, &prev, &mut inp);
         rtl.cycle(&inp, &mut out);
@@ -549,8 +664,9 @@ pub struct Pair<M: CycleModel> {
     /// Full waveforms: the model's writer and its post-edge buffers.
     vcd: Option<(ModelVcd, Vec<u32>, Vec<u64>)>,
     vcd_error: Option<anyhow::Error>,
-    /// Waveforms to open at this cycle.
-    trace_at: Option<(u64, [PathBuf; 2])>,
+    /// Waveforms to open at the span's first cycle and close after its last.
+    trace_at: Option<(std::ops::Range<u64>, [PathBuf; 2])>,
+    clock: WaveClock,
 }
 
 impl<M: CycleModel> Pair<M> {
@@ -570,30 +686,34 @@ impl<M: CycleModel> Pair<M> {
             vcd: None,
             vcd_error: None,
             trace_at: None,
+            clock: WaveClock::default(),
             model,
         })
     }
 
-    /// As [`Pair::new`], with the waveforms of every cycle from `from` on into `dir/rtl.vcd`
-    /// (Verilator) and `dir/model.vcd` (the same names and hierarchy); returns the two paths
-    /// too. The files are created when cycle `from` is stepped.
+    /// As [`Pair::new`], with the waveforms of the cycles of `span` into `dir/rtl.vcd`
+    /// (Verilator) and `dir/model.vcd` (the same names and hierarchy, times after `clock`);
+    /// returns the two paths too. The files are created when the span's first cycle is stepped
+    /// and closed after its last (or by [`Pair::finish`]).
     pub fn traced(
         model: M,
         fns: &'static TopFns,
         dir: &Path,
-        from: u64,
+        span: std::ops::Range<u64>,
+        clock: WaveClock,
     ) -> anyhow::Result<(Self, [PathBuf; 2])> {
         crate::harness::vcd::check_dir(dir)?;
         let mut p = Self::new(model, fns)?;
         p.rtl = Rtl::new(fns, true);
         let files = [dir.join("rtl.vcd"), dir.join("model.vcd")];
-        p.trace_at = Some((from, files.clone()));
+        p.trace_at = Some((span, files.clone()));
+        p.clock = clock;
         Ok((p, files))
     }
 
     fn open_waves(&mut self, files: &[PathBuf; 2]) -> anyhow::Result<()> {
-        self.rtl.vcd_open(&files[0])?;
-        let v = ModelVcd::create(&files[1], &self.model)?;
+        self.rtl.vcd_open(&files[0], self.clock)?;
+        let v = ModelVcd::create(&files[1], &self.model, self.clock)?;
         self.vcd = Some((v, vec![0; self.out.len()], Vec::new()));
         Ok(())
     }
@@ -613,10 +733,19 @@ impl<M: CycleModel> Pair<M> {
     /// One cycle with [`Pair::inp`]; the mismatch report (its repro line from `opts`) if an
     /// output differs or an RTL assertion fired.
     pub fn step(&mut self, cycle: u64, opts: &Options) -> Option<Box<Mismatch>> {
-        if self.trace_at.as_ref().is_some_and(|t| t.0 == cycle) {
-            if let Some((_, files)) = self.trace_at.take() {
+        if let Some((span, files)) = &self.trace_at {
+            if span.start == cycle {
+                let files = files.clone();
                 if let Err(e) = self.open_waves(&files) {
                     self.vcd_error = Some(e);
+                }
+            } else if span.end == cycle {
+                self.trace_at = None;
+                self.rtl.vcd_close();
+                if let Some((v, _, _)) = self.vcd.take() {
+                    if let Err(e) = v.finish() {
+                        self.vcd_error = Some(e);
+                    }
                 }
             }
         }

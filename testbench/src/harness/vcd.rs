@@ -1,7 +1,8 @@
 //! The model's waveform, written with the `vcd` crate in the same hierarchy and with the same
 //! signal names as Verilator's trace of the RTL (`TOP.<port>` and `TOP.<top>.<port>`, internal
-//! signals below `TOP.<top>`), and the same times (10 per cycle, the rising edge at +5), so the
-//! two files can be opened side by side in GTKWave or Surfer.
+//! signals below `TOP.<top>`), and the same times ([`WaveClock`]: one clock period per cycle in
+//! picoseconds, the rising edge at half a period), so the two files can be opened side by side in
+//! GTKWave or Surfer and read in the run's own time (200 MHz: 5 ns per cycle).
 
 use pm_model::sim::{CycleModel, PortDir};
 use std::fs::File;
@@ -12,6 +13,54 @@ use vcd::{IdCode, ReferenceIndex, TimescaleUnit, Value, VarType};
 /// Verilator's way of naming a vector: `name [msb:0]`; scalars have no index.
 fn index(width: usize) -> Option<ReferenceIndex> {
     (width > 1).then(|| ReferenceIndex::Range(width as i32 - 1, 0))
+}
+
+/// The clock a waveform's times follow: both files have timescale 1 ps; cycle `c` starts at
+/// `c * period` with the clock low, and its rising edge is at `c * period + period / 2`. The
+/// period is `1e6 / MHz` picoseconds rounded to an even number (an integer edge time).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct WaveClock {
+    period_ps: u64,
+}
+
+impl WaveClock {
+    /// The clock of every co-simulation unless `--clock-mhz` says otherwise (docs/frame.md).
+    pub const DEFAULT_MHZ: f64 = 200.0;
+
+    /// The clock of `mhz` (`--clock-mhz`): from 1 kHz up to 500 GHz, where the period is
+    /// still at least 2 ps.
+    pub fn from_mhz(mhz: f64) -> Result<Self, crate::error::Error> {
+        if !(mhz.is_finite() && (0.001..=500_000.0).contains(&mhz)) {
+            return Err(crate::error::Error::flag(
+                "--clock-mhz",
+                format!("{mhz}: give a clock between 0.001 and 500000 MHz"),
+            ));
+        }
+        let half = (1e6 / mhz / 2.0).round().max(1.0) as u64;
+        Ok(WaveClock {
+            period_ps: 2 * half,
+        })
+    }
+
+    pub fn period_ps(self) -> u64 {
+        self.period_ps
+    }
+
+    /// Time of cycle `c` with the clock low (inputs applied, outputs sampled).
+    pub fn low(self, c: u64) -> u64 {
+        c * self.period_ps
+    }
+
+    /// Time of cycle `c`'s rising edge.
+    pub fn high(self, c: u64) -> u64 {
+        c * self.period_ps + self.period_ps / 2
+    }
+}
+
+impl Default for WaveClock {
+    fn default() -> Self {
+        WaveClock { period_ps: 5000 }
+    }
 }
 
 /// Check at the start of a run that waveforms can be written into `dir`: create it and a
@@ -25,6 +74,7 @@ pub fn check_dir(dir: &Path) -> anyhow::Result<()> {
 
 pub struct ModelVcd {
     path: std::path::PathBuf,
+    clock: WaveClock,
     w: vcd::Writer<BufWriter<File>>,
     clk: IdCode,
     /// (id, buffer is input?, word offset, width) per port.
@@ -47,12 +97,12 @@ fn bits(words: &[u32], width: usize) -> Vec<Value> {
 }
 
 impl ModelVcd {
-    pub fn create(path: &Path, model: &dyn CycleModel) -> anyhow::Result<Self> {
+    pub fn create(path: &Path, model: &dyn CycleModel, clock: WaveClock) -> anyhow::Result<Self> {
         use anyhow::Context;
-        Self::create_in(path, model).with_context(|| format!("writing {}", path.display()))
+        Self::create_in(path, model, clock).with_context(|| format!("writing {}", path.display()))
     }
 
-    fn create_in(path: &Path, model: &dyn CycleModel) -> anyhow::Result<Self> {
+    fn create_in(path: &Path, model: &dyn CycleModel, clock: WaveClock) -> anyhow::Result<Self> {
         // The caller's context names the path.
         let f = File::create(path)?;
         let mut w = vcd::Writer::new(BufWriter::new(f));
@@ -92,6 +142,7 @@ impl ModelVcd {
         let n = ports.len() + internals.len();
         Ok(ModelVcd {
             path: path.to_path_buf(),
+            clock,
             w,
             clk,
             ports,
@@ -113,8 +164,8 @@ impl ModelVcd {
         Ok(())
     }
 
-    /// Record one cycle: inputs and outputs with the clock low at 10*cycle, the clock high and
-    /// the post-edge outputs and internals at 10*cycle + 5.
+    /// Record one cycle: inputs and outputs with the clock low at `clock.low(cycle)`, the clock
+    /// high and the post-edge outputs and internals at `clock.high(cycle)`.
     pub fn cycle(
         &mut self,
         cycle: u64,
@@ -136,14 +187,14 @@ impl ModelVcd {
         out_post: &[u32],
         internals_post: &[u64],
     ) -> anyhow::Result<()> {
-        self.w.timestamp(cycle * 10)?;
+        self.w.timestamp(self.clock.low(cycle))?;
         self.w.change_scalar(self.clk, Value::V0)?;
         for i in 0..self.ports.len() {
             let (id, is_in, off, width) = self.ports[i];
             let buf = if is_in { inp } else { out_pre };
             self.change(i, id, bits(&buf[off..], width))?;
         }
-        self.w.timestamp(cycle * 10 + 5)?;
+        self.w.timestamp(self.clock.high(cycle))?;
         self.w.change_scalar(self.clk, Value::V1)?;
         for i in 0..self.ports.len() {
             let (id, is_in, off, width) = self.ports[i];
@@ -168,5 +219,104 @@ impl ModelVcd {
             .flush()
             .map_err(crate::error::Error::path("writing", p))?;
         Ok(())
+    }
+}
+
+/// The waveforms a co-simulation is asked for (`--vcd DIR`, `--wave-cycles A..B`,
+/// `--wave-tiles A..B`, `--clock-mhz F`; the same flags on every `pmsim cosim` command). The
+/// window of [`WAVE_WINDOW`] cycles before a mismatch is always written (into `dir`, or the
+/// command's default folder, or with a span `dir/mismatch/`); a span is written whether the run
+/// passes or not.
+#[derive(Clone, Debug, PartialEq)]
+pub struct WaveArgs {
+    pub dir: Option<std::path::PathBuf>,
+    pub cycles: Option<std::ops::Range<u64>>,
+    pub tiles: Option<std::ops::Range<u64>>,
+    pub clock_mhz: f64,
+}
+
+/// Cycles of waveforms written before a mismatch.
+pub const WAVE_WINDOW: u64 = 2000;
+
+impl Default for WaveArgs {
+    fn default() -> Self {
+        WaveArgs {
+            dir: None,
+            cycles: None,
+            tiles: None,
+            clock_mhz: WaveClock::DEFAULT_MHZ,
+        }
+    }
+}
+
+impl WaveArgs {
+    pub fn clock(&self) -> Result<WaveClock, crate::error::Error> {
+        WaveClock::from_mhz(self.clock_mhz)
+    }
+
+    /// The span asked for, if any (both kinds at once are refused).
+    pub fn span(&self) -> Result<Option<crate::harness::lockstep::WaveSpan>, crate::error::Error> {
+        use crate::harness::lockstep::WaveSpan;
+        match (&self.cycles, &self.tiles) {
+            (Some(_), Some(_)) => Err(crate::error::Error::flag(
+                "--wave-cycles/--wave-tiles",
+                "give a cycle range or a tile range, not both",
+            )),
+            (Some(c), None) => Ok(Some(WaveSpan::Cycles(c.clone()))),
+            (None, Some(t)) => Ok(Some(WaveSpan::Tiles(t.clone()))),
+            (None, None) => Ok(None),
+        }
+    }
+
+    /// The harness's mode: the span if one is asked for, else the window before a mismatch;
+    /// in `dir`, else `default_dir`.
+    pub fn mode(
+        &self,
+        default_dir: &Path,
+    ) -> Result<crate::harness::lockstep::VcdMode, crate::error::Error> {
+        use crate::harness::lockstep::VcdMode;
+        let dir = self
+            .dir
+            .clone()
+            .unwrap_or_else(|| default_dir.to_path_buf());
+        Ok(match self.span()? {
+            Some(span) => VcdMode::Span {
+                dir,
+                span,
+                window: WAVE_WINDOW,
+            },
+            None => VcdMode::Window(dir, WAVE_WINDOW),
+        })
+    }
+
+    /// The flags of a repro line.
+    pub fn repro(
+        &self,
+        c: crate::harness::repro::CommandLine,
+    ) -> crate::harness::repro::CommandLine {
+        let range = |r: &std::ops::Range<u64>| format!("{}..{}", r.start, r.end);
+        c.opt_some("--vcd", self.dir.as_ref().map(|d| d.display()))
+            .opt_some("--wave-cycles", self.cycles.as_ref().map(range))
+            .opt_some("--wave-tiles", self.tiles.as_ref().map(range))
+            .opt_ne("--clock-mhz", self.clock_mhz, WaveClock::DEFAULT_MHZ)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_clock_period_follows_the_frequency() {
+        assert_eq!(WaveClock::default().period_ps(), 5000);
+        assert_eq!(WaveClock::from_mhz(200.0).unwrap(), WaveClock::default());
+        let c = WaveClock::from_mhz(1000.0).unwrap();
+        assert_eq!((c.low(3), c.high(3)), (3000, 3500));
+        // 300 MHz: 3333.3 ps, rounded to an even 3334 so the edge is an integer.
+        assert_eq!(WaveClock::from_mhz(300.0).unwrap().period_ps(), 3334);
+        for bad in [0.0, -5.0, f64::NAN, f64::INFINITY, 1e9] {
+            let e = WaveClock::from_mhz(bad).unwrap_err().to_string();
+            assert!(e.contains("--clock-mhz"), "{e}");
+        }
     }
 }

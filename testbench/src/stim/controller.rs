@@ -775,6 +775,11 @@ impl Stimulus for ControllerStim {
         self.drove_end = re;
     }
 
+    /// The tile the controller is working on: the one after the last finished.
+    fn tile(&self) -> Option<u64> {
+        Some(self.tiles_done as u64)
+    }
+
     fn finished(&self) -> Option<String> {
         if self.tiles_done == self.expect.len() {
             return Some(format!(

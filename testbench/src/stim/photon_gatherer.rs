@@ -393,6 +393,11 @@ impl Stimulus for GathererStim {
         self.h.res_ready.set(inp, self.res_ready_now as u64);
     }
 
+    /// The tile whose requests are being sent.
+    fn tile(&self) -> Option<u64> {
+        Some(self.tile as u64)
+    }
+
     fn finished(&self) -> Option<String> {
         self.finished.clone()
     }

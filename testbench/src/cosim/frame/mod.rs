@@ -17,6 +17,8 @@ pub mod part;
 use crate::cosim::gatherer::real_model_n;
 use crate::error::Error;
 use crate::harness::lockstep::{Options, Pair};
+use crate::harness::repro::CommandLine;
+use crate::harness::vcd::{WaveArgs, WaveClock, WAVE_WINDOW};
 use crate::stim::controller::scene_config;
 use crate::verilated::{PM_CONTROLLER, PM_PHOTON_GATHERER};
 use anyhow::{Context, Result};
@@ -42,15 +44,14 @@ pub struct FrameArgs {
     pub jobs: Option<usize>,
     pub group: u32,
     pub seed: u64,
-    pub clock_mhz: f64,
+    /// Waveforms (`--vcd`, `--wave-cycles`, `--wave-tiles`) and the clock (`--clock-mhz`: the
+    /// frame time and the waveforms' times).
+    pub waves: WaveArgs,
     pub watchdog: u64,
     /// Run only this group (the repro line of a failing group).
     pub group_only: Option<usize>,
     /// `(I, N)`: run only the groups `g` with `g mod N == I` (a partial frame for `pmsim merge`).
     pub shard: Option<(usize, usize)>,
-    /// Every cycle's waveforms of both units into `DIR/pm_controller/` and
-    /// `DIR/pm_photon_gatherer/` (`rtl.vcd`, `model.vcd`); needs `group_only`.
-    pub vcd: Option<PathBuf>,
     /// A deliberate fault in the controller's model (tests: the lockstep must catch it).
     pub ctrl_mutation: Option<pm_model::hw::controller::ControllerMutation>,
 }
@@ -65,7 +66,29 @@ pub const FRAME_DEFAULTS: &[(&str, &str)] = &[
     ("caustic_photons", "5000"),
 ];
 /// The clock the frame time is given at, MHz (docs/frame.md).
-pub const DEFAULT_CLOCK_MHZ: f64 = 200.0;
+pub const DEFAULT_CLOCK_MHZ: f64 = WaveClock::DEFAULT_MHZ;
+
+impl FrameArgs {
+    /// The command that repeats this run (a failing group's repro line adds `--group-only`).
+    pub fn command_line(&self) -> CommandLine {
+        let c = CommandLine::pmsim(&["cosim", "frame"])
+            .path(&self.scene)
+            .opt_some("--size", self.size.as_deref())
+            .opts("--set", &self.set)
+            .opt("--out", self.out.display())
+            .opt_ne("--group", self.group, 2)
+            .opt("--seed", self.seed)
+            .opt_ne("--watchdog", self.watchdog, 50_000)
+            .opt_some("--group-only", self.group_only)
+            .opt_some("--shard", self.shard.map(|(i, n)| format!("{i}/{n}")))
+            .opt_some(
+                "--mutate-controller",
+                self.ctrl_mutation
+                    .map(crate::cosim::controller::mutation_name),
+            );
+        self.waves.repro(c)
+    }
+}
 
 /// `I/N` of `--shard`.
 pub fn parse_shard(s: &str) -> Result<(usize, usize)> {
@@ -95,23 +118,27 @@ fn check_flags(a: &FrameArgs) -> Result<()> {
             return Err(Error::flag("--shard", format!("{i}/{n}: need 0 <= I < N")).into());
         }
     }
-    if a.vcd.is_some() && a.group_only.is_none() {
+    let w = &a.waves;
+    if w.dir.is_some() && w.cycles.is_none() && w.tiles.is_none() && a.group_only.is_none() {
         return Err(Error::flag(
             "--vcd",
-            "a frame's waveforms would be tens of GB: choose one group with --group-only K",
+            "a frame's waveforms would be tens of GB: choose one group with --group-only K, \
+             cycles of it with --wave-cycles A..B, or tiles with --wave-tiles A..B",
         )
         .into());
     }
+    if w.cycles.is_some() && a.group_only.is_none() {
+        return Err(Error::flag(
+            "--wave-cycles",
+            "cycles count from each group's reset: choose the group with --group-only K",
+        )
+        .into());
+    }
+    w.span()?;
     if a.jobs == Some(0) {
         return Err(Error::flag("--jobs", "0 threads run nothing: give at least 1").into());
     }
-    if !(a.clock_mhz.is_finite() && a.clock_mhz > 0.0) {
-        return Err(Error::flag(
-            "--clock-mhz",
-            format!("{}: a clock is a positive frequency", a.clock_mhz),
-        )
-        .into());
-    }
+    w.clock()?;
     if a.watchdog == 0 {
         return Err(Error::flag("--watchdog", "0 cycles stops every run at once").into());
     }
@@ -126,30 +153,39 @@ struct Shared<'a> {
     rcx: RayCasterCtx<'a>,
     eye: Vec<Vec<Vec<u32>>>,
     watchdog: u64,
-    repro: String,
+    repro: CommandLine,
     mutation: Option<pm_model::hw::controller::ControllerMutation>,
+    clock: WaveClock,
 }
 
-/// Cycles of waveforms written before a mismatch.
-pub const WAVE_WINDOW: u64 = 2000;
-
-/// Run one group; `waves`: write both units' waveforms into this folder from this cycle on.
+/// Run one group; `waves`: write both units' waveforms of these cycles into this folder.
 fn run_group(
     sh: &Shared<'_>,
     group: usize,
     tile0: u32,
     n: usize,
     stop: &AtomicBool,
-    waves: Option<(&Path, u64)>,
+    waves: Option<(&Path, std::ops::Range<u64>)>,
 ) -> Result<GroupRecord> {
     let mut cm = Controller::new();
     cm.mutation = sh.mutation;
     let gm = real_model_n(PG_PROCESSORS);
     let (mut c, mut g) = match waves {
-        Some((d, from)) => {
-            let (c, fc) = Pair::traced(cm, &PM_CONTROLLER, &d.join("pm_controller"), from)?;
-            let (g, fg) =
-                Pair::traced(gm, &PM_PHOTON_GATHERER, &d.join("pm_photon_gatherer"), from)?;
+        Some((d, span)) => {
+            let (c, fc) = Pair::traced(
+                cm,
+                &PM_CONTROLLER,
+                &d.join("pm_controller"),
+                span.clone(),
+                sh.clock,
+            )?;
+            let (g, fg) = Pair::traced(
+                gm,
+                &PM_PHOTON_GATHERER,
+                &d.join("pm_photon_gatherer"),
+                span,
+                sh.clock,
+            )?;
             for f in fc.iter().chain(&fg) {
                 println!("waveform: {}", f.display());
             }
@@ -173,8 +209,13 @@ fn run_group(
         sh.watchdog,
     )
     .map_err(pm_model::Error::from)?;
+    let repro = match sh.repro.words().iter().any(|w| w == "--group-only") {
+        true => sh.repro.clone(),
+        false => sh.repro.clone().opt("--group-only", group),
+    };
     let opts = Options {
-        repro: format!("{} --group-only {group}", sh.repro),
+        repro: repro.to_string(),
+        clock: sh.clock,
         ..Options::default()
     };
     let mut cprev = vec![0u32; c.out.len()];
@@ -292,11 +333,7 @@ pub fn cosim_frame(a: &FrameArgs) -> Result<ExitCode> {
     let bvh = scene.bvh();
     let rc = pm_model::ray_caster::trace::RayCaster::new(&scene, &bvh);
     let run = scene.run();
-    let mut repro = format!("pmsim cosim frame {} --size {w}x{h}", a.scene.display());
-    for s in &sets {
-        repro.push_str(&format!(" --set {s}"));
-    }
-    repro.push_str(&format!(" --group {} --seed {}", a.group, a.seed));
+    let repro = a.command_line();
     let sh = Shared {
         setup: CtrlSetup {
             ctrl,
@@ -317,7 +354,35 @@ pub fn cosim_frame(a: &FrameArgs) -> Result<ExitCode> {
         watchdog: a.watchdog,
         repro,
         mutation: a.ctrl_mutation,
+        clock: a.waves.clock()?,
     };
+    let wave_dir = a.waves.dir.clone().unwrap_or_else(|| a.out.join("waves"));
+    // The groups traced during their run, and which of their cycles.
+    let traced = |gi: usize| -> Option<std::ops::Range<u64>> {
+        let w = &a.waves;
+        if let Some(t) = &w.tiles {
+            let (lo, hi) = (gi as u64 * group as u64, (gi as u64 + 1) * group as u64);
+            return (t.start < hi && lo < t.end).then_some(0..u64::MAX);
+        }
+        if a.group_only == Some(gi) {
+            if let Some(c) = &w.cycles {
+                return Some(c.clone());
+            }
+            if w.dir.is_some() {
+                return Some(0..u64::MAX);
+            }
+        }
+        None
+    };
+    if let Some(t) = &a.waves.tiles {
+        if t.end > tiles as u64 {
+            return Err(Error::flag(
+                "--wave-tiles",
+                format!("{}..{}: the frame has tiles 0..{tiles}", t.start, t.end),
+            )
+            .into());
+        }
+    }
 
     let jobs = a
         .jobs
@@ -343,16 +408,29 @@ pub fn cosim_frame(a: &FrameArgs) -> Result<ExitCode> {
                     break;
                 }
                 let t = std::time::Instant::now();
-                let waves = a.vcd.as_deref().map(|d| (d, 0));
-                let r = run_group(&sh, gi, t0, n, &stop, waves);
+                let gdir = wave_dir.join(format!("group-{gi}"));
+                let span = traced(gi);
+                let r = run_group(
+                    &sh,
+                    gi,
+                    t0,
+                    n,
+                    &stop,
+                    span.clone().map(|s| (gdir.as_path(), s)),
+                );
                 // The window before a mismatch, always: the group again (it is deterministic),
-                // with both units traced for the last cycles.
-                if a.vcd.is_none() {
-                    if let Ok(Some(f)) = r.as_ref().map(|o| o.mismatch_cycle) {
-                        let d = a.out.join("waves").join(format!("group-{gi}"));
-                        let from = f.saturating_sub(WAVE_WINDOW - 1);
+                // with both units traced for the last cycles (into mismatch/ if the group's
+                // span was traced).
+                if let Ok(Some(f)) = r.as_ref().map(|o| o.mismatch_cycle) {
+                    let from = f.saturating_sub(WAVE_WINDOW - 1);
+                    if span.as_ref().is_none_or(|s| s.start > from || s.end <= f) {
+                        let d = match span {
+                            Some(_) => gdir.join("mismatch"),
+                            None => gdir.clone(),
+                        };
                         let never = AtomicBool::new(false);
-                        let note = match run_group(&sh, gi, t0, n, &never, Some((&d, from))) {
+                        let note = match run_group(&sh, gi, t0, n, &never, Some((&d, from..f + 1)))
+                        {
                             Ok(_) => format!(
                                 "waveforms of cycles {from}..={f} of both units in {}",
                                 d.display()
@@ -401,7 +479,7 @@ pub fn cosim_frame(a: &FrameArgs) -> Result<ExitCode> {
         group_tiles: a.group,
         groups_total: all_groups,
         shard: a.shard.map_or([0, 1], |(i, n)| [i, n]),
-        clock_mhz: a.clock_mhz,
+        clock_mhz: a.waves.clock_mhz,
         groups: recs,
     };
     part::write_part(&a.out, &part)?;

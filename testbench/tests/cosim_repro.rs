@@ -1,0 +1,152 @@
+//! Repro lines that paste (`crate::harness::repro`): a failing `pmsim cosim` prints the whole
+//! command that reproduces it; this test runs `pmsim` as a user would, takes the printed repro
+//! line, runs it as printed (split by a POSIX shell's rules), and checks that it fails at the
+//! same cycle of the same unit. The failure is a deliberate fault in the model
+//! (`--mutate-controller`, `--inject-flip`), so the RTL is right and the checker must say so.
+//! Also: a passing run's waveforms of a chosen cycle range (`--wave-cycles`) are written, with
+//! times in the clock's period (`--clock-mhz`).
+#![cfg(pm_rtl)]
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+/// A fresh working folder (the cosim commands write `out/` relative to it).
+fn workdir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("pm_repro_{}_{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// Run `pmsim` with `args` in `dir`: (success, stdout).
+fn pmsim(dir: &Path, args: &[String]) -> (bool, String) {
+    let o = Command::new(env!("CARGO_BIN_EXE_pmsim"))
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .unwrap();
+    let out = String::from_utf8_lossy(&o.stdout).to_string();
+    let err = String::from_utf8_lossy(&o.stderr).to_string();
+    assert!(!err.contains("panicked"), "{err}");
+    (o.status.success(), format!("{out}\n{err}"))
+}
+
+/// The (unit, cycle) of the first `LOCKSTEP MISMATCH in UNIT at cycle C` line.
+fn mismatch(out: &str) -> (String, u64) {
+    let l = out
+        .lines()
+        .find_map(|l| l.trim().strip_prefix("LOCKSTEP MISMATCH in "))
+        .unwrap_or_else(|| panic!("no mismatch report in:\n{out}"));
+    let (unit, cycle) = l.split_once(" at cycle ").unwrap();
+    (unit.to_string(), cycle.trim().parse().unwrap())
+}
+
+/// The repro line's words after `pmsim` (the comment after `#` dropped).
+fn repro(out: &str) -> Vec<String> {
+    let l = out
+        .lines()
+        .find_map(|l| l.trim().strip_prefix("repro: "))
+        .unwrap_or_else(|| panic!("no repro line in:\n{out}"));
+    let cmd = l.split(" #").next().unwrap();
+    let words = shlex::split(cmd).unwrap_or_else(|| panic!("does not parse: {cmd}"));
+    assert_eq!(words[0], "pmsim", "{cmd}");
+    words[1..].to_vec()
+}
+
+fn small(scene: &str) -> Vec<String> {
+    [
+        scene,
+        "--size",
+        "16x16",
+        "--set",
+        "final_gather_rays=2",
+        "--set",
+        "global_photons=2000",
+        "--set",
+        "caustic_photons=2000",
+    ]
+    .map(String::from)
+    .to_vec()
+}
+
+fn check_repro(name: &str, first: Vec<String>) {
+    let dir = workdir(name);
+    let (ok, out) = pmsim(&dir, &first);
+    assert!(!ok, "the faulty run passed:\n{out}");
+    let at = mismatch(&out);
+    let again = repro(&out);
+    assert_ne!(
+        again, first,
+        "the repro line should be complete, not the input echoed"
+    );
+    let (ok2, out2) = pmsim(&dir, &again);
+    assert!(!ok2, "the repro line passed:\n{out2}");
+    assert_eq!(mismatch(&out2), at, "{out2}");
+    // The repro line of the repro is the same line.
+    assert_eq!(repro(&out2), again);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_controller_repro_line_reproduces_the_mismatch() {
+    let scene = root().join("scenes/cornell_box.toml");
+    let mut a = vec!["cosim".to_string(), "controller".to_string()];
+    a.extend(small(&scene.display().to_string()));
+    a.extend(["--mutate-controller", "hash-dim"].map(String::from));
+    check_repro("ctrl", a);
+}
+
+#[test]
+fn a_frame_repro_line_reproduces_the_mismatch() {
+    let scene = root().join("scenes/cornell_box.toml");
+    let mut a = vec!["cosim".to_string(), "frame".to_string()];
+    a.extend(small(&scene.display().to_string()));
+    a.extend(["--mutate-controller", "wacc-bit", "--jobs", "1"].map(String::from));
+    check_repro("frame", a);
+}
+
+/// A passing run with `--wave-cycles` writes both sides' waves of exactly those cycles, at the
+/// clock's period (5 ns at 200 MHz, 1 ns at 1000 MHz), and the window folder stays empty.
+#[test]
+fn a_passing_run_writes_the_waves_asked_for_in_the_clocks_time() {
+    let scene = root().join("scenes/cornell_box.toml");
+    let dir = workdir("waves");
+    let mut a = vec!["cosim".to_string(), "controller".to_string()];
+    a.extend(small(&scene.display().to_string()));
+    a.extend(
+        [
+            "--vcd",
+            "w",
+            "--wave-cycles",
+            "100..150",
+            "--clock-mhz",
+            "1000",
+        ]
+        .map(String::from),
+    );
+    let (ok, out) = pmsim(&dir, &a);
+    assert!(ok, "{out}");
+    for side in ["rtl.vcd", "model.vcd"] {
+        let f = dir.join("w").join(side);
+        let text = std::fs::read_to_string(&f).unwrap();
+        let times: Vec<u64> = text
+            .lines()
+            .filter_map(|l| l.strip_prefix('#'))
+            .map(|t| t.parse().unwrap())
+            .collect();
+        // Cycle c at c ns with the clock low and c ns + 500 ps at the rising edge.
+        assert_eq!(times.first(), Some(&100_000), "{}", f.display());
+        assert_eq!(times.last(), Some(&149_500), "{}", f.display());
+        assert!(
+            text.contains("1ps") || text.contains("1 ps"),
+            "{}",
+            f.display()
+        );
+    }
+    assert!(!dir.join("w/mismatch").exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}
