@@ -1097,6 +1097,7 @@ impl CycleModel for Controller {
 
     fn trace_values(&self, values: &mut Vec<u64>) {
         let r = &self.r;
+        values.clear();
         values.extend([
             r.phase as u64,
             r.cur as u64,
@@ -1160,6 +1161,17 @@ mod tests {
             assert_eq!(hv, hash24(seed, tile, ofs, ray as u16, Dim::V));
             assert_eq!(hc, hash24(seed, tile, ofs, ray as u16, Dim::Cell));
         }
+    }
+
+    /// One value per traced signal, however often it is asked (the harness reuses one buffer
+    /// every cycle; appending made a run's memory grow with its length).
+    #[test]
+    fn trace_values_replace_the_buffer() {
+        let m = Controller::new();
+        let mut v = vec![7u64; 3];
+        m.trace_values(&mut v);
+        m.trace_values(&mut v);
+        assert_eq!(v.len(), m.trace_signals().len());
     }
 
     /// The golden tile loop's `rgb16` of the decoded `W_acc` (tile.rs step 3).

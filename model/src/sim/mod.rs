@@ -272,7 +272,8 @@ pub trait CycleModel {
     fn trace_signals(&self) -> Vec<TraceSignal> {
         Vec::new()
     }
-    /// Current values of [`CycleModel::trace_signals`], in the same order.
+    /// Current values of [`CycleModel::trace_signals`], in the same order; `values` is
+    /// replaced (cleared first), so a caller may reuse one buffer every cycle.
     fn trace_values(&self, _values: &mut Vec<u64>) {}
     /// A multi-line description of the state, for stuck-state (watchdog) reports.
     fn describe(&self) -> String {

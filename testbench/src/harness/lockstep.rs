@@ -343,6 +343,7 @@ pub fn run(
         model.tick(&inp);
         if record_post {
             model.eval(&inp, &mut post);
+            trace.clear();
             model.trace_values(&mut trace);
             if let Some(v) = &mut model_vcd {
                 v.cycle(cycle, &inp, &out_m, &post, &trace)?;
@@ -754,6 +755,7 @@ impl<M: CycleModel> Pair<M> {
         self.model.tick(&self.inp);
         if let Some((v, post, trace)) = &mut self.vcd {
             self.model.eval(&self.inp, post);
+            trace.clear();
             self.model.trace_values(trace);
             // A waveform that cannot be written is not a mismatch: the waves stop, and
             // `finish` reports why.

@@ -153,7 +153,8 @@ struct Shared<'a> {
     rcx: RayCasterCtx<'a>,
     eye: Vec<Vec<Vec<u32>>>,
     watchdog: u64,
-    repro: CommandLine,
+    /// The command's arguments, for each group's repro line.
+    args: &'a FrameArgs,
     mutation: Option<pm_model::hw::controller::ControllerMutation>,
     clock: WaveClock,
 }
@@ -209,10 +210,13 @@ fn run_group(
         sh.watchdog,
     )
     .map_err(pm_model::Error::from)?;
-    let repro = match sh.repro.words().iter().any(|w| w == "--group-only") {
-        true => sh.repro.clone(),
-        false => sh.repro.clone().opt("--group-only", group),
-    };
+    // The group alone repeats the failure (its cycles count from its own reset).
+    let repro = FrameArgs {
+        group_only: Some(group),
+        shard: None,
+        ..sh.args.clone()
+    }
+    .command_line();
     let opts = Options {
         repro: repro.to_string(),
         clock: sh.clock,
@@ -333,7 +337,6 @@ pub fn cosim_frame(a: &FrameArgs) -> Result<ExitCode> {
     let bvh = scene.bvh();
     let rc = pm_model::ray_caster::trace::RayCaster::new(&scene, &bvh);
     let run = scene.run();
-    let repro = a.command_line();
     let sh = Shared {
         setup: CtrlSetup {
             ctrl,
@@ -352,7 +355,7 @@ pub fn cosim_frame(a: &FrameArgs) -> Result<ExitCode> {
         },
         eye,
         watchdog: a.watchdog,
-        repro,
+        args: a,
         mutation: a.ctrl_mutation,
         clock: a.waves.clock()?,
     };
