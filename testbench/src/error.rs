@@ -30,6 +30,9 @@ pub enum Error {
     /// A stimulus whose work did not get through in the cycles it was given.
     #[error("{what} did not get through in {cycles} cycles")]
     Stuck { what: &'static str, cycles: u64 },
+    /// A waveform file that cannot be read or rewritten (`--fst`).
+    #[error("{}: {msg}", path.display())]
+    Wave { path: PathBuf, msg: String },
     /// A model error (a recording, scene, image, packet ...), with its own message.
     #[error(transparent)]
     Model(#[from] pm_model::Error),

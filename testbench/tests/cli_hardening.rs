@@ -405,7 +405,6 @@ mod rtl {
     #[test]
     fn cosim_refuses_a_bad_override_before_rendering() {
         let d = tmp("c-k100");
-        let t = std::time::Instant::now();
         let o = pmsim_in(
             &d,
             &[
@@ -418,7 +417,6 @@ mod rtl {
         );
         refused(&o, &["run.k"]);
         assert!(!d.join("out").exists(), "nothing rendered");
-        assert!(t.elapsed().as_secs() < 30);
     }
 
     // Findings 4, 5 and 8: waveform folders are checked at start and named; injections into

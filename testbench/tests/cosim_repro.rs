@@ -4,7 +4,7 @@
 //! same cycle of the same unit. The failure is a deliberate fault in the model
 //! (`--mutate-controller`, `--inject-flip`), so the RTL is right and the checker must say so.
 //! Also: a passing run's waveforms of a chosen cycle range (`--wave-cycles`) are written, with
-//! times in the clock's period (`--clock-mhz`).
+//! times in the clock's period (`--clock-mhz`), and as FST (`--fst`) they hold what the VCDs hold.
 #![cfg(pm_rtl)]
 
 use std::path::{Path, PathBuf};
@@ -148,5 +148,79 @@ fn a_passing_run_writes_the_waves_asked_for_in_the_clocks_time() {
         );
     }
     assert!(!dir.join("w/mismatch").exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Every signal's changes (time, bits) as an independent reader (`wellen`) reads a VCD or FST
+/// file, repeated values dropped (the FST writer keeps only changes), and a leading unknown
+/// value at time 0 dropped.
+fn changes(path: &Path) -> std::collections::BTreeMap<String, Vec<(u64, String)>> {
+    let mut w = wellen::simple::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let vars: Vec<(String, wellen::SignalRef)> = {
+        let h = w.hierarchy();
+        h.iter_vars()
+            .map(|v| (v.full_name(h), v.signal_ref()))
+            .collect()
+    };
+    let mut refs: Vec<_> = vars.iter().map(|v| v.1).collect();
+    refs.sort();
+    refs.dedup();
+    w.load_signals(&refs);
+    let times = w.time_table().to_vec();
+    vars.into_iter()
+        .map(|(name, r)| {
+            let s = w.get_signal(r).unwrap();
+            let mut list: Vec<(u64, String)> = Vec::new();
+            for (i, v) in s.iter_changes() {
+                let b = v.to_bit_string().unwrap();
+                // An FST starts at time 0: before a span's first cycle its signals are x.
+                if list.is_empty() && times[i as usize] == 0 && b.bytes().all(|c| c == b'x') {
+                    continue;
+                }
+                if list.last().map(|l| &l.1) != Some(&b) {
+                    list.push((times[i as usize], b));
+                }
+            }
+            (name, list)
+        })
+        .collect()
+}
+
+/// `--fst DIR` writes the waveforms `--vcd DIR` writes, as FST: read back by an independent
+/// reader, both sides' files hold the same signals (names, hierarchy) with the same changes at
+/// the same times, and no VCD is left behind.
+#[test]
+fn fst_files_hold_what_the_vcds_hold() {
+    let scene = root().join("scenes/cornell_box.toml");
+    let dir = workdir("fst");
+    let run = |flag: &str, sub: &str| {
+        let mut a = vec!["cosim".to_string(), "controller".to_string()];
+        a.extend(small(&scene.display().to_string()));
+        a.extend([flag, sub, "--wave-cycles", "100..900"].map(String::from));
+        let (ok, out) = pmsim(&dir, &a);
+        assert!(ok, "{out}");
+        out
+    };
+    run("--vcd", "v");
+    let out = run("--fst", "f");
+    for side in ["rtl", "model"] {
+        let fst = dir.join("f").join(format!("{side}.fst"));
+        assert!(out.contains(&fst.file_name().unwrap().to_string_lossy().to_string()));
+        assert!(!dir.join("f").join(format!("{side}.vcd")).exists());
+        let want = changes(&dir.join("v").join(format!("{side}.vcd")));
+        let got = changes(&fst);
+        assert!(want.len() > 20, "{side}: {} signals", want.len());
+        assert_eq!(
+            want.keys().collect::<Vec<_>>(),
+            got.keys().collect::<Vec<_>>(),
+            "{side}"
+        );
+        let mut moving = 0;
+        for (name, w) in &want {
+            assert_eq!(w, &got[name], "{side}: {name}");
+            moving += (w.len() > 1) as usize;
+        }
+        assert!(moving > 5, "{side}: only {moving} signals change");
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }

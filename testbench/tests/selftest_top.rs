@@ -8,6 +8,7 @@ use pm_model::hw::selftest_top::SelftestTop;
 use pm_model::params::Params;
 use pm_model::sim::{CycleModel, PortMap};
 use pm_testbench::harness::lockstep::{run, Injection, Options, Stimulus, VcdMode};
+use pm_testbench::harness::vcd::WaveClock;
 use pm_testbench::stim::selftest_top::SelftestStim;
 use pm_testbench::verilated::PM_SELFTEST_TOP;
 use std::collections::BTreeSet;
@@ -229,9 +230,12 @@ fn window_waveforms_cover_the_cycles_before_a_mismatch() {
     assert_eq!(o.mismatch.as_ref().map(|m| m.cycle), Some(3000));
     let (rtl, r0, r1) = vcd_vars(&dir.join("rtl.vcd"));
     let (model, m0, m1) = vcd_vars(&dir.join("model.vcd"));
-    // Same window: cycles 2951..=3000, 10 ps per cycle, the edge at +5.
-    assert_eq!((m0, m1), (29510, 30005));
-    assert_eq!((r0, r1), (29510, 30005));
+    // Same window: cycles 2951..=3000, one clock period per cycle (5 ns at the default
+    // 200 MHz), the rising edge half a period in.
+    let c = WaveClock::default();
+    assert_eq!((m0, m1), (c.low(2951), c.high(3000)));
+    assert_eq!((m0, m1), (14_755_000, 15_002_500));
+    assert_eq!((r0, r1), (m0, m1));
     // Every signal of the model's trace exists in the RTL's, same path and width.
     let missing: Vec<_> = model.difference(&rtl).collect();
     assert!(
@@ -261,8 +265,9 @@ fn full_waveforms_of_a_passing_run() {
     assert!(o.passed());
     let (rtl, r0, r1) = vcd_vars(&dir.join("rtl.vcd"));
     let (model, m0, m1) = vcd_vars(&dir.join("model.vcd"));
-    assert_eq!((r0, r1), (0, 2995));
-    assert_eq!((m0, m1), (0, 2995));
+    let c = WaveClock::default();
+    assert_eq!((r0, r1), (0, c.high(299)));
+    assert_eq!((m0, m1), (0, 1_497_500));
     assert!(model.is_subset(&rtl));
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -72,6 +72,10 @@ pub struct Args {
     /// traces every cycle of the --group-only group.
     #[arg(long, value_name = "DIR")]
     pub vcd: Option<PathBuf>,
+    /// As --vcd, the files as FST (DIR/rtl.fst, DIR/model.fst): smaller, and opened faster by
+    /// GTKWave and Surfer.
+    #[arg(long, value_name = "DIR", conflicts_with = "vcd")]
+    pub fst: Option<PathBuf>,
     /// Waveforms of cycles A..B (half-open) of the run (frame: of the --group-only group).
     #[arg(long, value_name = "A..B")]
     pub wave_cycles: Option<String>,
@@ -127,10 +131,11 @@ impl Args {
     fn waves(&self) -> Result<WaveArgs> {
         let span = |flag, s: &Option<String>| s.as_deref().map(|s| parse_span(flag, s)).transpose();
         Ok(WaveArgs {
-            dir: self.vcd.clone(),
+            dir: self.vcd.clone().or_else(|| self.fst.clone()),
             cycles: span("--wave-cycles", &self.wave_cycles)?,
             tiles: span("--wave-tiles", &self.wave_tiles)?,
             clock_mhz: self.clock_mhz,
+            fst: self.fst.is_some(),
         })
     }
 

@@ -73,6 +73,10 @@ pub fn run(a: &Args) -> Result<ExitCode> {
             .into());
         }
     }
+    // The folder is checked before the run, so that a mismatch's window can be written.
+    if let Some(d) = &a.vcd {
+        pm_testbench::harness::vcd::check_dir(d)?;
+    }
     let vcd_mode = match (&a.vcd, a.vcd_window) {
         (None, _) => VcdMode::Off,
         (Some(d), None) => VcdMode::Full(d.clone()),

@@ -8,7 +8,7 @@
 //! streams itself, the finished pixels against the golden render's image bit for bit.
 
 use crate::error::Error;
-use crate::harness::lockstep::{self, Injection, Options, Stimulus, VcdMode};
+use crate::harness::lockstep::{self, Injection, Options, Stimulus};
 use crate::harness::repro::CommandLine;
 use crate::harness::vcd::WaveArgs;
 use crate::stim::controller::{
@@ -127,7 +127,9 @@ pub fn cosim_controller(a: &CosimArgs) -> Result<ExitCode> {
         .waves
         .mode(std::path::Path::new("out/cosim/controller/waves"))?;
     let clock = a.waves.clock()?;
-    if let VcdMode::Window(d, _) | VcdMode::Span { dir: d, .. } = &vcd {
+    // A folder the user named is checked now; the default one is made when a mismatch
+    // needs it (a refused run leaves nothing behind).
+    if let Some(d) = &a.waves.dir {
         crate::harness::vcd::check_dir(d)?;
     }
     // The scene fixes the controller's configuration (N_FG, seed, bins); with --streams its
@@ -268,6 +270,7 @@ pub fn cosim_controller(a: &CosimArgs) -> Result<ExitCode> {
         inject: a.inject.clone(),
         repro: a.command_line().to_string(),
         clock,
+        fst: a.waves.fst,
         ..Options::default()
     };
     let mutation = a.mutation;

@@ -525,7 +525,9 @@ pub fn cosim_gatherer(a: &CosimArgs) -> Result<ExitCode> {
     check_flags(a)?;
     let vcd = a.waves.mode(Path::new("out/cosim/gatherer/waves"))?;
     let clock = a.waves.clock()?;
-    if let VcdMode::Window(d, _) | VcdMode::Span { dir: d, .. } = &vcd {
+    // A folder the user named is checked now; the default one is made when a mismatch
+    // needs it (a refused run leaves nothing behind).
+    if let Some(d) = &a.waves.dir {
         crate::harness::vcd::check_dir(d)?;
     }
     let dir = recording(
@@ -592,6 +594,7 @@ pub fn cosim_gatherer(a: &CosimArgs) -> Result<ExitCode> {
         inject: a.inject.clone(),
         repro: a.command_line().to_string(),
         clock,
+        fst: a.waves.fst,
         ..Options::default()
     };
     let r = run_tiles_with(tiles.clone(), cfg.clone(), opts.clone(), &procs)?;

@@ -129,6 +129,8 @@ pub struct Options {
     pub repro: String,
     /// The clock the waveforms' times follow.
     pub clock: WaveClock,
+    /// Waveforms as FST (`--fst`): the VCDs are rewritten when they are complete.
+    pub fst: bool,
 }
 
 impl Default for Options {
@@ -140,6 +142,7 @@ impl Default for Options {
             inject: None,
             repro: String::new(),
             clock: WaveClock::default(),
+            fst: false,
         }
     }
 }
@@ -278,9 +281,10 @@ pub fn run(
     opts: &Options,
 ) -> anyhow::Result<Outcome> {
     Rtl::check_ports(fns, model.ports())?;
-    // The waveform folder is checked before the run, so that a mismatch's waveforms can be
-    // written when it comes.
-    if let VcdMode::Full(dir) | VcdMode::Window(dir, _) | VcdMode::Span { dir, .. } = &opts.vcd {
+    // A folder written during the run is checked before it. A mismatch window's folder is
+    // made when the window is written, after the report (the commands check a folder the user
+    // named at their start).
+    if let VcdMode::Full(dir) | VcdMode::Span { dir, .. } = &opts.vcd {
         crate::harness::vcd::check_dir(dir)?;
     }
     let traced = matches!(opts.vcd, VcdMode::Full(_) | VcdMode::Span { .. });
@@ -389,6 +393,13 @@ pub fn run(
                     Err(e) => vcd_error = Some(format!("{e:#}")),
                 }
             }
+            let files = match crate::harness::fst::as_asked(files, opts.fst) {
+                Ok(f) => f,
+                Err(e) => {
+                    vcd_error = Some(format!("{e:#}"));
+                    Vec::new()
+                }
+            };
             return Ok(Outcome {
                 cycles: cycle + 1,
                 mismatch: Some(Box::new(m)),
@@ -418,7 +429,7 @@ pub fn run(
             return Ok(Outcome {
                 cycles: cycle + 1,
                 mismatch: None,
-                files,
+                files: crate::harness::fst::as_asked(files, opts.fst)?,
                 vcd_error: None,
                 injected,
                 transactions: hs.totals(),
@@ -433,7 +444,7 @@ pub fn run(
     Ok(Outcome {
         cycles: opts.cycles,
         mismatch: None,
-        files,
+        files: crate::harness::fst::as_asked(files, opts.fst)?,
         vcd_error: None,
         injected,
         transactions: hs.totals(),

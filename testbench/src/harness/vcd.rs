@@ -222,7 +222,7 @@ impl ModelVcd {
     }
 }
 
-/// The waveforms a co-simulation is asked for (`--vcd DIR`, `--wave-cycles A..B`,
+/// The waveforms a co-simulation is asked for (`--vcd DIR` or `--fst DIR`, `--wave-cycles A..B`,
 /// `--wave-tiles A..B`, `--clock-mhz F`; the same flags on every `pmsim cosim` command). The
 /// window of [`WAVE_WINDOW`] cycles before a mismatch is always written (into `dir`, or the
 /// command's default folder, or with a span `dir/mismatch/`); a span is written whether the run
@@ -233,6 +233,8 @@ pub struct WaveArgs {
     pub cycles: Option<std::ops::Range<u64>>,
     pub tiles: Option<std::ops::Range<u64>>,
     pub clock_mhz: f64,
+    /// FST instead of VCD (`--fst DIR` for `--vcd DIR`; `harness/fst.rs`).
+    pub fst: bool,
 }
 
 /// Cycles of waveforms written before a mismatch.
@@ -245,6 +247,7 @@ impl Default for WaveArgs {
             cycles: None,
             tiles: None,
             clock_mhz: WaveClock::DEFAULT_MHZ,
+            fst: false,
         }
     }
 }
@@ -295,7 +298,8 @@ impl WaveArgs {
         c: crate::harness::repro::CommandLine,
     ) -> crate::harness::repro::CommandLine {
         let range = |r: &std::ops::Range<u64>| format!("{}..{}", r.start, r.end);
-        c.opt_some("--vcd", self.dir.as_ref().map(|d| d.display()))
+        let folder = if self.fst { "--fst" } else { "--vcd" };
+        c.opt_some(folder, self.dir.as_ref().map(|d| d.display()))
             .opt_some("--wave-cycles", self.cycles.as_ref().map(range))
             .opt_some("--wave-tiles", self.tiles.as_ref().map(range))
             .opt_ne("--clock-mhz", self.clock_mhz, WaveClock::DEFAULT_MHZ)

@@ -121,7 +121,7 @@ fn check_flags(a: &FrameArgs) -> Result<()> {
     let w = &a.waves;
     if w.dir.is_some() && w.cycles.is_none() && w.tiles.is_none() && a.group_only.is_none() {
         return Err(Error::flag(
-            "--vcd",
+            if w.fst { "--fst" } else { "--vcd" },
             "a frame's waveforms would be tens of GB: choose one group with --group-only K, \
              cycles of it with --wave-cycles A..B, or tiles with --wave-tiles A..B",
         )
@@ -171,6 +171,7 @@ fn run_group(
     let mut cm = Controller::new();
     cm.mutation = sh.mutation;
     let gm = real_model_n(PG_PROCESSORS);
+    let mut wave_files = Vec::new();
     let (mut c, mut g) = match waves {
         Some((d, span)) => {
             let (c, fc) = Pair::traced(
@@ -187,9 +188,7 @@ fn run_group(
                 span,
                 sh.clock,
             )?;
-            for f in fc.iter().chain(&fg) {
-                println!("waveform: {}", f.display());
-            }
+            wave_files.extend(fc.into_iter().chain(fg));
             (c, g)
         }
         None => (
@@ -259,6 +258,11 @@ fn run_group(
     }
     c.finish()?;
     g.finish()?;
+    for f in crate::harness::fst::as_asked(wave_files, sh.args.waves.fst)? {
+        if f.exists() {
+            println!("waveform: {}", f.display());
+        }
+    }
     out.cycles = cycle;
     out.pg_bytes = bus.pg_bytes(&g.out);
     out.mem = bus.mem_stats();
