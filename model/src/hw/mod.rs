@@ -1,6 +1,7 @@
 //! RTL-style cycle models of the SystemVerilog blocks, one file per RTL module: the cycle model
-//! of `rtl/pm_X.sv` is `hw/X.rs` (docs/architecture.md states the rule and maps every block to
-//! its functional model, stimulus and test). Each follows its block's timing cycle for cycle
+//! of `rtl/pm_X.sv` is `hw/X.rs`, with a large model's concepts in files beside it in `hw/X/`
+//! (docs/architecture.md states the rule and maps every block to its functional model,
+//! stimulus and test). Each follows its block's timing cycle for cycle
 //! (see each block's header comment); the untimed models stay with their unit
 //! ([`crate::gatherer`], [`crate::photon_map`], [`crate::controller`]).
 
