@@ -245,20 +245,9 @@ impl<'a> RayCaster<'a> {
         rng: &mut Stream,
         counts: &mut RayCounts,
     ) -> EyeSample {
-        let cam = self.scene.camera();
-        let d = cam.direction(px, py);
-        counts.eye += 1;
-        let (hit, omega_o, w, emitted) = self.follow(cam.position, d, 0.0, rng, counts, true);
-        let mut l = emitted;
-        if let Some(p) = &hit {
-            l += w * self.direct(p, shadow_rays, rng, counts);
-        }
-        EyeSample {
-            hit,
-            omega_o,
-            w_acc: w,
-            l_direct: l,
-        }
+        self.eye_by(px, py, rng, counts, |s, p, rng, c| {
+            s.direct(p, shadow_rays, rng, c)
+        })
     }
 
     /// Trace an eye ray from the camera through image position `(px, py)` whose `n_s` shadow
@@ -273,13 +262,29 @@ impl<'a> RayCaster<'a> {
         rng: &mut Stream,
         counts: &mut RayCounts,
     ) -> EyeSample {
+        self.eye_by(px, py, rng, counts, |s, p, _, c| {
+            s.direct_from(p, n_s.max(1), uv, c)
+        })
+    }
+
+    /// The eye ray through `(px, py)`, its direct light at the diffuse hit from `direct`
+    /// (called after the path's own draws from `rng`, so both kinds of eye sample draw in the
+    /// same order).
+    fn eye_by(
+        &self,
+        px: f64,
+        py: f64,
+        rng: &mut Stream,
+        counts: &mut RayCounts,
+        direct: impl FnOnce(&Self, &DiffusePoint, &mut Stream, &mut RayCounts) -> DVec3,
+    ) -> EyeSample {
         let cam = self.scene.camera();
         let d = cam.direction(px, py);
         counts.eye += 1;
         let (hit, omega_o, w, emitted) = self.follow(cam.position, d, 0.0, rng, counts, true);
         let mut l = emitted;
         if let Some(p) = &hit {
-            l += w * self.direct_from(p, n_s.max(1), uv, counts);
+            l += w * direct(self, p, rng, counts);
         }
         EyeSample {
             hit,

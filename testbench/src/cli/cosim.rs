@@ -139,6 +139,21 @@ impl Args {
         })
     }
 
+    /// The flags `cosim gatherer` and `cosim controller` share.
+    fn recorded(&self) -> Result<pm_testbench::cosim::recorded::Recorded> {
+        Ok(pm_testbench::cosim::recorded::Recorded {
+            scene: self.scene.clone(),
+            set: self.set.clone(),
+            streams: self.streams.clone(),
+            size: self.size.clone(),
+            tiles: self.tiles,
+            seed: self.seed,
+            waves: self.waves()?,
+            watchdog: self.watchdog,
+            inject: self.inject()?,
+        })
+    }
+
     fn mutation(&self) -> Result<Option<ControllerMutation>> {
         Ok(self
             .mutate_controller
@@ -173,15 +188,7 @@ pub fn run(a: &Args) -> Result<ExitCode> {
                 .into());
             }
             cosim_controller(&CtrlArgs {
-                scene: a.scene.clone(),
-                set: a.set.clone(),
-                streams: a.streams.clone(),
-                size: a.size.clone(),
-                tiles: a.tiles,
-                seed: a.seed,
-                waves: a.waves()?,
-                watchdog: a.watchdog,
-                inject: a.inject()?,
+                rec: a.recorded()?,
                 mutation: a.mutation()?,
             })
         }
@@ -233,18 +240,26 @@ pub fn run(a: &Args) -> Result<ExitCode> {
         )
         .into()),
         Unit::Gatherer => cosim_gatherer(&CosimArgs {
-            scene: a.scene.clone(),
-            set: a.set.clone(),
-            streams: a.streams.clone(),
-            size: a.size.clone(),
-            tiles: a.tiles,
-            seed: a.seed,
-            waves: a.waves()?,
-            watchdog: a.watchdog,
-            inject: a.inject()?,
+            rec: a.recorded()?,
             compare_fifo: !a.no_fifo_compare,
             double: a.double,
             max_requests: a.max_requests,
         }),
+    }
+}
+
+#[cfg(all(test, pm_rtl))]
+mod tests {
+    /// The flag's default is the one the repro lines leave out.
+    #[test]
+    fn the_watchdog_default_is_the_libraries() {
+        use clap::Parser;
+        #[derive(clap::Parser)]
+        struct Cmd {
+            #[command(flatten)]
+            a: super::Args,
+        }
+        let c = Cmd::parse_from(["cosim", "gatherer", "scene.toml"]);
+        assert_eq!(c.a.watchdog, pm_testbench::cosim::recorded::WATCHDOG);
     }
 }

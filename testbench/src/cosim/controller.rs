@@ -7,10 +7,10 @@
 //! against the recording (`ctrl_to_pg`, `ctrl_to_rc`) and, when this command renders the
 //! streams itself, the finished pixels against the golden render's image bit for bit.
 
+use crate::cosim::recorded::Recorded;
 use crate::error::Error;
-use crate::harness::lockstep::{self, Injection, Options, Stimulus};
+use crate::harness::lockstep::{self, Options, Stimulus};
 use crate::harness::repro::CommandLine;
-use crate::harness::vcd::WaveArgs;
 use crate::stim::controller::{
     check_against_recording, recorded_tiles, scene_config, Answers, ControllerStim,
     ControllerStimCfg,
@@ -29,16 +29,8 @@ use std::rc::Rc;
 /// What `pmsim cosim controller` was given.
 #[derive(Clone, Debug)]
 pub struct CosimArgs {
-    pub scene: PathBuf,
-    pub set: Vec<String>,
-    pub streams: Option<PathBuf>,
-    pub size: Option<String>,
-    pub tiles: Option<usize>,
-    pub seed: u64,
-    pub waves: WaveArgs,
-    pub watchdog: u64,
-    /// A bit of the model's outputs flipped (`--inject-flip`), to prove the checker.
-    pub inject: Option<Injection>,
+    /// The scene, its recording, seed, waves, watchdog and injection.
+    pub rec: Recorded,
     /// A deliberate fault in the cycle model (`--mutate-controller`), to prove the checker.
     pub mutation: Option<ControllerMutation>,
 }
@@ -46,17 +38,9 @@ pub struct CosimArgs {
 impl CosimArgs {
     /// The command that repeats this run (the mismatch report's repro line).
     pub fn command_line(&self) -> CommandLine {
-        let c = CommandLine::pmsim(&["cosim", "controller"])
-            .path(&self.scene)
-            .opt_some("--streams", self.streams.as_ref().map(|d| d.display()))
-            .opt_some("--size", self.size.as_deref())
-            .opts("--set", &self.set)
-            .opt_some("--tiles", self.tiles)
-            .opt("--seed", self.seed)
-            .opt_ne("--watchdog", self.watchdog, 50_000)
-            .opt_some("--inject-flip", self.inject.as_ref())
-            .opt_some("--mutate-controller", self.mutation.map(mutation_name));
-        self.waves.repro(c)
+        self.rec.command_line("controller", |c| {
+            c.opt_some("--mutate-controller", self.mutation.map(mutation_name))
+        })
     }
 }
 
@@ -93,13 +77,13 @@ pub fn mutation_name(m: ControllerMutation) -> &'static str {
 }
 
 fn check_flags(a: &CosimArgs) -> Result<()> {
-    if a.tiles == Some(0) {
+    if a.rec.tiles == Some(0) {
         return Err(Error::flag("--tiles", "0 tiles is no work: give at least 1").into());
     }
-    if a.watchdog == 0 {
+    if a.rec.watchdog == 0 {
         return Err(Error::flag("--watchdog", "0 cycles stops every run at once").into());
     }
-    if a.streams.is_some() && a.size.is_some() {
+    if a.rec.streams.is_some() && a.rec.size.is_some() {
         return Err(Error::flag(
             "--size",
             "is the size of the render that records the streams, and --streams replays an \
@@ -123,27 +107,22 @@ struct Counts {
 
 pub fn cosim_controller(a: &CosimArgs) -> Result<ExitCode> {
     check_flags(a)?;
-    let vcd = a
-        .waves
-        .mode(std::path::Path::new("out/cosim/controller/waves"))?;
-    let clock = a.waves.clock()?;
-    // A folder the user named is checked now; the default one is made when a mismatch
-    // needs it (a refused run leaves nothing behind).
-    if let Some(d) = &a.waves.dir {
-        crate::harness::vcd::check_dir(d)?;
-    }
+    let opts = Options {
+        cycles: u64::MAX,
+        ..a.rec.options("controller", &a.command_line())?
+    };
     // The scene fixes the controller's configuration (N_FG, seed, bins); with --streams its
     // [run] (and --set) must be the recording's.
-    let mut scene = pm_model::scene::load_with_run_overrides(&a.scene, &a.set)
+    let mut scene = pm_model::scene::load_with_run_overrides(&a.rec.scene, &a.rec.set)
         .map_err(|e| Error::Model(e.into()))?;
-    let size = a.size.as_deref().unwrap_or("32x32");
-    if a.streams.is_none() {
+    let size = a.rec.size.as_deref().unwrap_or("32x32");
+    if a.rec.streams.is_none() {
         let (w, h) = crate::study::sweep::parse_size(size)?;
         scene.set_image_size(w, h);
     }
     let (ctrl, ctrl_seed, bins, is, ic) =
         scene_config(&scene).context("pm_controller (stage 3)")?;
-    let (dir, img) = match &a.streams {
+    let (dir, img) = match &a.rec.streams {
         Some(d) => {
             let rec = streams::read(d).map_err(Error::from)?;
             if rec.params != pm_model::params::Params::HARDWARE {
@@ -171,7 +150,7 @@ pub fn cosim_controller(a: &CosimArgs) -> Result<ExitCode> {
     };
     let rec = read_recording(&dir)?;
     let all = rec.tiles.keys().max().map_or(0, |&t| t as usize + 1);
-    let n = match a.tiles {
+    let n = match a.rec.tiles {
         Some(n) if n > all => {
             return Err(Error::flag(
                 "--tiles",
@@ -183,14 +162,14 @@ pub fn cosim_controller(a: &CosimArgs) -> Result<ExitCode> {
         None => all,
     };
     let tiles = recorded_tiles(&rec, n as u32).with_context(|| dir.display().to_string())?;
-    let mut c = ControllerStimCfg::new(a.seed, ctrl);
+    let mut c = ControllerStimCfg::new(a.rec.seed, ctrl);
     c.ctrl_seed = ctrl_seed;
     c.bins = bins;
     c.is = is;
     c.ic = ic;
     c.caustic = rec.caustic;
     c.answers = Answers::Recorded;
-    c.watchdog = a.watchdog;
+    c.watchdog = a.rec.watchdog;
     let probe = ControllerStim::new(&Controller::new().ports().clone(), c.clone(), &tiles);
     let tiles_x = scene.camera().width / 16;
     let mut bad = Vec::new();
@@ -264,15 +243,6 @@ pub fn cosim_controller(a: &CosimArgs) -> Result<ExitCode> {
             k2.clone(),
         )) as Box<dyn Stimulus>
     };
-    let opts = Options {
-        cycles: u64::MAX,
-        vcd,
-        inject: a.inject.clone(),
-        repro: a.command_line().to_string(),
-        clock,
-        fst: a.waves.fst,
-        ..Options::default()
-    };
     let mutation = a.mutation;
     let fresh = move || {
         let mut m = Controller::new();
@@ -299,7 +269,7 @@ pub fn cosim_controller(a: &CosimArgs) -> Result<ExitCode> {
     if let Some(e) = &o.vcd_error {
         eprintln!("pmsim: error: the waveforms could not be written: {e}");
     }
-    if a.inject.is_some() && !o.injected && o.mismatch.is_none() {
+    if a.rec.inject.is_some() && !o.injected && o.mismatch.is_none() {
         eprintln!("warning: --inject-flip: the run ended before the injection's cycle");
     }
     for w in &k.wrong {

@@ -10,10 +10,10 @@
 //! per request at addresses derived from the request's position cell, served from a synthetic
 //! image), and every figure printed says which.
 
+use crate::cosim::recorded::Recorded;
 use crate::error::Error;
-use crate::harness::lockstep::{self, Injection, Options, Stimulus, VcdMode};
+use crate::harness::lockstep::{self, Options, Stimulus, VcdMode};
 use crate::harness::repro::CommandLine;
-use crate::harness::vcd::WaveArgs;
 use crate::stim::common::ReadyPattern;
 use crate::stim::photon_gatherer::{
     double_oracle, job_word, real_setup, synthetic_image, GathererCfg, GathererStim, Image, Oracle,
@@ -418,18 +418,8 @@ pub fn check_results(rec: &Recording, oracle: &Oracle, tiles: usize) -> Result<(
 
 /// Arguments of `pmsim cosim gatherer`.
 pub struct CosimArgs {
-    pub scene: PathBuf,
-    /// `[run]` overrides for the render that records the streams (`--set KEY=VALUE`).
-    pub set: Vec<String>,
-    pub streams: Option<PathBuf>,
-    /// Image size of the render that records the streams (`None`: 16x16).
-    pub size: Option<String>,
-    pub tiles: Option<usize>,
-    pub seed: u64,
-    pub waves: WaveArgs,
-    pub watchdog: u64,
-    /// A bit of the model's outputs flipped (`--inject-flip`), to prove the checker.
-    pub inject: Option<Injection>,
+    /// The scene (recording's size default 16x16), seed, waves, watchdog and injection.
+    pub rec: Recorded,
     pub compare_fifo: bool,
     /// Use the processor test double instead of the photon processors.
     pub double: bool,
@@ -440,35 +430,27 @@ pub struct CosimArgs {
 impl CosimArgs {
     /// The command that repeats this run (the mismatch report's repro line).
     pub fn command_line(&self) -> CommandLine {
-        let c = CommandLine::pmsim(&["cosim", "gatherer"])
-            .path(&self.scene)
-            .opt_some("--streams", self.streams.as_ref().map(|d| d.display()))
-            .opt_some("--size", self.size.as_deref())
-            .opts("--set", &self.set)
-            .opt_some("--tiles", self.tiles)
-            .opt("--seed", self.seed)
-            .opt_ne("--watchdog", self.watchdog, 50_000)
-            .opt_some("--inject-flip", self.inject.as_ref())
-            .switch("--no-fifo-compare", !self.compare_fifo)
-            .switch("--double", self.double)
-            .opt_some("--max-requests", self.max_requests);
-        self.waves.repro(c)
+        self.rec.command_line("gatherer", |c| {
+            c.switch("--no-fifo-compare", !self.compare_fifo)
+                .switch("--double", self.double)
+                .opt_some("--max-requests", self.max_requests)
+        })
     }
 }
 
 /// Refuse flags that would do no work or be ignored (docs/streams.md "cosim").
 fn check_flags(a: &CosimArgs) -> Result<()> {
-    if a.tiles == Some(0) {
+    if a.rec.tiles == Some(0) {
         return Err(Error::flag("--tiles", "0 tiles is no work: give at least 1").into());
     }
     if a.max_requests == Some(0) {
         return Err(Error::flag("--max-requests", "0 requests is no work: give at least 1").into());
     }
-    if a.watchdog == 0 {
+    if a.rec.watchdog == 0 {
         return Err(Error::flag("--watchdog", "0 cycles stops every run at once").into());
     }
-    if a.streams.is_some() {
-        if !a.set.is_empty() {
+    if a.rec.streams.is_some() {
+        if !a.rec.set.is_empty() {
             return Err(Error::flag(
                 "--set",
                 "changes the render that records the streams, and --streams replays an \
@@ -476,7 +458,7 @@ fn check_flags(a: &CosimArgs) -> Result<()> {
             )
             .into());
         }
-        if a.size.is_some() {
+        if a.rec.size.is_some() {
             return Err(Error::flag(
                 "--size",
                 "is the size of the render that records the streams, and --streams replays \
@@ -523,29 +505,23 @@ pub fn recording(
 
 pub fn cosim_gatherer(a: &CosimArgs) -> Result<ExitCode> {
     check_flags(a)?;
-    let vcd = a.waves.mode(Path::new("out/cosim/gatherer/waves"))?;
-    let clock = a.waves.clock()?;
-    // A folder the user named is checked now; the default one is made when a mismatch
-    // needs it (a refused run leaves nothing behind).
-    if let Some(d) = &a.waves.dir {
-        crate::harness::vcd::check_dir(d)?;
-    }
+    let opts = a.rec.options("gatherer", &a.command_line())?;
     let dir = recording(
-        &a.scene,
-        a.streams.as_deref(),
-        a.size.as_deref().unwrap_or("16x16"),
-        &a.set,
+        &a.rec.scene,
+        a.rec.streams.as_deref(),
+        a.rec.size.as_deref().unwrap_or("16x16"),
+        &a.rec.set,
     )?;
     let rec = streams::read(&dir).map_err(Error::from)?;
-    if a.streams.is_some() {
+    if a.rec.streams.is_some() {
         let named = Path::new(&rec.manifest.scene);
-        if named != a.scene {
+        if named != a.rec.scene {
             eprintln!(
                 "warning: {} was recorded from {}, not {} (the recording decides; the scene \
                  argument is not read with --streams)",
                 dir.display(),
                 rec.manifest.scene,
-                a.scene.display()
+                a.rec.scene.display()
             );
         }
     }
@@ -554,7 +530,7 @@ pub fn cosim_gatherer(a: &CosimArgs) -> Result<ExitCode> {
     if tiles.iter().all(|t| t.fg.is_empty() && t.req.is_empty()) {
         bail!("{}: no photon-gatherer requests recorded", dir.display());
     }
-    if let Some(n) = a.tiles {
+    if let Some(n) = a.rec.tiles {
         if n > tiles.len() {
             return Err(Error::flag(
                 "--tiles",
@@ -586,17 +562,9 @@ pub fn cosim_gatherer(a: &CosimArgs) -> Result<ExitCode> {
         procs.label()
     );
     let tiles = Rc::new(tiles);
-    let mut cfg = GathererCfg::new(a.seed);
-    cfg.watchdog = a.watchdog;
+    let mut cfg = GathererCfg::new(a.rec.seed);
+    cfg.watchdog = a.rec.watchdog;
     cfg.res_ready = ReadyPattern::new(200, 1);
-    let opts = Options {
-        vcd,
-        inject: a.inject.clone(),
-        repro: a.command_line().to_string(),
-        clock,
-        fst: a.waves.fst,
-        ..Options::default()
-    };
     let r = run_tiles_with(tiles.clone(), cfg.clone(), opts.clone(), &procs)?;
     let ok = report(&r, "reordered (17 hashed queues)");
     // The last line: the reordered run's figures.

@@ -9,3 +9,4 @@ pub mod controller;
 pub mod frame;
 pub mod gatherer;
 pub mod gatherer_scaling;
+pub mod recorded;

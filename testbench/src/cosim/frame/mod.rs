@@ -78,7 +78,11 @@ impl FrameArgs {
             .opt("--out", self.out.display())
             .opt_ne("--group", self.group, 2)
             .opt("--seed", self.seed)
-            .opt_ne("--watchdog", self.watchdog, 50_000)
+            .opt_ne(
+                "--watchdog",
+                self.watchdog,
+                crate::cosim::recorded::WATCHDOG,
+            )
             .opt_some("--group-only", self.group_only)
             .opt_some("--shard", self.shard.map(|(i, n)| format!("{i}/{n}")))
             .opt_some(
