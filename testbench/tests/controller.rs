@@ -16,6 +16,7 @@ use pm_model::controller::datapath::CtrlConfig;
 use pm_model::hw::controller::{Controller, ControllerMutation, ControllerPorts};
 use pm_model::params::Params;
 use pm_model::sim::CycleModel;
+use pm_testbench::harness::diverge::first_divergence;
 use pm_testbench::harness::lockstep::{run, Injection, Options, Outcome, Stimulus};
 use pm_testbench::stim::common::ReadyPattern;
 use pm_testbench::stim::controller::{
@@ -337,26 +338,8 @@ fn a_flipped_output_bit_is_caught_at_its_cycle() {
 fn first_difference(c: &ControllerStimCfg, t: &[TileIn], mutation: ControllerMutation) -> u64 {
     let (mut a, mut b) = (Controller::new(), Controller::new());
     b.mutation = Some(mutation);
-    let p = a.ports().clone();
-    let mut stim = ControllerStim::new(&p, c.clone(), t);
-    let mut inp = vec![0; p.in_words()];
-    let (mut oa, mut ob, mut prev) = (
-        vec![0; p.out_words()],
-        vec![0; p.out_words()],
-        vec![0; p.out_words()],
-    );
-    for cy in 0..2_000_000 {
-        stim.drive(cy, &prev, &mut inp);
-        a.eval(&inp, &mut oa);
-        b.eval(&inp, &mut ob);
-        if oa != ob {
-            return cy;
-        }
-        a.tick(&inp);
-        b.tick(&inp);
-        prev.copy_from_slice(&oa);
-    }
-    panic!("the mutation never showed");
+    let mut stim = ControllerStim::new(&a.ports().clone(), c.clone(), t);
+    first_divergence(&mut a, &mut b, &mut stim, 2_000_000).expect("the mutation never showed")
 }
 
 #[test]

@@ -10,7 +10,8 @@
 
 use pm_model::hw::ctrl_ray_store::{CtrlRayStore, RayStoreMutation, RayStorePorts, MAX_RAYS};
 use pm_model::sim::CycleModel;
-use pm_testbench::harness::lockstep::{observe, run, Injection, Options, Outcome, Stimulus};
+use pm_testbench::harness::diverge::first_divergence;
+use pm_testbench::harness::lockstep::{observe, run, Injection, Options, Outcome};
 use pm_testbench::stim::common::ReadyPattern;
 use pm_testbench::stim::ctrl_ray_store::{DirPattern, Ray, RayStoreStim, RayStoreStimCfg};
 use pm_testbench::verilated::{Rtl, PM_CTRL_RAY_STORE};
@@ -139,26 +140,8 @@ fn a_flipped_output_bit_is_caught_at_its_cycle() {
 fn first_difference(c: &RayStoreStimCfg, mutation: RayStoreMutation) -> u64 {
     let (mut a, mut b) = (CtrlRayStore::new(), CtrlRayStore::new());
     b.mutation = Some(mutation);
-    let p = a.ports().clone();
-    let mut stim = RayStoreStim::new(&p, c.clone());
-    let mut inp = vec![0; p.in_words()];
-    let (mut oa, mut ob, mut prev) = (
-        vec![0; p.out_words()],
-        vec![0; p.out_words()],
-        vec![0; p.out_words()],
-    );
-    for cy in 0..1_000_000 {
-        stim.drive(cy, &prev, &mut inp);
-        a.eval(&inp, &mut oa);
-        b.eval(&inp, &mut ob);
-        if oa != ob {
-            return cy;
-        }
-        a.tick(&inp);
-        b.tick(&inp);
-        prev.copy_from_slice(&oa);
-    }
-    panic!("the mutation never showed");
+    let mut stim = RayStoreStim::new(&a.ports().clone(), c.clone());
+    first_divergence(&mut a, &mut b, &mut stim, 1_000_000).expect("the mutation never showed")
 }
 
 #[test]

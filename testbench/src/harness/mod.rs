@@ -2,6 +2,7 @@
 //! compared every cycle ([`lockstep`], with the model on its own thread in [`threaded`]), the
 //! mismatch report ([`report`]) with its repro line ([`repro`]) and the waveforms of both sides ([`vcd`]).
 
+pub mod diverge;
 pub mod fst;
 pub mod lockstep;
 pub mod report;
