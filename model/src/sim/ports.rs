@@ -41,8 +41,9 @@ macro_rules! ports {
         $(#[$meta])*
         #[derive(Clone, Debug)]
         $vis struct $name {
-            /// The layout of every port in the word buffers.
-            pub map: $crate::sim::PortMap,
+            /// The layout of every port in the word buffers (shared: models copy their port
+            /// struct in every `eval`/`tick`, and the map holds the ports' names).
+            pub map: ::std::sync::Arc<$crate::sim::PortMap>,
             $(
                 $(#[$pmeta])*
                 pub $port: $crate::sim::PortHandle,
@@ -58,7 +59,7 @@ macro_rules! ports {
                     $( $crate::sim::Port::$dir(stringify!($port), $width) $( .$m($($margs),*) )* ),*
                 ];
                 $( ports.extend($extra); )?
-                let map = $crate::sim::PortMap::new(ports);
+                let map = ::std::sync::Arc::new($crate::sim::PortMap::new(ports));
                 $name {
                     $( $port: map.handle(stringify!($port)), )*
                     map,

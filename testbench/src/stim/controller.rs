@@ -507,7 +507,7 @@ fn eye_words(e: &EyeResult) -> Vec<u32> {
 impl ControllerStim {
     pub fn new(ports: &PortMap, c: ControllerStimCfg, tiles: &[TileIn]) -> Self {
         let h = ControllerPorts::new();
-        debug_assert_eq!(&h.map, ports);
+        debug_assert_eq!(&*h.map, ports);
         let mut rng = Pcg64::seed_from_u64(c.seed);
         let mut expect: Vec<Expect> = tiles
             .iter()

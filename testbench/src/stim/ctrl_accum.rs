@@ -245,7 +245,7 @@ pub struct AccumStim {
 impl AccumStim {
     pub fn new(ports: &PortMap, c: AccumStimCfg) -> Self {
         let h = AccumPorts::new();
-        debug_assert_eq!(&h.map, ports);
+        debug_assert_eq!(&*h.map, ports);
         AccumStim {
             rng: Pcg64::seed_from_u64(c.seed),
             h,

@@ -87,7 +87,7 @@ pub struct RayStoreStim {
 impl RayStoreStim {
     pub fn new(ports: &PortMap, c: RayStoreStimCfg) -> Self {
         let h = RayStorePorts::new();
-        debug_assert_eq!(&h.map, ports);
+        debug_assert_eq!(&*h.map, ports);
         let mut s = RayStoreStim {
             rng: Pcg64::seed_from_u64(c.seed),
             h,

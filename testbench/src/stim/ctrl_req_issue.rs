@@ -109,7 +109,7 @@ pub struct ReqIssueStim {
 impl ReqIssueStim {
     pub fn new(ports: &PortMap, c: ReqIssueStimCfg) -> Self {
         let h = ReqIssuePorts::new();
-        debug_assert_eq!(&h.map, ports);
+        debug_assert_eq!(&*h.map, ports);
         ReqIssueStim {
             px: Producer::on(h.px_valid_i, h.px_ready_o, Some(h.px_i)),
             h,

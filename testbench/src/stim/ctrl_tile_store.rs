@@ -170,7 +170,7 @@ pub struct TileStoreStim {
 impl TileStoreStim {
     pub fn new(ports: &PortMap, c: TileStoreStimCfg) -> Self {
         let h = TileStorePorts::new();
-        debug_assert_eq!(&h.map, ports);
+        debug_assert_eq!(&*h.map, ports);
         let mut rng = Pcg64::seed_from_u64(c.seed);
         let mut to_send = VecDeque::new();
         for t in 0..c.tiles {

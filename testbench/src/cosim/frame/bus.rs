@@ -29,6 +29,7 @@ use pm_model::params::{Params, FG_QUEUES};
 use pm_model::ray_caster::trace::{RayCaster, RayCounts};
 use pm_model::sim::{get_bits, PortMap};
 use std::collections::VecDeque;
+use std::sync::Arc;
 
 /// The interconnect's parameters (documented defaults in docs/frame.md).
 #[derive(Clone, Copy, Debug, serde::Serialize)]
@@ -137,7 +138,8 @@ pub struct Bus<'a> {
     params: Params,
     tile0: u32,
     tiles: usize,
-    ch: ControllerPorts,
+    // Shared, not cloned: a port map holds the port names, and `drive`/`observe` run every cycle.
+    ch: Arc<ControllerPorts>,
     ph: GathererPorts,
     eye: VecDeque<Vec<u32>>,
     eye_p: Producer,
@@ -208,7 +210,7 @@ impl<'a> Bus<'a> {
             params: Params::HARDWARE,
             tile0,
             tiles,
-            ch: ControllerPorts::new(),
+            ch: Arc::new(ControllerPorts::new()),
             ph: GathererPorts::new(pg_ports),
             eye: eye.into_iter().flatten().collect(),
             eye_p: {
@@ -282,7 +284,7 @@ impl<'a> Bus<'a> {
         c_inp: &mut [u32],
         p_inp: &mut [u32],
     ) {
-        let (c, p) = (self.ch.clone(), self.ph);
+        let (c, p) = (Arc::clone(&self.ch), self.ph);
         let rst = (cycle >= RESET_CYCLES) as u64;
         let s = &self.setup;
         c.rst_ni.set(c_inp, rst);
@@ -359,7 +361,7 @@ impl<'a> Bus<'a> {
 
     /// The handshakes of the cycle before.
     fn observe(&mut self, cycle: u64, c_prev: &[u32], p_prev: &[u32]) {
-        let (c, p) = (self.ch.clone(), self.ph);
+        let (c, p) = (Arc::clone(&self.ch), self.ph);
         let [dq, dr, de, dp, dres] = self.drove;
         let mut progress = false;
         let sent = (self.eye_p.sent, self.res_p.sent);
