@@ -109,10 +109,10 @@ module pm_pg_cache
 
   // Target-table entry states.
   typedef enum logic [1:0] {
-    E_FREE   = 2'd0,
-    E_WAIT   = 2'd1,
-    E_REPLAY = 2'd2,
-    E_BUSY   = 2'd3
+    EFree   = 2'd0,
+    EWait   = 2'd1,
+    EReplay = 2'd2,
+    EBusy   = 2'd3
   } ent_e;
 
   // ---------------------------------------------------------------------------------------------
@@ -242,7 +242,7 @@ module pm_pg_cache
       fill_s0[arr_bank] = 1'b1;
     end
     for (int unsigned e = 0; e < NumEnt; e++) begin
-      arr_match[e] = mem_rsp_valid_i && ent_state_q[e] == E_WAIT && ent_mshr_q[e] == mem_rsp_id_i;
+      arr_match[e] = mem_rsp_valid_i && ent_state_q[e] == EWait && ent_mshr_q[e] == mem_rsp_id_i;
     end
     for (int unsigned k = 0; k < NumPorts; k++) begin
       drain[k]    = 1'b0;
@@ -278,7 +278,7 @@ module pm_pg_cache
       rp_cand[b] = 1'b0;
       rp_e[b]    = '0;
       for (int unsigned e = 0; e < NumEnt; e++) begin
-        if (!rp_cand[b] && ent_state_q[e] == E_REPLAY
+        if (!rp_cand[b] && ent_state_q[e] == EReplay
             && bank_of(ent_byte_addr(ent_addr_q[e])) == BankW'(b)
             && !drain[e >> IdW]) begin
           rp_cand[b] = 1'b1;
@@ -509,20 +509,20 @@ module pm_pg_cache
     ent_addr_d  = ent_addr_q;
     for (int unsigned e = 0; e < NumEnt; e++) begin
       if (arr_match[e]) begin
-        ent_state_d[e] = (IdW'(e) == drain_id[e >> IdW]) ? E_FREE : E_REPLAY;
+        ent_state_d[e] = (IdW'(e) == drain_id[e >> IdW]) ? EFree : EReplay;
       end
     end
     for (int unsigned b = 0; b < Banks; b++) begin
       if (rp_go[b]) begin
-        ent_state_d[rp_e[b]] = E_BUSY;
+        ent_state_d[rp_e[b]] = EBusy;
       end
     end
     for (int unsigned b = 0; b < Banks; b++) begin
       if (s1_valid_q[b]) begin
         if (s1_hit[b]) begin
-          ent_state_d[s1_e[b]] = E_FREE;
+          ent_state_d[s1_e[b]] = EFree;
         end else begin
-          ent_state_d[s1_e[b]] = s1_merge_arr[b] ? E_REPLAY : E_WAIT;
+          ent_state_d[s1_e[b]] = s1_merge_arr[b] ? EReplay : EWait;
           ent_mshr_d[s1_e[b]]  = MemIdW'(b * Mshrs + int'(s1_mshr[b]));
           ent_addr_d[s1_e[b]]  = s1_addr_q[b];
         end
@@ -532,7 +532,7 @@ module pm_pg_cache
 
   always_ff @(posedge clk_i or negedge rst_ni) begin
     if (!rst_ni) begin
-      ent_state_q <= '{default: E_FREE};
+      ent_state_q <= '{default: EFree};
       ent_mshr_q  <= '{default: '0};
       ent_addr_q  <= '{default: '0};
     end else begin
@@ -706,7 +706,7 @@ module pm_pg_cache
     logic [EntW-1:0] sva_e;
     logic            sva_free;
     assign sva_e    = EntW'(k * (1 << IdW)) + EntW'(req_id_i[k*IdW +: IdW]);
-    assign sva_free = (ent_state_q[sva_e] == E_FREE);
+    assign sva_free = (ent_state_q[sva_e] == EFree);
     `ASSUME(a_aligned, req_valid_i[k] |-> (req_addr_i[k*32 +: 4] == 4'd0))
     `ASSUME(a_req_stable, (req_valid_i[k] && !req_ready_o[k]) |=>
         (req_valid_i[k] && $stable(req_addr_i[k*32 +: 32]) && $stable(req_id_i[k*IdW +: IdW])))

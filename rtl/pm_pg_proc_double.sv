@@ -35,10 +35,10 @@ module pm_pg_proc_double
 );
 
   typedef enum logic [1:0] {
-    P_IDLE = 2'd0,
-    P_REQ  = 2'd1,
-    P_WAIT = 2'd2,
-    P_RES  = 2'd3
+    PIdle = 2'd0,
+    PReq  = 2'd1,
+    PWait = 2'd2,
+    PRes  = 2'd3
   } pstate_e;
 
   pstate_e      state_q, state_d;
@@ -66,7 +66,7 @@ module pm_pg_proc_double
     i_d     = i_q;
     acc_d   = acc_q;
     unique case (state_q)
-      P_IDLE: begin
+      PIdle: begin
         if (job_valid_i) begin
           kind_d  = job_kind_i;
           tag_d   = job_bits_i[0];
@@ -76,33 +76,33 @@ module pm_pg_proc_double
           n_d     = 5'd1 + 5'(job_bits_i[4:1]);
           i_d     = '0;
           acc_d   = '0;
-          state_d = P_REQ;
+          state_d = PReq;
         end
       end
-      P_REQ: begin
+      PReq: begin
         if (mem_req_ready_i) begin
-          state_d = P_WAIT;
+          state_d = PWait;
         end
       end
-      P_WAIT: begin
+      PWait: begin
         if (mem_rsp_valid_i) begin
           acc_d = acc_q ^ mem_rsp_data_i;
           i_d   = i_q + 1'b1;
-          state_d = (i_q + 1'b1 == n_q) ? P_RES : P_REQ;
+          state_d = (i_q + 1'b1 == n_q) ? PRes : PReq;
         end
       end
-      P_RES: begin
+      PRes: begin
         if (res_ready_i) begin
-          state_d = P_IDLE;
+          state_d = PIdle;
         end
       end
-      default: state_d = P_IDLE;
+      default: state_d = PIdle;
     endcase
   end
 
   always_ff @(posedge clk_i or negedge rst_ni) begin
     if (!rst_ni) begin
-      state_q <= P_IDLE;
+      state_q <= PIdle;
       kind_q  <= '0;
       tag_q   <= 1'b0;
       xo_yo_q <= '0;
@@ -127,14 +127,14 @@ module pm_pg_proc_double
   logic [5:0] slot;
   assign slot = start_q + 6'(5 * i_q);
 
-  assign job_ready_o     = (state_q == P_IDLE);
-  assign busy_o          = (state_q != P_IDLE);
-  assign mem_req_valid_o = (state_q == P_REQ);
-  assign mem_req_addr_o  = (state_q != P_REQ) ? '0 :
+  assign job_ready_o     = (state_q == PIdle);
+  assign busy_o          = (state_q != PIdle);
+  assign mem_req_valid_o = (state_q == PReq);
+  assign mem_req_addr_o  = (state_q != PReq) ? '0 :
                            ((kind_q == 2'd1) ? 32'h0100_0000 : 32'h0)
                            + {10'd0, cell_q, slot, 4'd0};
-  assign res_valid_o     = (state_q == P_RES);
-  assign res_o           = (state_q != P_RES) ? '0 :
+  assign res_valid_o     = (state_q == PRes);
+  assign res_o           = (state_q != PRes) ? '0 :
                            PG_RES_W'({n_q[3:0], acc_q, xo_yo_q, kind_q, tag_q});
 
   // The top-level bits of the job are not used by the double.
@@ -145,7 +145,7 @@ module pm_pg_proc_double
 
 `ifndef SYNTHESIS
   `ASSUME(a_rsp_expected,
-      mem_rsp_valid_i |-> (state_q == P_WAIT))
+      mem_rsp_valid_i |-> (state_q == PWait))
   `ASSERT(a_res_stable,
       (res_valid_o && !res_ready_i) |=> (res_valid_o && $stable(res_o)))
 `endif

@@ -33,6 +33,9 @@ pub enum Error {
     /// A waveform file that cannot be read or rewritten (`--fst`).
     #[error("{}: {msg}", path.display())]
     Wave { path: PathBuf, msg: String },
+    /// An RTL source whose declarations the testbench reads and cannot (`pmsim enums`).
+    #[error("{}: {msg}", path.display())]
+    Rtl { path: PathBuf, msg: String },
     /// A model error (a recording, scene, image, packet ...), with its own message.
     #[error(transparent)]
     Model(#[from] pm_model::Error),

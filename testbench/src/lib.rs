@@ -9,6 +9,7 @@
 
 #[cfg(pm_rtl)]
 pub mod cosim;
+pub mod enums;
 pub mod error;
 #[cfg(pm_rtl)]
 pub mod harness;

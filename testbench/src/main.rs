@@ -22,6 +22,7 @@ struct Cli {
 #[derive(Subcommand)]
 enum Cmd {
     Packets(cli::packets::Args),
+    Enums(cli::enums::Args),
     Selftest(cli::selftest::Args),
     Fp16(cli::fp16::Args),
     Cosim(cli::cosim::Args),
@@ -54,6 +55,7 @@ fn main() -> ExitCode {
 fn run(cli: Cli) -> Result<ExitCode> {
     match &cli.cmd {
         Cmd::Packets(a) => cli::packets::run(a),
+        Cmd::Enums(a) => cli::enums::run(a),
         Cmd::Selftest(a) => cli::selftest::run(a),
         Cmd::Fp16(a) => cli::fp16::run(a),
         Cmd::Cosim(a) => cli::cosim::run(a),
