@@ -198,7 +198,7 @@ impl<'a> Tracer<'a> {
 
     /// Next-event estimate of the radiance reflected by a Lambertian point `x` (normal `n`
     /// facing the incoming ray, BRDF `rho / pi`) from one sampled light point.
-    fn direct(&self, x: DVec3, n: DVec3, rho: DVec3, rng: &mut Stream) -> DVec3 {
+    fn direct(&self, x: DVec3, n: DVec3, rho: DVec3, rng: &mut Stream, rays: &mut u64) -> DVec3 {
         let pick = rng.next_f64();
         let tri = rng.next_f64();
         let u = rng.next_2d();
@@ -229,6 +229,7 @@ impl<'a> Tracer<'a> {
             return DVec3::ZERO;
         }
         let shadow = Ray::new(origin.as_vec3(), dir.as_vec3());
+        *rays += 1;
         if self.bvh.occluded_between(&shadow, 0.0, t_max as f32) {
             return DVec3::ZERO;
         }
@@ -237,14 +238,26 @@ impl<'a> Tracer<'a> {
         rho * light.radiance * (g / std::f64::consts::PI)
     }
 
-    /// One path's radiance along the eye ray `o + t d` (`d` unit).
-    fn radiance(&self, mut o: DVec3, mut d: DVec3, rng: &mut Stream) -> DVec3 {
+    /// One path's radiance along the eye ray `o + t d` (`d` unit): the whole, and its direct
+    /// part (what arrives before the path leaves its first diffuse vertex: emission seen along
+    /// the eye ray and its specular bounces, and the next-event estimate at the first diffuse
+    /// vertex; the rest is indirect light, caustics included). `rays` counts the rays cast
+    /// (path segments and shadow rays).
+    fn radiance(
+        &self,
+        mut o: DVec3,
+        mut d: DVec3,
+        rng: &mut Stream,
+        rays: &mut u64,
+    ) -> (DVec3, DVec3) {
         let mut sum = DVec3::ZERO;
+        let mut direct = None;
         let mut beta = DVec3::ONE;
         let mut count_emission = true;
         let mut depth = 0u32;
         loop {
             let ray = Ray::new(o.as_vec3(), d.as_vec3());
+            *rays += 1;
             let hit = self.bvh.intersect(&ray, 0.0, f32::INFINITY);
             if count_emission {
                 let (t_hit, hit_light) = match &hit {
@@ -262,7 +275,8 @@ impl<'a> Tracer<'a> {
             let next = match kind {
                 MaterialKind::Lambertian { reflectance } => {
                     let n = if d.dot(ng) < 0.0 { ng } else { -ng };
-                    sum += beta * self.direct(p, n, reflectance, rng);
+                    sum += beta * self.direct(p, n, reflectance, rng, rays);
+                    direct.get_or_insert(sum);
                     beta *= reflectance;
                     count_emission = false;
                     cosine_hemisphere(n, rng.next_2d())
@@ -297,7 +311,7 @@ impl<'a> Tracer<'a> {
             o = p + side * self.offset(p);
             d = next.normalize();
         }
-        sum
+        (sum, direct.unwrap_or(sum))
     }
 }
 
@@ -322,6 +336,18 @@ fn vec3(v: Vec3) -> DVec3 {
     v.as_dvec3()
 }
 
+/// A reference render split into its components, with its cost.
+pub struct ReferenceSplit {
+    /// The image (the mean of every pixel's samples).
+    pub image: Image,
+    /// Its direct part (see [`Tracer::radiance`]): emission seen along the eye ray and its
+    /// specular bounces, and next-event estimation at the first diffuse vertex. The indirect
+    /// part is `image - direct`.
+    pub direct: Image,
+    /// Rays cast: path segments and shadow rays.
+    pub rays: u64,
+}
+
 /// Renders `scene` (its camera's size) with `spp` path samples per pixel; the pixel value is
 /// the mean of its samples (linear RGB radiance). `seed` keys the random streams (pass
 /// `scene.run().render_seed` for the scene's own). `progress`, if given, is called after every
@@ -333,11 +359,26 @@ pub fn render_reference(
     seed: u64,
     progress: Option<&(dyn Fn(u64, u64) + Sync)>,
 ) -> Image {
+    render_reference_split(scene, spp, seed, progress).image
+}
+
+/// [`render_reference`] with the direct part and the rays cast (the same image, bit for bit).
+pub fn render_reference_split(
+    scene: &Scene,
+    spp: u32,
+    seed: u64,
+    progress: Option<&(dyn Fn(u64, u64) + Sync)>,
+) -> ReferenceSplit {
     let cam = *scene.camera();
     let (w, h) = (cam.width, cam.height);
     let mut img = Image::new(w, h);
+    let mut direct = Image::new(w, h);
     if w == 0 || h == 0 {
-        return img;
+        return ReferenceSplit {
+            image: img,
+            direct,
+            rays: 0,
+        };
     }
     let tracer = Tracer::new(scene);
     let strata = spp.isqrt();
@@ -345,30 +386,43 @@ pub fn render_reference(
     let row_samples = u64::from(w) * u64::from(spp);
     let total = row_samples * u64::from(h);
     let done = AtomicU64::new(0);
+    let rays = AtomicU64::new(0);
     img.pixels
         .par_chunks_mut(w as usize)
+        .zip(direct.pixels.par_chunks_mut(w as usize))
         .enumerate()
-        .for_each(|(j, row)| {
-            for (i, px) in row.iter_mut().enumerate() {
+        .for_each(|(j, (row, drow))| {
+            let mut row_rays = 0u64;
+            for (i, (px, dpx)) in row.iter_mut().zip(drow.iter_mut()).enumerate() {
                 let index = j as u64 * u64::from(w) + i as u64;
                 let mut rng = Stream::new(seed, Domain::Reference, index);
                 let mut acc = DVec3::ZERO;
+                let mut dacc = DVec3::ZERO;
                 for k in 0..spp {
                     let (u, v) = pixel_position(k, strata, rng.next_2d());
                     let d = cam.direction(i as f64 + u, j as f64 + v);
-                    acc += tracer.radiance(origin, d, &mut rng);
+                    let (l, ld) = tracer.radiance(origin, d, &mut rng, &mut row_rays);
+                    acc += l;
+                    dacc += ld;
                 }
-                let mean = if spp > 0 {
-                    acc / f64::from(spp)
+                let n = f64::from(spp.max(1));
+                let (mean, dmean) = if spp > 0 {
+                    (acc / n, dacc / n)
                 } else {
-                    DVec3::ZERO
+                    (DVec3::ZERO, DVec3::ZERO)
                 };
                 *px = mean.as_vec3().to_array();
+                *dpx = dmean.as_vec3().to_array();
             }
+            rays.fetch_add(row_rays, Ordering::Relaxed);
             let now = done.fetch_add(row_samples, Ordering::Relaxed) + row_samples;
             if let Some(f) = progress {
                 f(now, total);
             }
         });
-    img
+    ReferenceSplit {
+        image: img,
+        direct,
+        rays: rays.into_inner(),
+    }
 }

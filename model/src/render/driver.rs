@@ -177,6 +177,8 @@ pub struct TraceStatsJson {
     pub caustic_emitted: u64,
     pub caustic_stored: u64,
     pub ravg_photons: u64,
+    /// Rays photon tracing cast, both maps: every path segment (a surface hit or an escape).
+    pub photon_rays: u64,
 }
 
 impl From<&TraceStats> for TraceStatsJson {
@@ -187,6 +189,10 @@ impl From<&TraceStats> for TraceStatsJson {
             caustic_emitted: s.caustic.emitted,
             caustic_stored: s.caustic.stored,
             ravg_photons: s.ravg_photons,
+            photon_rays: s.global.bounces
+                + s.global.escaped
+                + s.caustic.bounces
+                + s.caustic.escaped,
         }
     }
 }
@@ -300,6 +306,16 @@ pub fn run_with(
     options: &RenderOptions<'_>,
     progress: &dyn Progress,
 ) -> Result<(Image, RunFigures), DriverError> {
+    run_split(scene, options, progress).map(|(img, _, figs)| (img, figs))
+}
+
+/// [`run_with`] with the image's direct part as well (`RenderOutput::direct`: the ray
+/// caster's `l_direct`; the indirect part is the image minus it).
+pub fn run_split(
+    scene: &Scene,
+    options: &RenderOptions<'_>,
+    progress: &dyn Progress,
+) -> Result<(Image, Image, RunFigures), DriverError> {
     let (numerics, record) = (options.numerics, options.record);
     if record.is_some() && numerics != Numerics::Packet {
         return Err(DriverError::RecordNeedsPackets);
@@ -345,7 +361,7 @@ pub fn run_with(
     progress.phase("rendering tiles", tiles);
     let t2 = Instant::now();
     let out = render(scene, &bvh, &maps, options, &|n| progress.advance(n))?;
-    let (image, stats, logs) = (out.image, out.stats, out.logs);
+    let (image, direct, stats, logs) = (out.image, out.direct, out.stats, out.logs);
     let bandwidth = if options.bandwidth && numerics == Numerics::Packet {
         progress.phase(
             "bandwidth: final gathers in every order through the cache",
@@ -515,5 +531,5 @@ pub fn run_with(
         },
         warnings: scene.warnings().to_vec(),
     };
-    Ok((image, figs))
+    Ok((image, direct, figs))
 }

@@ -97,6 +97,7 @@ impl Link {
             hit: None,
             fb: Accum::default(),
             irr: Accum::default(),
+            direct: e.l_direct,
             r_avg: 0.0,
             table: None,
             r_hw: Fp16::ZERO,
@@ -131,6 +132,7 @@ impl Link {
         st.omega_o = p.omega_o.decode();
         st.w_acc = rgb64(p.w_acc);
         st.fb.add_fp16(p.l_direct);
+        st.direct = rgb64(p.l_direct);
         st.hit = p.hit.then(|| Hit {
             x: self.frame.dequantize(p.x),
             n: p.n.decode(),

@@ -49,6 +49,9 @@ pub(super) struct PixelState {
     pub(super) hit: Option<Hit>,
     pub(super) fb: Accum,
     pub(super) irr: Accum,
+    /// The direct light the ray caster sent (`l_direct` as decoded, already in `fb`): the
+    /// render's direct component; the rest of `fb` is indirect (caustic and final gather).
+    pub(super) direct: DVec3,
     /// Irradiance-cache radius in scene units (from the IS/Ravg answer).
     pub(super) r_avg: f32,
     pub(super) table: Option<CombinedTable>,
@@ -159,6 +162,7 @@ pub fn render(
         tiles.par_iter().map(|&t| run_tile(t, &[])).collect()
     };
     let mut img = Image::new(w, h);
+    let mut direct = Image::new(w, h);
     let mut stats = RenderStats::default();
     let mut logs = Vec::new();
     let mut queries = Vec::new();
@@ -175,13 +179,15 @@ pub fn render(
         let mut k = 0;
         for j in ty * th..((ty + 1) * th).min(h) {
             for i in tx * tw..((tx + 1) * tw).min(w) {
-                img.set(i, j, pix[k]);
+                img.set(i, j, pix[k].0);
+                direct.set(i, j, pix[k].1);
                 k += 1;
             }
         }
     }
     Ok(RenderOutput {
         image: img,
+        direct,
         stats,
         logs,
         queries,
@@ -191,6 +197,11 @@ pub fn render(
 /// What a render produces.
 pub struct RenderOutput {
     pub image: Image,
+    /// The image's direct part: per pixel the mean of the `l_direct` the ray caster sent
+    /// (emitters seen and shadow rays, Table 7.2); `image - direct` is the indirect part
+    /// (caustic gathers, irradiance cache and final gathers). In packet numerics the image is
+    /// rounded to binary16 once per tile, so the split carries that rounding (2^-11 relative).
+    pub direct: Image,
     pub stats: RenderStats,
     /// Per tile, the recorded packets (when recording).
     pub logs: Vec<Vec<Recorded>>,
@@ -198,9 +209,15 @@ pub struct RenderOutput {
     pub queries: Vec<crate::bandwidth::FgQuery>,
 }
 
-/// A tile's pixels (row-major within the tile), its counters, its recorded packets, its
+/// A tile's pixels (row-major within the tile) with their direct parts, its counters, its recorded packets, its
 /// final-gather queries and (with `ic_scope = "neighbours"`) its finished records.
-type TileOutput = (Vec<[f32; 3]>, RenderStats, Log, Queries, TileRecords);
+type TileOutput = (
+    Vec<([f32; 3], [f32; 3])>,
+    RenderStats,
+    Log,
+    Queries,
+    TileRecords,
+);
 
 /// An irradiance-cache record of a finished tile, with its irradiance: what a later tile
 /// keeps of it with `ic_scope = "neighbours"`.
@@ -211,6 +228,9 @@ pub(super) struct DoneRecord {
     /// f64 numerics: the record and its irradiance.
     f: Option<(irradiance_cache::Record, DVec3)>,
 }
+
+/// A pixel's frame-buffer value and its direct part.
+type PixelSplit = (DVec3, DVec3);
 
 /// A finished tile's records, per pixel sample (pass).
 pub(super) type TileRecords = Vec<Vec<DoneRecord>>;
@@ -292,7 +312,7 @@ impl TileLoop<'_> {
             log: (record && link.numerics == Numerics::Packet).then(Vec::new),
             queries: (collect_queries && link.numerics == Numerics::Packet).then(Vec::new),
         };
-        let mut sums: Vec<DVec3> = Vec::new();
+        let mut sums: Vec<PixelSplit> = Vec::new();
         let mut done: TileRecords = Vec::new();
         for s in 0..spp {
             let pass = Pass {
@@ -317,14 +337,20 @@ impl TileLoop<'_> {
             if sums.is_empty() {
                 sums = pix;
             } else {
-                sums.iter_mut().zip(pix).for_each(|(a, b)| *a += b);
+                sums.iter_mut().zip(pix).for_each(|(a, b)| {
+                    a.0 += b.0;
+                    a.1 += b.1;
+                });
             }
         }
         let out = sums
             .into_iter()
-            .map(|m| {
-                let m = m / f64::from(spp);
-                [m.x as f32, m.y as f32, m.z as f32]
+            .map(|(m, d)| {
+                let (m, d) = (m / f64::from(spp), d / f64::from(spp));
+                (
+                    [m.x as f32, m.y as f32, m.z as f32],
+                    [d.x as f32, d.y as f32, d.z as f32],
+                )
             })
             .collect();
         Ok((out, acc.stats, acc.log, acc.queries, done))
@@ -338,7 +364,7 @@ impl TileLoop<'_> {
         pass: &Pass,
         kept: &[DoneRecord],
         acc: &mut TileAcc,
-    ) -> Result<(Vec<DVec3>, Vec<DoneRecord>), RenderError> {
+    ) -> Result<(Vec<PixelSplit>, Vec<DoneRecord>), RenderError> {
         let (scene, rc, maps, link) = (self.scene, self.rc, self.maps, self.link);
         let (tile, tag, x0, y0, s) = (pass.tile, pass.tag, pass.x0, pass.y0, pass.s);
         let cam = scene.camera();
@@ -602,9 +628,12 @@ impl TileLoop<'_> {
         acc.stats.controller.add(&ctl);
         Ok((
             px.iter()
-                .map(|st| match link.numerics {
-                    Numerics::Packet => rgb64(st.fb.fp16()),
-                    Numerics::F64 => st.fb.f64(),
+                .map(|st| {
+                    let total = match link.numerics {
+                        Numerics::Packet => rgb64(st.fb.fp16()),
+                        Numerics::F64 => st.fb.f64(),
+                    };
+                    (total, st.direct)
                 })
                 .collect(),
             done,
