@@ -32,6 +32,7 @@ enum Cmd {
     Reference(cli::reference::Args),
     Compare(cli::compare::Args),
     Sweep(cli::sweep::Args),
+    Chart(cli::chart::Args),
     Bandwidth(cli::bandwidth::Args),
     GenRtl(cli::gen_rtl::Args),
 }
@@ -64,6 +65,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
         Cmd::Reference(a) => cli::reference::run(a),
         Cmd::Compare(a) => cli::compare::run(a),
         Cmd::Sweep(a) => cli::sweep::run(a),
+        Cmd::Chart(a) => cli::chart::run(a),
         Cmd::Bandwidth(a) => cli::bandwidth::run(a),
         Cmd::GenRtl(a) => cli::gen_rtl::run(a),
     }

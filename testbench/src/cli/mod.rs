@@ -1,11 +1,12 @@
 //! `pmsim`'s subcommands, one file each: its clap `Args` (help texts and defaults) and its
 //! `run`. `src/main.rs` only lists them. RTL commands: [`selftest`], [`fp16`], [`cosim`], [`merge`],
-//! [`bench`] (`lockstep`, `gatherer`); model commands: [`render`], [`reference`], [`compare`], [`sweep`], [`bandwidth`],
+//! [`bench`] (`lockstep`, `gatherer`); model commands: [`render`], [`reference`], [`compare`], [`sweep`], [`chart`], [`bandwidth`],
 //! [`packets`], [`gen_rtl`], [`bench`] (`knn`). Without Verilator at build time (no `pm_rtl`
 //! cfg, see `build.rs`) the RTL commands fail with [`needs_verilator`]'s one line.
 
 pub mod bandwidth;
 pub mod bench;
+pub mod chart;
 pub mod compare;
 pub mod cosim;
 pub mod fp16;

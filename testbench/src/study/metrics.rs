@@ -69,8 +69,15 @@ pub struct MaskedErrors {
 
 /// [`MaskedErrors`] of `img` against the reference `r` (same size) with `block x block` blocks.
 pub fn masked_errors(img: &Image, r: &Image, block: u32) -> MaskedErrors {
+    masked_errors_by(img, r, r, block)
+}
+
+/// [`masked_errors`] with the emitter pixels found in `mask` instead of `r` (same size): for a
+/// component of an image (its indirect part), the whole reference's emitter pixels.
+pub fn masked_errors_by(img: &Image, r: &Image, mask: &Image, block: u32) -> MaskedErrors {
     assert_eq!((img.width, img.height), (r.width, r.height));
-    let keep: Vec<bool> = r
+    assert_eq!((mask.width, mask.height), (r.width, r.height));
+    let keep: Vec<bool> = mask
         .pixels
         .iter()
         .map(|p| p.iter().all(|&v| v <= EMITTER_LEVEL))
