@@ -447,13 +447,6 @@ fn configurations_the_top_does_not_do_are_refused() {
             (32, 32),
             "pixel sample",
         ),
-        // The golden render's options beyond the chapter (docs/render.md).
-        (vec!["eye_samples=4".to_string()], (32, 32), "eye_samples"),
-        (
-            vec!["shadow_strata=true".to_string()],
-            (32, 32),
-            "shadow_strata",
-        ),
         (
             vec!["ic_scope=\"neighbours\"".to_string()],
             (32, 32),
@@ -465,4 +458,68 @@ fn configurations_the_top_does_not_do_are_refused() {
         let e = scene_config(&sc).unwrap_err().to_string();
         assert!(e.contains(what), "{e}");
     }
+}
+
+/// `eye_samples` and `shadow_strata` are the ray caster's: it still sends one Table 7.2 packet
+/// per pixel (docs/render.md, "Anti-aliasing"), so the top takes them.
+#[test]
+fn eye_samples_and_shadow_strata_are_taken() {
+    use pm_testbench::stim::controller::scene_config;
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenes/cornell_box.toml");
+    for o in [
+        vec!["eye_samples=4".to_string()],
+        vec!["shadow_strata=true".to_string()],
+        vec![
+            "eye_samples=16".to_string(),
+            "shadow_strata=true".to_string(),
+        ],
+    ] {
+        let mut sc = pm_model::scene::load_with_run_overrides(&path, &o).unwrap();
+        sc.set_image_size(32, 32);
+        scene_config(&sc).unwrap_or_else(|e| panic!("{o:?}: {e}"));
+    }
+}
+
+/// A recorded tile of `cornell_caustics` with `eye_samples = 4` and `shadow_strata` (16 x 16,
+/// the scene's caching and importance sampling, N_FG 4): its Table 7.2 packets differ from the
+/// one-eye-ray render's, the golden flow still equals the recording and the golden image, and
+/// the RTL and model finish the tile bit-identical with 0 mismatches.
+#[test]
+fn a_recorded_tile_with_eye_samples_and_shadow_strata_finishes_bit_identical() {
+    use pm_testbench::stim::controller::{check_against_recording, recorded_tiles, scene_config};
+    use pm_testbench::stim::ctrl_tile_store::record_scene;
+    let base = [
+        "global_photons=4000",
+        "caustic_photons=4000",
+        "final_gather_rays=4",
+    ];
+    let mut set = base.to_vec();
+    set.extend(["eye_samples=4", "shadow_strata=true"]);
+    let (sc, img, rec) = record_scene("cornell_caustics.toml", &set, 16, 16).unwrap();
+    let (_, _, one) = record_scene("cornell_caustics.toml", &base, 16, 16).unwrap();
+    assert_ne!(
+        rec.stream(0, "rc_to_ctrl"),
+        one.stream(0, "rc_to_ctrl"),
+        "eye_samples = 4 must change the ray caster's packets"
+    );
+    let (ctrl, ctrl_seed, bins, is, ic) = scene_config(&sc).unwrap();
+    let t = recorded_tiles(&rec, 1).unwrap();
+    let mut c = ControllerStimCfg::new(seed(), ctrl);
+    c.ctrl_seed = ctrl_seed;
+    c.bins = bins;
+    c.is = is;
+    c.ic = ic;
+    c.caustic = rec.caustic;
+    c.answers = Answers::Recorded;
+    let stim = ControllerStim::new(&ControllerPorts::new().map, c.clone(), &t);
+    let x = &stim.expectations()[0];
+    let d = check_against_recording(x, &rec, 0, &|xo, yo| img.get(xo, yo));
+    assert!(d.is_empty(), "{d:?}");
+    assert!(!x.rays.is_empty(), "no rays");
+    let (o, counts) = lockstep(c, t, None, None);
+    must_pass(&o, &counts, 1);
+    println!(
+        "eye_samples 4, shadow_strata: 1 tile, {} rays, {} results, {} cycles, 0 mismatches",
+        counts.1, counts.2, o.cycles
+    );
 }

@@ -181,3 +181,24 @@ fn impossible_flags_are_refused_by_name() {
     let e = format!("{:#}", cosim_frame(&a).unwrap_err());
     assert!(e.contains("multiple of 16"), "{e}");
 }
+
+/// `eye_samples` and `shadow_strata` change only the ray caster's Table 7.2 packets (one a
+/// pixel, docs/render.md): a 16 x 16 frame with `eye_samples = 4` and `shadow_strata` is the
+/// golden frame bit for bit.
+#[test]
+fn a_frame_with_eye_samples_and_shadow_strata_is_bit_identical() {
+    let mut a = args("eye4", 1);
+    a.size = Some("16x16".into());
+    a.set
+        .extend(["eye_samples=4", "shadow_strata=true"].map(String::from));
+    assert_eq!(cosim_frame(&a).unwrap(), ExitCode::SUCCESS);
+    let s = stats(&a);
+    assert_eq!(s["image_identical"], true);
+    assert_eq!(s["mismatches"], 0);
+    assert_eq!(s["tiles"], 1);
+    assert_eq!(s["differing_pixels"], 0);
+    assert!(same_image(
+        &a.out.join("image.exr"),
+        &a.out.join("golden.exr")
+    ));
+}

@@ -830,12 +830,9 @@ pub fn scene_config(
         "pm_controller runs one pixel sample per pass: pixel_samples must be 1, not {}",
         run.pixel_samples
     );
-    anyhow::ensure!(
-        run.eye_samples.max(1) == 1 && !run.shadow_strata,
-        "pm_controller's co-simulations take the chapter's one eye ray per pixel with \
-         independent shadow rays: eye_samples must be 1 (not {}) and shadow_strata false",
-        run.eye_samples
-    );
+    // `eye_samples` and `shadow_strata` are the ray caster's alone (docs/render.md,
+    // "Anti-aliasing"): it still sends one Table 7.2 packet per pixel, which the recording
+    // holds, so the controller's work is the same kind of work and nothing is refused.
     anyhow::ensure!(
         !run.irradiance_cache || run.ic_scope == pm_model::scene::IcScope::Tile,
         "pm_controller keeps the chapter's tile-local irradiance cache: ic_scope must be \
