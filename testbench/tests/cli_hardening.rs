@@ -299,7 +299,10 @@ mod rtl {
             &run(&["--set", "pixel_samples=2"]),
             &["pixel sample", "pixel_samples"],
         );
-        refused(&run(&["--size", "40x32"]), &["full tiles", "40 x 32"]);
+        refused(
+            &run(&["--set", "ic_scope=\"neighbours\""]),
+            &["tile-local", "ic_scope"],
+        );
         refused(&run(&["--tiles", "0"]), &["--tiles"]);
         refused(&run(&["--double"]), &["cosim gatherer"]);
     }

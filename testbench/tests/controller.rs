@@ -441,7 +441,6 @@ fn configurations_the_top_does_not_do_are_refused() {
     let (_, _, _, is, ic) = scene_config(&sc).unwrap();
     assert!(is && ic);
     for (o, size, what) in [
-        (Vec::new(), (40, 32), "full tiles"),
         (
             vec!["pixel_samples=2".to_string()],
             (32, 32),
@@ -522,4 +521,53 @@ fn a_recorded_tile_with_eye_samples_and_shadow_strata_finishes_bit_identical() {
         "eye_samples 4, shadow_strata: 1 tile, {} rays, {} results, {} cycles, 0 mismatches",
         counts.1, counts.2, o.cycles
     );
+}
+
+/// Edge tiles (docs/controller.md, "Edge tiles"): a 40 x 24 render of both scenes (tiles 3 x 2,
+/// the right column 8 pixels wide, the bottom row 8 high; the scenes' caching and importance
+/// sampling, N_FG 4), its edge tiles padded to full tiles with "no hit" packets: the golden
+/// flow's requests and rays still equal the recorded ones (the padding changes no lookup, key,
+/// request or ray), the in-image pixels the golden image, and the RTL and model finish every
+/// tile, the padding included, with 0 mismatches.
+#[test]
+fn recorded_edge_tiles_finish_bit_identical_to_the_golden_render() {
+    use pm_testbench::stim::controller::{check_against_recording, recorded_tiles, scene_config};
+    use pm_testbench::stim::ctrl_tile_store::record_scene;
+    for scene in ["cornell_box.toml", "cornell_caustics.toml"] {
+        let set = [
+            "global_photons=4000",
+            "caustic_photons=4000",
+            "final_gather_rays=4",
+        ];
+        let (sc, img, rec) = record_scene(scene, &set, 40, 24).unwrap();
+        let (ctrl, ctrl_seed, bins, is, ic) = scene_config(&sc).unwrap();
+        let t = recorded_tiles(&rec, 6).unwrap();
+        let pad: Vec<usize> = t.iter().map(|t| t.padding.len()).collect();
+        assert_eq!(pad, [0, 0, 128, 128, 128, 192], "{scene}");
+        let mut c = ControllerStimCfg::new(seed(), ctrl);
+        c.ctrl_seed = ctrl_seed;
+        c.bins = bins;
+        c.is = is;
+        c.ic = ic;
+        c.caustic = rec.caustic;
+        c.answers = Answers::Recorded;
+        let stim = ControllerStim::new(&ControllerPorts::new().map, c.clone(), &t);
+        for (k, x) in stim.expectations().iter().enumerate() {
+            let k = k as u32;
+            let (x0, y0) = ((k % 3) * 16, (k / 3) * 16);
+            let d = check_against_recording(x, &rec, k, &|xo, yo| img.get(x0 + xo, y0 + yo));
+            assert!(d.is_empty(), "{scene}: {d:?}");
+            assert_eq!(x.pixels.len(), 256, "{scene} tile {k}");
+        }
+        // The edge tiles do work (a corner tile may see past the box: no hit, no ray).
+        let edge_rays: usize = stim.expectations()[2..].iter().map(|x| x.rays.len()).sum();
+        assert!(edge_rays > 0, "{scene}: no rays in the edge tiles");
+        let (o, counts) = lockstep(c, t, None, None);
+        must_pass(&o, &counts, 6);
+        println!(
+            "{scene} 40 x 24: 6 tiles, {} rays, {} results, {} cycles (tile ends {:?}), 0 \
+             mismatches",
+            counts.1, counts.2, o.cycles, counts.4
+        );
+    }
 }

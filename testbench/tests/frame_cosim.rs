@@ -177,9 +177,9 @@ fn impossible_flags_are_refused_by_name() {
         (1, 4)
     );
     let mut a = args("flags", 1);
-    a.size = Some("40x32".into());
+    a.set.push("ic_scope=\"neighbours\"".into());
     let e = format!("{:#}", cosim_frame(&a).unwrap_err());
-    assert!(e.contains("multiple of 16"), "{e}");
+    assert!(e.contains("ic_scope"), "{e}");
 }
 
 /// `eye_samples` and `shadow_strata` change only the ray caster's Table 7.2 packets (one a
@@ -197,6 +197,27 @@ fn a_frame_with_eye_samples_and_shadow_strata_is_bit_identical() {
     assert_eq!(s["mismatches"], 0);
     assert_eq!(s["tiles"], 1);
     assert_eq!(s["differing_pixels"], 0);
+    assert!(same_image(
+        &a.out.join("image.exr"),
+        &a.out.join("golden.exr")
+    ));
+}
+
+/// Edge tiles on both axes (docs/frame.md, "Edge tiles"): a 40 x 24 frame (3 x 2 tiles, the
+/// right column 8 pixels wide, the bottom row 8 high) is the golden frame bit for bit; the
+/// controller finishes 256 pixels of every tile and the frame buffer drops the padding's.
+#[test]
+fn a_frame_with_edge_tiles_is_bit_identical() {
+    let mut a = args("edge", 2);
+    a.size = Some("40x24".into());
+    assert_eq!(cosim_frame(&a).unwrap(), ExitCode::SUCCESS);
+    let s = stats(&a);
+    assert_eq!(s["image_identical"], true);
+    assert_eq!(s["mismatches"], 0);
+    assert_eq!(s["tiles"], 6);
+    assert_eq!(s["tiles_rendered"], 6);
+    assert_eq!(s["differing_pixels"], 0);
+    assert_eq!(tile_cycles(&s).len(), 6);
     assert!(same_image(
         &a.out.join("image.exr"),
         &a.out.join("golden.exr")

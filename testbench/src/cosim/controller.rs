@@ -171,7 +171,7 @@ pub fn cosim_controller(a: &CosimArgs) -> Result<ExitCode> {
     c.answers = Answers::Recorded;
     c.watchdog = a.rec.watchdog;
     let probe = ControllerStim::new(&Controller::new().ports().clone(), c.clone(), &tiles);
-    let tiles_x = scene.camera().width / 16;
+    let tiles_x = scene.camera().width.div_ceil(16);
     let mut bad = Vec::new();
     for (k, x) in probe.expectations().iter().enumerate() {
         let k = k as u32;

@@ -1,6 +1,7 @@
 //! Stimulus of `rtl/pm_controller.sv` (cycle model `pm_model::hw::controller`, test
 //! `tests/controller.rs`, co-simulation `cosim/controller.rs`): the ray caster's Table 7.2
-//! packets of a sequence of full tiles (recorded, or random with chosen hit patterns), the
+//! packets of a sequence of full tiles (recorded, edge tiles padded to full tiles with "no hit"
+//! packets ([`pad_tile`]), or random with chosen hit patterns), the
 //! photon gatherer's Table 7.6 answers to every request and ray the controller sends (the
 //! recorded results, random ones, or zeros as for rays that all escape), returned out of order
 //! after random delays (or all held and returned in reverse), consumers that stall.
@@ -19,6 +20,7 @@
 
 use super::common::{Producer, ReadyPattern, RESET_CYCLES};
 use crate::harness::lockstep::Stimulus;
+use anyhow::Context;
 use pm_model::controller::datapath::{self as cdp, CtrlConfig, HwRecord, HwTable};
 use pm_model::controller::packets::FgRay;
 use pm_model::controller::reorder::send_order;
@@ -67,6 +69,9 @@ pub struct TileIn {
     pub fg: Vec<(Rgb16, Rgb16)>,
     /// Recorded IS/Ravg results per pixel address: `R_avg` and the energy table's cells.
     pub is_ravg: Vec<Option<(Fp16, Vec<Fp16>)>>,
+    /// An edge tile's out-of-frame addresses, "no hit" padding packets among `eye` (their
+    /// pixels are dropped by the frame buffer; empty for a full tile).
+    pub padding: Vec<u8>,
 }
 
 /// Configuration of [`ControllerStim`].
@@ -147,6 +152,8 @@ pub struct Expect {
     /// Irradiance caching: the tile's records (final-gathering pixels) and links.
     pub records: usize,
     pub links: usize,
+    /// The tile's padding addresses ([`TileIn::padding`]): finished, but not in the image.
+    pub padding: Vec<u8>,
 }
 
 fn words(b: &PacketBits) -> Vec<u32> {
@@ -196,7 +203,10 @@ pub fn expect_tile(c: &ControllerStimCfg, k: u32, t: &TileIn, r: &mut Pcg64) -> 
     let params = &Params::HARDWARE;
     let tag = k % 2 == 1;
     let need_is = c.is || c.ic;
-    let mut x = Expect::default();
+    let mut x = Expect {
+        padding: t.padding.clone(),
+        ..Expect::default()
+    };
     let mut acc: Vec<Accum> = vec![Accum::default(); 256];
     let mut irr: Vec<Accum> = vec![Accum::default(); 256];
     let mut stored: Vec<(usize, QDir, Fp16)> = Vec::new();
@@ -370,11 +380,63 @@ pub fn random_tile(r: &mut Pcg64, k: u32, hit_pct: u32) -> TileIn {
         caustic: Vec::new(),
         fg: Vec::new(),
         is_ravg: Vec::new(),
+        padding: Vec::new(),
     }
 }
 
+/// Edge tiles (docs/controller.md, "Edge tiles"): the ray caster sends `pm_controller` a full
+/// 16 x 16 tile, its in-image pixels' packets (`addrs`, their addresses in arrival order, which
+/// must increase: the golden tile loop's row-major order) at their addresses and a "no hit"
+/// packet ([`padding_packet`]) at every other. Per address 0..256 the index into `addrs` of its
+/// packet, `None` for padding. A full tile's is the identity.
+pub fn edge_tile_slots(addrs: &[u8]) -> anyhow::Result<Vec<Option<usize>>> {
+    anyhow::ensure!(
+        addrs.windows(2).all(|w| w[0] < w[1]),
+        "the tile's Table 7.2 packets are not in increasing pixel order: {addrs:?}"
+    );
+    let mut slots = vec![None; 256];
+    for (i, &a) in addrs.iter().enumerate() {
+        slots[usize::from(a)] = Some(i);
+    }
+    Ok(slots)
+}
+
+/// The ray caster's "no hit" packet for an out-of-frame pixel `addr` of an edge tile: no
+/// diffuse hit and zero `l_direct`, so the controller issues no request, no lookup and no ray
+/// for it, and its finished pixel (zero) is dropped by the frame buffer.
+pub fn padding_packet(tag: bool, addr: u8) -> EyeResult {
+    EyeResult {
+        tag,
+        ofs: ofs_of(addr),
+        ..EyeResult::default()
+    }
+}
+
+/// A recorded tile's packets padded to a full tile ([`edge_tile_slots`]): the packets and the
+/// padding addresses.
+pub fn pad_tile(eye: Vec<EyeResult>) -> anyhow::Result<(Vec<EyeResult>, Vec<u8>)> {
+    anyhow::ensure!(!eye.is_empty(), "a tile without any Table 7.2 packet");
+    let tag = eye[0].tag;
+    let addrs: Vec<u8> = eye.iter().map(|e| e.ofs.yo << 4 | e.ofs.xo).collect();
+    let slots = edge_tile_slots(&addrs)?;
+    let mut padding = Vec::new();
+    let full = slots
+        .iter()
+        .enumerate()
+        .map(|(a, s)| match s {
+            Some(i) => eye[*i].clone(),
+            None => {
+                padding.push(a as u8);
+                padding_packet(tag, a as u8)
+            }
+        })
+        .collect();
+    Ok((full, padding))
+}
+
 /// The recorded tiles `0..n` of a render with caching off (`rec`,
-/// read by `stim::ctrl_tile_store::read_recording`), with their recorded answers.
+/// read by `stim::ctrl_tile_store::read_recording`), with their recorded answers; edge tiles
+/// padded to full tiles ([`pad_tile`]).
 pub fn recorded_tiles(
     rec: &super::ctrl_tile_store::Recording,
     n: u32,
@@ -394,10 +456,11 @@ pub fn recorded_tiles(
             .map(|w| decode(&bits(w, eye_w), params))
             .collect::<Result<_, _>>()?;
         anyhow::ensure!(
-            eye.len() == 256,
-            "tile {t}: {} Table 7.2 packets; pm_controller takes full 16 x 16 tiles only",
+            (1..=256).contains(&eye.len()),
+            "tile {t}: {} Table 7.2 packets; a 16 x 16 tile has 1 to 256",
             eye.len()
         );
+        let (eye, padding) = pad_tile(eye).with_context(|| format!("tile {t}"))?;
         let mut caustic = vec![None; 256];
         let mut fg = Vec::new();
         let mut is_ravg = vec![None; 256];
@@ -417,6 +480,7 @@ pub fn recorded_tiles(
             caustic,
             fg,
             is_ravg,
+            padding,
         });
     }
     Ok(out)
@@ -447,7 +511,7 @@ pub fn check_against_recording(
             rec.stream(k, "ctrl_to_rc").len()
         ));
     }
-    for &(_, p, bits) in &x.pixels {
+    for &(_, p, bits) in x.pixels.iter().filter(|p| !x.padding.contains(&p.1)) {
         let v = px(u32::from(p & 15), u32::from(p >> 4));
         let want = rgb_bits(Rgb16 {
             r: Fp16::from_f32(v[0]),
@@ -844,13 +908,8 @@ pub fn scene_config(
         run.tile_width,
         run.tile_height
     );
-    let cam = scene.camera();
-    anyhow::ensure!(
-        cam.width % 16 == 0 && cam.height % 16 == 0,
-        "pm_controller takes full tiles only: the image size {} x {} must be a multiple of 16",
-        cam.width,
-        cam.height
-    );
+    // Edge tiles (an image size not a multiple of 16) are padded to full tiles by the ray
+    // caster ([`pad_tile`]).
     let n_fg = run.final_gather_rays.max(1);
     anyhow::ensure!(
         n_fg <= 64,

@@ -297,7 +297,9 @@ pub fn cosim_frame(a: &FrameArgs) -> Result<ExitCode> {
     scene.set_image_size(w, h);
     let (ctrl, ctrl_seed, bins, is, ic) =
         scene_config(&scene).context("the controller RTL (pm_controller) cannot run this frame")?;
-    let tiles = ((w / 16) * (h / 16)) as usize;
+    // Edge tiles are full 16 x 16 tiles padded by the ray caster (docs/frame.md).
+    let (tiles_x, tiles_y) = (w.div_ceil(16), h.div_ceil(16));
+    let tiles = (tiles_x * tiles_y) as usize;
     let group = a.group as usize;
 
     let all_groups = tiles.div_ceil(group);
@@ -330,17 +332,25 @@ pub fn cosim_frame(a: &FrameArgs) -> Result<ExitCode> {
     let (golden, _) =
         pm_model::render::driver::run_with(&scene, &opts, &pm_model::render::driver::Quiet)?;
     let rec = streams::read(&sdir).map_err(Error::from)?;
-    let eye: Vec<Vec<Vec<u32>>> = rec
-        .per_tile(Stream::RcCtrl)
-        .into_iter()
-        .map(|t| t.into_iter().map(|b| bus_words(b, eye_w())).collect())
-        .collect();
+    let per_tile = rec.per_tile(Stream::RcCtrl);
     anyhow::ensure!(
-        eye.len() == tiles,
+        per_tile.len() == tiles,
         "{}: {} tiles recorded, the frame has {tiles}",
         sdir.display(),
-        eye.len()
+        per_tile.len()
     );
+    let eye: Vec<Vec<Vec<u32>>> = per_tile
+        .into_iter()
+        .enumerate()
+        .map(|(t, pk)| {
+            let t = t as u32;
+            let (cw, ch) = (
+                (w - (t % tiles_x) * 16).min(16),
+                (h - (t / tiles_x) * 16).min(16),
+            );
+            full_tile(&pk, cw * ch).with_context(|| format!("{}: tile {t}", sdir.display()))
+        })
+        .collect::<Result<_>>()?;
     let (pg_cfg, image) = map_memory(&rec)?;
     let bvh = scene.bvh();
     let rc = pm_model::ray_caster::trace::RayCaster::new(&scene, &bvh);
@@ -498,6 +508,39 @@ pub fn cosim_frame(a: &FrameArgs) -> Result<ExitCode> {
         .map_err(pm_model::Error::from)?;
     let whole = a.shard.is_none() && a.group_only.is_none();
     part::finish(&[part], &golden, &a.out, BusCfg::default(), whole)
+}
+
+/// The ray caster's packets of a tile as words of the controller's `eye_i`: the recorded ones
+/// (`pixels` of them: the tile's in-image pixels), an edge tile padded to a full tile with "no
+/// hit" packets (`stim::controller::pad_tile`; a full tile's packets unchanged).
+fn full_tile(pk: &[&pm_model::packet::PacketBits], pixels: u32) -> Result<Vec<Vec<u32>>> {
+    use crate::stim::controller::{edge_tile_slots, padding_packet};
+    use pm_model::ray_caster::packets::EyeResult;
+    anyhow::ensure!(
+        pk.len() == pixels as usize,
+        "{} Table 7.2 packets recorded, the tile has {pixels} pixels in the image",
+        pk.len()
+    );
+    let params = pm_model::params::Params::HARDWARE;
+    let eye: Vec<EyeResult> = pk
+        .iter()
+        .map(|b| pm_model::packet::decode(b, &params))
+        .collect::<Result<_, _>>()
+        .map_err(pm_model::Error::from)?;
+    let addrs: Vec<u8> = eye.iter().map(|e| e.ofs.yo << 4 | e.ofs.xo).collect();
+    let tag = eye.first().is_some_and(|e| e.tag);
+    edge_tile_slots(&addrs)?
+        .into_iter()
+        .enumerate()
+        .map(|(a, s)| match s {
+            Some(i) => Ok(bus_words(pk[i], eye_w())),
+            None => {
+                let b = pm_model::packet::encode(&padding_packet(tag, a as u8), &params)
+                    .map_err(pm_model::Error::from)?;
+                Ok(bus_words(&b, eye_w()))
+            }
+        })
+        .collect()
 }
 
 /// Words of a recorded packet for a port of `n` bits.

@@ -209,8 +209,10 @@ pub fn finish(
             first.groups_total
         );
     }
-    let tiles_x = w / 16;
-    let tiles = (tiles_x * (h / 16)) as usize;
+    // Edge tiles: the controller finishes full tiles; the frame buffer drops the pixels
+    // outside the image (docs/frame.md).
+    let tiles_x = w.div_ceil(16);
+    let tiles = (tiles_x * h.div_ceil(16)) as usize;
     let mut img = Image::new(w, h);
     let mut done = vec![false; tiles];
     let mut wanted = vec![false; tiles];
@@ -234,11 +236,10 @@ pub fn finish(
             let (x0, y0) = ((t % tiles_x) * 16, (t / tiles_x) * 16);
             for (i, p) in px.iter().enumerate() {
                 let f = |b: u16| Fp16::from_bits(b).to_f32();
-                img.set(
-                    x0 + i as u32 % 16,
-                    y0 + i as u32 / 16,
-                    [f(p[0]), f(p[1]), f(p[2])],
-                );
+                let (x, y) = (x0 + i as u32 % 16, y0 + i as u32 / 16);
+                if x < w && y < h {
+                    img.set(x, y, [f(p[0]), f(p[1]), f(p[2])]);
+                }
             }
         }
         for (k, &c) in g.tile_done.iter().enumerate() {
