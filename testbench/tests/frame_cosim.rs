@@ -223,3 +223,33 @@ fn a_frame_with_edge_tiles_is_bit_identical() {
         &a.out.join("golden.exr")
     ));
 }
+
+/// Several pixel samples (docs/frame.md, "Pixel samples"): a 16 x 16 frame with
+/// `pixel_samples = 2` runs the controller and gatherer RTL once per pass, each with the pass's
+/// seeds (`cfg_seed_i`, the ray caster's), and the frame buffer averages the passes in f64 as
+/// the golden render does: bit-identical, the two passes' pixels different.
+#[test]
+fn a_frame_with_two_pixel_samples_is_bit_identical() {
+    let mut a = args("spp2", 1);
+    a.size = Some("16x16".into());
+    a.set
+        .extend(["pixel_samples=2", "final_gather_rays=1"].map(String::from));
+    assert_eq!(cosim_frame(&a).unwrap(), ExitCode::SUCCESS);
+    let s = stats(&a);
+    assert_eq!(s["image_identical"], true);
+    assert_eq!(s["mismatches"], 0);
+    assert_eq!(s["tiles"], 1);
+    assert_eq!(s["differing_pixels"], 0);
+    assert_eq!(tile_cycles(&s).len(), 2, "one tile, two passes");
+    assert!(same_image(
+        &a.out.join("image.exr"),
+        &a.out.join("golden.exr")
+    ));
+    let part: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(a.out.join("part.json")).unwrap()).unwrap();
+    let g = part["groups"].as_array().unwrap();
+    assert_eq!(g.len(), 2);
+    assert_eq!(g[0]["pass"], 0);
+    assert_eq!(g[1]["pass"], 1);
+    assert_ne!(g[0]["pixels"], g[1]["pixels"], "the passes must differ");
+}

@@ -884,16 +884,34 @@ impl Stimulus for ControllerStim {
 
 /// The top's configuration of a scene (the controller config, the pass's seed, the bins,
 /// whether importance sampling is on and whether irradiance caching is on): refuses what the
-/// top does not do yet.
+/// top does not do yet, and several pixel samples (a recording's passes are not split per pass
+/// here; `pmsim cosim frame` runs them: [`scene_config_per_pass`]).
 pub fn scene_config(
     scene: &pm_model::scene::Scene,
 ) -> anyhow::Result<(CtrlConfig, u64, u32, bool, bool)> {
     let run = scene.run();
     anyhow::ensure!(
         run.pixel_samples.max(1) == 1,
-        "pm_controller runs one pixel sample per pass: pixel_samples must be 1, not {}",
+        "pm_controller runs one pixel sample per pass: pixel_samples must be 1, not {} \
+         (`pmsim cosim frame` runs one pass of the controller per pixel sample)",
         run.pixel_samples
     );
+    scene_config_per_pass(scene)
+}
+
+/// The seeds of pixel sample `s`'s pass (`render/tile.rs` `Pass`): the controller's
+/// (`cfg_seed_i`) and the ray caster's for the pass's final-gather rays.
+pub fn pass_seeds(render_seed: u64, s: u32) -> (u64, u64) {
+    let fg = render_seed ^ u64::from(s) << 48;
+    (pm_model::sampling::mix64(fg), fg)
+}
+
+/// [`scene_config`] for one pass of the controller over a tile, whatever `pixel_samples`
+/// (the seed returned is pass 0's; pass `s`'s are [`pass_seeds`]).
+pub fn scene_config_per_pass(
+    scene: &pm_model::scene::Scene,
+) -> anyhow::Result<(CtrlConfig, u64, u32, bool, bool)> {
+    let run = scene.run();
     // `eye_samples` and `shadow_strata` are the ray caster's alone (docs/render.md,
     // "Anti-aliasing"): it still sends one Table 7.2 packet per pixel, which the recording
     // holds, so the controller's work is the same kind of work and nothing is refused.
@@ -938,7 +956,7 @@ pub fn scene_config(
     );
     Ok((
         ctrl,
-        pm_model::sampling::mix64(run.render_seed),
+        pass_seeds(run.render_seed, 0).0,
         bins,
         run.importance_sampling,
         run.irradiance_cache,

@@ -19,7 +19,7 @@ use crate::error::Error;
 use crate::harness::lockstep::{Options, Pair};
 use crate::harness::repro::CommandLine;
 use crate::harness::vcd::{WaveArgs, WaveClock, WAVE_WINDOW};
-use crate::stim::controller::scene_config;
+use crate::stim::controller::{pass_seeds, scene_config_per_pass};
 use crate::verilated::{PM_CONTROLLER, PM_PHOTON_GATHERER};
 use anyhow::{Context, Result};
 use bus::{Bus, BusCfg, CtrlSetup, RayCasterCtx};
@@ -155,7 +155,10 @@ struct Shared<'a> {
     pg_cfg: Vec<u32>,
     image: &'a [u8],
     rcx: RayCasterCtx<'a>,
-    eye: Vec<Vec<Vec<u32>>>,
+    /// Per pixel sample (pass), per tile: the Table 7.2 packets as `eye_i` words.
+    eye: Vec<Vec<Vec<Vec<u32>>>>,
+    /// `render_seed`: pass `s`'s seeds are `pass_seeds(render_seed, s)`.
+    render_seed: u64,
     watchdog: u64,
     /// The command's arguments, for each group's repro line.
     args: &'a FrameArgs,
@@ -163,10 +166,13 @@ struct Shared<'a> {
     clock: WaveClock,
 }
 
-/// Run one group; `waves`: write both units' waveforms of these cycles into this folder.
+/// Run one group's pass `pass` (pixel sample; 0 with one sample); `waves`: write both units'
+/// waveforms of these cycles into this folder.
+#[allow(clippy::too_many_arguments)]
 fn run_group(
     sh: &Shared<'_>,
     group: usize,
+    pass: u32,
     tile0: u32,
     n: usize,
     stop: &AtomicBool,
@@ -200,13 +206,24 @@ fn run_group(
             Pair::new(gm, &PM_PHOTON_GATHERER)?,
         ),
     };
-    let eye = sh.eye[tile0 as usize..tile0 as usize + n].to_vec();
+    let eye = sh.eye[pass as usize][tile0 as usize..tile0 as usize + n].to_vec();
+    // The pass's seeds (`render/tile.rs` `Pass`): the controller's and the ray caster's.
+    let (ctrl_seed, fg_seed) = pass_seeds(sh.render_seed, pass);
+    let setup = CtrlSetup {
+        ctrl_seed,
+        ..sh.setup.clone()
+    };
+    let rcx = RayCasterCtx {
+        rc: sh.rcx.rc,
+        frame: sh.rcx.frame,
+        fg_seed,
+    };
     let mut bus = Bus::new(
         BusCfg::default(),
-        sh.setup.clone(),
+        setup,
         sh.pg_cfg.clone(),
         sh.image,
-        &sh.rcx,
+        &rcx,
         g.model.ports(),
         tile0,
         eye,
@@ -229,6 +246,7 @@ fn run_group(
     let mut gprev = vec![0u32; g.out.len()];
     let mut out = GroupRecord {
         group,
+        pass,
         tile0,
         ..GroupRecord::default()
     };
@@ -295,8 +313,11 @@ pub fn cosim_frame(a: &FrameArgs) -> Result<ExitCode> {
     let size = a.size.as_deref().unwrap_or(DEFAULT_SIZE);
     let (w, h) = crate::study::sweep::parse_size(size)?;
     scene.set_image_size(w, h);
-    let (ctrl, ctrl_seed, bins, is, ic) =
-        scene_config(&scene).context("the controller RTL (pm_controller) cannot run this frame")?;
+    let (ctrl, ctrl_seed, bins, is, ic) = scene_config_per_pass(&scene)
+        .context("the controller RTL (pm_controller) cannot run this frame")?;
+    // Several pixel samples: one pass of the controller per sample over every group, each
+    // with its own seeds; the frame buffer averages the passes as the golden render does.
+    let passes = scene.run().pixel_samples.max(1);
     // Edge tiles are full 16 x 16 tiles padded by the ray caster (docs/frame.md).
     let (tiles_x, tiles_y) = (w.div_ceil(16), h.div_ceil(16));
     let tiles = (tiles_x * tiles_y) as usize;
@@ -339,18 +360,29 @@ pub fn cosim_frame(a: &FrameArgs) -> Result<ExitCode> {
         sdir.display(),
         per_tile.len()
     );
-    let eye: Vec<Vec<Vec<u32>>> = per_tile
-        .into_iter()
-        .enumerate()
-        .map(|(t, pk)| {
-            let t = t as u32;
-            let (cw, ch) = (
-                (w - (t % tiles_x) * 16).min(16),
-                (h - (t / tiles_x) * 16).min(16),
+    // A tile's packets are its passes' one after another (`render/tile.rs`).
+    let mut eye: Vec<Vec<Vec<Vec<u32>>>> = vec![Vec::with_capacity(tiles); passes as usize];
+    for (t, pk) in per_tile.into_iter().enumerate() {
+        let t = t as u32;
+        let (cw, ch) = (
+            (w - (t % tiles_x) * 16).min(16),
+            (h - (t / tiles_x) * 16).min(16),
+        );
+        let px = (cw * ch) as usize;
+        anyhow::ensure!(
+            pk.len() == px * passes as usize,
+            "{}: tile {t}: {} Table 7.2 packets recorded, the tile has {px} pixels in the \
+             image and {passes} pixel samples",
+            sdir.display(),
+            pk.len()
+        );
+        for (s, chunk) in pk.chunks(px).enumerate() {
+            eye[s].push(
+                full_tile(chunk, px as u32)
+                    .with_context(|| format!("{}: tile {t} pass {s}", sdir.display()))?,
             );
-            full_tile(&pk, cw * ch).with_context(|| format!("{}: tile {t}", sdir.display()))
-        })
-        .collect::<Result<_>>()?;
+        }
+    }
     let (pg_cfg, image) = map_memory(&rec)?;
     let bvh = scene.bvh();
     let rc = pm_model::ray_caster::trace::RayCaster::new(&scene, &bvh);
@@ -372,6 +404,7 @@ pub fn cosim_frame(a: &FrameArgs) -> Result<ExitCode> {
             fg_seed: run.render_seed,
         },
         eye,
+        render_seed: run.render_seed,
         watchdog: a.watchdog,
         args: a,
         mutation: a.ctrl_mutation,
@@ -405,14 +438,24 @@ pub fn cosim_frame(a: &FrameArgs) -> Result<ExitCode> {
         }
     }
 
+    // The work: every selected group once per pass.
+    let work: Vec<(usize, u32, u32, usize)> = (0..passes)
+        .flat_map(|s| groups.iter().map(move |&(gi, t0, n)| (gi, s, t0, n)))
+        .collect();
     let jobs = a
         .jobs
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
-        .min(groups.len())
+        .min(work.len())
         .max(1);
     println!(
-        "{} groups on {jobs} thread(s); controller and gatherer RTL in lockstep with their models",
-        groups.len()
+        "{} groups{} on {jobs} thread(s); controller and gatherer RTL in lockstep with their \
+         models",
+        groups.len(),
+        if passes > 1 {
+            format!(" x {passes} pixel-sample passes")
+        } else {
+            String::new()
+        }
     );
     let next = AtomicUsize::new(0);
     let stop = AtomicBool::new(false);
@@ -422,18 +465,22 @@ pub fn cosim_frame(a: &FrameArgs) -> Result<ExitCode> {
         for _ in 0..jobs {
             s.spawn(|| loop {
                 let k = next.fetch_add(1, Ordering::Relaxed);
-                let Some(&(gi, t0, n)) = groups.get(k) else {
+                let Some(&(gi, pass, t0, n)) = work.get(k) else {
                     break;
                 };
                 if stop.load(Ordering::Relaxed) {
                     break;
                 }
                 let t = std::time::Instant::now();
-                let gdir = wave_dir.join(format!("group-{gi}"));
+                let gdir = match passes {
+                    1 => wave_dir.join(format!("group-{gi}")),
+                    _ => wave_dir.join(format!("group-{gi}-pass-{pass}")),
+                };
                 let span = traced(gi);
                 let r = run_group(
                     &sh,
                     gi,
+                    pass,
                     t0,
                     n,
                     &stop,
@@ -450,8 +497,15 @@ pub fn cosim_frame(a: &FrameArgs) -> Result<ExitCode> {
                             None => gdir.clone(),
                         };
                         let never = AtomicBool::new(false);
-                        let note = match run_group(&sh, gi, t0, n, &never, Some((&d, from..f + 1)))
-                        {
+                        let note = match run_group(
+                            &sh,
+                            gi,
+                            pass,
+                            t0,
+                            n,
+                            &never,
+                            Some((&d, from..f + 1)),
+                        ) {
                             Ok(_) => format!(
                                 "waveforms of cycles {from}..={f} of both units in {}",
                                 d.display()
@@ -468,7 +522,12 @@ pub fn cosim_frame(a: &FrameArgs) -> Result<ExitCode> {
                 }
                 if let Ok(o) = &r {
                     println!(
-                        "group {gi} (tiles {t0}..{}): {} cycles, {:.1} s, {:.0} cycles/s{}",
+                        "group {gi}{} (tiles {t0}..{}): {} cycles, {:.1} s, {:.0} cycles/s{}",
+                        if passes > 1 {
+                            format!(" pass {pass}")
+                        } else {
+                            String::new()
+                        },
                         t0 as usize + n,
                         o.cycles,
                         secs,
@@ -485,7 +544,7 @@ pub fn cosim_frame(a: &FrameArgs) -> Result<ExitCode> {
     for r in results.into_inner().expect("results lock") {
         recs.push(r?);
     }
-    recs.sort_by_key(|g| g.group);
+    recs.sort_by_key(|g| (g.group, g.pass));
     let cycles: u64 = recs.iter().map(|g| g.cycles).sum();
     println!(
         "lockstep: {cycles} cycles in {sim_secs:.1} s on {jobs} thread(s), {:.0} cycles/s",
@@ -499,6 +558,7 @@ pub fn cosim_frame(a: &FrameArgs) -> Result<ExitCode> {
         set: sets.clone(),
         group_tiles: a.group,
         groups_total: all_groups,
+        passes,
         shard: a.shard.map_or([0, 1], |(i, n)| [i, n]),
         clock_mhz: a.waves.clock_mhz,
         groups: recs,

@@ -25,6 +25,9 @@ pub const PART_FORMAT: &str = "pmsim-frame-part-1";
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct GroupRecord {
     pub group: usize,
+    /// The pixel-sample pass (0 with one sample per pixel).
+    #[serde(default)]
+    pub pass: u32,
     pub tile0: u32,
     /// Cycles from the group's reset to its last pixel (or to the failure).
     pub cycles: u64,
@@ -56,10 +59,21 @@ pub struct Part {
     pub set: Vec<String>,
     pub group_tiles: u32,
     pub groups_total: usize,
+    /// Pixel samples: every group runs once per sample (pass), the frame buffer averages.
+    #[serde(default = "one_pass")]
+    pub passes: u32,
     /// `[I, N]`: this run's shard (`[0, 1]` for a whole frame).
     pub shard: [usize; 2],
     pub clock_mhz: f64,
     pub groups: Vec<GroupRecord>,
+}
+
+fn one_pass() -> u32 {
+    1
+}
+
+fn is_zero(v: &u32) -> bool {
+    *v == 0
 }
 
 /// One tile's figures in stats.json.
@@ -67,6 +81,9 @@ pub struct Part {
 struct TileStat {
     tile: u32,
     group: usize,
+    /// The pixel-sample pass (left out with one sample per pixel).
+    #[serde(skip_serializing_if = "is_zero")]
+    pass: u32,
     /// Cycle of the group (from reset) the tile's last pixel left.
     done_cycle: u64,
 }
@@ -161,6 +178,7 @@ pub fn finish(
             &p.set,
             p.group_tiles,
             p.groups_total,
+            p.passes,
         ) != (
             first.scene.as_str(),
             w,
@@ -168,6 +186,7 @@ pub fn finish(
             &first.set,
             first.group_tiles,
             first.groups_total,
+            first.passes,
         ) {
             bail!(
                 "the parts are not of one frame: {} {}x{} {:?} groups of {} against {} {}x{} {:?} \
@@ -193,16 +212,16 @@ pub fn finish(
         );
     }
     let mut groups: Vec<&GroupRecord> = parts.iter().flat_map(|p| &p.groups).collect();
-    groups.sort_by_key(|g| g.group);
+    groups.sort_by_key(|g| (g.group, g.pass));
     for pair in groups.windows(2) {
-        if pair[0].group == pair[1].group {
+        if (pair[0].group, pair[0].pass) == (pair[1].group, pair[1].pass) {
             bail!("group {} is in more than one part", pair[0].group);
         }
     }
-    if whole && groups.len() != first.groups_total {
-        let have: Vec<usize> = groups.iter().map(|g| g.group).collect();
+    let passes = first.passes.max(1);
+    if whole && groups.len() != first.groups_total * passes as usize {
         let missing: Vec<usize> = (0..first.groups_total)
-            .filter(|g| !have.contains(g))
+            .filter(|&k| groups.iter().filter(|g| g.group == k).count() != passes as usize)
             .collect();
         bail!(
             "groups {missing:?} of the frame's {} are missing",
@@ -214,6 +233,10 @@ pub fn finish(
     let tiles_x = w.div_ceil(16);
     let tiles = (tiles_x * h.div_ceil(16)) as usize;
     let mut img = Image::new(w, h);
+    // The frame buffer: per pixel the sum of its passes' values in f64, in pass order (the
+    // groups are sorted by pass), then the mean as f32, as `render/tile.rs` averages.
+    let mut sums: Vec<Option<[f64; 3]>> = vec![None; (w * h) as usize];
+    let mut passes_done = vec![0u32; tiles];
     let mut done = vec![false; tiles];
     let mut wanted = vec![false; tiles];
     let mut failures = 0usize;
@@ -232,13 +255,18 @@ pub fn finish(
                 continue;
             }
             let t = g.tile0 + k as u32;
-            done[t as usize] = true;
+            passes_done[t as usize] += 1;
             let (x0, y0) = ((t % tiles_x) * 16, (t / tiles_x) * 16);
             for (i, p) in px.iter().enumerate() {
-                let f = |b: u16| Fp16::from_bits(b).to_f32();
+                let f = |b: u16| Fp16::from_bits(b).to_f64();
                 let (x, y) = (x0 + i as u32 % 16, y0 + i as u32 / 16);
                 if x < w && y < h {
-                    img.set(x, y, [f(p[0]), f(p[1]), f(p[2])]);
+                    let v = [f(p[0]), f(p[1]), f(p[2])];
+                    let s = &mut sums[(y * w + x) as usize];
+                    *s = Some(match *s {
+                        None => v,
+                        Some(a) => [a[0] + v[0], a[1] + v[1], a[2] + v[2]],
+                    });
                 }
             }
         }
@@ -246,6 +274,7 @@ pub fn finish(
             tile_stats.push(TileStat {
                 tile: g.tile0 + k as u32,
                 group: g.group,
+                pass: g.pass,
                 done_cycle: c,
             });
         }
@@ -273,6 +302,17 @@ pub fn finish(
     }
     for v in util.values_mut() {
         *v /= cycles.max(1) as f64;
+    }
+    for (t, &n) in passes_done.iter().enumerate() {
+        done[t] = n == passes;
+    }
+    for y in 0..h {
+        for x in 0..w {
+            if let Some(s) = sums[(y * w + x) as usize] {
+                let m = s.map(|c| (c / f64::from(passes)) as f32);
+                img.set(x, y, m);
+            }
+        }
     }
     let mut differing = 0usize;
     for y in 0..h {
