@@ -177,7 +177,79 @@ fn impossible_flags_are_refused_by_name() {
         (1, 4)
     );
     let mut a = args("flags", 1);
-    a.size = Some("40x32".into());
+    a.set.push("ic_scope=\"neighbours\"".into());
     let e = format!("{:#}", cosim_frame(&a).unwrap_err());
-    assert!(e.contains("multiple of 16"), "{e}");
+    assert!(e.contains("ic_scope"), "{e}");
+}
+
+/// `eye_samples` and `shadow_strata` change only the ray caster's Table 7.2 packets (one a
+/// pixel, docs/render.md): a 16 x 16 frame with `eye_samples = 4` and `shadow_strata` is the
+/// golden frame bit for bit.
+#[test]
+fn a_frame_with_eye_samples_and_shadow_strata_is_bit_identical() {
+    let mut a = args("eye4", 1);
+    a.size = Some("16x16".into());
+    a.set
+        .extend(["eye_samples=4", "shadow_strata=true"].map(String::from));
+    assert_eq!(cosim_frame(&a).unwrap(), ExitCode::SUCCESS);
+    let s = stats(&a);
+    assert_eq!(s["image_identical"], true);
+    assert_eq!(s["mismatches"], 0);
+    assert_eq!(s["tiles"], 1);
+    assert_eq!(s["differing_pixels"], 0);
+    assert!(same_image(
+        &a.out.join("image.exr"),
+        &a.out.join("golden.exr")
+    ));
+}
+
+/// Edge tiles on both axes (docs/frame.md, "Edge tiles"): a 40 x 24 frame (3 x 2 tiles, the
+/// right column 8 pixels wide, the bottom row 8 high) is the golden frame bit for bit; the
+/// controller finishes 256 pixels of every tile and the frame buffer drops the padding's.
+#[test]
+fn a_frame_with_edge_tiles_is_bit_identical() {
+    let mut a = args("edge", 2);
+    a.size = Some("40x24".into());
+    assert_eq!(cosim_frame(&a).unwrap(), ExitCode::SUCCESS);
+    let s = stats(&a);
+    assert_eq!(s["image_identical"], true);
+    assert_eq!(s["mismatches"], 0);
+    assert_eq!(s["tiles"], 6);
+    assert_eq!(s["tiles_rendered"], 6);
+    assert_eq!(s["differing_pixels"], 0);
+    assert_eq!(tile_cycles(&s).len(), 6);
+    assert!(same_image(
+        &a.out.join("image.exr"),
+        &a.out.join("golden.exr")
+    ));
+}
+
+/// Several pixel samples (docs/frame.md, "Pixel samples"): a 16 x 16 frame with
+/// `pixel_samples = 2` runs the controller and gatherer RTL once per pass, each with the pass's
+/// seeds (`cfg_seed_i`, the ray caster's), and the frame buffer averages the passes in f64 as
+/// the golden render does: bit-identical, the two passes' pixels different.
+#[test]
+fn a_frame_with_two_pixel_samples_is_bit_identical() {
+    let mut a = args("spp2", 1);
+    a.size = Some("16x16".into());
+    a.set
+        .extend(["pixel_samples=2", "final_gather_rays=1"].map(String::from));
+    assert_eq!(cosim_frame(&a).unwrap(), ExitCode::SUCCESS);
+    let s = stats(&a);
+    assert_eq!(s["image_identical"], true);
+    assert_eq!(s["mismatches"], 0);
+    assert_eq!(s["tiles"], 1);
+    assert_eq!(s["differing_pixels"], 0);
+    assert_eq!(tile_cycles(&s).len(), 2, "one tile, two passes");
+    assert!(same_image(
+        &a.out.join("image.exr"),
+        &a.out.join("golden.exr")
+    ));
+    let part: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(a.out.join("part.json")).unwrap()).unwrap();
+    let g = part["groups"].as_array().unwrap();
+    assert_eq!(g.len(), 2);
+    assert_eq!(g[0]["pass"], 0);
+    assert_eq!(g[1]["pass"], 1);
+    assert_ne!(g[0]["pixels"], g[1]["pixels"], "the passes must differ");
 }
