@@ -101,7 +101,7 @@ mod tests {
             for e in enums {
                 if e.signals.contains(&format!("{module}.{}", t.path)) {
                     assert_eq!(
-                        t.width, e.width,
+                        t.width, e.width as usize,
                         "{module}.{} is traced {} bits wide, its type {} is {}",
                         t.path, t.width, e.name, e.width
                     );
