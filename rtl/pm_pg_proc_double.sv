@@ -1,8 +1,9 @@
 // TEST DOUBLE of the photon processor (NOT the processor of seed section 7.3.4; that one is
-// pm_pg_processor, built separately). It has the processor's job, memory and result ports and a
+// pm_pg_processor, built separately). It declares exactly the processor's ports (cfg_i and
+// mem_rsp_id_i unused, mem_req_id_o tied to 0: one read outstanding) and has a
 // trivially checkable behaviour, so that the rest of the photon gatherer (queues, dispatch,
 // shared cache, output arbiter) can be run in lockstep before the real processor exists.
-// Cycle model and golden answers: pm_model::gatherer::proc_double.
+// Cycle model and golden answers: pm_model::hw::pg_proc_double (model/src/hw/pg_proc_double.rs).
 //
 // Per job: n = 1 + job_bits[4:1] record reads, read i at
 //   base(kind) + cell * 1024 + ((job_bits[14:9] + 5 i) mod 64) * 16
@@ -14,24 +15,26 @@
 
 module pm_pg_proc_double
   import pm_pkg::*;
-#(
-  localparam int unsigned JobW = (RC_FG_HIT_W > PG_REQ_W) ? RC_FG_HIT_W : PG_REQ_W
-) (
-  input  logic                clk_i,
-  input  logic                rst_ni,
-  input  logic                job_valid_i,
-  output logic                job_ready_o,
-  input  logic [1:0]          job_kind_i,
-  input  logic [JobW-1:0]     job_bits_i,
-  output logic                mem_req_valid_o,
-  input  logic                mem_req_ready_i,
-  output logic [31:0]         mem_req_addr_o,
-  input  logic                mem_rsp_valid_i,
-  input  logic [127:0]        mem_rsp_data_i,
-  output logic                res_valid_o,
-  input  logic                res_ready_i,
-  output logic [PG_RES_W-1:0] res_o,
-  output logic                busy_o
+  import pm_pg_pkg::*;
+(
+  input  logic                   clk_i,
+  input  logic                   rst_ni,
+  input  pg_cfg_t                cfg_i,
+  input  logic                   job_valid_i,
+  output logic                   job_ready_o,
+  input  logic [1:0]             job_kind_i,
+  input  logic [JOB_W-1:0]       job_bits_i,
+  output logic                   mem_req_valid_o,
+  input  logic                   mem_req_ready_i,
+  output logic [31:0]            mem_req_addr_o,
+  output logic [PG_MEM_ID_W-1:0] mem_req_id_o,
+  input  logic                   mem_rsp_valid_i,
+  input  logic [PG_MEM_ID_W-1:0] mem_rsp_id_i,
+  input  logic [127:0]           mem_rsp_data_i,
+  output logic                   res_valid_o,
+  input  logic                   res_ready_i,
+  output logic [PG_RES_W-1:0]    res_o,
+  output logic                   busy_o
 );
 
   typedef enum logic [1:0] {
@@ -133,15 +136,17 @@ module pm_pg_proc_double
   assign mem_req_addr_o  = (state_q != P_REQ) ? '0 :
                            ((kind_q == 2'd1) ? 32'h0100_0000 : 32'h0)
                            + {10'd0, cell_q, slot, 4'd0};
+  assign mem_req_id_o    = '0;  // one read outstanding: tag 0
   assign res_valid_o     = (state_q == P_RES);
   assign res_o           = (state_q != P_RES) ? '0 :
                            PG_RES_W'({n_q[3:0], acc_q, xo_yo_q, kind_q, tag_q});
 
-  // The top-level bits of the job are not used by the double.
+  // The top-level bits of the job, the configuration and the response tag are not used by the
+  // double (it has the processor's ports but needs none of these).
   /* verilator lint_off UNUSEDSIGNAL */
   logic unused;
   /* verilator lint_on UNUSEDSIGNAL */
-  assign unused = ^{job_bits_i[JobW-1:58], n_q[4]};
+  assign unused = ^{job_bits_i[JOB_W-1:58], n_q[4], cfg_i, mem_rsp_id_i};
 
 `ifndef SYNTHESIS
   `ASSUME(a_rsp_expected,

@@ -14,7 +14,7 @@
 // Until the pipelined processor lands each processor has one read outstanding, tagged 0.
 //
 // ProcDouble = 0 (default) instantiates the photon processors pm_pg_processor; ProcDouble = 1
-// instantiates pm_pg_proc_double, a TEST DOUBLE with the processor's ports (see that file), used
+// instantiates pm_pg_proc_double, a TEST DOUBLE declaring the processor's ports (see that file), used
 // by pm_photon_gatherer_double to test the rest of the gatherer on its own.
 `include "pm_assert.svh"
 
@@ -105,30 +105,25 @@ module pm_photon_gatherer
   logic [NumProc-1:0]         p_mreq_valid, p_mreq_ready, p_mrsp_valid;
   logic [NumProc*32-1:0]      p_mreq_addr;
   logic [NumProc*128-1:0]     p_mrsp_data;
-  logic [NumProc*PG_MEM_ID_W-1:0] p_mreq_id;
-  /* verilator lint_off UNUSEDSIGNAL */
-  logic [NumProc*PG_MEM_ID_W-1:0] p_mrsp_id;  // the test double has one read outstanding
-  /* verilator lint_on UNUSEDSIGNAL */
+  logic [NumProc*PG_MEM_ID_W-1:0] p_mreq_id, p_mrsp_id;
   logic [NumProc-1:0]         p_res_valid, p_res_ready;
   logic [PG_RES_W-1:0]        p_res [NumProc];
 
   for (genvar p = 0; p < NumProc; p++) begin : g_proc
+    // The two processor modules declare the same ports and are wired alike.
     if (ProcDouble) begin : g_double
-      /* verilator lint_off UNUSEDSIGNAL */
-      logic unused_cfg;
-      assign unused_cfg = ^cfg_i;  // the double needs no configuration
-      /* verilator lint_on UNUSEDSIGNAL */
       pm_pg_proc_double u_proc (
-        .clk_i, .rst_ni,
+        .clk_i, .rst_ni, .cfg_i(pg_cfg_t'(cfg_i)),
         .job_valid_i(p_job_valid[p]), .job_ready_o(p_job_ready[p]),
         .job_kind_i(job_kind), .job_bits_i(job_bits),
         .mem_req_valid_o(p_mreq_valid[p]), .mem_req_ready_i(p_mreq_ready[p]),
         .mem_req_addr_o(p_mreq_addr[p*32 +: 32]),
-        .mem_rsp_valid_i(p_mrsp_valid[p]), .mem_rsp_data_i(p_mrsp_data[p*128 +: 128]),
+        .mem_req_id_o(p_mreq_id[p*PG_MEM_ID_W +: PG_MEM_ID_W]),
+        .mem_rsp_valid_i(p_mrsp_valid[p]), .mem_rsp_id_i(p_mrsp_id[p*PG_MEM_ID_W +: PG_MEM_ID_W]),
+        .mem_rsp_data_i(p_mrsp_data[p*128 +: 128]),
         .res_valid_o(p_res_valid[p]), .res_ready_i(p_res_ready[p]), .res_o(p_res[p]),
         .busy_o(proc_busy_o[p])
       );
-      assign p_mreq_id[p*PG_MEM_ID_W +: PG_MEM_ID_W] = '0;
     end else begin : g_real
       pm_pg_processor u_proc (
         .clk_i, .rst_ni, .cfg_i(pg_cfg_t'(cfg_i)),

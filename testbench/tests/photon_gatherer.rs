@@ -1,5 +1,5 @@
 //! The photon gatherer top with its photon processors (`pm_photon_gatherer`, seed section
-//! 7.3.4) in lockstep with `PhotonGatherer<PgProcPort>` on the recorded request streams of a
+//! 7.3.4) in lockstep with `PhotonGatherer<PgProcessor>` on the recorded request streams of a
 //! small Cornell-box render (`render --record`, docs/streams.md), a tile end after each tile.
 //! Every result must equal the functional gatherer's answer for its request (scoreboard:
 //! conservation and values) and the render's own recorded results (`pg_to_ctrl`); hashed

@@ -8,16 +8,17 @@
 #![cfg(pm_rtl)]
 
 use pm_model::hw::pg_proc_double::ProcDouble;
+use pm_model::hw::pg_processor::{PgProcessor, PgProcessorPorts};
 use pm_model::hw::pg_queues::QueuesMutation;
-use pm_model::hw::photon_gatherer::PhotonGatherer;
-use pm_model::params::PG_PROCESSORS;
-use pm_model::sim::{CycleModel, PortKind};
+use pm_model::hw::photon_gatherer_double::{photon_gatherer_double, PhotonGathererDouble};
+use pm_model::params::Params;
+use pm_model::sim::CycleModel;
 use pm_testbench::harness::lockstep::{run, Options, Outcome, Stimulus};
 use pm_testbench::stim::common::{HitPattern, ReadyPattern};
 use pm_testbench::stim::photon_gatherer::{
     double_oracle, synthetic_image, synthetic_tiles, GathererCfg, GathererStim, Scoreboard, Tile,
 };
-use pm_testbench::verilated::PM_PHOTON_GATHERER_DOUBLE;
+use pm_testbench::verilated::{Rtl, PM_PG_PROCESSOR, PM_PG_PROC_DOUBLE, PM_PHOTON_GATHERER_DOUBLE};
 use std::cell::RefCell;
 use std::rc::Rc;
 
@@ -25,17 +26,13 @@ fn seed() -> u64 {
     pm_model::sampling::seed_from_env(module_path!(), 1)
 }
 
-fn model() -> PhotonGatherer<ProcDouble> {
-    PhotonGatherer::new(
-        "pm_photon_gatherer_double",
-        (0..PG_PROCESSORS).map(|_| ProcDouble::new()).collect(),
-        PortKind::Bits,
-    )
+fn model() -> PhotonGathererDouble {
+    photon_gatherer_double()
 }
 
 /// Run in lockstep; returns the outcome and the scoreboard of the (last) stimulus.
 fn lockstep(
-    m: &mut PhotonGatherer<ProcDouble>,
+    m: &mut PhotonGathererDouble,
     cfg: GathererCfg,
     tiles: Vec<Tile>,
     cycles: u64,
@@ -82,6 +79,17 @@ fn must_finish(o: &Outcome, b: &Scoreboard, total: u64) {
 
 fn total(t: &[Tile]) -> u64 {
     t.iter().map(|t| (t.fg.len() + t.req.len()) as u64).sum()
+}
+
+/// The double declares the processor's ports: both Verilated headers match the one map of
+/// `PgProcessorPorts`, which both models (the top's processor slots) use.
+#[test]
+fn the_double_declares_the_processors_ports() {
+    let p = PgProcessorPorts::new(&Params::HARDWARE);
+    Rtl::check_ports(&PM_PG_PROCESSOR, &p.map).unwrap();
+    Rtl::check_ports(&PM_PG_PROC_DOUBLE, &p.map).unwrap();
+    assert_eq!(ProcDouble::new().ports(), &p.map);
+    assert_eq!(PgProcessor::new(&Params::HARDWARE).ports(), &p.map);
 }
 
 #[test]

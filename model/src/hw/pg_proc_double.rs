@@ -1,15 +1,20 @@
-//! Cycle model of `rtl/pm_pg_proc_double.sv`, a TEST DOUBLE of the photon processor
-//! implementing its interface ([`ProcModel`], [`super::pg_processor`]), and its golden answers
-//! ([`double_answer`]).
+//! Cycle model of `rtl/pm_pg_proc_double.sv`, a TEST DOUBLE of the photon processor with its
+//! declared ports ([`PgProcessorPorts`]: a [`CycleModel`] the gatherer top instantiates in a
+//! processor slot through [`ProcessorPorts`], as it does `pm_pg_processor`), and its golden
+//! answers ([`double_answer`]).
 //!
 //! The double is not the photon processor: it reads a few records at addresses derived from the
 //! request's position and returns their XOR, so that the queues, dispatch, shared cache, memory
 //! port and output arbiter can be checked cycle by cycle, and every result checked against an
 //! answer, before the real processor is integrated. Its results are never reported as gathers.
+//! It ignores `cfg_i` and `mem_rsp_id_i` and tags every read 0 (one read outstanding).
+//! Partners: `hw/photon_gatherer_double.rs` (the top it serves), test
+//! `testbench/tests/photon_gatherer_double.rs`.
 
-use super::pg_processor::{ProcIn, ProcModel, RES_WORDS};
+use super::pg_processor::{PgProcessorPorts, ProcessorPorts, RES_WORDS};
 use super::pg_queues::JobKind;
-use crate::sim::get_bits;
+use crate::params::Params;
+use crate::sim::{get_bits, CycleModel, PortMap};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum PState {
@@ -22,6 +27,8 @@ enum PState {
 /// Cycle model of `pm_pg_proc_double` (a test double, see the module doc).
 #[derive(Clone, Debug)]
 pub struct ProcDouble {
+    /// The port handles (`pm_pg_processor`'s list, for [`Params::HARDWARE`]).
+    pub p: PgProcessorPorts,
     state: PState,
     kind: u8,
     tag: bool,
@@ -91,6 +98,7 @@ fn pack(tag: bool, kind: u8, xo_yo: u8, acc: &[u32; 4], n: u32) -> [u32; RES_WOR
 impl ProcDouble {
     pub fn new() -> Self {
         ProcDouble {
+            p: PgProcessorPorts::new(&Params::HARDWARE),
             state: PState::Idle,
             kind: 0,
             tag: false,
@@ -121,38 +129,38 @@ impl Default for ProcDouble {
     }
 }
 
-impl ProcModel for ProcDouble {
-    fn reset(&mut self, _cfg: &[u32]) {
-        *self = Self::new();
-    }
+impl ProcessorPorts for ProcDouble {
     #[inline]
-    fn job_ready(&self) -> bool {
-        self.state == PState::Idle
+    fn proc_ports(&self) -> &PgProcessorPorts {
+        &self.p
     }
-    #[inline]
-    fn mem_req(&self) -> (bool, u32, u32) {
-        // One read outstanding: tag 0.
-        if self.state == PState::Req {
-            (true, self.addr(), 0)
-        } else {
-            (false, 0, 0)
-        }
+}
+
+impl ProcDouble {
+    /// The asynchronous reset: every register to its reset value.
+    fn reset(&mut self) {
+        self.state = PState::Idle;
+        self.kind = 0;
+        self.tag = false;
+        self.xo_yo = 0;
+        self.cell = 0;
+        self.start = 0;
+        self.n = 0;
+        self.i = 0;
+        self.acc = [0; 4];
+        self.res = [0; RES_WORDS];
     }
-    #[inline]
-    fn res(&self) -> (bool, &[u32]) {
-        (self.state == PState::Res, &self.res)
-    }
-    #[inline]
-    fn busy(&self) -> bool {
-        self.state != PState::Idle
-    }
-    fn tick(&mut self, i: &ProcIn) {
+
+    /// The next-state logic at a clock edge (reset inactive).
+    fn step(&mut self, inp: &[u32]) {
+        let p = &self.p;
         match self.state {
             PState::Idle => {
-                if i.job_valid {
-                    let b = i.job_bits;
-                    let fg = i.job_kind == JobKind::FinalGather;
-                    self.kind = i.job_kind as u8;
+                if p.job_valid_i.bit(inp) {
+                    let b = p.job_bits_i.words(inp);
+                    let kind = p.job_kind_i.get(inp) as u8;
+                    let fg = kind == JobKind::FinalGather as u8;
+                    self.kind = kind;
                     self.tag = b[0] & 1 == 1;
                     self.xo_yo = get_bits(b, if fg { 1 } else { 2 }, 8) as u8;
                     let pos = |k: usize| get_bits(b, 10 + 16 * k + 12, 4) as u32;
@@ -165,14 +173,15 @@ impl ProcModel for ProcDouble {
                 }
             }
             PState::Req => {
-                if i.mem_req_ready {
+                if p.mem_req_ready_i.bit(inp) {
                     self.state = PState::Wait;
                 }
             }
             PState::Wait => {
-                if i.mem_rsp_valid {
-                    for k in 0..4 {
-                        self.acc[k] ^= i.mem_rsp_data[k];
+                if p.mem_rsp_valid_i.bit(inp) {
+                    let d = p.mem_rsp_data_i.words(inp);
+                    for (a, w) in self.acc.iter_mut().zip(d) {
+                        *a ^= w;
                     }
                     self.i += 1;
                     if self.i == self.n {
@@ -184,12 +193,45 @@ impl ProcModel for ProcDouble {
                 }
             }
             PState::Res => {
-                if i.res_ready {
+                if p.res_ready_i.bit(inp) {
                     self.res = [0; RES_WORDS];
                     self.state = PState::Idle;
                 }
             }
         }
+    }
+}
+
+impl CycleModel for ProcDouble {
+    fn top(&self) -> &str {
+        "pm_pg_proc_double"
+    }
+    fn ports(&self) -> &PortMap {
+        &self.p.map
+    }
+    fn eval(&mut self, inp: &[u32], out: &mut [u32]) {
+        if !self.p.rst_ni.bit(inp) {
+            self.reset();
+        }
+        let p = &self.p;
+        let (req, res) = (self.state == PState::Req, self.state == PState::Res);
+        p.job_ready_o.set(out, (self.state == PState::Idle) as u64);
+        p.busy_o.set(out, (self.state != PState::Idle) as u64);
+        p.mem_req_valid_o.set(out, req as u64);
+        p.mem_req_addr_o
+            .set(out, if req { self.addr().into() } else { 0 });
+        // One read outstanding: tag 0.
+        p.mem_req_id_o.set(out, 0);
+        p.res_valid_o.set(out, res as u64);
+        // `res` is zero outside Res.
+        p.res_o.words_mut(out).copy_from_slice(&self.res);
+    }
+    fn tick(&mut self, inp: &[u32]) {
+        if !self.p.rst_ni.bit(inp) {
+            self.reset();
+            return;
+        }
+        self.step(inp);
     }
     fn describe(&self) -> String {
         format!(

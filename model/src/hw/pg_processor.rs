@@ -12,15 +12,17 @@
 //! The model is split by concept: this file (ports, states, the model and its outputs) and, in
 //! `hw/pg_processor/`, `state.rs` (registers and memories), `fields.rs` (job and configuration
 //! decoding), `pipeline.rs` (the clock edge: setup, request, S0..S3, pops, insertion, memories),
-//! `finish.rs` (the finish unit) and `port.rs` (the old top's [`ProcModel`] interface).
+//! `finish.rs` (the finish unit).
+//!
+//! [`ProcessorPorts`] is what the gatherer top (`hw/photon_gatherer.rs`) needs of a child in a
+//! processor slot: a [`CycleModel`] with this module's declared ports ([`PgProcessorPorts`]);
+//! the test double `hw/pg_proc_double.rs` (`rtl/pm_pg_proc_double.sv`, the same port list) is
+//! the other one.
 
 mod fields;
 mod finish;
 mod pipeline;
-mod port;
 mod state;
-
-pub use port::{PgProcPort, ProcIn, ProcModel};
 
 use crate::gatherer::config::{
     job_kind, job_width, PgMapConfig, CFG_W, LIST_BANKS, LIST_ROW, MAP_CFG_FIELDS, PG_MEM_ID_W,
@@ -63,6 +65,21 @@ crate::ports! {
             .kind(PortKind::Packet("pg_res"))
             .handshake("res_valid_o", Some("res_ready_i")),
         busy_o: output(1),
+    }
+}
+
+/// A block with `pm_pg_processor`'s declared ports, as the gatherer top instantiates it in each
+/// processor slot (`sim::Instance<P>`, driven through these handles): [`PgProcessor`], or the
+/// test double `hw::pg_proc_double::ProcDouble` (`pm_pg_proc_double` declares the same ports).
+pub trait ProcessorPorts: CycleModel {
+    /// The handles of the declared ports (the same layout for every implementor).
+    fn proc_ports(&self) -> &PgProcessorPorts;
+}
+
+impl ProcessorPorts for PgProcessor {
+    #[inline]
+    fn proc_ports(&self) -> &PgProcessorPorts {
+        &self.p
     }
 }
 
@@ -331,6 +348,9 @@ impl CycleModel for PgProcessor {
             return;
         }
         self.step(inp);
+    }
+    fn describe(&self) -> String {
+        format!("pm_pg_processor {}", PgProcessor::describe(self))
     }
     fn trace_signals(&self) -> Vec<TraceSignal> {
         let tw = crate::hw::fifo::ptr_width(self.threads);

@@ -1,17 +1,24 @@
 //! Cycle model of `rtl/pm_photon_gatherer.sv` (seed section 7.3.4, Figure 7.3): the queues and
-//! selector ([`PgQueues`], an [`Instance`] wired as the RTL wires `u_queues`), round-robin
-//! dispatch to the processors, the shared non-blocking cache ([`PgCache`], an [`Instance`]
-//! wired through its ports) in front of the tagged
-//! photon-map memory port, and the output arbiter, composed exactly as the RTL wires them.
-//! Generic over the processor model `P` ([`ProcModel`]) and over the number of processors (the
-//! RTL's `NumProc`; the Verilated top has `PG_PROCESSORS`); the RTL top's `ProcDouble`
-//! configuration pairs with `PhotonGatherer<ProcDouble>`, a test double, never reported as the
-//! processor. Each processor's reads carry its tags (`mem_req_id_o`) into the cache's
-//! `req_id_i`, and the cache's `rsp_id_o` routes each answer back to its read.
+//! selector ([`PgQueues`]), round-robin dispatch to the processors, the shared non-blocking
+//! cache ([`PgCache`]) in front of the tagged photon-map memory port, and the output arbiter,
+//! composed exactly as the RTL wires them: every child is an [`Instance`] of a [`CycleModel`]
+//! driven through its declared port handles, the processors included. Generic over the block in
+//! the processor slots, `P` ([`ProcessorPorts`]: a cycle model with `pm_pg_processor`'s declared
+//! ports; the RTL's `ProcDouble` parameter picks `pm_pg_proc_double`, which declares the same
+//! list), and over the number of processors (the RTL's `NumProc`; the Verilated top has
+//! `PG_PROCESSORS`). `PhotonGatherer<PgProcessor>` is the top, `PhotonGatherer<ProcDouble>` the
+//! test top `pm_photon_gatherer_double`, never reported as the processor. Each processor's reads
+//! carry its tags (`mem_req_id_o`) into the cache's `req_id_i`, and the cache's `rsp_id_o`
+//! routes each answer back to its read.
+//!
+//! The processors are the simulation's hot loop (4 processors x 32 threads): their inputs are
+//! written into their `Instance` buffers in place each cycle (the job word straight from the
+//! queues' outputs, the cache's answers from its outputs), and `cfg_i`, static during a run, only
+//! when it changes.
 //! Stimulus `testbench/src/stim/photon_gatherer.rs`; tests `testbench/tests/photon_gatherer*.rs`.
 
 use super::pg_cache::{CacheGeometry, PgCache};
-use super::pg_processor::{ProcIn, ProcModel, PG_RES_W, RES_WORDS};
+use super::pg_processor::{PgProcessorPorts, ProcessorPorts, PG_RES_W, RES_WORDS};
 use super::pg_queues::{sel_width, PgQueues, QueueGeometry, COUNT_W, JOB_W, PG_REQ_W, RC_FG_HIT_W};
 use crate::hw::rr_arbiter::RrArbiter;
 use crate::params::CACHE_LINE_BYTES;
@@ -20,12 +27,15 @@ use crate::sim::{
 };
 
 /// The gatherer's registers: its blocks' and the two arbiters'.
-pub struct GathererCore<P: ProcModel> {
+pub struct GathererCore<P: ProcessorPorts> {
     pub queues: Instance<PgQueues>,
-    pub procs: Vec<P>,
+    /// The processors (`g_proc[k].u_proc`).
+    pub procs: Vec<Instance<P>>,
     pub cache: Instance<PgCache>,
     dispatch: Instance<RrArbiter>,
     out_arb: Instance<RrArbiter>,
+    /// The processors' port handles (one layout, shared by every slot).
+    pp: PgProcessorPorts,
     addr_buf: Vec<u32>,
     zero_res: [u32; RES_WORDS],
 }
@@ -47,24 +57,40 @@ pub struct GathererIn<'a> {
     pub mem_rsp_data: &'a [u32],
 }
 
-impl<P: ProcModel> GathererCore<P> {
+impl<P: ProcessorPorts> GathererCore<P> {
     pub fn new(procs: Vec<P>) -> Self {
         let n = procs.len();
         assert!((1..=16).contains(&n), "1 to 16 processors");
+        let pp = procs[0].proc_ports().clone();
+        assert!(
+            procs.iter().all(|p| p.proc_ports().map == pp.map),
+            "processors of one port layout"
+        );
         GathererCore {
             queues: Instance::new(PgQueues::new()),
-            procs,
+            procs: procs.into_iter().map(Instance::new).collect(),
             cache: Instance::new(PgCache::new(CacheGeometry::with_ports(n))),
             dispatch: Instance::new(RrArbiter::new(n)),
             out_arb: Instance::new(RrArbiter::new(n)),
+            pp,
             addr_buf: vec![0; n],
             zero_res: [0; RES_WORDS],
         }
     }
 
     /// Reset every block but the queues, whose `rst_ni` is wired ([`GathererCore::drive_queues`]).
+    /// The processors see a clock edge under reset (the top's reset cycles are clocked), which
+    /// also loads their `cfg_q`.
     pub fn reset(&mut self, cfg: &[u32]) {
-        self.procs.iter_mut().for_each(|p| p.reset(cfg));
+        let pp = &self.pp;
+        for inst in &mut self.procs {
+            pp.cfg_i.words_mut(&mut inst.inp).copy_from_slice(cfg);
+            pp.rst_ni.set(&mut inst.inp, 0);
+            inst.eval();
+            inst.tick();
+            pp.rst_ni.set(&mut inst.inp, 1);
+            inst.eval();
+        }
         let cp = &self.cache.model.p;
         cp.rst_ni.set(&mut self.cache.inp, 0);
         self.cache.eval();
@@ -73,11 +99,13 @@ impl<P: ProcModel> GathererCore<P> {
         self.out_arb.reset();
     }
 
-    fn mask(&self, f: impl Fn(&P) -> bool) -> u32 {
+    /// The mask of processors whose one-bit output `port` is set.
+    #[inline]
+    fn mask(&self, port: PortHandle) -> u32 {
         self.procs
             .iter()
             .enumerate()
-            .fold(0, |m, (k, p)| m | (f(p) as u32) << k)
+            .fold(0, |m, (k, p)| m | (port.bit(&p.out) as u32) << k)
     }
 
     /// Drive the queues' inputs from the top's (`job_ready_i` from the dispatch, set again in
@@ -100,7 +128,7 @@ impl<P: ProcModel> GathererCore<P> {
     #[inline]
     fn dispatch_req(&self) -> u32 {
         if self.queues.model.job_valid() {
-            self.mask(P::job_ready)
+            self.mask(self.pp.job_ready_o)
         } else {
             0
         }
@@ -109,8 +137,8 @@ impl<P: ProcModel> GathererCore<P> {
     /// `res_valid_o`, `res_o`, and the winning processor.
     #[inline]
     pub fn res(&self) -> (bool, &[u32], Option<usize>) {
-        match self.out_arb.grant(self.mask(|p| p.res().0)) {
-            Some(k) => (true, self.procs[k].res().1, Some(k)),
+        match self.out_arb.grant(self.mask(self.pp.res_valid_o)) {
+            Some(k) => (true, self.pp.res_o.words(&self.procs[k].out), Some(k)),
             None => (false, &self.zero_res, None),
         }
     }
@@ -122,11 +150,11 @@ impl<P: ProcModel> GathererCore<P> {
         let c = &mut self.cache;
         let ids = c.model.p.req_id_i.words_mut(&mut c.inp);
         ids.fill(0);
+        let pp = &self.pp;
         for (k, p) in self.procs.iter().enumerate() {
-            let (v, a, id) = p.mem_req();
-            m |= (v as u32) << k;
-            self.addr_buf[k] = a;
-            set_bits(ids, k * id_w, id_w, u64::from(id));
+            m |= (pp.mem_req_valid_o.bit(&p.out) as u32) << k;
+            self.addr_buf[k] = pp.mem_req_addr_o.get(&p.out) as u32;
+            set_bits(ids, k * id_w, id_w, pp.mem_req_id_o.get(&p.out));
         }
         let c = &mut self.cache;
         let cp = &c.model.p;
@@ -150,24 +178,51 @@ impl<P: ProcModel> GathererCore<P> {
         let dreq = self.dispatch_req();
         let dgrant = self.dispatch.grant(dreq);
         let job_ready = dgrant.is_some();
-        let q = &self.queues.model;
-        let kind = q.job_kind();
-        let mut job = [0u32; super::pg_queues::JOB_WORDS];
-        job.copy_from_slice(q.job_bits());
+        let kind = self.queues.model.job_kind() as u64;
         self.eval_cache(i);
-        let cp = &self.cache.model.p;
-        let c_ready = cp.req_ready_o.get(&self.cache.out) as u32;
-        let c_rsp_valid = cp.rsp_valid_o.get(&self.cache.out) as u32;
-        let c_rsp_data = cp.rsp_data_o.words(&self.cache.out);
-        let c_rsp_id = cp.rsp_id_o.words(&self.cache.out);
-        let id_w = self.cache.model.geometry().id_w;
-        let ores = self.mask(|p| p.res().0);
+        let ores = self.mask(self.pp.res_valid_o);
         let ogrant = self.out_arb.grant(ores);
         let res_ready_mask = match (ogrant, i.res_ready) {
             (Some(k), true) => 1u32 << k,
             _ => 0,
         };
-        // Edges.
+        // The processors' edges, their inputs written in place: the job word from the queues'
+        // outputs (read before the queues' edge), the cache's answers from its outputs.
+        let GathererCore {
+            queues,
+            procs,
+            cache,
+            pp,
+            ..
+        } = self;
+        let job = queues.model.job_bits();
+        let cp = &cache.model.p;
+        let c_ready = cp.req_ready_o.get(&cache.out) as u32;
+        let c_rsp_valid = cp.rsp_valid_o.get(&cache.out) as u32;
+        let c_rsp_data = cp.rsp_data_o.words(&cache.out);
+        let c_rsp_id = cp.rsp_id_o.words(&cache.out);
+        let id_w = cache.model.geometry().id_w;
+        for (k, p) in procs.iter_mut().enumerate() {
+            let inp = &mut p.inp;
+            pp.rst_ni.set(inp, 1);
+            let cfg = pp.cfg_i.words_mut(inp);
+            if cfg != i.cfg {
+                cfg.copy_from_slice(i.cfg);
+            }
+            pp.job_valid_i.set(inp, (dgrant == Some(k)) as u64);
+            pp.job_kind_i.set(inp, kind);
+            pp.job_bits_i.words_mut(inp).copy_from_slice(job);
+            pp.mem_req_ready_i.set(inp, (c_ready >> k & 1).into());
+            pp.mem_rsp_valid_i.set(inp, (c_rsp_valid >> k & 1).into());
+            pp.mem_rsp_id_i.set(inp, get_bits(c_rsp_id, k * id_w, id_w));
+            pp.mem_rsp_data_i
+                .words_mut(inp)
+                .copy_from_slice(&c_rsp_data[4 * k..4 * k + 4]);
+            pp.res_ready_i.set(inp, (res_ready_mask >> k & 1).into());
+            p.tick();
+            p.eval();
+        }
+        // The other edges.
         self.queues
             .model
             .p
@@ -175,19 +230,6 @@ impl<P: ProcModel> GathererCore<P> {
             .set(&mut self.queues.inp, job_ready as u64);
         self.queues.tick();
         self.dispatch.clock(dreq, job_ready);
-        for (k, p) in self.procs.iter_mut().enumerate() {
-            p.tick(&ProcIn {
-                cfg: i.cfg,
-                job_valid: dgrant == Some(k),
-                job_kind: kind,
-                job_bits: &job,
-                mem_req_ready: c_ready >> k & 1 == 1,
-                mem_rsp_valid: c_rsp_valid >> k & 1 == 1,
-                mem_rsp_id: get_bits(c_rsp_id, k * id_w, id_w) as u32,
-                mem_rsp_data: &c_rsp_data[4 * k..4 * k + 4],
-                res_ready: res_ready_mask >> k & 1 == 1,
-            });
-        }
         self.cache.tick();
         self.out_arb.clock(ores, ogrant.is_some() && i.res_ready);
     }
@@ -196,7 +238,7 @@ impl<P: ProcModel> GathererCore<P> {
     pub fn idle(&self) -> bool {
         let q = &self.queues.model;
         (0..q.geometry().queues()).all(|k| q.count(k) == 0)
-            && self.procs.iter().all(|p| !p.busy())
+            && self.mask(self.pp.busy_o) == 0
             && self.cache.model.waiting() == 0
             && self.cache.model.mshrs_in_use() == 0
     }
@@ -219,14 +261,14 @@ impl<P: ProcModel> GathererCore<P> {
             self.cache.model.summary(),
         );
         for (k, p) in self.procs.iter().enumerate() {
-            t.push_str(&format!("processor {k}: {}\n", p.describe()));
+            t.push_str(&format!("processor {k}: {}\n", p.model.describe()));
         }
         t
     }
 }
 
 /// [`GathererCore`] with the ports of `pm_photon_gatherer`.
-pub struct PhotonGatherer<P: ProcModel> {
+pub struct PhotonGatherer<P: ProcessorPorts> {
     top: &'static str,
     ports: PortMap,
     pub core: GathererCore<P>,
@@ -308,7 +350,7 @@ impl GathererPorts {
     }
 }
 
-impl<P: ProcModel> PhotonGatherer<P> {
+impl<P: ProcessorPorts> PhotonGatherer<P> {
     /// The ports of `pm_photon_gatherer`, in declaration order. `res_kind` is how reports show
     /// `res_o` (the double's results are not Table 7.6 packets).
     pub fn port_list(n: usize, res_kind: PortKind) -> Vec<Port> {
@@ -390,7 +432,7 @@ impl<P: ProcModel> PhotonGatherer<P> {
     }
 }
 
-impl<P: ProcModel> CycleModel for PhotonGatherer<P> {
+impl<P: ProcessorPorts> CycleModel for PhotonGatherer<P> {
     fn top(&self) -> &str {
         self.top
     }
@@ -426,7 +468,7 @@ impl<P: ProcModel> CycleModel for PhotonGatherer<P> {
         h.sel_valid.wire(out, qp.sel_valid_o, &q.out);
         h.sel.wire(out, qp.sel_o, &q.out);
         h.flush.wire(out, qp.flush_o, &q.out);
-        h.busy.set(out, c.mask(P::busy) as u64);
+        h.busy.set(out, c.mask(c.pp.busy_o) as u64);
         h.cache_mshrs.wire(out, cp.mshrs_o, co);
     }
     fn tick(&mut self, inp: &[u32]) {

@@ -21,11 +21,10 @@ use crate::stim::photon_gatherer::{
 };
 use crate::verilated::{TopFns, PM_PHOTON_GATHERER, PM_PHOTON_GATHERER_DOUBLE};
 use anyhow::{bail, Context, Result};
-use pm_model::hw::pg_proc_double::ProcDouble;
-use pm_model::hw::pg_processor::PgProcPort;
-use pm_model::hw::pg_processor::ProcModel;
+use pm_model::hw::pg_processor::{PgProcessor, ProcessorPorts};
 use pm_model::hw::pg_queues::JobKind;
 use pm_model::hw::photon_gatherer::PhotonGatherer;
+use pm_model::hw::photon_gatherer_double::photon_gatherer_double;
 use pm_model::packet::PacketBits;
 use pm_model::params::Params;
 use pm_model::params::PG_PROCESSORS;
@@ -88,24 +87,18 @@ pub fn read_tiles(dir: &Path) -> Result<Vec<Tile>> {
     Ok(tiles_of(&rec))
 }
 
-fn double_model() -> PhotonGatherer<ProcDouble> {
-    PhotonGatherer::new(
-        "pm_photon_gatherer_double",
-        (0..PG_PROCESSORS).map(|_| ProcDouble::new()).collect(),
-        PortKind::Bits,
-    )
-}
-
-fn real_model() -> PhotonGatherer<PgProcPort> {
+fn real_model() -> PhotonGatherer<PgProcessor> {
     real_model_n(PG_PROCESSORS)
 }
 
 /// The gatherer's model with `n` photon processors (the RTL's `NumProc`; only
 /// `PG_PROCESSORS` is Verilated).
-pub fn real_model_n(n: usize) -> PhotonGatherer<PgProcPort> {
+pub fn real_model_n(n: usize) -> PhotonGatherer<PgProcessor> {
     PhotonGatherer::new(
         "pm_photon_gatherer",
-        (0..n).map(|_| PgProcPort::new(&Params::HARDWARE)).collect(),
+        (0..n)
+            .map(|_| PgProcessor::new(&Params::HARDWARE))
+            .collect(),
         PortKind::Packet("pg_res"),
     )
 }
@@ -221,7 +214,7 @@ pub struct RunResult {
     pub model_state: String,
 }
 
-fn run_with<P: ProcModel + Send + 'static>(
+fn run_with<P: ProcessorPorts + Send + 'static>(
     fresh: &dyn Fn() -> PhotonGatherer<P>,
     fns: &'static TopFns,
     tiles: Rc<Vec<Tile>>,
@@ -304,7 +297,7 @@ pub fn run_tiles_with(
 ) -> Result<RunResult> {
     match procs {
         Procs::Double => run_with(
-            &double_model,
+            &photon_gatherer_double,
             &PM_PHOTON_GATHERER_DOUBLE,
             tiles,
             cfg,
