@@ -6,9 +6,10 @@
 //! `testbench/src/stim/sram_1r1w.rs` and the lockstep test `testbench/tests/sram_1r1w.rs`.
 //!
 //! [`Sram1r1w`] takes any width and depth; parents instantiate it as an
-//! [`Instance`](crate::sim::Instance), the lockstep test uses its default parameters.
+//! [`Instance`](crate::sim::Instance), the lockstep test uses its default parameters. Its
+//! registers, [`SramArray`], are those of `pm_sram_1rw` (`hw/sram_1rw.rs`) too.
 
-use crate::sim::{CycleModel, PortMap, TraceSignal};
+use crate::sim::{CycleModel, PortHandle, PortMap, TraceSignal};
 
 /// Address bits of a `depth`-word array, as the RTL's `AddrW` (`$clog2(Depth)`, at least 1).
 pub fn addr_width(depth: usize) -> usize {
@@ -48,48 +49,36 @@ pub enum Sram1r1wMutation {
     WriteFirst,
 }
 
-/// The SRAM's registers: the array `mem_q` and the read register `rdata_q`. Words are kept as
-/// little-endian `u32`s, `ceil(width / 32)` per entry (the layout of a Verilated port), so any
-/// width works.
+/// The registers of an SRAM primitive (`pm_sram_1r1w`, `pm_sram_1rw`): the array `mem_q` and
+/// the read register `rdata_q`. Words are kept as little-endian `u32`s, `ceil(width / 32)` per
+/// entry (the layout of a Verilated port), so any width works; a word's bits above `width` are
+/// zero. An address at or above the depth reads zero and writes nothing, as the RTL does in
+/// simulation (its assertions flag such an access).
 #[derive(Clone, Debug)]
-pub struct Sram1r1w {
-    /// The port handles (public so that parents and stimuli share them).
-    pub p: Sram1r1wPorts,
+pub struct SramArray {
     width: usize,
     words: usize,
     depth: usize,
-    /// Mask of the top `u32` of a word (its bits above `width` are zero).
+    /// Mask of the top `u32` of a word.
     top_mask: u32,
     mem: Vec<u32>,
     rdata: Vec<u32>,
-    pub mutation: Option<Sram1r1wMutation>,
 }
 
-impl Sram1r1w {
-    /// The default parameters of `pm_sram_1r1w`, as Verilated alone.
-    pub const DEFAULT_WIDTH: usize = 32;
-    pub const DEFAULT_DEPTH: usize = 320;
-
-    /// An SRAM of `depth` words of `width` bits; the array and the read register start zeroed,
-    /// as Verilator (`--x-initial 0`) starts the RTL.
+impl SramArray {
+    /// `depth` words of `width` bits; the array and the read register start zeroed, as
+    /// Verilator (`--x-initial 0`) starts the RTL.
     pub fn new(width: usize, depth: usize) -> Self {
         assert!(width > 0 && depth > 0, "an SRAM needs a width and a depth");
         let words = width.div_ceil(32);
-        Sram1r1w {
-            p: Sram1r1wPorts::new(width, depth),
+        SramArray {
             width,
             words,
             depth,
             top_mask: top_mask(width),
             mem: vec![0; depth * words],
             rdata: vec![0; words],
-            mutation: None,
         }
-    }
-
-    /// `pm_sram_1r1w` with its default parameters.
-    pub fn with_defaults() -> Self {
-        Self::new(Self::DEFAULT_WIDTH, Self::DEFAULT_DEPTH)
     }
 
     pub fn width(&self) -> usize {
@@ -112,28 +101,112 @@ impl Sram1r1w {
         (addr < self.depth).then(|| &self.mem[addr * w..(addr + 1) * w])
     }
 
+    /// `rdata_q <= mem_q[addr]` (zero out of range).
+    #[inline]
+    pub fn read(&mut self, addr: usize) {
+        let w = self.words;
+        if addr < self.depth {
+            self.rdata
+                .copy_from_slice(&self.mem[addr * w..(addr + 1) * w]);
+        } else {
+            self.rdata.fill(0);
+        }
+    }
+
+    /// `mem_q[addr] <= wdata` (dropped out of range).
+    #[inline]
+    pub fn write(&mut self, addr: usize, wdata: &[u32]) {
+        let w = self.words;
+        if addr < self.depth {
+            let dst = &mut self.mem[addr * w..(addr + 1) * w];
+            dst.copy_from_slice(&wdata[..w]);
+            dst[w - 1] &= self.top_mask;
+        }
+    }
+
+    /// `rdata_q <= wdata` (the mutations' wrong read-out).
+    pub fn load_rdata(&mut self, wdata: &[u32]) {
+        let w = self.words;
+        self.rdata.copy_from_slice(&wdata[..w]);
+        self.rdata[w - 1] &= self.top_mask;
+    }
+
+    /// Drive `rdata_o` (`port`) in `out` from the read register.
+    #[inline]
+    pub fn drive_rdata(&self, port: PortHandle, out: &mut [u32]) {
+        port.words_mut(out).copy_from_slice(&self.rdata);
+    }
+
+    /// `rdata_q` for the waveform (up to 64 bits wide).
+    pub fn trace_signals(&self) -> Vec<TraceSignal> {
+        if self.width > 64 {
+            return Vec::new();
+        }
+        vec![TraceSignal {
+            path: "rdata_q".into(),
+            width: self.width,
+        }]
+    }
+
+    /// The value of [`SramArray::trace_signals`].
+    pub fn trace_values(&self, values: &mut Vec<u64>) {
+        values.clear();
+        if self.width <= 64 {
+            values.push(crate::sim::get_bits(&self.rdata, 0, self.width));
+        }
+    }
+}
+
+/// Cycle model of `pm_sram_1r1w`: its ports and registers (the registers' accessors, such as
+/// [`SramArray::rdata`], through `Deref`).
+#[derive(Clone, Debug)]
+pub struct Sram1r1w {
+    /// The port handles (public so that parents and stimuli share them).
+    pub p: Sram1r1wPorts,
+    a: SramArray,
+    pub mutation: Option<Sram1r1wMutation>,
+}
+
+impl std::ops::Deref for Sram1r1w {
+    type Target = SramArray;
+    fn deref(&self) -> &SramArray {
+        &self.a
+    }
+}
+
+impl Sram1r1w {
+    /// The default parameters of `pm_sram_1r1w`, as Verilated alone.
+    pub const DEFAULT_WIDTH: usize = 32;
+    pub const DEFAULT_DEPTH: usize = 320;
+
+    /// An SRAM of `depth` words of `width` bits ([`SramArray::new`]).
+    pub fn new(width: usize, depth: usize) -> Self {
+        Sram1r1w {
+            p: Sram1r1wPorts::new(width, depth),
+            a: SramArray::new(width, depth),
+            mutation: None,
+        }
+    }
+
+    /// `pm_sram_1r1w` with its default parameters.
+    pub fn with_defaults() -> Self {
+        Self::new(Self::DEFAULT_WIDTH, Self::DEFAULT_DEPTH)
+    }
+
     /// Rising clock edge. The read samples the array before this edge's write lands
-    /// (read-first); an address at or above the depth reads zero and writes nothing, as the
-    /// RTL does in simulation (its assertions flag such an access).
+    /// (read-first).
     #[inline]
     pub fn clock(&mut self, we: bool, waddr: usize, wdata: &[u32], re: bool, raddr: usize) {
-        let w = self.words;
         if re {
             let same = we && waddr == raddr;
             if same && self.mutation == Some(Sram1r1wMutation::WriteFirst) {
-                self.rdata.copy_from_slice(&wdata[..w]);
-                self.rdata[w - 1] &= self.top_mask;
-            } else if raddr < self.depth {
-                self.rdata
-                    .copy_from_slice(&self.mem[raddr * w..(raddr + 1) * w]);
+                self.a.load_rdata(wdata);
             } else {
-                self.rdata.fill(0);
+                self.a.read(raddr);
             }
         }
-        if we && waddr < self.depth {
-            let dst = &mut self.mem[waddr * w..(waddr + 1) * w];
-            dst.copy_from_slice(&wdata[..w]);
-            dst[w - 1] &= self.top_mask;
+        if we {
+            self.a.write(waddr, wdata);
         }
     }
 }
@@ -151,7 +224,7 @@ impl CycleModel for Sram1r1w {
     /// RTL's assertions).
     #[inline]
     fn eval(&mut self, _inp: &[u32], out: &mut [u32]) {
-        self.p.rdata_o.words_mut(out).copy_from_slice(&self.rdata);
+        self.a.drive_rdata(self.p.rdata_o, out);
     }
 
     #[inline]
@@ -168,20 +241,11 @@ impl CycleModel for Sram1r1w {
     }
 
     fn trace_signals(&self) -> Vec<TraceSignal> {
-        if self.width > 64 {
-            return Vec::new();
-        }
-        vec![TraceSignal {
-            path: "rdata_q".into(),
-            width: self.width,
-        }]
+        self.a.trace_signals()
     }
 
     fn trace_values(&self, values: &mut Vec<u64>) {
-        values.clear();
-        if self.width <= 64 {
-            values.push(crate::sim::get_bits(&self.rdata, 0, self.width));
-        }
+        self.a.trace_values(values);
     }
 }
 

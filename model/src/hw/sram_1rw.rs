@@ -6,9 +6,10 @@
 //! lockstep test `testbench/tests/sram_1rw.rs`.
 //!
 //! [`Sram1rw`] takes any width and depth; parents instantiate it as an
-//! [`Instance`](crate::sim::Instance), the lockstep test uses its default parameters.
+//! [`Instance`](crate::sim::Instance), the lockstep test uses its default parameters. Its
+//! registers are [`SramArray`] (`hw/sram_1r1w.rs`), as `pm_sram_1r1w`'s.
 
-use super::sram_1r1w::{addr_width, top_mask};
+use super::sram_1r1w::{addr_width, SramArray};
 use crate::sim::{CycleModel, PortMap, TraceSignal};
 
 crate::ports! {
@@ -30,19 +31,21 @@ pub enum Sram1rwMutation {
     WriteThrough,
 }
 
-/// The SRAM's registers: the array `mem_q` and the read register `rdata_q`, words as
-/// little-endian `u32`s, `ceil(width / 32)` per entry.
+/// Cycle model of `pm_sram_1rw`: its ports and registers (the registers' accessors, such as
+/// [`SramArray::rdata`], through `Deref`).
 #[derive(Clone, Debug)]
 pub struct Sram1rw {
     /// The port handles (public so that parents and stimuli share them).
     pub p: Sram1rwPorts,
-    width: usize,
-    words: usize,
-    depth: usize,
-    top_mask: u32,
-    mem: Vec<u32>,
-    rdata: Vec<u32>,
+    a: SramArray,
     pub mutation: Option<Sram1rwMutation>,
+}
+
+impl std::ops::Deref for Sram1rw {
+    type Target = SramArray;
+    fn deref(&self) -> &SramArray {
+        &self.a
+    }
 }
 
 impl Sram1rw {
@@ -50,19 +53,11 @@ impl Sram1rw {
     pub const DEFAULT_WIDTH: usize = 48;
     pub const DEFAULT_DEPTH: usize = 264;
 
-    /// An SRAM of `depth` words of `width` bits; the array and the read register start zeroed,
-    /// as Verilator (`--x-initial 0`) starts the RTL.
+    /// An SRAM of `depth` words of `width` bits ([`SramArray::new`]).
     pub fn new(width: usize, depth: usize) -> Self {
-        assert!(width > 0 && depth > 0, "an SRAM needs a width and a depth");
-        let words = width.div_ceil(32);
         Sram1rw {
             p: Sram1rwPorts::new(width, depth),
-            width,
-            words,
-            depth,
-            top_mask: top_mask(width),
-            mem: vec![0; depth * words],
-            rdata: vec![0; words],
+            a: SramArray::new(width, depth),
             mutation: None,
         }
     }
@@ -72,49 +67,19 @@ impl Sram1rw {
         Self::new(Self::DEFAULT_WIDTH, Self::DEFAULT_DEPTH)
     }
 
-    pub fn width(&self) -> usize {
-        self.width
-    }
-
-    pub fn depth(&self) -> usize {
-        self.depth
-    }
-
-    /// `rdata_o`: the word registered by the last read.
-    #[inline]
-    pub fn rdata(&self) -> &[u32] {
-        &self.rdata
-    }
-
-    /// The array's word at `addr` (for waveforms and tests), `None` out of range.
-    pub fn peek(&self, addr: usize) -> Option<&[u32]> {
-        let w = self.words;
-        (addr < self.depth).then(|| &self.mem[addr * w..(addr + 1) * w])
-    }
-
-    /// Rising clock edge. An address at or above the depth reads zero and writes nothing, as
-    /// the RTL does in simulation (its assertion flags such an access).
+    /// Rising clock edge: a read or a write when `req`.
     #[inline]
     pub fn clock(&mut self, req: bool, we: bool, addr: usize, wdata: &[u32]) {
         if !req {
             return;
         }
-        let w = self.words;
         if we {
             if self.mutation == Some(Sram1rwMutation::WriteThrough) {
-                self.rdata.copy_from_slice(&wdata[..w]);
-                self.rdata[w - 1] &= self.top_mask;
+                self.a.load_rdata(wdata);
             }
-            if addr < self.depth {
-                let dst = &mut self.mem[addr * w..(addr + 1) * w];
-                dst.copy_from_slice(&wdata[..w]);
-                dst[w - 1] &= self.top_mask;
-            }
-        } else if addr < self.depth {
-            self.rdata
-                .copy_from_slice(&self.mem[addr * w..(addr + 1) * w]);
+            self.a.write(addr, wdata);
         } else {
-            self.rdata.fill(0);
+            self.a.read(addr);
         }
     }
 }
@@ -132,7 +97,7 @@ impl CycleModel for Sram1rw {
     /// RTL's assertion).
     #[inline]
     fn eval(&mut self, _inp: &[u32], out: &mut [u32]) {
-        self.p.rdata_o.words_mut(out).copy_from_slice(&self.rdata);
+        self.a.drive_rdata(self.p.rdata_o, out);
     }
 
     #[inline]
@@ -148,20 +113,11 @@ impl CycleModel for Sram1rw {
     }
 
     fn trace_signals(&self) -> Vec<TraceSignal> {
-        if self.width > 64 {
-            return Vec::new();
-        }
-        vec![TraceSignal {
-            path: "rdata_q".into(),
-            width: self.width,
-        }]
+        self.a.trace_signals()
     }
 
     fn trace_values(&self, values: &mut Vec<u64>) {
-        values.clear();
-        if self.width <= 64 {
-            values.push(crate::sim::get_bits(&self.rdata, 0, self.width));
-        }
+        self.a.trace_values(values);
     }
 }
 
