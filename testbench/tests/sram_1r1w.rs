@@ -6,21 +6,17 @@
 // The RTL exists only when build.rs found Verilator.
 #![cfg(pm_rtl)]
 
+#[path = "common/sram.rs"]
+mod sram;
+
 use pm_model::hw::sram_1r1w::{Sram1r1w, Sram1r1wMutation};
-use pm_model::sim::CycleModel;
-use pm_testbench::harness::lockstep::{run, Options, Stimulus};
+use pm_testbench::harness::lockstep::Stimulus;
 use pm_testbench::stim::sram_1r1w::{Sram1r1wStim, Violation};
 use pm_testbench::verilated::PM_SRAM_1R1W;
 
 fn seed() -> u64 {
     pm_model::sampling::seed_from_env(module_path!(), 1)
 }
-
-fn repro(seed: u64) -> String {
-    format!("PM_SEED={seed} cargo test --release -p pm-testbench --test sram_1r1w")
-}
-
-const CYCLES: u64 = 200_000;
 
 #[test]
 fn sram_1r1w_passes_in_lockstep_over_every_corner() {
@@ -31,46 +27,27 @@ fn sram_1r1w_passes_in_lockstep_over_every_corner() {
         let ports = ports.clone();
         move || Box::new(Sram1r1wStim::new(&ports, seed)) as Box<dyn Stimulus>
     };
-    let opts = Options {
-        cycles: CYCLES,
-        repro: repro(seed),
-        ..Options::default()
-    };
-    let o = run(&mut m, &PM_SRAM_1R1W, &make, &opts).unwrap();
-    if let Some(mm) = &o.mismatch {
-        panic!("{mm}");
-    }
-    assert_eq!(o.cycles, CYCLES);
+    sram::passes_in_lockstep(&mut m, &PM_SRAM_1R1W, &make, sram::repro("sram_1r1w", seed));
 
     // The same stimulus replayed alone: it must have reached the corners that make the
     // comparison meaningful.
     let mut stim = Sram1r1wStim::new(&ports, seed);
-    let (mut inp, out) = (
-        vec![0; ports.map.in_words()],
-        vec![0; ports.map.out_words()],
-    );
-    for c in 0..CYCLES {
-        stim.drive(c, &out, &mut inp);
-    }
+    sram::replay(&mut stim, &ports.map);
     let cov = &stim.cov;
-    assert!(cov.read_addr.iter().all(|&r| r), "some address never read");
-    assert!(
-        cov.written_addr.iter().all(|&w| w),
-        "some address never written"
+    sram::covers_every_corner(
+        cov,
+        &[
+            ("reads", cov.reads),
+            ("writes", cov.writes),
+            ("same-address read and write", cov.same_address),
+            (
+                "reads of the word written the cycle before",
+                cov.read_after_write,
+            ),
+            ("back-to-back reads", cov.back_to_back_reads),
+            ("back-to-back writes", cov.back_to_back_writes),
+        ],
     );
-    for (what, n) in [
-        ("reads", cov.reads),
-        ("writes", cov.writes),
-        ("same-address read and write", cov.same_address),
-        (
-            "reads of the word written the cycle before",
-            cov.read_after_write,
-        ),
-        ("back-to-back reads", cov.back_to_back_reads),
-        ("back-to-back writes", cov.back_to_back_writes),
-    ] {
-        assert!(n > 5_000, "too few {what}: {n}");
-    }
 }
 
 /// A model that returns the new word on a read and a write of the same address (write-first)
@@ -82,45 +59,21 @@ fn sram_1r1w_write_first_model_is_caught_at_its_cycle() {
     let mut good = Sram1r1w::with_defaults();
     let mut bad = Sram1r1w::with_defaults();
     bad.mutation = Some(Sram1r1wMutation::WriteFirst);
-    let p = good.p.clone();
-    let mut stim = Sram1r1wStim::new(&p, seed);
-    let p = p.map;
-    let (mut inp, mut og, mut ob, mut prev) = (
-        vec![0; p.in_words()],
-        vec![0; p.out_words()],
-        vec![0; p.out_words()],
-        vec![0; p.out_words()],
-    );
-    let mut first = None;
-    for c in 0..CYCLES {
-        stim.drive(c, &prev, &mut inp);
-        good.eval(&inp, &mut og);
-        bad.eval(&inp, &mut ob);
-        if og != ob {
-            first = Some(c);
-            break;
-        }
-        good.tick(&inp);
-        bad.tick(&inp);
-        std::mem::swap(&mut prev, &mut og);
-    }
-    let first = first.expect("the stimulus must read and write one address in one cycle");
-
+    let mut stim = Sram1r1wStim::new(&good.p.clone(), seed);
     let mut m = Sram1r1w::with_defaults();
     m.mutation = Some(Sram1r1wMutation::WriteFirst);
     let ports = m.p.clone();
     let make = move || Box::new(Sram1r1wStim::new(&ports, seed)) as Box<dyn Stimulus>;
-    let opts = Options {
-        cycles: CYCLES,
-        repro: repro(seed),
-        ..Options::default()
-    };
-    let o = run(&mut m, &PM_SRAM_1R1W, &make, &opts).unwrap();
-    let mm = o.mismatch.expect("the mutation must be caught");
-    assert_eq!(mm.cycle, first, "{mm}");
-    assert!(!mm.sva, "{mm}");
-    assert_eq!(mm.ports.len(), 1, "{mm}");
-    assert_eq!(mm.ports[0].port, "rdata_o");
+    sram::mutant_is_caught_at_its_cycle(
+        &mut good,
+        &mut bad,
+        &mut stim,
+        "the stimulus must read and write one address in one cycle",
+        &mut m,
+        &PM_SRAM_1R1W,
+        &make,
+        sram::repro("sram_1r1w", seed),
+    );
 }
 
 /// An access to address `Depth` stops the run by the RTL's range assertion in that very cycle
@@ -139,10 +92,6 @@ fn sram_1r1w_out_of_range_access_trips_the_assertion() {
             s.violate = Some((cycle, v));
             Box::new(s) as Box<dyn Stimulus>
         };
-        let o = run(&mut m, &PM_SRAM_1R1W, &make, &Options::default()).unwrap();
-        let mm = o.mismatch.expect("the assertion must fire");
-        assert!(mm.sva, "{v:?}: {mm}");
-        assert_eq!(mm.cycle, cycle, "{v:?}: {mm}");
-        assert!(mm.ports.is_empty(), "{v:?}: outputs agree: {mm}");
+        sram::assertion_trips_at(&mut m, &PM_SRAM_1R1W, &make, cycle, &format!("{v:?}"));
     }
 }
