@@ -12,19 +12,20 @@
 //! configurations the top does not do refused. Seeds from `PM_SEED` (printed).
 #![cfg(pm_rtl)]
 
+#[path = "common/ctrl.rs"]
+mod ctrl;
+
 use pm_model::controller::datapath::CtrlConfig;
 use pm_model::hw::controller::{Controller, ControllerMutation, ControllerPorts};
 use pm_model::params::Params;
 use pm_model::sim::CycleModel;
-use pm_testbench::harness::diverge::first_divergence;
-use pm_testbench::harness::lockstep::{run, Injection, Options, Outcome, Stimulus};
+use pm_testbench::harness::lockstep::{Injection, Options, Outcome};
 use pm_testbench::stim::common::ReadyPattern;
 use pm_testbench::stim::controller::{
     random_tile, Answers, ControllerStim, ControllerStimCfg, Order, TileIn,
 };
 use pm_testbench::verilated::{Rtl, PM_CONTROLLER};
 use rand::SeedableRng;
-use std::sync::{Arc, Mutex};
 
 fn seed() -> u64 {
     pm_model::sampling::seed_from_env(module_path!(), 1)
@@ -42,51 +43,25 @@ fn lockstep(
     let mut m = Controller::new();
     m.mutation = mutation;
     let ports = m.ports().clone();
-    let last = Arc::new(Mutex::new((0, 0, 0, Vec::new(), Vec::new())));
-    let l2 = last.clone();
-    struct Report(ControllerStim, Arc<Mutex<Counts>>);
-    impl Stimulus for Report {
-        fn drive(&mut self, cy: u64, p: &[u32], i: &mut [u32]) {
-            self.0.drive(cy, p, i);
-            let s = &self.0;
-            *self.1.lock().unwrap() = (
+    ctrl::lockstep(
+        &mut m,
+        &PM_CONTROLLER,
+        &ctrl::options("controller", 20_000_000, inject),
+        move || ControllerStim::new(&ports, c.clone(), &tiles),
+        |s: &ControllerStim| {
+            (
                 s.tiles_done,
                 s.rays,
                 s.results,
                 s.wrong.clone(),
                 s.tile_end.clone(),
-            );
-        }
-        fn finished(&self) -> Option<String> {
-            self.0.finished()
-        }
-    }
-    let make = move || {
-        Box::new(Report(
-            ControllerStim::new(&ports, c.clone(), &tiles),
-            l2.clone(),
-        )) as Box<dyn Stimulus>
-    };
-    let opts = Options {
-        cycles: 20_000_000,
-        inject,
-        repro: "cargo test --release -p pm-testbench --test controller".into(),
-        ..Options::default()
-    };
-    let o = run(&mut m, &PM_CONTROLLER, &make, &opts).unwrap();
-    let r = last.lock().unwrap().clone();
-    (o, r)
+            )
+        },
+    )
 }
 
 fn must_pass(o: &Outcome, c: &Counts, tiles: usize) {
-    if let Some(mm) = &o.mismatch {
-        panic!("{mm}");
-    }
-    assert!(
-        c.3.is_empty(),
-        "outputs differ from the golden flow: {:?}",
-        c.3
-    );
+    ctrl::no_mismatch(o, &c.3, "outputs differ from the golden flow");
     assert_eq!(c.0, tiles, "stopped: {:?}", o.stopped);
 }
 
@@ -317,21 +292,10 @@ fn reverse_answers_long_stalls_no_hits_and_escaping_rays() {
 
 #[test]
 fn a_flipped_output_bit_is_caught_at_its_cycle() {
-    for (cycle, port, bit) in [(900u64, "ray_o", 100usize), (700, "res_ready_o", 0)] {
-        let (o, _) = lockstep(
-            small_cfg(seed()),
-            tiles(seed(), &[20]),
-            Some(Injection {
-                cycle,
-                port: port.into(),
-                bit,
-            }),
-            None,
-        );
-        let mm = o.mismatch.expect("the flipped bit must be caught");
-        assert_eq!(mm.cycle, cycle, "{mm}");
-        assert_eq!(mm.ports[0].port, port);
-    }
+    ctrl::flips_are_caught_at_their_cycles(
+        &[(900, "ray_o", 100), (700, "res_ready_o", 0)],
+        |inject| lockstep(small_cfg(seed()), tiles(seed(), &[20]), Some(inject), None).0,
+    );
 }
 
 /// The first cycle at which the mutated model's outputs differ from the clean model's.
@@ -339,7 +303,7 @@ fn first_difference(c: &ControllerStimCfg, t: &[TileIn], mutation: ControllerMut
     let (mut a, mut b) = (Controller::new(), Controller::new());
     b.mutation = Some(mutation);
     let mut stim = ControllerStim::new(&a.ports().clone(), c.clone(), t);
-    first_divergence(&mut a, &mut b, &mut stim, 2_000_000).expect("the mutation never showed")
+    ctrl::first_difference(&mut a, &mut b, &mut stim, 2_000_000)
 }
 
 #[test]
@@ -364,8 +328,7 @@ fn model_mutations_are_caught_where_they_show() {
         let t = tiles(seed() ^ 7, &[25]);
         let want = first_difference(&c, &t, m);
         let (o, _) = lockstep(c, t, None, Some(m));
-        let mm = o.mismatch.expect("the mutation must be caught");
-        assert_eq!(mm.cycle, want, "{m:?}: {mm}");
+        ctrl::caught_where_it_shows(&o, want, &format!("{m:?}"));
     }
 }
 
@@ -389,34 +352,16 @@ fn an_answer_changed_while_refused_trips_the_assumption() {
     c.violate_from = Some(300);
     c.max_delay = 20;
     let t = tiles(seed() ^ 0x5a, &[100]);
-    let ports = Controller::new().ports().clone();
-    let at = Arc::new(Mutex::new(None));
-    let a2 = at.clone();
-    struct Watch(ControllerStim, Arc<Mutex<Option<u64>>>);
-    impl Stimulus for Watch {
-        fn drive(&mut self, cy: u64, p: &[u32], i: &mut [u32]) {
-            self.0.drive(cy, p, i);
-            *self.1.lock().unwrap() = self.0.violated;
-        }
-        fn finished(&self) -> Option<String> {
-            self.0.finished()
-        }
-    }
-    let make = move || {
-        Box::new(Watch(
-            ControllerStim::new(&ports, c.clone(), &t),
-            a2.clone(),
-        )) as Box<dyn Stimulus>
-    };
     let mut m = Controller::new();
-    let o = run(&mut m, &PM_CONTROLLER, &make, &Options::default()).unwrap();
-    let mm = o.mismatch.expect("the assumption must fire");
-    let v = at
-        .lock()
-        .unwrap()
-        .expect("an answer was refused after cycle 300");
-    assert!(mm.sva, "{mm}");
-    assert_eq!(mm.cycle, v, "{mm}");
+    let ports = m.ports().clone();
+    let (o, at) = ctrl::lockstep(
+        &mut m,
+        &PM_CONTROLLER,
+        &Options::default(),
+        move || ControllerStim::new(&ports, c.clone(), &t),
+        |s: &ControllerStim| s.violated,
+    );
+    ctrl::assumption_fires_at(&o, at, "an answer was refused after cycle 300");
 }
 
 #[test]

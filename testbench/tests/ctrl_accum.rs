@@ -7,10 +7,12 @@
 //! cycle they show. Seeds from `PM_SEED` (printed).
 #![cfg(pm_rtl)]
 
+#[path = "common/ctrl.rs"]
+mod ctrl;
+
 use pm_model::hw::ctrl_accum::{AccumMutation, AccumPorts, CtrlAccum};
 use pm_model::sim::CycleModel;
-use pm_testbench::harness::diverge::first_divergence;
-use pm_testbench::harness::lockstep::{observe, run, Injection, Options, Outcome};
+use pm_testbench::harness::lockstep::{Injection, Outcome};
 use pm_testbench::stim::common::ReadyPattern;
 use pm_testbench::stim::ctrl_accum::{AccumStim, AccumStimCfg, ResultOrder, TileCmds};
 use pm_testbench::verilated::{Rtl, PM_CTRL_ACCUM};
@@ -42,33 +44,20 @@ fn lockstep_with(
     let mut m = CtrlAccum::new();
     m.mutation = mutation;
     let ports = m.ports().clone();
-    let (make, last) = observe(
+    ctrl::lockstep(
+        &mut m,
+        &PM_CTRL_ACCUM,
+        &ctrl::options("ctrl_accum", 2_000_000, inject),
         move || match &replay {
             Some(t) => AccumStim::replay(&ports, c.clone(), t.clone()),
             None => AccumStim::new(&ports, c.clone()),
         },
         |s: &AccumStim| (s.commands, s.links, s.reads, s.wrong.clone()),
-    );
-    let opts = Options {
-        cycles: 2_000_000,
-        inject,
-        repro: "cargo test --release -p pm-testbench --test ctrl_accum".into(),
-        ..Options::default()
-    };
-    let o = run(&mut m, &PM_CTRL_ACCUM, &make, &opts).unwrap();
-    let r = last.take().expect("the run built its stimulus");
-    (o, r)
+    )
 }
 
 fn must_pass(o: &Outcome, c: &Counts, reads: u64) {
-    if let Some(mm) = &o.mismatch {
-        panic!("{mm}");
-    }
-    assert!(
-        c.3.is_empty(),
-        "pixels differ from the golden accumulators: {:?}",
-        c.3
-    );
+    ctrl::no_mismatch(o, &c.3, "pixels differ from the golden accumulators");
     assert_eq!(c.2, reads, "stopped: {:?}", o.stopped);
 }
 
@@ -108,27 +97,19 @@ fn one_pixel_back_to_back_and_every_pixel_linked_under_stalls() {
 
 #[test]
 fn a_flipped_output_bit_is_caught_at_its_cycle() {
-    for (cycle, port, bit) in [
-        (3500u64, "out_rgb_o", 20usize),
-        (800, "cmd_ready_o", 0),
-        (3600, "out_pixel_o", 1),
-    ] {
-        let mut cfg = AccumStimCfg::new(seed(), 2);
-        cfg.results = 500;
-        let (o, _) = lockstep(
-            cfg,
-            Some(Injection {
-                cycle,
-                port: port.into(),
-                bit,
-            }),
-            None,
-        );
-        let mm = o.mismatch.expect("the flipped bit must be caught");
-        assert_eq!(mm.cycle, cycle, "{mm}");
-        assert_eq!(mm.ports.len(), 1, "{mm}");
-        assert_eq!(mm.ports[0].port, port);
-    }
+    ctrl::flips_are_caught_at_their_cycles(
+        &[
+            (3500, "out_rgb_o", 20),
+            (800, "cmd_ready_o", 0),
+            (3600, "out_pixel_o", 1),
+        ],
+        |inject| {
+            let mut cfg = AccumStimCfg::new(seed(), 2);
+            cfg.results = 500;
+            let (o, _) = lockstep(cfg, Some(inject), None);
+            o
+        },
+    );
 }
 
 /// The first cycle at which the mutated model's outputs differ from the clean model's.
@@ -136,7 +117,7 @@ fn first_difference(c: &AccumStimCfg, mutation: AccumMutation) -> u64 {
     let (mut a, mut b) = (CtrlAccum::new(), CtrlAccum::new());
     b.mutation = Some(mutation);
     let mut stim = AccumStim::new(&a.ports().clone(), c.clone());
-    first_divergence(&mut a, &mut b, &mut stim, 1_000_000).expect("the mutation never showed")
+    ctrl::first_difference(&mut a, &mut b, &mut stim, 1_000_000)
 }
 
 /// A dropped link and a flipped weight bit show at the read-out of the dependent pixel (one
@@ -151,8 +132,7 @@ fn a_dropped_link_and_a_flipped_weight_bit_are_caught_where_they_show() {
         c.results = 400;
         let want = first_difference(&c, m);
         let (o, _) = lockstep(c, None, Some(m));
-        let mm = o.mismatch.expect("the mutation must be caught");
-        assert_eq!(mm.cycle, want, "{m:?}: {mm}");
+        ctrl::caught_where_it_shows(&o, want, &format!("{m:?}"));
     }
 }
 

@@ -6,9 +6,12 @@
 //! `PM_SEED` (printed).
 #![cfg(pm_rtl)]
 
+#[path = "common/ctrl.rs"]
+mod ctrl;
+
 use pm_model::hw::ctrl_fg_dir::{port_map, CtrlFgDir, LATENCY};
 use pm_model::sim::CycleModel;
-use pm_testbench::harness::lockstep::{observe, run, Injection, Options, Outcome};
+use pm_testbench::harness::lockstep::{Injection, Outcome};
 use pm_testbench::stim::common::ReadyPattern;
 use pm_testbench::stim::ctrl_fg_dir::{FgDirStim, FgDirStimCfg};
 use pm_testbench::verilated::{Rtl, PM_CTRL_FG_DIR};
@@ -23,30 +26,17 @@ fn lockstep(cfg: FgDirStimCfg, inject: Option<Injection>) -> (Outcome, (u64, u64
     let mut m = CtrlFgDir::new();
     let ports = m.ports().clone();
     // The stimulus reports its counts when the harness drops it.
-    let (make, last) = observe(
+    ctrl::lockstep(
+        &mut m,
+        &PM_CTRL_FG_DIR,
+        &ctrl::options("ctrl_fg_dir", 2_000_000, inject),
         move || FgDirStim::new(&ports, cfg.clone()),
         |s: &FgDirStim| (s.sent, s.received, s.wrong.clone()),
-    );
-    let opts = Options {
-        cycles: 2_000_000,
-        inject,
-        repro: "cargo test --release -p pm-testbench --test ctrl_fg_dir".into(),
-        ..Options::default()
-    };
-    let o = run(&mut m, &PM_CTRL_FG_DIR, &make, &opts).unwrap();
-    let r = last.take().expect("the run built its stimulus");
-    (o, r)
+    )
 }
 
 fn must_pass(o: &Outcome, counts: &(u64, u64, Vec<String>), jobs: u64) {
-    if let Some(mm) = &o.mismatch {
-        panic!("{mm}");
-    }
-    assert!(
-        counts.2.is_empty(),
-        "results differ from the datapath: {:?}",
-        counts.2
-    );
+    ctrl::no_mismatch(o, &counts.2, "results differ from the datapath");
     assert_eq!(
         (counts.0, counts.1),
         (jobs, jobs),
@@ -84,22 +74,15 @@ fn adversarial_directions_under_stalls() {
 
 #[test]
 fn a_flipped_output_bit_is_caught_at_its_cycle() {
-    for (cycle, port, bit) in [
-        (400u64, "theta_o", 3usize),
-        (777, "phi_o", 15),
-        (90, "in_ready_o", 0),
-    ] {
-        let (o, _) = lockstep(
-            FgDirStimCfg::new(seed(), 50),
-            Some(Injection {
-                cycle,
-                port: port.into(),
-                bit,
-            }),
-        );
-        let mm = o.mismatch.expect("the flipped bit must be caught");
-        assert_eq!(mm.cycle, cycle, "{mm}");
-        assert_eq!(mm.ports.len(), 1, "{mm}");
-        assert_eq!(mm.ports[0].port, port);
-    }
+    ctrl::flips_are_caught_at_their_cycles(
+        &[
+            (400, "theta_o", 3),
+            (777, "phi_o", 15),
+            (90, "in_ready_o", 0),
+        ],
+        |inject| {
+            let (o, _) = lockstep(FgDirStimCfg::new(seed(), 50), Some(inject));
+            o
+        },
+    );
 }

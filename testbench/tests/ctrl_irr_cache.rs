@@ -6,12 +6,14 @@
 //! `PM_SEED` (printed).
 #![cfg(pm_rtl)]
 
+#[path = "common/ctrl.rs"]
+mod ctrl;
+
 use pm_model::controller::datapath::CtrlConfig;
 use pm_model::hw::ctrl_irr_cache::{port_map, CtrlIrrCache, IrrMutation};
 use pm_model::params::Params;
 use pm_model::sim::CycleModel;
-use pm_testbench::harness::diverge::first_divergence;
-use pm_testbench::harness::lockstep::{observe, run, Injection, Options, Outcome};
+use pm_testbench::harness::lockstep::{Injection, Outcome};
 use pm_testbench::stim::common::ReadyPattern;
 use pm_testbench::stim::ctrl_irr_cache::{IrrCacheStim, IrrCacheStimCfg, Pattern};
 use pm_testbench::verilated::{Rtl, PM_CTRL_IRR_CACHE};
@@ -39,38 +41,19 @@ fn lockstep_mutated(
     let mut m = CtrlIrrCache::new();
     m.unit.mutation = mutation;
     let ports = m.ports().clone();
-    let (make, last) = observe(
+    ctrl::lockstep(
+        &mut m,
+        &PM_CTRL_IRR_CACHE,
+        &ctrl::options("ctrl_irr_cache", 20_000_000, inject),
         move || IrrCacheStim::new(&ports, c.clone()),
         |s: &IrrCacheStim| (s.queries, s.links, s.fg, s.wrong.clone()),
-    );
-    let opts = Options {
-        cycles: 20_000_000,
-        inject,
-        repro: "cargo test --release -p pm-testbench --test ctrl_irr_cache".into(),
-        ..Options::default()
-    };
-    let o = run(&mut m, &PM_CTRL_IRR_CACHE, &make, &opts).unwrap();
-    let r = last.take().expect("the run built its stimulus");
-    (o, r)
+    )
 }
 
 fn must_pass(o: &Outcome, c: &Counts, queries: u64) {
-    if let Some(mm) = &o.mismatch {
-        panic!("{mm}");
-    }
-    assert!(
-        c.3.is_empty(),
-        "results differ from the datapath: {:?}",
-        c.3
-    );
+    ctrl::no_mismatch(o, &c.3, "results differ from the datapath");
     assert_eq!(c.0, queries, "stopped: {:?}", o.stopped);
-    assert!(
-        o.stopped
-            .as_deref()
-            .is_some_and(|s| !s.contains("watchdog")),
-        "{:?}",
-        o.stopped
-    );
+    ctrl::stopped_by_the_stimulus(o);
 }
 
 #[test]
@@ -117,24 +100,17 @@ fn caching_off_makes_every_pixel_gather() {
 
 #[test]
 fn a_flipped_output_bit_is_caught_at_its_cycle() {
-    for (cycle, port, bit) in [
-        (5000u64, "out_w_o", 4usize),
-        (3001, "out_fg_o", 0),
-        (77, "q_ready_o", 0),
-    ] {
-        let (o, _) = lockstep(
-            IrrCacheStimCfg::new(seed(), 1, cfg()),
-            Some(Injection {
-                cycle,
-                port: port.into(),
-                bit,
-            }),
-        );
-        let mm = o.mismatch.expect("the flipped bit must be caught");
-        assert_eq!(mm.cycle, cycle, "{mm}");
-        assert_eq!(mm.ports.len(), 1, "{mm}");
-        assert_eq!(mm.ports[0].port, port);
-    }
+    ctrl::flips_are_caught_at_their_cycles(
+        &[
+            (5000, "out_w_o", 4),
+            (3001, "out_fg_o", 0),
+            (77, "q_ready_o", 0),
+        ],
+        |inject| {
+            let (o, _) = lockstep(IrrCacheStimCfg::new(seed(), 1, cfg()), Some(inject));
+            o
+        },
+    );
 }
 
 /// The first cycle at which the mutated model's outputs differ from the clean model's, both
@@ -143,7 +119,7 @@ fn first_difference(c: &IrrCacheStimCfg, mutation: IrrMutation) -> u64 {
     let (mut a, mut b) = (CtrlIrrCache::new(), CtrlIrrCache::new());
     b.unit.mutation = Some(mutation);
     let mut stim = IrrCacheStim::new(&a.ports().clone(), c.clone());
-    first_divergence(&mut a, &mut b, &mut stim, 5_000_000).expect("the mutation never showed")
+    ctrl::first_difference(&mut a, &mut b, &mut stim, 5_000_000)
 }
 
 /// A dropped link and a flipped weight bit in the model are caught at the first cycle where
@@ -154,7 +130,6 @@ fn a_dropped_link_and_a_flipped_weight_bit_are_caught_where_they_show() {
         let c = IrrCacheStimCfg::new(seed() ^ 9, 1, cfg());
         let want = first_difference(&c, m);
         let (o, _) = lockstep_mutated(c, None, Some(m));
-        let mm = o.mismatch.expect("the mutation must be caught");
-        assert_eq!(mm.cycle, want, "{m:?}: {mm}");
+        ctrl::caught_where_it_shows(&o, want, &format!("{m:?}"));
     }
 }

@@ -6,11 +6,14 @@
 //! flipped output bit caught at its cycle. Seeds from `PM_SEED` (printed).
 #![cfg(pm_rtl)]
 
+#[path = "common/ctrl.rs"]
+mod ctrl;
+
 use pm_model::controller::datapath::CtrlConfig;
 use pm_model::hw::ctrl_is_table::{port_map, CtrlIsTable};
 use pm_model::params::Params;
 use pm_model::sim::CycleModel;
-use pm_testbench::harness::lockstep::{observe, run, Injection, Options, Outcome};
+use pm_testbench::harness::lockstep::{Injection, Outcome};
 use pm_testbench::stim::common::ReadyPattern;
 use pm_testbench::stim::ctrl_is_table::{IsTableStim, IsTableStimCfg};
 use pm_testbench::verilated::{Rtl, PM_CTRL_IS_TABLE};
@@ -29,30 +32,17 @@ fn lockstep(c: IsTableStimCfg, inject: Option<Injection>) -> (Outcome, Counts) {
     let p = Params::HARDWARE;
     let mut m = CtrlIsTable::new(&p);
     let ports = m.ports().clone();
-    let (make, last) = observe(
+    ctrl::lockstep(
+        &mut m,
+        &PM_CTRL_IS_TABLE,
+        &ctrl::options("ctrl_is_table", 2_000_000, inject),
         move || IsTableStim::new(&ports, p.c_j(), c.clone()),
         |s: &IsTableStim| (s.samples_sent, s.received, s.wrong.clone()),
-    );
-    let opts = Options {
-        cycles: 2_000_000,
-        inject,
-        repro: "cargo test --release -p pm-testbench --test ctrl_is_table".into(),
-        ..Options::default()
-    };
-    let o = run(&mut m, &PM_CTRL_IS_TABLE, &make, &opts).unwrap();
-    let r = last.take().expect("the run built its stimulus");
-    (o, r)
+    )
 }
 
 fn must_pass(o: &Outcome, c: &Counts, min_samples: u64) {
-    if let Some(mm) = &o.mismatch {
-        panic!("{mm}");
-    }
-    assert!(
-        c.2.is_empty(),
-        "answers differ from the datapath: {:?}",
-        c.2
-    );
+    ctrl::no_mismatch(o, &c.2, "answers differ from the datapath");
     assert_eq!(c.0, c.1, "stopped: {:?}", o.stopped);
     assert!(c.1 >= min_samples, "{} samples", c.1);
     assert!(o
@@ -86,22 +76,15 @@ fn adversarial_tables_under_stalls() {
 
 #[test]
 fn a_flipped_output_bit_is_caught_at_its_cycle() {
-    for (cycle, port, bit) in [
-        (700u64, "w_ic_o", 9usize),
-        (901, "cell_o", 2),
-        (50, "load_ready_o", 0),
-    ] {
-        let (o, _) = lockstep(
-            IsTableStimCfg::new(seed(), 20, cfg()),
-            Some(Injection {
-                cycle,
-                port: port.into(),
-                bit,
-            }),
-        );
-        let mm = o.mismatch.expect("the flipped bit must be caught");
-        assert_eq!(mm.cycle, cycle, "{mm}");
-        assert_eq!(mm.ports.len(), 1, "{mm}");
-        assert_eq!(mm.ports[0].port, port);
-    }
+    ctrl::flips_are_caught_at_their_cycles(
+        &[
+            (700, "w_ic_o", 9),
+            (901, "cell_o", 2),
+            (50, "load_ready_o", 0),
+        ],
+        |inject| {
+            let (o, _) = lockstep(IsTableStimCfg::new(seed(), 20, cfg()), Some(inject));
+            o
+        },
+    );
 }

@@ -8,10 +8,12 @@
 //! `PM_SEED` (printed).
 #![cfg(pm_rtl)]
 
+#[path = "common/ctrl.rs"]
+mod ctrl;
+
 use pm_model::hw::ctrl_ray_store::{CtrlRayStore, RayStoreMutation, RayStorePorts, MAX_RAYS};
 use pm_model::sim::CycleModel;
-use pm_testbench::harness::diverge::first_divergence;
-use pm_testbench::harness::lockstep::{observe, run, Injection, Options, Outcome};
+use pm_testbench::harness::lockstep::{Injection, Outcome};
 use pm_testbench::stim::common::ReadyPattern;
 use pm_testbench::stim::ctrl_ray_store::{DirPattern, Ray, RayStoreStim, RayStoreStimCfg};
 use pm_testbench::verilated::{Rtl, PM_CTRL_RAY_STORE};
@@ -43,33 +45,20 @@ fn lockstep_with(
     let mut m = CtrlRayStore::new();
     m.mutation = mutation;
     let ports = m.ports().clone();
-    let (make, last) = observe(
+    ctrl::lockstep(
+        &mut m,
+        &PM_CTRL_RAY_STORE,
+        &ctrl::options("ctrl_ray_store", 5_000_000, inject),
         move || match &replay {
             Some(t) => RayStoreStim::replay(&ports, c.clone(), t.clone()),
             None => RayStoreStim::new(&ports, c.clone()),
         },
         |s: &RayStoreStim| (s.tiles_done, s.received, s.reordered, s.wrong.clone()),
-    );
-    let opts = Options {
-        cycles: 5_000_000,
-        inject,
-        repro: "cargo test --release -p pm-testbench --test ctrl_ray_store".into(),
-        ..Options::default()
-    };
-    let o = run(&mut m, &PM_CTRL_RAY_STORE, &make, &opts).unwrap();
-    let r = last.take().expect("the run built its stimulus");
-    (o, r)
+    )
 }
 
 fn must_pass(o: &Outcome, c: &Counts, tiles: usize, rays: u64) {
-    if let Some(mm) = &o.mismatch {
-        panic!("{mm}");
-    }
-    assert!(
-        c.3.is_empty(),
-        "send order differs from the golden order: {:?}",
-        c.3
-    );
+    ctrl::no_mismatch(o, &c.3, "send order differs from the golden order");
     assert_eq!((c.0, c.1), (tiles, rays), "stopped: {:?}", o.stopped);
 }
 
@@ -113,27 +102,19 @@ fn one_bin_and_a_full_tile_under_stalls() {
 
 #[test]
 fn a_flipped_output_bit_is_caught_at_its_cycle() {
-    for (cycle, port, bit) in [
-        (1200u64, "out_dir_o", 17usize),
-        (300, "count_o", 2),
-        (1000, "sending_o", 0),
-    ] {
-        let mut cfg = RayStoreStimCfg::new(seed(), vec![400, 400]);
-        cfg.bins = 4;
-        let (o, _) = lockstep(
-            cfg,
-            Some(Injection {
-                cycle,
-                port: port.into(),
-                bit,
-            }),
-            None,
-        );
-        let mm = o.mismatch.expect("the flipped bit must be caught");
-        assert_eq!(mm.cycle, cycle, "{mm}");
-        assert_eq!(mm.ports.len(), 1, "{mm}");
-        assert_eq!(mm.ports[0].port, port);
-    }
+    ctrl::flips_are_caught_at_their_cycles(
+        &[
+            (1200, "out_dir_o", 17),
+            (300, "count_o", 2),
+            (1000, "sending_o", 0),
+        ],
+        |inject| {
+            let mut cfg = RayStoreStimCfg::new(seed(), vec![400, 400]);
+            cfg.bins = 4;
+            let (o, _) = lockstep(cfg, Some(inject), None);
+            o
+        },
+    );
 }
 
 /// The first cycle at which the mutated model's outputs differ from the clean model's.
@@ -141,7 +122,7 @@ fn first_difference(c: &RayStoreStimCfg, mutation: RayStoreMutation) -> u64 {
     let (mut a, mut b) = (CtrlRayStore::new(), CtrlRayStore::new());
     b.mutation = Some(mutation);
     let mut stim = RayStoreStim::new(&a.ports().clone(), c.clone());
-    first_divergence(&mut a, &mut b, &mut stim, 1_000_000).expect("the mutation never showed")
+    ctrl::first_difference(&mut a, &mut b, &mut stim, 1_000_000)
 }
 
 #[test]
@@ -151,8 +132,7 @@ fn a_swapped_bin_is_caught_where_it_shows() {
     c.pattern = DirPattern::Spread;
     let want = first_difference(&c, RayStoreMutation::SwapBins);
     let (o, _) = lockstep(c, None, Some(RayStoreMutation::SwapBins));
-    let mm = o.mismatch.expect("the mutation must be caught");
-    assert_eq!(mm.cycle, want, "{mm}");
+    ctrl::caught_where_it_shows(&o, want, "SwapBins");
 }
 
 /// Whole recorded tiles of both scenes (a small render of each with caching and importance

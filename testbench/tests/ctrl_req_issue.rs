@@ -6,10 +6,12 @@
 //! the model caught at the first cycle it shows. Seeds from `PM_SEED` (printed).
 #![cfg(pm_rtl)]
 
+#[path = "common/ctrl.rs"]
+mod ctrl;
+
 use pm_model::hw::ctrl_req_issue::{CtrlReqIssue, ReqIssueMutation, ReqIssuePorts};
 use pm_model::sim::CycleModel;
-use pm_testbench::harness::diverge::first_divergence;
-use pm_testbench::harness::lockstep::{observe, run, Injection, Options, Outcome};
+use pm_testbench::harness::lockstep::{Injection, Options, Outcome};
 use pm_testbench::stim::common::ReadyPattern;
 use pm_testbench::stim::ctrl_req_issue::{ReqIssueStim, ReqIssueStimCfg};
 use pm_testbench::verilated::{Rtl, PM_CTRL_REQ_ISSUE};
@@ -41,40 +43,21 @@ fn lockstep_with(
     let mut m = CtrlReqIssue::new();
     m.mutation = mutation;
     let ports = m.ports().clone();
-    let (make, last) = observe(
+    ctrl::lockstep(
+        &mut m,
+        &PM_CTRL_REQ_ISSUE,
+        &ctrl::options("ctrl_req_issue", 2_000_000, inject),
         move || match &replay {
             Some((px, req)) => ReqIssueStim::replay(&ports, c.clone(), px.clone(), req.clone()),
             None => ReqIssueStim::new(&ports, c.clone()),
         },
         |s: &ReqIssueStim| (s.requests, s.caustic, s.wrong.clone()),
-    );
-    let opts = Options {
-        cycles: 2_000_000,
-        inject,
-        repro: "cargo test --release -p pm-testbench --test ctrl_req_issue".into(),
-        ..Options::default()
-    };
-    let o = run(&mut m, &PM_CTRL_REQ_ISSUE, &make, &opts).unwrap();
-    let r = last.take().expect("the run built its stimulus");
-    (o, r)
+    )
 }
 
 fn must_pass(o: &Outcome, c: &Counts) {
-    if let Some(mm) = &o.mismatch {
-        panic!("{mm}");
-    }
-    assert!(
-        c.2.is_empty(),
-        "requests differ from the golden model's: {:?}",
-        c.2
-    );
-    assert!(
-        o.stopped
-            .as_deref()
-            .is_some_and(|s| !s.contains("watchdog")),
-        "{:?}",
-        o.stopped
-    );
+    ctrl::no_mismatch(o, &c.2, "requests differ from the golden model's");
+    ctrl::stopped_by_the_stimulus(o);
 }
 
 #[test]
@@ -117,27 +100,14 @@ fn every_pixel_hits_under_long_stalls() {
 
 #[test]
 fn a_flipped_output_bit_is_caught_at_its_cycle() {
-    for (cycle, port, bit) in [
-        (700u64, "req_o", 100usize),
-        (311, "req_valid_o", 0),
-        (52, "px_ready_o", 0),
-    ] {
-        let (o, _) = lockstep(
-            ReqIssueStimCfg::new(seed(), 800),
-            Some(Injection {
-                cycle,
-                port: port.into(),
-                bit,
-            }),
-            None,
-        );
-        let mm = o
-            .mismatch
-            .unwrap_or_else(|| panic!("{port} at {cycle} not caught: {:?}", o.stopped));
-        assert_eq!(mm.cycle, cycle, "{mm}");
-        assert_eq!(mm.ports.len(), 1, "{mm}");
-        assert_eq!(mm.ports[0].port, port);
-    }
+    ctrl::flips_are_caught_at_their_cycles(
+        &[
+            (700, "req_o", 100),
+            (311, "req_valid_o", 0),
+            (52, "px_ready_o", 0),
+        ],
+        |inject| lockstep(ReqIssueStimCfg::new(seed(), 800), Some(inject), None).0,
+    );
 }
 
 /// The first cycle at which the mutated model's outputs differ from the clean model's.
@@ -145,7 +115,7 @@ fn first_difference(c: &ReqIssueStimCfg, mutation: ReqIssueMutation) -> u64 {
     let (mut a, mut b) = (CtrlReqIssue::new(), CtrlReqIssue::new());
     b.mutation = Some(mutation);
     let mut stim = ReqIssueStim::new(&a.ports().clone(), c.clone());
-    first_divergence(&mut a, &mut b, &mut stim, 1_000_000).expect("the mutation never showed")
+    ctrl::first_difference(&mut a, &mut b, &mut stim, 1_000_000)
 }
 
 #[test]
@@ -153,8 +123,7 @@ fn swapped_request_order_is_caught_where_it_shows() {
     let c = ReqIssueStimCfg::new(seed() ^ 3, 100);
     let want = first_difference(&c, ReqIssueMutation::SwapOrder);
     let (o, _) = lockstep(c, None, Some(ReqIssueMutation::SwapOrder));
-    let mm = o.mismatch.expect("the mutation must be caught");
-    assert_eq!(mm.cycle, want, "{mm}");
+    ctrl::caught_where_it_shows(&o, want, "SwapOrder");
 }
 
 /// Whole recorded tiles of both scenes (a small render of each with caching and importance
@@ -206,18 +175,14 @@ fn recorded_tiles_of_both_scenes_give_the_recorded_requests() {
 fn a_pixel_changed_while_refused_trips_the_assumption() {
     let mut c = ReqIssueStimCfg::new(seed() ^ 0x5a, 400);
     c.violate_from = Some(300);
-    let ports = CtrlReqIssue::new().ports().clone();
-    let (make, at) = observe(
+    let mut m = CtrlReqIssue::new();
+    let ports = m.ports().clone();
+    let (o, at) = ctrl::lockstep(
+        &mut m,
+        &PM_CTRL_REQ_ISSUE,
+        &Options::default(),
         move || ReqIssueStim::new(&ports, c.clone()),
         |s: &ReqIssueStim| s.violated,
     );
-    let mut m = CtrlReqIssue::new();
-    let o = run(&mut m, &PM_CTRL_REQ_ISSUE, &make, &Options::default()).unwrap();
-    let mm = o.mismatch.expect("the assumption must fire");
-    let v = at
-        .take()
-        .flatten()
-        .expect("a pixel was refused after cycle 300");
-    assert!(mm.sva, "{mm}");
-    assert_eq!(mm.cycle, v, "{mm}");
+    ctrl::assumption_fires_at(&o, at, "a pixel was refused after cycle 300");
 }

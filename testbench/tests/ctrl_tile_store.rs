@@ -7,10 +7,12 @@
 //! Seeds from `PM_SEED` (printed).
 #![cfg(pm_rtl)]
 
+#[path = "common/ctrl.rs"]
+mod ctrl;
+
 use pm_model::hw::ctrl_tile_store::{CtrlTileStore, TileStoreMutation, TileStorePorts};
 use pm_model::sim::CycleModel;
-use pm_testbench::harness::diverge::first_divergence;
-use pm_testbench::harness::lockstep::{observe, run, Injection, Options, Outcome};
+use pm_testbench::harness::lockstep::{Injection, Options, Outcome};
 use pm_testbench::stim::common::ReadyPattern;
 use pm_testbench::stim::ctrl_tile_store::{TileStoreStim, TileStoreStimCfg};
 use pm_testbench::verilated::{Rtl, PM_CTRL_TILE_STORE};
@@ -39,33 +41,20 @@ fn lockstep_with(
     let mut m = CtrlTileStore::new();
     m.mutation = mutation;
     let ports = m.ports().clone();
-    let (make, last) = observe(
+    ctrl::lockstep(
+        &mut m,
+        &PM_CTRL_TILE_STORE,
+        &ctrl::options("ctrl_tile_store", 2_000_000, inject),
         move || match &replay {
             Some(t) => TileStoreStim::replay(&ports, c.clone(), t.clone()),
             None => TileStoreStim::new(&ports, c.clone()),
         },
         |s: &TileStoreStim| (s.tiles_done, s.sent, s.reads, s.refused, s.wrong.clone()),
-    );
-    let opts = Options {
-        cycles: 2_000_000,
-        inject,
-        repro: "cargo test --release -p pm-testbench --test ctrl_tile_store".into(),
-        ..Options::default()
-    };
-    let o = run(&mut m, &PM_CTRL_TILE_STORE, &make, &opts).unwrap();
-    let r = last.take().expect("the run built its stimulus");
-    (o, r)
+    )
 }
 
 fn must_pass(o: &Outcome, c: &Counts, tiles: u32) {
-    if let Some(mm) = &o.mismatch {
-        panic!("{mm}");
-    }
-    assert!(
-        c.4.is_empty(),
-        "reads differ from the packets sent: {:?}",
-        c.4
-    );
+    ctrl::no_mismatch(o, &c.4, "reads differ from the packets sent");
     assert_eq!(c.0, tiles, "stopped: {:?}", o.stopped);
 }
 
@@ -106,34 +95,22 @@ fn shuffled_edge_tiles_under_stalls() {
 
 #[test]
 fn a_flipped_output_bit_is_caught_at_its_cycle() {
-    for (cycle, port, bit) in [
-        (900u64, "out_o", 200usize),
-        (1500, "full_o", 1),
-        (40, "eye_ready_o", 0),
-    ] {
-        let (o, _) = lockstep(
-            TileStoreStimCfg::new(seed(), 3),
-            Some(Injection {
-                cycle,
-                port: port.into(),
-                bit,
-            }),
-            None,
-        );
-        let mm = o.mismatch.expect("the flipped bit must be caught");
-        assert_eq!(mm.cycle, cycle, "{mm}");
-        assert_eq!(mm.ports.len(), 1, "{mm}");
-        assert_eq!(mm.ports[0].port, port);
-    }
+    ctrl::flips_are_caught_at_their_cycles(
+        &[
+            (900, "out_o", 200),
+            (1500, "full_o", 1),
+            (40, "eye_ready_o", 0),
+        ],
+        |inject| lockstep(TileStoreStimCfg::new(seed(), 3), Some(inject), None).0,
+    );
 }
 
-/// The first cycle at which the mutated model's outputs differ from the clean model's, both
-/// driven by the same stimulus (which sees the clean outputs, as it sees the RTL's in lockstep).
+/// The first cycle at which the mutated model's outputs differ from the clean model's.
 fn first_difference(c: &TileStoreStimCfg, mutation: TileStoreMutation) -> u64 {
     let (mut a, mut b) = (CtrlTileStore::new(), CtrlTileStore::new());
     b.mutation = Some(mutation);
     let mut stim = TileStoreStim::new(&a.ports().clone(), c.clone());
-    first_divergence(&mut a, &mut b, &mut stim, 2_000_000).expect("the mutation never showed")
+    ctrl::first_difference(&mut a, &mut b, &mut stim, 2_000_000)
 }
 
 /// A model that reads the other tile's slot is caught at the first cycle it shows on a port.
@@ -142,8 +119,7 @@ fn a_swapped_tag_is_caught_where_it_shows() {
     let c = TileStoreStimCfg::new(seed() ^ 7, 3);
     let want = first_difference(&c, TileStoreMutation::SwapTag);
     let (o, _) = lockstep(c, None, Some(TileStoreMutation::SwapTag));
-    let mm = o.mismatch.expect("the mutation must be caught");
-    assert_eq!(mm.cycle, want, "{mm}");
+    ctrl::caught_where_it_shows(&o, want, "SwapTag");
 }
 
 /// Whole recorded tiles of both scenes (small renders, the scenes' defaults): every tile's
@@ -183,19 +159,14 @@ fn recorded_tiles_of_both_scenes_read_back_as_recorded() {
 fn a_packet_changed_while_refused_trips_the_assumption() {
     let mut c = TileStoreStimCfg::new(seed() ^ 0x5a, 4);
     c.violate_from = Some(500);
-    let ports = CtrlTileStore::new().ports().clone();
-    let c2 = c.clone();
-    let (make, at) = observe(
-        move || TileStoreStim::new(&ports, c2.clone()),
+    let mut m = CtrlTileStore::new();
+    let ports = m.ports().clone();
+    let (o, at) = ctrl::lockstep(
+        &mut m,
+        &PM_CTRL_TILE_STORE,
+        &Options::default(),
+        move || TileStoreStim::new(&ports, c.clone()),
         |s: &TileStoreStim| s.violated,
     );
-    let mut m = CtrlTileStore::new();
-    let o = run(&mut m, &PM_CTRL_TILE_STORE, &make, &Options::default()).unwrap();
-    let mm = o.mismatch.expect("the assumption must fire");
-    let v = at
-        .take()
-        .flatten()
-        .expect("a packet was refused after cycle 500");
-    assert!(mm.sva, "{mm}");
-    assert_eq!(mm.cycle, v, "{mm}");
+    ctrl::assumption_fires_at(&o, at, "a packet was refused after cycle 500");
 }
