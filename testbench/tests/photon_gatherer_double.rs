@@ -88,8 +88,8 @@ fn the_double_declares_the_processors_ports() {
     let p = PgProcessorPorts::new(&Params::HARDWARE);
     Rtl::check_ports(&PM_PG_PROCESSOR, &p.map).unwrap();
     Rtl::check_ports(&PM_PG_PROC_DOUBLE, &p.map).unwrap();
-    assert_eq!(ProcDouble::new().ports(), &p.map);
-    assert_eq!(PgProcessor::new(&Params::HARDWARE).ports(), &p.map);
+    assert_eq!(ProcDouble::new().ports(), &*p.map);
+    assert_eq!(PgProcessor::new(&Params::HARDWARE).ports(), &*p.map);
 }
 
 #[test]
