@@ -73,6 +73,22 @@ fn same_image(a: &std::path::Path, b: &std::path::Path) -> bool {
         })
 }
 
+/// Runs `a`, whose frame must be the golden one bit for bit (the image files too), with `tiles`
+/// tiles and no mismatch; returns its stats.
+fn identical_frame(a: &FrameArgs, tiles: u64) -> serde_json::Value {
+    assert_eq!(cosim_frame(a).unwrap(), ExitCode::SUCCESS);
+    let s = stats(a);
+    assert_eq!(s["image_identical"], true);
+    assert_eq!(s["mismatches"], 0);
+    assert_eq!(s["tiles"], tiles);
+    assert_eq!(s["differing_pixels"], 0);
+    assert!(same_image(
+        &a.out.join("image.exr"),
+        &a.out.join("golden.exr")
+    ));
+    s
+}
+
 /// One thread, two threads, and two shards merged: the golden frame's bits and the same cycles
 /// per tile every time.
 #[test]
@@ -191,16 +207,7 @@ fn a_frame_with_eye_samples_and_shadow_strata_is_bit_identical() {
     a.size = Some("16x16".into());
     a.set
         .extend(["eye_samples=4", "shadow_strata=true"].map(String::from));
-    assert_eq!(cosim_frame(&a).unwrap(), ExitCode::SUCCESS);
-    let s = stats(&a);
-    assert_eq!(s["image_identical"], true);
-    assert_eq!(s["mismatches"], 0);
-    assert_eq!(s["tiles"], 1);
-    assert_eq!(s["differing_pixels"], 0);
-    assert!(same_image(
-        &a.out.join("image.exr"),
-        &a.out.join("golden.exr")
-    ));
+    identical_frame(&a, 1);
 }
 
 /// Edge tiles on both axes (docs/frame.md, "Edge tiles"): a 40 x 24 frame (3 x 2 tiles, the
@@ -210,18 +217,9 @@ fn a_frame_with_eye_samples_and_shadow_strata_is_bit_identical() {
 fn a_frame_with_edge_tiles_is_bit_identical() {
     let mut a = args("edge", 2);
     a.size = Some("40x24".into());
-    assert_eq!(cosim_frame(&a).unwrap(), ExitCode::SUCCESS);
-    let s = stats(&a);
-    assert_eq!(s["image_identical"], true);
-    assert_eq!(s["mismatches"], 0);
-    assert_eq!(s["tiles"], 6);
+    let s = identical_frame(&a, 6);
     assert_eq!(s["tiles_rendered"], 6);
-    assert_eq!(s["differing_pixels"], 0);
     assert_eq!(tile_cycles(&s).len(), 6);
-    assert!(same_image(
-        &a.out.join("image.exr"),
-        &a.out.join("golden.exr")
-    ));
 }
 
 /// Several pixel samples (docs/frame.md, "Pixel samples"): a 16 x 16 frame with
@@ -234,17 +232,8 @@ fn a_frame_with_two_pixel_samples_is_bit_identical() {
     a.size = Some("16x16".into());
     a.set
         .extend(["pixel_samples=2", "final_gather_rays=1"].map(String::from));
-    assert_eq!(cosim_frame(&a).unwrap(), ExitCode::SUCCESS);
-    let s = stats(&a);
-    assert_eq!(s["image_identical"], true);
-    assert_eq!(s["mismatches"], 0);
-    assert_eq!(s["tiles"], 1);
-    assert_eq!(s["differing_pixels"], 0);
+    let s = identical_frame(&a, 1);
     assert_eq!(tile_cycles(&s).len(), 2, "one tile, two passes");
-    assert!(same_image(
-        &a.out.join("image.exr"),
-        &a.out.join("golden.exr")
-    ));
     let part: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(a.out.join("part.json")).unwrap()).unwrap();
     let g = part["groups"].as_array().unwrap();

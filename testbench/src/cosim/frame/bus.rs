@@ -17,6 +17,7 @@
 //! cycle model), `crate::stim::common::Producer` (the valid/ready offers).
 
 use crate::stim::common::{Producer, RESET_CYCLES};
+use anyhow::Context as _;
 use pm_model::controller::datapath::{self as cdp, CtrlConfig};
 use pm_model::controller::packets::FgRay;
 use pm_model::gatherer::memory::{Dram, DramConfig, DramStats};
@@ -257,9 +258,9 @@ impl<'a> Bus<'a> {
     }
 
     /// The ray caster's answer to a ray of the controller.
-    fn trace(&mut self, words: &[u32]) -> Result<Vec<u32>, String> {
+    fn trace(&mut self, words: &[u32]) -> anyhow::Result<Vec<u32>> {
         let bits = bits_of(words, ray_w());
-        let ray: FgRay = decode(&bits, &self.params).map_err(|e| format!("ray: {e}"))?;
+        let ray: FgRay = decode(&bits, &self.params).context("ray")?;
         let tile = self.tile0 + self.rc_tile;
         let hit = pm_model::render::trace_fg_ray(
             self.rcx.rc,
@@ -270,8 +271,8 @@ impl<'a> Bus<'a> {
             &bits,
             &mut self.counts,
         )
-        .map_err(|e| format!("ray of tile {tile}: {e}"))?;
-        let b = encode(&hit, &self.params).map_err(|e| format!("hit of tile {tile}: {e}"))?;
+        .with_context(|| format!("ray of tile {tile}"))?;
+        let b = encode(&hit, &self.params).with_context(|| format!("hit of tile {tile}"))?;
         Ok(words_of(&b, RC_FG_HIT_W))
     }
 
@@ -403,7 +404,7 @@ impl<'a> Bus<'a> {
                     Ok(h) => self
                         .rc
                         .push_back((cycle - 1 + self.cfg.rc_latency, RcItem::Hit(h))),
-                    Err(e) => self.errors.push(format!("cycle {}: {e}", cycle - 1)),
+                    Err(e) => self.errors.push(format!("cycle {}: {e:#}", cycle - 1)),
                 }
                 self.act.rays += 1;
                 progress = true;
