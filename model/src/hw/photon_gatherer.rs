@@ -23,7 +23,7 @@ use super::pg_queues::{sel_width, PgQueues, QueueGeometry, COUNT_W, JOB_W, PG_RE
 use crate::hw::rr_arbiter::RrArbiter;
 use crate::params::CACHE_LINE_BYTES;
 use crate::sim::{
-    get_bits, set_bits, CycleModel, Instance, Port, PortHandle, PortKind, PortMap, TraceSignal,
+    get_bits, set_bits, CycleModel, Instance, PortHandle, PortKind, PortMap, TraceSignal,
 };
 
 /// The gatherer's registers: its blocks' and the two arbiters'.
@@ -270,144 +270,66 @@ impl<P: ProcessorPorts> GathererCore<P> {
 /// [`GathererCore`] with the ports of `pm_photon_gatherer`.
 pub struct PhotonGatherer<P: ProcessorPorts> {
     top: &'static str,
-    ports: PortMap,
     pub core: GathererCore<P>,
     h: GathererPorts,
 }
 
-/// Handles of `pm_photon_gatherer`'s ports by name, for the model and for every stimulus that
-/// drives the top (`testbench/src/stim/photon_gatherer.rs`, the frame's bus).
-#[derive(Clone, Copy, Debug)]
-pub struct GathererPorts {
-    pub rst_ni: PortHandle,
-    pub reorder: PortHandle,
-    pub cfg: PortHandle,
-    pub fg_valid: PortHandle,
-    pub fg_ready: PortHandle,
-    pub fg: PortHandle,
-    pub te_valid: PortHandle,
-    pub te_ready: PortHandle,
-    pub req_valid: PortHandle,
-    pub req_ready: PortHandle,
-    pub req: PortHandle,
-    pub res_valid: PortHandle,
-    pub res_ready: PortHandle,
-    pub res: PortHandle,
-    pub mreq_valid: PortHandle,
-    pub mreq_ready: PortHandle,
-    pub mreq_addr: PortHandle,
-    pub mreq_id: PortHandle,
-    pub mrsp_valid: PortHandle,
-    pub mrsp_id: PortHandle,
-    pub mrsp_data: PortHandle,
-    pub hits: PortHandle,
-    pub misses: PortHandle,
-    pub bytes: PortHandle,
-    pub counts: PortHandle,
-    pub sel_valid: PortHandle,
-    pub sel: PortHandle,
-    pub flush: PortHandle,
-    pub busy: PortHandle,
-    pub cache_mshrs: PortHandle,
-}
-
-impl GathererPorts {
-    /// The handles in `ports` (the map of [`PhotonGatherer::port_list`]).
-    pub fn new(ports: &PortMap) -> Self {
-        let g = |n: &str| ports.handle(n);
-        GathererPorts {
-            rst_ni: g("rst_ni"),
-            reorder: g("cfg_reorder_i"),
-            cfg: g("cfg_i"),
-            fg_valid: g("fg_valid_i"),
-            fg_ready: g("fg_ready_o"),
-            fg: g("fg_i"),
-            te_valid: g("tile_end_valid_i"),
-            te_ready: g("tile_end_ready_o"),
-            req_valid: g("req_valid_i"),
-            req_ready: g("req_ready_o"),
-            req: g("req_i"),
-            res_valid: g("res_valid_o"),
-            res_ready: g("res_ready_i"),
-            res: g("res_o"),
-            mreq_valid: g("mem_req_valid_o"),
-            mreq_ready: g("mem_req_ready_i"),
-            mreq_addr: g("mem_req_addr_o"),
-            mreq_id: g("mem_req_id_o"),
-            mrsp_valid: g("mem_rsp_valid_i"),
-            mrsp_id: g("mem_rsp_id_i"),
-            mrsp_data: g("mem_rsp_data_i"),
-            hits: g("hits_o"),
-            misses: g("misses_o"),
-            bytes: g("bytes_o"),
-            counts: g("counts_o"),
-            sel_valid: g("sel_valid_o"),
-            sel: g("sel_o"),
-            flush: g("flush_o"),
-            busy: g("proc_busy_o"),
-            cache_mshrs: g("cache_mshrs_o"),
-        }
+crate::ports! {
+    /// Ports of `pm_photon_gatherer` (and of `pm_photon_gatherer_double`, which declares the
+    /// same) with `n` processors; `res_kind` is how reports show `res_o` (the double's results
+    /// are not Table 7.6 packets). The model, the gatherer's stimulus
+    /// (`testbench/src/stim/photon_gatherer.rs`) and the frame's bus use this one struct.
+    pub struct GathererPorts(n: usize, res_kind: PortKind) {
+        rst_ni: input(1),
+        cfg_reorder_i: input(1),
+        cfg_i: input(crate::gatherer::config::CFG_W),
+        fg_valid_i: input(1),
+        fg_ready_o: output(1),
+        fg_i: input(RC_FG_HIT_W)
+            .kind(PortKind::Packet("rc_fg_hit"))
+            .handshake("fg_valid_i", Some("fg_ready_o")),
+        tile_end_valid_i: input(1),
+        tile_end_ready_o: output(1),
+        req_valid_i: input(1),
+        req_ready_o: output(1),
+        req_i: input(PG_REQ_W)
+            .kind(PortKind::Packet("pg_req"))
+            .handshake("req_valid_i", Some("req_ready_o")),
+        res_valid_o: output(1),
+        res_ready_i: input(1),
+        res_o: output(PG_RES_W)
+            .kind(res_kind)
+            .handshake("res_valid_o", Some("res_ready_i")),
+        mem_req_valid_o: output(1),
+        mem_req_ready_i: input(1),
+        mem_req_addr_o: output(32).handshake("mem_req_valid_o", Some("mem_req_ready_i")),
+        mem_req_id_o: output(CacheGeometry::with_ports(n).mem_id_w())
+            .handshake("mem_req_valid_o", Some("mem_req_ready_i")),
+        mem_rsp_valid_i: input(1),
+        mem_rsp_id_i: input(CacheGeometry::with_ports(n).mem_id_w())
+            .handshake("mem_rsp_valid_i", None),
+        mem_rsp_data_i: input(CACHE_LINE_BYTES * 8).handshake("mem_rsp_valid_i", None),
+        hits_o: output(32),
+        misses_o: output(32),
+        bytes_o: output(32),
+        counts_o: output(QueueGeometry::HARDWARE.queues() * COUNT_W),
+        sel_valid_o: output(1),
+        sel_o: output(sel_width(QueueGeometry::HARDWARE.queues())),
+        flush_o: output(1),
+        proc_busy_o: output(n),
+        cache_mshrs_o: output(CacheGeometry::with_ports(n).count_w()),
     }
 }
 
 impl<P: ProcessorPorts> PhotonGatherer<P> {
-    /// The ports of `pm_photon_gatherer`, in declaration order. `res_kind` is how reports show
-    /// `res_o` (the double's results are not Table 7.6 packets).
-    pub fn port_list(n: usize, res_kind: PortKind) -> Vec<Port> {
-        let geo = QueueGeometry::HARDWARE;
-        let cg = CacheGeometry::with_ports(n);
-        vec![
-            Port::input("rst_ni", 1),
-            Port::input("cfg_reorder_i", 1),
-            Port::input("cfg_i", crate::gatherer::config::CFG_W),
-            Port::input("fg_valid_i", 1),
-            Port::output("fg_ready_o", 1),
-            Port::input("fg_i", RC_FG_HIT_W)
-                .kind(PortKind::Packet("rc_fg_hit"))
-                .handshake("fg_valid_i", Some("fg_ready_o")),
-            Port::input("tile_end_valid_i", 1),
-            Port::output("tile_end_ready_o", 1),
-            Port::input("req_valid_i", 1),
-            Port::output("req_ready_o", 1),
-            Port::input("req_i", PG_REQ_W)
-                .kind(PortKind::Packet("pg_req"))
-                .handshake("req_valid_i", Some("req_ready_o")),
-            Port::output("res_valid_o", 1),
-            Port::input("res_ready_i", 1),
-            Port::output("res_o", PG_RES_W)
-                .kind(res_kind)
-                .handshake("res_valid_o", Some("res_ready_i")),
-            Port::output("mem_req_valid_o", 1),
-            Port::input("mem_req_ready_i", 1),
-            Port::output("mem_req_addr_o", 32)
-                .handshake("mem_req_valid_o", Some("mem_req_ready_i")),
-            Port::output("mem_req_id_o", cg.mem_id_w())
-                .handshake("mem_req_valid_o", Some("mem_req_ready_i")),
-            Port::input("mem_rsp_valid_i", 1),
-            Port::input("mem_rsp_id_i", cg.mem_id_w()).handshake("mem_rsp_valid_i", None),
-            Port::input("mem_rsp_data_i", CACHE_LINE_BYTES * 8).handshake("mem_rsp_valid_i", None),
-            Port::output("hits_o", 32),
-            Port::output("misses_o", 32),
-            Port::output("bytes_o", 32),
-            Port::output("counts_o", geo.queues() * COUNT_W),
-            Port::output("sel_valid_o", 1),
-            Port::output("sel_o", sel_width(geo.queues())),
-            Port::output("flush_o", 1),
-            Port::output("proc_busy_o", n),
-            Port::output("cache_mshrs_o", cg.count_w()),
-        ]
-    }
-
     /// The top `top` (`pm_photon_gatherer`, or `pm_photon_gatherer_double` with the test
     /// double) with processors `procs`.
     pub fn new(top: &'static str, procs: Vec<P>, res_kind: PortKind) -> Self {
         super::pg_queues::check_layout().expect("packet layout");
         const { assert!(JOB_W <= 7 * 32) };
-        let ports = PortMap::new(Self::port_list(procs.len(), res_kind));
-        let h = GathererPorts::new(&ports);
+        let h = GathererPorts::new(procs.len(), res_kind);
         PhotonGatherer {
             top,
-            ports,
             core: GathererCore::new(procs),
             h,
         }
@@ -416,18 +338,18 @@ impl<P: ProcessorPorts> PhotonGatherer<P> {
     fn inputs<'a>(&self, inp: &'a [u32]) -> GathererIn<'a> {
         let h = &self.h;
         GathererIn {
-            reorder: h.reorder.get(inp) != 0,
-            cfg: h.cfg.words(inp),
-            fg_valid: h.fg_valid.get(inp) != 0,
-            fg: h.fg.words(inp),
-            tile_end_valid: h.te_valid.get(inp) != 0,
-            req_valid: h.req_valid.get(inp) != 0,
-            req: h.req.words(inp),
-            res_ready: h.res_ready.get(inp) != 0,
-            mem_req_ready: h.mreq_ready.get(inp) != 0,
-            mem_rsp_valid: h.mrsp_valid.get(inp) != 0,
-            mem_rsp_id: h.mrsp_id.get(inp) as u32,
-            mem_rsp_data: h.mrsp_data.words(inp),
+            reorder: h.cfg_reorder_i.get(inp) != 0,
+            cfg: h.cfg_i.words(inp),
+            fg_valid: h.fg_valid_i.get(inp) != 0,
+            fg: h.fg_i.words(inp),
+            tile_end_valid: h.tile_end_valid_i.get(inp) != 0,
+            req_valid: h.req_valid_i.get(inp) != 0,
+            req: h.req_i.words(inp),
+            res_ready: h.res_ready_i.get(inp) != 0,
+            mem_req_ready: h.mem_req_ready_i.get(inp) != 0,
+            mem_rsp_valid: h.mem_rsp_valid_i.get(inp) != 0,
+            mem_rsp_id: h.mem_rsp_id_i.get(inp) as u32,
+            mem_rsp_data: h.mem_rsp_data_i.words(inp),
         }
     }
 }
@@ -437,12 +359,12 @@ impl<P: ProcessorPorts> CycleModel for PhotonGatherer<P> {
         self.top
     }
     fn ports(&self) -> &PortMap {
-        &self.ports
+        &self.h.map
     }
     fn eval(&mut self, inp: &[u32], out: &mut [u32]) {
         let rst_ni = self.h.rst_ni.get(inp) != 0;
         if !rst_ni {
-            self.core.reset(self.h.cfg.words(inp));
+            self.core.reset(self.h.cfg_i.words(inp));
         }
         let i = self.inputs(inp);
         self.core.drive_queues(rst_ni, &i, false);
@@ -451,32 +373,32 @@ impl<P: ProcessorPorts> CycleModel for PhotonGatherer<P> {
         let h = &self.h;
         let c = &self.core;
         let (q, qp) = (&c.queues, &c.queues.model.p);
-        h.fg_ready.wire(out, qp.fg_ready_o, &q.out);
-        h.req_ready.wire(out, qp.req_ready_o, &q.out);
-        h.te_ready.wire(out, qp.tile_end_ready_o, &q.out);
+        h.fg_ready_o.wire(out, qp.fg_ready_o, &q.out);
+        h.req_ready_o.wire(out, qp.req_ready_o, &q.out);
+        h.tile_end_ready_o.wire(out, qp.tile_end_ready_o, &q.out);
         let (rv, rw, _) = c.res();
-        h.res_valid.set(out, rv as u64);
-        h.res.words_mut(out).copy_from_slice(rw);
+        h.res_valid_o.set(out, rv as u64);
+        h.res_o.words_mut(out).copy_from_slice(rw);
         let (cp, co) = (&c.cache.model.p, &c.cache.out);
-        h.mreq_valid.wire(out, cp.mem_req_valid_o, co);
-        h.mreq_addr.wire(out, cp.mem_req_addr_o, co);
-        h.mreq_id.wire(out, cp.mem_req_id_o, co);
-        h.hits.wire(out, cp.hits_o, co);
-        h.misses.wire(out, cp.misses_o, co);
-        h.bytes.wire(out, cp.bytes_o, co);
-        h.counts.wire(out, qp.counts_o, &q.out);
-        h.sel_valid.wire(out, qp.sel_valid_o, &q.out);
-        h.sel.wire(out, qp.sel_o, &q.out);
-        h.flush.wire(out, qp.flush_o, &q.out);
-        h.busy.set(out, c.mask(c.pp.busy_o) as u64);
-        h.cache_mshrs.wire(out, cp.mshrs_o, co);
+        h.mem_req_valid_o.wire(out, cp.mem_req_valid_o, co);
+        h.mem_req_addr_o.wire(out, cp.mem_req_addr_o, co);
+        h.mem_req_id_o.wire(out, cp.mem_req_id_o, co);
+        h.hits_o.wire(out, cp.hits_o, co);
+        h.misses_o.wire(out, cp.misses_o, co);
+        h.bytes_o.wire(out, cp.bytes_o, co);
+        h.counts_o.wire(out, qp.counts_o, &q.out);
+        h.sel_valid_o.wire(out, qp.sel_valid_o, &q.out);
+        h.sel_o.wire(out, qp.sel_o, &q.out);
+        h.flush_o.wire(out, qp.flush_o, &q.out);
+        h.proc_busy_o.set(out, c.mask(c.pp.busy_o) as u64);
+        h.cache_mshrs_o.wire(out, cp.mshrs_o, co);
     }
     fn tick(&mut self, inp: &[u32]) {
         let rst_ni = self.h.rst_ni.get(inp) != 0;
         let i = self.inputs(inp);
         self.core.drive_queues(rst_ni, &i, false);
         if !rst_ni {
-            self.core.reset(self.h.cfg.words(inp));
+            self.core.reset(self.h.cfg_i.words(inp));
             self.core.queues.tick();
             return;
         }

@@ -65,6 +65,17 @@ macro_rules! ports {
                     map,
                 }
             }
+
+            /// The same handles in `map`, a map of this module's ports built elsewhere (a
+            /// stimulus given its model's [`ports`]($crate::sim::CycleModel::ports)). Panics
+            /// if `map` lacks one of the ports, as [`PortMap::handle`]($crate::sim::PortMap::handle) does.
+            pub fn bind(map: &$crate::sim::PortMap) -> Self {
+                let map = ::std::sync::Arc::new(map.clone());
+                $name {
+                    $( $port: map.handle(stringify!($port)), )*
+                    map,
+                }
+            }
         }
     };
 }

@@ -185,7 +185,7 @@ impl GathererStim {
         };
         GathererStim {
             rng: Pcg64::seed_from_u64(cfg.seed),
-            h: GathererPorts::new(ports),
+            h: GathererPorts::bind(ports),
             fg: Producer::new(ports, "fg_valid_i", "fg_ready_o", Some("fg_i")),
             req: Producer::new(ports, "req_valid_i", "req_ready_o", Some("req_i")),
             te: Producer::new(ports, "tile_end_valid_i", "tile_end_ready_o", None),
@@ -208,7 +208,7 @@ impl GathererStim {
     /// The stuck state as the outputs show it.
     fn stuck_report(&self, cycle: u64, out: &[u32]) -> String {
         let h = &self.h;
-        let w = h.counts.words(out);
+        let w = h.counts_o.words(out);
         let fills: Vec<String> = (0..FG_QUEUES + 2)
             .map(|k| get_bits(w, k * COUNT_W, COUNT_W).to_string())
             .collect();
@@ -220,11 +220,11 @@ impl GathererStim {
              outstanding {}, tile {} (fg {}/{}, req {}/{})",
             cycle - self.last_progress,
             fills.join(" "),
-            h.sel_valid.get(out),
-            h.sel.get(out),
-            h.flush.get(out),
-            h.busy.get(out),
-            h.cache_mshrs.get(out),
+            h.sel_valid_o.get(out),
+            h.sel_o.get(out),
+            h.flush_o.get(out),
+            h.proc_busy_o.get(out),
+            h.cache_mshrs_o.get(out),
             self.mem.outstanding(),
             b.outstanding,
             self.tile,
@@ -237,9 +237,9 @@ impl GathererStim {
 
     fn sample_counters(&self, out: &[u32]) -> (u64, u64, u64) {
         (
-            self.h.hits.get(out),
-            self.h.misses.get(out),
-            self.h.bytes.get(out),
+            self.h.hits_o.get(out),
+            self.h.misses_o.get(out),
+            self.h.bytes_o.get(out),
         )
     }
 }
@@ -256,8 +256,8 @@ impl Stimulus for GathererStim {
     fn drive(&mut self, cycle: u64, prev_out: &[u32], inp: &mut [u32]) {
         let live = cycle >= RESET_CYCLES;
         self.h.rst_ni.set(inp, live as u64);
-        self.h.reorder.set(inp, self.cfg.reorder as u64);
-        let cw = self.h.cfg.words_mut(inp);
+        self.h.cfg_reorder_i.set(inp, self.cfg.reorder as u64);
+        let cw = self.h.cfg_i.words_mut(inp);
         let n = cw.len().min(self.cfg.pg_cfg.len());
         cw[..n].copy_from_slice(&self.cfg.pg_cfg[..n]);
         if cycle > RESET_CYCLES {
@@ -298,8 +298,8 @@ impl Stimulus for GathererStim {
                     self.board.borrow_mut().tiles[self.tile].first_cycle = cycle;
                 }
             }
-            if self.h.res_valid.get(prev_out) != 0 && self.res_ready_now {
-                let r = self.h.res.words(prev_out).to_vec();
+            if self.h.res_valid_o.get(prev_out) != 0 && self.res_ready_now {
+                let r = self.h.res_o.words(prev_out).to_vec();
                 let mut b = self.board.borrow_mut();
                 if let Some(t) = b.got(&r, cycle - 1) {
                     b.tiles[t].last_result = cycle - 1;
@@ -309,16 +309,16 @@ impl Stimulus for GathererStim {
             let before = self.mem.stats().requests;
             self.mem.observe(
                 cycle - 1,
-                self.h.mreq_valid.bit(prev_out),
-                self.h.mreq_addr.get(prev_out) as u32,
-                self.h.mreq_id.get(prev_out) as u32,
+                self.h.mem_req_valid_o.bit(prev_out),
+                self.h.mem_req_addr_o.get(prev_out) as u32,
+                self.h.mem_req_id_o.get(prev_out) as u32,
             );
             if self.mem.stats().requests != before || self.mem.outstanding() > 0 {
                 progress = true;
             }
             // Occupancy.
             if self.tile < self.tiles.len() {
-                let w = self.h.counts.words(prev_out);
+                let w = self.h.counts_o.words(prev_out);
                 let occ: u64 = (0..FG_QUEUES + 2)
                     .map(|k| get_bits(w, k * COUNT_W, COUNT_W))
                     .sum();
@@ -381,16 +381,18 @@ impl Stimulus for GathererStim {
         } else {
             Default::default()
         };
-        self.h.mreq_ready.set(inp, d.req_ready as u64);
-        self.h.mrsp_valid.set(inp, d.rsp.is_some() as u64);
-        self.h.mrsp_id.set(inp, d.rsp.map_or(0, |r| r.0) as u64);
-        let words = self.h.mrsp_data.words_mut(inp);
+        self.h.mem_req_ready_i.set(inp, d.req_ready as u64);
+        self.h.mem_rsp_valid_i.set(inp, d.rsp.is_some() as u64);
+        self.h
+            .mem_rsp_id_i
+            .set(inp, d.rsp.map_or(0, |r| r.0) as u64);
+        let words = self.h.mem_rsp_data_i.words_mut(inp);
         match d.rsp {
             Some((_, a)) => (self.image)(a, words),
             None => words.iter_mut().for_each(|w| *w = 0),
         }
         self.res_ready_now = live && self.cfg.res_ready.next(&mut self.rng);
-        self.h.res_ready.set(inp, self.res_ready_now as u64);
+        self.h.res_ready_i.set(inp, self.res_ready_now as u64);
     }
 
     /// The tile whose requests are being sent.

@@ -141,7 +141,7 @@ pub struct Bus<'a> {
     tiles: usize,
     // Shared, not cloned: a port map holds the port names, and `drive`/`observe` run every cycle.
     ch: Arc<ControllerPorts>,
-    ph: GathererPorts,
+    ph: Arc<GathererPorts>,
     eye: VecDeque<Vec<u32>>,
     eye_p: Producer,
     req_q: VecDeque<Vec<u32>>,
@@ -212,7 +212,7 @@ impl<'a> Bus<'a> {
             tile0,
             tiles,
             ch: Arc::new(ControllerPorts::new()),
-            ph: GathererPorts::new(pg_ports),
+            ph: Arc::new(GathererPorts::bind(pg_ports)),
             eye: eye.into_iter().flatten().collect(),
             eye_p: {
                 let c = ControllerPorts::new();
@@ -254,7 +254,7 @@ impl<'a> Bus<'a> {
 
     /// The gatherer's line-byte counter as last sampled.
     pub fn pg_bytes(&self, pg_out: &[u32]) -> u64 {
-        self.ph.bytes.get(pg_out)
+        self.ph.bytes_o.get(pg_out)
     }
 
     /// The ray caster's answer to a ray of the controller.
@@ -285,7 +285,7 @@ impl<'a> Bus<'a> {
         c_inp: &mut [u32],
         p_inp: &mut [u32],
     ) {
-        let (c, p) = (Arc::clone(&self.ch), self.ph);
+        let (c, p) = (Arc::clone(&self.ch), Arc::clone(&self.ph));
         let rst = (cycle >= RESET_CYCLES) as u64;
         let s = &self.setup;
         c.rst_ni.set(c_inp, rst);
@@ -304,8 +304,8 @@ impl<'a> Bus<'a> {
         c.cfg_kinv_i.set(c_inp, s.ctrl.eps_kinv);
         c.cfg_r_fb_i.set(c_inp, s.ctrl.r_fallback.to_bits().into());
         p.rst_ni.set(p_inp, rst);
-        p.reorder.set(p_inp, 1);
-        let cw = p.cfg.words_mut(p_inp);
+        p.cfg_reorder_i.set(p_inp, 1);
+        let cw = p.cfg_i.words_mut(p_inp);
         let n = cw.len().min(self.pg_cfg.len());
         cw[..n].copy_from_slice(&self.pg_cfg[..n]);
 
@@ -335,7 +335,7 @@ impl<'a> Bus<'a> {
         c.ray_ready_i.set(c_inp, r[1] as u64);
         c.fg_end_ready_i.set(c_inp, r[2] as u64);
         c.pix_ready_i.set(c_inp, r[3] as u64);
-        p.res_ready.set(p_inp, r[4] as u64);
+        p.res_ready_i.set(p_inp, r[4] as u64);
         self.drove = r;
 
         let d = if cycle >= RESET_CYCLES {
@@ -343,10 +343,10 @@ impl<'a> Bus<'a> {
         } else {
             Default::default()
         };
-        p.mreq_ready.set(p_inp, d.req_ready as u64);
-        p.mrsp_valid.set(p_inp, d.rsp.is_some() as u64);
-        p.mrsp_id.set(p_inp, d.rsp.map_or(0, |r| r.0) as u64);
-        let words = p.mrsp_data.words_mut(p_inp);
+        p.mem_req_ready_i.set(p_inp, d.req_ready as u64);
+        p.mem_rsp_valid_i.set(p_inp, d.rsp.is_some() as u64);
+        p.mem_rsp_id_i.set(p_inp, d.rsp.map_or(0, |r| r.0) as u64);
+        let words = p.mem_rsp_data_i.words_mut(p_inp);
         match d.rsp {
             Some((_, a)) => {
                 for (k, x) in words.iter_mut().enumerate() {
@@ -362,7 +362,7 @@ impl<'a> Bus<'a> {
 
     /// The handshakes of the cycle before.
     fn observe(&mut self, cycle: u64, c_prev: &[u32], p_prev: &[u32]) {
-        let (c, p) = (Arc::clone(&self.ch), self.ph);
+        let (c, p) = (Arc::clone(&self.ch), Arc::clone(&self.ph));
         let [dq, dr, de, dp, dres] = self.drove;
         let mut progress = false;
         let sent = (self.eye_p.sent, self.res_p.sent);
@@ -447,9 +447,9 @@ impl<'a> Bus<'a> {
             self.act.pixels += 1;
             progress = true;
         }
-        if p.res_valid.get(p_prev) == 1 {
+        if p.res_valid_o.get(p_prev) == 1 {
             if dres {
-                self.res_q.push_back(p.res.words(p_prev).to_vec());
+                self.res_q.push_back(p.res_o.words(p_prev).to_vec());
                 self.act.results += 1;
                 progress = true;
             } else {
@@ -459,14 +459,14 @@ impl<'a> Bus<'a> {
         let before = self.mem.stats().requests;
         self.mem.observe(
             cycle - 1,
-            p.mreq_valid.bit(p_prev),
-            p.mreq_addr.get(p_prev) as u32,
-            p.mreq_id.get(p_prev) as u32,
+            p.mem_req_valid_o.bit(p_prev),
+            p.mem_req_addr_o.get(p_prev) as u32,
+            p.mem_req_id_o.get(p_prev) as u32,
         );
         if self.mem.stats().requests != before || self.mem.outstanding() > 0 {
             progress = true;
         }
-        let w = p.counts.words(p_prev);
+        let w = p.counts_o.words(p_prev);
         let occ: u64 = (0..FG_QUEUES + 2)
             .map(|k| get_bits(w, k * COUNT_W, COUNT_W))
             .sum();
