@@ -90,7 +90,7 @@ fn ports_match_the_verilated_header() {
 /// `want` (is, ic) states): the golden flow's requests and rays equal the recorded streams and
 /// its pixels the golden image, and the RTL and model produce exactly them.
 fn recorded_tiles_of_both_scenes(sets: &[&str], want: (bool, bool)) {
-    use pm_testbench::stim::controller::{check_against_recording, recorded_tiles, scene_config};
+    use pm_testbench::stim::controller::{check_against_recording, recorded_tiles};
     use pm_testbench::stim::ctrl_tile_store::record_scene;
     let (is, ic) = want;
     for scene in ["cornell_box.toml", "cornell_caustics.toml"] {
@@ -101,20 +101,13 @@ fn recorded_tiles_of_both_scenes(sets: &[&str], want: (bool, bool)) {
         ];
         set.extend_from_slice(sets);
         let (sc, img, rec) = record_scene(scene, &set, 32, 32).unwrap();
-        let (ctrl, ctrl_seed, bins, is_on, ic_on) = scene_config(&sc).unwrap();
-        assert_eq!((is_on, ic_on), want, "{scene}");
+        let c = ControllerStimCfg::replaying(seed(), &sc, &rec).unwrap();
+        assert_eq!((c.is, c.ic), want, "{scene}");
         let t = recorded_tiles(&rec, 4).unwrap();
         if is {
             let n = t.iter().flat_map(|t| &t.is_ravg).flatten().count();
             assert!(n > 0, "{scene}: no recorded IS/Ravg result");
         }
-        let mut c = ControllerStimCfg::new(seed(), ctrl);
-        c.ctrl_seed = ctrl_seed;
-        c.bins = bins;
-        c.is = is;
-        c.ic = ic;
-        c.caustic = rec.caustic;
-        c.answers = Answers::Recorded;
         // The expectations against the recording and the golden image, before the RTL runs.
         let stim = ControllerStim::new(&ControllerPorts::new().map, c.clone(), &t);
         for (k, x) in stim.expectations().iter().enumerate() {
@@ -430,7 +423,7 @@ fn eye_samples_and_shadow_strata_are_taken() {
 /// the RTL and model finish the tile bit-identical with 0 mismatches.
 #[test]
 fn a_recorded_tile_with_eye_samples_and_shadow_strata_finishes_bit_identical() {
-    use pm_testbench::stim::controller::{check_against_recording, recorded_tiles, scene_config};
+    use pm_testbench::stim::controller::{check_against_recording, recorded_tiles};
     use pm_testbench::stim::ctrl_tile_store::record_scene;
     let base = [
         "global_photons=4000",
@@ -446,15 +439,8 @@ fn a_recorded_tile_with_eye_samples_and_shadow_strata_finishes_bit_identical() {
         one.stream(0, "rc_to_ctrl"),
         "eye_samples = 4 must change the ray caster's packets"
     );
-    let (ctrl, ctrl_seed, bins, is, ic) = scene_config(&sc).unwrap();
     let t = recorded_tiles(&rec, 1).unwrap();
-    let mut c = ControllerStimCfg::new(seed(), ctrl);
-    c.ctrl_seed = ctrl_seed;
-    c.bins = bins;
-    c.is = is;
-    c.ic = ic;
-    c.caustic = rec.caustic;
-    c.answers = Answers::Recorded;
+    let c = ControllerStimCfg::replaying(seed(), &sc, &rec).unwrap();
     let stim = ControllerStim::new(&ControllerPorts::new().map, c.clone(), &t);
     let x = &stim.expectations()[0];
     let d = check_against_recording(x, &rec, 0, &|xo, yo| img.get(xo, yo));
@@ -476,7 +462,7 @@ fn a_recorded_tile_with_eye_samples_and_shadow_strata_finishes_bit_identical() {
 /// tile, the padding included, with 0 mismatches.
 #[test]
 fn recorded_edge_tiles_finish_bit_identical_to_the_golden_render() {
-    use pm_testbench::stim::controller::{check_against_recording, recorded_tiles, scene_config};
+    use pm_testbench::stim::controller::{check_against_recording, recorded_tiles};
     use pm_testbench::stim::ctrl_tile_store::record_scene;
     for scene in ["cornell_box.toml", "cornell_caustics.toml"] {
         let set = [
@@ -485,17 +471,10 @@ fn recorded_edge_tiles_finish_bit_identical_to_the_golden_render() {
             "final_gather_rays=4",
         ];
         let (sc, img, rec) = record_scene(scene, &set, 40, 24).unwrap();
-        let (ctrl, ctrl_seed, bins, is, ic) = scene_config(&sc).unwrap();
         let t = recorded_tiles(&rec, 6).unwrap();
         let pad: Vec<usize> = t.iter().map(|t| t.padding.len()).collect();
         assert_eq!(pad, [0, 0, 128, 128, 128, 192], "{scene}");
-        let mut c = ControllerStimCfg::new(seed(), ctrl);
-        c.ctrl_seed = ctrl_seed;
-        c.bins = bins;
-        c.is = is;
-        c.ic = ic;
-        c.caustic = rec.caustic;
-        c.answers = Answers::Recorded;
+        let c = ControllerStimCfg::replaying(seed(), &sc, &rec).unwrap();
         let stim = ControllerStim::new(&ControllerPorts::new().map, c.clone(), &t);
         for (k, x) in stim.expectations().iter().enumerate() {
             let k = k as u32;

@@ -12,8 +12,7 @@ use crate::error::Error;
 use crate::harness::lockstep::{self, Options, Stimulus};
 use crate::harness::repro::CommandLine;
 use crate::stim::controller::{
-    check_against_recording, recorded_tiles, scene_config, Answers, ControllerStim,
-    ControllerStimCfg,
+    check_against_recording, recorded_tiles, scene_config, ControllerStim, ControllerStimCfg,
 };
 use crate::stim::ctrl_tile_store::read_recording;
 use crate::verilated::PM_CONTROLLER;
@@ -120,8 +119,8 @@ pub fn cosim_controller(a: &CosimArgs) -> Result<ExitCode> {
         let (w, h) = crate::study::sweep::parse_size(size)?;
         scene.set_image_size(w, h);
     }
-    let (ctrl, ctrl_seed, bins, is, ic) =
-        scene_config(&scene).context("pm_controller (stage 3)")?;
+    // Refused before any rendering.
+    scene_config(&scene).context("pm_controller (stage 3)")?;
     let (dir, img) = match &a.rec.streams {
         Some(d) => {
             let rec = streams::read(d).map_err(Error::from)?;
@@ -162,13 +161,7 @@ pub fn cosim_controller(a: &CosimArgs) -> Result<ExitCode> {
         None => all,
     };
     let tiles = recorded_tiles(&rec, n as u32).with_context(|| dir.display().to_string())?;
-    let mut c = ControllerStimCfg::new(a.rec.seed, ctrl);
-    c.ctrl_seed = ctrl_seed;
-    c.bins = bins;
-    c.is = is;
-    c.ic = ic;
-    c.caustic = rec.caustic;
-    c.answers = Answers::Recorded;
+    let mut c = ControllerStimCfg::replaying(a.rec.seed, &scene, &rec)?;
     c.watchdog = a.rec.watchdog;
     let probe = ControllerStim::new(&Controller::new().ports().clone(), c.clone(), &tiles);
     let tiles_x = scene.camera().width.div_ceil(16);
@@ -191,11 +184,13 @@ pub fn cosim_controller(a: &CosimArgs) -> Result<ExitCode> {
         .fold((0, 0), |s, x| (s.0 + x.reqs.len(), s.1 + x.rays.len()));
     println!(
         "cosim controller: {n} tiles, {reqs} requests, {rays} rays from {}; N_FG {}, {} bins, \
-         caustic map {}, irradiance caching {ic}, importance sampling {is}; golden image: {}",
+         caustic map {}, irradiance caching {}, importance sampling {}; golden image: {}",
         dir.display(),
-        ctrl.n_fg,
-        bins * bins,
+        c.ctrl.n_fg,
+        c.bins * c.bins,
         rec.caustic,
+        c.ic,
+        c.is,
         if img.is_some() {
             "checked"
         } else {

@@ -136,6 +136,26 @@ impl ControllerStimCfg {
             tile0: 0,
         }
     }
+
+    /// The configuration that replays `rec`, a recording of `scene`, with the recorded answers:
+    /// the scene's controller settings ([`scene_config`], which refuses what the top does not
+    /// do) and the recording's caustic map.
+    pub fn replaying(
+        seed: u64,
+        scene: &pm_model::scene::Scene,
+        rec: &super::ctrl_tile_store::Recording,
+    ) -> anyhow::Result<Self> {
+        let (ctrl, ctrl_seed, bins, is, ic) = scene_config(scene)?;
+        Ok(ControllerStimCfg {
+            ctrl_seed,
+            bins,
+            is,
+            ic,
+            caustic: rec.caustic,
+            answers: Answers::Recorded,
+            ..Self::new(seed, ctrl)
+        })
+    }
 }
 
 /// A tile's expectations: requests, rays (with the index of their answer), answers, pixels.
