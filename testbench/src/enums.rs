@@ -53,7 +53,7 @@ impl EnumType {
 }
 
 /// The source without its `//` and `/* */` comments (newlines kept).
-fn strip_comments(src: &str) -> String {
+pub(crate) fn strip_comments(src: &str) -> String {
     let mut out = String::with_capacity(src.len());
     let mut it = src.chars().peekable();
     while let Some(c) = it.next() {
@@ -216,7 +216,7 @@ fn declared(src: &str, ty: &str) -> Vec<String> {
 }
 
 /// The file's stem, the scope of what it declares (`pm_controller`).
-fn stem(path: &Path) -> String {
+pub(crate) fn stem(path: &Path) -> String {
     path.file_stem()
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_default()
@@ -224,6 +224,11 @@ fn stem(path: &Path) -> String {
 
 /// Every enum type of the `.sv` files of `dir` (sorted by name).
 pub fn read_dir(dir: &Path) -> Result<Vec<EnumType>, Error> {
+    read(&sources(dir)?)
+}
+
+/// The `.sv` files of `dir`, `(path, text)`, sorted by name; an error if there is none.
+pub fn sources(dir: &Path) -> Result<Vec<(PathBuf, String)>, Error> {
     let io = |source| Error::Path {
         action: "reading",
         path: dir.to_path_buf(),
@@ -250,7 +255,7 @@ pub fn read_dir(dir: &Path) -> Result<Vec<EnumType>, Error> {
         })?;
         sources.push((p, text));
     }
-    read(&sources)
+    Ok(sources)
 }
 
 /// Every enum type of the sources (`(path, text)` pairs), with the signals declared with it in

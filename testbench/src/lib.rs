@@ -11,6 +11,7 @@
 pub mod cosim;
 pub mod enums;
 pub mod error;
+pub mod gtkw;
 #[cfg(pm_rtl)]
 pub mod harness;
 #[cfg(pm_rtl)]

@@ -4,7 +4,8 @@
 //! same cycle of the same unit. The failure is a deliberate fault in the model
 //! (`--mutate-controller`, `--inject-flip`), so the RTL is right and the checker must say so.
 //! Also: a passing run's waveforms of a chosen cycle range (`--wave-cycles`) are written, with
-//! times in the clock's period (`--clock-mhz`), and as FST (`--fst`) they hold what the VCDs hold.
+//! times in the clock's period (`--clock-mhz`), and as FST (`--fst`) they hold what the VCDs hold;
+//! `pmsim enums --save-file` on them writes GTKWave save files that name every state.
 #![cfg(pm_rtl)]
 
 use std::path::{Path, PathBuf};
@@ -148,7 +149,62 @@ fn a_passing_run_writes_the_waves_asked_for_in_the_clocks_time() {
         );
     }
     assert!(!dir.join("w/mismatch").exists());
+    save_files_name_the_states(&dir, &dir.join("w"));
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// `pmsim enums --save-file` on a controller run's waves `w`: both sides' save files attach
+/// the top's state filter to `phase_q` and each sub-block's own to its `state_q` (three
+/// modules with a 3-bit `state_q` each), and every filter they name exists.
+fn save_files_name_the_states(dir: &Path, w: &Path) {
+    let a: Vec<String> = [
+        "enums",
+        "--filters",
+        &w.join("filters").display().to_string(),
+        "--save-file",
+        &w.join("rtl.vcd").display().to_string(),
+        &w.join("model.vcd").display().to_string(),
+    ]
+    .map(String::from)
+    .to_vec();
+    let (ok, out) = pmsim(dir, &a);
+    assert!(ok, "{out}");
+    for (side, subs) in [("rtl", true), ("model", false)] {
+        let f = w.join(format!("{side}.gtkw"));
+        let text = std::fs::read_to_string(&f).unwrap();
+        let lines: Vec<&str> = text.lines().collect();
+        // Each filtered trace is `@2022`, `^N path`, the signal.
+        let filtered: Vec<(&str, &str)> = lines
+            .windows(3)
+            .filter(|l| l[0] == "@2022")
+            .map(|l| (l[1].split_once(' ').unwrap().1, l[2]))
+            .collect();
+        for (filter, _) in &filtered {
+            assert!(Path::new(filter).exists(), "{side}: {filter}");
+        }
+        let has = |file: &str, sig: &str| {
+            filtered
+                .iter()
+                .any(|(f, s)| f.ends_with(file) && s.ends_with(sig))
+        };
+        assert!(
+            has("pm_controller.phase_e.txt", "pm_controller.phase_q[3:0]"),
+            "{side}: {filtered:?}"
+        );
+        if subs {
+            for (file, sig) in [
+                ("pm_ctrl_fg_dir.state_e.txt", "u_fg_dir.state_q[2:0]"),
+                ("pm_ctrl_irr_cache.state_e.txt", "u_irr_cache.state_q[2:0]"),
+                ("pm_ctrl_is_table.state_e.txt", "u_is_table.state_q[2:0]"),
+            ] {
+                assert!(has(file, sig), "{side}: {sig} in {filtered:?}");
+            }
+        }
+        assert!(text.contains(&format!(
+            "[dumpfile] \"{}",
+            w.join(format!("{side}.vcd")).display()
+        )));
+    }
 }
 
 /// Every signal's changes (time, bits) as an independent reader (`wellen`) reads a VCD or FST

@@ -4,7 +4,9 @@
 //! `pm_testbench::enums`; needs no Verilator.
 
 use anyhow::Result;
-use pm_testbench::enums::{read_dir, EnumType};
+use pm_testbench::enums::EnumType;
+use pm_testbench::error::Error;
+use pm_testbench::gtkw;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -20,6 +22,12 @@ pub struct Args {
     /// Write the filter files into this folder (created if missing).
     #[arg(long, value_name = "DIR")]
     pub filters: Option<PathBuf>,
+    /// With `--filters`: for each of these wave files (either side's VCD or FST of a
+    /// `pmsim cosim ... --vcd/--fst` run), write a GTKWave save file beside it (`rtl.vcd` ->
+    /// `rtl.gtkw`) that shows the ports and every state register, each through its filter;
+    /// open it with `gtkwave -a rtl.gtkw`.
+    #[arg(long, value_name = "WAVE", num_args = 1.., requires = "filters")]
+    pub save_file: Vec<PathBuf>,
 }
 
 /// This checkout's `rtl/`, where the binary was built from.
@@ -29,12 +37,30 @@ pub fn default_rtl() -> PathBuf {
 
 pub fn run(a: &Args) -> Result<ExitCode> {
     let dir = a.rtl.clone().unwrap_or_else(default_rtl);
-    let enums = read_dir(&dir)?;
+    let sources = pm_testbench::enums::sources(&dir)?;
+    let enums = pm_testbench::enums::read(&sources)?;
     match &a.filters {
         None => print!("{}", listing(&enums)),
         Some(out) => {
             for f in write_filters(&enums, out)? {
                 println!("{}", f.display());
+            }
+            let inst = gtkw::instances(&sources);
+            // The save file names the filters by absolute path: GTKWave resolves relative
+            // ones against its own working directory.
+            let abs = std::path::absolute(out).map_err(io("resolving", out))?;
+            for wave in &a.save_file {
+                let traces = gtkw::traces(wave, &enums, &inst, &abs)?;
+                let path = wave.with_extension("gtkw");
+                let wave_abs = std::path::absolute(wave).map_err(io("resolving", wave))?;
+                std::fs::write(&path, gtkw::save_file(&wave_abs, &traces))
+                    .map_err(io("writing", &path))?;
+                let named = traces.iter().filter(|t| t.filter.is_some()).count();
+                println!(
+                    "{}: {} traces, {named} of them state registers by name",
+                    path.display(),
+                    traces.len()
+                );
             }
         }
     }
@@ -65,16 +91,18 @@ fn listing(enums: &[EnumType]) -> String {
     s
 }
 
+/// An I/O error on `path` as the crate's error.
+fn io(action: &'static str, path: &Path) -> impl FnOnce(std::io::Error) -> Error {
+    let path = path.to_path_buf();
+    move |source| Error::Path {
+        action,
+        path,
+        source,
+    }
+}
+
 /// The filter files of every type into `out`; returns their paths.
 fn write_filters(enums: &[EnumType], out: &Path) -> Result<Vec<PathBuf>> {
-    let io = |action: &'static str, path: &Path| {
-        let path = path.to_path_buf();
-        move |source| pm_testbench::error::Error::Path {
-            action,
-            path,
-            source,
-        }
-    };
     std::fs::create_dir_all(out).map_err(io("creating", out))?;
     let mut files = Vec::with_capacity(enums.len());
     for e in enums {
@@ -92,6 +120,7 @@ mod tests {
     use pm_model::hw::pg_processor::PgProcessor;
     use pm_model::params::Params;
     use pm_model::sim::{CycleModel, TraceSignal};
+    use pm_testbench::enums::read_dir;
 
     /// The enum-typed signals of `module` that its model traces under the same name: each
     /// must have the type's width, so that the filter fits both sides' waves.
