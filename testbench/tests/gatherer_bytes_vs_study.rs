@@ -1,0 +1,447 @@
+//! Issue 11, "agreement with the cycle-accurate gatherer": on a recorded tile, the photon-map
+//! bytes the gatherer fetches (`bytes_o` of `pm_photon_gatherer`) against the functional
+//! bandwidth study's count (`pm_model::bandwidth`) for the same served order, map image (heap
+//! layout) and cache geometry (`params::CACHE_*`, the study's `CacheConfig::default()`).
+//!
+//! The gatherer runs as its cycle model alone (`PhotonGatherer<PgProcessor>`, 4 processors of
+//! 32 threads, the `Dram` at its defaults): that model is bit-exact to `rtl/pm_photon_gatherer.sv`
+//! in lockstep, every output every cycle, `bytes_o` included (`tests/photon_gatherer.rs`,
+//! `pmsim cosim gatherer`), so its figures are the RTL's. Only the tile's final gathers
+//! (`rc_to_pg`) are fed, as the study counts only those (IS/Ravg and caustic requests would
+//! share the cache). Every result is still checked by the scoreboard against the functional
+//! gatherer. Observed each cycle: the final-gather jobs in the order the dispatch handed them
+//! to the processors (the served order), every record read the cache took from a processor
+//! port (in the order it took them) and the cache's event log (lookups in S1, line fills).
+//!
+//! What is asserted, and why it is what agreement can mean here:
+//! - (a) exact: the records the processors read are, as a multiset, the records the study's
+//!   traces (`bandwidth::gather_trace`) read for the served gathers;
+//! - (b) exact: the study's cache (`SetAssocCache`) fed the access sequence the gatherer's cache
+//!   saw, with its timing (each lookup where the RTL's S1 decided it, each line filled when it
+//!   arrived from memory) takes the same decision at every lookup and fill, and its fills x 64
+//!   equal `bytes_o` (and the bytes the memory served);
+//! - (c) the one-at-a-time replay of the same served order (the study's `bandwidth::replay`,
+//!   a gather's reads all before the next gather's, every miss filled at once) differs: that is
+//!   the concurrency of the gatherer (4 x 32 traversals interleave their reads; a miss's line
+//!   arrives ~100 cycles later, meanwhile others hit and age the set). Both counts lie between the
+//!   compulsory bytes and 64 bytes per record read (asserted); the decomposition is printed: the
+//!   same interleaved sequence with every miss filled at once separates the interleaving from the
+//!   fill latency. Figures in docs/bandwidth.md, "Agreement with the cycle-accurate gatherer".
+//!
+//! Deterministic (seed 1 unless `PM_SEED`); no wall-clock assertion.
+
+use bitvec::prelude::*;
+use pm_model::bandwidth::{self, CacheConfig, FgQuery, SetAssocCache};
+use pm_model::gatherer::functional::ImageMap;
+use pm_model::hw::pg_cache::CacheEvent;
+use pm_model::hw::pg_processor::ProcessorPorts;
+use pm_model::hw::pg_queues::{JobKind, RC_FG_HIT_W};
+use pm_model::hw::photon_gatherer::GathererPorts;
+use pm_model::num::QDir;
+use pm_model::packet::decode;
+use pm_model::params::{Params, QUEUE_SLOTS};
+use pm_model::photon_map::MapView;
+use pm_model::ray_caster::packets::FgHit;
+use pm_model::render::driver::{self, Quiet};
+use pm_model::render::Numerics;
+use pm_model::sim::{get_bits, CycleModel};
+use pm_testbench::cosim::gatherer::{real_model_n, real_setup_of, tiles_of};
+use pm_testbench::harness::lockstep::Stimulus;
+use pm_testbench::stim::photon_gatherer::{GathererCfg, GathererStim, Tile};
+use std::path::Path;
+use std::rc::Rc;
+
+fn seed() -> u64 {
+    pm_model::sampling::seed_from_env(module_path!(), 1)
+}
+
+/// What the gatherer's cycle model did on one tile.
+struct Observed {
+    /// Final-gather jobs in dispatch order, with the processor each went to.
+    served: Vec<(FgHit, usize)>,
+    /// Record reads in the order the cache took them from the processor ports: (port = the
+    /// processor, id = its thread, byte address).
+    reads: Vec<(usize, usize, u32)>,
+    /// `bytes_o` at the end of the run.
+    bytes_o: u64,
+    /// Bytes the memory served.
+    dram_bytes: u64,
+    /// The cache's log replayed into `SetAssocCache`: lookups, of them hits, and fills.
+    lookups: u64,
+    lookup_hits: u64,
+    fills: u64,
+    cycles: u64,
+}
+
+fn run_gatherer(rec: &pm_model::render::streams::Recording, tile: Tile, seed: u64) -> Observed {
+    let setup = real_setup_of(rec).unwrap();
+    let mut cfg = GathererCfg::new(seed);
+    cfg.pg_cfg = setup.pg_cfg.clone();
+    let mut m = real_model_n(pm_model::params::PG_PROCESSORS);
+    let ports = m.ports().clone();
+    let h = GathererPorts::new(&ports);
+    let g = m.core.cache.model.geometry();
+    let study = CacheConfig::default();
+    assert_eq!(
+        (g.bytes, g.line, g.ways),
+        (study.bytes, study.line_bytes, study.ways),
+        "the study's default cache is the gatherer's"
+    );
+    m.core.cache.model.enable_log();
+    let mut shadow = study.build().unwrap();
+    let mut stim = GathererStim::new(
+        &ports,
+        cfg,
+        Rc::new(vec![tile]),
+        setup.oracle.clone(),
+        setup.image.clone(),
+    );
+    let board = stim.board.clone();
+    let pp = m.core.procs[0].model.proc_ports().clone();
+    let (mut inp, mut out, mut prev) = (
+        vec![0u32; ports.in_words()],
+        vec![0u32; ports.out_words()],
+        vec![0u32; ports.out_words()],
+    );
+    let mut o = Observed {
+        served: Vec::new(),
+        reads: Vec::new(),
+        bytes_o: 0,
+        dram_bytes: 0,
+        lookups: 0,
+        lookup_hits: 0,
+        fills: 0,
+        cycles: 0,
+    };
+    let params = Params::HARDWARE;
+    loop {
+        stim.drive(o.cycles, &prev, &mut inp);
+        m.eval(&inp, &mut out);
+        // This cycle's handshakes, from the blocks' outputs before the edge. A job leaves the
+        // queues when one is offered and some processor is ready (the dispatch then grants).
+        let c = &m.core;
+        let q = &c.queues.model;
+        let ready = c.procs.iter().any(|p| pp.job_ready_o.bit(&p.out));
+        let job = (q.job_valid() && ready && q.job_kind() == JobKind::FinalGather).then(|| {
+            let v = q.job_bits().view_bits::<Lsb0>();
+            decode::<FgHit>(&v[..RC_FG_HIT_W], &params).expect("a served rc_fg_hit")
+        });
+        let cp = &c.cache.model.p;
+        let taken = cp.req_valid_i.get(&c.cache.inp) & cp.req_ready_o.get(&c.cache.out);
+        let addrs = cp.req_addr_i.words(&c.cache.inp);
+        let ids = cp.req_id_i.words(&c.cache.inp);
+        for (k, &a) in addrs.iter().enumerate() {
+            if taken >> k & 1 == 1 {
+                o.reads
+                    .push((k, get_bits(ids, k * g.id_w, g.id_w) as usize, a));
+            }
+        }
+        m.tick(&inp);
+        // The edge drove `job_valid_i` of the processor the dispatch granted.
+        if let Some(hit) = job {
+            let k = (0..m.core.procs.len())
+                .find(|&k| pp.job_valid_i.bit(&m.core.procs[k].inp))
+                .expect("a served job went to a processor");
+            o.served.push((hit, k));
+        }
+        for ev in m.core.cache.model.take_log() {
+            match ev {
+                CacheEvent::Lookup { cycle, addr, hit } => {
+                    let w = shadow.probe(addr as u64);
+                    assert_eq!(w.is_some(), hit, "cycle {cycle}: lookup {addr:#x}");
+                    o.lookups += 1;
+                    if let Some(w) = w {
+                        shadow.touch(shadow.set_of(addr as u64), w);
+                        o.lookup_hits += 1;
+                    }
+                }
+                CacheEvent::Fill { cycle, addr, way } => {
+                    assert!(
+                        shadow.probe(addr as u64).is_none(),
+                        "cycle {cycle}: {addr:#x}"
+                    );
+                    assert_eq!(
+                        shadow.fill(addr as u64),
+                        way,
+                        "cycle {cycle}: fill {addr:#x}"
+                    );
+                    o.fills += 1;
+                }
+            }
+        }
+        std::mem::swap(&mut prev, &mut out);
+        o.cycles += 1;
+        if let Some(why) = stim.finished() {
+            assert_eq!(why, "done", "the gatherer's run stopped");
+            break;
+        }
+    }
+    o.bytes_o = h.bytes.get(&prev);
+    let b = board.borrow();
+    assert!(b.errors.is_empty(), "scoreboard: {:?}", b.errors);
+    o.dram_bytes = b.mem.bytes;
+    o
+}
+
+/// The study's query for a final-gather hit (only `hit` matters to a replay; the tile for the
+/// queues' tile ends).
+fn query(h: &FgHit, seq: u32) -> FgQuery {
+    FgQuery {
+        tile: 0,
+        pixel: 0,
+        seq,
+        dir: QDir::default(),
+        hit: h.hit.then_some((h.y, h.f_p.n)),
+    }
+}
+
+/// `small` is a subsequence of `big` (in order, gaps allowed).
+fn is_subsequence(small: &[u32], big: &[u32]) -> bool {
+    let mut it = big.iter();
+    small.iter().all(|x| it.any(|y| y == x))
+}
+
+/// The gatherer's reads split into gathers: on each (processor, thread) a read of the root
+/// (node 1, the image's first record) starts the thread's next gather. Per processor, in the
+/// order of their first reads.
+fn segments(reads: &[(usize, usize, u32)], procs: usize) -> Vec<Vec<Vec<u32>>> {
+    let root = bandwidth::record_address(1) as u32;
+    let mut open: std::collections::BTreeMap<(usize, usize), usize> = Default::default();
+    let mut segs: Vec<Vec<Vec<u32>>> = vec![Vec::new(); procs];
+    for &(k, id, a) in reads {
+        if a == root {
+            open.insert((k, id), segs[k].len());
+            segs[k].push(Vec::new());
+        }
+        let s = *open
+            .get(&(k, id))
+            .expect("a thread's first read is the root");
+        segs[k][s].push(a);
+    }
+    segs
+}
+
+/// Cache misses x line of the record reads `addrs`, in order, through an empty cache.
+fn one_cache(cache: CacheConfig, addrs: impl Iterator<Item = u32>) -> u64 {
+    let mut c: SetAssocCache = cache.build().unwrap();
+    for a in addrs {
+        c.access(a as u64);
+    }
+    c.stats().misses * cache.line_bytes as u64
+}
+
+fn check_tile(scene: &str, size: u32, overrides: &[&str]) {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../scenes")
+        .join(scene);
+    let ov: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+    let mut s = pm_model::scene::load_with_run_overrides(&path, &ov).unwrap();
+    s.set_image_size(size, size);
+    let dir =
+        std::env::temp_dir().join(format!("pm_bytes_vs_study_{}_{scene}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    driver::run(&s, Numerics::Packet, Some(&dir), &Quiet).unwrap();
+    let rec = pm_model::render::streams::read(&dir).unwrap_or_else(|e| panic!("{e}"));
+    std::fs::remove_dir_all(&dir).ok();
+    let mut tiles = tiles_of(&rec);
+    let mut tile = tiles.swap_remove(0);
+    tile.req.clear();
+    let params = Params::HARDWARE;
+    let arrival: Vec<FgHit> = tile
+        .fg
+        .iter()
+        .map(|w| decode(&w.view_bits::<Lsb0>()[..RC_FG_HIT_W], &params).unwrap())
+        .collect();
+
+    let o = run_gatherer(&rec, tile, seed());
+    assert_eq!(
+        o.served.len(),
+        arrival.len(),
+        "every final gather served once"
+    );
+
+    let view = MapView::parse(&rec.maps["global"]).unwrap();
+    let k = rec.manifest.k as usize;
+    let map = ImageMap::new(view, k, rec.manifest.max_radius).unwrap();
+    let cache = CacheConfig::default();
+    let line = cache.line_bytes as u64;
+    let procs = o.served.iter().map(|s| s.1).max().unwrap_or(0) + 1;
+
+    // (a) The records read, gather by gather: the study's trace of each served gather (record
+    // addresses, in read order), and the reads of the thread that ran it.
+    let traces: Vec<Option<Vec<u32>>> = o
+        .served
+        .iter()
+        .map(|(h, _)| {
+            h.hit.then(|| {
+                bandwidth::gather_trace(&map, h.y, h.f_p.n)
+                    .unwrap()
+                    .into_iter()
+                    .map(|n| bandwidth::record_address(n) as u32)
+                    .collect()
+            })
+        })
+        .collect();
+    let mut hw_traces: Vec<Option<Vec<u32>>> = vec![None; o.served.len()];
+    for (p, segs) in segments(&o.reads, procs).into_iter().enumerate() {
+        // The gathers dispatched to processor p that search, in dispatch order; each segment
+        // is the earliest one not yet matched whose study trace it contains in order (threads
+        // may issue their first reads out of dispatch order).
+        let mut free: Vec<usize> = (0..o.served.len())
+            .filter(|&j| o.served[j].1 == p && traces[j].is_some())
+            .collect();
+        for seg in segs {
+            let at = free
+                .iter()
+                .position(|&j| is_subsequence(traces[j].as_ref().unwrap(), &seg))
+                .unwrap_or_else(|| {
+                    panic!(
+                        "processor {p}: a gather of {} reads matches no job",
+                        seg.len()
+                    )
+                });
+            hw_traces[free.remove(at)] = Some(seg);
+        }
+        assert!(
+            free.is_empty(),
+            "processor {p}: {} jobs read nothing",
+            free.len()
+        );
+    }
+    let (mut records, mut study_records, mut extra_gathers, mut max_extra) = (0u64, 0u64, 0, 0);
+    for (j, (t, hw)) in traces.iter().zip(&hw_traces).enumerate() {
+        let (Some(t), Some(hw)) = (t, hw) else {
+            assert!(
+                t.is_none() && hw.is_none(),
+                "gather {j}: a search on one side only"
+            );
+            continue;
+        };
+        // Until k photons are held the bound is the maximum radius on both sides, so the
+        // first k reads (at least) are the same; after that the hardware may read more.
+        let same = t.iter().zip(hw).take_while(|(a, b)| a == b).count();
+        assert!(
+            same == t.len() || same >= k,
+            "gather {j}: the reads differ after {same} of {} (k = {k})",
+            t.len()
+        );
+        records += hw.len() as u64;
+        study_records += t.len() as u64;
+        if hw.len() > t.len() {
+            extra_gathers += 1;
+            max_extra = max_extra.max(hw.len() - t.len());
+        }
+    }
+    assert_eq!(
+        records,
+        o.reads.len() as u64,
+        "every read belongs to a gather"
+    );
+
+    // (b) The gatherer's bytes: the study's cache fed the gatherer's timed access sequence
+    // (checked decision by decision in `run_gatherer`).
+    assert_eq!(
+        o.fills * line,
+        o.bytes_o,
+        "fills of the replayed log x line = bytes_o"
+    );
+    assert_eq!(o.bytes_o, o.dram_bytes, "bytes_o = bytes the memory served");
+
+    // (c) The study's one-at-a-time counts, and the decomposition of the difference.
+    let served_q: Vec<FgQuery> = o
+        .served
+        .iter()
+        .enumerate()
+        .map(|(i, (h, _))| query(h, i as u32))
+        .collect();
+    let all: Vec<usize> = (0..served_q.len()).collect();
+    let served = bandwidth::replay(&served_q, &all, &map, cache).unwrap();
+    assert_eq!(served.records_read, study_records);
+    let study_one = served.cache.bytes_fetched;
+    assert_eq!(
+        study_one,
+        one_cache(cache, traces.iter().flatten().flatten().copied()),
+        "the study's replay is its traces through one cache"
+    );
+    let hw_one = one_cache(cache, hw_traces.iter().flatten().flatten().copied());
+    let interleaved = one_cache(cache, o.reads.iter().map(|r| r.2));
+    let compulsory = served.distinct_lines * line;
+    let arrival_q: Vec<FgQuery> = arrival
+        .iter()
+        .enumerate()
+        .map(|(i, h)| query(h, i as u32))
+        .collect();
+    let fifo = bandwidth::replay(&arrival_q, &all, &map, cache).unwrap();
+    let (lazy_order, _) = bandwidth::order::through_queues(&arrival_q, &all, QUEUE_SLOTS);
+    let lazy = bandwidth::replay(&arrival_q, &lazy_order, &map, cache).unwrap();
+
+    let hw = o.bytes_o;
+    let r = |x: u64| x as f64 / hw as f64;
+    println!(
+        "{scene} {size}x{size} {overrides:?}, seed {}: {} final gathers ({} search), {} cycles\n  \
+         records read: study {study_records}, gatherer {records} (+{}, {:.3} %, in {extra_gathers} \
+         gathers, at most {max_extra} in one)\n  \
+         bytes (/ gatherer):\n  \
+         gatherer bytes_o {hw} (= the study's cache fed its timed log: {} lookups, {} hits, {} fills)\n  \
+         study, served order, one gather at a time {study_one} ({:.4})\n  \
+         the gatherer's own reads per gather, one at a time {hw_one} ({:.4})\n  \
+         the gatherer's reads interleaved as its cache took them, every miss filled at once \
+         {interleaved} ({:.4})\n  \
+         study, arrival order (one FIFO) {} ({:.4}); study's lazy hashed queues on the arrival \
+         order {} ({:.4})\n  \
+         compulsory {compulsory} ({:.4}); 64 B per record read {} ({:.4})",
+        seed(),
+        o.served.len(),
+        traces.iter().flatten().count(),
+        o.cycles,
+        records - study_records,
+        100.0 * (records - study_records) as f64 / study_records as f64,
+        o.lookups,
+        o.lookup_hits,
+        o.fills,
+        r(study_one),
+        r(hw_one),
+        r(interleaved),
+        fifo.cache.bytes_fetched,
+        r(fifo.cache.bytes_fetched),
+        lazy.cache.bytes_fetched,
+        r(lazy.cache.bytes_fetched),
+        r(compulsory),
+        records * line,
+        r(records * line),
+    );
+    for (what, b) in [
+        ("gatherer", hw),
+        ("study, served order", study_one),
+        ("own reads one at a time", hw_one),
+        ("interleaved", interleaved),
+    ] {
+        assert!(
+            compulsory <= b && b <= records * line,
+            "{what}: {b} outside [{compulsory}, {}]",
+            records * line
+        );
+    }
+}
+
+/// One 16 x 16 tile of the Cornell box (16 final-gather rays per pixel).
+#[test]
+fn cornell_tile_bytes_equal_the_study_on_the_gatherers_access_sequence() {
+    check_tile("cornell_box.toml", 16, &["final_gather_rays=16"]);
+}
+
+/// The same on the caustics scene (its caustic map in memory after the global one; only final
+/// gathers are fed, so only the global map is read).
+#[test]
+fn caustics_tile_bytes_equal_the_study_on_the_gatherers_access_sequence() {
+    check_tile("cornell_caustics.toml", 16, &["final_gather_rays=16"]);
+}
+
+/// The Cornell tile at the render's defaults (64 final-gather rays per pixel; about 30 s, not
+/// in CI: `cargo test --profile ci -p pm-testbench --test gatherer_bytes_vs_study -- --ignored
+/// --nocapture`).
+#[test]
+#[ignore]
+fn cornell_tile_at_the_render_defaults() {
+    check_tile("cornell_box.toml", 16, &[]);
+}
