@@ -34,18 +34,22 @@ use bitvec::prelude::*;
 use pm_model::bandwidth::{self, CacheConfig, FgQuery, SetAssocCache};
 use pm_model::gatherer::functional::ImageMap;
 use pm_model::hw::pg_cache::CacheEvent;
+use pm_model::hw::pg_processor::PgProcessor;
 use pm_model::hw::pg_processor::ProcessorPorts;
 use pm_model::hw::pg_queues::{JobKind, RC_FG_HIT_W};
 use pm_model::hw::photon_gatherer::GathererPorts;
+use pm_model::hw::photon_gatherer::PhotonGatherer;
 use pm_model::num::QDir;
 use pm_model::packet::decode;
 use pm_model::params::{Params, QUEUE_SLOTS};
 use pm_model::photon_map::MapView;
 use pm_model::ray_caster::packets::FgHit;
 use pm_model::render::driver::{self, Quiet};
+use pm_model::render::streams::Recording;
 use pm_model::render::Numerics;
+use pm_model::sim::PortKind;
 use pm_model::sim::{get_bits, CycleModel};
-use pm_testbench::cosim::gatherer::{real_model_n, real_setup_of, tiles_of};
+use pm_testbench::cosim::gatherer::{real_setup_of, tiles_of};
 use pm_testbench::harness::lockstep::Stimulus;
 use pm_testbench::stim::photon_gatherer::{GathererCfg, GathererStim, Tile};
 use std::path::Path;
@@ -73,11 +77,37 @@ struct Observed {
     cycles: u64,
 }
 
-fn run_gatherer(rec: &pm_model::render::streams::Recording, tile: Tile, seed: u64) -> Observed {
+/// The gatherer's shape: processors (`NumProc`) and threads per processor (`Threads`).
+#[derive(Clone, Copy, Debug)]
+struct Shape {
+    procs: usize,
+    threads: usize,
+}
+
+impl Shape {
+    /// As Verilated: `PG_PROCESSORS` x `PG_THREADS`.
+    const HARDWARE: Shape = Shape {
+        procs: pm_model::params::PG_PROCESSORS,
+        threads: pm_model::gatherer::config::PG_THREADS,
+    };
+    /// No concurrency: one processor with one thread.
+    const SERIAL: Shape = Shape {
+        procs: 1,
+        threads: 1,
+    };
+}
+
+fn run_gatherer(rec: &Recording, tile: Tile, shape: Shape, seed: u64) -> Observed {
     let setup = real_setup_of(rec).unwrap();
     let mut cfg = GathererCfg::new(seed);
     cfg.pg_cfg = setup.pg_cfg.clone();
-    let mut m = real_model_n(pm_model::params::PG_PROCESSORS);
+    let mut m = PhotonGatherer::new(
+        "pm_photon_gatherer",
+        (0..shape.procs)
+            .map(|_| PgProcessor::with_threads(&Params::HARDWARE, shape.threads))
+            .collect(),
+        PortKind::Packet("pg_res"),
+    );
     let ports = m.ports().clone();
     let h = GathererPorts::new(&ports);
     let g = m.core.cache.model.geometry();
@@ -230,7 +260,9 @@ fn one_cache(cache: CacheConfig, addrs: impl Iterator<Item = u32>) -> u64 {
     c.stats().misses * cache.line_bytes as u64
 }
 
-fn check_tile(scene: &str, size: u32, overrides: &[&str]) {
+/// The first tile of a `size` x `size` render of `scene` with `overrides`, recorded
+/// (docs/streams.md): the recording and the tile's final gathers (its controller requests dropped).
+fn record(scene: &str, size: u32, overrides: &[&str]) -> (Recording, Tile) {
     let path = Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../scenes")
         .join(scene);
@@ -246,6 +278,20 @@ fn check_tile(scene: &str, size: u32, overrides: &[&str]) {
     let mut tiles = tiles_of(&rec);
     let mut tile = tiles.swap_remove(0);
     tile.req.clear();
+    (rec, tile)
+}
+
+/// What [`compare`] measured.
+#[derive(Clone, Copy, Debug)]
+struct Figures {
+    bytes_o: u64,
+    study_one: u64,
+    hw_one: u64,
+    interleaved: u64,
+}
+
+/// Run the gatherer of `shape` on `tile` and compare with the study; prints the figures.
+fn compare(scene: &str, rec: &Recording, tile: Tile, shape: Shape) -> Figures {
     let params = Params::HARDWARE;
     let arrival: Vec<FgHit> = tile
         .fg
@@ -253,7 +299,7 @@ fn check_tile(scene: &str, size: u32, overrides: &[&str]) {
         .map(|w| decode(&w.view_bits::<Lsb0>()[..RC_FG_HIT_W], &params).unwrap())
         .collect();
 
-    let o = run_gatherer(&rec, tile, seed());
+    let o = run_gatherer(rec, tile, shape, seed());
     assert_eq!(
         o.served.len(),
         arrival.len(),
@@ -265,7 +311,7 @@ fn check_tile(scene: &str, size: u32, overrides: &[&str]) {
     let map = ImageMap::new(view, k, rec.manifest.max_radius).unwrap();
     let cache = CacheConfig::default();
     let line = cache.line_bytes as u64;
-    let procs = o.served.iter().map(|s| s.1).max().unwrap_or(0) + 1;
+    let procs = shape.procs;
 
     // (a) The records read, gather by gather: the study's trace of each served gather (record
     // addresses, in read order), and the reads of the thread that ran it.
@@ -378,7 +424,7 @@ fn check_tile(scene: &str, size: u32, overrides: &[&str]) {
     let hw = o.bytes_o;
     let r = |x: u64| x as f64 / hw as f64;
     println!(
-        "{scene} {size}x{size} {overrides:?}, seed {}: {} final gathers ({} search), {} cycles\n  \
+        "{scene}, {} processors x {} threads, seed {}: {} final gathers ({} search), {} cycles\n  \
          records read: study {study_records}, gatherer {records} (+{}, {:.3} %, in {extra_gathers} \
          gathers, at most {max_extra} in one)\n  \
          bytes (/ gatherer):\n  \
@@ -390,6 +436,8 @@ fn check_tile(scene: &str, size: u32, overrides: &[&str]) {
          study, arrival order (one FIFO) {} ({:.4}); study's lazy hashed queues on the arrival \
          order {} ({:.4})\n  \
          compulsory {compulsory} ({:.4}); 64 B per record read {} ({:.4})",
+        shape.procs,
+        shape.threads,
         seed(),
         o.served.len(),
         traces.iter().flatten().count(),
@@ -422,26 +470,81 @@ fn check_tile(scene: &str, size: u32, overrides: &[&str]) {
             records * line
         );
     }
+    if shape.procs * shape.threads == 1 {
+        // No concurrency: one thread with one read outstanding takes its gathers one at a time
+        // and each miss's line is written before its next read, so the gatherer's cache sees
+        // exactly the one-at-a-time sequence of its own reads, and fetches what the study's
+        // cache fetches for it.
+        assert!(
+            o.reads
+                .iter()
+                .map(|r| r.2)
+                .eq(hw_traces.iter().flatten().flatten().copied()),
+            "one thread reads its gathers one after another"
+        );
+        assert_eq!(hw, hw_one, "one thread: bytes_o = the one-at-a-time replay");
+    }
+    Figures {
+        bytes_o: hw,
+        study_one,
+        hw_one,
+        interleaved,
+    }
+}
+
+/// Gathers the serial gatherer (one thread) runs: about 2 M cycles.
+const SERIAL_GATHERS: usize = 400;
+
+/// The recorded tile through the gatherer as built and, its first [`SERIAL_GATHERS`] final
+/// gathers, through a gatherer with one processor of one thread.
+fn check_scene(scene: &str, overrides: &[&str]) {
+    let (rec, tile) = record(scene, 16, overrides);
+    let mut first = tile.clone();
+    first.fg.truncate(SERIAL_GATHERS);
+    compare(scene, &rec, tile, Shape::HARDWARE);
+    compare(scene, &rec, first, Shape::SERIAL);
 }
 
 /// One 16 x 16 tile of the Cornell box (16 final-gather rays per pixel).
 #[test]
 fn cornell_tile_bytes_equal_the_study_on_the_gatherers_access_sequence() {
-    check_tile("cornell_box.toml", 16, &["final_gather_rays=16"]);
+    check_scene("cornell_box.toml", &["final_gather_rays=16"]);
 }
 
 /// The same on the caustics scene (its caustic map in memory after the global one; only final
 /// gathers are fed, so only the global map is read).
 #[test]
 fn caustics_tile_bytes_equal_the_study_on_the_gatherers_access_sequence() {
-    check_tile("cornell_caustics.toml", 16, &["final_gather_rays=16"]);
+    check_scene("cornell_caustics.toml", &["final_gather_rays=16"]);
 }
 
-/// The Cornell tile at the render's defaults (64 final-gather rays per pixel; about 30 s, not
-/// in CI: `cargo test --profile ci -p pm-testbench --test gatherer_bytes_vs_study -- --ignored
-/// --nocapture`).
+/// The Cornell tile at the render's defaults (64 final-gather rays per pixel), and the
+/// concurrency sweep on its first 1000 final gathers (about a minute, not in CI: `cargo test
+/// --profile ci -p pm-testbench --test gatherer_bytes_vs_study -- --ignored --nocapture`).
 #[test]
 #[ignore]
-fn cornell_tile_at_the_render_defaults() {
-    check_tile("cornell_box.toml", 16, &[]);
+fn cornell_tile_at_the_render_defaults_and_concurrency() {
+    let scene = "cornell_box.toml";
+    let (rec, tile) = record(scene, 16, &[]);
+    let mut first = tile.clone();
+    first.fg.truncate(1000);
+    compare(scene, &rec, tile, Shape::HARDWARE);
+    let mut table = String::from(
+        "| processors x threads | bytes_o | study, served order (/ bytes_o) | own reads one at a time | interleaved, filled at once |\n|---|---:|---:|---:|---:|\n",
+    );
+    for (procs, threads) in [(1, 1), (1, 4), (1, 32), (4, 1), (4, 8), (4, 32), (8, 32)] {
+        let f = compare(scene, &rec, first.clone(), Shape { procs, threads });
+        let r = |x: u64| x as f64 / f.bytes_o as f64;
+        table.push_str(&format!(
+            "| {procs} x {threads} | {} | {} ({:.4}) | {} ({:.4}) | {} ({:.4}) |\n",
+            f.bytes_o,
+            f.study_one,
+            r(f.study_one),
+            f.hw_one,
+            r(f.hw_one),
+            f.interleaved,
+            r(f.interleaved)
+        ));
+    }
+    println!("first 1000 final gathers of the tile:\n{table}");
 }
