@@ -3,32 +3,45 @@
 //! bandwidth study's count (`pm_model::bandwidth`) for the same served order, map image (heap
 //! layout) and cache geometry (`params::CACHE_*`, the study's `CacheConfig::default()`).
 //!
-//! The gatherer runs as its cycle model alone (`PhotonGatherer<PgProcessor>`, 4 processors of
-//! 32 threads, the `Dram` at its defaults): that model is bit-exact to `rtl/pm_photon_gatherer.sv`
-//! in lockstep, every output every cycle, `bytes_o` included (`tests/photon_gatherer.rs`,
-//! `pmsim cosim gatherer`), so its figures are the RTL's. Only the tile's final gathers
-//! (`rc_to_pg`) are fed, as the study counts only those (IS/Ravg and caustic requests would
-//! share the cache). Every result is still checked by the scoreboard against the functional
-//! gatherer. Observed each cycle: the final-gather jobs in the order the dispatch handed them
-//! to the processors (the served order), every record read the cache took from a processor
-//! port (in the order it took them) and the cache's event log (lookups in S1, line fills).
+//! The gatherer runs as its cycle model alone (`PhotonGatherer<PgProcessor>`, the `Dram` at its
+//! defaults): that model is bit-exact to `rtl/pm_photon_gatherer.sv` in lockstep, every output
+//! every cycle, `bytes_o` included (`tests/photon_gatherer.rs`, `pmsim cosim gatherer`), so its
+//! figures at the Verilated shape (4 processors x 32 threads) are the RTL's; the serial shape
+//! (1 x 1, below) exists only as a model (the RTL's `NumProc` and `Threads` parameters). Only the
+//! tile's final gathers (`rc_to_pg`) are fed, as the study counts only those (IS/Ravg and
+//! caustic requests would share the cache); every result is still checked by the scoreboard
+//! against the functional gatherer. Observed each cycle: the final-gather jobs in the order the
+//! dispatch hands them to the processors (the served order) and the processor each goes to,
+//! every record read the cache takes from a processor port (port, thread, address), in the
+//! order it takes them, and the cache's event log (lookups in S1, line fills).
 //!
-//! What is asserted, and why it is what agreement can mean here:
-//! - (a) exact: the records the processors read are, as a multiset, the records the study's
-//!   traces (`bandwidth::gather_trace`) read for the served gathers;
-//! - (b) exact: the study's cache (`SetAssocCache`) fed the access sequence the gatherer's cache
-//!   saw, with its timing (each lookup where the RTL's S1 decided it, each line filled when it
-//!   arrived from memory) takes the same decision at every lookup and fill, and its fills x 64
-//!   equal `bytes_o` (and the bytes the memory served);
-//! - (c) the one-at-a-time replay of the same served order (the study's `bandwidth::replay`,
-//!   a gather's reads all before the next gather's, every miss filled at once) differs: that is
-//!   the concurrency of the gatherer (4 x 32 traversals interleave their reads; a miss's line
-//!   arrives ~100 cycles later, meanwhile others hit and age the set). Both counts lie between the
-//!   compulsory bytes and 64 bytes per record read (asserted); the decomposition is printed: the
-//!   same interleaved sequence with every miss filled at once separates the interleaving from the
-//!   fill latency. Figures in docs/bandwidth.md, "Agreement with the cycle-accurate gatherer".
+//! Asserted:
+//! - records: each gather's reads on its thread (a read of the root starts a thread's next
+//!   gather) contain the study's trace of that gather (`bandwidth::gather_trace`) in order, and
+//!   equal it on at least the first k reads. They are not always equal: the processor's bound
+//!   (the k-th distance) is updated when the insertion reaches the bank of list position k - 1,
+//!   several cycles after the record's check, so a decision taken meanwhile (a stack pop, a far
+//!   child) uses the previous, larger bound and may read a record the functional search culls;
+//!   until k photons are held the bound is the maximum radius on both sides. The lists and
+//!   results are the same (the scoreboard); about 0.17 % more records are read;
+//! - bytes, exact: the study's cache (`SetAssocCache`) fed the access sequence the gatherer's
+//!   cache saw, with its timing (each lookup where the RTL's S1 decided it, each line written
+//!   when it arrived from memory), takes the same decision at every lookup and fill, and its
+//!   fills x 64 equal `bytes_o` and the bytes the memory served;
+//! - bytes, no concurrency, exact: with one processor of one thread (one read outstanding, the
+//!   gathers one after another, each miss's line written before the next read) `bytes_o` equals
+//!   the one-at-a-time replay of the gatherer's own reads through the study's cache;
+//! - as built (4 x 32 concurrent traversals), the study's one-gather-at-a-time count of the
+//!   same served order (`bandwidth::replay`) is lower (0.78 x on the Cornell tile): the reads of
+//!   128 traversals interleave, so the lines of one gather are evicted by the others' before
+//!   it comes back to them. Every count lies between the compulsory bytes and 64 bytes per
+//!   record read. Printed beside it: the same interleaved reads with every miss filled at once
+//!   (separates the interleaving from the fill latency), the one-FIFO (arrival) order and the
+//!   study's lazy hashed-queue order of the tile. Figures in docs/bandwidth.md, "Agreement with
+//!   the cycle-accurate gatherer".
 //!
-//! Deterministic (seed 1 unless `PM_SEED`); no wall-clock assertion.
+//! Deterministic (seed 1 unless `PM_SEED`); no wall-clock assertion. About 9 s per scene in the
+//! `ci` profile.
 
 use bitvec::prelude::*;
 use pm_model::bandwidth::{self, CacheConfig, FgQuery, SetAssocCache};
