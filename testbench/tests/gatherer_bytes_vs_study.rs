@@ -20,10 +20,12 @@
 //!   gather) contain the study's trace of that gather (`bandwidth::gather_trace`) in order, and
 //!   equal it on at least the first k reads. They are not always equal: the processor's bound
 //!   (the k-th distance) is updated when the insertion reaches the bank of list position k - 1,
-//!   several cycles after the record's check, so a decision taken meanwhile (a stack pop, a far
-//!   child) uses the previous, larger bound and may read a record the functional search culls;
-//!   until k photons are held the bound is the maximum radius on both sides. The lists and
-//!   results are the same (the scoreboard); about 0.17 % more records are read;
+//!   several cycles after the record's check, so a stack entry popped meanwhile is checked
+//!   against the previous, larger bound and may be read (with the near path below it) where the
+//!   functional search culls it; until k photons are held the bound is the maximum radius on
+//!   both sides. Asserted too: a gather's first extra read is a far child (popped), its parent
+//!   read on both sides. The lists and results are the same (the scoreboard); about 0.17 % more
+//!   records are read;
 //! - bytes, exact: the study's cache (`SetAssocCache`) fed the access sequence the gatherer's
 //!   cache saw, with its timing (each lookup where the RTL's S1 decided it, each line written
 //!   when it arrived from memory), takes the same decision at every lookup and fill, and its
@@ -384,6 +386,24 @@ fn compare(scene: &str, rec: &Recording, tile: Tile, shape: Shape) -> Figures {
             "gather {j}: the reads differ after {same} of {} (k = {k})",
             t.len()
         );
+        if same < hw.len() {
+            // The first extra read is a far child, popped from the stack: a subtree the
+            // functional search culled when it popped it, its parent read on both sides.
+            let node = |a: u32| (a - bandwidth::record_address(1) as u32) / 16 + 1;
+            let first = node(hw[same]);
+            assert!(
+                first > 1 && t[..same].iter().any(|&a| node(a) == first / 2),
+                "gather {j}: the first extra read (node {first}) is not a child of a node read"
+            );
+            let parent_pos = t[..same]
+                .iter()
+                .position(|&a| node(a) == first / 2)
+                .unwrap();
+            assert!(
+                parent_pos + 1 < same && node(t[parent_pos + 1]) != first,
+                "gather {j}: node {first} is a near child (read right after its parent)"
+            );
+        }
         records += hw.len() as u64;
         study_records += t.len() as u64;
         if hw.len() > t.len() {
