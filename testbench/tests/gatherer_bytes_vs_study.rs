@@ -42,8 +42,11 @@
 //!   study's lazy hashed-queue order of the tile. Figures in docs/bandwidth.md, "Agreement with
 //!   the cycle-accurate gatherer".
 //!
-//! Deterministic (seed 1 unless `PM_SEED`); no wall-clock assertion. About 9 s per scene in the
-//! `ci` profile.
+//! With Verilator, the RTL runs the Cornell tile once in lockstep too and must fetch the model's
+//! bytes (the same run, cycle for cycle).
+//!
+//! Deterministic (seed 1 unless `PM_SEED`); no wall-clock assertion. About 35 s in the `ci`
+//! profile (about 9 s per scene model-only, 20 s for the lockstep run).
 
 use bitvec::prelude::*;
 use pm_model::bandwidth::{self, CacheConfig, FgQuery, SetAssocCache};
@@ -580,4 +583,35 @@ fn cornell_tile_at_the_render_defaults_and_concurrency() {
         ));
     }
     println!("first 1000 final gathers of the tile:\n{table}");
+}
+
+/// The RTL itself on the Cornell tile, in lockstep with its cycle model (every output every
+/// cycle, `bytes_o` included): it fetches the bytes the model-only run above measured.
+#[cfg(pm_rtl)]
+#[test]
+fn cornell_tile_rtl_fetches_the_models_bytes() {
+    use pm_testbench::cosim::gatherer::{run_tiles, Procs};
+    use pm_testbench::harness::lockstep::VcdMode;
+    let (rec, tile) = record("cornell_box.toml", 16, &["final_gather_rays=16"]);
+    let o = run_gatherer(&rec, tile.clone(), Shape::HARDWARE, seed());
+    let setup = Rc::new(real_setup_of(&rec).unwrap());
+    let r = run_tiles(
+        Rc::new(vec![tile]),
+        GathererCfg::new(seed()),
+        VcdMode::Off,
+        &Procs::Real(setup),
+    )
+    .unwrap();
+    if let Some(mm) = &r.outcome.mismatch {
+        panic!("{mm}");
+    }
+    let b = r.board.borrow();
+    assert!(b.errors.is_empty(), "{:?}", b.errors);
+    assert_eq!(r.outcome.stopped.as_deref(), Some("done"), "{:?}", b.stuck);
+    assert_eq!(r.outcome.cycles, o.cycles, "the same run");
+    assert_eq!(b.mem.bytes, o.bytes_o, "the RTL's fetched bytes");
+    println!(
+        "RTL in lockstep: {} cycles, {} bytes fetched ({:.1} s)",
+        r.outcome.cycles, b.mem.bytes, r.secs
+    );
 }
