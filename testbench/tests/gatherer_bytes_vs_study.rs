@@ -6,8 +6,9 @@
 //! The gatherer runs as its cycle model alone (`PhotonGatherer<PgProcessor>`, the `Dram` at its
 //! defaults): that model is bit-exact to `rtl/pm_photon_gatherer.sv` in lockstep, every output
 //! every cycle, `bytes_o` included (`tests/photon_gatherer.rs`, `pmsim cosim gatherer`), so its
-//! figures at the Verilated shape (4 processors x 32 threads) are the RTL's; the serial shape
-//! (1 x 1, below) exists only as a model (the RTL's `NumProc` and `Threads` parameters). Only the
+//! figures at the Verilated shape (4 processors x 32 threads, 64 KiB) are the RTL's; the other
+//! shapes (1 x 1, a larger cache, below) exist only as models (the RTL's `NumProc` and `Threads`
+//! parameters; `PhotonGatherer::with_cache`). Only the
 //! tile's final gathers (`rc_to_pg`) are fed, as the study counts only those (IS/Ravg and
 //! caustic requests would share the cache); every result is still checked by the scoreboard
 //! against the functional gatherer. Observed each cycle: the final-gather jobs in the order the
@@ -33,6 +34,9 @@
 //! - bytes, no concurrency, exact: with one processor of one thread (one read outstanding, the
 //!   gathers one after another, each miss's line written before the next read) `bytes_o` equals
 //!   the one-at-a-time replay of the gatherer's own reads through the study's cache;
+//! - bytes, a cache that holds the whole image (model only: `PhotonGatherer::with_cache`),
+//!   exact: nothing is evicted, so the gatherer fetches each line it reads once (its
+//!   compulsory bytes), whatever the concurrency, and the study its own;
 //! - as built (4 x 32 concurrent traversals), the study's one-gather-at-a-time count of the
 //!   same served order (`bandwidth::replay`) is lower (0.78 x on the Cornell tile): the reads of
 //!   128 traversals interleave, so the lines of one gather are evicted by the others' before
@@ -51,7 +55,7 @@
 use bitvec::prelude::*;
 use pm_model::bandwidth::{self, CacheConfig, FgQuery, SetAssocCache};
 use pm_model::gatherer::functional::ImageMap;
-use pm_model::hw::pg_cache::CacheEvent;
+use pm_model::hw::pg_cache::{CacheEvent, CacheGeometry};
 use pm_model::hw::pg_processor::PgProcessor;
 use pm_model::hw::pg_processor::ProcessorPorts;
 use pm_model::hw::pg_queues::{JobKind, RC_FG_HIT_W};
@@ -95,46 +99,69 @@ struct Observed {
     cycles: u64,
 }
 
-/// The gatherer's shape: processors (`NumProc`) and threads per processor (`Threads`).
+/// The gatherer's shape: processors (`NumProc`), threads per processor (`Threads`) and the
+/// cache's bytes (model only unless `CACHE_BYTES`).
 #[derive(Clone, Copy, Debug)]
 struct Shape {
     procs: usize,
     threads: usize,
+    cache: usize,
 }
 
 impl Shape {
-    /// As Verilated: `PG_PROCESSORS` x `PG_THREADS`.
+    /// As Verilated: `PG_PROCESSORS` x `PG_THREADS`, `CACHE_BYTES`.
     const HARDWARE: Shape = Shape {
         procs: pm_model::params::PG_PROCESSORS,
         threads: pm_model::gatherer::config::PG_THREADS,
+        cache: pm_model::params::CACHE_BYTES,
     };
     /// No concurrency: one processor with one thread.
     const SERIAL: Shape = Shape {
         procs: 1,
         threads: 1,
+        ..Self::HARDWARE
     };
+
+    /// The study's cache of this shape: the gatherer's geometry with `cache` bytes.
+    fn study_cache(&self) -> CacheConfig {
+        CacheConfig {
+            bytes: self.cache,
+            ..CacheConfig::default()
+        }
+    }
 }
 
 fn run_gatherer(rec: &Recording, tile: Tile, shape: Shape, seed: u64) -> Observed {
     let setup = real_setup_of(rec).unwrap();
     let mut cfg = GathererCfg::new(seed);
     cfg.pg_cfg = setup.pg_cfg.clone();
-    let mut m = PhotonGatherer::new(
+    let mut m = PhotonGatherer::with_cache(
         "pm_photon_gatherer",
         (0..shape.procs)
             .map(|_| PgProcessor::with_threads(&Params::HARDWARE, shape.threads))
             .collect(),
         PortKind::Packet("pg_res"),
+        CacheGeometry {
+            bytes: shape.cache,
+            ..CacheGeometry::with_ports(shape.procs)
+        },
     );
     let ports = m.ports().clone();
     let h = GathererPorts::new(&ports);
     let g = m.core.cache.model.geometry();
-    let study = CacheConfig::default();
+    let study = shape.study_cache();
     assert_eq!(
         (g.bytes, g.line, g.ways),
         (study.bytes, study.line_bytes, study.ways),
-        "the study's default cache is the gatherer's"
+        "the study's cache is the gatherer's"
     );
+    if shape.cache == pm_model::params::CACHE_BYTES {
+        assert_eq!(
+            study,
+            CacheConfig::default(),
+            "the study's default is the gatherer's"
+        );
+    }
     m.core.cache.model.enable_log();
     let mut shadow = study.build().unwrap();
     let mut stim = GathererStim::new(
@@ -303,6 +330,7 @@ fn record(scene: &str, size: u32, overrides: &[&str]) -> (Recording, Tile) {
 #[derive(Clone, Copy, Debug)]
 struct Figures {
     bytes_o: u64,
+    compulsory: u64,
     study_one: u64,
     hw_one: u64,
     interleaved: u64,
@@ -327,7 +355,7 @@ fn compare(scene: &str, rec: &Recording, tile: Tile, shape: Shape) -> Figures {
     let view = MapView::parse(&rec.maps["global"]).unwrap();
     let k = rec.manifest.k as usize;
     let map = ImageMap::new(view, k, rec.manifest.max_radius).unwrap();
-    let cache = CacheConfig::default();
+    let cache = shape.study_cache();
     let line = cache.line_bytes as u64;
     let procs = shape.procs;
 
@@ -460,7 +488,8 @@ fn compare(scene: &str, rec: &Recording, tile: Tile, shape: Shape) -> Figures {
     let hw = o.bytes_o;
     let r = |x: u64| x as f64 / hw as f64;
     println!(
-        "{scene}, {} processors x {} threads, seed {}: {} final gathers ({} search), {} cycles\n  \
+        "{scene}, {} processors x {} threads, {} KiB cache, seed {}: {} final gathers ({} search), \
+         {} cycles\n  \
          records read: study {study_records}, gatherer {records} (+{}, {:.3} %, in {extra_gathers} \
          gathers, at most {max_extra} in one)\n  \
          bytes (/ gatherer):\n  \
@@ -474,6 +503,7 @@ fn compare(scene: &str, rec: &Recording, tile: Tile, shape: Shape) -> Figures {
          compulsory {compulsory} ({:.4}); 64 B per record read {} ({:.4})",
         shape.procs,
         shape.threads,
+        shape.cache >> 10,
         seed(),
         o.served.len(),
         traces.iter().flatten().count(),
@@ -506,6 +536,26 @@ fn compare(scene: &str, rec: &Recording, tile: Tile, shape: Shape) -> Figures {
             records * line
         );
     }
+    if cache.bytes >= rec.maps["global"].len() {
+        // A cache that holds the whole image (a contiguous range: no set gets more lines than
+        // it has ways) never evicts: every line is fetched once, whatever the concurrency
+        // (a read of a line in flight merges into its MSHR) and whatever the order.
+        // (Each side's own compulsory bytes: the gatherer's extra reads touch a few more lines.)
+        let hw_compulsory = o
+            .reads
+            .iter()
+            .map(|r| u64::from(r.2) / line)
+            .collect::<std::collections::BTreeSet<_>>()
+            .len() as u64
+            * line;
+        assert_eq!(
+            hw, hw_compulsory,
+            "a cache holding the image: bytes_o = compulsory"
+        );
+        assert_eq!(interleaved, hw_compulsory);
+        assert_eq!(hw_one, hw_compulsory);
+        assert_eq!(study_one, compulsory, "the study too");
+    }
     if shape.procs * shape.threads == 1 {
         // No concurrency: one thread with one read outstanding takes its gathers one at a time
         // and each miss's line is written before its next read, so the gatherer's cache sees
@@ -522,6 +572,7 @@ fn compare(scene: &str, rec: &Recording, tile: Tile, shape: Shape) -> Figures {
     }
     Figures {
         bytes_o: hw,
+        compulsory,
         study_one,
         hw_one,
         interleaved,
@@ -531,13 +582,24 @@ fn compare(scene: &str, rec: &Recording, tile: Tile, shape: Shape) -> Figures {
 /// Gathers the serial gatherer (one thread) runs: about 2 M cycles.
 const SERIAL_GATHERS: usize = 400;
 
-/// The recorded tile through the gatherer as built and, its first [`SERIAL_GATHERS`] final
-/// gathers, through a gatherer with one processor of one thread.
+/// The smallest power-of-two cache that holds `image_bytes`.
+fn cache_holding(image_bytes: usize) -> usize {
+    image_bytes.next_power_of_two()
+}
+
+/// The recorded tile through the gatherer as built and through one whose cache holds the whole
+/// image (model only), and its first [`SERIAL_GATHERS`] final gathers through a gatherer with
+/// one processor of one thread.
 fn check_scene(scene: &str, overrides: &[&str]) {
     let (rec, tile) = record(scene, 16, overrides);
     let mut first = tile.clone();
     first.fg.truncate(SERIAL_GATHERS);
-    compare(scene, &rec, tile, Shape::HARDWARE);
+    let whole = Shape {
+        cache: cache_holding(rec.maps["global"].len()),
+        ..Shape::HARDWARE
+    };
+    compare(scene, &rec, tile.clone(), Shape::HARDWARE);
+    compare(scene, &rec, tile, whole);
     compare(scene, &rec, first, Shape::SERIAL);
 }
 
@@ -554,9 +616,10 @@ fn caustics_tile_bytes_equal_the_study_on_the_gatherers_access_sequence() {
     check_scene("cornell_caustics.toml", &["final_gather_rays=16"]);
 }
 
-/// The Cornell tile at the render's defaults (64 final-gather rays per pixel), and the
-/// concurrency sweep on its first 1000 final gathers (about a minute, not in CI: `cargo test
-/// --profile ci -p pm-testbench --test gatherer_bytes_vs_study -- --ignored --nocapture`).
+/// The Cornell tile at the render's defaults (64 final-gather rays per pixel), and on its first
+/// 1000 final gathers the sweeps over processors x threads and over the cache's size (about a
+/// minute, not in CI: `cargo test --profile ci -p pm-testbench --test gatherer_bytes_vs_study
+/// -- --ignored --nocapture`; docs/bandwidth.md has the tables).
 #[test]
 #[ignore]
 fn cornell_tile_at_the_render_defaults_and_concurrency() {
@@ -569,7 +632,12 @@ fn cornell_tile_at_the_render_defaults_and_concurrency() {
         "| processors x threads | bytes_o | study, served order (/ bytes_o) | own reads one at a time | interleaved, filled at once |\n|---|---:|---:|---:|---:|\n",
     );
     for (procs, threads) in [(1, 1), (1, 4), (1, 32), (4, 1), (4, 8), (4, 32), (8, 32)] {
-        let f = compare(scene, &rec, first.clone(), Shape { procs, threads });
+        let shape = Shape {
+            procs,
+            threads,
+            ..Shape::HARDWARE
+        };
+        let f = compare(scene, &rec, first.clone(), shape);
         let r = |x: u64| x as f64 / f.bytes_o as f64;
         table.push_str(&format!(
             "| {procs} x {threads} | {} | {} ({:.4}) | {} ({:.4}) | {} ({:.4}) |\n",
@@ -583,6 +651,26 @@ fn cornell_tile_at_the_render_defaults_and_concurrency() {
         ));
     }
     println!("first 1000 final gathers of the tile:\n{table}");
+    // The concurrency's cost against the cache's size (4 x 32).
+    let mut table = String::from(
+        "| cache | bytes_o | study, served order (/ bytes_o) | compulsory |\n|---|---:|---:|---:|\n",
+    );
+    let image = rec.maps["global"].len();
+    for kib in [16, 64, 256, 1024, 4096, cache_holding(image) >> 10] {
+        let shape = Shape {
+            cache: kib << 10,
+            ..Shape::HARDWARE
+        };
+        let f = compare(scene, &rec, first.clone(), shape);
+        table.push_str(&format!(
+            "| {kib} KiB | {} | {} ({:.4}) | {} |\n",
+            f.bytes_o,
+            f.study_one,
+            f.study_one as f64 / f.bytes_o as f64,
+            f.compulsory
+        ));
+    }
+    println!("first 1000 final gathers of the tile, 4 x 32, image {image} bytes:\n{table}");
 }
 
 /// The RTL itself on the Cornell tile, in lockstep with its cycle model (every output every

@@ -59,7 +59,24 @@ pub struct GathererIn<'a> {
 
 impl<P: ProcessorPorts> GathererCore<P> {
     pub fn new(procs: Vec<P>) -> Self {
+        let g = CacheGeometry::with_ports(procs.len());
+        Self::with_cache(procs, g)
+    }
+
+    /// [`GathererCore::new`] with the cache of geometry `cache` (for studies of the model only:
+    /// the RTL is Verilated with the hardware cache). Its memory port and `mshrs_o` must keep
+    /// the hardware's widths (banks x MSHRs unchanged); size, line and ways may differ.
+    pub fn with_cache(procs: Vec<P>, cache: CacheGeometry) -> Self {
         let n = procs.len();
+        let hw = CacheGeometry::with_ports(n);
+        assert!(
+            cache.ports == n
+                && cache.id_w == hw.id_w
+                && cache.mem_id_w() == hw.mem_id_w()
+                && cache.count_w() == hw.count_w()
+                && cache.line == hw.line,
+            "a cache of the top's port widths"
+        );
         assert!((1..=16).contains(&n), "1 to 16 processors");
         let pp = procs[0].proc_ports().clone();
         assert!(
@@ -69,7 +86,7 @@ impl<P: ProcessorPorts> GathererCore<P> {
         GathererCore {
             queues: Instance::new(PgQueues::new()),
             procs: procs.into_iter().map(Instance::new).collect(),
-            cache: Instance::new(PgCache::new(CacheGeometry::with_ports(n))),
+            cache: Instance::new(PgCache::new(cache)),
             dispatch: Instance::new(RrArbiter::new(n)),
             out_arb: Instance::new(RrArbiter::new(n)),
             pp,
@@ -401,6 +418,18 @@ impl<P: ProcessorPorts> PhotonGatherer<P> {
     /// The top `top` (`pm_photon_gatherer`, or `pm_photon_gatherer_double` with the test
     /// double) with processors `procs`.
     pub fn new(top: &'static str, procs: Vec<P>, res_kind: PortKind) -> Self {
+        let g = CacheGeometry::with_ports(procs.len());
+        Self::with_cache(top, procs, res_kind, g)
+    }
+
+    /// [`PhotonGatherer::new`] with another cache geometry ([`GathererCore::with_cache`]; a
+    /// model-only study: `pmsim`'s Verilated top has the hardware cache).
+    pub fn with_cache(
+        top: &'static str,
+        procs: Vec<P>,
+        res_kind: PortKind,
+        cache: CacheGeometry,
+    ) -> Self {
         super::pg_queues::check_layout().expect("packet layout");
         const { assert!(JOB_W <= 7 * 32) };
         let ports = PortMap::new(Self::port_list(procs.len(), res_kind));
@@ -408,7 +437,7 @@ impl<P: ProcessorPorts> PhotonGatherer<P> {
         PhotonGatherer {
             top,
             ports,
-            core: GathererCore::new(procs),
+            core: GathererCore::with_cache(procs, cache),
             h,
         }
     }
