@@ -531,3 +531,37 @@ impl<P: ProcessorPorts> CycleModel for PhotonGatherer<P> {
         values.push(v[0]);
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::hw::pg_proc_double::ProcDouble;
+
+    fn doubles(n: usize) -> Vec<ProcDouble> {
+        (0..n).map(|_| ProcDouble::new()).collect()
+    }
+
+    #[test]
+    fn with_cache_builds_the_cache_it_is_given() {
+        let g = CacheGeometry {
+            bytes: 1 << 20,
+            ways: 8,
+            ..CacheGeometry::with_ports(2)
+        };
+        let m = PhotonGatherer::with_cache("t", doubles(2), PortKind::Bits, g);
+        assert_eq!(m.core.cache.model.geometry(), g);
+        let hw = PhotonGatherer::new("t", doubles(2), PortKind::Bits);
+        assert_eq!(hw.core.cache.model.geometry(), CacheGeometry::with_ports(2));
+        assert_eq!(m.ports(), hw.ports(), "the same ports");
+    }
+
+    #[test]
+    #[should_panic(expected = "a cache of the top's port widths")]
+    fn with_cache_refuses_another_line() {
+        let g = CacheGeometry {
+            line: 32,
+            ..CacheGeometry::with_ports(1)
+        };
+        PhotonGatherer::with_cache("t", doubles(1), PortKind::Bits, g);
+    }
+}
