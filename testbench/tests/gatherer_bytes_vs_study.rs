@@ -8,10 +8,9 @@
 //! every cycle, `bytes_o` included (`tests/photon_gatherer.rs`, `pmsim cosim gatherer`), so its
 //! figures at the Verilated shape (4 processors x 32 threads, 64 KiB) are the RTL's; the other
 //! shapes (1 x 1, a larger cache, below) exist only as models (the RTL's `NumProc` and `Threads`
-//! parameters; `PhotonGatherer::with_cache`). Only the
-//! tile's final gathers (`rc_to_pg`) are fed, as the study counts only those (IS/Ravg and
-//! caustic requests would share the cache); every result is still checked by the scoreboard
-//! against the functional gatherer. Observed each cycle: the final-gather jobs in the order the
+//! parameters; `PhotonGatherer::with_cache`). Only the tile's final gathers (`rc_to_pg`) are
+//! fed, as the study counts only those (IS/Ravg and caustic requests would share the cache);
+//! every result is still checked by the scoreboard against the functional gatherer. Observed each cycle: the final-gather jobs in the order the
 //! dispatch hands them to the processors (the served order) and the processor each goes to,
 //! every record read the cache takes from a processor port (port, thread, address), in the
 //! order it takes them, and the cache's event log (lookups in S1, line fills).
