@@ -9,7 +9,7 @@
 #[path = "common/ctrl.rs"]
 mod ctrl;
 
-use pm_model::hw::ctrl_fg_dir::{port_map, CtrlFgDir, LATENCY};
+use pm_model::hw::ctrl_fg_dir::{CtrlFgDir, FgDirPorts, LATENCY};
 use pm_model::sim::CycleModel;
 use pm_testbench::harness::lockstep::{Injection, Outcome};
 use pm_testbench::stim::common::ReadyPattern;
@@ -47,7 +47,7 @@ fn must_pass(o: &Outcome, counts: &(u64, u64, Vec<String>), jobs: u64) {
 
 #[test]
 fn ports_match_the_verilated_header() {
-    Rtl::check_ports(&PM_CTRL_FG_DIR, &port_map()).unwrap();
+    Rtl::check_ports(&PM_CTRL_FG_DIR, &FgDirPorts::new().map).unwrap();
 }
 
 #[test]

@@ -10,7 +10,7 @@
 mod ctrl;
 
 use pm_model::controller::datapath::CtrlConfig;
-use pm_model::hw::ctrl_irr_cache::{port_map, CtrlIrrCache, IrrMutation};
+use pm_model::hw::ctrl_irr_cache::{CtrlIrrCache, IrrCachePorts, IrrMutation};
 use pm_model::params::Params;
 use pm_model::sim::CycleModel;
 use pm_testbench::harness::lockstep::{Injection, Outcome};
@@ -58,7 +58,7 @@ fn must_pass(o: &Outcome, c: &Counts, queries: u64) {
 
 #[test]
 fn ports_match_the_verilated_header() {
-    Rtl::check_ports(&PM_CTRL_IRR_CACHE, &port_map()).unwrap();
+    Rtl::check_ports(&PM_CTRL_IRR_CACHE, &IrrCachePorts::new().map).unwrap();
 }
 
 #[test]

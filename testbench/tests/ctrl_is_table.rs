@@ -10,7 +10,7 @@
 mod ctrl;
 
 use pm_model::controller::datapath::CtrlConfig;
-use pm_model::hw::ctrl_is_table::{port_map, CtrlIsTable};
+use pm_model::hw::ctrl_is_table::{CtrlIsTable, IsTablePorts};
 use pm_model::params::Params;
 use pm_model::sim::CycleModel;
 use pm_testbench::harness::lockstep::{Injection, Outcome};
@@ -53,7 +53,7 @@ fn must_pass(o: &Outcome, c: &Counts, min_samples: u64) {
 
 #[test]
 fn ports_match_the_verilated_header() {
-    Rtl::check_ports(&PM_CTRL_IS_TABLE, &port_map(&Params::HARDWARE)).unwrap();
+    Rtl::check_ports(&PM_CTRL_IS_TABLE, &IsTablePorts::new(&Params::HARDWARE).map).unwrap();
 }
 
 #[test]

@@ -7,7 +7,7 @@
 use crate::controller::datapath::{atan_table, kinv, CORDIC_ITERS, KINV_FRAC};
 use crate::gatherer::datapath::{mul_q14, sin_rom};
 use crate::num::QDir;
-use crate::sim::{CycleModel, Port, PortHandle, PortMap};
+use crate::sim::{CycleModel, PortMap};
 
 /// Square-root iterations (one result bit per cycle, 29-bit radicands).
 pub const SQRT_ITERS: u32 = 15;
@@ -263,59 +263,24 @@ impl FgDir {
 /// The unit as a top of its own (`pm_ctrl_fg_dir`).
 #[derive(Clone, Debug)]
 pub struct CtrlFgDir {
-    ports: PortMap,
     pub h: FgDirPorts,
     pub unit: FgDir,
 }
 
-/// Handles of `pm_ctrl_fg_dir`'s ports, shared by the model and the stimulus.
-#[derive(Clone, Copy, Debug)]
-pub struct FgDirPorts {
-    pub rst_n: PortHandle,
-    pub in_valid: PortHandle,
-    pub in_ready: PortHandle,
-    pub n_theta: PortHandle,
-    pub n_phi: PortHandle,
-    pub u: PortHandle,
-    pub v: PortHandle,
-    pub out_valid: PortHandle,
-    pub out_ready: PortHandle,
-    pub theta: PortHandle,
-    pub phi: PortHandle,
-}
-
-/// The port list of `pm_ctrl_fg_dir`, in declaration order.
-pub fn port_map() -> PortMap {
-    PortMap::new(vec![
-        Port::input("rst_ni", 1),
-        Port::input("in_valid_i", 1),
-        Port::output("in_ready_o", 1),
-        Port::input("n_theta_i", 16).handshake("in_valid_i", Some("in_ready_o")),
-        Port::input("n_phi_i", 16).handshake("in_valid_i", Some("in_ready_o")),
-        Port::input("u_i", 24).handshake("in_valid_i", Some("in_ready_o")),
-        Port::input("v_i", 24).handshake("in_valid_i", Some("in_ready_o")),
-        Port::output("out_valid_o", 1),
-        Port::input("out_ready_i", 1),
-        Port::output("theta_o", 16).handshake("out_valid_o", Some("out_ready_i")),
-        Port::output("phi_o", 16).handshake("out_valid_o", Some("out_ready_i")),
-    ])
-}
-
-impl FgDirPorts {
-    pub fn new(m: &PortMap) -> Self {
-        FgDirPorts {
-            rst_n: m.handle("rst_ni"),
-            in_valid: m.handle("in_valid_i"),
-            in_ready: m.handle("in_ready_o"),
-            n_theta: m.handle("n_theta_i"),
-            n_phi: m.handle("n_phi_i"),
-            u: m.handle("u_i"),
-            v: m.handle("v_i"),
-            out_valid: m.handle("out_valid_o"),
-            out_ready: m.handle("out_ready_i"),
-            theta: m.handle("theta_o"),
-            phi: m.handle("phi_o"),
-        }
+crate::ports! {
+    /// Ports of `pm_ctrl_fg_dir`, shared by the model and the stimulus.
+    pub struct FgDirPorts {
+        rst_ni: input(1),
+        in_valid_i: input(1),
+        in_ready_o: output(1),
+        n_theta_i: input(16).handshake("in_valid_i", Some("in_ready_o")),
+        n_phi_i: input(16).handshake("in_valid_i", Some("in_ready_o")),
+        u_i: input(24).handshake("in_valid_i", Some("in_ready_o")),
+        v_i: input(24).handshake("in_valid_i", Some("in_ready_o")),
+        out_valid_o: output(1),
+        out_ready_i: input(1),
+        theta_o: output(16).handshake("out_valid_o", Some("out_ready_i")),
+        phi_o: output(16).handshake("out_valid_o", Some("out_ready_i")),
     }
 }
 
@@ -327,10 +292,8 @@ impl Default for CtrlFgDir {
 
 impl CtrlFgDir {
     pub fn new() -> Self {
-        let ports = port_map();
         CtrlFgDir {
-            h: FgDirPorts::new(&ports),
-            ports,
+            h: FgDirPorts::new(),
             unit: FgDir::default(),
         }
     }
@@ -338,14 +301,14 @@ impl CtrlFgDir {
     fn inputs(&self, inp: &[u32]) -> FgDirIn {
         let h = &self.h;
         FgDirIn {
-            in_valid: h.in_valid.get(inp) == 1,
+            in_valid: h.in_valid_i.get(inp) == 1,
             n: QDir {
-                theta: h.n_theta.get(inp) as u16,
-                phi: h.n_phi.get(inp) as u16,
+                theta: h.n_theta_i.get(inp) as u16,
+                phi: h.n_phi_i.get(inp) as u16,
             },
-            u: h.u.get(inp) as u32,
-            v: h.v.get(inp) as u32,
-            out_ready: h.out_ready.get(inp) == 1,
+            u: h.u_i.get(inp) as u32,
+            v: h.v_i.get(inp) as u32,
+            out_ready: h.out_ready_i.get(inp) == 1,
         }
     }
 }
@@ -355,21 +318,21 @@ impl CycleModel for CtrlFgDir {
         "pm_ctrl_fg_dir"
     }
     fn ports(&self) -> &PortMap {
-        &self.ports
+        &self.h.map
     }
     fn eval(&mut self, inp: &[u32], out: &mut [u32]) {
-        if self.h.rst_n.get(inp) == 0 {
+        if self.h.rst_ni.get(inp) == 0 {
             self.unit.reset();
         }
         let h = &self.h;
         let u = &self.unit;
-        h.in_ready.set(out, u64::from(u.in_ready()));
-        h.out_valid.set(out, u64::from(u.out_valid()));
-        h.theta.set(out, u64::from(u.theta));
-        h.phi.set(out, u64::from(u.phi));
+        h.in_ready_o.set(out, u64::from(u.in_ready()));
+        h.out_valid_o.set(out, u64::from(u.out_valid()));
+        h.theta_o.set(out, u64::from(u.theta));
+        h.phi_o.set(out, u64::from(u.phi));
     }
     fn tick(&mut self, inp: &[u32]) {
-        if self.h.rst_n.get(inp) == 0 {
+        if self.h.rst_ni.get(inp) == 0 {
             self.unit.reset();
             return;
         }

@@ -14,7 +14,7 @@ use crate::controller::datapath::{link_weight, rinv_lut, EPS_CAP};
 use crate::gatherer::datapath::{dir_q14, dot_q14};
 use crate::num::{QDir, QPos};
 use crate::params::TILE_PIXELS;
-use crate::sim::{CycleModel, Port, PortHandle, PortMap};
+use crate::sim::{CycleModel, PortMap};
 
 /// Records the list holds (one per pixel of a tile).
 pub const RECORDS: usize = TILE_PIXELS;
@@ -493,79 +493,30 @@ impl IrrCache {
 
 /// The block as a top of its own (`pm_ctrl_irr_cache`).
 pub struct CtrlIrrCache {
-    ports: PortMap,
     pub h: IrrCachePorts,
     pub unit: IrrCache,
 }
 
-/// Handles of `pm_ctrl_irr_cache`'s ports, shared by the model and the stimulus.
-#[derive(Clone, Copy, Debug)]
-pub struct IrrCachePorts {
-    pub rst_n: PortHandle,
-    pub enable: PortHandle,
-    pub eps_max: PortHandle,
-    pub kinv: PortHandle,
-    pub clear: PortHandle,
-    pub q_valid: PortHandle,
-    pub q_ready: PortHandle,
-    pub q_pixel: PortHandle,
-    pub q_x: PortHandle,
-    pub q_n: PortHandle,
-    pub q_r: PortHandle,
-    pub out_valid: PortHandle,
-    pub out_ready: PortHandle,
-    pub out_last: PortHandle,
-    pub out_fg: PortHandle,
-    pub out_rec: PortHandle,
-    pub out_w: PortHandle,
-}
-
-/// The port list of `pm_ctrl_irr_cache`, in declaration order.
-pub fn port_map() -> PortMap {
-    let q = |p: Port| p.handshake("q_valid_i", Some("q_ready_o"));
-    let o = |p: Port| p.handshake("out_valid_o", Some("out_ready_i"));
-    PortMap::new(vec![
-        Port::input("rst_ni", 1),
-        Port::input("cfg_enable_i", 1),
-        Port::input("cfg_eps_max_i", 20),
-        Port::input("cfg_kinv_i", 33),
-        Port::input("clear_i", 1),
-        Port::input("q_valid_i", 1),
-        Port::output("q_ready_o", 1),
-        q(Port::input("q_pixel_i", 8)),
-        q(Port::input("q_x_i", 48)),
-        q(Port::input("q_n_i", 32)),
-        q(Port::input("q_r_i", 16)),
-        Port::output("out_valid_o", 1),
-        Port::input("out_ready_i", 1),
-        o(Port::output("out_last_o", 1)),
-        o(Port::output("out_fg_o", 1)),
-        o(Port::output("out_rec_o", 8)),
-        o(Port::output("out_w_o", 16)),
-    ])
-}
-
-impl IrrCachePorts {
-    pub fn new(m: &PortMap) -> Self {
-        IrrCachePorts {
-            rst_n: m.handle("rst_ni"),
-            enable: m.handle("cfg_enable_i"),
-            eps_max: m.handle("cfg_eps_max_i"),
-            kinv: m.handle("cfg_kinv_i"),
-            clear: m.handle("clear_i"),
-            q_valid: m.handle("q_valid_i"),
-            q_ready: m.handle("q_ready_o"),
-            q_pixel: m.handle("q_pixel_i"),
-            q_x: m.handle("q_x_i"),
-            q_n: m.handle("q_n_i"),
-            q_r: m.handle("q_r_i"),
-            out_valid: m.handle("out_valid_o"),
-            out_ready: m.handle("out_ready_i"),
-            out_last: m.handle("out_last_o"),
-            out_fg: m.handle("out_fg_o"),
-            out_rec: m.handle("out_rec_o"),
-            out_w: m.handle("out_w_o"),
-        }
+crate::ports! {
+    /// Ports of `pm_ctrl_irr_cache`, shared by the model and the stimulus.
+    pub struct IrrCachePorts {
+        rst_ni: input(1),
+        cfg_enable_i: input(1),
+        cfg_eps_max_i: input(20),
+        cfg_kinv_i: input(33),
+        clear_i: input(1),
+        q_valid_i: input(1),
+        q_ready_o: output(1),
+        q_pixel_i: input(8).handshake("q_valid_i", Some("q_ready_o")),
+        q_x_i: input(48).handshake("q_valid_i", Some("q_ready_o")),
+        q_n_i: input(32).handshake("q_valid_i", Some("q_ready_o")),
+        q_r_i: input(16).handshake("q_valid_i", Some("q_ready_o")),
+        out_valid_o: output(1),
+        out_ready_i: input(1),
+        out_last_o: output(1).handshake("out_valid_o", Some("out_ready_i")),
+        out_fg_o: output(1).handshake("out_valid_o", Some("out_ready_i")),
+        out_rec_o: output(8).handshake("out_valid_o", Some("out_ready_i")),
+        out_w_o: output(16).handshake("out_valid_o", Some("out_ready_i")),
     }
 }
 
@@ -587,10 +538,8 @@ impl Default for CtrlIrrCache {
 
 impl CtrlIrrCache {
     pub fn new() -> Self {
-        let ports = port_map();
         CtrlIrrCache {
-            h: IrrCachePorts::new(&ports),
-            ports,
+            h: IrrCachePorts::new(),
             unit: IrrCache::new(),
         }
     }
@@ -601,35 +550,35 @@ impl CycleModel for CtrlIrrCache {
         "pm_ctrl_irr_cache"
     }
     fn ports(&self) -> &PortMap {
-        &self.ports
+        &self.h.map
     }
     fn eval(&mut self, inp: &[u32], out: &mut [u32]) {
-        if self.h.rst_n.get(inp) == 0 {
+        if self.h.rst_ni.get(inp) == 0 {
             self.unit.reset();
         }
         let (h, u) = (&self.h, &self.unit);
-        h.q_ready.set(out, u64::from(u.q_ready()));
-        h.out_valid.set(out, u64::from(u.out_valid()));
-        h.out_last.set(out, u64::from(u.out_last));
-        h.out_fg.set(out, u64::from(u.out_fg));
-        h.out_rec.set(out, u64::from(u.out_rec));
-        h.out_w.set(out, u64::from(u.out_w));
+        h.q_ready_o.set(out, u64::from(u.q_ready()));
+        h.out_valid_o.set(out, u64::from(u.out_valid()));
+        h.out_last_o.set(out, u64::from(u.out_last));
+        h.out_fg_o.set(out, u64::from(u.out_fg));
+        h.out_rec_o.set(out, u64::from(u.out_rec));
+        h.out_w_o.set(out, u64::from(u.out_w));
     }
     fn tick(&mut self, inp: &[u32]) {
-        if self.h.rst_n.get(inp) == 0 {
+        if self.h.rst_ni.get(inp) == 0 {
             self.unit.reset();
             return;
         }
         let h = &self.h;
-        let x = h.q_x.get(inp);
-        let n = h.q_n.get(inp);
+        let x = h.q_x_i.get(inp);
+        let n = h.q_n_i.get(inp);
         let i = IrrCacheIn {
-            enable: h.enable.get(inp) == 1,
-            eps_max: h.eps_max.get(inp) as u32,
-            kinv: h.kinv.get(inp),
-            clear: h.clear.get(inp) == 1,
-            q_valid: h.q_valid.get(inp) == 1,
-            q_pixel: h.q_pixel.get(inp) as u8,
+            enable: h.cfg_enable_i.get(inp) == 1,
+            eps_max: h.cfg_eps_max_i.get(inp) as u32,
+            kinv: h.cfg_kinv_i.get(inp),
+            clear: h.clear_i.get(inp) == 1,
+            q_valid: h.q_valid_i.get(inp) == 1,
+            q_pixel: h.q_pixel_i.get(inp) as u8,
             q_x: QPos {
                 x: x as u16,
                 y: (x >> 16) as u16,
@@ -639,8 +588,8 @@ impl CycleModel for CtrlIrrCache {
                 theta: n as u16,
                 phi: (n >> 16) as u16,
             },
-            q_r: h.q_r.get(inp) as u16,
-            out_ready: h.out_ready.get(inp) == 1,
+            q_r: h.q_r_i.get(inp) as u16,
+            out_ready: h.out_ready_i.get(inp) == 1,
         };
         self.unit.tick(&i);
     }

@@ -12,7 +12,7 @@
 use crate::controller::datapath::{cell_units, fp16_from_fixed, CELL_BITS, KW_FRAC};
 use crate::num::Fp16;
 use crate::params::Params;
-use crate::sim::{get_bits, CycleModel, Port, PortHandle, PortKind, PortMap};
+use crate::sim::{get_bits, CycleModel, PortKind, PortMap};
 
 /// Quotient bits of the `T 2^16 / q_c` divider (the ratio is below `2 C_J 2^16 <= 2^25`).
 pub const DIV_BITS: u32 = 26;
@@ -198,78 +198,33 @@ impl IsTable {
 /// The block as a top of its own (`pm_ctrl_is_table`).
 #[derive(Clone, Debug)]
 pub struct CtrlIsTable {
-    ports: PortMap,
     pub h: IsTablePorts,
     pub unit: IsTable,
 }
 
-/// Handles of `pm_ctrl_is_table`'s ports, shared by the model and the stimulus.
-#[derive(Clone, Copy, Debug)]
-pub struct IsTablePorts {
-    pub rst_n: PortHandle,
-    pub floor: PortHandle,
-    pub kw: PortHandle,
-    pub load_valid: PortHandle,
-    pub load_ready: PortHandle,
-    pub cells: PortHandle,
-    pub smp_valid: PortHandle,
-    pub smp_ready: PortHandle,
-    pub u: PortHandle,
-    pub res_valid: PortHandle,
-    pub res_ready: PortHandle,
-    pub cell: PortHandle,
-    pub w_ic: PortHandle,
-}
-
-/// The port list of `pm_ctrl_is_table` for `params`' `C_J`, in declaration order.
-pub fn port_map(params: &Params) -> PortMap {
-    PortMap::new(vec![
-        Port::input("rst_ni", 1),
-        Port::input("cfg_floor_i", 12),
-        Port::input("load_valid_i", 1),
-        Port::output("load_ready_o", 1),
-        Port::input("cells_i", 16 * params.c_j())
-            .kind(PortKind::Fp16)
-            .handshake("load_valid_i", Some("load_ready_o")),
-        Port::input("cfg_kw_i", 34),
-        Port::input("smp_valid_i", 1),
-        Port::output("smp_ready_o", 1),
-        Port::input("u_i", 24).handshake("smp_valid_i", Some("smp_ready_o")),
-        Port::output("res_valid_o", 1),
-        Port::input("res_ready_i", 1),
-        Port::output("cell_o", 8).handshake("res_valid_o", Some("res_ready_i")),
-        Port::output("w_ic_o", 16)
-            .kind(PortKind::Fp16)
-            .handshake("res_valid_o", Some("res_ready_i")),
-    ])
-}
-
-impl IsTablePorts {
-    pub fn new(m: &PortMap) -> Self {
-        IsTablePorts {
-            rst_n: m.handle("rst_ni"),
-            floor: m.handle("cfg_floor_i"),
-            kw: m.handle("cfg_kw_i"),
-            load_valid: m.handle("load_valid_i"),
-            load_ready: m.handle("load_ready_o"),
-            cells: m.handle("cells_i"),
-            smp_valid: m.handle("smp_valid_i"),
-            smp_ready: m.handle("smp_ready_o"),
-            u: m.handle("u_i"),
-            res_valid: m.handle("res_valid_o"),
-            res_ready: m.handle("res_ready_i"),
-            cell: m.handle("cell_o"),
-            w_ic: m.handle("w_ic_o"),
-        }
+crate::ports! {
+    /// Ports of `pm_ctrl_is_table` for `params`' `C_J`, shared by the model and the stimulus.
+    pub struct IsTablePorts(params: &Params) {
+        rst_ni: input(1),
+        cfg_floor_i: input(12),
+        load_valid_i: input(1),
+        load_ready_o: output(1),
+        cells_i: input(16 * params.c_j()).kind(PortKind::Fp16).handshake("load_valid_i", Some("load_ready_o")),
+        cfg_kw_i: input(34),
+        smp_valid_i: input(1),
+        smp_ready_o: output(1),
+        u_i: input(24).handshake("smp_valid_i", Some("smp_ready_o")),
+        res_valid_o: output(1),
+        res_ready_i: input(1),
+        cell_o: output(8).handshake("res_valid_o", Some("res_ready_i")),
+        w_ic_o: output(16).kind(PortKind::Fp16).handshake("res_valid_o", Some("res_ready_i")),
     }
 }
 
 impl CtrlIsTable {
     pub fn new(params: &Params) -> Self {
-        let ports = port_map(params);
         CtrlIsTable {
-            h: IsTablePorts::new(&ports),
-            ports,
+            h: IsTablePorts::new(params),
             unit: IsTable::new(params.c_j()),
         }
     }
@@ -280,37 +235,37 @@ impl CycleModel for CtrlIsTable {
         "pm_ctrl_is_table"
     }
     fn ports(&self) -> &PortMap {
-        &self.ports
+        &self.h.map
     }
     fn eval(&mut self, inp: &[u32], out: &mut [u32]) {
-        if self.h.rst_n.get(inp) == 0 {
+        if self.h.rst_ni.get(inp) == 0 {
             self.unit.reset();
         }
         let (h, u) = (&self.h, &self.unit);
-        h.load_ready.set(out, u64::from(u.load_ready()));
-        h.smp_ready
-            .set(out, u64::from(u.smp_ready(h.load_valid.get(inp) == 1)));
-        h.res_valid.set(out, u64::from(u.res_valid()));
-        h.cell.set(out, u64::from(u.cell));
-        h.w_ic.set(out, u64::from(u.w_ic));
+        h.load_ready_o.set(out, u64::from(u.load_ready()));
+        h.smp_ready_o
+            .set(out, u64::from(u.smp_ready(h.load_valid_i.get(inp) == 1)));
+        h.res_valid_o.set(out, u64::from(u.res_valid()));
+        h.cell_o.set(out, u64::from(u.cell));
+        h.w_ic_o.set(out, u64::from(u.w_ic));
     }
     fn tick(&mut self, inp: &[u32]) {
-        if self.h.rst_n.get(inp) == 0 {
+        if self.h.rst_ni.get(inp) == 0 {
             self.unit.reset();
             return;
         }
         let h = &self.h;
-        let w = h.cells.words(inp);
+        let w = h.cells_i.words(inp);
         let i = IsTableIn {
-            floor_q8: h.floor.get(inp) as u32,
-            kw: h.kw.get(inp),
-            load_valid: h.load_valid.get(inp) == 1,
+            floor_q8: h.cfg_floor_i.get(inp) as u32,
+            kw: h.cfg_kw_i.get(inp),
+            load_valid: h.load_valid_i.get(inp) == 1,
             cells: (0..self.unit.c)
                 .map(|k| get_bits(w, 16 * k, 16) as u16)
                 .collect(),
-            smp_valid: h.smp_valid.get(inp) == 1,
-            u: h.u.get(inp) as u32,
-            res_ready: h.res_ready.get(inp) == 1,
+            smp_valid: h.smp_valid_i.get(inp) == 1,
+            u: h.u_i.get(inp) as u32,
+            res_ready: h.res_ready_i.get(inp) == 1,
         };
         self.unit.tick(&i);
     }

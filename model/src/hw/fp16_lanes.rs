@@ -2,18 +2,24 @@
 //! `pm_fp16_mul`, whose single definition is [`crate::num::Fp16::add`] / [`crate::num::Fp16::mul`].
 
 use crate::num::Fp16;
-use crate::sim::{CycleModel, Port, PortHandle, PortKind, PortMap};
+use crate::sim::{CycleModel, PortKind, PortMap};
 
 /// Lanes in the RTL's default instance.
 pub const LANES: usize = 8;
 
+crate::ports! {
+    /// Ports of `pm_fp16_lanes` (its default `LANES`).
+    pub struct Fp16LanesPorts {
+        a_i: input(16 * LANES).kind(PortKind::Fp16),
+        b_i: input(16 * LANES).kind(PortKind::Fp16),
+        sum_o: output(16 * LANES).kind(PortKind::Fp16),
+        prod_o: output(16 * LANES).kind(PortKind::Fp16),
+    }
+}
+
 /// The lanes block.
 pub struct Fp16Lanes {
-    ports: PortMap,
-    a: PortHandle,
-    b: PortHandle,
-    sum: PortHandle,
-    prod: PortHandle,
+    pub h: Fp16LanesPorts,
 }
 
 impl Default for Fp16Lanes {
@@ -24,19 +30,8 @@ impl Default for Fp16Lanes {
 
 impl Fp16Lanes {
     pub fn new() -> Self {
-        let w = 16 * LANES;
-        let ports = PortMap::new(vec![
-            Port::input("a_i", w).kind(PortKind::Fp16),
-            Port::input("b_i", w).kind(PortKind::Fp16),
-            Port::output("sum_o", w).kind(PortKind::Fp16),
-            Port::output("prod_o", w).kind(PortKind::Fp16),
-        ]);
         Fp16Lanes {
-            a: ports.handle("a_i"),
-            b: ports.handle("b_i"),
-            sum: ports.handle("sum_o"),
-            prod: ports.handle("prod_o"),
-            ports,
+            h: Fp16LanesPorts::new(),
         }
     }
 }
@@ -60,14 +55,15 @@ impl CycleModel for Fp16Lanes {
         "pm_fp16_lanes"
     }
     fn ports(&self) -> &PortMap {
-        &self.ports
+        &self.h.map
     }
     fn eval(&mut self, inp: &[u32], out: &mut [u32]) {
         for l in 0..LANES {
-            let a = Fp16::from_bits(lane(self.a.words(inp), l));
-            let b = Fp16::from_bits(lane(self.b.words(inp), l));
-            set_lane(self.sum.words_mut(out), l, a.add(b).to_bits());
-            set_lane(self.prod.words_mut(out), l, a.mul(b).to_bits());
+            let h = &self.h;
+            let a = Fp16::from_bits(lane(h.a_i.words(inp), l));
+            let b = Fp16::from_bits(lane(h.b_i.words(inp), l));
+            set_lane(h.sum_o.words_mut(out), l, a.add(b).to_bits());
+            set_lane(h.prod_o.words_mut(out), l, a.mul(b).to_bits());
         }
     }
     fn tick(&mut self, _inp: &[u32]) {}

@@ -58,7 +58,7 @@ impl FgDirStim {
     pub fn new(ports: &PortMap, cfg: FgDirStimCfg) -> Self {
         FgDirStim {
             rng: Pcg64::seed_from_u64(cfg.seed),
-            h: FgDirPorts::new(ports),
+            h: FgDirPorts::bind(ports),
             held: None,
             drove_valid: false,
             drove_ready: false,
@@ -112,20 +112,20 @@ impl FgDirStim {
 
 impl Stimulus for FgDirStim {
     fn drive(&mut self, cycle: u64, prev_out: &[u32], inp: &mut [u32]) {
-        let h = self.h;
-        h.rst_n.set(inp, (cycle >= RESET_CYCLES) as u64);
+        let h = self.h.clone();
+        h.rst_ni.set(inp, (cycle >= RESET_CYCLES) as u64);
         self.idle_cycles += 1;
         if cycle > RESET_CYCLES {
-            if self.drove_valid && h.in_ready.get(prev_out) == 1 {
+            if self.drove_valid && h.in_ready_o.get(prev_out) == 1 {
                 let (n, u, v) = self.held.take().expect("a job was on offer");
                 self.expect.push_back(fg_direction(n, u, v));
                 self.sent += 1;
                 self.idle_cycles = 0;
             }
-            if self.drove_ready && h.out_valid.get(prev_out) == 1 {
+            if self.drove_ready && h.out_valid_o.get(prev_out) == 1 {
                 let got = QDir {
-                    theta: h.theta.get(prev_out) as u16,
-                    phi: h.phi.get(prev_out) as u16,
+                    theta: h.theta_o.get(prev_out) as u16,
+                    phi: h.phi_o.get(prev_out) as u16,
                 };
                 match self.expect.pop_front() {
                     Some(want) if want == got => {}
@@ -148,15 +148,15 @@ impl Stimulus for FgDirStim {
             self.held = Some(self.job());
         }
         self.drove_valid = cycle >= RESET_CYCLES && self.held.is_some();
-        h.in_valid.set(inp, self.drove_valid as u64);
+        h.in_valid_i.set(inp, self.drove_valid as u64);
         if let Some((n, u, v)) = self.held {
-            h.n_theta.set(inp, n.theta.into());
-            h.n_phi.set(inp, n.phi.into());
-            h.u.set(inp, u.into());
-            h.v.set(inp, v.into());
+            h.n_theta_i.set(inp, n.theta.into());
+            h.n_phi_i.set(inp, n.phi.into());
+            h.u_i.set(inp, u.into());
+            h.v_i.set(inp, v.into());
         }
         self.drove_ready = cycle >= RESET_CYCLES && self.cfg.drain.next(&mut self.rng);
-        h.out_ready.set(inp, self.drove_ready as u64);
+        h.out_ready_i.set(inp, self.drove_ready as u64);
     }
 
     fn finished(&self) -> Option<String> {

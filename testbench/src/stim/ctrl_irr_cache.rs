@@ -79,7 +79,7 @@ impl IrrCacheStim {
     pub fn new(ports: &PortMap, c: IrrCacheStimCfg) -> Self {
         IrrCacheStim {
             rng: Pcg64::seed_from_u64(c.seed),
-            h: IrrCachePorts::new(ports),
+            h: IrrCachePorts::bind(ports),
             tile: 0,
             pixel: 0,
             spread: 100,
@@ -146,17 +146,17 @@ impl IrrCacheStim {
 
 impl Stimulus for IrrCacheStim {
     fn drive(&mut self, cycle: u64, prev_out: &[u32], inp: &mut [u32]) {
-        let h = self.h;
+        let h = self.h.clone();
         let cfg = self.c.cfg;
-        h.rst_n.set(inp, (cycle >= RESET_CYCLES) as u64);
-        h.enable.set(inp, self.c.enable as u64);
-        h.eps_max.set(inp, cfg.eps_max_q16.into());
-        h.kinv.set(inp, cfg.eps_kinv);
+        h.rst_ni.set(inp, (cycle >= RESET_CYCLES) as u64);
+        h.cfg_enable_i.set(inp, self.c.enable as u64);
+        h.cfg_eps_max_i.set(inp, cfg.eps_max_q16.into());
+        h.cfg_kinv_i.set(inp, cfg.eps_kinv);
         self.idle_cycles += 1;
         let mut cleared = false;
         if cycle > RESET_CYCLES {
             let (qv, rr) = self.drove;
-            if qv && h.q_ready.get(prev_out) == 1 {
+            if qv && h.q_ready_o.get(prev_out) == 1 {
                 let (p, x, n, rad) = self.held.take().expect("a query was on offer");
                 let uses = if self.c.enable {
                     ic_lookup(x, n, &self.records, &cfg)
@@ -179,17 +179,17 @@ impl Stimulus for IrrCacheStim {
                 self.queries += 1;
                 self.idle_cycles = 0;
             }
-            if rr && h.out_valid.get(prev_out) == 1 {
-                let last = h.out_last.get(prev_out) == 1;
-                let fg = h.out_fg.get(prev_out) == 1;
+            if rr && h.out_valid_o.get(prev_out) == 1 {
+                let last = h.out_last_o.get(prev_out) == 1;
+                let fg = h.out_fg_o.get(prev_out) == 1;
                 let got = if last {
                     (true, fg, 0, 0)
                 } else {
                     (
                         false,
                         false,
-                        h.out_rec.get(prev_out) as u8,
-                        h.out_w.get(prev_out) as u16,
+                        h.out_rec_o.get(prev_out) as u8,
+                        h.out_w_o.get(prev_out) as u16,
                     )
                 };
                 match self.expect.pop_front() {
@@ -211,16 +211,16 @@ impl Stimulus for IrrCacheStim {
             }
         }
         // A clear is given when the unit is idle and everything of the tile has come out.
-        let idle = cycle > RESET_CYCLES && h.q_ready.get(prev_out) == 1 && self.expect.is_empty();
+        let idle = cycle > RESET_CYCLES && h.q_ready_o.get(prev_out) == 1 && self.expect.is_empty();
         if self.clear_pending && idle && self.held.is_none() {
-            h.clear.set(inp, 1);
+            h.clear_i.set(inp, 1);
             self.clear_pending = false;
             self.records.clear();
             cleared = true;
             self.spread = [8, 60, 300, 3000][self.rng.random_range(0..4)];
             self.tilt = [0x40, 0x400, 0x2000][self.rng.random_range(0..3)];
         } else {
-            h.clear.set(inp, 0);
+            h.clear_i.set(inp, 0);
         }
         if cycle >= RESET_CYCLES
             && !cleared
@@ -239,15 +239,15 @@ impl Stimulus for IrrCacheStim {
             }
         }
         let qv = cycle >= RESET_CYCLES && self.held.is_some();
-        h.q_valid.set(inp, qv as u64);
+        h.q_valid_i.set(inp, qv as u64);
         if let Some((p, x, n, rad)) = self.held {
-            h.q_pixel.set(inp, p.into());
-            h.q_x.set(inp, pack_pos(x));
-            h.q_n.set(inp, pack_dir(n));
-            h.q_r.set(inp, rad.to_bits().into());
+            h.q_pixel_i.set(inp, p.into());
+            h.q_x_i.set(inp, pack_pos(x));
+            h.q_n_i.set(inp, pack_dir(n));
+            h.q_r_i.set(inp, rad.to_bits().into());
         }
         let ready = cycle >= RESET_CYCLES && self.c.drain.next(&mut self.rng);
-        h.out_ready.set(inp, ready as u64);
+        h.out_ready_i.set(inp, ready as u64);
         self.drove = (qv, ready);
     }
 

@@ -62,7 +62,7 @@ impl IsTableStim {
     pub fn new(ports: &PortMap, cells: usize, c: IsTableStimCfg) -> Self {
         IsTableStim {
             rng: Pcg64::seed_from_u64(c.seed),
-            h: IsTablePorts::new(ports),
+            h: IsTablePorts::bind(ports),
             cells,
             load: None,
             smp: None,
@@ -116,20 +116,20 @@ impl IsTableStim {
 
 impl Stimulus for IsTableStim {
     fn drive(&mut self, cycle: u64, prev_out: &[u32], inp: &mut [u32]) {
-        let h = self.h;
-        h.rst_n.set(inp, (cycle >= RESET_CYCLES) as u64);
-        h.floor.set(inp, self.c.cfg.floor_q8.into());
-        h.kw.set(inp, self.c.cfg.kw);
+        let h = self.h.clone();
+        h.rst_ni.set(inp, (cycle >= RESET_CYCLES) as u64);
+        h.cfg_floor_i.set(inp, self.c.cfg.floor_q8.into());
+        h.cfg_kw_i.set(inp, self.c.cfg.kw);
         self.idle_cycles += 1;
         if cycle > RESET_CYCLES {
             let (lv, sv, rr) = self.drove;
-            if lv && h.load_ready.get(prev_out) == 1 {
+            if lv && h.load_ready_o.get(prev_out) == 1 {
                 let cells = self.load.take().expect("a table was on offer");
                 self.table = Some(HwTable::new(&cells, self.c.cfg.floor_q8));
                 self.samples_left = self.c.samples_per_table;
                 self.tables_sent += 1;
                 self.idle_cycles = 0;
-            } else if sv && h.smp_ready.get(prev_out) == 1 {
+            } else if sv && h.smp_ready_o.get(prev_out) == 1 {
                 let u = self.smp.take().expect("a sample was on offer");
                 let t = self.table.as_ref().expect("a table was loaded");
                 let c = t.pick(u);
@@ -138,8 +138,8 @@ impl Stimulus for IsTableStim {
                 self.samples_sent += 1;
                 self.idle_cycles = 0;
             }
-            if rr && h.res_valid.get(prev_out) == 1 {
-                let got = (h.cell.get(prev_out) as u8, h.w_ic.get(prev_out) as u16);
+            if rr && h.res_valid_o.get(prev_out) == 1 {
+                let got = (h.cell_o.get(prev_out) as u8, h.w_ic_o.get(prev_out) as u16);
                 match self.expect.pop_front() {
                     Some(want) if want == got => {}
                     want => {
@@ -176,19 +176,19 @@ impl Stimulus for IsTableStim {
             }
         }
         let on = cycle >= RESET_CYCLES;
-        h.load_valid.set(inp, (on && self.load.is_some()) as u64);
+        h.load_valid_i.set(inp, (on && self.load.is_some()) as u64);
         if let Some(t) = &self.load {
-            let w = h.cells.words_mut(inp);
+            let w = h.cells_i.words_mut(inp);
             for (k, c) in t.iter().enumerate() {
                 set_bits(w, 16 * k, 16, c.to_bits().into());
             }
         }
-        h.smp_valid.set(inp, (on && self.smp.is_some()) as u64);
+        h.smp_valid_i.set(inp, (on && self.smp.is_some()) as u64);
         if let Some(u) = self.smp {
-            h.u.set(inp, u.into());
+            h.u_i.set(inp, u.into());
         }
         let ready = on && self.c.drain.next(&mut self.rng);
-        h.res_ready.set(inp, ready as u64);
+        h.res_ready_i.set(inp, ready as u64);
         self.drove = (on && self.load.is_some(), on && self.smp.is_some(), ready);
     }
 

@@ -73,14 +73,14 @@ impl Controller {
         let mut g = Glue::default();
 
         // The IS answer store and the IS table: their outputs used below are register-only.
-        let ih = self.u_is_table.model.h;
+        let ih = self.u_is_table.model.h.clone();
         {
             let t = &mut self.u_is_table;
-            ih.rst_n.set(&mut t.inp, rst);
-            ih.floor.wire(&mut t.inp, p.cfg_floor_i, inp);
-            ih.kw.wire(&mut t.inp, p.cfg_kw_i, inp);
-            ih.u.set(&mut t.inp, r.hc.into());
-            ih.load_valid.set(&mut t.inp, 0);
+            ih.rst_ni.set(&mut t.inp, rst);
+            ih.cfg_floor_i.wire(&mut t.inp, p.cfg_floor_i, inp);
+            ih.cfg_kw_i.wire(&mut t.inp, p.cfg_kw_i, inp);
+            ih.u_i.set(&mut t.inp, r.hc.into());
+            ih.load_valid_i.set(&mut t.inp, 0);
             t.eval();
         }
         ip.rst_ni.set(&mut self.u_is_store.inp, rst);
@@ -92,11 +92,11 @@ impl Controller {
                 *c = get_bits(&rd, 16 + 32 * k, 32) as u32;
             }
             let t = &mut self.u_is_table;
-            ih.cells.words_mut(&mut t.inp).copy_from_slice(&cells);
+            ih.cells_i.words_mut(&mut t.inp).copy_from_slice(&cells);
         }
-        let it_res_valid = ih.res_valid.bit(&self.u_is_table.out);
-        let it_cell = ih.cell.get(&self.u_is_table.out) as u32;
-        g.it_w_ic = ih.w_ic.get(&self.u_is_table.out) as u16;
+        let it_res_valid = ih.res_valid_o.bit(&self.u_is_table.out);
+        let it_cell = ih.cell_o.get(&self.u_is_table.out) as u32;
+        g.it_w_ic = ih.w_ic_o.get(&self.u_is_table.out) as u16;
         let (fu, fv) = if is {
             let c = match self.mutation {
                 Some(ControllerMutation::CellPick) => it_cell ^ 1,
@@ -135,11 +135,11 @@ impl Controller {
         }
         {
             let f = &mut self.u_fg_dir;
-            let fh = f.model.h;
-            fh.rst_n.set(&mut f.inp, rst);
-            fh.u.set(&mut f.inp, fu.into());
-            fh.v.set(&mut f.inp, fv.into());
-            fh.in_valid.set(&mut f.inp, fg_in_valid as u64);
+            let fh = f.model.h.clone();
+            fh.rst_ni.set(&mut f.inp, rst);
+            fh.u_i.set(&mut f.inp, fu.into());
+            fh.v_i.set(&mut f.inp, fv.into());
+            fh.in_valid_i.set(&mut f.inp, fg_in_valid as u64);
         }
         {
             let s = &mut self.u_ray_store;
@@ -159,7 +159,7 @@ impl Controller {
         self.u_ray_store.eval();
         self.u_accum.eval();
 
-        let fh = self.u_fg_dir.model.h;
+        let fh = self.u_fg_dir.model.h.clone();
         let mut ts_out = [0u32; 10];
         ts_out.copy_from_slice(tp.out_o.words(&self.u_tile_store.out));
         g.ts_out_valid = tp.out_valid_o.bit(&self.u_tile_store.out);
@@ -172,8 +172,8 @@ impl Controller {
         g.rs_out_w_ic = sp.out_w_ic_o.get(&self.u_ray_store.out) as u16;
         g.rs_sending = sp.sending_o.bit(&self.u_ray_store.out);
         let rs_in_ready = sp.in_ready_o.bit(&self.u_ray_store.out);
-        g.fg_in_ready = fh.in_ready.bit(&self.u_fg_dir.out);
-        let fg_out_valid = fh.out_valid.bit(&self.u_fg_dir.out);
+        g.fg_in_ready = fh.in_ready_o.bit(&self.u_fg_dir.out);
+        let fg_out_valid = fh.out_valid_o.bit(&self.u_fg_dir.out);
 
         let (phase, px_ph) = (r.phase, r.phase == Phase::Px);
         g.own_valid = (px_ph && !r.init)
@@ -259,13 +259,13 @@ impl Controller {
             let t = &mut self.u_is_table;
             let load = gen && is && g.hit && !r.loaded;
             let smp = gen && is && r.loaded && r.hdone && !r.smp;
-            ih.load_valid.set(&mut t.inp, load as u64);
-            ih.smp_valid.set(&mut t.inp, smp as u64);
-            ih.res_ready
+            ih.load_valid_i.set(&mut t.inp, load as u64);
+            ih.smp_valid_i.set(&mut t.inp, smp as u64);
+            ih.res_ready_i
                 .set(&mut t.inp, (g.fg_in_ready && r.hdone) as u64);
             t.eval();
-            g.it_load_fire = load && ih.load_ready.bit(&t.out);
-            g.it_smp_fire = smp && ih.smp_ready.bit(&t.out);
+            g.it_load_fire = load && ih.load_ready_o.bit(&t.out);
+            g.it_smp_fire = smp && ih.smp_ready_o.bit(&t.out);
         }
 
         // The ray store.
@@ -275,7 +275,7 @@ impl Controller {
             sp.in_valid_i.set(&mut s.inp, fg_out_valid as u64);
             sp.in_dir_i.set(
                 &mut s.inp,
-                fh.phi.get(&self.u_fg_dir.out) << 16 | fh.theta.get(&self.u_fg_dir.out),
+                fh.phi_o.get(&self.u_fg_dir.out) << 16 | fh.theta_o.get(&self.u_fg_dir.out),
             );
             sp.start_i.set(&mut s.inp, rs_start as u64);
             sp.out_ready_i
@@ -287,9 +287,10 @@ impl Controller {
         // The direction unit.
         {
             let f = &mut self.u_fg_dir;
-            fh.n_theta.set(&mut f.inp, get_bits(&ts_out, eye::N, 16));
-            fh.n_phi.set(&mut f.inp, get_bits(&ts_out, eye::N + 16, 16));
-            fh.out_ready.set(&mut f.inp, rs_in_ready as u64);
+            fh.n_theta_i.set(&mut f.inp, get_bits(&ts_out, eye::N, 16));
+            fh.n_phi_i
+                .set(&mut f.inp, get_bits(&ts_out, eye::N + 16, 16));
+            fh.out_ready_i.set(&mut f.inp, rs_in_ready as u64);
             f.eval();
         }
         g.fg_in_fire = fg_in_valid && g.fg_in_ready;
