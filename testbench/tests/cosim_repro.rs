@@ -169,7 +169,7 @@ fn save_files_name_the_states(dir: &Path, w: &Path) {
     .to_vec();
     let (ok, out) = pmsim(dir, &a);
     assert!(ok, "{out}");
-    for (side, subs) in [("rtl", true), ("model", false)] {
+    for side in ["rtl", "model"] {
         let f = w.join(format!("{side}.gtkw"));
         let text = std::fs::read_to_string(&f).unwrap();
         let lines: Vec<&str> = text.lines().collect();
@@ -191,14 +191,12 @@ fn save_files_name_the_states(dir: &Path, w: &Path) {
             has("pm_controller.phase_e.txt", "pm_controller.phase_q[3:0]"),
             "{side}: {filtered:?}"
         );
-        if subs {
-            for (file, sig) in [
-                ("pm_ctrl_fg_dir.state_e.txt", "u_fg_dir.state_q[2:0]"),
-                ("pm_ctrl_irr_cache.state_e.txt", "u_irr_cache.state_q[2:0]"),
-                ("pm_ctrl_is_table.state_e.txt", "u_is_table.state_q[2:0]"),
-            ] {
-                assert!(has(file, sig), "{side}: {sig} in {filtered:?}");
-            }
+        for (file, sig) in [
+            ("pm_ctrl_fg_dir.state_e.txt", "u_fg_dir.state_q[2:0]"),
+            ("pm_ctrl_irr_cache.state_e.txt", "u_irr_cache.state_q[2:0]"),
+            ("pm_ctrl_is_table.state_e.txt", "u_is_table.state_q[2:0]"),
+        ] {
+            assert!(has(file, sig), "{side}: {sig} in {filtered:?}");
         }
         assert!(text.contains(&format!(
             "[dumpfile] \"{}",

@@ -164,6 +164,71 @@ mod tests {
         assert!(!traced_enums(&enums, "pm_pg_processor", &p).is_empty());
     }
 
+    /// The RTL literal `St<Name>` at value `v` for each model state (`Name`, `v`), and as many.
+    fn same_states(enums: &[EnumType], scope: &str, model: &[(String, u64)]) {
+        let e = enums
+            .iter()
+            .find(|e| e.scope == scope && e.name == "state_e")
+            .unwrap_or_else(|| panic!("{scope}::state_e"));
+        let rtl: Vec<(String, u64)> = e
+            .literals
+            .iter()
+            .map(|l| (l.name.clone(), l.value))
+            .collect();
+        let model: Vec<(String, u64)> = model.iter().map(|(n, v)| (format!("St{n}"), *v)).collect();
+        assert_eq!(rtl, model, "{scope}");
+    }
+
+    /// The controller's model traces its sub-blocks' states under the RTL's instance names
+    /// (`u_fg_dir.state_q`, ...), so the RTL's filters must read the model's values: each
+    /// model `State` is its RTL literal, in the same encoding.
+    #[test]
+    fn the_controller_s_sub_block_states_encode_as_the_rtl_s() {
+        use pm_model::hw::{ctrl_fg_dir as f, ctrl_irr_cache as i, ctrl_is_table as t};
+        let enums = read_dir(&default_rtl()).unwrap();
+        let d = |v: &dyn std::fmt::Debug, n: u64| (format!("{v:?}"), n);
+        use f::State as F;
+        let fg = [
+            F::Idle,
+            F::Sqrt,
+            F::Frame,
+            F::Phi,
+            F::Mag,
+            F::Theta,
+            F::Done,
+        ];
+        same_states(&enums, "pm_ctrl_fg_dir", &fg.map(|s| d(&s, s as u64)));
+        use i::State as I;
+        let ic = [
+            I::Idle,
+            I::Sum,
+            I::Drain,
+            I::Div,
+            I::LinkEv,
+            I::Link,
+            I::End,
+        ];
+        same_states(&enums, "pm_ctrl_irr_cache", &ic.map(|s| d(&s, s as u64)));
+        use t::State as T;
+        let is = [
+            T::Empty,
+            T::Max,
+            T::Sum,
+            T::Weights,
+            T::Ready,
+            T::Pick,
+            T::Div,
+            T::Out,
+        ];
+        same_states(&enums, "pm_ctrl_is_table", &is.map(|s| d(&s, s as u64)));
+        let c = Controller::new().trace_signals();
+        for sub in ["u_fg_dir", "u_is_table", "u_irr_cache"] {
+            let path = format!("{sub}.state_q");
+            let t = c.iter().find(|t| t.path == path).expect(&path);
+            assert_eq!(t.width, 3, "{path}");
+        }
+    }
+
     #[test]
     fn filters_are_written_one_per_type() {
         let enums = read_dir(&default_rtl()).unwrap();

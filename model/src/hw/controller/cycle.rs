@@ -365,6 +365,10 @@ impl CycleModel for Controller {
             ("lk_q", 1),
             ("nlinks_q", 15),
             ("lw_q", 2),
+            // The sub-blocks' FSM states, under the RTL's instance names.
+            ("u_fg_dir.state_q", 3),
+            ("u_is_table.state_q", 3),
+            ("u_irr_cache.state_q", 3),
         ]
         .into_iter()
         .map(|(n, w)| TraceSignal {
@@ -396,6 +400,9 @@ impl CycleModel for Controller {
             r.lk as u64,
             r.nlinks.into(),
             r.lw.into(),
+            self.u_fg_dir.model.unit.state as u64,
+            self.u_is_table.model.unit.state as u64,
+            self.u_irr_cache.state as u64,
         ]);
     }
 
