@@ -236,21 +236,26 @@ module pm_pg_cache
   logic [NumPorts-1:0] drain;         // port answered from the arriving line at t + 2
   logic [IdW-1:0]      drain_id [NumPorts];
 
+  // Only a cycle with an arriving line matches entries (the search is skipped otherwise, so the
+  // simulation does not scan the table on the other cycles; the same values).
   always_comb begin
-    fill_s0 = '0;
-    if (mem_rsp_valid_i) begin
-      fill_s0[arr_bank] = 1'b1;
-    end
-    for (int unsigned e = 0; e < NumEnt; e++) begin
-      arr_match[e] = mem_rsp_valid_i && ent_state_q[e] == EWait && ent_mshr_q[e] == mem_rsp_id_i;
-    end
+    fill_s0   = '0;
+    arr_match = '0;
     for (int unsigned k = 0; k < NumPorts; k++) begin
       drain[k]    = 1'b0;
       drain_id[k] = '0;
-      for (int unsigned i = 0; i < (1 << IdW); i++) begin
-        if (!drain[k] && arr_match[k * (1 << IdW) + i]) begin
-          drain[k]    = 1'b1;
-          drain_id[k] = IdW'(i);
+    end
+    if (mem_rsp_valid_i) begin
+      fill_s0[arr_bank] = 1'b1;
+      for (int unsigned e = 0; e < NumEnt; e++) begin
+        arr_match[e] = ent_state_q[e] == EWait && ent_mshr_q[e] == mem_rsp_id_i;
+      end
+      for (int unsigned k = 0; k < NumPorts; k++) begin
+        for (int unsigned i = 0; i < (1 << IdW); i++) begin
+          if (!drain[k] && arr_match[k * (1 << IdW) + i]) begin
+            drain[k]    = 1'b1;
+            drain_id[k] = IdW'(i);
+          end
         end
       end
     end
@@ -270,19 +275,39 @@ module pm_pg_cache
   end
 
   // Replays: per bank the lowest REPLAY entry of its lines whose port is not drained; a port
-  // wanted by a lower bank's candidate is left to that bank.
+  // wanted by a lower bank's candidate is left to that bank. The entries are ordered by port,
+  // then id, so the lowest entry is the lowest id of the lowest port that has one and is not
+  // drained: per bank and port the lowest REPLAY id is found from the registers alone
+  // (rp_any, rp_idx), and the search that depends on the arriving line (drain) is over the
+  // ports only.
+  logic [NumPorts-1:0] rp_any [Banks];
+  logic [IdW-1:0]      rp_idx [Banks][NumPorts];
+  always_comb begin
+    for (int unsigned b = 0; b < Banks; b++) begin
+      for (int unsigned k = 0; k < NumPorts; k++) begin
+        rp_any[b][k] = 1'b0;
+        rp_idx[b][k] = '0;
+        for (int unsigned i = 0; i < (1 << IdW); i++) begin
+          if (!rp_any[b][k] && ent_state_q[k * (1 << IdW) + i] == EReplay
+              && bank_of(ent_byte_addr(ent_addr_q[k * (1 << IdW) + i])) == BankW'(b)) begin
+            rp_any[b][k] = 1'b1;
+            rp_idx[b][k] = IdW'(i);
+          end
+        end
+      end
+    end
+  end
+
   logic [Banks-1:0] rp_cand, rp_go;
   logic [EntW-1:0]  rp_e [Banks];
   always_comb begin
     for (int unsigned b = 0; b < Banks; b++) begin
       rp_cand[b] = 1'b0;
       rp_e[b]    = '0;
-      for (int unsigned e = 0; e < NumEnt; e++) begin
-        if (!rp_cand[b] && ent_state_q[e] == EReplay
-            && bank_of(ent_byte_addr(ent_addr_q[e])) == BankW'(b)
-            && !drain[e >> IdW]) begin
+      for (int unsigned k = 0; k < NumPorts; k++) begin
+        if (!rp_cand[b] && rp_any[b][k] && !drain[k]) begin
           rp_cand[b] = 1'b1;
-          rp_e[b]    = EntW'(e);
+          rp_e[b]    = EntW'(int'(k) * (1 << IdW) + int'(rp_idx[b][k]));
         end
       end
       rp_cand[b] = rp_cand[b] && !fill_s0[b] && mshr_ok[b];
@@ -399,7 +424,6 @@ module pm_pg_cache
         end
       end
       s1_merge[b] = s1_merge[b] && s1_valid_q[b] && !s1_hit[b];
-      s1_merge_arr[b] = s1_merge[b] && fill_s0[b] && arr_idx == s1_mshr[b];
       s1_alloc[b] = s1_valid_q[b] && !s1_hit[b] && !s1_merge[b];
       free_found = 1'b0;
       free_idx   = '0;
@@ -413,6 +437,9 @@ module pm_pg_cache
         s1_mshr[b] = free_idx;
       end
     end
+    // Apart from the process above, which reads registers only (a merge keeps s1_mshr): the
+    // arriving line's part is evaluated with the inputs, the rest once per edge.
+    assign s1_merge_arr[b] = s1_merge[b] && fill_s0[b] && arr_idx == s1_mshr[b];
   end
 
   // The arriving line's S1: victim of its set.
@@ -503,13 +530,15 @@ module pm_pg_cache
   ent_e              ent_state_d [NumEnt];
   logic [MemIdW-1:0] ent_mshr_d  [NumEnt];
   logic [27:0]       ent_addr_d  [NumEnt];
+  // The states depend on the arriving line (evaluated with the inputs); the MSHRs and addresses
+  // only on S1 (registers), so they are a process of their own.
   always_comb begin
     ent_state_d = ent_state_q;
-    ent_mshr_d  = ent_mshr_q;
-    ent_addr_d  = ent_addr_q;
-    for (int unsigned e = 0; e < NumEnt; e++) begin
-      if (arr_match[e]) begin
-        ent_state_d[e] = (IdW'(e) == drain_id[e >> IdW]) ? EFree : EReplay;
+    if (mem_rsp_valid_i) begin  // arr_match is all zero otherwise
+      for (int unsigned e = 0; e < NumEnt; e++) begin
+        if (arr_match[e]) begin
+          ent_state_d[e] = (IdW'(e) == drain_id[e >> IdW]) ? EFree : EReplay;
+        end
       end
     end
     for (int unsigned b = 0; b < Banks; b++) begin
@@ -523,9 +552,17 @@ module pm_pg_cache
           ent_state_d[s1_e[b]] = EFree;
         end else begin
           ent_state_d[s1_e[b]] = s1_merge_arr[b] ? EReplay : EWait;
-          ent_mshr_d[s1_e[b]]  = MemIdW'(b * Mshrs + int'(s1_mshr[b]));
-          ent_addr_d[s1_e[b]]  = s1_addr_q[b];
         end
+      end
+    end
+  end
+  always_comb begin
+    ent_mshr_d = ent_mshr_q;
+    ent_addr_d = ent_addr_q;
+    for (int unsigned b = 0; b < Banks; b++) begin
+      if (s1_valid_q[b] && !s1_hit[b]) begin
+        ent_mshr_d[s1_e[b]] = MemIdW'(b * Mshrs + int'(s1_mshr[b]));
+        ent_addr_d[s1_e[b]] = s1_addr_q[b];
       end
     end
   end
