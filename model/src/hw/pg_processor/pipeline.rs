@@ -302,56 +302,8 @@ impl PgProcessor {
         n.pk_v = pop_go;
         n.pk_th = pop_w;
 
-        // ---- Insertion pipeline.
-        let tie = mutation == Some(ProcMutation::TieLargerNode);
-        let mut bank_write: [Option<(usize, [Ent; LIST_ROW])>; LIST_BANKS] = [None; LIST_BANKS];
-        let mut ro_row: Option<[Pay; LIST_ROW]> = None;
-        let mut carry = [(Ent::default(), false); LIST_BANKS];
-        for b in 0..LIST_BANKS {
-            let s = &o.ins[b];
-            let th = s.op.th.min(nt - 1);
-            let e = &m.bank_rdata[b];
-            let ins_op = s.op.v && !s.op.ro;
-            let we = ins_op && s.cv;
-            let ev = |i: usize| b * LIST_ROW + i < s.cnt;
-            let lt: [bool; LIST_ROW] = std::array::from_fn(|i| ev(i) && e[i].lt(&s.c, tie));
-            let mut nw = *e;
-            nw[0] = if lt[0] { e[0] } else { s.c };
-            for i in 1..LIST_ROW {
-                nw[i] = if lt[i] {
-                    e[i]
-                } else if lt[i - 1] {
-                    s.c
-                } else {
-                    e[i - 1]
-                };
-            }
-            carry[b] = if we {
-                let last = LIST_ROW - 1;
-                (if lt[last] { s.c } else { e[last] }, lt[last] || ev(last))
-            } else {
-                (s.c, false)
-            };
-            if we {
-                bank_write[b] = Some((th, nw));
-            }
-            let tk = o.th[th];
-            let k = map_of(tk.kind).k;
-            let kk = if mutation == Some(ProcMutation::BoundOffByOne) {
-                k
-            } else {
-                k.wrapping_sub(1)
-            };
-            if ins_op && usize::from(kk) / LIST_ROW == b && s.cnt + 1 >= usize::from(k) {
-                let kpos = usize::from(kk) % LIST_ROW;
-                n.th[th].full = true;
-                n.th[th].bd2 = if s.cv { nw[kpos].d2 } else { e[kpos].d2 };
-            }
-            if s.op.v && s.op.ro && s.op.row == b {
-                ro_row = Some(e.map(|x| x.pay));
-            }
-        }
-        // Bank reads for the ops entering each stage.
+        // ---- Insertion pipeline. Bank reads for the ops entering each stage first (the
+        // memories are read-first: each bank's read below happens before its write).
         let mut bank_read: [Option<usize>; LIST_BANKS] = [None; LIST_BANKS];
         if s3_ins || (s3.op.v && s3.op.ro && s3.op.row == 0) {
             bank_read[0] = Some(s3th);
@@ -360,6 +312,66 @@ impl PgProcessor {
             let s = &o.ins[b - 1];
             if s.op.v && (!s.op.ro || s.op.row == b) {
                 *read = Some(s.op.th.min(nt - 1));
+            }
+        }
+        let tie = mutation == Some(ProcMutation::TieLargerNode);
+        let mut ro_row: Option<[Pay; LIST_ROW]> = None;
+        let mut carry = [(Ent::default(), false); LIST_BANKS];
+        for b in 0..LIST_BANKS {
+            let s = &o.ins[b];
+            // A stage without an op only passes its entry on, invalid.
+            carry[b] = (s.c, false);
+            let mut write: Option<(usize, [Ent; LIST_ROW])> = None;
+            if s.op.v {
+                let th = s.op.th.min(nt - 1);
+                let e = &m.bank_rdata[b];
+                let ins_op = !s.op.ro;
+                let we = ins_op && s.cv;
+                let ev = |i: usize| b * LIST_ROW + i < s.cnt;
+                // The compares and the shifted row only matter to a write (the bound of an op
+                // without a carried entry is the row as read).
+                let mut nw = *e;
+                if we {
+                    let lt: [bool; LIST_ROW] = std::array::from_fn(|i| ev(i) && e[i].lt(&s.c, tie));
+                    nw[0] = if lt[0] { e[0] } else { s.c };
+                    for i in 1..LIST_ROW {
+                        nw[i] = if lt[i] {
+                            e[i]
+                        } else if lt[i - 1] {
+                            s.c
+                        } else {
+                            e[i - 1]
+                        };
+                    }
+                    let last = LIST_ROW - 1;
+                    carry[b] = (if lt[last] { s.c } else { e[last] }, lt[last] || ev(last));
+                }
+                if ins_op {
+                    let k = map_of(o.th[th].kind).k;
+                    let kk = if mutation == Some(ProcMutation::BoundOffByOne) {
+                        k
+                    } else {
+                        k.wrapping_sub(1)
+                    };
+                    if usize::from(kk) / LIST_ROW == b && s.cnt + 1 >= usize::from(k) {
+                        let kpos = usize::from(kk) % LIST_ROW;
+                        n.th[th].full = true;
+                        // s.cv is we here.
+                        n.th[th].bd2 = if s.cv { nw[kpos].d2 } else { e[kpos].d2 };
+                    }
+                }
+                if s.op.ro && s.op.row == b {
+                    ro_row = Some(e.map(|x| x.pay));
+                }
+                if we {
+                    write = Some((th, nw));
+                }
+            }
+            if let Some(t) = bank_read[b] {
+                m.bank_rdata[b] = m.bank[b][t];
+            }
+            if let Some((t, row)) = write {
+                m.bank[b][t] = row;
             }
         }
         n.ins[0] = Ins {
@@ -426,11 +438,6 @@ impl PgProcessor {
         if let Some(a) = stk_read {
             m.stk_rdata = m.stk[a];
         }
-        for (b, r) in bank_read.iter().enumerate() {
-            if let Some(t) = r {
-                m.bank_rdata[b] = m.bank[b][*t];
-            }
-        }
         if job_we {
             let w = &mut m.job[jsel];
             let l = w.len();
@@ -441,11 +448,6 @@ impl PgProcessor {
         }
         if let Some((a, v)) = stk_write {
             m.stk[a] = v;
-        }
-        for (b, w) in bank_write.iter().enumerate() {
-            if let Some((t, row)) = w {
-                m.bank[b][*t] = *row;
-            }
         }
         std::mem::swap(&mut self.r, &mut self.next);
         let cfg_h = self.p.cfg_i;
