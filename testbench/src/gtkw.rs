@@ -25,15 +25,23 @@ use wellen::GetItem as _;
 const HEX: u32 = 0x22;
 const FILE_FILTERED: u32 = 0x2000 | HEX;
 
-/// `(parent module, instance name)` -> the modules instantiated under that name.
-pub type Instances = BTreeMap<(String, String), BTreeSet<String>>;
+/// The RTL's modules (the files' stems) and its instantiations.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct Instances {
+    pub modules: BTreeSet<String>,
+    /// `(parent module, instance name)` -> the modules instantiated under that name.
+    pub by_name: BTreeMap<(String, String), BTreeSet<String>>,
+}
 
 /// The instantiations in `sources` (`(path, text)`, comments already stripped or not): every
 /// `pm_x [#(...)] u_name (` inside `module pm_y ... endmodule`, for the modules named by the
 /// files' stems.
 pub fn instances(sources: &[(PathBuf, String)]) -> Instances {
     let modules: BTreeSet<String> = sources.iter().map(|(p, _)| crate::enums::stem(p)).collect();
-    let mut out = Instances::new();
+    let mut out = Instances {
+        modules: modules.clone(),
+        by_name: BTreeMap::new(),
+    };
     for (path, text) in sources {
         let parent = crate::enums::stem(path);
         let text = crate::enums::strip_comments(text);
@@ -57,7 +65,8 @@ pub fn instances(sources: &[(PathBuf, String)]) -> Instances {
             }
             match (words.get(j), words.get(j + 1)) {
                 (Some(name), Some(&"(")) if is_ident(name) => {
-                    out.entry((parent.clone(), name.to_string()))
+                    out.by_name
+                        .entry((parent.clone(), name.to_string()))
                         .or_default()
                         .insert(w.to_string());
                 }
@@ -123,12 +132,6 @@ pub fn traces(
         msg: format!("not a VCD or FST file this reader takes: {e}"),
     })?;
     let h = &header.hierarchy;
-    let modules: BTreeSet<String> = inst
-        .values()
-        .flatten()
-        .cloned()
-        .chain(inst.keys().map(|k| k.0.clone()))
-        .collect();
     let mut out = Vec::new();
     // (scope, the modules it may be) depth first, files' order kept.
     let mut stack: Vec<(wellen::ScopeRef, BTreeSet<String>)> =
@@ -139,11 +142,15 @@ pub fn traces(
         let name = scope.name(h);
         let here: BTreeSet<String> = if parents.is_empty() {
             // The top: `TOP` holds the ports, `TOP.<top>` the module itself.
-            modules.iter().filter(|m| *m == name).cloned().collect()
+            inst.modules
+                .iter()
+                .filter(|m| *m == name)
+                .cloned()
+                .collect()
         } else {
             let inner: BTreeSet<String> = parents
                 .iter()
-                .filter_map(|p| inst.get(&(p.clone(), name.to_string())))
+                .filter_map(|p| inst.by_name.get(&(p.clone(), name.to_string())))
                 .flatten()
                 .cloned()
                 .collect();
@@ -252,7 +259,8 @@ mod tests {
         ];
         let i = instances(&s);
         let get = |p: &str, n: &str| {
-            i.get(&(p.to_string(), n.to_string()))
+            i.by_name
+                .get(&(p.to_string(), n.to_string()))
                 .map(|m| m.iter().cloned().collect::<Vec<_>>())
         };
         assert_eq!(get("pm_top", "u_a"), Some(vec!["pm_a".to_string()]));
@@ -262,7 +270,40 @@ mod tests {
             Some(vec!["pm_a".to_string(), "pm_b".to_string()])
         );
         assert_eq!(get("pm_a", "u_comment"), None);
-        assert_eq!(i.len(), 3);
+        assert_eq!(i.by_name.len(), 3);
+        assert_eq!(i.modules.len(), 3);
+    }
+
+    /// A top that instantiates nothing and that nothing instantiates (a block run on its own)
+    /// still gets its states' filter.
+    #[test]
+    fn a_leaf_top_gets_its_filter() {
+        let s = [src(
+            "pm_leaf",
+            "module pm_leaf; typedef enum logic [1:0] {LA, LB} l_e; l_e st_q; endmodule",
+        )];
+        let enums = crate::enums::read(&s).unwrap();
+        let inst = instances(&s);
+        assert!(inst.by_name.is_empty());
+        let dir = std::env::temp_dir().join(format!("pm-gtkw-leaf-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let vcd = dir.join("w.vcd");
+        std::fs::write(
+            &vcd,
+            "$timescale 1ps $end\n$scope module TOP $end\n$scope module pm_leaf $end\n\
+             $var wire 2 ! st_q [1:0] $end\n$upscope $end\n$upscope $end\n\
+             $enddefinitions $end\n#0\nb0 !\n",
+        )
+        .unwrap();
+        let t = traces(&vcd, &enums, &inst, Path::new("/f")).unwrap();
+        assert_eq!(
+            t,
+            [Trace {
+                name: "TOP.pm_leaf.st_q[1:0]".to_string(),
+                filter: Some(PathBuf::from("/f/pm_leaf.l_e.txt")),
+            }]
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     /// A VCD with the same signal name in two instances of different modules: each gets its
