@@ -27,7 +27,7 @@ fn args(out: &str, jobs: usize) -> FrameArgs {
         size: Some("32x32".into()),
         out: std::env::temp_dir().join(format!("pm_frame_cosim_{}_{out}", std::process::id())),
         jobs: Some(jobs),
-        group: 2,
+        group: Some(2),
         seed: 1,
         waves: Default::default(),
         watchdog: 50_000,
@@ -171,7 +171,7 @@ fn a_fault_in_the_controller_model_stops_the_frame_at_a_mismatch() {
 #[test]
 fn impossible_flags_are_refused_by_name() {
     let mut a = args("flags", 1);
-    a.group = 3;
+    a.group = Some(3);
     let e = format!("{:#}", cosim_frame(&a).unwrap_err());
     assert!(e.contains("--group"), "{e}");
     let mut a = args("flags", 1);

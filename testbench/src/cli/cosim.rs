@@ -110,9 +110,10 @@ pub struct Args {
     /// cores available). The bits and every cycle count are the same for any N.
     #[arg(long, value_name = "N")]
     pub jobs: Option<usize>,
-    /// frame: tiles per group (even); each group runs from reset.
-    #[arg(long, value_name = "N", default_value_t = 2)]
-    pub group: u32,
+    /// frame: tiles per group (even); each group runs from reset (default: 2, or for a frame of
+    /// more than 32 tiles the smallest even N that makes at most 16 groups).
+    #[arg(long, value_name = "N")]
+    pub group: Option<u32>,
     /// frame: run only group K (what a failing group's repro line names).
     #[arg(long, value_name = "K")]
     pub group_only: Option<usize>,

@@ -42,7 +42,8 @@ pub struct FrameArgs {
     pub size: Option<String>,
     pub out: PathBuf,
     pub jobs: Option<usize>,
-    pub group: u32,
+    /// Tiles per group; `None`: [`default_group`] of the frame's tile count.
+    pub group: Option<u32>,
     pub seed: u64,
     /// Waveforms (`--vcd`, `--wave-cycles`, `--wave-tiles`) and the clock (`--clock-mhz`: the
     /// frame time and the waveforms' times).
@@ -65,6 +66,19 @@ pub const FRAME_DEFAULTS: &[(&str, &str)] = &[
     ("global_photons", "20000"),
     ("caustic_photons", "5000"),
 ];
+/// Groups a large frame is cut into by default ([`default_group`]): enough for 16 threads or
+/// shards, few enough that the groups' starts (each from reset, its first tile's ray pass not
+/// overlapped by a previous tile's gathering) cost about 2 % of a 256 x 256 frame's cycles.
+pub const DEFAULT_GROUPS: usize = 16;
+
+/// The default tiles per group of a frame of `tiles` tiles: the smallest even number that cuts
+/// it into at most [`DEFAULT_GROUPS`] groups (2 up to 32 tiles; 16 for 256 x 256). It depends on
+/// the frame alone, never on `--jobs`, so every job count gives the same cycles.
+pub fn default_group(tiles: usize) -> u32 {
+    let g = tiles.div_ceil(DEFAULT_GROUPS).max(2);
+    (g + g % 2) as u32
+}
+
 /// The clock the frame time is given at, MHz (docs/frame.md).
 pub const DEFAULT_CLOCK_MHZ: f64 = WaveClock::DEFAULT_MHZ;
 
@@ -76,7 +90,7 @@ impl FrameArgs {
             .opt_some("--size", self.size.as_deref())
             .opts("--set", &self.set)
             .opt("--out", self.out.display())
-            .opt_ne("--group", self.group, 2)
+            .opt_some("--group", self.group)
             .opt("--seed", self.seed)
             .opt_ne(
                 "--watchdog",
@@ -107,12 +121,11 @@ pub fn parse_shard(s: &str) -> Result<(usize, usize)> {
 }
 
 fn check_flags(a: &FrameArgs) -> Result<()> {
-    if a.group == 0 || a.group % 2 == 1 {
+    if let Some(g) = a.group.filter(|&g| g == 0 || g % 2 == 1) {
         return Err(Error::flag(
             "--group",
             format!(
-                "{}: a group is an even number of tiles (two tiles are in flight, tags alternate)",
-                a.group
+                "{g}: a group is an even number of tiles (two tiles are in flight, tags alternate)"
             ),
         )
         .into());
@@ -321,7 +334,8 @@ pub fn cosim_frame(a: &FrameArgs) -> Result<ExitCode> {
     // Edge tiles are full 16 x 16 tiles padded by the ray caster (docs/frame.md).
     let (tiles_x, tiles_y) = (w.div_ceil(16), h.div_ceil(16));
     let tiles = (tiles_x * tiles_y) as usize;
-    let group = a.group as usize;
+    let group_tiles = a.group.unwrap_or_else(|| default_group(tiles));
+    let group = group_tiles as usize;
 
     let all_groups = tiles.div_ceil(group);
     let groups: Vec<(usize, u32, usize)> = (0..all_groups)
@@ -556,7 +570,7 @@ pub fn cosim_frame(a: &FrameArgs) -> Result<ExitCode> {
         width: w,
         height: h,
         set: sets.clone(),
-        group_tiles: a.group,
+        group_tiles,
         groups_total: all_groups,
         passes,
         shard: a.shard.map_or([0, 1], |(i, n)| [i, n]),
@@ -633,4 +647,30 @@ fn map_memory(rec: &streams::Recording) -> Result<(Vec<u32>, Vec<u8>)> {
     let cm = caustic.map(|c| parse(c, k, r)).transpose()?;
     let cfg = PgConfig::from_maps(&gm, cm.as_ref(), cbase).map_err(pm_model::Error::from)?;
     Ok((cfg.to_words(), unified))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_default_group_is_even_and_makes_at_most_16_groups() {
+        // The 32 x 32 default frame keeps two groups of two (one per core).
+        assert_eq!(default_group(4), 2);
+        assert_eq!(default_group(1), 2);
+        assert_eq!(default_group(32), 2);
+        assert_eq!(default_group(33), 4);
+        // 256 x 256: 16 groups of 16 tiles.
+        assert_eq!(default_group(256), 16);
+        for tiles in 1..2000 {
+            let g = default_group(tiles) as usize;
+            assert!(g >= 2 && g % 2 == 0, "{tiles}: {g}");
+            assert!(tiles.div_ceil(g) <= DEFAULT_GROUPS, "{tiles}: {g}");
+            // The smallest such: two fewer tiles a group would make too many groups.
+            assert!(
+                g == 2 || tiles.div_ceil(g - 2) > DEFAULT_GROUPS,
+                "{tiles}: {g}"
+            );
+        }
+    }
 }
