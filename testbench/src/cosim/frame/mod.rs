@@ -68,7 +68,7 @@ pub const FRAME_DEFAULTS: &[(&str, &str)] = &[
 ];
 /// Groups a large frame is cut into by default ([`default_group`]): enough for 16 threads or
 /// shards, few enough that the groups' starts (each from reset, its first tile's ray pass not
-/// overlapped by a previous tile's gathering) cost about 2 % of a 256 x 256 frame's cycles.
+/// overlapped by a previous tile's gathering) are counted 16 times, not once per 2 tiles.
 pub const DEFAULT_GROUPS: usize = 16;
 
 /// The default tiles per group of a frame of `tiles` tiles: the smallest even number that cuts
