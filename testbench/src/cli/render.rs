@@ -63,6 +63,45 @@ pub struct Args {
     /// frame's gathers once per order: about 15 times the render's time on the Cornell box.
     #[arg(long)]
     pub bandwidth: bool,
+    /// Render the scene's own `[run]` (the chapter's operating point: one eye ray, the
+    /// tile-local irradiance cache) instead of the render defaults (docs/render.md
+    /// "Defaults"). Implied by --record and --bandwidth, which study the hardware.
+    #[arg(long)]
+    pub chapter: bool,
+}
+
+/// `pmsim render`'s `[run]` overrides of the scene (docs/render.md "Defaults"), each replaced
+/// by a `--set` of its key and none with `--chapter`, `--record` or `--bandwidth`: 16
+/// stratified eye samples with stratified shadow rays, 4 controller passes, final gathering
+/// at every pixel. At 256 x 256 the Cornell scenes then stand at about 0.14 relative RMSE per
+/// pixel and 0.019 on 8 x 8 blocks against a 4096-spp path tracing, in 2-3 minutes on 2
+/// cores; the chapter's irradiance cache interpolates a bias of its own into the blocks
+/// (0.031 with it at the same samples).
+pub const RENDER_DEFAULTS: &[(&str, &str)] = &[
+    ("eye_samples", "16"),
+    ("shadow_strata", "true"),
+    ("pixel_samples", "8"),
+    ("irradiance_cache", "false"),
+];
+
+/// The `--set`s a render runs with: [`RENDER_DEFAULTS`] unless `chapter`, then the user's
+/// (a key set twice: the last one wins, so the user's replace the defaults).
+pub fn effective_sets(user: &[String], chapter: bool) -> Vec<String> {
+    let mut sets: Vec<String> = if chapter {
+        Vec::new()
+    } else {
+        RENDER_DEFAULTS
+            .iter()
+            .filter(|(k, _)| {
+                !user
+                    .iter()
+                    .any(|s| s.split('=').next().map(str::trim) == Some(*k))
+            })
+            .map(|(k, v)| format!("{k}={v}"))
+            .collect()
+    };
+    sets.extend(user.iter().cloned());
+    sets
 }
 
 /// The scene at `path` with its `[run]` overrides and image size applied; warnings printed.
@@ -194,7 +233,18 @@ pub fn run(a: &Args) -> Result<ExitCode> {
         Numerics::from(a.numerics),
     );
     let record = a.record.as_deref();
-    let s = load(path, a.size.as_deref(), &a.set)?;
+    let chapter = a.chapter || record.is_some() || a.bandwidth;
+    let sets = effective_sets(&a.set, chapter);
+    let defaults: Vec<&String> = sets.iter().take(sets.len() - a.set.len()).collect();
+    if defaults.is_empty() {
+        eprintln!("render: the scene's own [run] with the --set keys given");
+    } else {
+        eprintln!(
+            "render: with {} (the render defaults, docs/render.md; --chapter for the scene's own [run])",
+            defaults.iter().map(|d| format!("--set {d}")).collect::<Vec<_>>().join(" ")
+        );
+    }
+    let s = load(path, a.size.as_deref(), &sets)?;
     let reference = match &a.compare {
         Some(r) => {
             let img = read_reference(r)?;
@@ -239,6 +289,7 @@ pub fn run(a: &Args) -> Result<ExitCode> {
     }
     write_images(&img, out)?;
     let mut json = serde_json::to_value(&figs)?;
+    json["set"] = serde_json::json!(sets);
     if let Some((path, r)) = &reference {
         json["error"] = compare(&img, r, path)?;
     }
@@ -333,4 +384,22 @@ pub fn run(a: &Args) -> Result<ExitCode> {
     }
     println!("wrote {}/image.exr, image.png, stats.json", out.display());
     Ok(ExitCode::SUCCESS)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_render_defaults_give_way_to_the_user_s_keys_and_to_chapter() {
+        let all = effective_sets(&[], false);
+        assert_eq!(all.len(), RENDER_DEFAULTS.len());
+        assert!(all.contains(&"irradiance_cache=false".to_string()));
+        let user = vec!["pixel_samples=1".to_string(), "k=20".to_string()];
+        let s = effective_sets(&user, false);
+        assert!(!s.contains(&"pixel_samples=8".to_string()), "{s:?}");
+        assert_eq!(s.len(), RENDER_DEFAULTS.len() - 1 + 2);
+        assert_eq!(&s[s.len() - 2..], &user[..], "the user's come last");
+        assert_eq!(effective_sets(&user, true), user);
+    }
 }
