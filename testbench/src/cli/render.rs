@@ -72,11 +72,11 @@ pub struct Args {
 
 /// `pmsim render`'s `[run]` overrides of the scene (docs/render.md "Defaults"), each replaced
 /// by a `--set` of its key and none with `--chapter`, `--record` or `--bandwidth`: 16
-/// stratified eye samples with stratified shadow rays, 4 controller passes, final gathering
-/// at every pixel. At 256 x 256 the Cornell scenes then stand at about 0.14 relative RMSE per
-/// pixel and 0.019 on 8 x 8 blocks against a 4096-spp path tracing, in 2-3 minutes on 2
-/// cores; the chapter's irradiance cache interpolates a bias of its own into the blocks
-/// (0.031 with it at the same samples).
+/// stratified eye samples with stratified shadow rays, 8 controller passes, final gathering
+/// at every pixel. At 256 x 256 against a 4096-spp path tracing: the Cornell box 0.078
+/// relative RMSE per pixel and 0.018 on 8 x 8 blocks, the caustics scene 0.141 and 0.023, in
+/// 4.5-5 minutes on 2 cores (docs/render.md). The chapter's irradiance cache interpolates a
+/// bias of its own into the blocks (0.031 against 0.019 without it, 4 passes).
 pub const RENDER_DEFAULTS: &[(&str, &str)] = &[
     ("eye_samples", "16"),
     ("shadow_strata", "true"),
