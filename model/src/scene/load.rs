@@ -63,6 +63,27 @@ pub fn override_run_text(
     Ok(doc.to_string())
 }
 
+/// `defaults` (`(key, value)` pairs) as `KEY=VALUE` overrides, each left out when `user` sets
+/// its key, then `user`'s own in order: the overrides a command with its own defaults over a
+/// scene's `[run]` (`pmsim render`, `pmsim cosim frame`) passes to [`load_with_run_overrides`].
+/// A key is compared trimmed, as [`parse_override`] reads it.
+pub fn with_defaults(defaults: &[(&str, &str)], user: &[String]) -> Vec<String> {
+    let key = |s: &str| {
+        s.split('=')
+            .next()
+            .map(str::trim)
+            .unwrap_or_default()
+            .to_string()
+    };
+    let mut sets: Vec<String> = defaults
+        .iter()
+        .filter(|(k, _)| !user.iter().any(|u| key(u) == *k))
+        .map(|(k, v)| format!("{k}={v}"))
+        .collect();
+    sets.extend(user.iter().cloned());
+    sets
+}
+
 /// A `KEY=VALUE` override as [`override_run_text`] takes it: the value is a TOML literal
 /// (`20`, `false`, `"none"`, `[8, 8]`) or a bare word taken as a string.
 pub fn parse_override(o: &str) -> Result<(String, toml_edit::Value), OverrideError> {
@@ -177,5 +198,22 @@ fn check_finite(ctx: &Ctx<'_>, v: &toml::Value, path: &mut String) -> Result<(),
             Ok(())
         }
         _ => Ok(()),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_default_gives_way_to_the_user_s_key_and_the_user_s_come_last() {
+        let d = [("k", "50"), ("pixel_samples", "8")];
+        let user = vec![" k =20".to_string(), "eye_samples=4".to_string()];
+        assert_eq!(
+            with_defaults(&d, &user),
+            vec!["pixel_samples=8", " k =20", "eye_samples=4"]
+        );
+        assert_eq!(with_defaults(&d, &[]), vec!["k=50", "pixel_samples=8"]);
+        assert_eq!(with_defaults(&[], &user), user);
     }
 }

@@ -25,7 +25,9 @@ mod run;
 mod types;
 
 pub use error::{OverrideError, SceneError, SceneErrorKind};
-pub use load::{load, load_with_run_overrides, override_run_text, parse, parse_override};
+pub use load::{
+    load, load_with_run_overrides, override_run_text, parse, parse_override, with_defaults,
+};
 pub use run::{IcScope, PixelFilter, Reorder, RunParams};
 pub use types::{Camera, Light, Material, MaterialKind, Object, ObjectShape, Quad, Scene};
 

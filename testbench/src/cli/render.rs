@@ -87,21 +87,8 @@ pub const RENDER_DEFAULTS: &[(&str, &str)] = &[
 /// The `--set`s a render runs with: [`RENDER_DEFAULTS`] unless `chapter`, then the user's
 /// (a key set twice: the last one wins, so the user's replace the defaults).
 pub fn effective_sets(user: &[String], chapter: bool) -> Vec<String> {
-    let mut sets: Vec<String> = if chapter {
-        Vec::new()
-    } else {
-        RENDER_DEFAULTS
-            .iter()
-            .filter(|(k, _)| {
-                !user
-                    .iter()
-                    .any(|s| s.split('=').next().map(str::trim) == Some(*k))
-            })
-            .map(|(k, v)| format!("{k}={v}"))
-            .collect()
-    };
-    sets.extend(user.iter().cloned());
-    sets
+    let defaults = if chapter { &[][..] } else { RENDER_DEFAULTS };
+    scene::with_defaults(defaults, user)
 }
 
 /// The scene at `path` with its `[run]` overrides and image size applied; warnings printed.

@@ -315,12 +315,7 @@ fn run_group(
 pub fn cosim_frame(a: &FrameArgs) -> Result<ExitCode> {
     check_flags(a)?;
     // The frame's defaults, then the user's overrides (a key set twice: the last one wins).
-    let mut sets: Vec<String> = FRAME_DEFAULTS
-        .iter()
-        .filter(|(k, _)| !a.set.iter().any(|s| s.split('=').next() == Some(*k)))
-        .map(|(k, v)| format!("{k}={v}"))
-        .collect();
-    sets.extend(a.set.iter().cloned());
+    let sets = pm_model::scene::with_defaults(FRAME_DEFAULTS, &a.set);
     let mut scene = pm_model::scene::load_with_run_overrides(&a.scene, &sets)
         .map_err(|e| Error::Model(e.into()))?;
     let size = a.size.as_deref().unwrap_or(DEFAULT_SIZE);
