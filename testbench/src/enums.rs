@@ -222,6 +222,11 @@ pub(crate) fn stem(path: &Path) -> String {
         .unwrap_or_default()
 }
 
+/// This checkout's `rtl/`, where the binary was built from.
+pub fn default_rtl() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../rtl")
+}
+
 /// Every enum type of the `.sv` files of `dir` (sorted by name).
 pub fn read_dir(dir: &Path) -> Result<Vec<EnumType>, Error> {
     read(&sources(dir)?)

@@ -108,6 +108,24 @@ fn tokens(text: &str) -> Vec<&str> {
     out
 }
 
+/// The RTL's enum types and instantiations: what names a wave's state registers.
+#[derive(Clone, Debug, Default)]
+pub struct StateNames {
+    pub enums: Vec<EnumType>,
+    pub inst: Instances,
+}
+
+impl StateNames {
+    /// Read from the `.sv` files of `dir`.
+    pub fn of_rtl(dir: &Path) -> Result<Self, Error> {
+        let sources = crate::enums::sources(dir)?;
+        Ok(Self {
+            enums: crate::enums::read(&sources)?,
+            inst: instances(&sources),
+        })
+    }
+}
+
 /// One trace of the save file.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Trace {
@@ -140,26 +158,7 @@ pub fn traces(
     while let Some((sref, parents)) = stack.pop() {
         let scope: &wellen::Scope = h.get(sref);
         let name = scope.name(h);
-        let here: BTreeSet<String> = if parents.is_empty() {
-            // The top: `TOP` holds the ports, `TOP.<top>` the module itself.
-            inst.modules
-                .iter()
-                .filter(|m| *m == name)
-                .cloned()
-                .collect()
-        } else {
-            let inner: BTreeSet<String> = parents
-                .iter()
-                .filter_map(|p| inst.by_name.get(&(p.clone(), name.to_string())))
-                .flatten()
-                .cloned()
-                .collect();
-            if inner.is_empty() {
-                parents.clone() // a generate block
-            } else {
-                inner
-            }
-        };
+        let here = scope_modules(&parents, name, inst);
         for v in scope.vars(h) {
             let var: &wellen::Var = h.get(v);
             let full = match var.index() {
@@ -169,7 +168,7 @@ pub fn traces(
                 _ => var.full_name(h),
             };
             let top_port = parents.is_empty() && here.is_empty();
-            let filter = filter_of(var.name(h), var.length().unwrap_or(0), &here, enums);
+            let filter = enum_of(var.name(h), var.length().unwrap_or(0), &here, enums);
             if top_port || filter.is_some() {
                 out.push(Trace {
                     name: full,
@@ -184,9 +183,35 @@ pub fn traces(
     Ok(out)
 }
 
+/// The modules a wave scope named `name` may be, inside a scope that may be `parents` (empty:
+/// a top scope, `TOP` holding the ports or `TOP.<top>` the module itself): the modules
+/// instantiated under that name in any of the parents, or the parents themselves for a scope
+/// no instantiation names (a generate block).
+pub fn scope_modules(parents: &BTreeSet<String>, name: &str, inst: &Instances) -> BTreeSet<String> {
+    if parents.is_empty() {
+        return inst
+            .modules
+            .iter()
+            .filter(|m| *m == name)
+            .cloned()
+            .collect();
+    }
+    let inner: BTreeSet<String> = parents
+        .iter()
+        .filter_map(|p| inst.by_name.get(&(p.clone(), name.to_string())))
+        .flatten()
+        .cloned()
+        .collect();
+    if inner.is_empty() {
+        parents.clone()
+    } else {
+        inner
+    }
+}
+
 /// The one enum type that a module of `modules` declares signal `name` (an unpacked array's
 /// `[k]` dropped) with, of `width` bits.
-fn filter_of<'a>(
+pub fn enum_of<'a>(
     name: &str,
     width: u32,
     modules: &BTreeSet<String>,

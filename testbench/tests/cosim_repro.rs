@@ -275,6 +275,86 @@ fn fst_files_hold_what_the_vcds_hold() {
             moving += (w.len() > 1) as usize;
         }
         assert!(moving > 5, "{side}: only {moving} signals change");
+        fst_names_the_states(&fst, side);
     }
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The FST's state registers carry the RTL's enum tables, read back by `wellen`: the top's
+/// `phase_q` its `phase_e` (literals in declaration order, values in binary), and each
+/// sub-block's 3-bit `state_q` its own module's `state_e`; a packet port none.
+fn fst_names_the_states(fst: &Path, side: &str) {
+    let w = wellen::simple::read(fst).unwrap_or_else(|e| panic!("{}: {e}", fst.display()));
+    let h = w.hierarchy();
+    let table = |suffix: &str| -> Option<(String, Vec<(String, String)>)> {
+        let v = h
+            .iter_vars()
+            .find(|v| v.full_name(h).ends_with(suffix))
+            .unwrap_or_else(|| panic!("{side}: no {suffix}"));
+        v.enum_type(h).map(|(n, m)| {
+            let m = m
+                .iter()
+                .map(|(a, b)| (a.to_string(), b.to_string()))
+                .collect();
+            (n.to_string(), m)
+        })
+    };
+    let (name, map) = table("pm_controller.phase_q").expect("phase_q has no enum table");
+    assert_eq!(name, "pm_controller::phase_e", "{side}");
+    assert_eq!(map.len(), 10, "{side}: {map:?}");
+    assert_eq!(map[0], ("0000".into(), "PhWait".into()), "{side}");
+    assert_eq!(map[6], ("0110".into(), "PhSend".into()), "{side}");
+    for (sig, module, first) in [
+        ("u_fg_dir.state_q", "pm_ctrl_fg_dir", "StIdle"),
+        ("u_irr_cache.state_q", "pm_ctrl_irr_cache", ""),
+        ("u_is_table.state_q", "pm_ctrl_is_table", ""),
+    ] {
+        let (name, map) = table(sig).unwrap_or_else(|| panic!("{side}: {sig} has no table"));
+        assert_eq!(name, format!("{module}::state_e"), "{side}: {sig}");
+        assert!(map.iter().all(|(v, _)| v.len() == 3), "{side}: {map:?}");
+        if !first.is_empty() {
+            assert_eq!(map[0].1, first, "{side}: {sig}");
+        }
+    }
+    assert!(table("cfg_bins_i").is_none(), "{side}");
+    gtkwave_reads_the_tables(fst, side);
+}
+
+/// GTKWave's own reader (`fst2vcd -e`, which prints FST attributes as `$attrbegin`) finds the
+/// top's table and a reference to it right before `phase_q`. Without GTKWave the check says so
+/// and is skipped, unless `PMSIM_REQUIRE_GTKWAVE=1` (CI sets it).
+fn gtkwave_reads_the_tables(fst: &Path, side: &str) {
+    let out = match std::process::Command::new("fst2vcd")
+        .arg("-e")
+        .arg(fst)
+        .output()
+    {
+        Ok(o) => o,
+        Err(e) => {
+            assert!(
+                std::env::var("PMSIM_REQUIRE_GTKWAVE").as_deref() != Ok("1"),
+                "PMSIM_REQUIRE_GTKWAVE=1 but fst2vcd does not run: {e}"
+            );
+            eprintln!("fst2vcd not found (GTKWave): the FST tables are checked by wellen only");
+            return;
+        }
+    };
+    assert!(out.status.success(), "fst2vcd {}: {:?}", fst.display(), out);
+    let text = String::from_utf8_lossy(&out.stdout);
+    let lines: Vec<&str> = text.lines().collect();
+    let table = lines
+        .iter()
+        .find(|l| l.starts_with("$attrbegin misc 07 pm_controller::phase_e 10 PhWait PhRd "))
+        .unwrap_or_else(|| panic!("{side}: GTKWave finds no phase_e table"));
+    assert!(table.contains(" 0110 0111 1000 1001 "), "{side}: {table}");
+    let handle = table.split(' ').nth_back(1).unwrap();
+    let var = lines
+        .iter()
+        .position(|l| l.starts_with("$var ") && l.contains(" phase_q "))
+        .unwrap_or_else(|| panic!("{side}: no phase_q"));
+    assert_eq!(
+        lines[var - 1],
+        format!("$attrbegin misc 07 \"\" {handle} $end"),
+        "{side}: phase_q's reference"
+    );
 }

@@ -30,10 +30,7 @@ pub struct Args {
     pub save_file: Vec<PathBuf>,
 }
 
-/// This checkout's `rtl/`, where the binary was built from.
-pub fn default_rtl() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../rtl")
-}
+pub use pm_testbench::enums::default_rtl;
 
 pub fn run(a: &Args) -> Result<ExitCode> {
     let dir = a.rtl.clone().unwrap_or_else(default_rtl);

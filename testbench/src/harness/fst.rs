@@ -9,11 +9,14 @@
 //! Partners: `harness/vcd.rs` (the VCD writers and [`crate::harness::vcd::WaveArgs`]), the test
 //! `testbench/tests/cosim_repro.rs` (FST files read back by an independent reader, `wellen`).
 
+use crate::enums::EnumType;
 use crate::error::Error;
+use crate::gtkw::{self, StateNames};
+use crate::harness::fst_attr;
 use fst_writer::{
     FstFileType, FstInfo, FstScopeType, FstSignalId, FstSignalType, FstVarDirection, FstVarType,
 };
-use std::collections::HashMap;
+use std::collections::{BTreeSet, HashMap};
 use std::fs::File;
 use std::io::BufReader;
 use std::path::{Path, PathBuf};
@@ -83,42 +86,58 @@ struct Sig {
 
 type Header = fst_writer::FstHeaderWriter<std::io::BufWriter<File>>;
 
-fn declare(
-    items: &[ScopeItem],
-    out: &mut Header,
-    sigs: &mut HashMap<IdCode, Sig>,
-) -> fst_writer::Result<()> {
-    for item in items {
-        match item {
-            ScopeItem::Scope(s) => {
-                out.scope(&s.identifier, "", scope_type(s.scope_type))?;
-                declare(&s.items, out, sigs)?;
-                out.up_scope()?;
+/// Where a declaration is: the modules its scope may be, for the enum types of its signals.
+struct Declare<'w, 'n> {
+    out: &'w mut Header,
+    sigs: &'w mut HashMap<IdCode, Sig>,
+    names: Option<&'n StateNames>,
+    /// The enum type of each variable record, in the order declared ([`fst_attr`]).
+    types: Vec<Option<&'n EnumType>>,
+}
+
+impl Declare<'_, '_> {
+    fn items(&mut self, items: &[ScopeItem], here: &BTreeSet<String>) -> fst_writer::Result<()> {
+        for item in items {
+            match item {
+                ScopeItem::Scope(s) => {
+                    self.out
+                        .scope(&s.identifier, "", scope_type(s.scope_type))?;
+                    let inner = match self.names {
+                        Some(n) => gtkw::scope_modules(here, &s.identifier, &n.inst),
+                        None => BTreeSet::new(),
+                    };
+                    self.items(&s.items, &inner)?;
+                    self.out.up_scope()?;
+                }
+                ScopeItem::Var(v) => {
+                    // A VCD code shared by several names (a port seen at two levels) is one FST
+                    // signal with aliases.
+                    let alias = self.sigs.get(&v.code).map(|s| s.id);
+                    let name = match &v.index {
+                        Some(i) => format!("{} {i}", v.reference),
+                        None => v.reference.clone(),
+                    };
+                    let id = self.out.var(
+                        name,
+                        FstSignalType::bit_vec(v.size),
+                        var_type(v.var_type),
+                        FstVarDirection::Implicit,
+                        alias,
+                    )?;
+                    self.sigs.entry(v.code).or_insert(Sig {
+                        id,
+                        width: v.size as usize,
+                    });
+                    let names = self.names;
+                    self.types.push(
+                        names.and_then(|n| gtkw::enum_of(&v.reference, v.size, here, &n.enums)),
+                    );
+                }
+                _ => {}
             }
-            ScopeItem::Var(v) => {
-                // A VCD code shared by several names (a port seen at two levels) is one FST
-                // signal with aliases.
-                let alias = sigs.get(&v.code).map(|s| s.id);
-                let name = match &v.index {
-                    Some(i) => format!("{} {i}", v.reference),
-                    None => v.reference.clone(),
-                };
-                let id = out.var(
-                    name,
-                    FstSignalType::bit_vec(v.size),
-                    var_type(v.var_type),
-                    FstVarDirection::Implicit,
-                    alias,
-                )?;
-                sigs.entry(v.code).or_insert(Sig {
-                    id,
-                    width: v.size as usize,
-                });
-            }
-            _ => {}
         }
+        Ok(())
     }
-    Ok(())
 }
 
 fn char_of(v: Value) -> u8 {
@@ -148,8 +167,9 @@ fn widen(v: &[u8], width: usize, buf: &mut Vec<u8>) -> Option<()> {
 }
 
 /// Rewrite `vcd` as the FST `fst` (same folder and stem, `.fst`), removing the VCD once the FST
-/// is complete. Returns the FST's path.
-pub fn convert(vcd: &Path) -> Result<PathBuf, Error> {
+/// is complete; with `names`, every state register holding an RTL enum type carries its type's
+/// table ([`fst_attr`]). Returns the FST's path.
+pub fn convert(vcd: &Path, names: Option<&StateNames>) -> Result<PathBuf, Error> {
     let fst = vcd.with_extension("fst");
     let f = File::open(vcd).map_err(Error::path("reading", vcd.to_path_buf()))?;
     let mut p = vcd::Parser::new(BufReader::new(f));
@@ -172,7 +192,14 @@ pub fn convert(vcd: &Path) -> Result<PathBuf, Error> {
         },
     )
     .map_err(werr)?;
-    declare(&h.items, &mut out, &mut sigs).map_err(werr)?;
+    let mut d = Declare {
+        out: &mut out,
+        sigs: &mut sigs,
+        names,
+        types: Vec::new(),
+    };
+    d.items(&h.items, &BTreeSet::new()).map_err(werr)?;
+    let types = d.types;
     let mut body = out.finish().map_err(werr)?;
     let mut buf = Vec::new();
     // An FST's first block starts at time 0 (fst-writer): a VCD that starts later (a span)
@@ -213,21 +240,31 @@ pub fn convert(vcd: &Path) -> Result<PathBuf, Error> {
         body.signal_change(s.id, &buf).map_err(werr)?;
     }
     body.finish().map_err(werr)?;
+    fst_attr::add_enum_tables(&fst, &types)?;
     std::fs::remove_file(vcd).map_err(Error::path("removing", vcd.to_path_buf()))?;
     Ok(fst)
 }
 
 /// The files of a run as the user asked for them: with `fst`, each VCD rewritten as FST (a
-/// file that was never opened, e.g. a span past the run's end, is left out).
+/// file that was never opened, e.g. a span past the run's end, is left out), its state
+/// registers named by the enum types of this checkout's RTL ([`crate::enums::default_rtl`]; if
+/// that cannot be read, the FST is written without them and a warning says why).
 pub fn as_asked(files: Vec<PathBuf>, fst: bool) -> Result<Vec<PathBuf>, Error> {
     if !fst {
         return Ok(files);
     }
+    let names = match StateNames::of_rtl(&crate::enums::default_rtl()) {
+        Ok(n) => Some(n),
+        Err(e) => {
+            eprintln!("warning: FST files written without state names: {e}");
+            None
+        }
+    };
     files
         .into_iter()
         .filter(|f| f.exists())
         .map(|f| match f.extension() {
-            Some(e) if e == "vcd" => convert(&f),
+            Some(e) if e == "vcd" => convert(&f, names.as_ref()),
             _ => Ok(f),
         })
         .collect()

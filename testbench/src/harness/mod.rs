@@ -4,6 +4,7 @@
 
 pub mod diverge;
 pub mod fst;
+pub mod fst_attr;
 pub mod lockstep;
 pub mod report;
 pub mod repro;
