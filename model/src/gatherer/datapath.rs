@@ -93,7 +93,23 @@ pub fn dir_q14(d: QDir) -> [i32; 3] {
 
 /// A photon record's 7 + 7-bit direction code in Q1.14: the same ROM and rounding as
 /// [`dir_q14`] at `theta = t pi / 128`, `phi = p 2 pi / 128` (ROM angles `32 t`, `64 p`, exact).
+///
+/// Read from a table of all 2^14 codes filled from [`photon_dir_q14_computed`] (the kNN's
+/// front-facing check asks for it at every record examined; computing it there was a tenth of
+/// a render's time). The components lie in `-16384..=16384`, so the table holds them as `i16`.
 pub fn photon_dir_q14(theta7: u8, phi7: u8) -> [i32; 3] {
+    static TABLE: OnceLock<Vec<[i16; 3]>> = OnceLock::new();
+    let t = TABLE.get_or_init(|| {
+        (0..1u32 << 14)
+            .map(|i| photon_dir_q14_computed((i >> 7) as u8, i as u8 & 0x7f).map(|c| c as i16))
+            .collect()
+    });
+    let i = (usize::from(theta7 & 0x7f) << 7) | usize::from(phi7 & 0x7f);
+    t[i].map(i32::from)
+}
+
+/// [`photon_dir_q14`] computed: the ROM's sines and cosines, products rounded once.
+pub fn photon_dir_q14_computed(theta7: u8, phi7: u8) -> [i32; 3] {
     let [st, ct, sp, cp] = photon_angles_q14(theta7, phi7);
     [mul_q14(st, cp), mul_q14(st, sp), ct]
 }
@@ -334,6 +350,19 @@ pub fn ravg(list: &[Neighbour]) -> Fp16 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_photon_direction_table_is_the_computation_for_every_code() {
+        for t in 0..=255u8 {
+            for p in 0..=255u8 {
+                assert_eq!(
+                    photon_dir_q14(t, p),
+                    photon_dir_q14_computed(t, p),
+                    "{t} {p}"
+                );
+            }
+        }
+    }
 
     #[test]
     fn rom_is_a_quarter_wave() {

@@ -9,8 +9,10 @@ use crate::gatherer::packets::IsRavgResult;
 use crate::num::{Fp16, QDir};
 use crate::packet::PixelOffset;
 use crate::params::Params;
-use crate::photon_map::knn::{gather, IntNormal, Neighbour, NormalCheck, Pruning, Query};
-use crate::photon_map::MapView;
+use crate::photon_map::knn::{
+    gather_with, IntNormal, Neighbour, NodeReader, NormalCheck, Pruning, Query,
+};
+use crate::photon_map::{MapView, PhotonError, Record};
 use glam::DVec3;
 
 /// Work done by gathers of one kind.
@@ -61,6 +63,32 @@ pub struct ImageMap<'a> {
     pub max_radius: u32,
     /// The finish's per-map constant `power_scale / (pi step^2)`.
     pub scale: FinishScale,
+    /// The image's records decoded once (`None` where a record does not decode): a render's
+    /// gathers read each record hundreds of times, and decoding it every time was a fifth of
+    /// the render's time. The same records as `view.record`, so the same answers.
+    decoded: Decoded<'a>,
+}
+
+/// [`MapView`] with its records decoded in advance; an undecodable record is read from the view
+/// again, so the error is the view's.
+struct Decoded<'a> {
+    view: MapView<'a>,
+    records: Vec<Option<Record>>,
+}
+
+impl NodeReader for Decoded<'_> {
+    fn node_count(&self) -> u64 {
+        self.records.len() as u64
+    }
+    fn read(&self, node: u64) -> Result<Record, PhotonError> {
+        match node
+            .checked_sub(1)
+            .and_then(|i| self.records.get(i as usize))
+        {
+            Some(Some(r)) => Ok(*r),
+            _ => self.view.record(node),
+        }
+    }
 }
 
 impl<'a> ImageMap<'a> {
@@ -71,11 +99,13 @@ impl<'a> ImageMap<'a> {
             .ceil()
             .clamp(1.0, u32::MAX as f64);
         let scale = FinishScale::new(view.power_scale(), view.frame().step())?;
+        let records = (1..=view.len()).map(|i| view.record(i).ok()).collect();
         Ok(ImageMap {
             view,
             k,
             max_radius: steps as u32,
             scale,
+            decoded: Decoded { view, records },
         })
     }
 }
@@ -102,7 +132,7 @@ impl ImageMap<'_> {
         stats: &mut GatherStats,
     ) -> (Vec<Neighbour>, u64) {
         let q = self.query(x, n);
-        match gather(&self.view, &q) {
+        match gather_with(&self.decoded, &q) {
             Ok(r) => {
                 stats.record(
                     r.counters.photons_examined,
