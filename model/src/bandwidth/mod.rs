@@ -13,10 +13,12 @@
 
 pub mod cache;
 pub mod order;
+pub mod requests;
 
 pub use crate::gatherer::queues::{HashedQueues, QueueStats};
 pub use cache::{CacheConfig, CacheError, CacheStats, SetAssocCache};
 pub use order::{Order, QueueGeometry};
+pub use requests::{job_trace, Job, JobTrace};
 
 use crate::gatherer::functional::ImageMap;
 use crate::num::{QDir, QPos};
