@@ -1,6 +1,6 @@
 //! Issue 11, "agreement with the cycle-accurate gatherer": on a recorded tile, the photon-map
 //! bytes the gatherer fetches (`bytes_o` of `pm_photon_gatherer`) against the functional
-//! bandwidth study's count (`pm_model::bandwidth`) for the same served order, map image (heap
+//! bandwidth study's count (`pm_model::bandwidth`) for the same served order, map images (heap
 //! layout) and cache geometry (`params::CACHE_*`, the study's `CacheConfig::default()`).
 //!
 //! The gatherer runs as its cycle model alone (`PhotonGatherer<PgProcessor>`, the `Dram` at its
@@ -8,62 +8,70 @@
 //! every cycle, `bytes_o` included (`tests/photon_gatherer.rs`, `pmsim cosim gatherer`), so its
 //! figures at the Verilated shape (4 processors x 32 threads, 64 KiB) are the RTL's; the other
 //! shapes (1 x 1, a larger cache, below) exist only as models (the RTL's `NumProc` and `Threads`
-//! parameters; `PhotonGatherer::with_cache`). Only the tile's final gathers (`rc_to_pg`) are
-//! fed, as the study counts only those (IS/Ravg and caustic requests would share the cache);
-//! every result is still checked by the scoreboard against the functional gatherer. Observed each cycle: the final-gather jobs in the order the
-//! dispatch hands them to the processors (the served order) and the processor each goes to,
-//! every record read the cache takes from a processor port (port, thread, address), in the
-//! order it takes them, and the cache's event log (lookups in S1, line fills).
+//! parameters; `PhotonGatherer::with_cache`). The tile is fed as `pmsim cosim gatherer` feeds a
+//! recorded tile: its final gathers (`rc_to_pg`) and the controller's caustic and IS/Ravg
+//! requests (`ctrl_to_pg`), which share the cache (the caustic map lies after the global one,
+//! `RecordMemory::unified`); every result is checked by the scoreboard against the functional
+//! gatherer. Fed so (both streams at once), the selector's final-gather priority serves every
+//! request after the tile's last final gather; as built the tile is also fed with its requests
+//! first (the recording's order within a tile, as the controller emits them in a frame), where
+//! they run beside the first final gathers, and its final gathers alone (the study's own
+//! scope). Observed each cycle: the jobs of every kind in the order the dispatch hands them to the processors
+//! (the served order) and the processor each goes to, every record read the cache takes from a
+//! processor port (port, thread, address), in the order it takes them, and the cache's event
+//! log (lookups in S1, line fills).
 //!
 //! Asserted:
-//! - records: each gather's reads on its thread (a read of the root starts a thread's next
-//!   gather) contain the study's trace of that gather (`bandwidth::gather_trace`) in order, and
-//!   equal it on at least the first k reads. They are not always equal: the processor's bound
-//!   (the k-th distance) is updated when the insertion reaches the bank of list position k - 1,
-//!   several cycles after the record's check, so a stack entry popped meanwhile is checked
-//!   against the previous, larger bound and may be read (with the near path below it) where the
-//!   functional search culls it; until k photons are held the bound is the maximum radius on
-//!   both sides. Asserted too: a gather's first extra read is a far child (popped), its parent
-//!   read on both sides. The lists and results are the same (the scoreboard); about 0.17 % more
-//!   records are read;
+//! - records, per kind: each gather's reads on its thread (a read of a map's root starts a
+//!   thread's next gather) contain the study's trace of that job (`bandwidth::job_trace`: final
+//!   gathers and IS/Ravg requests search the global map alike, caustic requests the caustic
+//!   map) in order, and equal it on at least the first k reads. They are not always equal: the
+//!   processor's bound (the k-th distance) is updated when the insertion reaches the bank of
+//!   list position k - 1, several cycles after the record's check, so a stack entry popped
+//!   meanwhile is checked against the previous, larger bound and may be read (with the near
+//!   path below it) where the functional search culls it; until k photons are held the bound
+//!   is the maximum radius on both sides. Asserted too: a gather's first extra read is a far
+//!   child (popped), its parent read on both sides. The lists and results are the same (the
+//!   scoreboard); about 0.2 % more records are read;
 //! - bytes, exact: the study's cache (`SetAssocCache`) fed the access sequence the gatherer's
 //!   cache saw, with its timing (each lookup where the RTL's S1 decided it, each line written
 //!   when it arrived from memory), takes the same decision at every lookup and fill, and its
 //!   fills x 64 equal `bytes_o` and the bytes the memory served;
 //! - bytes, no concurrency, exact: with one processor of one thread (one read outstanding, the
-//!   gathers one after another, each miss's line written before the next read) `bytes_o` equals
+//!   jobs one after another, each miss's line written before the next read) `bytes_o` equals
 //!   the one-at-a-time replay of the gatherer's own reads through the study's cache;
-//! - bytes, a cache that holds the whole image (model only: `PhotonGatherer::with_cache`),
-//!   exact: nothing is evicted, so the gatherer fetches each line it reads once (its
-//!   compulsory bytes), whatever the concurrency, and the study its own;
+//! - bytes, a cache that holds the whole memory (both images; model only:
+//!   `PhotonGatherer::with_cache`), exact: nothing is evicted, so the gatherer fetches each
+//!   line it reads once (its compulsory bytes), whatever the concurrency, and the study its own;
 //! - as built (4 x 32 concurrent traversals), the study's one-gather-at-a-time count of the
-//!   same served order (`bandwidth::replay`) is lower (0.78 x on the Cornell tile): the reads of
-//!   128 traversals interleave, so the lines of one gather are evicted by the others' before
-//!   it comes back to them. Every count lies between the compulsory bytes and 64 bytes per
-//!   record read. Printed beside it: the same interleaved reads with every miss filled at once
-//!   (separates the interleaving from the fill latency), the one-FIFO (arrival) order and the
-//!   study's lazy hashed-queue order of the tile. Figures in docs/bandwidth.md, "Agreement with
-//!   the cycle-accurate gatherer".
+//!   same served order is lower (about 0.78 x on the Cornell tile): the reads of 128 traversals
+//!   interleave, so the lines of one gather are evicted by the others' before it comes back to
+//!   them. Every count lies between the compulsory bytes and 64 bytes per record read. Printed
+//!   beside it: the same interleaved reads with every miss filled at once (separates the
+//!   interleaving from the fill latency), and, for the final gathers, the study's own
+//!   `bandwidth::replay` of them alone, its one-FIFO (arrival) order and its lazy hashed-queue
+//!   order. Figures in docs/bandwidth.md, "Agreement with the cycle-accurate gatherer".
 //!
-//! With Verilator, the RTL runs the Cornell tile once in lockstep too and must fetch the model's
-//! bytes (the same run, cycle for cycle).
+//! With Verilator, the RTL runs the Cornell tile (final gathers and IS/Ravg requests) once in
+//! lockstep too and must fetch the model's bytes (the same run, cycle for cycle).
 //!
-//! Deterministic (seed 1 unless `PM_SEED`); no wall-clock assertion. About 35 s in the `ci`
-//! profile (about 9 s per scene model-only, 20 s for the lockstep run).
+//! Deterministic (seed 1 unless `PM_SEED`); no wall-clock assertion.
 
 use bitvec::prelude::*;
-use pm_model::bandwidth::{self, CacheConfig, FgQuery, SetAssocCache};
-use pm_model::gatherer::functional::ImageMap;
+use pm_model::bandwidth::{self, CacheConfig, FgQuery, Job, JobTrace, SetAssocCache};
+use pm_model::controller::packets::GatherRequest;
+use pm_model::gatherer::functional::{Gatherer, ImageMap};
+use pm_model::gatherer::memory::RecordMemory;
 use pm_model::hw::pg_cache::{CacheEvent, CacheGeometry};
 use pm_model::hw::pg_processor::PgProcessor;
 use pm_model::hw::pg_processor::ProcessorPorts;
-use pm_model::hw::pg_queues::{JobKind, RC_FG_HIT_W};
+use pm_model::hw::pg_queues::{JobKind, PG_REQ_W, RC_FG_HIT_W};
 use pm_model::hw::photon_gatherer::GathererPorts;
 use pm_model::hw::photon_gatherer::PhotonGatherer;
 use pm_model::num::QDir;
-use pm_model::packet::decode;
+use pm_model::packet::{decode, Family};
 use pm_model::params::{Params, QUEUE_SLOTS};
-use pm_model::photon_map::MapView;
+use pm_model::photon_map::{MapKind, MapView};
 use pm_model::ray_caster::packets::FgHit;
 use pm_model::render::driver::{self, Quiet};
 use pm_model::render::streams::Recording;
@@ -73,6 +81,7 @@ use pm_model::sim::{get_bits, CycleModel};
 use pm_testbench::cosim::gatherer::{real_setup_of, tiles_of};
 use pm_testbench::harness::lockstep::Stimulus;
 use pm_testbench::stim::photon_gatherer::{GathererCfg, GathererStim, Tile};
+use std::collections::BTreeSet;
 use std::path::Path;
 use std::rc::Rc;
 
@@ -80,10 +89,84 @@ fn seed() -> u64 {
     pm_model::sampling::seed_from_env(module_path!(), 1)
 }
 
+/// The job kinds, in `JobKind` order (the index of [`kind`]).
+const KINDS: [&str; 3] = ["final gather", "caustic", "IS/Ravg"];
+
+fn kind(j: &Job) -> usize {
+    match j {
+        Job::FinalGather(_) => JobKind::FinalGather as usize,
+        Job::Caustic(_) => JobKind::Caustic as usize,
+        Job::IsRavg(_) => JobKind::IsRavg as usize,
+    }
+}
+
+/// Where the maps lie in the gatherer's memory, as `real_setup` lays them out
+/// (`RecordMemory::unified`: the global image at 0, the caustic one at the next 4 KiB).
+#[derive(Clone, Copy, Debug)]
+struct Memory {
+    caustic_base: Option<u32>,
+    /// Bytes from 0 to the end of the last image.
+    bytes: usize,
+}
+
+impl Memory {
+    fn of(rec: &Recording) -> Memory {
+        let c = rec.maps.get("caustic").map(|c| c.as_slice());
+        let (v, base) = RecordMemory::unified(&rec.maps["global"], c);
+        Memory {
+            caustic_base: c.map(|_| base),
+            bytes: v.len(),
+        }
+    }
+
+    fn base(&self, m: MapKind) -> u32 {
+        match m {
+            MapKind::Indirect => 0,
+            MapKind::Caustic => self.caustic_base.expect("a caustic map"),
+        }
+    }
+
+    fn is_caustic(&self, addr: u32) -> bool {
+        self.caustic_base.is_some_and(|b| addr >= b)
+    }
+
+    /// Byte address of node `node` of map `m`.
+    fn address(&self, m: MapKind, node: u32) -> u32 {
+        self.base(m) + bandwidth::record_address(node) as u32
+    }
+
+    /// The node an address of map `m` holds.
+    fn node(&self, m: MapKind, addr: u32) -> u32 {
+        (addr - self.address(m, 1)) / 16 + 1
+    }
+
+    /// The roots' addresses: a read of one starts a gather.
+    fn roots(&self) -> Vec<u32> {
+        let mut r = vec![self.address(MapKind::Indirect, 1)];
+        if self.caustic_base.is_some() {
+            r.push(self.address(MapKind::Caustic, 1));
+        }
+        r
+    }
+}
+
+/// The functional gatherer over the recording's maps (the scoreboard's oracle's maps).
+fn gatherer_of(rec: &Recording) -> Gatherer<'_> {
+    fn map<'a>(b: &'a [u8], rec: &Recording) -> ImageMap<'a> {
+        let view = MapView::parse(b).unwrap();
+        ImageMap::new(view, rec.manifest.k as usize, rec.manifest.max_radius).unwrap()
+    }
+    Gatherer {
+        global: map(&rec.maps["global"], rec),
+        caustic: rec.maps.get("caustic").map(|c| map(c, rec)),
+        params: Params::HARDWARE,
+    }
+}
+
 /// What the gatherer's cycle model did on one tile.
 struct Observed {
-    /// Final-gather jobs in dispatch order, with the processor each went to.
-    served: Vec<(FgHit, usize)>,
+    /// Jobs in dispatch order, with the processor each went to.
+    served: Vec<(Job, usize)>,
     /// Record reads in the order the cache took them from the processor ports: (port = the
     /// processor, id = its thread, byte address).
     reads: Vec<(usize, usize, u32)>,
@@ -91,10 +174,12 @@ struct Observed {
     bytes_o: u64,
     /// Bytes the memory served.
     dram_bytes: u64,
-    /// The cache's log replayed into `SetAssocCache`: lookups, of them hits, and fills.
+    /// The cache's log replayed into `SetAssocCache`: lookups, of them hits, and fills (of
+    /// them, lines of the caustic map).
     lookups: u64,
     lookup_hits: u64,
     fills: u64,
+    caustic_fills: u64,
     cycles: u64,
 }
 
@@ -130,8 +215,9 @@ impl Shape {
     }
 }
 
-fn run_gatherer(rec: &Recording, tile: Tile, shape: Shape, seed: u64) -> Observed {
+fn run_gatherer(rec: &Recording, tiles: Vec<Tile>, shape: Shape, seed: u64) -> Observed {
     let setup = real_setup_of(rec).unwrap();
+    let mem = Memory::of(rec);
     let mut cfg = GathererCfg::new(seed);
     cfg.pg_cfg = setup.pg_cfg.clone();
     let mut m = PhotonGatherer::with_cache(
@@ -166,7 +252,7 @@ fn run_gatherer(rec: &Recording, tile: Tile, shape: Shape, seed: u64) -> Observe
     let mut stim = GathererStim::new(
         &ports,
         cfg,
-        Rc::new(vec![tile]),
+        Rc::new(tiles),
         setup.oracle.clone(),
         setup.image.clone(),
     );
@@ -185,6 +271,7 @@ fn run_gatherer(rec: &Recording, tile: Tile, shape: Shape, seed: u64) -> Observe
         lookups: 0,
         lookup_hits: 0,
         fills: 0,
+        caustic_fills: 0,
         cycles: 0,
     };
     let params = Params::HARDWARE;
@@ -196,9 +283,25 @@ fn run_gatherer(rec: &Recording, tile: Tile, shape: Shape, seed: u64) -> Observe
         let c = &m.core;
         let q = &c.queues.model;
         let ready = c.procs.iter().any(|p| pp.job_ready_o.bit(&p.out));
-        let job = (q.job_valid() && ready && q.job_kind() == JobKind::FinalGather).then(|| {
+        let job = (q.job_valid() && ready).then(|| {
             let v = q.job_bits().view_bits::<Lsb0>();
-            decode::<FgHit>(&v[..RC_FG_HIT_W], &params).expect("a served rc_fg_hit")
+            let (kind_q, job) = (
+                q.job_kind(),
+                match q.job_kind() {
+                    JobKind::FinalGather => Job::FinalGather(
+                        decode::<FgHit>(&v[..RC_FG_HIT_W], &params).expect("a served rc_fg_hit"),
+                    ),
+                    _ => GatherRequest::decode(&v[..PG_REQ_W], &params)
+                        .expect("a served pg_req")
+                        .into(),
+                },
+            );
+            assert_eq!(
+                kind(&job),
+                kind_q as usize,
+                "the word's type is the job's kind"
+            );
+            job
         });
         let cp = &c.cache.model.p;
         let taken = cp.req_valid_i.get(&c.cache.inp) & cp.req_ready_o.get(&c.cache.out);
@@ -212,11 +315,11 @@ fn run_gatherer(rec: &Recording, tile: Tile, shape: Shape, seed: u64) -> Observe
         }
         m.tick(&inp);
         // The edge drove `job_valid_i` of the processor the dispatch granted.
-        if let Some(hit) = job {
+        if let Some(job) = job {
             let k = (0..m.core.procs.len())
                 .find(|&k| pp.job_valid_i.bit(&m.core.procs[k].inp))
                 .expect("a served job went to a processor");
-            o.served.push((hit, k));
+            o.served.push((job, k));
         }
         for ev in m.core.cache.model.take_log() {
             match ev {
@@ -240,6 +343,7 @@ fn run_gatherer(rec: &Recording, tile: Tile, shape: Shape, seed: u64) -> Observe
                         "cycle {cycle}: fill {addr:#x}"
                     );
                     o.fills += 1;
+                    o.caustic_fills += u64::from(mem.is_caustic(addr));
                 }
             }
         }
@@ -275,37 +379,57 @@ fn is_subsequence(small: &[u32], big: &[u32]) -> bool {
     small.iter().all(|x| it.any(|y| y == x))
 }
 
-/// The gatherer's reads split into gathers: on each (processor, thread) a read of the root
-/// (node 1, the image's first record) starts the thread's next gather. Per processor, in the
-/// order of their first reads.
-fn segments(reads: &[(usize, usize, u32)], procs: usize) -> Vec<Vec<Vec<u32>>> {
-    let root = bandwidth::record_address(1) as u32;
+/// The gatherer's reads split into gathers: on each (processor, thread) a read of a root
+/// (node 1 of either map, its image's first record) starts the thread's next gather. Per
+/// processor, in the order of their first reads.
+fn segments(reads: &[(usize, usize, u32)], procs: usize, roots: &[u32]) -> Vec<Vec<Vec<u32>>> {
     let mut open: std::collections::BTreeMap<(usize, usize), usize> = Default::default();
     let mut segs: Vec<Vec<Vec<u32>>> = vec![Vec::new(); procs];
     for &(k, id, a) in reads {
-        if a == root {
+        if roots.contains(&a) {
             open.insert((k, id), segs[k].len());
             segs[k].push(Vec::new());
         }
-        let s = *open
-            .get(&(k, id))
-            .expect("a thread's first read is the root");
+        let s = *open.get(&(k, id)).expect("a thread's first read is a root");
         segs[k][s].push(a);
     }
     segs
 }
 
+/// Cache misses x line of the record reads `addrs`, in order, through an empty cache, per tag
+/// (`tags` of them).
+fn one_cache_by(
+    cache: CacheConfig,
+    tags: usize,
+    addrs: impl Iterator<Item = (usize, u32)>,
+) -> Vec<u64> {
+    let mut c: SetAssocCache = cache.build().unwrap();
+    let mut by = vec![0u64; tags];
+    for (t, a) in addrs {
+        let before = c.stats().misses;
+        c.access(a as u64);
+        by[t] += (c.stats().misses - before) * cache.line_bytes as u64;
+    }
+    by
+}
+
 /// Cache misses x line of the record reads `addrs`, in order, through an empty cache.
 fn one_cache(cache: CacheConfig, addrs: impl Iterator<Item = u32>) -> u64 {
-    let mut c: SetAssocCache = cache.build().unwrap();
-    for a in addrs {
-        c.access(a as u64);
-    }
-    c.stats().misses * cache.line_bytes as u64
+    one_cache_by(cache, 1, addrs.map(|a| (0, a)))[0]
+}
+
+/// Distinct lines x line of `addrs`.
+fn distinct_bytes(line: u64, addrs: impl Iterator<Item = u32>) -> u64 {
+    addrs
+        .map(|a| u64::from(a) / line)
+        .collect::<BTreeSet<_>>()
+        .len() as u64
+        * line
 }
 
 /// The first tile of a `size` x `size` render of `scene` with `overrides`, recorded
-/// (docs/streams.md): the recording and the tile's final gathers (its controller requests dropped).
+/// (docs/streams.md): the recording and the tile, its final gathers and controller requests
+/// (as `pm_testbench::cosim::gatherer` replays a tile).
 fn record(scene: &str, size: u32, overrides: &[&str]) -> (Recording, Tile) {
     let path = Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../scenes")
@@ -320,9 +444,7 @@ fn record(scene: &str, size: u32, overrides: &[&str]) -> (Recording, Tile) {
     let rec = pm_model::render::streams::read(&dir).unwrap_or_else(|e| panic!("{e}"));
     std::fs::remove_dir_all(&dir).ok();
     let mut tiles = tiles_of(&rec);
-    let mut tile = tiles.swap_remove(0);
-    tile.req.clear();
-    (rec, tile)
+    (rec, tiles.swap_remove(0))
 }
 
 /// What [`compare`] measured.
@@ -335,48 +457,64 @@ struct Figures {
     interleaved: u64,
 }
 
+/// One kind's jobs and the records they read.
+#[derive(Clone, Copy, Debug, Default)]
+struct KindFigures {
+    jobs: usize,
+    /// Jobs that search (final gathers that hit; requests with a map to search).
+    searching: usize,
+    study_records: u64,
+    records: u64,
+    /// Gathers that read more than the study's trace, and the most extra reads in one.
+    extra_gathers: usize,
+    max_extra: usize,
+}
+
 /// Run the gatherer of `shape` on `tile` and compare with the study; prints the figures.
-fn compare(scene: &str, rec: &Recording, tile: Tile, shape: Shape) -> Figures {
+fn compare(what: &str, rec: &Recording, tiles: Vec<Tile>, shape: Shape) -> Figures {
     let params = Params::HARDWARE;
-    let arrival: Vec<FgHit> = tile
-        .fg
+    let arrival: Vec<FgHit> = tiles
         .iter()
+        .flat_map(|t| &t.fg)
         .map(|w| decode(&w.view_bits::<Lsb0>()[..RC_FG_HIT_W], &params).unwrap())
         .collect();
+    let requests: usize = tiles.iter().map(|t| t.req.len()).sum();
 
-    let o = run_gatherer(rec, tile, shape, seed());
+    let t0 = std::time::Instant::now();
+    let o = run_gatherer(rec, tiles, shape, seed());
     assert_eq!(
         o.served.len(),
-        arrival.len(),
-        "every final gather served once"
+        arrival.len() + requests,
+        "every job served once"
     );
 
-    let view = MapView::parse(&rec.maps["global"]).unwrap();
+    let g = gatherer_of(rec);
+    let mem = Memory::of(rec);
     let k = rec.manifest.k as usize;
-    let map = ImageMap::new(view, k, rec.manifest.max_radius).unwrap();
     let cache = shape.study_cache();
     let line = cache.line_bytes as u64;
     let procs = shape.procs;
 
-    // (a) The records read, gather by gather: the study's trace of each served gather (record
-    // addresses, in read order), and the reads of the thread that ran it.
-    let traces: Vec<Option<Vec<u32>>> = o
+    // (a) The records read, job by job: the study's trace of each served job (record
+    // addresses in the gatherer's memory, in read order), and the reads of the thread that
+    // ran it.
+    let traces: Vec<Option<(MapKind, Vec<u32>)>> = o
         .served
         .iter()
-        .map(|(h, _)| {
-            h.hit.then(|| {
-                bandwidth::gather_trace(&map, h.y, h.f_p.n)
-                    .unwrap()
-                    .into_iter()
-                    .map(|n| bandwidth::record_address(n) as u32)
-                    .collect()
+        .map(|(j, _)| {
+            bandwidth::job_trace(&g, j).unwrap().map(|t: JobTrace| {
+                let a = t.nodes.iter().map(|&n| mem.address(t.map, n)).collect();
+                (t.map, a)
             })
         })
         .collect();
     let mut hw_traces: Vec<Option<Vec<u32>>> = vec![None; o.served.len()];
-    for (p, segs) in segments(&o.reads, procs).into_iter().enumerate() {
-        // The gathers dispatched to processor p that search, in dispatch order; each segment
-        // is the earliest one not yet matched whose study trace it contains in order (threads
+    for (p, segs) in segments(&o.reads, procs, &mem.roots())
+        .into_iter()
+        .enumerate()
+    {
+        // The jobs dispatched to processor p that search, in dispatch order; each segment is
+        // the earliest one not yet matched whose study trace it contains in order (threads
         // may issue their first reads out of dispatch order).
         let mut free: Vec<usize> = (0..o.served.len())
             .filter(|&j| o.served[j].1 == p && traces[j].is_some())
@@ -384,7 +522,7 @@ fn compare(scene: &str, rec: &Recording, tile: Tile, shape: Shape) -> Figures {
         for seg in segs {
             let at = free
                 .iter()
-                .position(|&j| is_subsequence(traces[j].as_ref().unwrap(), &seg))
+                .position(|&j| is_subsequence(&traces[j].as_ref().unwrap().1, &seg))
                 .unwrap_or_else(|| {
                     panic!(
                         "processor {p}: a gather of {} reads matches no job",
@@ -399,12 +537,14 @@ fn compare(scene: &str, rec: &Recording, tile: Tile, shape: Shape) -> Figures {
             free.len()
         );
     }
-    let (mut records, mut study_records, mut extra_gathers, mut max_extra) = (0u64, 0u64, 0, 0);
+    let mut kinds = [KindFigures::default(); 3];
     for (j, (t, hw)) in traces.iter().zip(&hw_traces).enumerate() {
-        let (Some(t), Some(hw)) = (t, hw) else {
+        let kf = &mut kinds[kind(&o.served[j].0)];
+        kf.jobs += 1;
+        let (Some((map, t)), Some(hw)) = (t, hw) else {
             assert!(
                 t.is_none() && hw.is_none(),
-                "gather {j}: a search on one side only"
+                "job {j}: a search on one side only"
             );
             continue;
         };
@@ -413,17 +553,17 @@ fn compare(scene: &str, rec: &Recording, tile: Tile, shape: Shape) -> Figures {
         let same = t.iter().zip(hw).take_while(|(a, b)| a == b).count();
         assert!(
             same == t.len() || same >= k,
-            "gather {j}: the reads differ after {same} of {} (k = {k})",
+            "job {j}: the reads differ after {same} of {} (k = {k})",
             t.len()
         );
         if same < hw.len() {
             // The first extra read is a far child, popped from the stack: a subtree the
             // functional search culled when it popped it, its parent read on both sides.
-            let node = |a: u32| (a - bandwidth::record_address(1) as u32) / 16 + 1;
+            let node = |a: u32| mem.node(*map, a);
             let first = node(hw[same]);
             assert!(
                 first > 1 && t[..same].iter().any(|&a| node(a) == first / 2),
-                "gather {j}: the first extra read (node {first}) is not a child of a node read"
+                "job {j}: the first extra read (node {first}) is not a child of a node read"
             );
             let parent_pos = t[..same]
                 .iter()
@@ -431,21 +571,25 @@ fn compare(scene: &str, rec: &Recording, tile: Tile, shape: Shape) -> Figures {
                 .unwrap();
             assert!(
                 parent_pos + 1 < same && node(t[parent_pos + 1]) != first,
-                "gather {j}: node {first} is a near child (read right after its parent)"
+                "job {j}: node {first} is a near child (read right after its parent)"
             );
         }
-        records += hw.len() as u64;
-        study_records += t.len() as u64;
+        kf.searching += 1;
+        kf.records += hw.len() as u64;
+        kf.study_records += t.len() as u64;
         if hw.len() > t.len() {
-            extra_gathers += 1;
-            max_extra = max_extra.max(hw.len() - t.len());
+            kf.extra_gathers += 1;
+            kf.max_extra = kf.max_extra.max(hw.len() - t.len());
         }
     }
+    let records: u64 = kinds.iter().map(|f| f.records).sum();
+    let study_records: u64 = kinds.iter().map(|f| f.study_records).sum();
     assert_eq!(
         records,
         o.reads.len() as u64,
         "every read belongs to a gather"
     );
+    assert_eq!(kinds[0].jobs, arrival.len(), "every final gather served");
 
     // (b) The gatherer's bytes: the study's cache fed the gatherer's timed access sequence
     // (checked decision by decision in `run_gatherer`).
@@ -456,65 +600,124 @@ fn compare(scene: &str, rec: &Recording, tile: Tile, shape: Shape) -> Figures {
     );
     assert_eq!(o.bytes_o, o.dram_bytes, "bytes_o = bytes the memory served");
 
-    // (c) The study's one-at-a-time counts, and the decomposition of the difference.
+    // (c) The study's one-at-a-time counts, and the decomposition of the difference. Each
+    // kind's share: the misses its own reads cause in the one-at-a-time replay.
+    let study_by_kind = one_cache_by(
+        cache,
+        KINDS.len(),
+        traces.iter().enumerate().flat_map(|(j, t)| {
+            let kd = kind(&o.served[j].0);
+            t.iter()
+                .flat_map(move |t| t.1.iter().map(move |&a| (kd, a)))
+        }),
+    );
+    let study_one: u64 = study_by_kind.iter().sum();
+    let study_addrs = || traces.iter().flatten().flat_map(|t| t.1.iter().copied());
+    let hw_one = one_cache(cache, hw_traces.iter().flatten().flatten().copied());
+    let interleaved = one_cache(cache, o.reads.iter().map(|r| r.2));
+    let compulsory = distinct_bytes(line, study_addrs());
+    // The final gathers alone through the study's own `replay` (its scope): served order,
+    // arrival order (one FIFO) and its lazy hashed queues on the arrival order.
+    let fg_only = |t: &(usize, &Option<(MapKind, Vec<u32>)>)| kind(&o.served[t.0].0) == 0;
+    let fg_addrs = || {
+        traces
+            .iter()
+            .enumerate()
+            .filter(fg_only)
+            .flat_map(|(_, t)| t.iter().flat_map(|t| t.1.iter().copied()))
+    };
     let served_q: Vec<FgQuery> = o
         .served
         .iter()
+        .filter_map(|(j, _)| match j {
+            Job::FinalGather(h) => Some(h),
+            _ => None,
+        })
         .enumerate()
-        .map(|(i, (h, _))| query(h, i as u32))
+        .map(|(i, h)| query(h, i as u32))
         .collect();
     let all: Vec<usize> = (0..served_q.len()).collect();
-    let served = bandwidth::replay(&served_q, &all, &map, cache).unwrap();
-    assert_eq!(served.records_read, study_records);
-    let study_one = served.cache.bytes_fetched;
+    let fg_served = bandwidth::replay(&served_q, &all, &g.global, cache).unwrap();
+    assert_eq!(fg_served.records_read, kinds[0].study_records);
     assert_eq!(
-        study_one,
-        one_cache(cache, traces.iter().flatten().flatten().copied()),
+        fg_served.cache.bytes_fetched,
+        one_cache(cache, fg_addrs()),
         "the study's replay is its traces through one cache"
     );
-    let hw_one = one_cache(cache, hw_traces.iter().flatten().flatten().copied());
-    let interleaved = one_cache(cache, o.reads.iter().map(|r| r.2));
-    let compulsory = served.distinct_lines * line;
+    assert_eq!(
+        fg_served.distinct_lines * line,
+        distinct_bytes(line, fg_addrs())
+    );
     let arrival_q: Vec<FgQuery> = arrival
         .iter()
         .enumerate()
         .map(|(i, h)| query(h, i as u32))
         .collect();
-    let fifo = bandwidth::replay(&arrival_q, &all, &map, cache).unwrap();
+    let fifo = bandwidth::replay(&arrival_q, &all, &g.global, cache).unwrap();
     let (lazy_order, _) = bandwidth::order::through_queues(&arrival_q, &all, QUEUE_SLOTS);
-    let lazy = bandwidth::replay(&arrival_q, &lazy_order, &map, cache).unwrap();
+    let lazy = bandwidth::replay(&arrival_q, &lazy_order, &g.global, cache).unwrap();
+
+    // Where the requests fall in the served order (the selector serves them only while every
+    // hash queue is empty).
+    let last_fg = o.served.iter().rposition(|(j, _)| kind(j) == 0);
+    let early = last_fg.map_or(0, |l| {
+        o.served[..l].iter().filter(|(j, _)| kind(j) != 0).count()
+    });
 
     let hw = o.bytes_o;
     let r = |x: u64| x as f64 / hw as f64;
+    let mut per_kind = String::new();
+    for (name, (f, b)) in KINDS.iter().zip(kinds.iter().zip(&study_by_kind)) {
+        if f.jobs == 0 {
+            continue;
+        }
+        per_kind.push_str(&format!(
+            "\n    {name}: {} jobs ({} search), records read: study {}, gatherer {} (+{}, \
+             {:.3} %, in {} gathers, at most {} in one); study one at a time: {b} bytes",
+            f.jobs,
+            f.searching,
+            f.study_records,
+            f.records,
+            f.records - f.study_records,
+            100.0 * (f.records - f.study_records) as f64 / f.study_records.max(1) as f64,
+            f.extra_gathers,
+            f.max_extra,
+        ));
+    }
     println!(
-        "{scene}, {} processors x {} threads, {} KiB cache, seed {}: {} final gathers ({} search), \
-         {} cycles\n  \
-         records read: study {study_records}, gatherer {records} (+{}, {:.3} %, in {extra_gathers} \
-         gathers, at most {max_extra} in one)\n  \
+        "{what}, {} processors x {} threads, {} KiB cache, seed {}: {} jobs ({} search), \
+         {} cycles; requests served before the last final gather: {early} of \
+         {requests}{per_kind}\n  \
+         records read: study {study_records}, gatherer {records} (+{}, {:.3} %)\n  \
          bytes (/ gatherer):\n  \
-         gatherer bytes_o {hw} (= the study's cache fed its timed log: {} lookups, {} hits, {} fills)\n  \
+         gatherer bytes_o {hw} (global map {}, caustic map {}; = the study's cache fed its timed \
+         log: {} lookups, {} hits, {} fills)\n  \
          study, served order, one gather at a time {study_one} ({:.4})\n  \
          the gatherer's own reads per gather, one at a time {hw_one} ({:.4})\n  \
          the gatherer's reads interleaved as its cache took them, every miss filled at once \
          {interleaved} ({:.4})\n  \
-         study, arrival order (one FIFO) {} ({:.4}); study's lazy hashed queues on the arrival \
-         order {} ({:.4})\n  \
-         compulsory {compulsory} ({:.4}); 64 B per record read {} ({:.4})",
+         final gathers alone, study's replay: served order {} ({:.4}); arrival order (one FIFO) \
+         {} ({:.4}); lazy hashed queues on the arrival order {} ({:.4})\n  \
+         compulsory {compulsory} ({:.4}); 64 B per record read {} ({:.4}) [{:.1} s]",
         shape.procs,
         shape.threads,
         shape.cache >> 10,
         seed(),
         o.served.len(),
-        traces.iter().flatten().count(),
+        kinds.iter().map(|f| f.searching).sum::<usize>(),
         o.cycles,
         records - study_records,
         100.0 * (records - study_records) as f64 / study_records as f64,
+        (o.fills - o.caustic_fills) * line,
+        o.caustic_fills * line,
         o.lookups,
         o.lookup_hits,
         o.fills,
         r(study_one),
         r(hw_one),
         r(interleaved),
+        fg_served.cache.bytes_fetched,
+        r(fg_served.cache.bytes_fetched),
         fifo.cache.bytes_fetched,
         r(fifo.cache.bytes_fetched),
         lazy.cache.bytes_fetched,
@@ -522,6 +725,7 @@ fn compare(scene: &str, rec: &Recording, tile: Tile, shape: Shape) -> Figures {
         r(compulsory),
         records * line,
         r(records * line),
+        t0.elapsed().as_secs_f64(),
     );
     for (what, b) in [
         ("gatherer", hw),
@@ -535,28 +739,22 @@ fn compare(scene: &str, rec: &Recording, tile: Tile, shape: Shape) -> Figures {
             records * line
         );
     }
-    if cache.bytes >= rec.maps["global"].len() {
-        // A cache that holds the whole image (a contiguous range: no set gets more lines than
+    if cache.bytes >= mem.bytes {
+        // A cache that holds the whole memory (a contiguous range: no set gets more lines than
         // it has ways) never evicts: every line is fetched once, whatever the concurrency
         // (a read of a line in flight merges into its MSHR) and whatever the order.
         // (Each side's own compulsory bytes: the gatherer's extra reads touch a few more lines.)
-        let hw_compulsory = o
-            .reads
-            .iter()
-            .map(|r| u64::from(r.2) / line)
-            .collect::<std::collections::BTreeSet<_>>()
-            .len() as u64
-            * line;
+        let hw_compulsory = distinct_bytes(line, o.reads.iter().map(|r| r.2));
         assert_eq!(
             hw, hw_compulsory,
-            "a cache holding the image: bytes_o = compulsory"
+            "a cache holding the memory: bytes_o = compulsory"
         );
         assert_eq!(interleaved, hw_compulsory);
         assert_eq!(hw_one, hw_compulsory);
         assert_eq!(study_one, compulsory, "the study too");
     }
     if shape.procs * shape.threads == 1 {
-        // No concurrency: one thread with one read outstanding takes its gathers one at a time
+        // No concurrency: one thread with one read outstanding takes its jobs one at a time
         // and each miss's line is written before its next read, so the gatherer's cache sees
         // exactly the one-at-a-time sequence of its own reads, and fetches what the study's
         // cache fetches for it.
@@ -578,38 +776,86 @@ fn compare(scene: &str, rec: &Recording, tile: Tile, shape: Shape) -> Figures {
     }
 }
 
-/// Gathers the serial gatherer (one thread) runs: about 2 M cycles.
-const SERIAL_GATHERS: usize = 400;
+/// Final gathers and controller requests the serial gatherer (one thread) runs: about 1.5-2 M
+/// cycles.
+const SERIAL_GATHERS: usize = 200;
+const SERIAL_REQUESTS: usize = 100;
 
-/// The smallest power-of-two cache that holds `image_bytes`.
-fn cache_holding(image_bytes: usize) -> usize {
-    image_bytes.next_power_of_two()
+/// The smallest power-of-two cache that holds `bytes`.
+fn cache_holding(bytes: usize) -> usize {
+    bytes.next_power_of_two()
 }
 
-/// The recorded tile through the gatherer as built and through one whose cache holds the whole
-/// image (model only), and its first [`SERIAL_GATHERS`] final gathers through a gatherer with
-/// one processor of one thread.
+/// The tile's controller requests, then (after a tile end) its final gathers: the recording's
+/// order within a tile (docs/streams.md), as the controller emits them in a frame. Fed this
+/// way the requests are served first and run beside the first final gathers; fed as
+/// `pmsim cosim gatherer` feeds a tile (both streams at once) the selector's final-gather
+/// priority serves every request after the last final gather.
+fn requests_first(tile: &Tile) -> Vec<Tile> {
+    vec![
+        Tile {
+            fg: Vec::new(),
+            req: tile.req.clone(),
+        },
+        Tile {
+            fg: tile.fg.clone(),
+            req: Vec::new(),
+        },
+    ]
+}
+
+/// The recorded tile as `pmsim cosim gatherer` feeds it (final gathers and controller
+/// requests at once) through the gatherer as built and through one whose cache holds the
+/// whole memory (model only); its first [`SERIAL_GATHERS`] final gathers and
+/// [`SERIAL_REQUESTS`] requests through a gatherer with one processor of one thread; as
+/// built, the requests first ([`requests_first`]) and the final gathers alone.
 fn check_scene(scene: &str, overrides: &[&str]) {
     let (rec, tile) = record(scene, 16, overrides);
     let mut first = tile.clone();
     first.fg.truncate(SERIAL_GATHERS);
+    first.req.truncate(SERIAL_REQUESTS);
     let whole = Shape {
-        cache: cache_holding(rec.maps["global"].len()),
+        cache: cache_holding(Memory::of(&rec).bytes),
         ..Shape::HARDWARE
     };
-    compare(scene, &rec, tile.clone(), Shape::HARDWARE);
-    compare(scene, &rec, tile, whole);
-    compare(scene, &rec, first, Shape::SERIAL);
+    let mut fg = tile.clone();
+    fg.req.clear();
+    let hw = Shape::HARDWARE;
+    let all = compare(scene, &rec, vec![tile.clone()], hw);
+    compare(scene, &rec, vec![tile.clone()], whole);
+    compare(scene, &rec, vec![first], Shape::SERIAL);
+    let before = compare(
+        &format!("{scene}, requests first"),
+        &rec,
+        requests_first(&tile),
+        hw,
+    );
+    let alone = compare(&format!("{scene}, final gathers alone"), &rec, vec![fg], hw);
+    let add = |f: &Figures| {
+        format!(
+            "{} ({:+.2} %)",
+            f.bytes_o as i64 - alone.bytes_o as i64,
+            100.0 * (f.bytes_o as f64 / alone.bytes_o as f64 - 1.0)
+        )
+    };
+    println!(
+        "{scene}: the controller's requests add to the final gathers' {} bytes_o: {} fed at \
+         once, {} first",
+        alone.bytes_o,
+        add(&all),
+        add(&before)
+    );
 }
 
-/// One 16 x 16 tile of the Cornell box (16 final-gather rays per pixel).
+/// One 16 x 16 tile of the Cornell box (16 final-gather rays per pixel; no caustic map: its
+/// requests are IS/Ravg requests).
 #[test]
 fn cornell_tile_bytes_equal_the_study_on_the_gatherers_access_sequence() {
     check_scene("cornell_box.toml", &["final_gather_rays=16"]);
 }
 
-/// The same on the caustics scene (its caustic map in memory after the global one; only final
-/// gathers are fed, so only the global map is read).
+/// The same on the caustics scene: caustic requests too, in the caustic map (in memory after
+/// the global one).
 #[test]
 fn caustics_tile_bytes_equal_the_study_on_the_gatherers_access_sequence() {
     check_scene("cornell_caustics.toml", &["final_gather_rays=16"]);
@@ -618,15 +864,17 @@ fn caustics_tile_bytes_equal_the_study_on_the_gatherers_access_sequence() {
 /// The Cornell tile at the render's defaults (64 final-gather rays per pixel), and on its first
 /// 1000 final gathers the sweeps over processors x threads and over the cache's size (about a
 /// minute, not in CI: `cargo test --profile ci -p pm-testbench --test gatherer_bytes_vs_study
-/// -- --ignored --nocapture`; docs/bandwidth.md has the tables).
+/// -- --ignored --nocapture`; docs/bandwidth.md has the tables). Final gathers only (the
+/// tables' scope).
 #[test]
 #[ignore]
 fn cornell_tile_at_the_render_defaults_and_concurrency() {
     let scene = "cornell_box.toml";
-    let (rec, tile) = record(scene, 16, &[]);
+    let (rec, mut tile) = record(scene, 16, &[]);
+    tile.req.clear();
     let mut first = tile.clone();
     first.fg.truncate(1000);
-    compare(scene, &rec, tile, Shape::HARDWARE);
+    compare(scene, &rec, vec![tile], Shape::HARDWARE);
     let mut table = String::from(
         "| processors x threads | bytes_o | study, served order (/ bytes_o) | own reads one at a time | interleaved, filled at once |\n|---|---:|---:|---:|---:|\n",
     );
@@ -636,7 +884,7 @@ fn cornell_tile_at_the_render_defaults_and_concurrency() {
             threads,
             ..Shape::HARDWARE
         };
-        let f = compare(scene, &rec, first.clone(), shape);
+        let f = compare(scene, &rec, vec![first.clone()], shape);
         let r = |x: u64| x as f64 / f.bytes_o as f64;
         table.push_str(&format!(
             "| {procs} x {threads} | {} | {} ({:.4}) | {} ({:.4}) | {} ({:.4}) |\n",
@@ -654,13 +902,13 @@ fn cornell_tile_at_the_render_defaults_and_concurrency() {
     let mut table = String::from(
         "| cache | bytes_o | study, served order (/ bytes_o) | compulsory |\n|---|---:|---:|---:|\n",
     );
-    let image = rec.maps["global"].len();
+    let image = Memory::of(&rec).bytes;
     for kib in [16, 64, 256, 1024, 4096, cache_holding(image) >> 10] {
         let shape = Shape {
             cache: kib << 10,
             ..Shape::HARDWARE
         };
-        let f = compare(scene, &rec, first.clone(), shape);
+        let f = compare(scene, &rec, vec![first.clone()], shape);
         table.push_str(&format!(
             "| {kib} KiB | {} | {} ({:.4}) | {} |\n",
             f.bytes_o,
@@ -672,15 +920,17 @@ fn cornell_tile_at_the_render_defaults_and_concurrency() {
     println!("first 1000 final gathers of the tile, 4 x 32, image {image} bytes:\n{table}");
 }
 
-/// The RTL itself on the Cornell tile, in lockstep with its cycle model (every output every
-/// cycle, `bytes_o` included): it fetches the bytes the model-only run above measured.
+/// The RTL itself on the Cornell tile (final gathers and IS/Ravg requests), in lockstep with
+/// its cycle model (every output every cycle, `bytes_o` included): it fetches the bytes the
+/// model-only run above measured.
 #[cfg(pm_rtl)]
 #[test]
 fn cornell_tile_rtl_fetches_the_models_bytes() {
     use pm_testbench::cosim::gatherer::{run_tiles, Procs};
     use pm_testbench::harness::lockstep::VcdMode;
     let (rec, tile) = record("cornell_box.toml", 16, &["final_gather_rays=16"]);
-    let o = run_gatherer(&rec, tile.clone(), Shape::HARDWARE, seed());
+    assert!(!tile.req.is_empty(), "the tile's IS/Ravg requests are fed");
+    let o = run_gatherer(&rec, vec![tile.clone()], Shape::HARDWARE, seed());
     let setup = Rc::new(real_setup_of(&rec).unwrap());
     let r = run_tiles(
         Rc::new(vec![tile]),
@@ -698,7 +948,10 @@ fn cornell_tile_rtl_fetches_the_models_bytes() {
     assert_eq!(r.outcome.cycles, o.cycles, "the same run");
     assert_eq!(b.mem.bytes, o.bytes_o, "the RTL's fetched bytes");
     println!(
-        "RTL in lockstep: {} cycles, {} bytes fetched ({:.1} s)",
-        r.outcome.cycles, b.mem.bytes, r.secs
+        "RTL in lockstep: {} jobs, {} cycles, {} bytes fetched ({:.1} s)",
+        o.served.len(),
+        r.outcome.cycles,
+        b.mem.bytes,
+        r.secs
     );
 }
