@@ -698,7 +698,8 @@ fn compare(what: &str, rec: &Recording, tiles: Vec<Tile>, shape: Shape) -> Figur
          {interleaved} ({:.4})\n  \
          final gathers alone, study's replay: served order {} ({:.4}); arrival order (one FIFO) \
          {} ({:.4}); lazy hashed queues on the arrival order {} ({:.4})\n  \
-         compulsory {compulsory} ({:.4}); 64 B per record read {} ({:.4}) [{:.1} s]",
+         compulsory {compulsory} ({:.4}); 64 B per record read {} ({:.4}); the maps span {} \
+         bytes of memory [{:.1} s]",
         shape.procs,
         shape.threads,
         shape.cache >> 10,
@@ -725,6 +726,7 @@ fn compare(what: &str, rec: &Recording, tiles: Vec<Tile>, shape: Shape) -> Figur
         r(compulsory),
         records * line,
         r(records * line),
+        mem.bytes,
         t0.elapsed().as_secs_f64(),
     );
     for (what, b) in [
