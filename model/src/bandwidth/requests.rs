@@ -59,13 +59,15 @@ pub fn is_ravg_trace(map: &ImageMap<'_>, req: &IsRavgRequest) -> Result<Vec<u32>
     gather_trace(map, req.x, req.n)
 }
 
-/// The search `g` makes for `job`, in the map `g` answers it from (`None`: no search).
+/// The search `g` makes for `job`, in the map `g` answers it from (`None`: no search). A map
+/// without photons is not searched (it reads nothing; the gatherer's processor skips a map of
+/// 0 nodes).
 pub fn job_trace(g: &Gatherer<'_>, job: &Job) -> Result<Option<JobTrace>, PhotonError> {
     let global = |nodes| JobTrace {
         map: MapKind::Indirect,
         nodes,
     };
-    Ok(match job {
+    let t = match job {
         Job::FinalGather(h) => fg_trace(&g.global, h)?.map(global),
         Job::Caustic(c) => match &g.caustic {
             Some(m) => Some(JobTrace {
@@ -75,7 +77,8 @@ pub fn job_trace(g: &Gatherer<'_>, job: &Job) -> Result<Option<JobTrace>, Photon
             None => None,
         },
         Job::IsRavg(q) => Some(global(is_ravg_trace(&g.global, q)?)),
-    })
+    };
+    Ok(t.filter(|t| !t.nodes.is_empty()))
 }
 
 #[cfg(test)]
@@ -229,7 +232,8 @@ mod tests {
     }
 
     /// No search for a final gather that missed, nor for a caustic request without a caustic
-    /// map (the functional gatherer answers both with zeros without reading a record).
+    /// map (the functional gatherer answers both with zeros without reading a record), nor in a
+    /// map without photons.
     #[test]
     fn no_search_without_a_hit_or_a_caustic_map() {
         let mut rng = Pcg64::seed_from_u64(12);
@@ -246,7 +250,19 @@ mod tests {
         g.fg(&fg, &mut st);
         g.caustic(&ca, &mut st);
         assert_eq!(st, GatherStats::default(), "nothing examined");
-        assert_eq!(job_trace(&g, &Job::FinalGather(fg)).unwrap(), None);
-        assert_eq!(job_trace(&g, &Job::Caustic(ca)).unwrap(), None);
+        assert_eq!(job_trace(&g, &Job::FinalGather(fg.clone())).unwrap(), None);
+        assert_eq!(job_trace(&g, &Job::Caustic(ca.clone())).unwrap(), None);
+
+        let empty = floor_image(frame(), MapKind::Indirect, &mut rng, 0);
+        let b: &'static [u8] = Box::leak(empty.into_boxed_slice());
+        let g = Gatherer {
+            global: ImageMap::new(MapView::parse(b).unwrap(), 8, 0.2).unwrap(),
+            caustic: Some(ImageMap::new(MapView::parse(b).unwrap(), 8, 0.2).unwrap()),
+            params: Params::HARDWARE,
+        };
+        let (fg, ca, is) = jobs_at(0.1, -0.2);
+        for j in [Job::FinalGather(fg), Job::Caustic(ca), Job::IsRavg(is)] {
+            assert_eq!(job_trace(&g, &j).unwrap(), None, "{j:?}");
+        }
     }
 }
