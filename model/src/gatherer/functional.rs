@@ -13,7 +13,19 @@ use crate::photon_map::knn::{
     gather_with, IntNormal, Neighbour, NodeReader, NormalCheck, Pruning, Query,
 };
 use crate::photon_map::{MapView, PhotonError, Record};
+use crate::scene::DensityEstimate;
 use glam::DVec3;
+
+/// The photons of a gather's list (ascending by distance) that a radiance estimate sums: all of
+/// them, or with [`DensityEstimate::KMinus1`] and a full list (`k` found, the search radius the
+/// k-th's distance) the `k - 1` nearest, leaving out the k-th photon, which only sets the
+/// radius (docs/render.md, "The k-nearest estimate's bias").
+pub fn summed<T>(list: &[T], k: usize, estimate: DensityEstimate) -> &[T] {
+    match estimate {
+        DensityEstimate::KMinus1 if k >= 2 && list.len() >= k => &list[..k - 1],
+        _ => list,
+    }
+}
 
 /// Work done by gathers of one kind.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
@@ -67,6 +79,9 @@ pub struct ImageMap<'a> {
     /// gathers read each record hundreds of times, and decoding it every time was a fifth of
     /// the render's time. The same records as `view.record`, so the same answers.
     decoded: Decoded<'a>,
+    /// The photons a radiance estimate sums ([`DensityEstimate::K`], the hardware's, unless
+    /// set by [`ImageMap::with_estimate`]).
+    pub estimate: DensityEstimate,
 }
 
 /// [`MapView`] with its records decoded in advance; an undecodable record is read from the view
@@ -106,7 +121,13 @@ impl<'a> ImageMap<'a> {
             max_radius: steps as u32,
             scale,
             decoded: Decoded { view, records },
+            estimate: DensityEstimate::K,
         })
+    }
+
+    /// The same map with radiance estimates summing the photons `estimate` says.
+    pub fn with_estimate(self, estimate: DensityEstimate) -> Self {
+        ImageMap { estimate, ..self }
     }
 }
 
@@ -154,7 +175,8 @@ impl ImageMap<'_> {
     ) -> [Fp16; 3] {
         let (list, r2) = self.nearest(x, f_p.n, stats);
         let f_d = [f_p.f_d.r, f_p.f_d.g, f_p.f_d.b];
-        datapath::radiance(datapath::power_sum(&list), f_d, r2, self.scale)
+        let used = summed(&list, self.k, self.estimate);
+        datapath::radiance(datapath::power_sum(used), f_d, r2, self.scale)
     }
 
     /// A final-gather hit's result: zero contributions without a search if the ray missed.
@@ -264,6 +286,8 @@ pub struct FloatMap {
     /// Fraction of the radius allowed off the tangent plane (the image path's disc check).
     disc: f64,
     grid: Grid,
+    /// The photons a radiance estimate sums.
+    estimate: DensityEstimate,
 }
 
 struct Grid {
@@ -284,7 +308,13 @@ impl FloatMap {
             max_radius,
             disc,
             grid,
+            estimate: DensityEstimate::K,
         }
+    }
+
+    /// The same map with radiance estimates summing the photons `estimate` says.
+    pub fn with_estimate(self, estimate: DensityEstimate) -> Self {
+        FloatMap { estimate, ..self }
     }
 
     pub fn len(&self) -> usize {
@@ -425,7 +455,7 @@ impl RadianceSource for FloatMap {
         if cand.is_empty() || r2 <= 0.0 {
             return DVec3::ZERO;
         }
-        let sum: DVec3 = cand
+        let sum: DVec3 = summed(&cand, self.k, self.estimate)
             .iter()
             .map(|&(_, i)| self.photons[i as usize].power)
             .sum();
@@ -488,5 +518,83 @@ fn weight_rgb(w: crate::packet::Rgb16, l: [Fp16; 3]) -> crate::packet::Rgb16 {
         r: datapath::mul(w.r, l[0]),
         g: datapath::mul(w.g, l[1]),
         b: datapath::mul(w.b, l[2]),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sampling::{Domain, Stream};
+
+    /// `n` photons of power 1 uniform over the unit square of the plane z = 0, arriving from
+    /// above: power density `n` per unit area.
+    fn uniform_plane(n: usize, seed: u64) -> Vec<FloatPhoton> {
+        let mut s = Stream::new(seed, Domain::Reference, 0);
+        (0..n)
+            .map(|_| {
+                let (u, v) = s.next_2d();
+                FloatPhoton {
+                    pos: DVec3::new(u, v, 0.0),
+                    power: DVec3::ONE,
+                    omega_in: -DVec3::Z,
+                    ravg: None,
+                }
+            })
+            .collect()
+    }
+
+    /// Mean radiance estimate with `f_d = 1` (so the power density) over `queries` random
+    /// points away from the square's edges.
+    fn mean_estimate(map: &FloatMap, queries: usize) -> f64 {
+        let mut s = Stream::new(9, Domain::Reference, 1);
+        let mut st = GatherStats::default();
+        let mut sum = 0.0;
+        for _ in 0..queries {
+            let (u, v) = s.next_2d();
+            let x = DVec3::new(0.1 + 0.8 * u, 0.1 + 0.8 * v, 0.0);
+            sum += map.radiance(x, DVec3::Z, DVec3::ONE, &mut st).x;
+        }
+        sum / queries as f64
+    }
+
+    #[test]
+    fn the_k_minus_1_estimate_is_unbiased_where_jensen_s_is_k_over_k_minus_1_high() {
+        // k = 10 makes Jensen's bias k / (k - 1) = 1.111 large against the noise of the mean
+        // (about 0.4 % here); the radius (about 0.004) is far below the maximum, so every
+        // list is full.
+        let n = 200_000;
+        let (k, r) = (10, 0.02);
+        let photons = uniform_plane(n, 5);
+        let jensen = FloatMap::new(photons.clone(), k, r, 0.25);
+        let km1 = FloatMap::new(photons, k, r, 0.25).with_estimate(DensityEstimate::KMinus1);
+        let density = n as f64;
+        let j = mean_estimate(&jensen, 4000) / density;
+        let u = mean_estimate(&km1, 4000) / density;
+        assert!((u - 1.0).abs() < 0.02, "k - 1 estimate / density = {u}");
+        assert!(
+            (j - 10.0 / 9.0).abs() < 0.025,
+            "Jensen's estimate / density = {j}"
+        );
+        // Exactly (k - 1) / k of Jensen's at every point with photons of equal power.
+        assert!((u / j - 0.9).abs() < 1e-9, "{u} / {j}");
+    }
+
+    #[test]
+    fn a_short_list_sums_every_photon_found() {
+        // Fewer than k within the maximum radius: the radius is the maximum and both estimates
+        // sum the same photons.
+        let photons = uniform_plane(1000, 6);
+        let (k, r) = (50, 0.05);
+        let jensen = FloatMap::new(photons.clone(), k, r, 0.25);
+        let km1 = FloatMap::new(photons, k, r, 0.25).with_estimate(DensityEstimate::KMinus1);
+        let mut st = GatherStats::default();
+        let x = DVec3::new(0.5, 0.5, 0.0);
+        let a = jensen.radiance(x, DVec3::Z, DVec3::ONE, &mut st);
+        let b = km1.radiance(x, DVec3::Z, DVec3::ONE, &mut st);
+        assert!(a.x > 0.0);
+        assert_eq!(a, b);
+        assert_eq!(summed(&[1, 2, 3], 3, DensityEstimate::KMinus1), &[1, 2]);
+        assert_eq!(summed(&[1, 2], 3, DensityEstimate::KMinus1), &[1, 2]);
+        assert_eq!(summed(&[1, 2, 3], 3, DensityEstimate::K), &[1, 2, 3]);
     }
 }

@@ -11,7 +11,7 @@ use crate::image_io::Image;
 use crate::photon_map::knn::NormalCheck;
 use crate::photon_map::trace::{trace_photons, TraceError, TraceOptions, TraceStats};
 use crate::photon_map::{MapView, PhotonError, PhotonMap};
-use crate::scene::Scene;
+use crate::scene::{DensityEstimate, Scene};
 use serde::Serialize;
 use std::path::Path;
 use std::time::Instant;
@@ -29,6 +29,12 @@ pub enum DriverError {
     Datapath(#[from] crate::gatherer::datapath::DatapathError),
     #[error("recording packet streams: streams exist only as packets: use --numerics packet")]
     RecordNeedsPackets,
+    #[error(
+        "recording packet streams: density_estimate = \"k_minus_1\" is the model's alone (the \
+         gatherer RTL sums all k photons, and the co-simulations replay recordings against it): \
+         record with density_estimate = \"k\""
+    )]
+    RecordNeedsHardwareEstimate,
     #[error("recording packet streams in {}", dir.display())]
     Record {
         /// The stream directory.
@@ -241,10 +247,13 @@ pub fn frame_gathers(scene: &Scene, progress: &dyn Progress) -> Result<FrameGath
     let g_img = traced.global.to_image();
     let c_img = traced.caustic.as_ref().map(|c| c.to_image());
     let k = run.k as usize;
+    let est = run.density_estimate;
     let maps = Maps::Packet(Gatherer {
-        global: ImageMap::new(MapView::parse(&g_img)?, k, run.max_radius)?,
+        global: ImageMap::new(MapView::parse(&g_img)?, k, run.max_radius)?.with_estimate(est),
         caustic: match &c_img {
-            Some(img) => Some(ImageMap::new(MapView::parse(img)?, k, run.max_radius)?),
+            Some(img) => {
+                Some(ImageMap::new(MapView::parse(img)?, k, run.max_radius)?.with_estimate(est))
+            }
             None => None,
         },
         params: run.energy_table,
@@ -320,6 +329,9 @@ pub fn run_split(
     if record.is_some() && numerics != Numerics::Packet {
         return Err(DriverError::RecordNeedsPackets);
     }
+    if record.is_some() && scene.run().density_estimate != DensityEstimate::K {
+        return Err(DriverError::RecordNeedsHardwareEstimate);
+    }
     let t0 = Instant::now();
     let run = scene.run();
     progress.phase("photon tracing", 0);
@@ -335,21 +347,25 @@ pub fn run_split(
     }
     let k = run.k as usize;
     let disc = f64::from(NormalCheck::DEFAULT_DISC_Q8) / 256.0;
+    let est = run.density_estimate;
     let maps = match numerics {
         Numerics::Packet => Maps::Packet(Gatherer {
-            global: ImageMap::new(MapView::parse(&g_img)?, k, run.max_radius)?,
+            global: ImageMap::new(MapView::parse(&g_img)?, k, run.max_radius)?.with_estimate(est),
             caustic: match &c_img {
-                Some(img) => Some(ImageMap::new(MapView::parse(img)?, k, run.max_radius)?),
+                Some(img) => {
+                    Some(ImageMap::new(MapView::parse(img)?, k, run.max_radius)?.with_estimate(est))
+                }
                 None => None,
             },
             params: run.energy_table,
         }),
         Numerics::F64 => Maps::F64 {
-            global: FloatMap::new(traced.global_f64.clone(), k, run.max_radius, disc),
+            global: FloatMap::new(traced.global_f64.clone(), k, run.max_radius, disc)
+                .with_estimate(est),
             caustic: traced
                 .caustic_f64
                 .as_ref()
-                .map(|c| FloatMap::new(c.clone(), k, run.max_radius, disc)),
+                .map(|c| FloatMap::new(c.clone(), k, run.max_radius, disc).with_estimate(est)),
         },
     };
     let bvh = scene.bvh();

@@ -28,7 +28,7 @@ pub use error::{OverrideError, SceneError, SceneErrorKind};
 pub use load::{
     load, load_with_run_overrides, override_run_text, parse, parse_override, with_defaults,
 };
-pub use run::{IcScope, PixelFilter, Reorder, RunParams};
+pub use run::{DensityEstimate, IcScope, PixelFilter, Reorder, RunParams};
 pub use types::{Camera, Light, Material, MaterialKind, Object, ObjectShape, Quad, Scene};
 
 /// Relative tolerance of the quad planarity check: every corner within this fraction of the

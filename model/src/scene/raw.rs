@@ -134,6 +134,16 @@ pub struct RawRun {
     pub is_floor: f64,
     pub reorder: RawReorder,
     pub direction_bins: u32,
+    pub density_estimate: RawDensityEstimate,
+}
+
+#[derive(Deserialize, Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum RawDensityEstimate {
+    #[default]
+    #[serde(rename = "k")]
+    K,
+    #[serde(rename = "k_minus_1")]
+    KMinus1,
 }
 
 #[derive(Deserialize, Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -178,6 +188,7 @@ impl Default for RawRun {
             is_floor: 0.1,
             reorder: RawReorder::Binned,
             direction_bins: 8,
+            density_estimate: RawDensityEstimate::K,
         }
     }
 }

@@ -70,6 +70,26 @@ pub struct RunParams {
     pub reorder: Reorder,
     /// Direction bins per axis of the reordering (bins = direction_bins^2).
     pub direction_bins: u32,
+    /// Which photons of a full k-nearest list the radiance estimates sum (caustic and
+    /// final-gather gathers; docs/render.md, "The k-nearest estimate's bias").
+    pub density_estimate: DensityEstimate,
+}
+
+/// The photons a radiance estimate `sum(power) / (pi r^2)` sums when the search found its k
+/// nearest, `r` being the distance of the k-th (docs/render.md, "The k-nearest estimate's
+/// bias"). With fewer than k within the maximum radius, `r` is that radius and both sum every
+/// photon found.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+pub enum DensityEstimate {
+    /// All k (Jensen's estimate; the chapter's gatherer and its RTL): biased high by a factor
+    /// `k / (k - 1)` where the photon density is locally uniform (+2.0 % at k = 50).
+    #[default]
+    #[serde(rename = "k")]
+    K,
+    /// The k - 1 nearest: the k-th photon, which only sets `r`, is left out (unbiased for a
+    /// locally uniform density). Model only: the co-simulations and recordings refuse it.
+    #[serde(rename = "k_minus_1")]
+    KMinus1,
 }
 
 /// The records an irradiance-cache lookup sees (docs/render.md, "Irradiance cache beyond one
@@ -130,6 +150,10 @@ impl RunParams {
                 raw::RawReorder::Binned => Reorder::Binned,
             },
             direction_bins: r.direction_bins,
+            density_estimate: match r.density_estimate {
+                raw::RawDensityEstimate::K => DensityEstimate::K,
+                raw::RawDensityEstimate::KMinus1 => DensityEstimate::KMinus1,
+            },
         }
     }
 }
@@ -173,6 +197,16 @@ impl Builder<'_> {
                 "run.k",
                 format!(
                     "k = {}: the photon gatherer's kNN list holds at most {k_max} photons",
+                    r.k
+                ),
+            ));
+        }
+        if r.density_estimate == raw::RawDensityEstimate::KMinus1 && r.k < 2 {
+            return Err(self.value(
+                "run.density_estimate",
+                format!(
+                    "density_estimate = \"k_minus_1\" sums the k - 1 nearest photons: k must be \
+                     at least 2, not {}",
                     r.k
                 ),
             ));

@@ -941,6 +941,11 @@ pub fn scene_config_per_pass(
          \"tile\", not \"neighbours\""
     );
     anyhow::ensure!(
+        run.density_estimate == pm_model::scene::DensityEstimate::K,
+        "pm_photon_gatherer sums all k photons of a radiance estimate: density_estimate must be \
+         \"k\", not \"k_minus_1\" (the model's alone)"
+    );
+    anyhow::ensure!(
         run.tile_width == 16 && run.tile_height == 16,
         "pm_controller takes 16 x 16 tiles, not {} x {}",
         run.tile_width,
