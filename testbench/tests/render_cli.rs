@@ -77,3 +77,32 @@ fn the_render_defaults_are_in_force_unless_set_or_chapter() {
         "--record records the chapter's operating point"
     );
 }
+
+/// The render defaults sum the k - 1 nearest photons (`density_estimate = "k_minus_1"`, docs/render.md
+/// "The k-nearest estimate's bias"); the chapter's operating point keeps the hardware's k, and a
+/// recording refuses the model-only estimate, naming the key.
+#[test]
+fn the_render_defaults_leave_out_the_k_th_photon_and_recordings_refuse_it() {
+    let d = render("estimate", &[]);
+    let sets: Vec<&str> = d["set"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_str().unwrap())
+        .collect();
+    assert!(sets.contains(&"density_estimate=\"k_minus_1\""), "{sets:?}");
+
+    let dir = std::env::temp_dir().join(format!("pmsim-render-cli-km1-{}", std::process::id()));
+    let rec = dir.join("rec");
+    let o = Command::new(env!("CARGO_BIN_EXE_pmsim"))
+        .args(["render", root().join("scenes/tiny.toml").to_str().unwrap()])
+        .args(["--size", "8x6", "--out", dir.join("out").to_str().unwrap()])
+        .args(["--record", rec.to_str().unwrap()])
+        .args(["--set", "density_estimate=\"k_minus_1\""])
+        .output()
+        .expect("pmsim runs");
+    let _ = std::fs::remove_dir_all(&dir);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "{err}");
+    assert!(err.contains("density_estimate"), "{err}");
+}

@@ -73,15 +73,19 @@ pub struct Args {
 /// `pmsim render`'s `[run]` overrides of the scene (docs/render.md "Defaults"), each replaced
 /// by a `--set` of its key and none with `--chapter`, `--record` or `--bandwidth`: 16
 /// stratified eye samples with stratified shadow rays, 8 controller passes, final gathering
-/// at every pixel. At 256 x 256 against a 4096-spp path tracing: the Cornell box 0.078
-/// relative RMSE per pixel and 0.018 on 8 x 8 blocks, the caustics scene 0.141 and 0.023, in
-/// 4.5-5 minutes on 2 cores (docs/render.md). The chapter's irradiance cache interpolates a
-/// bias of its own into the blocks (0.031 against 0.019 without it, 4 passes).
+/// at every pixel, and radiance estimates over the k - 1 nearest photons (Jensen's k-photon
+/// estimate, the hardware's, is k / (k - 1) too bright: +2 % of all indirect light at k = 50).
+/// At 256 x 256 against a 4096-spp path tracing: the Cornell box 0.076 relative RMSE per pixel
+/// and 0.0105 on 8 x 8 blocks, the caustics scene 0.139 and 0.0156 (0.078 / 0.018 and 0.141 /
+/// 0.023 with the k-photon estimate), in 4.5-5 minutes on 2 idle cores (docs/render.md). The
+/// chapter's irradiance cache interpolates a bias of its own into the blocks (0.031 against
+/// 0.019 without it, 4 passes).
 pub const RENDER_DEFAULTS: &[(&str, &str)] = &[
     ("eye_samples", "16"),
     ("shadow_strata", "true"),
     ("pixel_samples", "8"),
     ("irradiance_cache", "false"),
+    ("density_estimate", "\"k_minus_1\""),
 ];
 
 /// The `--set`s a render runs with: [`RENDER_DEFAULTS`] unless `chapter`, then the user's
