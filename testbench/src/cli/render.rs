@@ -77,7 +77,7 @@ pub struct Args {
 /// estimate, the hardware's, is k / (k - 1) too bright: +2 % of all indirect light at k = 50).
 /// At 256 x 256 against a 4096-spp path tracing: the Cornell box 0.076 relative RMSE per pixel
 /// and 0.0105 on 8 x 8 blocks, the caustics scene 0.139 and 0.0156 (0.078 / 0.018 and 0.141 /
-/// 0.023 with the k-photon estimate), in 4.5-5 minutes on 2 idle cores (docs/render.md). The
+/// 0.023 with the k-photon estimate), in about 3 minutes on 2 idle cores (docs/render.md). The
 /// chapter's irradiance cache interpolates a bias of its own into the blocks (0.031 against
 /// 0.019 without it, 4 passes).
 pub const RENDER_DEFAULTS: &[(&str, &str)] = &[
