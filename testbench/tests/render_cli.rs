@@ -39,18 +39,23 @@ fn eye_rays(s: &serde_json::Value) -> u64 {
     s["render"]["rays"]["eye"].as_u64().unwrap()
 }
 
+/// The `--set`s a render's stats.json lists as in force.
+fn sets(stats: &serde_json::Value) -> Vec<&str> {
+    stats["set"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_str().unwrap())
+        .collect()
+}
+
 #[test]
 fn the_render_defaults_are_in_force_unless_set_or_chapter() {
     let pixels = 8 * 6;
     let d = render("defaults", &[]);
     assert_eq!(eye_rays(&d), pixels * 16 * 8, "16 eye samples, 8 passes");
     assert_eq!(d["irradiance_cache"]["enabled"], serde_json::json!(false));
-    let sets: Vec<&str> = d["set"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|v| v.as_str().unwrap())
-        .collect();
+    let sets = sets(&d);
     assert!(sets.contains(&"shadow_strata=true"), "{sets:?}");
 
     let u = render("user", &["--set", "pixel_samples=2"]);
@@ -84,12 +89,7 @@ fn the_render_defaults_are_in_force_unless_set_or_chapter() {
 #[test]
 fn the_render_defaults_leave_out_the_k_th_photon_and_recordings_refuse_it() {
     let d = render("estimate", &[]);
-    let sets: Vec<&str> = d["set"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|v| v.as_str().unwrap())
-        .collect();
+    let sets = sets(&d);
     assert!(sets.contains(&"density_estimate=\"k_minus_1\""), "{sets:?}");
 
     let dir = std::env::temp_dir().join(format!("pmsim-render-cli-km1-{}", std::process::id()));
