@@ -11,7 +11,7 @@ use crate::image_io::Image;
 use crate::photon_map::knn::NormalCheck;
 use crate::photon_map::trace::{trace_photons, TraceError, TraceOptions, TraceStats};
 use crate::photon_map::{MapView, PhotonError, PhotonMap};
-use crate::scene::{DensityEstimate, Scene};
+use crate::scene::{DensityEstimate, RunParams, Scene};
 use serde::Serialize;
 use std::path::Path;
 use std::time::Instant;
@@ -238,6 +238,25 @@ pub struct FrameGathers {
     pub photons_examined_per_fg_gather: f64,
 }
 
+/// The packet-numerics gatherer over the maps' memory images (`caustic` when the scene has
+/// one), with the scene's k, radius bound, density estimate and energy table: the one place
+/// `frame_gathers` and `run_split` build it.
+fn packet_gatherer<'a>(
+    run: &RunParams,
+    global: &'a [u8],
+    caustic: Option<&'a [u8]>,
+) -> Result<Gatherer<'a>, DriverError> {
+    let (k, est) = (run.k as usize, run.density_estimate);
+    let map = |img: &'a [u8]| -> Result<ImageMap<'a>, DriverError> {
+        Ok(ImageMap::new(MapView::parse(img)?, k, run.max_radius)?.with_estimate(est))
+    };
+    Ok(Gatherer {
+        global: map(global)?,
+        caustic: caustic.map(map).transpose()?,
+        params: run.energy_table,
+    })
+}
+
 /// Traces `scene`'s photons and renders it in packet numerics, collecting the final-gather
 /// rays (as `run_with` with `bandwidth` does) but not analysing them.
 pub fn frame_gathers(scene: &Scene, progress: &dyn Progress) -> Result<FrameGathers, DriverError> {
@@ -247,17 +266,7 @@ pub fn frame_gathers(scene: &Scene, progress: &dyn Progress) -> Result<FrameGath
     let g_img = traced.global.to_image();
     let c_img = traced.caustic.as_ref().map(|c| c.to_image());
     let k = run.k as usize;
-    let est = run.density_estimate;
-    let maps = Maps::Packet(Gatherer {
-        global: ImageMap::new(MapView::parse(&g_img)?, k, run.max_radius)?.with_estimate(est),
-        caustic: match &c_img {
-            Some(img) => {
-                Some(ImageMap::new(MapView::parse(img)?, k, run.max_radius)?.with_estimate(est))
-            }
-            None => None,
-        },
-        params: run.energy_table,
-    });
+    let maps = Maps::Packet(packet_gatherer(run, &g_img, c_img.as_deref())?);
     let bvh = scene.bvh();
     let cam = scene.camera();
     let tiles = u64::from(cam.width.div_ceil(run.tile_width.max(1)))
@@ -349,16 +358,7 @@ pub fn run_split(
     let disc = f64::from(NormalCheck::DEFAULT_DISC_Q8) / 256.0;
     let est = run.density_estimate;
     let maps = match numerics {
-        Numerics::Packet => Maps::Packet(Gatherer {
-            global: ImageMap::new(MapView::parse(&g_img)?, k, run.max_radius)?.with_estimate(est),
-            caustic: match &c_img {
-                Some(img) => {
-                    Some(ImageMap::new(MapView::parse(img)?, k, run.max_radius)?.with_estimate(est))
-                }
-                None => None,
-            },
-            params: run.energy_table,
-        }),
+        Numerics::Packet => Maps::Packet(packet_gatherer(run, &g_img, c_img.as_deref())?),
         Numerics::F64 => Maps::F64 {
             global: FloatMap::new(traced.global_f64.clone(), k, run.max_radius, disc)
                 .with_estimate(est),
