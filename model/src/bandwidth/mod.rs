@@ -377,6 +377,11 @@ pub fn order_of_with(
             (o, None)
         }
         Order::Hilbert => (order::hilbert_order(queries), None),
+        Order::HilbertWindow => {
+            let binned = order::binned_order(queries, layout.direction_bins);
+            let window = g.count.saturating_mul(g.slots);
+            (order::hilbert_window_order(queries, &binned, window), None)
+        }
     }
 }
 

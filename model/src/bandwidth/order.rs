@@ -31,16 +31,21 @@ pub enum Order {
     /// The bound (issue 11): every gather of the frame sorted by the 3-D Hilbert index of its
     /// hit point ([`hilbert_index`]), unbounded reordering storage.
     Hilbert,
+    /// What the queues' storage could buy by sorting instead of hashing: the binned stream's
+    /// gathers through a reorder buffer of as many requests as the queues hold (count x slots)
+    /// that sweeps the Hilbert curve ([`hilbert_window_order`]).
+    HilbertWindow,
 }
 
 impl Order {
-    pub const ALL: [Order; 6] = [
+    pub const ALL: [Order; 7] = [
         Order::Request,
         Order::Tiled,
         Order::Binned,
         Order::Hashed,
         Order::TiledHashed,
         Order::Hilbert,
+        Order::HilbertWindow,
     ];
 
     pub fn name(self) -> &'static str {
@@ -51,6 +56,7 @@ impl Order {
             Order::Hashed => "hashed",
             Order::TiledHashed => "tiled_hashed",
             Order::Hilbert => "hilbert",
+            Order::HilbertWindow => "hilbert_window",
         }
     }
 }
@@ -159,6 +165,45 @@ pub fn hilbert_order(queries: &[FgQuery]) -> Vec<usize> {
         Some((y, _)) => (0u8, hilbert_index([y.x, y.y, y.z]), q.pixel, q.seq),
         None => (1, 0, q.pixel, q.seq),
     })
+}
+
+/// `hilbert_window`: the gathers of `stream` (escaped rays dropped, as the queues drop them)
+/// through a reorder buffer of `window` gathers that, whenever it is full (and at the end of
+/// the frame), emits the held gather next along the Hilbert curve from the last one emitted
+/// (ties in stream order), wrapping to the curve's start: an elevator sweeping the curve. With
+/// the queues' 17 x 128 it says what their storage could buy by sorting the hit points instead
+/// of hashing them into FIFOs. Not a proof about every policy of that storage; it beat
+/// fill-sort-drain windows of the same size in every case measured (docs/bandwidth.md).
+pub fn hilbert_window_order(queries: &[FgQuery], stream: &[usize], window: usize) -> Vec<usize> {
+    use std::collections::BTreeSet;
+    let window = window.max(1);
+    let mut held: BTreeSet<(u64, usize, usize)> = BTreeSet::new();
+    let mut out = Vec::with_capacity(stream.len());
+    let mut at = (0u64, 0usize, 0usize);
+    let mut emit = |held: &mut BTreeSet<(u64, usize, usize)>, at: &mut (u64, usize, usize)| {
+        let next = held
+            .range(*at..)
+            .next()
+            .or_else(|| held.iter().next())
+            .copied();
+        if let Some(e) = next {
+            held.remove(&e);
+            out.push(e.2);
+            *at = e;
+        }
+    };
+    for (place, &i) in stream.iter().enumerate() {
+        if let Some((y, _)) = queries[i].hit {
+            if held.len() == window {
+                emit(&mut held, &mut at);
+            }
+            held.insert((hilbert_index([y.x, y.y, y.z]), place, i));
+        }
+    }
+    while !held.is_empty() {
+        emit(&mut held, &mut at);
+    }
+    out
 }
 
 /// The hashed queues' geometry in the study: `count` final-gather queues of `slots` slots,
@@ -399,6 +444,50 @@ mod tests {
             assert_eq!(d, 1, "{w:?}");
         }
         assert_eq!(hilbert_index([u16::MAX; 3]) >> 48, 0);
+    }
+
+    fn at(tile: u32, pixel: u32, x: u16, hit: bool) -> FgQuery {
+        FgQuery {
+            hit: hit.then_some((
+                QPos {
+                    x,
+                    ..QPos::default()
+                },
+                QDir::default(),
+            )),
+            ..q(tile, pixel, 0, 0, hit)
+        }
+    }
+
+    #[test]
+    fn hilbert_window_sweeps_the_curve_and_drops_escaped_rays() {
+        // Hit points on the x axis (y = z = 0); the curve starts at the origin and its index
+        // grows along the first eight steps of the axis.
+        let h = |x: u16| hilbert_index([x, 0, 0]);
+        assert!(h(0) < h(1));
+        let qs = vec![
+            at(0, 0, 1, true),  // 0
+            at(0, 1, 0, true),  // 1
+            at(0, 2, 0, false), // 2: escaped
+            at(0, 3, 1, true),  // 3
+            at(1, 4, 0, true),  // 4
+        ];
+        let stream = [0, 1, 2, 3, 4];
+        // Buffer of 2: {0, 1} full at 3's arrival -> emit 1 (x = 0, the curve's start); {0, 3}
+        // at 4's -> from 1's index the next is 0 (x = 1, earlier in the stream than 3); end:
+        // {3, 4}, from 0's index (x = 1): 3 (x = 1, same index), then wrap to 4 (x = 0).
+        assert_eq!(hilbert_window_order(&qs, &stream, 2), vec![1, 0, 3, 4]);
+        // A buffer of everything: the stable sort by index over the hits.
+        assert_eq!(hilbert_window_order(&qs, &stream, 100), vec![1, 4, 0, 3]);
+        // A buffer of one: the stream's hits as they came.
+        assert_eq!(hilbert_window_order(&qs, &stream, 1), vec![0, 1, 3, 4]);
+        assert_eq!(hilbert_window_order(&qs, &stream, 0), vec![0, 1, 3, 4]);
+        // Every hit exactly once, whatever the buffer.
+        for w in 1..6 {
+            let mut o = hilbert_window_order(&qs, &stream, w);
+            o.sort_unstable();
+            assert_eq!(o, vec![0, 1, 3, 4], "window {w}");
+        }
     }
 
     #[test]

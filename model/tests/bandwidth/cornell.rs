@@ -98,12 +98,13 @@ fn cornell_box_frame_figures() {
             Order::Binned,
             Order::Hashed,
             Order::TiledHashed,
-            Order::Hilbert
+            Order::Hilbert,
+            Order::HilbertWindow
         ]
     );
     assert_eq!(
         got,
-        [2_501_184, 2_216_384, 1_625_408, 2_328_704, 2_275_968, 187_328],
+        [2_501_184, 2_216_384, 1_625_408, 2_328_704, 2_275_968, 187_328, 308_672],
         "64 KiB cache"
     );
     // The chapter's point: direction binning makes the gathers share cache lines (0.711 of the
@@ -121,6 +122,9 @@ fn cornell_box_frame_figures() {
         // The bound (issue 11): the whole frame in Hilbert order of the hit points, 14.4 x
         // fewer bytes than request order with the same 16 KiB cache.
         (Order::Hilbert, 426_496),
+        // The queues' 17 x 128 slots sorting the binned stream's hit points in Hilbert order
+        // instead of hashing them (issue 11's windowed bound).
+        (Order::HilbertWindow, 619_776),
     ];
     let got: Vec<(Order, u64)> = want.iter().map(|&(o, _)| (o, fetched(o))).collect();
     assert_eq!(got, want, "bytes fetched per order");

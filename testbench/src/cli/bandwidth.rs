@@ -11,7 +11,8 @@ use std::process::ExitCode;
 /// Photon-map bytes fetched by one frame's final gathers over a design space: cache bytes,
 /// line bytes, ways, hashed queues (COUNTxSLOTS), hash cell, direction bins, image layouts and
 /// traversal bounds. Renders SCENE once (packet numerics) to collect the gathers, then replays
-/// them in every order (request, tiled, binned, hashed, tiled_hashed, hilbert). Writes
+/// them in every order (request, tiled, binned, hashed, tiled_hashed, hilbert,
+/// hilbert_window: the queues' storage sorting by Hilbert index). Writes
 /// DIR/bandwidth.csv and DIR/bandwidth.png.
 #[derive(clap::Args)]
 pub struct Args {
