@@ -37,8 +37,8 @@ fn a_small_grid_writes_a_row_per_point_and_order_and_the_chart() {
     let mut lines = csv.lines();
     let header: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
     let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
-    // 2 caches x 2 lines x 2 queue geometries x 2 layouts x 2 prunings, 7 orders each.
-    assert_eq!(rows.len(), 2 * 2 * 2 * 2 * 2 * 7);
+    // 2 caches x 2 lines x 2 queue geometries x 2 layouts x 2 prunings, 8 orders each.
+    assert_eq!(rows.len(), 2 * 2 * 2 * 2 * 2 * 8);
     let col = |name: &str| {
         header
             .iter()

@@ -382,6 +382,12 @@ pub fn order_of_with(
             let window = g.count.saturating_mul(g.slots);
             (order::hilbert_window_order(queries, &binned, window), None)
         }
+        Order::HilbertBuckets => {
+            let binned = order::binned_order(queries, layout.direction_bins);
+            let window = g.count.saturating_mul(g.slots);
+            let o = order::hilbert_buckets_order(queries, &binned, window, g.hash_shift);
+            (o, None)
+        }
     }
 }
 

@@ -35,10 +35,14 @@ pub enum Order {
     /// gathers through a reorder buffer of as many requests as the queues hold (count x slots)
     /// that sweeps the Hilbert curve ([`hilbert_window_order`]).
     HilbertWindow,
+    /// The same buffer as the hardware could hold it: linked-list buckets, one per hash cell,
+    /// visited in Hilbert order of the cells, FIFO within a bucket
+    /// ([`hilbert_buckets_order`]).
+    HilbertBuckets,
 }
 
 impl Order {
-    pub const ALL: [Order; 7] = [
+    pub const ALL: [Order; 8] = [
         Order::Request,
         Order::Tiled,
         Order::Binned,
@@ -46,6 +50,7 @@ impl Order {
         Order::TiledHashed,
         Order::Hilbert,
         Order::HilbertWindow,
+        Order::HilbertBuckets,
     ];
 
     pub fn name(self) -> &'static str {
@@ -57,6 +62,7 @@ impl Order {
             Order::TiledHashed => "tiled_hashed",
             Order::Hilbert => "hilbert",
             Order::HilbertWindow => "hilbert_window",
+            Order::HilbertBuckets => "hilbert_buckets",
         }
     }
 }
@@ -202,6 +208,59 @@ pub fn hilbert_window_order(queries: &[FgQuery], stream: &[usize], window: usize
     }
     while !held.is_empty() {
         emit(&mut held, &mut at);
+    }
+    out
+}
+
+/// `hilbert_buckets`: [`hilbert_window_order`]'s buffer of `window` gathers as hardware could
+/// keep it: one bucket per hash cell of `2^cell_shift` position steps per axis (a linked list
+/// in one request SRAM; a cell is a run of the Hilbert curve, `hilbert_index >> 3 cell_shift`),
+/// FIFO within a bucket. Whenever the buffer is full (and at the end) it emits the head of the
+/// current bucket; an empty bucket passes the turn to the next non-empty bucket along the
+/// curve, wrapping (a find-first-set over the buckets' occupancy bits).
+pub fn hilbert_buckets_order(
+    queries: &[FgQuery],
+    stream: &[usize],
+    window: usize,
+    cell_shift: u32,
+) -> Vec<usize> {
+    use std::collections::{BTreeMap, VecDeque};
+    let window = window.max(1);
+    let shift = 3 * cell_shift.min(16);
+    let mut buckets: BTreeMap<u64, VecDeque<usize>> = BTreeMap::new();
+    let (mut held, mut at) = (0usize, 0u64);
+    let mut out = Vec::with_capacity(stream.len());
+    let mut emit = |buckets: &mut BTreeMap<u64, VecDeque<usize>>, at: &mut u64| {
+        let key = buckets
+            .range(*at..)
+            .next()
+            .or_else(|| buckets.iter().next())
+            .map(|(&k, _)| k);
+        if let Some(k) = key {
+            *at = k;
+            if let Some(b) = buckets.get_mut(&k) {
+                out.extend(b.pop_front());
+                if b.is_empty() {
+                    buckets.remove(&k);
+                }
+            }
+        }
+    };
+    for &i in stream {
+        if let Some((y, _)) = queries[i].hit {
+            if held == window {
+                emit(&mut buckets, &mut at);
+                held -= 1;
+            }
+            let cell = hilbert_index([y.x, y.y, y.z])
+                .checked_shr(shift)
+                .unwrap_or(0);
+            buckets.entry(cell).or_default().push_back(i);
+            held += 1;
+        }
+    }
+    while !buckets.is_empty() {
+        emit(&mut buckets, &mut at);
     }
     out
 }
@@ -488,6 +547,37 @@ mod tests {
             o.sort_unstable();
             assert_eq!(o, vec![0, 1, 3, 4], "window {w}");
         }
+    }
+
+    #[test]
+    fn hilbert_buckets_visit_cells_along_the_curve_fifo_within_one() {
+        let h = |x: u16| hilbert_index([x, 0, 0]);
+        // Cells of 2 steps (shift 1): x = 0, 1 share cell 0; x = 2, 3 are cell 1 or later.
+        assert!(h(0) >> 3 == h(1) >> 3 && h(2) >> 3 > h(1) >> 3);
+        let qs = vec![
+            at(0, 0, 2, true),  // 0: cell of x = 2
+            at(0, 1, 1, true),  // 1: cell 0
+            at(0, 2, 0, false), // 2: escaped
+            at(0, 3, 0, true),  // 3: cell 0
+            at(1, 4, 2, true),  // 4: cell of x = 2
+        ];
+        let stream = [0, 1, 2, 3, 4];
+        // Everything held: cell 0 in arrival order (1 then 3, although x = 0 comes first on
+        // the curve), then the next cell.
+        assert_eq!(
+            hilbert_buckets_order(&qs, &stream, 100, 1),
+            vec![1, 3, 0, 4]
+        );
+        // Buffer of 2: {0, 1} full at 3's arrival -> cell 0's head 1; {0, 3} at 4's -> cell 0
+        // again: 3; end: {0, 4}, cell 0 empty, the next along the curve: 0 then 4.
+        assert_eq!(hilbert_buckets_order(&qs, &stream, 2, 1), vec![1, 3, 0, 4]);
+        // A buffer of one: as they came.
+        assert_eq!(hilbert_buckets_order(&qs, &stream, 1, 1), vec![0, 1, 3, 4]);
+        // One cell for everything (shift 16): FIFO.
+        assert_eq!(
+            hilbert_buckets_order(&qs, &stream, 100, 16),
+            vec![0, 1, 3, 4]
+        );
     }
 
     #[test]

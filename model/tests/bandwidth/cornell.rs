@@ -99,12 +99,13 @@ fn cornell_box_frame_figures() {
             Order::Hashed,
             Order::TiledHashed,
             Order::Hilbert,
-            Order::HilbertWindow
+            Order::HilbertWindow,
+            Order::HilbertBuckets
         ]
     );
     assert_eq!(
         got,
-        [2_501_184, 2_216_384, 1_625_408, 2_328_704, 2_275_968, 187_328, 308_672],
+        [2_501_184, 2_216_384, 1_625_408, 2_328_704, 2_275_968, 187_328, 308_672, 308_352],
         "64 KiB cache"
     );
     // The chapter's point: direction binning makes the gathers share cache lines (0.711 of the
@@ -125,6 +126,8 @@ fn cornell_box_frame_figures() {
         // The queues' 17 x 128 slots sorting the binned stream's hit points in Hilbert order
         // instead of hashing them (issue 11's windowed bound).
         (Order::HilbertWindow, 619_776),
+        // The same storage as linked-list buckets of hash cells visited along the curve.
+        (Order::HilbertBuckets, 622_656),
     ];
     let got: Vec<(Order, u64)> = want.iter().map(|&(o, _)| (o, fetched(o))).collect();
     assert_eq!(got, want, "bytes fetched per order");

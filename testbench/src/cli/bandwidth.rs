@@ -12,7 +12,7 @@ use std::process::ExitCode;
 /// line bytes, ways, hashed queues (COUNTxSLOTS), hash cell, direction bins, image layouts and
 /// traversal bounds. Renders SCENE once (packet numerics) to collect the gathers, then replays
 /// them in every order (request, tiled, binned, hashed, tiled_hashed, hilbert,
-/// hilbert_window: the queues' storage sorting by Hilbert index). Writes
+/// hilbert_window and hilbert_buckets: the queues' storage sorting by Hilbert index). Writes
 /// DIR/bandwidth.csv and DIR/bandwidth.png.
 #[derive(clap::Args)]
 pub struct Args {
