@@ -222,32 +222,17 @@ module pm_pg_processor
   ////////////////////////
   // Per-thread state   //
   ////////////////////////
+  // Written per thread (the write ports in "Next-state logic", the registers in "Per-thread
+  // registers"), never copied whole.
   th_e                th_state_q [Threads];
-  th_e                th_state_d [Threads];
   logic [1:0]         th_kind_q  [Threads];
-  logic [1:0]         th_kind_d  [Threads];
   logic [15:0]        th_qx_q    [Threads][3];
-  logic [15:0]        th_qx_d    [Threads][3];
   logic signed [15:0] th_qn_q    [Threads][3];
-  logic signed [15:0] th_qn_d    [Threads][3];
   logic [31:0]        th_node_q  [Threads];
-  logic [31:0]        th_node_d  [Threads];
   logic [SpW-1:0]     th_sp_q    [Threads];
-  logic [SpW-1:0]     th_sp_d    [Threads];
   logic [CntW-1:0]    th_cnt_q   [Threads];
-  logic [CntW-1:0]    th_cnt_d   [Threads];
   logic               th_full_q  [Threads];
-  logic               th_full_d  [Threads];
   logic [33:0]        th_bd2_q   [Threads];
-  logic [33:0]        th_bd2_d   [Threads];
-  // The next state from the registers alone; the inputs' effects are applied after
-  // (job acceptance, the request register's ready, responses), in a small separate process.
-  th_e                th_state_r [Threads];
-  logic [31:0]        th_node_r  [Threads];
-  logic [SpW-1:0]     th_sp_r    [Threads];
-  logic [CntW-1:0]    th_cnt_r   [Threads];
-  logic               th_full_r  [Threads];
-  logic [33:0]        th_bd2_r   [Threads];
 
   // Per-thread bound: the k-th dist2 once k entries are held, else max_radius^2.
   function automatic logic [63:0] bound_of(input logic full, input logic [33:0] bd2,
@@ -373,7 +358,7 @@ module pm_pg_processor
   ///////////////////////////////
   // Response buffer, scheduler //
   ///////////////////////////////
-  logic [Threads-1:0] rsp_full_q, rsp_full_d;
+  logic [Threads-1:0] rsp_full_q;
   logic [ThW-1:0]     sc_ptr_q, sc_ptr_d;
   logic [ThW-1:0]     sc_w;
   logic               sc_rec;
@@ -887,37 +872,39 @@ module pm_pg_processor
   //////////////////////
   // Next-state logic //
   //////////////////////
-  logic [SIdxW-1:0] s3_sp;
-  logic [SIdxW-1:0] pop_sp;
-
-  logic [Threads-1:0] rsp_full_r;
+  // The threads' registers are written per thread, never copied whole: each source of a write
+  // is a port (an enable, the thread, the data) computed here, and "Per-thread registers"
+  // applies the ports in a fixed order, a later port winning on the same thread: setup, the
+  // S3 step, the empty-stack end, the pop issue, the popped entry, the bound updates, the
+  // finish unit's hand-over and release, then the inputs' effects (job acceptance, request
+  // load; the response buffer's flags: the scheduler's clear, then a response's set).
+  logic [SIdxW-1:0]   s3_sp;
+  logic [SIdxW-1:0]   pop_sp;
   logic [31:0]        rq_addr_n;
 
-  always_comb begin
-    // Defaults: hold.
-    th_state_r = th_state_q;
-    th_qn_d    = th_qn_q;
-    th_node_r  = th_node_q;
-    th_sp_r    = th_sp_q;
-    th_cnt_r   = th_cnt_q;
-    th_full_r  = th_full_q;
-    th_bd2_r   = th_bd2_q;
-    rsp_full_r = rsp_full_q;
-    sc_ptr_d   = sc_ptr_q;
-    pop_ptr_d  = pop_ptr_q;
+  logic signed [15:0] su2_qn [3];    // setup stage 2 (su2_v_q): su2_th_q's query normal
+  th_e                s3_st_wd;      // S3 step (s3_rec): s3_th_q's next state,
+  logic               s3_node_we;    //   its near child,
+  logic               s3_sp_we;      //   its far child pushed,
+  logic [SpW-1:0]     s3_sp_wd;
+  logic               s3_cnt_we;     //   its record accepted
+  logic [CntW-1:0]    s3_cnt_wd;
+  logic [Threads-1:0] th_popend;     // empty stack: ThDone
+  logic [SpW-1:0]     pop_sp_wd;     // pop issue (pop_go): pop_w's stack pointer
+  logic               pk_ok;         // popped entry (pk_v_q): within the bound
+  th_e                pk_st_wd;
+  logic               f_take;        // finish hand-over: f_w -> ThFin
+  logic               f_release;     // finish release: f_th_q -> ThFree
+  th_e                jt_st_wd;      // job acceptance (job_take): jsel's state
 
-    stk_we    = 1'b0;
-    s3_sp     = th_sp_q[s3_th_q][SIdxW-1:0];
-    stk_waddr = {s3_th_q, s3_sp};
-    stk_wdata = {s3_far[31:0], s3_b2_q};
+  always_comb begin
+    sc_ptr_d  = sc_ptr_q;
+    pop_ptr_d = pop_ptr_q;
 
     // Setup stage 2: the normal, then the root is read.
-    if (su2_v_q) begin
-      th_qn_d[su2_th_q][0] = mul_q14(su2_sc_q[0], su2_sc_q[3]);
-      th_qn_d[su2_th_q][1] = mul_q14(su2_sc_q[0], su2_sc_q[2]);
-      th_qn_d[su2_th_q][2] = su2_sc_q[1];
-      th_state_r[su2_th_q] = ThReq;
-    end
+    su2_qn[0] = mul_q14(su2_sc_q[0], su2_sc_q[3]);
+    su2_qn[1] = mul_q14(su2_sc_q[0], su2_sc_q[2]);
+    su2_qn[2] = su2_sc_q[1];
 
     // Request candidate: the round-robin winner among the threads with a node to read.
     for (int t = 0; t < Threads; t++) begin
@@ -933,118 +920,176 @@ module pm_pg_processor
     rsp_re    = sc_rec;
     rsp_raddr = sc_w;
     if (sc_rec) begin
-      rsp_full_r[sc_w] = 1'b0;
-      sc_ptr_d         = rr_next(sc_w);
+      sc_ptr_d = rr_next(sc_w);
     end
 
-    // S3: the thread's traversal step.
-    if (s3_rec) begin
-      if (s3_push) begin
-        stk_we              = 1'b1;
-        th_sp_r[s3_th_q]    = th_sp_q[s3_th_q] + 1'b1;
-      end
-      if (s3_near_ok) begin
-        th_node_r[s3_th_q]  = s3_near[31:0];
-        th_state_r[s3_th_q] = ThReq;
-      end else begin
-        th_state_r[s3_th_q] = ThPop;
-      end
-      if (s3_acc && 32'(th_cnt_q[s3_th_q]) < K_MAX) begin
-        th_cnt_r[s3_th_q] = th_cnt_q[s3_th_q] + 1'b1;
-      end
-    end
+    // S3: the thread's traversal step (far child pushed, near child next or pop).
+    s3_st_wd   = s3_near_ok ? ThReq : ThPop;
+    s3_node_we = s3_rec && s3_near_ok;
+    s3_sp_we   = s3_rec && s3_push;
+    s3_sp_wd   = th_sp_q[s3_th_q] + 1'b1;
+    s3_cnt_we  = s3_rec && s3_acc && 32'(th_cnt_q[s3_th_q]) < K_MAX;
+    s3_cnt_wd  = th_cnt_q[s3_th_q] + 1'b1;
+    s3_sp      = th_sp_q[s3_th_q][SIdxW-1:0];
+    stk_we     = s3_sp_we;
+    stk_waddr  = {s3_th_q, s3_sp};
+    stk_wdata  = {s3_far[31:0], s3_b2_q};
 
     // Stack pops: an empty stack ends the traversal; one read per cycle, round robin.
     for (int t = 0; t < Threads; t++) begin
       th_popreq[t] = (th_state_q[t] == ThPop) && (th_sp_q[t] != '0);
-      if (th_state_q[t] == ThPop && th_sp_q[t] == '0) begin
-        th_state_r[t] = ThDone;
-      end
+      th_popend[t] = (th_state_q[t] == ThPop) && (th_sp_q[t] == '0);
     end
     pop_w     = rr_pick(th_popreq, pop_ptr_q);
     pop_go    = (th_popreq != '0);
     pop_sp    = SIdxW'(th_sp_q[pop_w] - 1'b1);
+    pop_sp_wd = th_sp_q[pop_w] - 1'b1;
     stk_re    = pop_go;
     stk_raddr = {pop_w, pop_sp};
     if (pop_go) begin
-      th_sp_r[pop_w]    = th_sp_q[pop_w] - 1'b1;
-      th_state_r[pop_w] = ThPopW;
-      pop_ptr_d         = rr_next(pop_w);
+      pop_ptr_d = rr_next(pop_w);
     end
     // The popped entry: culled beyond the bound (pop again), else read next.
-    if (pk_v_q) begin
-      if ({32'b0, stk_rdata_q[31:0]} <= pk_bound) begin
-        th_node_r[pk_th_q]  = stk_rdata_q[63:32];
-        th_state_r[pk_th_q] = ThReq;
-      end else begin
-        th_state_r[pk_th_q] = ThPop;
-      end
-    end
+    pk_ok    = ({32'b0, stk_rdata_q[31:0]} <= pk_bound);
+    pk_st_wd = pk_ok ? ThReq : ThPop;
 
-    // Bound updates from the insertion pipeline.
-    for (int b = 0; b < Banks; b++) begin
-      if (bupd[b]) begin
-        th_full_r[ith_q[b]] = 1'b1;
-        th_bd2_r[ith_q[b]]  = bupd_d2[b];
-      end
-    end
-
-    // Finish unit: thread hand-over.
-    if (f_st_q == FIdle && th_done != '0) begin
-      th_state_r[f_w] = ThFin;
-    end
-    if (f_st_q == FList && f_idx_q == f_n_q && f_ronext_q == f_rows) begin
-      th_state_r[f_th_q] = ThFree;
-    end
+    // Finish unit: thread hand-over and release.
+    f_take    = (f_st_q == FIdle) && (th_done != '0);
+    f_release = (f_st_q == FList) && (f_idx_q == f_n_q) && (f_ronext_q == f_rows);
   end
 
   // The inputs' effects: a job is accepted into the lowest free thread, the request register
   // is loaded when it is empty or taken, a response is buffered. (Each touches a thread in a
-  // state the process above leaves alone: free, requesting, waiting.)
+  // state the ports above leave alone: free, requesting, waiting.)
   always_comb begin
-    th_state_d = th_state_r;
-    th_kind_d  = th_kind_q;
-    th_qx_d    = th_qx_q;
-    th_node_d  = th_node_r;
-    th_sp_d    = th_sp_r;
-    th_cnt_d   = th_cnt_r;
-    th_full_d  = th_full_r;
-    th_bd2_d   = th_bd2_r;
-    rq_v_d     = rq_v_q;
-    rq_addr_d  = rq_addr_q;
-    rq_id_d    = rq_id_q;
-    rq_ptr_d   = rq_ptr_q;
-    rsp_full_d = rsp_full_r;
+    rq_v_d    = rq_v_q;
+    rq_addr_d = rq_addr_q;
+    rq_id_d   = rq_id_q;
+    rq_ptr_d  = rq_ptr_q;
 
     job_we    = job_take;
     job_waddr = jsel;
-    if (job_take) begin
-      th_state_d[jsel] = jzero ? ThDone : ThSetup;
-      th_kind_d[jsel]  = job_kind_i;
-      th_qx_d[jsel]    = '{jin.x[15:0], jin.x[31:16], jin.x[47:32]};
-      th_node_d[jsel]  = 32'd1;
-      th_sp_d[jsel]    = '0;
-      th_cnt_d[jsel]   = '0;
-      th_full_d[jsel]  = 1'b0;
-      th_bd2_d[jsel]   = '0;
-    end
+    jt_st_wd  = jzero ? ThDone : ThSetup;
 
     rq_load = (!rq_v_q || mem_req_ready_i) && (th_req != '0);
     if (!rq_v_q || mem_req_ready_i) begin
       rq_v_d = 1'b0;
     end
     if (rq_load) begin
-      rq_v_d           = 1'b1;
-      rq_addr_d        = rq_addr_n;
-      rq_id_d          = rq_w;
-      rq_ptr_d         = rr_next(rq_w);
-      th_state_d[rq_w] = ThWait;
+      rq_v_d    = 1'b1;
+      rq_addr_d = rq_addr_n;
+      rq_id_d   = rq_w;
+      rq_ptr_d  = rr_next(rq_w);
     end
 
     rsp_we    = mem_rsp_valid_i;
     rsp_waddr = mem_rsp_id_i[ThW-1:0];
-    if (mem_rsp_valid_i) begin
-      rsp_full_d[mem_rsp_id_i[ThW-1:0]] = 1'b1;
+  end
+
+  // Per-thread registers: the ports above, in their order (a later write to the same thread
+  // wins); a thread no port names holds.
+  always_ff @(posedge clk_i or negedge rst_ni) begin
+    if (!rst_ni) begin
+      for (int t = 0; t < Threads; t++) begin
+        th_state_q[t] <= ThFree;
+        th_kind_q[t]  <= '0;
+        th_qx_q[t]    <= '{16'h0, 16'h0, 16'h0};
+        th_qn_q[t]    <= '{16'sh0, 16'sh0, 16'sh0};
+        th_node_q[t]  <= '0;
+        th_sp_q[t]    <= '0;
+        th_cnt_q[t]   <= '0;
+        th_full_q[t]  <= 1'b0;
+        th_bd2_q[t]   <= '0;
+      end
+      rsp_full_q <= '0;
+    end else begin
+      // State.
+      if (su2_v_q) begin
+        th_state_q[su2_th_q] <= ThReq;
+      end
+      if (s3_rec) begin
+        th_state_q[s3_th_q] <= s3_st_wd;
+      end
+      for (int t = 0; t < Threads; t++) begin
+        if (th_popend[t]) begin
+          th_state_q[t] <= ThDone;
+        end
+      end
+      if (pop_go) begin
+        th_state_q[pop_w] <= ThPopW;
+      end
+      if (pk_v_q) begin
+        th_state_q[pk_th_q] <= pk_st_wd;
+      end
+      if (f_take) begin
+        th_state_q[f_w] <= ThFin;
+      end
+      if (f_release) begin
+        th_state_q[f_th_q] <= ThFree;
+      end
+      if (job_take) begin
+        th_state_q[jsel] <= jt_st_wd;
+      end
+      if (rq_load) begin
+        th_state_q[rq_w] <= ThWait;
+      end
+      // Query normal (setup), kind and position (job).
+      if (su2_v_q) begin
+        for (int a = 0; a < 3; a++) begin
+          th_qn_q[su2_th_q][a] <= su2_qn[a];
+        end
+      end
+      if (job_take) begin
+        th_kind_q[jsel]  <= job_kind_i;
+        th_qx_q[jsel][0] <= jin.x[15:0];
+        th_qx_q[jsel][1] <= jin.x[31:16];
+        th_qx_q[jsel][2] <= jin.x[47:32];
+      end
+      // Node.
+      if (s3_node_we) begin
+        th_node_q[s3_th_q] <= s3_near[31:0];
+      end
+      if (pk_v_q && pk_ok) begin
+        th_node_q[pk_th_q] <= stk_rdata_q[63:32];
+      end
+      if (job_take) begin
+        th_node_q[jsel] <= 32'd1;
+      end
+      // Stack pointer.
+      if (s3_sp_we) begin
+        th_sp_q[s3_th_q] <= s3_sp_wd;
+      end
+      if (pop_go) begin
+        th_sp_q[pop_w] <= pop_sp_wd;
+      end
+      if (job_take) begin
+        th_sp_q[jsel] <= '0;
+      end
+      // List count.
+      if (s3_cnt_we) begin
+        th_cnt_q[s3_th_q] <= s3_cnt_wd;
+      end
+      if (job_take) begin
+        th_cnt_q[jsel] <= '0;
+      end
+      // Bound: updates from the insertion pipeline, in bank order.
+      for (int b = 0; b < Banks; b++) begin
+        if (bupd[b]) begin
+          th_full_q[ith_q[b]] <= 1'b1;
+          th_bd2_q[ith_q[b]]  <= bupd_d2[b];
+        end
+      end
+      if (job_take) begin
+        th_full_q[jsel] <= 1'b0;
+        th_bd2_q[jsel]  <= '0;
+      end
+      // Response buffer flags.
+      if (sc_rec) begin
+        rsp_full_q[sc_w] <= 1'b0;
+      end
+      if (mem_rsp_valid_i) begin
+        rsp_full_q[mem_rsp_id_i[ThW-1:0]] <= 1'b1;
+      end
     end
   end
 
@@ -1278,17 +1323,6 @@ module pm_pg_processor
   ///////////////
   always_ff @(posedge clk_i or negedge rst_ni) begin
     if (!rst_ni) begin
-      for (int t = 0; t < Threads; t++) begin
-        th_state_q[t] <= ThFree;
-        th_kind_q[t]  <= '0;
-        th_qx_q[t]    <= '{16'h0, 16'h0, 16'h0};
-        th_qn_q[t]    <= '{16'sh0, 16'sh0, 16'sh0};
-        th_node_q[t]  <= '0;
-        th_sp_q[t]    <= '0;
-        th_cnt_q[t]   <= '0;
-        th_full_q[t]  <= 1'b0;
-        th_bd2_q[t]   <= '0;
-      end
       su1_v_q    <= 1'b0;
       su1_th_q   <= '0;
       su1_dir_q  <= '0;
@@ -1299,7 +1333,6 @@ module pm_pg_processor
       rq_addr_q  <= '0;
       rq_id_q    <= '0;
       rq_ptr_q   <= '0;
-      rsp_full_q <= '0;
       sc_ptr_q   <= '0;
       pop_ptr_q  <= '0;
       pk_v_q     <= 1'b0;
@@ -1392,15 +1425,6 @@ module pm_pg_processor
       e4_ok_q    <= 1'b0;
       e4_lum_q   <= '0;
     end else begin
-      th_state_q <= th_state_d;
-      th_kind_q  <= th_kind_d;
-      th_qx_q    <= th_qx_d;
-      th_qn_q    <= th_qn_d;
-      th_node_q  <= th_node_d;
-      th_sp_q    <= th_sp_d;
-      th_cnt_q   <= th_cnt_d;
-      th_full_q  <= th_full_d;
-      th_bd2_q   <= th_bd2_d;
       // Setup.
       su1_v_q    <= job_take && !jzero;
       su1_th_q   <= jsel;
@@ -1413,7 +1437,6 @@ module pm_pg_processor
       rq_addr_q  <= rq_addr_d;
       rq_id_q    <= rq_id_d;
       rq_ptr_q   <= rq_ptr_d;
-      rsp_full_q <= rsp_full_d;
       sc_ptr_q   <= sc_ptr_d;
       pop_ptr_q  <= pop_ptr_d;
       pk_v_q     <= pop_go;
