@@ -463,22 +463,37 @@ module pm_pg_processor
   logic               s3_rec;
 
   always_comb begin
-    s3_mc     = map_of(cfg_q, th_kind_q[s3_th_q]);
-    s3_ff_dot = 36'(s3_wq_q[0]) * 36'(th_qn_q[s3_th_q][0])
-              + 36'(s3_wq_q[1]) * 36'(th_qn_q[s3_th_q][1])
-              + 36'(s3_wq_q[2]) * 36'(th_qn_q[s3_th_q][2]);
-    s3_acc    = ({30'b0, s3_d2_q} <= s3_mc.max_radius2)
-             && (!s3_mc.ff_en || s3_ff_dot < 0)
-             && ({20'b0, s3_disc_q, 8'b0} <= s3_mc.disc_lim);
-    s3_kids   = (s3_axis_q != 2'd3) && ({s3_node_q, 1'b0} <= {1'b0, s3_mc.nodes});
-    s3_near   = {s3_node_q, s3_nbit_q};
-    s3_far    = {s3_node_q, !s3_nbit_q};
-    s3_near_ok = s3_kids && (s3_near <= {1'b0, s3_mc.nodes});
-    s3_far_ok  = s3_kids && (s3_far <= {1'b0, s3_mc.nodes});
-    s3_bound  = bound_of(th_full_q[s3_th_q], th_bd2_q[s3_th_q], s3_mc.max_radius2);
-    // A far subtree already beyond the bound is never pushed (the bound only shrinks).
-    s3_push   = s3_far_ok && ({32'b0, s3_b2_q} <= s3_bound);
-    s3_rec    = s3_v_q && !s3_ro_q;
+    s3_rec     = s3_v_q && !s3_ro_q;
+    // Only a record in S3 uses these (the insertion, the stack write, the thread's step), so
+    // they are evaluated under s3_rec, with constant defaults (the simulation skips them
+    // when S3 holds no record; the same registers).
+    s3_mc      = '0;
+    s3_ff_dot  = '0;
+    s3_acc     = 1'b0;
+    s3_kids    = 1'b0;
+    s3_near    = '0;
+    s3_far     = '0;
+    s3_near_ok = 1'b0;
+    s3_far_ok  = 1'b0;
+    s3_bound   = '0;
+    s3_push    = 1'b0;
+    if (s3_rec) begin
+      s3_mc      = map_of(cfg_q, th_kind_q[s3_th_q]);
+      s3_ff_dot  = 36'(s3_wq_q[0]) * 36'(th_qn_q[s3_th_q][0])
+                 + 36'(s3_wq_q[1]) * 36'(th_qn_q[s3_th_q][1])
+                 + 36'(s3_wq_q[2]) * 36'(th_qn_q[s3_th_q][2]);
+      s3_acc     = ({30'b0, s3_d2_q} <= s3_mc.max_radius2)
+                && (!s3_mc.ff_en || s3_ff_dot < 0)
+                && ({20'b0, s3_disc_q, 8'b0} <= s3_mc.disc_lim);
+      s3_kids    = (s3_axis_q != 2'd3) && ({s3_node_q, 1'b0} <= {1'b0, s3_mc.nodes});
+      s3_near    = {s3_node_q, s3_nbit_q};
+      s3_far     = {s3_node_q, !s3_nbit_q};
+      s3_near_ok = s3_kids && (s3_near <= {1'b0, s3_mc.nodes});
+      s3_far_ok  = s3_kids && (s3_far <= {1'b0, s3_mc.nodes});
+      s3_bound   = bound_of(th_full_q[s3_th_q], th_bd2_q[s3_th_q], s3_mc.max_radius2);
+      // A far subtree already beyond the bound is never pushed (the bound only shrinks).
+      s3_push    = s3_far_ok && ({32'b0, s3_b2_q} <= s3_bound);
+    end
   end
 
   ////////////////
@@ -708,8 +723,33 @@ module pm_pg_processor
   logic [RowW-1:0]    f_rows;
 
   always_comb begin
-    f_jl   = decode_job(job_rdata_q, th_kind_q[f_th_q]);
-    f_jmc  = map_of(cfg_q, th_kind_q[f_th_q]);
+    // Each of these is used in one state only and evaluated there, with constant defaults
+    // (the simulation skips them in the other states; the same registers): the job word
+    // (FLoad), the hand-over pick (FIdle), the in-flight check (FWait).
+    f_jl       = '0;
+    f_jmc      = '0;
+    th_done    = '0;
+    f_w        = '0;
+    f_inflight = 1'b0;
+    if (f_st_q == FLoad) begin
+      f_jl  = decode_job(job_rdata_q, th_kind_q[f_th_q]);
+      f_jmc = map_of(cfg_q, th_kind_q[f_th_q]);
+    end
+    if (f_st_q == FIdle) begin
+      for (int t = 0; t < Threads; t++) begin
+        th_done[t] = (th_state_q[t] == ThDone);
+      end
+      f_w = rr_pick(th_done, f_ptr_q);
+    end
+    if (f_st_q == FWait) begin
+      f_inflight = inflight(f_th_q, s1_v_q && !s1_ro_q, s1_th_q, s2_v_q && !s2_ro_q, s2_th_q,
+                            s3_v_q && !s3_ro_q, s3_th_q);
+      for (int b = 0; b < Banks; b++) begin
+        if (iv_q[b] && !iro_q[b] && ith_q[b] == f_th_q) begin
+          f_inflight = 1'b1;
+        end
+      end
+    end
     f_mc   = map_of(cfg_q, f_kind_q);
     f_is   = (f_kind_q == PG_JOB_IS_RAVG);
     f_rows = RowW'((32'(f_n_q) + Row - 1) / Row);
@@ -722,17 +762,6 @@ module pm_pg_processor
     end
     ro_v   = (f_st_q == FList) && (f_ronext_q != f_rows) && (f_rowait_q == '0);
     ro_row = f_ronext_q;
-    for (int t = 0; t < Threads; t++) begin
-      th_done[t] = (th_state_q[t] == ThDone);
-    end
-    f_w = rr_pick(th_done, f_ptr_q);
-    f_inflight = inflight(f_th_q, s1_v_q && !s1_ro_q, s1_th_q, s2_v_q && !s2_ro_q, s2_th_q,
-                          s3_v_q && !s3_ro_q, s3_th_q);
-    for (int b = 0; b < Banks; b++) begin
-      if (iv_q[b] && !iro_q[b] && ith_q[b] == f_th_q) begin
-        f_inflight = 1'b1;
-      end
-    end
   end
 
   // Energy cell of the E3 direction.
@@ -743,28 +772,34 @@ module pm_pg_processor
   logic signed [47:0] e3_cr0, e3_cr1;
 
   always_comb begin
-    e3_wz64 = 64'(e3_wz_q);
-    e3_z2   = 64'(e3_wz64 * e3_wz64) * 64'(PG_CJ_THETA);
-    e3_row  = '0;
-    for (int r = 1; r < PG_CJ_THETA; r++) begin
-      if (e3_z2 <= ((64'(PG_CJ_THETA) - 64'(r)) << 28)) begin
-        e3_row = e3_row + 1'b1;
-      end
-    end
+    // Used only with an op in E3 (e4_ix_d), so evaluated under e3_v_q, constant otherwise.
+    e3_wz64      = '0;
+    e3_z2        = '0;
+    e3_row       = '0;
     e3_col       = '0;
     e3_col_found = 1'b0;
     e3_cr0       = '0;
     e3_cr1       = '0;
-    for (int c = 0; c < PG_CJ_PHI; c++) begin
-      e3_cr0 = 48'(PHI_BX[c]) * 48'(e3_wy_q) - 48'(PHI_BY[c]) * 48'(e3_wx_q);
-      e3_cr1 = 48'(PHI_BX[(c + 1) % PG_CJ_PHI]) * 48'(e3_wy_q)
-             - 48'(PHI_BY[(c + 1) % PG_CJ_PHI]) * 48'(e3_wx_q);
-      if (!e3_col_found && e3_cr0 >= 0 && e3_cr1 < 0) begin
-        e3_col       = CellW'(c);
-        e3_col_found = 1'b1;
+    e3_ix        = '0;
+    if (e3_v_q) begin
+      e3_wz64 = 64'(e3_wz_q);
+      e3_z2   = 64'(e3_wz64 * e3_wz64) * 64'(PG_CJ_THETA);
+      for (int r = 1; r < PG_CJ_THETA; r++) begin
+        if (e3_z2 <= ((64'(PG_CJ_THETA) - 64'(r)) << 28)) begin
+          e3_row = e3_row + 1'b1;
+        end
       end
+      for (int c = 0; c < PG_CJ_PHI; c++) begin
+        e3_cr0 = 48'(PHI_BX[c]) * 48'(e3_wy_q) - 48'(PHI_BY[c]) * 48'(e3_wx_q);
+        e3_cr1 = 48'(PHI_BX[(c + 1) % PG_CJ_PHI]) * 48'(e3_wy_q)
+               - 48'(PHI_BY[(c + 1) % PG_CJ_PHI]) * 48'(e3_wx_q);
+        if (!e3_col_found && e3_cr0 >= 0 && e3_cr1 < 0) begin
+          e3_col       = CellW'(c);
+          e3_col_found = 1'b1;
+        end
+      end
+      e3_ix = CellW'(e3_row * CellW'(PG_CJ_PHI) + e3_col);
     end
-    e3_ix = CellW'(e3_row * CellW'(PG_CJ_PHI) + e3_col);
   end
 
   // Radiance operands: the leading one of r^2.
@@ -774,14 +809,19 @@ module pm_pg_processor
   logic [63:0] f_r2norm;  // only the 10 bits below the leading one
   /* verilator lint_on UNUSEDSIGNAL */
   always_comb begin
-    f_r2n = (f_r2_q == '0) ? 64'd1 : f_r2_q;
-    f_r2e = '0;
-    for (int b = 0; b < 64; b++) begin
-      if (f_r2n[b]) begin
-        f_r2e = 6'(b);
+    // Used only in FR0, so evaluated there, constant otherwise.
+    f_r2n    = '0;
+    f_r2e    = '0;
+    f_r2norm = '0;
+    if (f_st_q == FR0) begin
+      f_r2n = (f_r2_q == '0) ? 64'd1 : f_r2_q;
+      for (int b = 0; b < 64; b++) begin
+        if (f_r2n[b]) begin
+          f_r2e = 6'(b);
+        end
       end
+      f_r2norm = f_r2n << (6'd63 - f_r2e);
     end
-    f_r2norm = f_r2n << (6'd63 - f_r2e);
   end
 
   // fp16 units of the finish unit (one job at a time): three adders, three multipliers,
