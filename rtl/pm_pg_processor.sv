@@ -181,22 +181,19 @@ module pm_pg_processor
     return (kind == PG_JOB_CAUSTIC) ? c.caustic : c.indirect;
   endfunction
 
-  // Round robin: the first requester at or after ptr (0 if none).
+  // Round robin: the first requester at or after ptr (0 if none): the lowest requester at
+  // or after ptr if there is one, else the lowest (pointers are below Threads).
   function automatic logic [ThW-1:0] rr_pick(input logic [Threads-1:0] req,
                                              input logic [ThW-1:0] ptr);
-    logic [ThW-1:0] w;
-    logic           found;
-    int unsigned    j;
-    w     = '0;
-    found = 1'b0;
-    for (int unsigned k = 0; k < Threads; k++) begin
-      j = 32'(ptr) + k;
-      if (j >= Threads) begin
-        j = j - Threads;
-      end
-      if (!found && req[j]) begin
-        w     = ThW'(j);
-        found = 1'b1;
+    logic [Threads-1:0] at;
+    logic [Threads-1:0] sel;
+    logic [ThW-1:0]     w;
+    at  = req & ({Threads{1'b1}} << ptr);
+    sel = (at != '0) ? at : req;
+    w   = '0;
+    for (int k = Threads - 1; k >= 0; k--) begin
+      if (sel[k]) begin
+        w = ThW'(k);
       end
     end
     return w;
