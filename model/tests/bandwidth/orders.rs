@@ -214,3 +214,61 @@ fn bad_inputs_are_errors() {
     assert!(matches!(e, BandwidthError::Tile { query: 0, .. }), "{e}");
     assert!(e.to_string().contains("query 0"), "{e}");
 }
+
+#[test]
+fn the_sorted_reorder_buffers_serve_every_hit_once_and_sort_when_they_hold_everything() {
+    use pm_model::bandwidth::order::{
+        binned_order, hilbert_buckets_order, hilbert_index, hilbert_window_order,
+    };
+    let mut rng = Pcg64::seed_from_u64(seed_from_env("bandwidth_sorted_buffers", 0xB4D0_0011));
+    let lay = layout(12, 4);
+    let qs = random_frame(&mut rng, &lay, 8, 6);
+    let stream = binned_order(&qs, lay.direction_bins);
+    let mut hits: Vec<usize> = stream
+        .iter()
+        .copied()
+        .filter(|&i| qs[i].hit.is_some())
+        .collect();
+    hits.sort_unstable();
+    let key = |i: usize| {
+        let (y, _) = qs[i]
+            .hit
+            .unwrap_or_else(|| panic!("query {i} escaped but was served"));
+        hilbert_index([y.x, y.y, y.z])
+    };
+    for _ in 0..20 {
+        let window = rng.random_range(1..=hits.len() + 10);
+        let shift = rng.random_range(0..=16);
+        for (name, o) in [
+            ("window", hilbert_window_order(&qs, &stream, window)),
+            (
+                "buckets",
+                hilbert_buckets_order(&qs, &stream, window, shift),
+            ),
+        ] {
+            let mut s = o.clone();
+            s.sort_unstable();
+            assert_eq!(
+                s, hits,
+                "{name}, window {window}, shift {shift}: each hit once"
+            );
+            if window >= hits.len() && (name == "window" || shift == 0) {
+                // Holding the whole frame, both are the curve order (buckets of one point).
+                assert!(
+                    o.windows(2).all(|w| key(w[0]) <= key(w[1])),
+                    "{name}, window {window}: along the curve"
+                );
+            }
+        }
+    }
+    // A buffer of one request reorders nothing.
+    let mut first = hilbert_window_order(&qs, &stream, 1);
+    let as_came: Vec<usize> = stream
+        .iter()
+        .copied()
+        .filter(|&i| qs[i].hit.is_some())
+        .collect();
+    assert_eq!(first, as_came);
+    first = hilbert_buckets_order(&qs, &stream, 1, 12);
+    assert_eq!(first, as_came);
+}
