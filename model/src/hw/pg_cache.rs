@@ -283,6 +283,13 @@ impl PgCache {
         self.m_line[b * self.g.mshrs + j] << self.off_w
     }
 
+    /// The last [`CycleModel::eval`] was for inputs `inp` and no edge or reset came since: the
+    /// outputs it wrote stand (a parent evaluating twice a cycle may keep them).
+    #[inline]
+    pub fn evaluated_for(&self, inp: &[u32]) -> bool {
+        self.comb_valid && self.comb_inp == inp
+    }
+
     /// Number of MSHRs in use.
     pub fn mshrs_in_use(&self) -> u32 {
         self.m_valid.iter().map(|m| m.count_ones()).sum()
@@ -325,11 +332,16 @@ impl CycleModel for PgCache {
     fn eval(&mut self, inp: &[u32], out: &mut [u32]) {
         if !self.p.rst_ni.bit(inp) {
             self.reset();
+            self.comb_valid = false;
         }
-        self.compute(inp);
-        self.comb_inp.clear();
-        self.comb_inp.extend_from_slice(inp);
-        self.comb_valid = true;
+        // The gatherer evaluates the cache twice a cycle with the same inputs (for its outputs,
+        // then before its edge): the registers have not moved since, so neither has `comb`.
+        if !self.evaluated_for(inp) {
+            self.compute(inp);
+            self.comb_inp.clear();
+            self.comb_inp.extend_from_slice(inp);
+            self.comb_valid = true;
+        }
         self.write_outputs(out);
     }
     fn tick(&mut self, inp: &[u32]) {
@@ -340,7 +352,7 @@ impl CycleModel for PgCache {
             return;
         }
         // The registers have not moved since eval: its decisions stand if the inputs did.
-        if !(self.comb_valid && self.comb_inp == inp) {
+        if !self.evaluated_for(inp) {
             self.compute(inp);
         }
         self.clock(inp);

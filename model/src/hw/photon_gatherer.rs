@@ -186,7 +186,11 @@ impl<P: ProcessorPorts> GathererCore<P> {
         cp.mem_rsp_data_i
             .words_mut(&mut c.inp)
             .copy_from_slice(i.mem_rsp_data);
-        c.eval();
+        // Twice a cycle with the same inputs (`eval`, then `tick`): the second time its
+        // outputs in `c.out` stand.
+        if !c.model.evaluated_for(&c.inp) {
+            c.eval();
+        }
     }
 
     /// The clock edge (the queues' inputs driven by [`GathererCore::drive_queues`]).

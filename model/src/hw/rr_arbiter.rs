@@ -60,9 +60,12 @@ impl RrArbiter {
         if self.lock && req >> self.lock_idx & 1 == 1 {
             return Some(self.lock_idx);
         }
-        (0..self.n)
-            .map(|k| (self.ptr + k) % self.n)
-            .find(|&j| req >> j & 1 == 1)
+        // The first requester at or after `ptr`, else the lowest: by masks (a scan with a
+        // modulo per candidate ran several times per gatherer cycle). `ptr < n` always.
+        let req = req & (u32::MAX >> (32 - self.n));
+        let at_or_after = req & (u32::MAX << self.ptr);
+        let pick = if at_or_after != 0 { at_or_after } else { req };
+        (pick != 0).then(|| pick.trailing_zeros() as usize)
     }
 
     /// (ptr, lock, lock_idx), for waveforms and stuck-state reports.
@@ -174,5 +177,34 @@ mod tests {
         assert_eq!(step(&mut a, 0b1111, true), Some(3));
         assert_eq!(step(&mut a, 0b1111, false), Some(0));
         assert_eq!(step(&mut a, 0, false), None);
+    }
+
+    /// The mask search grants what the round-robin scan from `ptr` grants, for every width,
+    /// pointer and a spread of request sets (bits above `n` ignored).
+    #[test]
+    fn grant_matches_the_scan() {
+        let scan = |req: u32, ptr: usize, n: usize| {
+            (0..n).map(|k| (ptr + k) % n).find(|&j| req >> j & 1 == 1)
+        };
+        let mut x = 0x2545_f491u32;
+        for n in 1..=32usize {
+            let mut reqs = vec![0, u32::MAX];
+            reqs.extend((0..32).map(|b| 1u32 << b));
+            for _ in 0..64 {
+                x ^= x << 13;
+                x ^= x >> 17;
+                x ^= x << 5;
+                reqs.push(x);
+            }
+            for ptr in 0..n {
+                let a = RrArbiter {
+                    ptr,
+                    ..RrArbiter::new(n)
+                };
+                for &r in &reqs {
+                    assert_eq!(a.grant(r), scan(r, ptr, n), "n {n} ptr {ptr} req {r:#x}");
+                }
+            }
+        }
     }
 }
