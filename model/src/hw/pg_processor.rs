@@ -152,10 +152,12 @@ pub struct PgProcessor {
     /// `cfg_q` (the registered `cfg_i`, loaded at every edge) and its two maps decoded.
     cfg_words: Vec<u32>,
     maps: [PgMapConfig; 2],
-    r: Regs,
+    /// Boxed, as `next`: the edge swaps the two, and a swap of the boxes moves two pointers
+    /// where a swap of the registers moved some 5 kB (a fifth of the model's edge).
+    r: Box<Regs>,
     /// The next registers (computed from `r` at each edge, then swapped in). Between edges it
     /// holds the registers before the last edge, which [`Regs::sync_from`] brings up to `r`.
-    next: Regs,
+    next: Box<Regs>,
     /// `next` is not the edge before `r` (after a reset): the next edge copies all of `r`.
     next_stale: bool,
     m: Mems,
@@ -207,8 +209,8 @@ impl PgProcessor {
             bounds: phi_boundaries(params.c_j_phi),
             cfg_words: Vec::new(),
             maps: [PgMapConfig::default(); 2],
-            r: Regs::new(),
-            next: Regs::new(),
+            r: Box::new(Regs::new()),
+            next: Box::new(Regs::new()),
             next_stale: false,
             m: Mems {
                 job: vec![vec![0; jw]; threads],
@@ -254,7 +256,9 @@ impl PgProcessor {
             } else {
                 "none".into()
             },
-            &self.r.rsp_full[..self.threads]
+            (0..self.threads)
+                .map(|t| self.r.rsp_full >> t & 1 == 1)
+                .collect::<Vec<_>>()
         )
     }
 
@@ -271,7 +275,7 @@ impl PgProcessor {
 
     /// The asynchronous reset: every register with a reset value.
     fn reset(&mut self) {
-        self.r = Regs::new();
+        *self.r = Regs::new();
         self.next_stale = true;
     }
 
@@ -382,10 +386,7 @@ impl CycleModel for PgProcessor {
             r.s1.v as u64,
             r.s2.op.v as u64,
             r.s3.op.v as u64,
-            r.rsp_full
-                .iter()
-                .enumerate()
-                .fold(0, |m, (i, &b)| m | (b as u64) << i),
+            r.rsp_full,
         ]);
     }
 }

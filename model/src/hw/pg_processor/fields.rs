@@ -99,6 +99,20 @@ impl Offsets {
         }
     }
 
+    /// `decode_job(..).dir` alone: the setup stage registers the offered word's direction
+    /// every cycle, and the whole decode there was a needless cost of each edge.
+    pub(super) fn decode_dir(&self, w: &[u32], kind: u8) -> QDir {
+        let at = match kind & 3 {
+            job_kind::FINAL_GATHER => self.fg_n,
+            job_kind::CAUSTIC => self.ca_n,
+            _ => self.is_n,
+        };
+        QDir {
+            theta: get_bits(w, at, 16) as u16,
+            phi: get_bits(w, at + 16, 16) as u16,
+        }
+    }
+
     /// The RTL's `decode_job`.
     pub(super) fn decode(&self, w: &[u32], kind: u8) -> JobFields {
         let pos = |at: usize| {
@@ -174,5 +188,37 @@ pub(super) fn map_cfg(words: &[u32], base: usize) -> PgMapConfig {
             mant: fp(v[6]),
             exp: v[7] as u8 as i8,
         },
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::gatherer::config::job_width;
+
+    /// The direction alone is the whole decode's direction, for every kind and varied words.
+    #[test]
+    fn decode_dir_is_the_decoded_dir() {
+        let params = Params::HARDWARE;
+        let off = Offsets::new(&params);
+        let words = job_width(&params).div_ceil(32);
+        let mut x = 0x9e37_79b9u32;
+        for _ in 0..200 {
+            let w: Vec<u32> = (0..words)
+                .map(|_| {
+                    x ^= x << 13;
+                    x ^= x >> 17;
+                    x ^= x << 5;
+                    x
+                })
+                .collect();
+            for kind in 0..4u8 {
+                assert_eq!(
+                    off.decode_dir(&w, kind),
+                    off.decode(&w, kind).dir,
+                    "kind {kind}"
+                );
+            }
+        }
     }
 }

@@ -3,7 +3,7 @@
 //! `pipeline.rs` (the clock edge that calls it), `state.rs` (the registers).
 
 use super::fields::Offsets;
-use super::pipeline::{bound_of, rr_pick};
+use super::pipeline::{bound_of, rr_pick_mask};
 use super::state::{Pay, Regs};
 use super::{FinState, PgProcessor, ProcStats, ThState};
 use crate::gatherer::config::{job_kind, PgMapConfig, LIST_ROW};
@@ -11,7 +11,6 @@ use crate::gatherer::datapath::{
     self, add, dot_q14, mul, mul_q14, photon_angles_q14, pow2, r2_normalise, recip_lut,
 };
 use crate::num::Fp16;
-use crate::packet::MAX_TABLE_CELLS;
 use crate::params::Params;
 
 /// What the finish unit reads besides the registers.
@@ -23,6 +22,8 @@ pub(super) struct FinCtx<'a> {
     pub(super) job_rdata: &'a [u32],
     pub(super) nt: usize,
     pub(super) res_ready: bool,
+    /// The pre-edge threads in `Done` (bit t: thread t).
+    pub(super) done: u64,
 }
 
 /// The finish unit's next state (and the thread hand-over it drives).
@@ -79,7 +80,7 @@ pub(super) fn finish_step(
         nf.e4_lum = f.e3_lum;
     }
     if f.e4_v && f.e4_ok {
-        n.f_cell[f.e4_ix] = add(o.f_cell[f.e4_ix], f.e4_lum);
+        n.f_cell.set(f.e4_ix, add(o.f_cell[f.e4_ix], f.e4_lum));
     }
     if let Some(row) = ro_row {
         nf.row = row;
@@ -87,8 +88,8 @@ pub(super) fn finish_step(
 
     match f.st {
         FinState::Idle => {
-            if o.th[..nt].iter().any(|t| t.state == ThState::Done) {
-                let w = rr_pick(|j| o.th[j].state == ThState::Done, f.ptr, nt);
+            if cx.done != 0 {
+                let w = rr_pick_mask(cx.done, f.ptr, nt);
                 nf.th = w;
                 nf.ptr = (w + 1) % nt;
                 nf.st = FinState::Wait;
@@ -124,7 +125,7 @@ pub(super) fn finish_step(
             nf.rowv = false;
             nf.idx = 0;
             nf.sum = [Fp16::ZERO; 3];
-            n.f_cell = [Fp16::ZERO; MAX_TABLE_CELLS];
+            n.f_cell.clear();
             nf.ravg = 0x7c00;
             nf.found = false;
         }

@@ -14,18 +14,53 @@ use crate::gatherer::config::{
 use crate::gatherer::datapath::{self, mul_q14, photon_angles_q14, sin_q14};
 use crate::sim::get_bits;
 
-/// Round robin: the first requester at or after `ptr` (0 if none), as the RTL's `rr_pick`.
-/// (A mask and a rotate-free search: the scan with a modulo per candidate was a hot spot of
-/// the model, called several times per cycle over 32 threads.)
-pub(super) fn rr_pick(req: impl Fn(usize) -> bool, ptr: usize, n: usize) -> usize {
-    debug_assert!((1..=64).contains(&n));
-    let mask = (0..n).fold(0u64, |m, j| m | (u64::from(req(j)) << j));
+/// Round robin: the first requester in `mask` (bit j: thread j, no bit at or above `n`) at or
+/// after `ptr` (0 if none), as the RTL's `rr_pick`. (A mask and a rotate-free search: the scan
+/// with a modulo per candidate was a hot spot of the model, called several times per cycle over
+/// 32 threads; the callers keep their requesters as masks.)
+#[inline]
+pub(super) fn rr_pick_mask(mask: u64, ptr: usize, n: usize) -> usize {
+    debug_assert!((1..=64).contains(&n) && (n == 64 || mask >> n == 0));
     let at_or_after = mask & (u64::MAX << (ptr % n));
     let pick = if at_or_after != 0 { at_or_after } else { mask };
     if pick == 0 {
         0
     } else {
         pick.trailing_zeros() as usize
+    }
+}
+
+/// The pre-edge threads by state, as masks (bit t: thread t): one scan of the threads per
+/// edge instead of one per unit that picks a thread (job acceptance, request register, pops,
+/// finish hand-over each scanned all of them).
+#[derive(Clone, Copy, Debug, Default)]
+pub(super) struct ThMasks {
+    pub(super) free: u64,
+    pub(super) req: u64,
+    /// `Pop` with an entry on the stack (a pop request).
+    pub(super) pop: u64,
+    /// `Pop` with an empty stack (the traversal ends).
+    pub(super) pop_empty: u64,
+    pub(super) done: u64,
+}
+
+impl ThMasks {
+    /// Without a branch per thread (a `match` on the state mispredicted at every thread).
+    pub(super) fn of(th: &[Thread]) -> ThMasks {
+        let mut by_state = [0u64; 8];
+        let mut empty = 0u64;
+        for (t, x) in th.iter().enumerate() {
+            by_state[x.state as usize] |= 1 << t;
+            empty |= u64::from(x.sp == 0) << t;
+        }
+        let pop = by_state[ThState::Pop as usize];
+        ThMasks {
+            free: by_state[ThState::Free as usize],
+            req: by_state[ThState::Req as usize],
+            pop: pop & !empty,
+            pop_empty: pop & empty,
+            done: by_state[ThState::Done as usize],
+        }
     }
 }
 
@@ -71,17 +106,22 @@ impl PgProcessor {
         let map_of = |k: u8| maps[(k == job_kind::CAUSTIC) as usize];
         stats.cycles += 1;
 
+        let tm = ThMasks::of(&o.th[..nt]);
+
         // ---- Job acceptance (lowest free thread).
         let job_valid = p.job_valid_i.bit(inp);
-        let free = o.th[..nt].iter().position(|t| t.state == ThState::Free);
-        let jsel = free.unwrap_or(0);
-        let job_take = job_valid && free.is_some();
+        let jsel = if tm.free != 0 {
+            tm.free.trailing_zeros() as usize
+        } else {
+            0
+        };
+        let job_take = job_valid && tm.free != 0;
         let jkind = p.job_kind_i.get(inp) as u8;
         let jbits = p.job_bits_i.words(inp);
         let mut job_we = false;
         let mut su1_v = false;
         // The RTL registers the offered word's direction whatever happens.
-        let su1_dir = off.decode(jbits, jkind).dir;
+        let su1_dir = off.decode_dir(jbits, jkind);
         if job_take {
             let jin = off.decode(jbits, jkind);
             let jmc = map_of(jkind);
@@ -126,12 +166,11 @@ impl PgProcessor {
         // ---- Request register.
         let ready = p.mem_req_ready_i.bit(inp);
         let slot = !o.rq_v || ready;
-        let any_req = o.th[..nt].iter().any(|t| t.state == ThState::Req);
         if slot {
             n.rq_v = false;
         }
-        if slot && any_req {
-            let w = rr_pick(|j| o.th[j].state == ThState::Req, o.rq_ptr, nt);
+        if slot && tm.req != 0 {
+            let w = rr_pick_mask(tm.req, o.rq_ptr, nt);
             let mc = map_of(o.th[w].kind);
             n.rq_v = true;
             n.rq_addr = record_addr(mc.base, o.th[w].node);
@@ -146,11 +185,11 @@ impl PgProcessor {
         let ro_v = f.st == FinState::List && f.ronext != f_rows && f.rowait == 0;
 
         // ---- Scheduler S0.
-        let any_full = o.rsp_full[..nt].iter().any(|&b| b);
-        let sc_w = rr_pick(|j| o.rsp_full[j], o.sc_ptr, nt);
+        let any_full = o.rsp_full != 0;
+        let sc_w = rr_pick_mask(o.rsp_full, o.sc_ptr, nt);
         let sc_rec = !ro_v && any_full;
         if sc_rec {
-            n.rsp_full[sc_w] = false;
+            n.rsp_full &= !(1 << sc_w);
             n.sc_ptr = (sc_w + 1) % nt;
             stats.records += 1;
         }
@@ -165,7 +204,7 @@ impl PgProcessor {
         // The RTL uses the low $clog2(Threads) bits of the tag.
         let rsp_id = rsp_id & ((1 << crate::hw::fifo::ptr_width(nt)) - 1);
         if rsp_valid && rsp_id < nt {
-            n.rsp_full[rsp_id] = true;
+            n.rsp_full |= 1 << rsp_id;
         }
 
         // ---- S1: the buffered record against the thread's query position.
@@ -272,14 +311,13 @@ impl PgProcessor {
         }
 
         // ---- Stack pops.
-        for (t, th) in o.th[..nt].iter().enumerate() {
-            if th.state == ThState::Pop && th.sp == 0 {
-                n.th[t].state = ThState::Done;
-            }
+        let mut ends = tm.pop_empty;
+        while ends != 0 {
+            n.th[ends.trailing_zeros() as usize].state = ThState::Done;
+            ends &= ends - 1;
         }
-        let popreq = |j: usize| o.th[j].state == ThState::Pop && o.th[j].sp != 0;
-        let pop_go = (0..nt).any(popreq);
-        let pop_w = rr_pick(popreq, o.pop_ptr, nt);
+        let pop_go = tm.pop != 0;
+        let pop_w = rr_pick_mask(tm.pop, o.pop_ptr, nt);
         let mut stk_read = None;
         if pop_go {
             let sp = o.th[pop_w].sp;
@@ -329,23 +367,21 @@ impl PgProcessor {
                 let we = ins_op && s.cv;
                 let ev = |i: usize| b * LIST_ROW + i < s.cnt;
                 // The compares and the shifted row only matter to a write (the bound of an op
-                // without a carried entry is the row as read).
-                let mut nw = *e;
-                if we {
+                // without a carried entry is the row as read), and the row is built only then.
+                let nw = we.then(|| {
                     let lt: [bool; LIST_ROW] = std::array::from_fn(|i| ev(i) && e[i].lt(&s.c, tie));
-                    nw[0] = if lt[0] { e[0] } else { s.c };
-                    for i in 1..LIST_ROW {
-                        nw[i] = if lt[i] {
+                    let last = LIST_ROW - 1;
+                    carry[b] = (if lt[last] { s.c } else { e[last] }, lt[last] || ev(last));
+                    std::array::from_fn(|i| {
+                        if lt[i] {
                             e[i]
-                        } else if lt[i - 1] {
+                        } else if i == 0 || lt[i - 1] {
                             s.c
                         } else {
                             e[i - 1]
-                        };
-                    }
-                    let last = LIST_ROW - 1;
-                    carry[b] = (if lt[last] { s.c } else { e[last] }, lt[last] || ev(last));
-                }
+                        }
+                    })
+                });
                 if ins_op {
                     let k = map_of(o.th[th].kind).k;
                     let kk = if mutation == Some(ProcMutation::BoundOffByOne) {
@@ -356,16 +392,14 @@ impl PgProcessor {
                     if usize::from(kk) / LIST_ROW == b && s.cnt + 1 >= usize::from(k) {
                         let kpos = usize::from(kk) % LIST_ROW;
                         n.th[th].full = true;
-                        // s.cv is we here.
-                        n.th[th].bd2 = if s.cv { nw[kpos].d2 } else { e[kpos].d2 };
+                        // s.cv is we here: the row written, else the row as read.
+                        n.th[th].bd2 = nw.as_ref().unwrap_or(e)[kpos].d2;
                     }
                 }
                 if s.op.ro && s.op.row == b {
                     ro_row = Some(e.map(|x| x.pay));
                 }
-                if we {
-                    write = Some((th, nw));
-                }
+                write = nw.map(|row: [Ent; LIST_ROW]| (th, row));
             }
             if let Some(t) = bank_read[b] {
                 m.bank_rdata[b] = m.bank[b][t];
@@ -418,6 +452,7 @@ impl PgProcessor {
                 job_rdata: &m.job_rdata,
                 nt,
                 res_ready,
+                done: tm.done,
             },
             stats,
             n,
@@ -457,7 +492,7 @@ impl PgProcessor {
 
 #[cfg(test)]
 mod tests {
-    use super::rr_pick;
+    use super::rr_pick_mask;
 
     /// The mask search picks what the plain round-robin scan picks, for every thread count up
     /// to the tag space, every pointer and a spread of requester sets (empty, full, single
@@ -484,7 +519,7 @@ mod tests {
             for &m in &masks {
                 for ptr in 0..n {
                     assert_eq!(
-                        rr_pick(|j| m >> j & 1 == 1, ptr, n),
+                        rr_pick_mask(m, ptr, n),
                         scan(m, ptr, n),
                         "n {n} ptr {ptr} mask {m:#x}"
                     );

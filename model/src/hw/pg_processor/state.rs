@@ -182,6 +182,70 @@ impl std::ops::IndexMut<usize> for Threads {
     }
 }
 
+/// The finish unit's energy cells (`f_cell_q`), with what the edge since the last
+/// [`Regs::sync_from`] wrote: an edge writes one cell (the energy pipeline's sum) or clears
+/// them all (a job's load), so the copy per edge need not move all 256 cells.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Cells {
+    c: [Fp16; MAX_TABLE_CELLS],
+    /// The one cell written, if only one was.
+    one: Option<usize>,
+    /// More than one cell was written.
+    all: bool,
+}
+
+impl Cells {
+    fn new() -> Cells {
+        Cells {
+            c: [Fp16::ZERO; MAX_TABLE_CELLS],
+            one: None,
+            all: false,
+        }
+    }
+
+    /// Write cell `i`.
+    pub(super) fn set(&mut self, i: usize, v: Fp16) {
+        self.c[i] = v;
+        match self.one {
+            None => self.one = Some(i),
+            Some(j) if j == i => {}
+            Some(_) => self.all = true,
+        }
+    }
+
+    /// Clear every cell.
+    pub(super) fn clear(&mut self) {
+        self.c = [Fp16::ZERO; MAX_TABLE_CELLS];
+        self.all = true;
+    }
+
+    /// Make `self` equal to `o` (which holds the cells one edge after `self`'s), and clear the
+    /// written marks for the next edge.
+    fn sync_from(&mut self, o: &Cells) {
+        if o.all {
+            self.c = o.c;
+        } else if let Some(i) = o.one {
+            self.c[i] = o.c[i];
+        }
+        self.one = None;
+        self.all = false;
+    }
+}
+
+impl std::ops::Index<usize> for Cells {
+    type Output = Fp16;
+    fn index(&self, i: usize) -> &Fp16 {
+        &self.c[i]
+    }
+}
+
+impl std::ops::Index<std::ops::RangeTo<usize>> for Cells {
+    type Output = [Fp16];
+    fn index(&self, r: std::ops::RangeTo<usize>) -> &[Fp16] {
+        &self.c[r]
+    }
+}
+
 /// Every register with a reset (the memories' contents and read registers have none). Fixed
 /// sizes (the first `threads` threads, `c_j` cells are used), so that a copy per cycle does
 /// not allocate.
@@ -198,7 +262,8 @@ pub(super) struct Regs {
     pub(super) rq_addr: u32,
     pub(super) rq_id: usize,
     pub(super) rq_ptr: usize,
-    pub(super) rsp_full: [bool; MAX_THREADS],
+    /// `rsp_full_q`, bit t for thread t (a mask: the scheduler picks from it as one word).
+    pub(super) rsp_full: u64,
     pub(super) sc_ptr: usize,
     pub(super) pop_ptr: usize,
     pub(super) pk_v: bool,
@@ -209,7 +274,7 @@ pub(super) struct Regs {
     pub(super) ins: [Ins; LIST_BANKS],
     pub(super) f: Finish,
     /// The finish unit's energy cells (`f_cell_q`).
-    pub(super) f_cell: [Fp16; MAX_TABLE_CELLS],
+    pub(super) f_cell: Cells,
 }
 
 impl Regs {
@@ -229,7 +294,7 @@ impl Regs {
             rq_addr: 0,
             rq_id: 0,
             rq_ptr: 0,
-            rsp_full: [false; MAX_THREADS],
+            rsp_full: 0,
             sc_ptr: 0,
             pop_ptr: 0,
             pk_v: false,
@@ -242,22 +307,25 @@ impl Regs {
                 ravg: 0x7c00,
                 ..Finish::default()
             },
-            f_cell: [Fp16::ZERO; MAX_TABLE_CELLS],
+            f_cell: Cells::new(),
         }
     }
 
-    /// Make `self`, which holds the registers of the edge before `o`'s, equal to `o`: the
-    /// threads `o`'s edge wrote and every other register (the destructuring names every field,
-    /// so a new register cannot be forgotten here). Clears the written set for the next edge.
+    /// Make `self`, which holds the registers of the edge before `o`'s, equal to `o` where the
+    /// next edge may keep them: the threads and cells `o`'s edge wrote and every other register
+    /// but those every edge writes whole (the setup stages, the pop register, S1..S3 and the
+    /// insertion stages: `PgProcessor::step` assigns each of them unconditionally, so copying
+    /// them here was wasted; `_` below). The destructuring names every field, so a new register
+    /// cannot be forgotten here. Clears the written sets for the next edge.
     pub(super) fn sync_from(&mut self, o: &Regs) {
         let Regs {
             th,
-            su1_v,
-            su1_th,
-            su1_dir,
-            su2_v,
-            su2_th,
-            su2_sc,
+            su1_v: _,
+            su1_th: _,
+            su1_dir: _,
+            su2_v: _,
+            su2_th: _,
+            su2_sc: _,
             rq_v,
             rq_addr,
             rq_id,
@@ -265,12 +333,12 @@ impl Regs {
             rsp_full,
             sc_ptr,
             pop_ptr,
-            pk_v,
-            pk_th,
-            s1,
-            s2,
-            s3,
-            ins,
+            pk_v: _,
+            pk_th: _,
+            s1: _,
+            s2: _,
+            s3: _,
+            ins: _,
             f,
             f_cell,
         } = o;
@@ -281,12 +349,6 @@ impl Regs {
             d &= d - 1;
         }
         self.th.dirty = 0;
-        self.su1_v = *su1_v;
-        self.su1_th = *su1_th;
-        self.su1_dir = *su1_dir;
-        self.su2_v = *su2_v;
-        self.su2_th = *su2_th;
-        self.su2_sc = *su2_sc;
         self.rq_v = *rq_v;
         self.rq_addr = *rq_addr;
         self.rq_id = *rq_id;
@@ -294,14 +356,8 @@ impl Regs {
         self.rsp_full = *rsp_full;
         self.sc_ptr = *sc_ptr;
         self.pop_ptr = *pop_ptr;
-        self.pk_v = *pk_v;
-        self.pk_th = *pk_th;
-        self.s1 = *s1;
-        self.s2 = *s2;
-        self.s3 = *s3;
-        self.ins = *ins;
         self.f.clone_from(f);
-        self.f_cell = *f_cell;
+        self.f_cell.sync_from(f_cell);
     }
 }
 
