@@ -76,8 +76,8 @@ WAIVERS = {
 # Modules that --check (CI) does not synthesize, with the reason (printed on every run); the
 # report (no --check) synthesizes them all the same.
 SKIP_IN_CHECK = {
-    "pm_photon_gatherer": "four pm_pg_processor, pm_pg_queues and pm_pg_cache: 2 766 CPU s "
-    "measured (docs/synthesis.md, note 4), three times the 900 CPU-s limit; each part is "
+    "pm_photon_gatherer": "four pm_pg_processor, pm_pg_queues and pm_pg_cache: 2 649-2 766 "
+    "CPU s measured (docs/synthesis.md), three times the 900 CPU-s limit; each part is "
     "synthesized on its own.",
 }
 
