@@ -6,6 +6,17 @@
 
 use crate::sim::{CycleModel, Instance, PortMap, TraceSignal};
 
+/// Round robin by masks: the lowest set bit of `mask` at or after `ptr`, else the lowest set
+/// bit, `None` if `mask` is empty. The search of `pm_rr_arbiter` and of the processor's
+/// `rr_pick` (a scan with a modulo per candidate was a hot spot of the models, run several
+/// times per gatherer cycle). `ptr < 64`.
+#[inline]
+pub fn rr_first(mask: u64, ptr: usize) -> Option<usize> {
+    let at_or_after = mask & (u64::MAX << ptr);
+    let pick = if at_or_after != 0 { at_or_after } else { mask };
+    (pick != 0).then(|| pick.trailing_zeros() as usize)
+}
+
 /// Width of `idx_o` for `n` requesters.
 pub fn idx_width(n: usize) -> usize {
     super::fifo::ptr_width(n)
@@ -60,12 +71,8 @@ impl RrArbiter {
         if self.lock && req >> self.lock_idx & 1 == 1 {
             return Some(self.lock_idx);
         }
-        // The first requester at or after `ptr`, else the lowest: by masks (a scan with a
-        // modulo per candidate ran several times per gatherer cycle). `ptr < n` always.
-        let req = req & (u32::MAX >> (32 - self.n));
-        let at_or_after = req & (u32::MAX << self.ptr);
-        let pick = if at_or_after != 0 { at_or_after } else { req };
-        (pick != 0).then(|| pick.trailing_zeros() as usize)
+        // Bits above `n` are not requesters; `ptr < n` always.
+        rr_first(u64::from(req & (u32::MAX >> (32 - self.n))), self.ptr)
     }
 
     /// (ptr, lock, lock_idx), for waveforms and stuck-state reports.

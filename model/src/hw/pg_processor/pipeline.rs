@@ -12,22 +12,16 @@ use crate::gatherer::config::{
     job_kind, record_addr, PgMapConfig, K_MAX, LIST_BANKS, LIST_ROW, STACK_DEPTH,
 };
 use crate::gatherer::datapath::{self, mul_q14, photon_angles_q14, sin_q14};
+use crate::hw::rr_arbiter::rr_first;
 use crate::sim::get_bits;
 
 /// Round robin: the first requester in `mask` (bit j: thread j, no bit at or above `n`) at or
-/// after `ptr` (0 if none), as the RTL's `rr_pick`. (A mask and a rotate-free search: the scan
-/// with a modulo per candidate was a hot spot of the model, called several times per cycle over
-/// 32 threads; the callers keep their requesters as masks.)
+/// after `ptr` (0 if none), as the RTL's `rr_pick` ([`rr_first`]; the callers keep their
+/// requesters as masks).
 #[inline]
 pub(super) fn rr_pick_mask(mask: u64, ptr: usize, n: usize) -> usize {
     debug_assert!((1..=64).contains(&n) && (n == 64 || mask >> n == 0));
-    let at_or_after = mask & (u64::MAX << (ptr % n));
-    let pick = if at_or_after != 0 { at_or_after } else { mask };
-    if pick == 0 {
-        0
-    } else {
-        pick.trailing_zeros() as usize
-    }
+    rr_first(mask, ptr % n).unwrap_or(0)
 }
 
 /// The pre-edge threads by state, as masks (bit t: thread t): one scan of the threads per
